@@ -1,0 +1,211 @@
+"""Expert demonstrations: container, validation, normalizer, save/load, and the
+authors' published datasets (book chapter "Behavioral cloning on MAZE").
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+import urllib.request
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+DATA_DIR_ENV = "DBC_LITE_DATA_DIR"
+CACHE_DIR = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "dbc_lite"
+
+# The demonstrations published with the authors' code (commit 72fd19c, expert_datasets/).
+OFFICIAL_URL = (
+    "https://github.com/NTURobotLearningLab/DBC/raw/"
+    "72fd19c9ce8ec27b4ab9ee6dfc65f72670bd570f/expert_datasets/{name}.pt"
+)
+OFFICIAL_SHA256 = {
+    "maze": "12d5ea4cf12cde783302b8e581cee259c1e20eb2a9b5d1d5c7f01289947ac6ca",
+    "walker": "2da47af2407ecf8ea02cd5869e66823273fe2fccb77006b339d7e7026a0a9be5",
+    "halfcheetah": "749db866cbb6778e4ce83b49441297f7f6a05e779c6fd6558b2558dd8bdc9ff0",
+}
+
+
+class DatasetError(ValueError):
+    """A dataset file is missing, corrupt, or not what it claims to be."""
+
+
+@dataclass
+class Demonstrations:
+    """Expert state-action pairs grouped into episodes.
+
+    Attributes:
+        obs: ``(N, obs_dim)`` float32 observations (state and goal).
+        actions: ``(N, action_dim)`` float32 expert actions.
+        episode_ends: ``(n_episodes,)`` exclusive end index of each episode, increasing,
+            the last equal to ``N``.
+    """
+
+    obs: np.ndarray
+    actions: np.ndarray
+    episode_ends: np.ndarray
+
+    def __post_init__(self) -> None:
+        self.obs = np.asarray(self.obs, dtype=np.float32)
+        self.actions = np.asarray(self.actions, dtype=np.float32)
+        self.episode_ends = np.asarray(self.episode_ends, dtype=np.int64)
+        if self.obs.ndim != 2 or self.actions.ndim != 2:
+            raise ValueError(
+                f"obs and actions must be 2-D (N, dim); got shapes {self.obs.shape} "
+                f"and {self.actions.shape}"
+            )
+        if len(self.obs) != len(self.actions):
+            raise ValueError(
+                f"obs has {len(self.obs)} rows but actions has {len(self.actions)}"
+            )
+        if len(self.obs) == 0:
+            raise ValueError("demonstrations are empty")
+        for name, x in (("obs", self.obs), ("actions", self.actions)):
+            if not np.isfinite(x).all():
+                raise ValueError(f"{name} contains NaN or infinite values")
+        ends = self.episode_ends
+        if ends.ndim != 1 or len(ends) == 0 or ends[-1] != len(self.obs) or (
+            np.diff(ends, prepend=0) <= 0
+        ).any():
+            raise ValueError(
+                "episode_ends must be increasing positive indices ending at N="
+                f"{len(self.obs)}; got {ends[:5]}...{ends[-3:]}"
+            )
+
+    def __len__(self) -> int:
+        return len(self.obs)
+
+    @property
+    def n_episodes(self) -> int:
+        return len(self.episode_ends)
+
+    def episodes(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The demonstrations split into ``(obs, actions)`` per episode."""
+        starts = np.concatenate([[0], self.episode_ends[:-1]])
+        return [(self.obs[s:e], self.actions[s:e]) for s, e in zip(starts, self.episode_ends)]
+
+    def save(self, path: str | Path) -> None:
+        """Write an ``.npz`` file atomically (a temporary file, then a rename)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".npz", delete=False) as f:
+            np.savez(f, obs=self.obs, actions=self.actions, episode_ends=self.episode_ends)
+        os.replace(f.name, path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Demonstrations":
+        """Read a file written by :meth:`save`."""
+        with np.load(path) as z:
+            return cls(z["obs"], z["actions"], z["episode_ends"])
+
+
+class Normalizer:
+    """``(x - mean) / (std + 1e-8)`` clamped to ±10, as in the authors' code (REFERENCE §3).
+
+    Args:
+        x: ``(N, dim)`` data to take the mean and standard deviation from.
+    """
+
+    CLAMP = 10.0
+    EPS = 1e-8
+
+    def __init__(self, x: np.ndarray | torch.Tensor):
+        x = torch.as_tensor(np.asarray(x), dtype=torch.float32)
+        self.mean = x.mean(0)
+        self.std = x.std(0)
+
+    def normalize(self, x: torch.Tensor) -> torch.Tensor:
+        return ((x - self.mean) / (self.std + self.EPS)).clamp(-self.CLAMP, self.CLAMP)
+
+    def denormalize(self, x: torch.Tensor) -> torch.Tensor:
+        return x * (self.std + self.EPS) + self.mean
+
+
+def sha256_of(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def official_path(name: str, data_dir: str | Path | None = None) -> Path:
+    """Path of a verified copy of one of the authors' datasets.
+
+    Looks in ``data_dir`` or ``$DBC_LITE_DATA_DIR`` when given (tests and CI point it at
+    a local copy), otherwise downloads into ``~/.cache/dbc_lite``. The sha256 is checked
+    before use; a download that fails the check is deleted, never cached.
+
+    Raises:
+        ValueError: unknown dataset name.
+        DatasetError: file missing from the local directory, or checksum mismatch.
+    """
+    if name not in OFFICIAL_SHA256:
+        raise ValueError(f"unknown official dataset {name!r}; known: {sorted(OFFICIAL_SHA256)}")
+    expected = OFFICIAL_SHA256[name]
+    data_dir = data_dir or os.environ.get(DATA_DIR_ENV)
+    if data_dir:
+        path = Path(data_dir) / f"{name}.pt"
+        if not path.exists():
+            raise DatasetError(f"{path} does not exist (set by {DATA_DIR_ENV} or data_dir)")
+        actual = sha256_of(path)
+        if actual != expected:
+            raise DatasetError(
+                f"{path} has sha256 {actual}, expected {expected}: the file is corrupt or "
+                "not the authors' dataset"
+            )
+        return path
+    path = CACHE_DIR / f"{name}.pt"
+    if path.exists() and sha256_of(path) == expected:
+        return path
+    CACHE_DIR.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile(dir=CACHE_DIR, suffix=".part", delete=False) as f:
+        tmp = Path(f.name)
+    try:
+        urllib.request.urlretrieve(OFFICIAL_URL.format(name=name), tmp)
+        actual = sha256_of(tmp)
+        if actual != expected:
+            raise DatasetError(
+                f"downloaded {name}.pt has sha256 {actual}, expected {expected}; not cached"
+            )
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def load_official(name: str, data_dir: str | Path | None = None) -> Demonstrations:
+    """Load one of the authors' datasets as :class:`Demonstrations`.
+
+    ``maze`` is converted from D4RL's maze2d frame to PointMaze's
+    (:func:`dbc_lite.envs.d4rl_to_pointmaze`), so that it can be used in our MAZE.
+    """
+    from dbc_lite.envs import d4rl_to_pointmaze  # data does not otherwise need envs
+
+    raw = torch.load(official_path(name, data_dir), weights_only=True)
+    missing = {"obs", "actions", "done"} - set(raw)
+    if missing:
+        raise DatasetError(f"{name}.pt lacks the keys {sorted(missing)}")
+    obs, actions = raw["obs"].numpy(), raw["actions"].numpy()
+    ends = np.flatnonzero(raw["done"].numpy() > 0.5) + 1
+    if len(ends) == 0 or ends[-1] != len(obs):
+        ends = np.append(ends, len(obs))
+    if name == "maze":
+        obs, actions = d4rl_to_pointmaze(obs, actions)
+    return Demonstrations(obs, actions, ends)
+
+
+def normalized_pairs(
+    demos: Demonstrations,
+) -> tuple[torch.Tensor, torch.Tensor, Normalizer, Normalizer]:
+    """Normalized ``(states, actions)`` of the demonstrations and their two normalizers.
+
+    The guide and the policy both call this, so they see the same normalization.
+    """
+    obs_norm, act_norm = Normalizer(demos.obs), Normalizer(demos.actions)
+    states = obs_norm.normalize(torch.as_tensor(demos.obs))
+    actions = act_norm.normalize(torch.as_tensor(demos.actions))
+    return states, actions, obs_norm, act_norm

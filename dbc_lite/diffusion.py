@@ -1,0 +1,148 @@
+"""Denoising diffusion probabilistic model of expert state-action pairs (paper Eq. 2;
+book chapter "A diffusion model of expert state-action pairs").
+
+The DDPM models the joint ``x = concat(s, a)`` of *normalized* states and actions. It is
+trained with the ε-prediction loss
+
+    L_diff(s, a) = || ε̂(x_n, n) − ε ||²,   x_n = sqrt(ᾱ_n) x + sqrt(1 − ᾱ_n) ε,
+
+and then frozen. How large ``L_diff`` is for a pair says how expert-like the pair is:
+this is what DBC uses to guide the policy.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+from tqdm.auto import tqdm
+
+from dbc_lite.nets import StepConditionedMLP, adam, linear_decay
+
+
+def sigmoid_beta_schedule(
+    n_steps: int = 1000, beta_start: float = 1e-4, beta_end: float = 0.02
+) -> torch.Tensor:
+    """β_n = sigmoid(linspace(−6, 6, T)) rescaled to [beta_start, beta_end] (REFERENCE §3)."""
+    s = torch.sigmoid(torch.linspace(-6.0, 6.0, n_steps, dtype=torch.float64))
+    s = (s - s.min()) / (s.max() - s.min())
+    return (s * (beta_end - beta_start) + beta_start).float()
+
+
+def antithetic_steps(batch: int, n_steps: int, generator: torch.Generator | None = None):
+    """Diffusion steps for a batch: half drawn from U{0..T−1}, the other half ``T−1−n``.
+
+    Antithetic pairs lower the variance of the batch-mean loss (the authors' choice).
+    """
+    half = torch.randint(0, n_steps, ((batch + 1) // 2,), generator=generator)
+    return torch.cat([half, n_steps - 1 - half])[:batch]
+
+
+class DDPM(nn.Module):
+    """A DDPM over vectors of size ``dim``.
+
+    Args:
+        dim: size of ``x`` (state size + action size for DBC).
+        n_steps: number of diffusion steps T.
+        width: hidden width of the ε-network.
+        depth: hidden layers of the ε-network.
+    """
+
+    def __init__(self, dim: int, n_steps: int = 1000, width: int = 128, depth: int = 4):
+        super().__init__()
+        self.dim, self.n_steps = dim, n_steps
+        self.eps_net = StepConditionedMLP(dim, n_steps, width, depth)
+        betas = sigmoid_beta_schedule(n_steps)
+        alphas = 1.0 - betas
+        self.register_buffer("betas", betas)
+        self.register_buffer("alphas", alphas)
+        self.register_buffer("alpha_bars", torch.cumprod(alphas, 0))
+
+    def q_sample(self, x0: torch.Tensor, n: torch.Tensor, eps: torch.Tensor) -> torch.Tensor:
+        """Forward noising: ``x_n = sqrt(ᾱ_n) x_0 + sqrt(1 − ᾱ_n) ε``."""
+        ab = self.alpha_bars[n].unsqueeze(-1)
+        return ab.sqrt() * x0 + (1.0 - ab).sqrt() * eps
+
+    def diffusion_loss(
+        self,
+        x0: torch.Tensor,
+        n: torch.Tensor | None = None,
+        eps: torch.Tensor | None = None,
+        reduction: str = "mean",
+        generator: torch.Generator | None = None,
+    ) -> torch.Tensor:
+        """``L_diff = ||ε̂(x_n, n) − ε||²`` averaged over dimensions (Eq. 2).
+
+        Args:
+            x0: ``(B, dim)`` clean samples.
+            n: ``(B,)`` steps; antithetic random steps when ``None``.
+            eps: ``(B, dim)`` noise; standard normal when ``None``.
+            reduction: ``"mean"`` (a scalar, mean over batch and dimensions) or
+                ``"none"`` (one value per sample).
+        """
+        if x0.ndim != 2 or x0.shape[1] != self.dim:
+            raise ValueError(f"x0 must have shape (B, {self.dim}), got {tuple(x0.shape)}")
+        if n is None:
+            n = antithetic_steps(len(x0), self.n_steps, generator)
+        if eps is None:
+            eps = torch.randn(x0.shape, generator=generator)
+        per_sample = (self.eps_net(self.q_sample(x0, n, eps), n) - eps).pow(2).mean(-1)
+        if reduction == "none":
+            return per_sample
+        if reduction == "mean":
+            return per_sample.mean()
+        raise ValueError(f"reduction must be 'mean' or 'none', got {reduction!r}")
+
+    @torch.no_grad()
+    def sample(self, n_samples: int, generator: torch.Generator | None = None) -> torch.Tensor:
+        """Ancestral sampling from x_T ~ N(0, I) down to x_0 (σ_n² = β_n)."""
+        x = torch.randn((n_samples, self.dim), generator=generator)
+        for n in reversed(range(self.n_steps)):
+            steps = torch.full((n_samples,), n, dtype=torch.long)
+            eps_hat = self.eps_net(x, steps)
+            a, ab, b = self.alphas[n], self.alpha_bars[n], self.betas[n]
+            x = (x - b / (1.0 - ab).sqrt() * eps_hat) / a.sqrt()
+            if n > 0:
+                x = x + b.sqrt() * torch.randn(x.shape, generator=generator)
+        return x
+
+    def fit(
+        self,
+        data: torch.Tensor,
+        steps: int,
+        lr: float = 1e-3,
+        batch_size: int = 128,
+        seed: int = 0,
+        progress: bool = True,
+    ) -> list[float]:
+        """Train on ``data`` (``(N, dim)``, already normalized) with Adam, gradient clip 0.5.
+
+        Returns:
+            The loss of every step.
+        """
+        if data.ndim != 2 or data.shape[1] != self.dim:
+            raise ValueError(f"data must have shape (N, {self.dim}), got {tuple(data.shape)}")
+        if not torch.isfinite(data).all():
+            raise ValueError("data contains NaN or infinite values")
+        g = torch.Generator().manual_seed(seed)
+        opt = adam(self.parameters(), lr)
+        # Linear decay to 0, as the authors do for the policy: the last steps refine.
+        sched = linear_decay(opt, steps)
+        losses = []
+        self.train()
+        for _ in tqdm(range(steps), desc="diffusion model", disable=not progress):
+            idx = torch.randint(0, len(data), (batch_size,), generator=g)
+            loss = self.diffusion_loss(data[idx], generator=g)
+            opt.zero_grad()
+            loss.backward()
+            nn.utils.clip_grad_norm_(self.parameters(), 0.5)
+            opt.step()
+            sched.step()
+            losses.append(loss.item())
+        self.eval()
+        return losses
+
+    def freeze(self) -> "DDPM":
+        """Stop gradients into the model's parameters (DBC optimizes the policy only)."""
+        for p in self.parameters():
+            p.requires_grad_(False)
+        return self.eval()

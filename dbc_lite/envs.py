@@ -1,0 +1,221 @@
+"""The tasks: how to build each environment, flatten its observation and score it.
+
+Book chapter "Behavioral cloning on MAZE" introduces MAZE; chapter "Generalization"
+uses the open maze.
+
+MAZE is gymnasium-robotics' ``PointMaze_Medium-v3`` with ``continuing_task=False``: a
+point mass pushed by a 2-D force in [-1, 1]^2 must reach a goal; the episode ends on
+success (distance <= 0.45) or after 600 steps. The policy sees
+``[x, y, vx, vy, goal_x, goal_y]``.
+
+:class:`PointMazeBatch` steps many copies of the same MuJoCo model in one Python loop,
+repeating exactly what ``PointMazeEnv.step`` does (clip the action, clip the velocity
+to ±5, one ``mj_step``), so that evaluation can call the policy once per step for all
+episodes. A test checks it against ``env.step`` step for step.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+import contextlib
+import io
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+# Importing gymnasium_robotics registers the PointMaze ids with gymnasium. It prints a
+# notice about Adroit envs (unused here) to stderr, which would clutter every notebook.
+with contextlib.redirect_stderr(io.StringIO()):
+    import gymnasium_robotics  # noqa: F401
+from gymnasium_robotics.envs.maze import maps
+
+SUCCESS_DISTANCE = 0.45  # PointMaze's own threshold (maze_v4.compute_terminated)
+VELOCITY_LIMIT = 5.0  # PointEnv._clip_velocity
+
+MEDIUM_MAZE: list[list[int]] = [list(row) for row in maps.MEDIUM_MAZE]
+# D4RL's maze2d-open is a 5x5 free area inside walls (paper Section 5.4).
+OPEN_MAZE: list[list[int]] = (
+    [[1] * 7] + [[1, 0, 0, 0, 0, 0, 1] for _ in range(5)] + [[1] * 7]
+)
+
+
+@dataclass(frozen=True)
+class Task:
+    """A task of the book.
+
+    Attributes:
+        id: the name used throughout the library (``"maze"``).
+        gym_id: the gymnasium id it is built from.
+        obs_dim: size of the flattened observation (state and goal).
+        action_dim: size of the action.
+        max_steps: episode length limit.
+        metric: ``"success_rate"`` or ``"return"``.
+        maze_map: the maze layout (1 wall, 0 free), for maze tasks.
+    """
+
+    id: str
+    gym_id: str
+    obs_dim: int
+    action_dim: int
+    max_steps: int
+    metric: str
+    maze_map: list[list[int]] | None = field(default=None, compare=False)
+
+
+TASKS: dict[str, Task] = {
+    "maze": Task("maze", "PointMaze_Medium-v3", 6, 2, 600, "success_rate", MEDIUM_MAZE),
+    "open_maze": Task("open_maze", "PointMaze_Open-v3", 6, 2, 300, "success_rate", OPEN_MAZE),
+}
+
+
+def get_task(task_id: str) -> Task:
+    """Return the task with this id.
+
+    Raises:
+        ValueError: for an unknown id, naming the known ones.
+    """
+    if task_id not in TASKS:
+        raise ValueError(f"unknown task {task_id!r}; known tasks: {sorted(TASKS)}")
+    return TASKS[task_id]
+
+
+def make_env(task_id: str, maze_map: list[list[int]] | None = None, **kwargs) -> gym.Env:
+    """Build the gymnasium environment of a task (episodes end on success).
+
+    Args:
+        task_id: a key of :data:`TASKS`.
+        maze_map: a custom maze layout replacing the task's own.
+        **kwargs: passed to ``gym.make``.
+    """
+    task = get_task(task_id)
+    kwargs.setdefault("continuing_task", False)
+    kwargs.setdefault("max_episode_steps", task.max_steps)
+    env = gym.make(task.gym_id, maze_map=maze_map or task.maze_map, **kwargs)
+    # gymnasium-robotics writes the generated maze XML to a temporary file per env.
+    path = getattr(env.unwrapped, "tmp_xml_file_path", None)
+    if path and os.path.exists(path):
+        os.remove(path)
+    return env
+
+
+def flatten_obs(obs: dict) -> np.ndarray:
+    """``{observation, desired_goal, ...}`` -> ``[observation, desired_goal]`` (float32)."""
+    return np.concatenate([obs["observation"], obs["desired_goal"]]).astype(np.float32)
+
+
+def maze_cell_to_xy(maze_map: list[list[int]], row: int, col: int) -> np.ndarray:
+    """Centre of cell (row, col) in PointMaze's frame (x along columns, y up)."""
+    n_rows, n_cols = len(maze_map), len(maze_map[0])
+    return np.array([col + 0.5 - n_cols / 2, n_rows / 2 - (row + 0.5)])
+
+
+def maze_xy_to_cell(maze_map: list[list[int]], xy: np.ndarray) -> tuple[int, int]:
+    """The (row, col) cell that contains the point ``xy``."""
+    n_rows, n_cols = len(maze_map), len(maze_map[0])
+    col = int(np.floor(xy[0] + n_cols / 2))
+    row = int(np.floor(n_rows / 2 - xy[1]))
+    return row, col
+
+
+def d4rl_to_pointmaze(
+    obs: np.ndarray, actions: np.ndarray, maze_map: list[list[int]] = MEDIUM_MAZE
+) -> tuple[np.ndarray, np.ndarray]:
+    """Map D4RL maze2d observations ``[x, y, vx, vy, gx, gy]`` and actions to PointMaze.
+
+    D4RL puts the centre of cell (row i, column j) at (x, y) = (i, j); PointMaze centres
+    the map, with x along columns and y pointing up. For an n x m map:
+    ``x_gym = y_d4rl - (m - 1) / 2`` and ``y_gym = (n - 1) / 2 - x_d4rl``; velocities,
+    goals and actions rotate the same way.
+    """
+    n_rows, n_cols = len(maze_map), len(maze_map[0])
+    obs = np.asarray(obs, dtype=np.float32)
+    actions = np.asarray(actions, dtype=np.float32)
+    out = np.empty_like(obs)
+    out[:, 0] = obs[:, 1] - (n_cols - 1) / 2
+    out[:, 1] = (n_rows - 1) / 2 - obs[:, 0]
+    out[:, 2] = obs[:, 3]
+    out[:, 3] = -obs[:, 2]
+    out[:, 4] = obs[:, 5] - (n_cols - 1) / 2
+    out[:, 5] = (n_rows - 1) / 2 - obs[:, 4]
+    act = np.stack([actions[:, 1], -actions[:, 0]], axis=1)
+    return out, act
+
+
+class PointMazeBatch:
+    """``n`` PointMaze episodes stepped together, for batched policy calls.
+
+    Each slot owns a gymnasium ``PointMazeEnv`` (used for its seeded reset, so that
+    episode ``k`` with seed ``s`` starts exactly as ``env.reset(seed=s)`` would) and
+    steps its MuJoCo model directly, skipping the wrappers' per-step overhead.
+
+    Args:
+        task_id: a maze task id.
+        n: number of slots.
+        maze_map: a custom maze layout.
+    """
+
+    def __init__(self, task_id: str, n: int, maze_map: list[list[int]] | None = None):
+        if n < 1:
+            raise ValueError(f"PointMazeBatch needs n >= 1 slots, got {n}")
+        self.task = get_task(task_id)
+        self.envs = [make_env(task_id, maze_map=maze_map).unwrapped for _ in range(n)]
+        self.n = n
+        self.goals = np.zeros((n, 2))
+
+    def reset_slot(self, i: int, seed: int, options: dict | None = None) -> np.ndarray:
+        """Reset slot ``i`` exactly as ``env.reset(seed=seed, options=options)``."""
+        obs, _ = self.envs[i].reset(seed=seed, options=options)
+        self.goals[i] = obs["desired_goal"]
+        return flatten_obs(obs)
+
+    def set_goal(self, i: int, goal: np.ndarray) -> np.ndarray:
+        """Move slot ``i``'s goal (for goal regions that are not maze cells)."""
+        env = self.envs[i]
+        env.goal = np.asarray(goal, dtype=np.float64).copy()
+        env.update_target_site_pos()
+        self.goals[i] = env.goal
+        return self.observe(i)
+
+    def set_position(self, i: int, xy: np.ndarray) -> np.ndarray:
+        """Place slot ``i``'s point mass at ``xy`` at rest."""
+        data = self.envs[i].point_env.data
+        data.qpos[:2] = xy
+        data.qvel[:] = 0.0
+        mujoco.mj_forward(self.envs[i].point_env.model, data)
+        return self.observe(i)
+
+    def observe(self, i: int) -> np.ndarray:
+        """The flattened observation of slot ``i``."""
+        data = self.envs[i].point_env.data
+        return np.concatenate([data.qpos, data.qvel, self.goals[i]]).astype(np.float32)
+
+    def step(self, slots: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Step the given slots with their actions.
+
+        Returns:
+            ``(obs, success)`` for those slots: flattened observations and whether each
+            is within :data:`SUCCESS_DISTANCE` of its goal.
+        """
+        actions = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
+        obs = np.empty((len(slots), self.task.obs_dim), dtype=np.float32)
+        for k, i in enumerate(slots):
+            point = self.envs[i].point_env
+            model, data = point.model, point.data
+            # PointEnv.step: clip the velocity, then step. (Its set_state also runs
+            # mj_forward; mj_step recomputes everything that would change, and a test
+            # checks that the trajectories are bit-identical without it.)
+            np.clip(data.qvel, -VELOCITY_LIMIT, VELOCITY_LIMIT, out=data.qvel)
+            data.ctrl[:] = actions[k]
+            mujoco.mj_step(model, data)
+            obs[k, :2] = data.qpos
+            obs[k, 2:4] = data.qvel
+            obs[k, 4:] = self.goals[i]
+        success = np.linalg.norm(obs[:, :2] - self.goals[slots], axis=1) <= SUCCESS_DISTANCE
+        return obs, success
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()

@@ -1,0 +1,161 @@
+"""Vectorized evaluation: many episodes stepped together, one policy call per step for
+all of them (book chapters "Behavioral cloning on MAZE" and "DBC").
+
+Episode ``k`` of an evaluation with seed ``seed`` is always reset the same way, whatever
+the number of parallel slots, so two policies evaluated with the same seed face the
+same start states and goals.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from dbc_lite.envs import PointMazeBatch, get_task
+
+ActFn = Callable[[np.ndarray], np.ndarray]
+# reset_fn(batch, slot, episode_seed, episode_index) -> flattened observation
+ResetFn = Callable[[PointMazeBatch, int, int, int], np.ndarray]
+
+
+def episode_seed(seed: int, k: int) -> int:
+    """Reset seed of evaluation episode ``k``; disjoint from the expert's collection seeds."""
+    return (seed + 10_000) * 100_003 + k
+
+
+@dataclass
+class EvalResult:
+    """Per-episode outcomes of an evaluation.
+
+    Attributes:
+        success: whether each episode reached its goal.
+        lengths: steps taken in each episode.
+        final_distance: distance to the goal at each episode's end.
+        seconds: wall time of the whole evaluation, policy calls included.
+        trajectories: per episode, ``(obs, actions)`` arrays, when recorded.
+    """
+
+    success: np.ndarray
+    lengths: np.ndarray
+    final_distance: np.ndarray
+    seconds: float
+    trajectories: list[tuple[np.ndarray, np.ndarray]] | None = field(default=None, repr=False)
+
+    @property
+    def success_rate(self) -> float:
+        """Percentage of episodes that reached the goal (as the paper reports it)."""
+        return 100.0 * float(self.success.mean())
+
+    @property
+    def episodes_per_second(self) -> float:
+        return len(self.success) / self.seconds
+
+    @property
+    def steps_per_second(self) -> float:
+        return float(self.lengths.sum()) / self.seconds
+
+
+def evaluate(
+    act: ActFn,
+    task_id: str,
+    n_episodes: int,
+    seed: int = 0,
+    n_envs: int = 100,
+    record: bool = False,
+    reset_fn: ResetFn | None = None,
+    maze_map: list[list[int]] | None = None,
+    progress: bool = False,
+) -> EvalResult:
+    """Run ``n_episodes`` episodes of ``act`` and report success, lengths and speed.
+
+    Args:
+        act: batched policy, ``(B, obs_dim) -> (B, action_dim)`` in raw units.
+        task_id: a maze task.
+        n_episodes: number of episodes.
+        seed: evaluation seed (see :func:`episode_seed`).
+        n_envs: episodes stepped at once.
+        record: keep each episode's observations and actions.
+        reset_fn: custom episode start (goal regions of chapter "Generalization").
+        maze_map: a custom maze layout.
+    """
+    if n_episodes < 1:
+        raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
+    task = get_task(task_id)
+    n_envs = min(n_envs, n_episodes)
+    batch = PointMazeBatch(task_id, n_envs, maze_map=maze_map)
+    reset = reset_fn or (lambda b, i, s, k: b.reset_slot(i, s))
+    success = np.zeros(n_episodes, dtype=bool)
+    lengths = np.zeros(n_episodes, dtype=np.int64)
+    final_distance = np.zeros(n_episodes)
+    logs: list[tuple[list, list]] = [([], []) for _ in range(n_episodes)] if record else []
+
+    start = time.perf_counter()
+    episode_of = np.arange(n_envs)  # which episode each slot runs
+    obs = np.stack([reset(batch, i, episode_seed(seed, i), i) for i in range(n_envs)])
+    steps = np.zeros(n_envs, dtype=np.int64)
+    next_episode, done_count = n_envs, 0
+    active = np.ones(n_envs, dtype=bool)
+    bar = tqdm(total=n_episodes, desc=f"evaluate on {task_id}", disable=not progress)
+    while active.any():
+        slots = np.flatnonzero(active)
+        actions = act(obs[slots])
+        new_obs, reached = batch.step(slots, actions)
+        if record:
+            for j, i in enumerate(slots):
+                logs[episode_of[i]][0].append(obs[i].copy())
+                logs[episode_of[i]][1].append(np.asarray(actions[j], dtype=np.float32))
+        obs[slots] = new_obs
+        steps[slots] += 1
+        finished = reached | (steps[slots] >= task.max_steps)
+        for j in np.flatnonzero(finished):
+            i = slots[j]
+            k = episode_of[i]
+            success[k], lengths[k] = reached[j], steps[i]
+            final_distance[k] = float(np.linalg.norm(new_obs[j, :2] - new_obs[j, 4:6]))
+            if record:
+                logs[k][0].append(new_obs[j].copy())  # the last state, for plotting
+            done_count += 1
+            bar.update()
+            if next_episode < n_episodes:
+                episode_of[i], steps[i] = next_episode, 0
+                obs[i] = reset(batch, i, episode_seed(seed, next_episode), next_episode)
+                next_episode += 1
+            else:
+                active[i] = False
+    bar.close()
+    seconds = time.perf_counter() - start
+    batch.close()
+    trajectories = [(np.array(o), np.array(a)) for o, a in logs] if record else None
+    return EvalResult(success, lengths, final_distance, seconds, trajectories)
+
+
+def bare_physics_rate(task_id: str, result: EvalResult, seed: int = 0,
+                      n_envs: int = 100) -> float:
+    """Env steps per second for the same episodes with no policy call (the loop's limit).
+
+    Replays each recorded episode's actions through :class:`PointMazeBatch`.
+    """
+    if result.trajectories is None:
+        raise ValueError("bare_physics_rate needs an EvalResult evaluated with record=True")
+    actions = [a for _, a in result.trajectories]
+    n = len(actions)
+    n_envs = min(n_envs, n)
+    batch = PointMazeBatch(task_id, n_envs)
+    total_steps = 0
+    start = time.perf_counter()
+    for first in range(0, n, n_envs):
+        group = range(first, min(first + n_envs, n))
+        for i, k in enumerate(group):
+            batch.reset_slot(i, episode_seed(seed, k))
+        longest = max(len(actions[k]) for k in group)
+        for t in range(longest):
+            slots = np.array([i for i, k in enumerate(group) if t < len(actions[k])])
+            batch.step(slots, np.stack([actions[first + i][t] for i in slots]))
+            total_steps += len(slots)
+    seconds = time.perf_counter() - start
+    batch.close()
+    return total_steps / seconds

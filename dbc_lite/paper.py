@@ -1,0 +1,46 @@
+"""The numbers the paper reports (Chen et al., ICML 2024), to put beside ours.
+
+These are the paper's results, copied from its tables (REFERENCE §2); nothing here was
+measured by this project.
+"""
+
+# Table 1: success rate (%) for goal tasks, return for WALKER; mean and std over 3 seeds.
+TABLE1 = {
+    ("BC", "maze"): (79.35, 5.05),
+    ("Implicit BC", "maze"): (81.43, 4.88),
+    ("Diffusion Policy", "maze"): (73.34, 5.30),
+    ("DBC", "maze"): (86.99, 2.84),
+    ("BC", "fetch_pick"): (69.15, 5.00),
+    ("Implicit BC", "fetch_pick"): (72.27, 6.71),
+    ("Diffusion Policy", "fetch_pick"): (74.37, 3.80),
+    ("DBC", "fetch_pick"): (88.71, 6.46),
+    ("BC", "fetch_push"): (66.02, 6.88),
+    ("Implicit BC", "fetch_push"): (77.70, 4.42),
+    ("Diffusion Policy", "fetch_push"): (86.93, 3.26),
+    ("DBC", "fetch_push"): (89.50, 3.99),
+    ("BC", "hand_rotate"): (55.48, 3.97),
+    ("Implicit BC", "hand_rotate"): (14.52, 3.04),
+    ("Diffusion Policy", "hand_rotate"): (58.59, 2.85),
+    ("DBC", "hand_rotate"): (60.34, 4.60),
+    ("BC", "walker"): (7066.61, 22.79),
+    ("Implicit BC", "walker"): (685.92, 150.26),
+    ("Diffusion Policy", "walker"): (6429.87, 356.70),
+    ("DBC", "walker"): (7057.42, 36.19),
+}
+WALKER_EXPERT_RETURN = 7063.72
+
+# Table 3: MAZE success rate (%) against λ.
+TABLE3 = {1: (85.40, 4.37), 2: (85.64, 3.69), 5: (86.99, 2.84), 10: (85.46, 4.47),
+          20: (85.17, 2.61)}
+
+# Section 5.6.2: DBC with L_agent alone (no normalization by L_expert) on MAZE.
+UNNORMALIZED_MAZE = 80.20
+
+# Section 5.3: evaluation episodes per second on MAZE, one RTX 3080 Ti.
+INFERENCE_EPISODES_PER_SECOND = {"Implicit BC": 9.92, "Diffusion Policy": 1.38, "DBC": 30.79}
+
+
+def maze_paper_value(method: str) -> float | None:
+    """The paper's MAZE success rate (%) for ``BC`` or ``DBC`` (Table 1)."""
+    entry = TABLE1.get((method, "maze"))
+    return entry[0] if entry else None
