@@ -1,0 +1,40 @@
+# Jupyter Book 1.x configuration (Sphinx + MyST-NB). Builds offline.
+title: "dbc-lite: Diffusion Model-Augmented Behavioral Cloning, reproduced"
+author: the dbc-lite authors
+copyright: "2026"
+logo: ""
+only_build_toc_files: true
+exclude_patterns: [".venv", "_build", "tests", "results", "README.md", "**.ipynb_checkpoints"]
+
+execute:
+  # `make book` executes every notebook at $DBC_LITE_BUDGET; `make test` executes them
+  # once with nbmake and builds from those outputs with execution off.
+  execute_notebooks: force
+  timeout: 1800
+  allow_errors: false
+  stderr_output: remove-warn
+
+parse:
+  myst_enable_extensions:
+    - dollarmath
+    - amsmath
+    - colon_fence
+    - deflist
+
+bibtex_bibfiles:
+  - book/references.bib
+
+html:
+  use_issues_button: false
+  use_repository_button: false
+  use_download_button: true
+
+latex:
+  latex_documents:
+    targetname: book.tex
+
+sphinx:
+  config:
+    bibtex_reference_style: author_year
+    suppress_warnings: ["mystnb.unknown_mime_type"]
+    html_show_copyright: false
