@@ -114,6 +114,8 @@ class Normalizer:
 
     def __init__(self, x: np.ndarray | torch.Tensor):
         x = torch.as_tensor(np.asarray(x), dtype=torch.float32)
+        if x.ndim != 2 or len(x) < 2:
+            raise ValueError(f"a Normalizer needs (N >= 2, dim) data, got shape {tuple(x.shape)}")
         self.mean = x.mean(0)
         self.std = x.std(0)
 

@@ -145,4 +145,5 @@ class DDPM(nn.Module):
         """Stop gradients into the model's parameters (DBC optimizes the policy only)."""
         for p in self.parameters():
             p.requires_grad_(False)
+            p.grad = None  # drop the last training step's gradients
         return self.eval()

@@ -147,9 +147,10 @@ def d4rl_to_pointmaze(
 class PointMazeBatch:
     """``n`` PointMaze episodes stepped together, for batched policy calls.
 
-    Each slot owns a gymnasium ``PointMazeEnv`` (used for its seeded reset, so that
-    episode ``k`` with seed ``s`` starts exactly as ``env.reset(seed=s)`` would) and
-    steps its MuJoCo model directly, skipping the wrappers' per-step overhead.
+    One gymnasium ``PointMazeEnv`` performs the seeded resets (so that an episode reset
+    with seed ``s`` starts exactly as ``env.reset(seed=s)`` would); each slot then owns
+    an ``MjData`` of the same MuJoCo model, stepped directly without the wrappers'
+    per-step overhead. (A gymnasium env per slot would cost about 12 MB each.)
 
     Args:
         task_id: a maze task id.
@@ -161,35 +162,40 @@ class PointMazeBatch:
         if n < 1:
             raise ValueError(f"PointMazeBatch needs n >= 1 slots, got {n}")
         self.task = get_task(task_id)
-        self.envs = [make_env(task_id, maze_map=maze_map).unwrapped for _ in range(n)]
+        self.env = make_env(task_id, maze_map=maze_map).unwrapped
+        self.model = self.env.point_env.model
+        self.data = [mujoco.MjData(self.model) for _ in range(n)]
         self.n = n
         self.goals = np.zeros((n, 2))
 
     def reset_slot(self, i: int, seed: int, options: dict | None = None) -> np.ndarray:
         """Reset slot ``i`` exactly as ``env.reset(seed=seed, options=options)``."""
-        obs, _ = self.envs[i].reset(seed=seed, options=options)
+        obs, _ = self.env.reset(seed=seed, options=options)
+        source, data = self.env.point_env.data, self.data[i]
+        # What MujocoEnv.reset does: reset the data, set the state, run mj_forward.
+        mujoco.mj_resetData(self.model, data)
+        data.qpos[:] = source.qpos
+        data.qvel[:] = source.qvel
+        mujoco.mj_forward(self.model, data)
         self.goals[i] = obs["desired_goal"]
-        return flatten_obs(obs)
+        return self.observe(i)
 
     def set_goal(self, i: int, goal: np.ndarray) -> np.ndarray:
         """Move slot ``i``'s goal (for goal regions that are not maze cells)."""
-        env = self.envs[i]
-        env.goal = np.asarray(goal, dtype=np.float64).copy()
-        env.update_target_site_pos()
-        self.goals[i] = env.goal
+        self.goals[i] = np.asarray(goal, dtype=np.float64)
         return self.observe(i)
 
     def set_position(self, i: int, xy: np.ndarray) -> np.ndarray:
         """Place slot ``i``'s point mass at ``xy`` at rest."""
-        data = self.envs[i].point_env.data
+        data = self.data[i]
         data.qpos[:2] = xy
         data.qvel[:] = 0.0
-        mujoco.mj_forward(self.envs[i].point_env.model, data)
+        mujoco.mj_forward(self.model, data)
         return self.observe(i)
 
     def observe(self, i: int) -> np.ndarray:
         """The flattened observation of slot ``i``."""
-        data = self.envs[i].point_env.data
+        data = self.data[i]
         return np.concatenate([data.qpos, data.qvel, self.goals[i]]).astype(np.float32)
 
     def step(self, slots: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -201,9 +207,9 @@ class PointMazeBatch:
         """
         actions = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
         obs = np.empty((len(slots), self.task.obs_dim), dtype=np.float32)
+        model = self.model
         for k, i in enumerate(slots):
-            point = self.envs[i].point_env
-            model, data = point.model, point.data
+            data = self.data[i]
             # PointEnv.step: clip the velocity, then step. (Its set_state also runs
             # mj_forward; mj_step recomputes everything that would change, and a test
             # checks that the trajectories are bit-identical without it.)
@@ -217,5 +223,102 @@ class PointMazeBatch:
         return obs, success
 
     def close(self) -> None:
-        for env in self.envs:
-            env.close()
+        self.env.close()
+
+
+# ------------------------------------------------ Section 5.4: open maze and spiral arena
+# Book chapters "Generalization" and "Manifold overfitting". The paper gives cells in
+# D4RL's frame, (x, y) = (row, column); they are the (row, col) indices of OPEN_MAZE, whose
+# centres in PointMaze's frame are maze_cell_to_xy(OPEN_MAZE, row, col).
+
+OPEN_MAZE_START_CELL: tuple[int, int] = (5, 3)
+OPEN_MAZE_TRAIN_GOAL_CELLS: tuple[tuple[int, int], ...] = ((1, 2), (1, 4))
+OPEN_MAZE_UNSEEN_GOAL_CELLS: tuple[tuple[int, int], ...] = ((1, 1), (1, 3), (1, 5))
+START_SPREAD = 0.25  # PointMaze's own reset noise: uniform ±0.25 around a cell centre
+
+# The spiral script of "Manifold overfitting" drifts across more than the 5 x 5 open
+# maze in two cycles, so it runs in a 9 x 9 free area where it never touches a wall.
+SPIRAL_MAZE: list[list[int]] = (
+    [[1] * 11] + [[1] + [0] * 9 + [1] for _ in range(9)] + [[1] * 11]
+)
+
+
+def sample_near_cell(maze_map: list[list[int]], cell: tuple[int, int], spread: float,
+                     rng: np.random.Generator) -> np.ndarray:
+    """A point drawn uniformly within ``±spread`` of the centre of ``cell`` (Section 5.4)."""
+    return maze_cell_to_xy(maze_map, *cell) + rng.uniform(-spread, spread, 2)
+
+
+def goal_region_reset(
+    goal_cell: tuple[int, int],
+    goal_spread: float,
+    start_cell: tuple[int, int] = OPEN_MAZE_START_CELL,
+    start_spread: float = START_SPREAD,
+    maze_map: list[list[int]] = OPEN_MAZE,
+):
+    """An evaluation ``reset_fn`` that starts near ``start_cell`` with a goal near ``goal_cell``.
+
+    Episode ``k`` draws its start and goal offsets from ``default_rng(episode_seed)``, so
+    every policy (and every goal region) evaluated with one seed sees the same starts
+    (Section 5.4, Fig. 4a; chapter "Generalization").
+    """
+
+    def reset(batch: "PointMazeBatch", i: int, seed: int, k: int) -> np.ndarray:
+        rng = np.random.default_rng(seed)
+        batch.reset_slot(i, seed)
+        batch.set_position(i, sample_near_cell(maze_map, start_cell, start_spread, rng))
+        return batch.set_goal(i, sample_near_cell(maze_map, goal_cell, goal_spread, rng))
+
+    return reset
+
+
+def goal_region_options(
+    goal_cells: tuple[tuple[int, int], ...],
+    goal_spread: float,
+    start_cell: tuple[int, int] = OPEN_MAZE_START_CELL,
+    maze_map: list[list[int]] = OPEN_MAZE,
+):
+    """``reset_options`` for :func:`dbc_lite.experts.collect`: start in ``start_cell``
+    (PointMaze adds ±0.25 noise), goal drawn near one of ``goal_cells`` chosen uniformly."""
+
+    def options(rng: np.random.Generator):
+        cell = goal_cells[rng.integers(len(goal_cells))]
+        goal = sample_near_cell(maze_map, cell, goal_spread, rng)
+        return {"reset_cell": np.array(start_cell), "goal_cell": np.array(cell)}, goal
+
+    return options
+
+
+def rollout_from_starts(act, starts: np.ndarray, n_steps: int,
+                        maze_map: list[list[int]] = SPIRAL_MAZE
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """Fixed-horizon rollouts from given start positions (at rest), all stepped together.
+
+    Used by the spiral of chapter "Manifold overfitting" (Section 5.4, Fig. 4c), which has
+    no goal: the state is ``[x, y, vx, vy]``.
+
+    Args:
+        act: ``(states (B, 4), t) -> actions (B, 2)``; ``t`` is the step index.
+        starts: ``(B, 2)`` start positions.
+        n_steps: steps per rollout.
+        maze_map: the arena.
+
+    Returns:
+        ``states`` of shape ``(B, n_steps + 1, 4)`` and ``actions`` of ``(B, n_steps, 2)``.
+    """
+    starts = np.asarray(starts, dtype=np.float64)
+    if starts.ndim != 2 or starts.shape[1] != 2:
+        raise ValueError(f"starts must have shape (B, 2), got {starts.shape}")
+    batch = PointMazeBatch("open_maze", len(starts), maze_map=maze_map)
+    slots = np.arange(len(starts))
+    for i in slots:
+        batch.reset_slot(i, seed=int(i))
+    obs = np.stack([batch.set_position(i, xy) for i, xy in zip(slots, starts)])
+    states, actions = [obs[:, :4]], []
+    for t in range(n_steps):
+        a = np.asarray(act(states[-1], t), dtype=np.float32)
+        obs, _ = batch.step(slots, a)
+        actions.append(a)
+        states.append(obs[:, :4])
+    batch.close()
+    return np.stack(states, axis=1), np.stack(actions, axis=1)

@@ -15,7 +15,15 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from dbc_lite.data import Demonstrations
-from dbc_lite.envs import flatten_obs, get_task, make_env, maze_cell_to_xy, maze_xy_to_cell
+from dbc_lite.envs import (
+    SUCCESS_DISTANCE,
+    flatten_obs,
+    get_task,
+    make_env,
+    maze_cell_to_xy,
+    maze_xy_to_cell,
+    rollout_from_starts,
+)
 
 
 def bfs_path(
@@ -24,9 +32,12 @@ def bfs_path(
     """Shortest 4-connected path of free cells from ``start`` to ``goal`` (both included).
 
     Raises:
-        ValueError: if either cell is a wall or no path exists.
+        ValueError: if either cell is outside the maze or a wall, or no path exists.
     """
     for name, (r, c) in (("start", start), ("goal", goal)):
+        if not (0 <= r < len(maze_map) and 0 <= c < len(maze_map[0])):
+            raise ValueError(f"{name} cell {(r, c)} is outside the {len(maze_map)}x"
+                             f"{len(maze_map[0])} maze")
         if maze_map[r][c] == 1:
             raise ValueError(f"{name} cell {(r, c)} is a wall")
     parent: dict[tuple[int, int], tuple[int, int] | None] = {start: None}
@@ -128,19 +139,9 @@ def collect(
         while len(ends) < n_episodes:
             if k > 10 * n_episodes:
                 raise RuntimeError(f"the expert succeeded in only {len(ends)} of {k} episodes")
-            obs, goal = _reset(env, seed * 100_003 + k, reset_options, rng)
+            ep_obs, ep_act, success = run_episode(
+                env, expert, seed * 100_003 + k, reset_options, rng, task.max_steps)
             k += 1
-            expert.reset(obs, rng)
-            ep_obs, ep_act, success = [], [], False
-            for _ in range(task.max_steps):
-                action = expert.act(obs)
-                ep_obs.append(obs)
-                ep_act.append(action)
-                o, _, terminated, truncated, info = env.step(action)
-                obs = _flat(o, goal)
-                success = bool(np.linalg.norm(obs[:2] - obs[4:6]) <= 0.45)
-                if success or truncated:
-                    break
             if success or not only_successes:
                 obs_list += ep_obs
                 act_list += ep_act
@@ -148,6 +149,38 @@ def collect(
                 bar.update()
     env.close()
     return Demonstrations(np.array(obs_list), np.array(act_list), np.array(ends))
+
+
+def run_episode(env, expert: MazeExpert, seed: int, reset_options, rng: np.random.Generator,
+                max_steps: int) -> tuple[list[np.ndarray], list[np.ndarray], bool]:
+    """One expert episode: its observations, actions, and whether it reached the goal."""
+    obs, goal = _reset(env, seed, reset_options, rng)
+    expert.reset(obs, rng)
+    ep_obs, ep_act = [], []
+    for _ in range(max_steps):
+        action = expert.act(obs)
+        ep_obs.append(obs)
+        ep_act.append(action)
+        o, _, _, truncated, _ = env.step(action)
+        obs = _flat(o, goal)
+        if np.linalg.norm(obs[:2] - obs[4:6]) <= SUCCESS_DISTANCE:
+            return ep_obs, ep_act, True
+        if truncated:
+            break
+    return ep_obs, ep_act, False
+
+
+def expert_success_rate(task_id: str, n_episodes: int, seed: int = 0,
+                        expert: MazeExpert | None = None, reset_options=None) -> float:
+    """Percentage of ``n_episodes`` in which the scripted expert reaches its goal."""
+    task = get_task(task_id)
+    expert = expert or MazeExpert(task.maze_map)
+    env = make_env(task_id)
+    rng = np.random.default_rng(seed)
+    wins = sum(run_episode(env, expert, seed * 100_003 + k, reset_options, rng,
+                           task.max_steps)[2] for k in range(n_episodes))
+    env.close()
+    return 100.0 * wins / n_episodes
 
 
 def _reset(env, seed: int, reset_options, rng: np.random.Generator):
@@ -168,3 +201,62 @@ def _flat(o: dict, goal) -> np.ndarray:
     if goal is not None:
         obs[4:6] = goal
     return obs
+
+
+# ------------------------------------------------------------- Section 5.4 experts
+
+
+class OpenMazeExpert(MazeExpert):
+    """The MAZE expert's PD law aimed straight at the goal (Section 5.4, chapter
+    "Generalization").
+
+    In the open maze nothing stands between the start and the goal, so the planner is not
+    needed: ``a = clip(kp (goal - pos) - kd vel, -1, 1)``. (The grid planner would route
+    every demonstration through cell (1, 3), one of the *unseen* goal regions.) The paper
+    used a PPO expert here. The controller has no internal state, so :meth:`act` also
+    takes a batch of observations.
+    """
+
+    def reset(self, obs: np.ndarray, rng: np.random.Generator) -> None:
+        """Nothing to plan: the only waypoint is the goal in the observation."""
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Actions for one observation ``(6,)`` or a batch ``(B, 6)``."""
+        pos, vel, goal = obs[..., :2], obs[..., 2:4], obs[..., 4:6]
+        return np.clip(self.kp * (goal - pos) - self.kd * vel, -1.0, 1.0).astype(np.float32)
+
+
+# The scripted policy of "Manifold overfitting" (Section 5.4, Fig. 4b-c): four actions,
+# each held for 40 consecutive steps, the cycle repeated.
+SPIRAL_ACTIONS = np.array([[0.5, 0.0], [0.0, 0.5], [-0.7, 0.0], [0.0, -0.7]], dtype=np.float32)
+SPIRAL_PHASE_STEPS = 40
+
+
+def spiral_actions(t: int | np.ndarray) -> np.ndarray:
+    """The spiral script's action at step ``t`` (or steps ``t``): ``SPIRAL_ACTIONS[(t // 40) % 4]``."""
+    return SPIRAL_ACTIONS[(np.asarray(t) // SPIRAL_PHASE_STEPS) % len(SPIRAL_ACTIONS)]
+
+
+def spiral_expert_act(states: np.ndarray, t: int) -> np.ndarray:
+    """The script as a batched controller for :func:`dbc_lite.envs.rollout_from_starts`:
+    the same action for every state, chosen by the step ``t`` alone."""
+    return np.tile(spiral_actions(t), (len(states), 1))
+
+
+def collect_spiral(starts: np.ndarray, n_steps: int, script=spiral_expert_act
+                   ) -> Demonstrations:
+    """Run the spiral script from each start position (at rest) for ``n_steps`` steps.
+
+    The observation is the point mass's state ``[x, y, vx, vy]`` (there is no goal); the
+    arena is :data:`dbc_lite.envs.SPIRAL_MAZE`. One episode per start.
+
+    Args:
+        starts: ``(B, 2)`` start positions.
+        n_steps: steps per episode.
+        script: ``(states (B, 4), t) -> actions (B, 2)``; the spiral by default (the
+            chapter's exercises swap in other scripts).
+    """
+    states, actions = rollout_from_starts(script, starts, n_steps)
+    obs = states[:, :-1].reshape(-1, 4)  # the state each action was taken in
+    ends = n_steps * np.arange(1, len(starts) + 1)
+    return Demonstrations(obs, actions.reshape(-1, 2), ends)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from typing import Protocol
 
+import numpy as np
 import torch
 
 from dbc_lite.diffusion import DDPM, antithetic_steps
@@ -105,3 +106,39 @@ class DiffusionGuide:
                 self.ddpm.diffusion_loss(x, reduction="none", generator=generator)
                 for _ in range(n_draws)
             ]).mean(0)
+
+
+def score_action_grid(
+    guide: DiffusionGuide,
+    obs_normalizer,
+    action_normalizer,
+    obs: np.ndarray,
+    low: float = -1.0,
+    high: float = 1.0,
+    resolution: int = 41,
+    n_draws: int = 16,
+    seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``L_diff(s, a)`` over a grid of 2-D actions for one raw observation ``obs``.
+
+    Used by the chapter "A diffusion model of expert state-action pairs" to show that
+    the loss is lowest near the expert's action. The same noise draws are used at every
+    grid point, so differences between points come from the action alone.
+
+    Returns:
+        ``(grid_x, grid_y, values)`` with actions in raw units.
+    """
+    axis = np.linspace(low, high, resolution, dtype=np.float32)
+    gx, gy = np.meshgrid(axis, axis)
+    actions = torch.as_tensor(np.stack([gx.ravel(), gy.ravel()], 1))
+    states = obs_normalizer.normalize(torch.as_tensor(obs, dtype=torch.float32)).expand(
+        len(actions), -1)
+    x = torch.cat([states, action_normalizer.normalize(actions)], 1)
+    g = torch.Generator().manual_seed(seed)
+    total = torch.zeros(len(x))
+    with torch.no_grad():
+        for _ in range(n_draws):
+            n = torch.randint(0, guide.ddpm.n_steps, (1,), generator=g).expand(len(x))
+            eps = torch.randn((1, x.shape[1]), generator=g).expand(len(x), -1)
+            total += guide.ddpm.diffusion_loss(x, n, eps, reduction="none")
+    return gx, gy, (total / n_draws).reshape(gx.shape).numpy()

@@ -44,3 +44,17 @@ def maze_paper_value(method: str) -> float | None:
     """The paper's MAZE success rate (%) for ``BC`` or ``DBC`` (Table 1)."""
     entry = TABLE1.get((method, "maze"))
     return entry[0] if entry else None
+
+# Section 5.4 (Fig. 4): the paper states these claims with figures, not numbers.
+SECTION54_CLAIMS = {
+    "generalization": {
+        "bc_unseen": "π_BC fails to reach the unseen goals around (1, 1), (1, 3), (1, 5)",
+        "dm_unseen": "π_DM (L_DM only) extrapolates to the unseen goals to some extent",
+    },
+    "spiral": {
+        "bc_follows": "π_BC follows the expert's spiral trajectories closely",
+        "dm_deviates": "π_DM (L_DM only) deviates from the expert's trajectories",
+        "dm_samples": "the diffusion model's action samples do not concentrate on the "
+                      "four expert action points",
+    },
+}

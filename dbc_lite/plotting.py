@@ -81,3 +81,129 @@ def plot_loss_landscape(grid_x, grid_y, values, expert_action=None, ax=None, tit
     if title:
         ax.set_title(title, fontsize=10)
     return ax
+
+
+# ------------------------------------------------------------------ Section 5.4 figures
+
+
+def draw_cell_regions(maze_map, cells, spread: float, ax=None, color="C2", label=None,
+                      hatch=None):
+    """Squares of half-width ``spread`` around the centres of ``cells`` ((row, col) of the
+    maze map): the goal regions of chapter "Generalization" (Fig. 4a)."""
+    from dbc_lite.envs import maze_cell_to_xy
+
+    ax = _axes(ax)
+    for k, cell in enumerate(cells):
+        x, y = maze_cell_to_xy(maze_map, *cell)
+        ax.add_patch(Rectangle((x - spread, y - spread), 2 * spread, 2 * spread, fc=color,
+                               ec=color, alpha=0.3, hatch=hatch,
+                               label=label if k == 0 else None))
+        ax.annotate(f"{tuple(cell)}", (x, y), ha="center", va="center", fontsize=7)
+    return ax
+
+
+def plot_generalization(maze_map, start_cell, train_cells, unseen_cells, spread: float,
+                        demonstrations, policy_runs: dict, max_count: int = 10):
+    """Fig. 4a: the demonstrations with the training goal regions, then, per policy, its
+    trajectories toward the unseen goal regions (green: reached, red: failed).
+
+    Args:
+        maze_map: the open maze.
+        start_cell: the start cell (its ±0.25 region is drawn).
+        train_cells, unseen_cells: goal cells, (row, col).
+        spread: half-width of the goal regions.
+        demonstrations: expert trajectories (arrays with x, y in the first columns).
+        policy_runs: method name -> ``(trajectories, success flags)``.
+        max_count: trajectories drawn per policy panel and outcome.
+
+    Returns:
+        The figure.
+    """
+    from dbc_lite.envs import START_SPREAD
+
+    n = 1 + len(policy_runs)
+    fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 3.9), squeeze=False)
+    axes = axes[0]
+    plot_trajectories(maze_map, demonstrations, ax=axes[0], color="C0", alpha=0.3,
+                      goals=False, label="expert")
+    axes[0].set_title(f"{len(demonstrations)} demonstrations", fontsize=10)
+    for ax, (method, (trajectories, success)) in zip(axes[1:], policy_runs.items()):
+        ok = [t for t, s in zip(trajectories, success) if s]
+        bad = [t for t, s in zip(trajectories, success) if not s]
+        plot_trajectories(maze_map, ok, ax=ax, color="C2", alpha=0.6, goals=False,
+                          label="reached", max_count=max_count)
+        plot_trajectories(maze_map, bad, ax=ax, color="C3", alpha=0.6, goals=False,
+                          label="failed", max_count=max_count)
+        rate = 100 * np.mean(success) if len(success) else float("nan")
+        ax.set_title(f"{method}: unseen goals, {rate:.0f}% reached", fontsize=10)
+    for ax in axes:
+        draw_cell_regions(maze_map, train_cells, spread, ax=ax, color="C2",
+                          label="training goals")
+        draw_cell_regions(maze_map, unseen_cells, spread, ax=ax, color="C1",
+                          label="unseen goals", hatch="//")
+        draw_cell_regions(maze_map, [start_cell], START_SPREAD, ax=ax, color="C0",
+                          label="start")
+    axes[0].legend(loc="lower left", fontsize=7)
+    axes[-1].legend(loc="lower left", fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def plot_action_samples(samples: np.ndarray, points: np.ndarray, near: float = 0.1,
+                        expert_actions: dict | None = None, ax=None, title=None):
+    """Fig. 4b: actions sampled from the diffusion model of (s, a) against the expert's
+    action points, each with a circle of radius ``near``.
+
+    Args:
+        samples: ``(N, 2)`` sampled actions in raw units.
+        points: ``(K, 2)`` the expert's action points.
+        expert_actions: optional label -> ``(M, 2)`` further actions to overlay (e.g. a
+            policy's actions on the expert's states).
+    """
+    ax = _axes(ax, figsize=(4.5, 4.5))
+    ax.scatter(samples[:, 0], samples[:, 1], s=4, alpha=0.25, color="C0",
+               label=f"diffusion-model samples ({len(samples)})")
+    for k, (label, acts) in enumerate((expert_actions or {}).items()):
+        ax.scatter(acts[:, 0], acts[:, 1], s=4, alpha=0.25, color=f"C{k + 1}", label=label)
+    for k, p in enumerate(points):
+        ax.add_patch(plt.Circle(p, near, fill=False, color="C3", lw=1))
+    ax.plot(points[:, 0], points[:, 1], "r*", ms=12, mec="k", label="expert actions")
+    ax.set_xlabel("action x (force)")
+    ax.set_ylabel("action y (force)")
+    ax.set_aspect("equal")
+    ax.legend(loc="upper right", fontsize=7, markerscale=2)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return ax
+
+
+def plot_spiral_trajectories(expert_states: np.ndarray, policy_states: dict,
+                             max_count: int = 4):
+    """Fig. 4c: the spiral script's trajectories (black) against each policy's from the
+    same start states, one panel per policy.
+
+    Args:
+        expert_states: ``(B, T, >=2)`` expert states (x, y first).
+        policy_states: method name -> ``(B, T, >=2)`` states from the same starts.
+        max_count: trajectories per panel.
+
+    Returns:
+        The figure.
+    """
+    n = len(policy_states)
+    fig, axes = plt.subplots(1, n, figsize=(3.8 * n, 3.9), squeeze=False, sharex=True,
+                             sharey=True)
+    for ax, (method, states) in zip(axes[0], policy_states.items()):
+        for k in range(min(max_count, len(states))):
+            ax.plot(expert_states[k, :, 0], expert_states[k, :, 1], color="k", lw=1.2,
+                    label="expert (script)" if k == 0 else None)
+            ax.plot(states[k, :, 0], states[k, :, 1], color=f"C{k}", lw=1, ls="--",
+                    label=method if k == 0 else None)
+            ax.plot(*expert_states[k, 0, :2], "o", color=f"C{k}", ms=4)
+        ax.set_title(method, fontsize=10)
+        ax.set_xlabel("x")
+        ax.set_aspect("equal")
+        ax.legend(loc="lower right", fontsize=7)
+    axes[0][0].set_ylabel("y")
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,23 @@
+# Conda environment for dbc-lite (the same packages as pyproject.toml; tests/test_packaging.py
+# keeps them in sync). torch is pinned to the CPU wheel used on our machines.
+name: dbc-lite
+channels:
+  - conda-forge
+dependencies:
+  - python>=3.10,<3.13
+  - pip
+  - pip:
+      - torch==2.13.0
+      - numpy>=1.24
+      - gymnasium>=1.0,<1.5
+      - gymnasium-robotics>=1.4,<1.5
+      - mujoco>=3.3,<3.12
+      - pandas>=2.0
+      - matplotlib>=3.7
+      - tqdm>=4.60
+      - jupyter-book>=1.0,<2
+      - ipykernel>=6
+      - pytest>=8
+      - nbmake>=1.5
+      - pyyaml>=6
+      - -e .

@@ -1,0 +1,38 @@
+"""Copy the book's sources into a build folder, with notebook execution turned off.
+
+``make test`` executes the staged notebooks once with nbmake (``--overwrite`` keeps their
+outputs in the copy, never in notebooks/), then ``test_book.py`` builds the staged book
+from those outputs. Usage: ``python tests/stage_book.py _build/test``.
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+SOURCES = ["_config.yml", "_toc.yml", "book", "notebooks"]
+
+
+def stage(dest: Path) -> Path:
+    dest = Path(dest)
+    if dest.exists():
+        shutil.rmtree(dest)
+    dest.mkdir(parents=True)
+    for name in SOURCES:
+        src = ROOT / name
+        if src.is_dir():
+            shutil.copytree(src, dest / name, ignore=shutil.ignore_patterns(".ipynb_checkpoints"))
+        else:
+            shutil.copy2(src, dest / name)
+    config = dest / "_config.yml"
+    text = config.read_text()
+    if "execute_notebooks: force" not in text:
+        raise RuntimeError("_config.yml no longer says 'execute_notebooks: force'")
+    config.write_text(text.replace("execute_notebooks: force", "execute_notebooks: \"off\""))
+    return dest
+
+
+if __name__ == "__main__":
+    print(f"staged the book in {stage(Path(sys.argv[1] if len(sys.argv) > 1 else '_build/test'))}")
