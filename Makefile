@@ -10,9 +10,11 @@ BUDGET ?= smoke
 # Tests and CI read the authors' datasets from a local copy when there is one;
 # elsewhere the library downloads them (and checks their sha256).
 export DBC_LITE_DATA_DIR ?= $(abspath $(wildcard ../shared/datasets/official-dbc))
+# A local MathJax (npm package), so that the book renders math without internet.
+export DBC_LITE_MATHJAX ?= $(abspath _build/vendor/node_modules/mathjax/es5)
 export MPLBACKEND := Agg
 
-.PHONY: book test venv clean student
+.PHONY: book test venv mathjax browser-deps student clean
 
 venv: $(STAMP)
 
@@ -25,17 +27,38 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install -q -e ".[book,test]"
 	touch $(STAMP)
 
-book: $(STAMP)
+mathjax:
+	@[ -f $(DBC_LITE_MATHJAX)/tex-mml-chtml.js ] || { command -v npm >/dev/null && \
+	  npm install --prefix _build/vendor mathjax@3 --no-audit --no-fund --silent; } || \
+	  echo "(no npm: the book will load MathJax from its CDN)"
+
+# Headless Chromium for the browser check of the rendered book (Debian packages).
+browser-deps: mathjax
+	@if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+	      chromium chromium-driver >/dev/null; \
+	  else echo "(chromium/chromedriver missing: the browser check will be skipped)"; fi; \
+	fi
+
+book: $(STAMP) mathjax
 	DBC_LITE_BUDGET=$(BUDGET) $(BIN)/jupyter-book build . --warningiserror --keep-going
 	@echo "The book is in _build/html/index.html (notebooks executed at budget $(BUDGET))."
 
+# The student edition: the notebooks without their solution cells.
+student: $(STAMP)
+	$(BIN)/python -m dbc_lite student-edition notebooks _build/student
+
 # The notebooks run once, under nbmake at the smoke budget, in a staged copy of the book
-# (_build/test) that keeps their outputs; tests/test_book.py then builds that copy with
-# execution off and warnings as errors.
-test: $(STAMP)
+# (_build/test) that keeps their outputs, and so does the student edition; then
+# tests/test_book.py builds the staged book with execution off and warnings as errors,
+# and tests/test_browser.py opens every page of it in headless Chromium.
+test: $(STAMP) browser-deps
 	$(BIN)/python tests/stage_book.py _build/test
+	$(BIN)/python -m dbc_lite student-edition notebooks _build/test/student
 	DBC_LITE_BUDGET=smoke $(BIN)/python -m pytest -p no:cacheprovider \
-		--nbmake --nbmake-timeout=900 --overwrite _build/test/notebooks tests
+		--nbmake --nbmake-timeout=900 --overwrite \
+		_build/test/notebooks _build/test/student tests
 
 clean:
 	rm -rf _build

@@ -34,6 +34,8 @@ latex:
     targetname: book.tex
 
 sphinx:
+  local_extensions:
+    local_mathjax: book/_ext
   config:
     bibtex_reference_style: author_year
     suppress_warnings: ["mystnb.unknown_mime_type"]

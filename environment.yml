@@ -20,4 +20,5 @@ dependencies:
       - pytest>=8
       - nbmake>=1.5
       - pyyaml>=6
+      - selenium>=4.15
       - -e .

@@ -20,7 +20,7 @@ def test_get_task_known_and_unknown():
     task = get_task("maze")
     assert (task.obs_dim, task.action_dim, task.max_steps) == (6, 2, 600)
     assert task.gym_id == "PointMaze_Medium-v3"
-    with pytest.raises(ValueError, match=r"unknown task 'nope'; known tasks: \['maze', 'open_maze'\]"):
+    with pytest.raises(ValueError, match=r"unknown task 'nope'; known tasks: \['fetch_pick', .*'maze', 'open_maze'"):
         get_task("nope")
 
 

@@ -1,0 +1,154 @@
+"""The rendered book, checked in headless Chromium.
+
+For every page of the table of contents: it loads; every image loads (natural width > 0);
+internal links point to files that exist (and to anchors that exist in them); math is
+typeset by MathJax; and every hidden solution opens on click. A screenshot of each page
+is saved under ``_build/screenshots/``.
+
+Needs Debian's ``chromium`` and ``chromium-driver`` (``make browser-deps`` installs them)
+and a built book: under ``make test`` the staged, executed book of ``test_book.py``;
+run alone, this module builds the staged book itself.
+"""
+
+import functools
+import http.server
+import re
+import shutil
+import subprocess
+import sys
+import threading
+from pathlib import Path
+from urllib.parse import unquote, urlparse
+
+import pytest
+import yaml
+
+sys.path.insert(0, str(Path(__file__).parent))
+from stage_book import ROOT, stage  # noqa: E402
+
+webdriver = pytest.importorskip("selenium.webdriver")
+from selenium.webdriver.chrome.service import Service  # noqa: E402
+from selenium.webdriver.common.by import By  # noqa: E402
+from selenium.webdriver.support.ui import WebDriverWait  # noqa: E402
+
+STAGE = ROOT / "_build" / "test"
+HTML = STAGE / "_build" / "html"
+SCREENSHOTS = ROOT / "_build" / "screenshots"
+CHROMIUM = shutil.which("chromium")
+CHROMEDRIVER = shutil.which("chromedriver")
+
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(not (CHROMIUM and CHROMEDRIVER),
+                       reason="chromium and chromedriver are not installed "
+                              "(make browser-deps installs them)"),
+]
+
+
+def toc_pages() -> list[str]:
+    toc = yaml.safe_load((ROOT / "_toc.yml").read_text())
+    pages = [toc["root"]]
+    for part in toc.get("parts", []):
+        pages += [chapter["file"] for chapter in part["chapters"]]
+    return pages
+
+
+@pytest.fixture(scope="module")
+def site():
+    if not (HTML / "index.html").exists():
+        stage(STAGE)
+        jb = Path(sys.executable).parent / "jupyter-book"
+        subprocess.run([str(jb), "build", str(STAGE)], check=True, capture_output=True)
+    handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(HTML))
+    handler.log_message = lambda *args: None
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    yield f"http://127.0.0.1:{server.server_address[1]}"
+    server.shutdown()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for flag in ["--headless", "--no-sandbox", "--disable-gpu",
+                 "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync", "--no-first-run", "--window-size=1280,1600"]:
+        options.add_argument(flag)
+    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
+    driver.set_page_load_timeout(60)
+    yield driver
+    driver.quit()
+
+
+def _internal_target(page: Path, href: str) -> tuple[Path, str] | None:
+    url = urlparse(href)
+    if url.scheme in ("http", "https") and url.hostname not in ("127.0.0.1", "localhost"):
+        return None
+    if url.scheme in ("mailto", "javascript", "data"):
+        return None
+    if url.scheme in ("http", "https"):
+        target = HTML / unquote(url.path).lstrip("/")
+    else:
+        target = (page.parent / unquote(url.path)).resolve() if url.path else page
+    if target.is_dir():
+        target = target / "index.html"
+    return target, url.fragment
+
+
+@pytest.mark.parametrize("page", toc_pages())
+def test_page_in_browser(page, site, browser):
+    html_file = HTML / f"{page}.html"
+    assert html_file.exists(), f"{page}.html was not built"
+    browser.get(f"{site}/{page}.html")
+    wait = WebDriverWait(browser, 30)
+    wait.until(lambda d: d.execute_script("return document.readyState") == "complete")
+    assert "404" not in browser.title and browser.title.strip()
+
+    # Every image loads.
+    wait.until(lambda d: d.execute_script(
+        "return Array.from(document.images).every(i => i.complete)"))
+    broken = browser.execute_script(
+        "return Array.from(document.images).filter(i => i.naturalWidth === 0).map(i => i.src)")
+    assert not broken, f"images that did not load on {page}: {broken}"
+
+    # Internal links lead to existing pages and anchors.
+    hrefs = browser.execute_script(
+        "return Array.from(document.querySelectorAll('a[href]')).map(a => a.getAttribute('href'))")
+    missing = []
+    for href in hrefs:
+        target = _internal_target(html_file, href)
+        if target is None:
+            continue
+        path, fragment = target
+        if not path.exists():
+            missing.append(href)
+        elif fragment and path.suffix == ".html" and not re.search(
+                rf'id="{re.escape(fragment)}"', path.read_text(errors="replace")):
+            missing.append(href)
+    assert not missing, f"broken internal links on {page}: {sorted(set(missing))[:10]}"
+
+    # Math is typeset wherever the page has any.
+    if browser.find_elements(By.CSS_SELECTOR, ".math"):
+        assert browser.execute_script("return typeof window.MathJax === 'object'"), \
+            f"MathJax did not load on {page}"
+        wait.until(lambda d: d.execute_script(
+            "return document.querySelectorAll('mjx-container').length > 0"))
+        raw = browser.execute_script(
+            "return Array.from(document.querySelectorAll('.math'))"
+            ".filter(m => !m.querySelector('mjx-container')).length")
+        assert raw == 0, f"{raw} math elements on {page} were not typeset"
+
+    # Hidden solutions (dropdowns and hidden code cells) open on click.
+    hidden = browser.find_elements(By.CSS_SELECTOR, "details.sd-dropdown, details.hide")
+    for details in hidden:
+        assert details.get_attribute("open") is None, "a solution is visible before a click"
+        summary = details.find_element(By.TAG_NAME, "summary")
+        browser.execute_script("arguments[0].scrollIntoView({block: 'center'});", summary)
+        summary.click()
+        WebDriverWait(browser, 5).until(lambda d: details.get_attribute("open") is not None)
+    if page.startswith("notebooks/"):
+        assert hidden, f"{page} has no hidden solution to reveal"
+
+    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+    browser.save_screenshot(str(SCREENSHOTS / (page.replace("/", "_") + ".png")))
