@@ -9,6 +9,18 @@ parts:
       - file: notebooks/01_bc_maze
       - file: notebooks/02_diffusion_model
       - file: notebooks/03_dbc
+  - caption: Why model the joint?
+    chapters:
+      - file: notebooks/04_generalization
+      - file: notebooks/05_manifold_overfitting
+  - caption: Design choices
+    chapters:
+      - file: notebooks/06_generative_models
+      - file: notebooks/07_ablations
+  - caption: The benchmark
+    chapters:
+      - file: notebooks/08_benchmark
   - caption: Back matter
     chapters:
+      - file: book/instructors
       - file: book/references

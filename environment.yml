@@ -19,6 +19,7 @@ dependencies:
       - ipykernel>=6
       - pytest>=8
       - nbmake>=1.5
+      - pytest-xdist>=3.5
       - pyyaml>=6
       - selenium>=4.15
       - -e .

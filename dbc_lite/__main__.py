@@ -20,8 +20,17 @@ def main(argv: list[str] | None = None) -> int:
                      help="default: $DBC_LITE_BUDGET or 'book'")
     rep.add_argument("--results-dir", default=None)
     rep.add_argument("--quiet", action="store_true", help="no progress bars")
+    rep.add_argument("--task", action="append", default=None,
+                     help="benchmark only: restrict to this task (repeatable)")
+    rep.add_argument("--method", action="append", default=None,
+                     help="benchmark only: restrict to this method, e.g. bc, ibc, dp, dbc "
+                          "(repeatable)")
+    student = sub.add_parser("student-edition",
+                             help="copy the notebooks without their solution cells")
+    student.add_argument("source", nargs="?", default="notebooks")
+    student.add_argument("dest", nargs="?", default="_build/student")
     bench = sub.add_parser("benchmark", help="print speed figures")
-    bench.add_argument("what", choices=["evaluation"])
+    bench.add_argument("what", choices=["evaluation", "batched-training"])
     bench.add_argument("--episodes", type=int, default=200)
     args = parser.parse_args(argv)
 
@@ -32,9 +41,34 @@ def main(argv: list[str] | None = None) -> int:
             experiments.get_experiment(args.experiment)
         except ValueError as e:
             parser.error(str(e))
-        csv_path, json_path = experiments.reproduce(
-            args.experiment, args.budget, args.results_dir, progress=not args.quiet)
+        if args.experiment == "benchmark":  # runnable per (task, method): dbc_lite.table1
+            from dbc_lite import table1
+
+            try:
+                table1.resolve_selection(args.task, args.method)
+            except ValueError as e:
+                parser.error(str(e))
+            csv_path, json_path = table1.reproduce_benchmark(
+                args.budget, args.task, args.method, args.results_dir,
+                progress=not args.quiet)
+        elif args.task or args.method:
+            parser.error("--task and --method apply to the 'benchmark' experiment only")
+        else:
+            csv_path, json_path = experiments.reproduce(
+                args.experiment, args.budget, args.results_dir, progress=not args.quiet)
         print(f"wrote {csv_path} and {json_path}")
+    elif args.command == "student-edition":
+        from dbc_lite.student import write_student_edition
+
+        try:
+            written = write_student_edition(args.source, args.dest)
+        except (FileNotFoundError, ValueError) as e:
+            parser.error(str(e))
+        print(f"wrote {len(written)} student notebooks to {args.dest}")
+    elif args.command == "benchmark" and args.what == "batched-training":
+        from dbc_lite.benchmarks import batched_training_benchmark
+
+        batched_training_benchmark()
     elif args.command == "benchmark":
         from dbc_lite.benchmarks import evaluation_benchmark
 

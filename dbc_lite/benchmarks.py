@@ -4,6 +4,10 @@
 measures on the same episodes: batched evaluation (one policy call per step for all
 episodes), the bare physics rate of those episodes with no policy (the loop's limit),
 and the plain one-env-at-a-time gymnasium loop for comparison.
+
+``python -m dbc_lite benchmark batched-training`` times the stacked training of many
+policies (:func:`dbc_lite.policy.train_policies_batched`, chapters "Which generative
+model?" and "Ablations") against training them one by one, in the same run.
 """
 
 from __future__ import annotations
@@ -65,4 +69,46 @@ def evaluation_benchmark(n_episodes: int = 200, train_steps: int = 2000) -> dict
           f"({n_seq} episodes; batched is "
           f"{figures['batched_episodes_per_second'] / figures['sequential_episodes_per_second']:.1f}x)")
     print("  the paper: DBC 30.79 episodes/s on one RTX 3080 Ti")
+    return figures
+
+
+def batched_training_benchmark(steps: int = 300, n_lambdas: int = 5, n_seeds: int = 3,
+                               dm_steps: int = 200) -> dict:
+    """Print and return the speed-up of stacked policy training over one-by-one training
+    (chapters "Which generative model?" and "Ablations").
+
+    Two grids of the MAZE policy (256 × 3, batch 128), each trained both ways for
+    ``steps`` steps on the same machine in this one run: the λ grid of one seed on one
+    frozen DDPM (``n_lambdas`` DBC policies), and BC over ``n_seeds`` seeds. The DDPM is
+    fit for only ``dm_steps`` steps: its quality does not change the cost of a step.
+    """
+    from dbc_lite.data import normalized_pairs
+    from dbc_lite.guides import DiffusionGuide
+    from dbc_lite.policy import Member, train_policies_batched
+
+    demos = collect("maze", 50, progress=False)
+    states, actions, _, _ = normalized_pairs(demos)
+    guide = DiffusionGuide(states.shape[1], actions.shape[1])
+    guide.fit(states, actions, dm_steps, 1e-3, seed=1, progress=False)
+    grids = {
+        f"DBC, {n_lambdas} λ values, one seed": (
+            [Member(1, float(lam)) for lam in (1, 2, 5, 10, 20, 40, 80)[:n_lambdas]], guide),
+        f"BC, {n_seeds} seeds": ([Member(s) for s in range(1, n_seeds + 1)], None),
+    }
+    figures = {"threads": torch.get_num_threads(), "steps": steps}
+    print(f"Policy training, MAZE policy 256x3, batch 128, {steps} steps per policy, "
+          f"torch threads {figures['threads']}")
+    for label, (members, g) in grids.items():
+        start = time.perf_counter()
+        for m in members:
+            train_policy(demos, steps, 1e-3, guide=g if m.lam > 0 else None, lam=m.lam,
+                         bc=m.bc, seed=m.seed, progress=False)
+        one_by_one = time.perf_counter() - start
+        start = time.perf_counter()
+        train_policies_batched(demos, steps, 1e-3, members, g, progress=False)
+        batched = time.perf_counter() - start
+        figures[label] = {"one_by_one_seconds": one_by_one, "batched_seconds": batched,
+                          "speedup": one_by_one / batched}
+        print(f"  {label:<28} one by one {one_by_one:6.1f} s   batched {batched:6.1f} s   "
+              f"speed-up {one_by_one / batched:4.1f}x")
     return figures

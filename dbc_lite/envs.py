@@ -91,6 +91,8 @@ def make_env(task_id: str, maze_map: list[list[int]] | None = None, **kwargs) ->
         **kwargs: passed to ``gym.make``.
     """
     task = get_task(task_id)
+    if task.maze_map is None:  # the Table 1 tasks (end of this module)
+        return make_benchmark_env(task, **kwargs)
     kwargs.setdefault("continuing_task", False)
     kwargs.setdefault("max_episode_steps", task.max_steps)
     env = gym.make(task.gym_id, maze_map=maze_map or task.maze_map, **kwargs)
@@ -322,3 +324,39 @@ def rollout_from_starts(act, starts: np.ndarray, n_steps: int,
         states.append(obs[:, :4])
     batch.close()
     return np.stack(states, axis=1), np.stack(actions, axis=1)
+
+
+# ------------------------------------------------------------- Table 1: the benchmark
+# Book chapter "The benchmark". FETCHPUSH and FETCHPICK (gymnasium-robotics, -v4 ids:
+# REFERENCE §4) see ``[observation (25), desired_goal (3)]`` and score success at the
+# episode's end; WALKER is Walker2d-v4, the model of the authors' walker.pt, scored by
+# its return; HANDROTATE is defined, but it has no expert here (the authors trained SAC
+# for 10M steps).
+
+import warnings  # noqa: E402  (kept with the code that uses it)
+
+TASKS.update({
+    "fetch_push": Task("fetch_push", "FetchPush-v4", 25 + 3, 4, 50, "success_rate"),
+    "fetch_pick": Task("fetch_pick", "FetchPickAndPlace-v4", 25 + 3, 4, 50, "success_rate"),
+    "hand_rotate": Task("hand_rotate", "HandManipulateBlockRotateZ-v1", 61 + 7, 20, 100,
+                        "success_rate"),
+    "walker": Task("walker", "Walker2d-v4", 17, 6, 1000, "return"),
+})
+BENCHMARK_TASKS: tuple[str, ...] = ("maze", "fetch_pick", "fetch_push", "hand_rotate", "walker")
+
+
+def make_benchmark_env(task: Task, **kwargs) -> gym.Env:
+    """``gym.make`` of a Table 1 task that is not a maze, limited to its episode length."""
+    kwargs.setdefault("max_episode_steps", task.max_steps)
+    with warnings.catch_warnings():
+        # Walker2d-v4 is "out of date" (v5 changed the foot friction): we mean v4.
+        warnings.simplefilter("ignore", DeprecationWarning)
+        return gym.make(task.gym_id, **kwargs)
+
+
+def observe(obs: dict | np.ndarray) -> np.ndarray:
+    """The policy's view of any task's observation: a goal task's dict is flattened to
+    ``[observation, desired_goal]``, a plain array is cast to float32."""
+    if isinstance(obs, dict):
+        return flatten_obs(obs)
+    return np.asarray(obs, dtype=np.float32)

@@ -159,3 +159,110 @@ def bare_physics_rate(task_id: str, result: EvalResult, seed: int = 0,
     seconds = time.perf_counter() - start
     batch.close()
     return total_steps / seconds
+
+
+# ------------------------------------------------- Table 1: any gymnasium task, batched
+# Book chapter "The benchmark". FETCHPICK, FETCHPUSH and WALKER have no batched physics
+# of their own: a list of gymnasium environments is stepped in turn, with one batched
+# policy call per step for all of them.
+
+
+@dataclass
+class TaskEvalResult:
+    """Per-episode outcomes of :func:`evaluate_task`.
+
+    Attributes:
+        metric: the task's metric, ``"success_rate"`` or ``"return"``.
+        success: success at each episode's last step (``False`` for tasks without one).
+        returns: each episode's undiscounted return.
+        lengths: steps taken in each episode.
+        seconds: wall time of the whole evaluation, policy calls included.
+    """
+
+    metric: str
+    success: np.ndarray
+    returns: np.ndarray
+    lengths: np.ndarray
+    seconds: float
+
+    @property
+    def success_rate(self) -> float:
+        """Percentage of episodes that ended at the goal."""
+        return 100.0 * float(self.success.mean())
+
+    @property
+    def mean_return(self) -> float:
+        return float(self.returns.mean())
+
+    @property
+    def value(self) -> float:
+        """The number Table 1 reports: success rate (%) or mean return."""
+        return self.success_rate if self.metric == "success_rate" else self.mean_return
+
+    @property
+    def episodes_per_second(self) -> float:
+        return len(self.returns) / self.seconds
+
+
+def evaluate_task(act: ActFn, task_id: str, n_episodes: int, seed: int = 0,
+                  n_envs: int = 25, progress: bool = False) -> TaskEvalResult:
+    """Run ``n_episodes`` of ``act`` on a gymnasium task, ``n_envs`` environments at once.
+
+    Episode ``k`` is reset with :func:`episode_seed` ``(seed, k)``, so two policies
+    evaluated with the same seed face the same episodes. An episode ends when its
+    environment terminates (WALKER falls) or truncates (the task's step limit); success
+    is ``info["is_success"]`` at its last step (the Fetch tasks' definition).
+
+    Args:
+        act: batched policy, ``(B, obs_dim) -> (B, action_dim)`` in raw units.
+        task_id: a Table 1 task that is not a maze (``fetch_push``, ``walker``...).
+        n_episodes: number of episodes.
+        seed: evaluation seed.
+        n_envs: environments stepped together (each Fetch env holds its own MuJoCo
+            model: about 50 of them fit comfortably in a laptop's memory).
+    """
+    from dbc_lite.envs import make_env, observe  # noqa: PLC0415
+
+    task = get_task(task_id)
+    if task.maze_map is not None:
+        raise ValueError(f"{task_id!r} is a maze task: use evaluate() instead")
+    if n_episodes < 1 or n_envs < 1:
+        raise ValueError(f"need n_episodes >= 1 and n_envs >= 1; got {n_episodes}, {n_envs}")
+    n_envs = min(n_envs, n_episodes)
+    envs = [make_env(task_id) for _ in range(n_envs)]
+    success = np.zeros(n_episodes, dtype=bool)
+    returns = np.zeros(n_episodes)
+    lengths = np.zeros(n_episodes, dtype=np.int64)
+
+    start = time.perf_counter()
+    episode_of = list(range(n_envs))  # which episode each env runs
+    obs = np.stack([observe(env.reset(seed=episode_seed(seed, k))[0])
+                    for k, env in zip(episode_of, envs)])
+    active = list(range(n_envs))
+    next_episode = n_envs
+    bar = tqdm(total=n_episodes, desc=f"evaluate on {task_id}", disable=not progress)
+    while active:
+        actions = np.asarray(act(obs[active]), dtype=np.float32)
+        still_active = []
+        for j, i in enumerate(active):
+            o, reward, terminated, truncated, info = envs[i].step(actions[j])
+            k = episode_of[i]
+            returns[k] += reward
+            lengths[k] += 1
+            obs[i] = observe(o)
+            if not (terminated or truncated):
+                still_active.append(i)
+                continue
+            success[k] = bool(info.get("is_success", False))
+            bar.update()
+            if next_episode < n_episodes:  # the env takes the next episode
+                episode_of[i] = next_episode
+                obs[i] = observe(envs[i].reset(seed=episode_seed(seed, next_episode))[0])
+                next_episode += 1
+                still_active.append(i)
+        active = still_active
+    bar.close()
+    seconds = time.perf_counter() - start
+    for env in envs:
+        env.close()
+    return TaskEvalResult(task.metric, success, returns, lengths, seconds)

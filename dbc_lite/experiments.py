@@ -207,6 +207,7 @@ def generalization_config(budget: Budget) -> dict:
         "train_goal_cells": [list(c) for c in OPEN_MAZE_TRAIN_GOAL_CELLS],
         "eval_regions": [label for label, _ in generalization_regions()],
         "goal_spread": GENERALIZATION_GOAL_SPREAD,
+        "metrics": ["success_rate", "final_distance", "action_error"],
         "expert": {"controller": "OpenMazeExpert", "kp": 10.0, "kd": 1.0},
         "data": {"episodes": budget.demo_episodes, "seed": GENERALIZATION_DATA_SEED},
         "policy": MAZE_POLICY,
@@ -232,6 +233,15 @@ def evaluate_goal_region(act, cell: tuple[int, int], n_episodes: int, seed: int,
                     reset_fn=goal_region_reset(cell, goal_spread))
 
 
+def expert_action_error(result: EvalResult, expert: OpenMazeExpert) -> float:
+    """Mean distance between a policy's actions (clipped to the action box, as the
+    environment does) and the expert's actions in the same states, over the states the
+    policy visited in recorded episodes: how well it imitates off the demonstrations."""
+    obs = np.concatenate([o[:-1] for o, _ in result.trajectories])
+    actions = np.clip(np.concatenate([a for _, a in result.trajectories]), -1.0, 1.0)
+    return float(np.linalg.norm(actions - expert.act(obs), axis=1).mean())
+
+
 def run_generalization(budget: Budget, progress: bool = True
                        ) -> tuple[pd.DataFrame, list[dict]]:
     """π_BC, π_DM and DBC on seen and unseen goal regions of the open maze (Fig. 4a).
@@ -239,6 +249,8 @@ def run_generalization(budget: Budget, progress: bool = True
     Per seed, one diffusion model is fit and frozen and the three policies are trained
     on it; each policy, and the expert for reference, is evaluated on
     ``budget.eval_episodes`` episodes per goal region, the same episodes for all.
+    Metrics: success rate (%), final distance to the goal, and the action error against
+    the expert in the visited states (:func:`expert_action_error`).
     """
     demos = generalization_demonstrations(budget, progress)
     expert = OpenMazeExpert(OPEN_MAZE)
@@ -248,9 +260,11 @@ def run_generalization(budget: Budget, progress: bool = True
         acts = {"Expert": expert.act, **{m: p.act for m, p in policies.items()}}
         for method, act in acts.items():
             for variant, cell in generalization_regions():
-                result = evaluate_goal_region(act, cell, budget.eval_episodes, seed)
+                result = evaluate_goal_region(act, cell, budget.eval_episodes, seed,
+                                              record=True)
                 for metric, value in (("success_rate", result.success_rate),
-                                      ("final_distance", float(result.final_distance.mean()))):
+                                      ("final_distance", float(result.final_distance.mean())),
+                                      ("action_error", expert_action_error(result, expert))):
                     rows.append(["generalization", "open_maze", method, variant, seed,
                                  metric, value])
                 runs.append({"method": method, "variant": variant, "seed": seed,
@@ -432,6 +446,10 @@ def generalization_claims(df: pd.DataFrame) -> pd.DataFrame:
         ("(reference)", "expert success, unseen goals (seen goals)",
          f"{success('Expert', unseen)} ({success('Expert', seen)})"),
     ]
+    for method, name in (("BC", "π_BC"), ("DM only", "π_DM"), ("DBC", "DBC")):
+        err = [_over_seeds(_seed_means(df, method, "action_error", v), 3) for v in (unseen, seen)]
+        rows.append(("(our addition)", f"{name}: action error against the expert in the states "
+                     "it visits, unseen goals (seen goals)", f"{err[0]} ({err[1]})"))
     return pd.DataFrame(rows, columns=["paper's claim", "what we measure", "ours"])
 
 
@@ -487,9 +505,13 @@ def stored_paths(name: str, budget_name: str, directory: Path | None = None):
 
 
 def _git_commit() -> str | None:
+    """HEAD's commit, with ``+dirty`` when the library differs from it."""
     try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True,
-                              text=True, check=True).stdout.strip()
+        def git(*args):
+            return subprocess.run(["git", *args], cwd=REPO_ROOT, capture_output=True,
+                                  text=True, check=True).stdout.strip()
+        dirty = git("status", "--porcelain", "--", "dbc_lite")
+        return git("rev-parse", "HEAD") + ("+dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
         return None
 
@@ -505,6 +527,7 @@ def _atomic_write(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False, suffix=".tmp") as f:
         f.write(text)
+    os.chmod(f.name, 0o644)  # NamedTemporaryFile creates 0600 files
     os.replace(f.name, path)
 
 
@@ -594,3 +617,24 @@ def success_ci(df: pd.DataFrame, method: str, variant: str, episodes: int,
                                for r in rates])
     lo, hi = bootstrap_ci(outcomes, seed=seed)
     return 100 * lo, 100 * hi
+
+
+# ---- Design choices: Table 2, Table 3, Section 5.6.2 (defined in dbc_lite/ablations.py;
+# chapters "Which generative model?" and "Ablations").
+from dbc_lite import ablations as _ablations  # noqa: E402
+
+EXPERIMENTS.update({
+    "generative_models": (_ablations.generative_models_config,
+                          _ablations.run_generative_models),
+    "lambda": (_ablations.lambda_config, _ablations.run_lambda),
+    "normalization": (_ablations.normalization_config, _ablations.run_normalization),
+})
+
+# Table 1 and inference efficiency (book chapter "The benchmark"), defined in table1.py;
+# imported last because table1 uses this module's store.
+from dbc_lite import table1 as _table1  # noqa: E402
+
+EXPERIMENTS.update({
+    "benchmark": (_table1.benchmark_config, _table1.run_benchmark),
+    "inference": (_table1.inference_config, _table1.run_inference),
+})

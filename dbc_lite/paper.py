@@ -29,6 +29,20 @@ TABLE1 = {
 }
 WALKER_EXPERT_RETURN = 7063.72
 
+# Table 2: MAZE success rate (%) with each generative model as the guide, with and
+# without L_BC; (guide, "with BC" | "without BC") -> (mean, std) over 3 seeds.
+TABLE2 = {
+    ("BC", "with BC"): (79.35, 5.05),
+    ("EBM", "without BC"): (49.09, 15.15),
+    ("EBM", "with BC"): (80.00, 4.06),
+    ("VAE", "without BC"): (48.47, 7.57),
+    ("VAE", "with BC"): (82.31, 5.84),
+    ("GAN", "without BC"): (50.29, 8.27),
+    ("GAN", "with BC"): (71.64, 5.50),
+    ("DM", "without BC"): (53.51, 4.20),
+    ("DM", "with BC"): (86.99, 2.84),
+}
+
 # Table 3: MAZE success rate (%) against λ.
 TABLE3 = {1: (85.40, 4.37), 2: (85.64, 3.69), 5: (86.99, 2.84), 10: (85.46, 4.47),
           20: (85.17, 2.61)}

@@ -103,7 +103,7 @@ def draw_cell_regions(maze_map, cells, spread: float, ax=None, color="C2", label
 
 
 def plot_generalization(maze_map, start_cell, train_cells, unseen_cells, spread: float,
-                        demonstrations, policy_runs: dict, max_count: int = 10):
+                        demonstrations, policy_runs: dict, max_count: int | None = None):
     """Fig. 4a: the demonstrations with the training goal regions, then, per policy, its
     trajectories toward the unseen goal regions (green: reached, red: failed).
 
@@ -114,7 +114,7 @@ def plot_generalization(maze_map, start_cell, train_cells, unseen_cells, spread:
         spread: half-width of the goal regions.
         demonstrations: expert trajectories (arrays with x, y in the first columns).
         policy_runs: method name -> ``(trajectories, success flags)``.
-        max_count: trajectories drawn per policy panel and outcome.
+        max_count: trajectories drawn per policy panel and outcome (all by default).
 
     Returns:
         The figure.
@@ -150,22 +150,24 @@ def plot_generalization(maze_map, start_cell, train_cells, unseen_cells, spread:
 
 
 def plot_action_samples(samples: np.ndarray, points: np.ndarray, near: float = 0.1,
-                        expert_actions: dict | None = None, ax=None, title=None):
-    """Fig. 4b: actions sampled from the diffusion model of (s, a) against the expert's
-    action points, each with a circle of radius ``near``.
+                        label: str = "diffusion-model samples", others: dict | None = None,
+                        ax=None, title=None):
+    """Fig. 4b: 2-D actions (by default the action part of the diffusion model's joint
+    samples) against the expert's action points, each with a circle of radius ``near``.
 
     Args:
-        samples: ``(N, 2)`` sampled actions in raw units.
+        samples: ``(N, 2)`` actions in raw units.
         points: ``(K, 2)`` the expert's action points.
-        expert_actions: optional label -> ``(M, 2)`` further actions to overlay (e.g. a
-            policy's actions on the expert's states).
+        label: legend label of ``samples``.
+        others: optional label -> ``(M, 2)`` further actions to overlay.
     """
     ax = _axes(ax, figsize=(4.5, 4.5))
     ax.scatter(samples[:, 0], samples[:, 1], s=4, alpha=0.25, color="C0",
-               label=f"diffusion-model samples ({len(samples)})")
-    for k, (label, acts) in enumerate((expert_actions or {}).items()):
-        ax.scatter(acts[:, 0], acts[:, 1], s=4, alpha=0.25, color=f"C{k + 1}", label=label)
-    for k, p in enumerate(points):
+               label=f"{label} ({len(samples)})")
+    for k, (name, acts) in enumerate((others or {}).items()):
+        ax.scatter(acts[:, 0], acts[:, 1], s=4, alpha=0.25, color=f"C{k + 1}",
+                   label=f"{name} ({len(acts)})")
+    for p in points:
         ax.add_patch(plt.Circle(p, near, fill=False, color="C3", lw=1))
     ax.plot(points[:, 0], points[:, 1], "r*", ms=12, mec="k", label="expert actions")
     ax.set_xlabel("action x (force)")
@@ -207,3 +209,49 @@ def plot_spiral_trajectories(expert_states: np.ndarray, policy_states: dict,
     axes[0][0].set_ylabel("y")
     fig.tight_layout()
     return fig
+
+
+def plot_table2(table2: pd.DataFrame, ax=None):
+    """Success rate per guide with and without BC (bars, std over seeds) and the paper's
+    Table 2 (diamonds); chapter "Which generative model?".
+
+    Args:
+        table2: :func:`dbc_lite.ablations.table2`.
+    """
+    ax = _axes(ax, figsize=(7, 4))
+    guides = list(dict.fromkeys(table2.guide))
+    x = np.arange(len(guides))
+    for i, (kind, color) in enumerate((("with BC", "C0"), ("without BC", "C1"))):
+        sub = table2[table2.L_BC == kind].set_index("guide").reindex(guides)
+        pos = x + (i - 0.5) * 0.38
+        ax.bar(pos, sub["mean"], 0.36, yerr=sub["std"].fillna(0), capsize=3, color=color,
+               alpha=0.8, label=f"ours, {kind}")
+        ax.plot(pos, sub["paper_mean"], "kD", ms=6, label="paper" if i == 0 else None)
+    ax.set_xticks(x, guides)
+    ax.set_xlabel("generative model used as the guide")
+    ax.set_ylabel("MAZE success rate (%)")
+    ax.set_ylim(0, 105)
+    ax.legend(loc="upper left", fontsize=8)
+    return ax
+
+
+def plot_lambda_curve(lambda_table: pd.DataFrame, ax=None):
+    """Success rate against λ (mean ± std over seeds) with the paper's Table 3 points
+    (λ = 0 is BC, Table 1); chapter "Ablations".
+
+    Args:
+        lambda_table: :func:`dbc_lite.ablations.lambda_table`.
+    """
+    ax = _axes(ax, figsize=(6, 4))
+    lam = lambda_table["λ"].to_numpy()
+    x = np.where(lam > 0, lam, 0.5)  # λ = 0 drawn at 0.5 on the log axis
+    ax.errorbar(x, lambda_table["mean"], yerr=lambda_table["std"].fillna(0), fmt="o-",
+                capsize=4, label="ours (mean ± std over seeds)")
+    ax.plot(x, lambda_table["paper_mean"], "kD", label="paper (Tables 1 and 3)")
+    ax.set_xscale("log")
+    ax.set_xticks(x, ["0 (BC)" if v == 0 else f"{v:g}" for v in lam])
+    ax.minorticks_off()
+    ax.set_xlabel("λ, the weight of $L_{DM}$")
+    ax.set_ylabel("MAZE success rate (%)")
+    ax.legend(loc="lower right")
+    return ax

@@ -10,6 +10,10 @@ is plain BC; ``bc=False`` drops L_BC and trains on ``λ · L_DM`` alone (π_DM o
 
 from __future__ import annotations
 
+import copy
+from dataclasses import dataclass
+from typing import Sequence
+
 import numpy as np
 import torch
 from torch import nn
@@ -73,6 +77,9 @@ def train_policy(
         bc: include L_BC; ``False`` trains on the guide's loss alone.
         seed: seeds the initialization, the minibatches and the diffusion noise.
 
+    A guide with an ``observe(states, agent_actions, expert_actions)`` method (the GAN
+    of Table 2) is shown each step's detached pairs after the policy's update.
+
     Returns:
         The trained policy and the per-step history of ``bc_loss``, ``dm_loss``, ``total``.
 
@@ -107,8 +114,145 @@ def train_policy(
         nn.utils.clip_grad_norm_(policy.parameters(), 0.5)
         opt.step()
         sched.step()
+        if use_guide and hasattr(guide, "observe"):
+            # Optional hook of guides that learn online (the GAN's discriminator step,
+            # chapter "Which generative model?"), on the detached actions of this step.
+            guide.observe(s, a_hat.detach(), a)
         history["bc_loss"].append(l_bc.item())
         history["dm_loss"].append(l_dm.item())
         history["total"].append(total.item())
     policy.eval()
     return policy, history
+
+
+@dataclass(frozen=True)
+class Member:
+    """One policy of a batched training: its seed, λ and whether L_BC is included."""
+
+    seed: int
+    lam: float = 0.0
+    bc: bool = True
+
+
+def train_policies_batched(
+    demos: Demonstrations,
+    steps: int,
+    lr: float,
+    members: Sequence[Member],
+    guide: Guide | None = None,
+    batch_size: int = 128,
+    width: int = 256,
+    depth: int = 3,
+    progress: bool = True,
+) -> tuple[list[Policy], dict[str, np.ndarray]]:
+    """Train ``K`` policies in one loop, each as :func:`train_policy` would (Eq. 6).
+
+    Used by the chapters "Which generative model?" and "Ablations", whose grids are many
+    small trainings of the same network. The ``K`` policies' parameters are stacked
+    (``torch.func.stack_module_state``) and run with ``vmap`` over
+    ``torch.func.functional_call``; one fused Adam steps all of them (Adam is
+    elementwise, so this equals ``K`` optimizers), and gradients are clipped at 0.5 per
+    member. Each member is initialized as ``train_policy(seed=member.seed)`` does and
+    draws the same minibatches and guide noise: members with the same seed that use the
+    guide share one random stream (``train_policy`` would draw the same numbers for
+    each), so their minibatch is drawn once and the guide is evaluated once on all of
+    them with :meth:`stacked_loss` (the same noise for all, as one-by-one training gives
+    each). The result equals one-by-one training up to floating-point rounding (batched
+    matrix products round differently); over thousands of steps these differences grow,
+    as between two machines, so long trainings agree in distribution, not bit for bit.
+
+    Args:
+        demos: expert demonstrations.
+        steps: gradient steps.
+        lr: initial learning rate, decayed linearly to 0.
+        members: the policies to train.
+        guide: one fitted, frozen guide shared by every member with ``lam > 0``; it needs
+            ``stacked_loss``. Guides that learn online (``observe``, the GAN) are not
+            supported: each policy needs its own discriminator; use :func:`train_policy`.
+        batch_size, width, depth, progress: as in :func:`train_policy`.
+
+    Returns:
+        The trained policies in the order of ``members``, and the per-step history of
+        ``bc_loss``, ``dm_loss`` and ``total`` as ``(steps, K)`` arrays.
+
+    Raises:
+        ValueError: as :func:`train_policy` for any member, or an unsupported guide.
+    """
+    if not members:
+        raise ValueError("members is empty: nothing to train")
+    for m in members:
+        if m.lam < 0:
+            raise ValueError(f"lam (λ) must be >= 0, got {m.lam}")
+        if m.lam > 0 and guide is None:
+            raise ValueError(f"lam={m.lam} needs a fitted guide")
+        if not m.bc and m.lam == 0:
+            raise ValueError("bc=False needs a guide and lam > 0: there would be no loss")
+    if steps < 1 or lr <= 0:
+        raise ValueError(f"steps must be >= 1 and lr > 0; got steps={steps}, lr={lr}")
+    if guide is not None and any(m.lam > 0 for m in members):
+        if hasattr(guide, "observe") or not hasattr(guide, "stacked_loss"):
+            raise ValueError(f"{type(guide).__name__} cannot be shared by stacked policies "
+                             "(it learns online or has no stacked_loss); use train_policy")
+    states, actions, obs_norm, act_norm = normalized_pairs(demos)
+    policies = []
+    for m in members:
+        torch.manual_seed(m.seed)
+        policies.append(Policy(obs_norm, act_norm, width, depth))
+    params, buffers = torch.func.stack_module_state([p.net for p in policies])
+    base = copy.deepcopy(policies[0].net).to("meta")
+
+    def forward(p, b, x):
+        return torch.func.functional_call(base, (p, b), (x,))
+
+    stacked_forward = torch.vmap(forward)
+    opt = adam(list(params.values()), lr)
+    sched = linear_decay(opt, steps)
+
+    # Random streams: one per (seed, uses the guide), in the order of first appearance.
+    streams: dict[tuple[int, bool], list[int]] = {}
+    for k, m in enumerate(members):
+        streams.setdefault((m.seed, m.lam > 0), []).append(k)
+    gens = {key: torch.Generator().manual_seed(key[0]) for key in streams}
+    order = torch.tensor([k for ks in streams.values() for k in ks])
+    inverse = torch.empty_like(order)
+    inverse[order] = torch.arange(len(order))
+    lam = torch.tensor([m.lam for m in members])
+    bc_weight = torch.tensor([1.0 if m.bc else 0.0 for m in members])
+    n_k = len(members)
+    hist_bc, hist_dm, hist_total = [], [], []
+    for _ in tqdm(range(steps), desc=f"{n_k} policies", disable=not progress):
+        batches = []
+        for key, ks in streams.items():
+            idx = torch.randint(0, len(states), (batch_size,), generator=gens[key])
+            batches.append((key, ks, states[idx], actions[idx]))
+        s_all = torch.cat([s.expand(len(ks), -1, -1) for _, ks, s, _ in batches])[inverse]
+        a_all = torch.cat([a.expand(len(ks), -1, -1) for _, ks, _, a in batches])[inverse]
+        a_hat = stacked_forward(params, buffers, s_all)
+        l_bc = (a_hat - a_all).pow(2).mean((1, 2))
+        parts = []
+        for key, ks, s, a in batches:
+            if key[1]:
+                parts.append(guide.stacked_loss(s, a_hat[ks], a, generator=gens[key]))
+            else:
+                parts.append(torch.zeros(len(ks)))
+        l_dm = torch.cat(parts)[inverse]
+        total = bc_weight * l_bc + lam * l_dm
+        opt.zero_grad()
+        total.sum().backward()  # members share no parameters: each gets its own gradient
+        with torch.no_grad():
+            grads = [p.grad for p in params.values()]
+            norms = torch.stack([g.pow(2).flatten(1).sum(1) for g in grads]).sum(0).sqrt()
+            coef = torch.clamp(0.5 / (norms + 1e-6), max=1.0)
+            for g in grads:
+                g.mul_(coef.view(-1, *([1] * (g.ndim - 1))))
+        opt.step()
+        sched.step()
+        hist_bc.append(l_bc.detach())
+        hist_dm.append(l_dm.detach())
+        hist_total.append(total.detach())
+    for k, pol in enumerate(policies):
+        pol.net.load_state_dict({name: p[k].detach().clone() for name, p in params.items()})
+        pol.eval()
+    history = {"bc_loss": torch.stack(hist_bc).numpy(), "dm_loss": torch.stack(hist_dm).numpy(),
+               "total": torch.stack(hist_total).numpy()}
+    return policies, history

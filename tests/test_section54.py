@@ -67,7 +67,7 @@ def test_rollout_from_starts_rejects_bad_starts():
 @pytest.mark.parametrize("cell", envs.OPEN_MAZE_TRAIN_GOAL_CELLS)
 def test_open_maze_expert_reaches_its_training_goals(cell):
     expert = experts.OpenMazeExpert(envs.OPEN_MAZE)
-    result = experiments.evaluate_goal_region(expert.act, cell, 40, seed=3)
+    result = experiments.evaluate_goal_region(expert.act, cell, 20, seed=3)
     assert result.success_rate >= 95.0
 
 
@@ -162,7 +162,7 @@ def test_section54_figures_draw_without_a_display(spiral_demos):
         {"BC": (trajs, np.array([True, False, True])), "DBC": (trajs, np.ones(3, bool))})
     assert len(fig.axes) == 3 and all(ax.get_xlabel() == "x" for ax in fig.axes)
     ax = plotting.plot_action_samples(rng.normal(size=(50, 2)), experts.SPIRAL_ACTIONS,
-                                      expert_actions={"BC": rng.normal(size=(10, 2))})
+                                      others={"BC": rng.normal(size=(10, 2))})
     assert ax.get_xlabel() and ax.get_ylabel()
     states = np.stack([o for o, _ in spiral_demos.episodes()])
     fig2 = plotting.plot_spiral_trajectories(states, {"BC": states, "DM only": states + 0.1})

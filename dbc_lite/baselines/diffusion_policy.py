@@ -1,0 +1,160 @@
+"""Diffusion Policy after Pearce et al. 2023, the "Diffusion Policy" row of Table 1
+(paper Section 5.2; book chapter "The benchmark").
+
+Where DBC's diffusion model learns the *joint* ``p(s, a)`` and only scores the policy's
+pairs, Diffusion Policy learns the *conditional* ``p(a | s)`` and samples its actions
+from it. A DDPM over the normalized action, conditioned on the normalized state:
+
+    L = || ε̂(a_n, n, s) − ε ||²,   a_n = sqrt(ᾱ_n) a + sqrt(1 − ᾱ_n) ε,
+
+with T = 50 steps and a linear β schedule from 1e-4 to 0.02 (Pearce et al.). The ε-network
+is an MLP over ``concat(state embedding, noisy action, time embedding)``. Acting is
+ancestral sampling: T forward passes of the network per environment step, which is why
+Diffusion Policy is the slowest method at inference (Section 5.3).
+
+With these β, ᾱ_T ≈ 0.6: the forward process does not quite reach N(0, I) after 50 steps.
+Sampling starts from N(0, I) anyway, as in Pearce et al.; in normalized units (variance
+1) the two are close.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm.auto import tqdm
+
+from dbc_lite.data import Demonstrations, Normalizer, normalized_pairs
+from dbc_lite.nets import adam, linear_decay, mlp
+
+
+def linear_beta_schedule(n_steps: int = 50, beta_start: float = 1e-4,
+                         beta_end: float = 0.02) -> torch.Tensor:
+    """β_n linear from ``beta_start`` to ``beta_end`` (Pearce et al. 2023)."""
+    return torch.linspace(beta_start, beta_end, n_steps)
+
+
+def sinusoidal_embedding(n: torch.Tensor, dim: int) -> torch.Tensor:
+    """The transformer's sinusoidal features of the diffusion step ``n`` (``(B,) -> (B, dim)``)."""
+    half = dim // 2
+    freqs = torch.exp(-math.log(10_000.0) * torch.arange(half) / half)
+    angles = n.float().unsqueeze(-1) * freqs
+    return torch.cat([angles.sin(), angles.cos()], dim=-1)
+
+
+class NoisePredictor(nn.Module):
+    """ε̂(a_n, n, s): an MLP over ``concat(state embedding, noisy action, time embedding)``.
+
+    Args:
+        obs_dim, action_dim: sizes of the state and the action.
+        width, depth: hidden layers of the main MLP (ReLU).
+        embed_dim: size of the state and time embeddings.
+    """
+
+    def __init__(self, obs_dim: int, action_dim: int, width: int = 256, depth: int = 3,
+                 embed_dim: int = 64):
+        super().__init__()
+        self.embed_dim = embed_dim
+        self.state_embedding = mlp(obs_dim, embed_dim, embed_dim, 1, nn.ReLU)
+        self.time_embedding = mlp(embed_dim, embed_dim, embed_dim, 1, nn.ReLU)
+        self.net = mlp(2 * embed_dim + action_dim, action_dim, width, depth, nn.ReLU)
+
+    def forward(self, noisy_actions: torch.Tensor, n: torch.Tensor,
+                states: torch.Tensor) -> torch.Tensor:
+        h = torch.cat([self.state_embedding(states), noisy_actions,
+                       self.time_embedding(sinusoidal_embedding(n, self.embed_dim))], dim=-1)
+        return self.net(h)
+
+
+class DiffusionPolicy(nn.Module):
+    """A conditional DDPM over actions given states, and the policy that samples from it.
+
+    Args:
+        obs_normalizer, action_normalizer: the expert data's normalizers.
+        n_steps: T, the number of diffusion steps (50).
+        width, depth, embed_dim: see :class:`NoisePredictor`.
+    """
+
+    def __init__(self, obs_normalizer: Normalizer, action_normalizer: Normalizer,
+                 n_steps: int = 50, width: int = 256, depth: int = 3, embed_dim: int = 64):
+        super().__init__()
+        self.obs_normalizer, self.action_normalizer = obs_normalizer, action_normalizer
+        self.obs_dim, self.action_dim = len(obs_normalizer.mean), len(action_normalizer.mean)
+        self.n_steps = n_steps
+        self.eps_net = NoisePredictor(self.obs_dim, self.action_dim, width, depth, embed_dim)
+        betas = linear_beta_schedule(n_steps)
+        self.register_buffer("betas", betas)
+        self.register_buffer("alphas", 1.0 - betas)
+        self.register_buffer("alpha_bars", torch.cumprod(1.0 - betas, 0))
+        self.generator = torch.Generator().manual_seed(0)
+
+    def loss(self, states: torch.Tensor, actions: torch.Tensor,
+             generator: torch.Generator | None = None) -> torch.Tensor:
+        """The ε-prediction loss on a batch of normalized pairs, n ~ U{0..T−1}."""
+        n = torch.randint(0, self.n_steps, (len(actions),), generator=generator)
+        eps = torch.randn(actions.shape, generator=generator)
+        ab = self.alpha_bars[n].unsqueeze(-1)
+        noisy = ab.sqrt() * actions + (1.0 - ab).sqrt() * eps
+        return (self.eps_net(noisy, n, states) - eps).pow(2).mean()
+
+    @torch.no_grad()
+    def sample(self, states: torch.Tensor, generator: torch.Generator | None = None
+               ) -> torch.Tensor:
+        """Ancestral sampling of normalized actions ``(B, action_dim)`` given normalized
+        states ``(B, obs_dim)``: from a_T ~ N(0, I) down to a_0, σ_n² = β_n."""
+        a = torch.randn((len(states), self.action_dim), generator=generator)
+        for n in reversed(range(self.n_steps)):
+            steps = torch.full((len(states),), n, dtype=torch.long)
+            eps_hat = self.eps_net(a, steps, states)
+            alpha, ab, beta = self.alphas[n], self.alpha_bars[n], self.betas[n]
+            a = (a - beta / (1.0 - ab).sqrt() * eps_hat) / alpha.sqrt()
+            if n > 0:
+                a = a + beta.sqrt() * torch.randn(a.shape, generator=generator)
+        return a
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Actions for a batch of raw observations ``(B, obs_dim)``, one sample each."""
+        states = self.obs_normalizer.normalize(torch.as_tensor(obs, dtype=torch.float32))
+        return self.action_normalizer.denormalize(self.sample(states, self.generator)).numpy()
+
+
+def train_diffusion_policy(demos: Demonstrations, steps: int, lr: float,
+                           batch_size: int = 128, width: int = 256, depth: int = 3,
+                           n_steps: int = 50, seed: int = 0, progress: bool = True
+                           ) -> tuple[DiffusionPolicy, list[float]]:
+    """Fit Diffusion Policy on expert demonstrations (Adam, linear decay, clip 0.5).
+
+    Args:
+        demos: expert demonstrations.
+        steps: gradient steps.
+        lr: initial learning rate, decayed linearly to 0.
+        n_steps: T, the number of diffusion steps.
+        seed: seeds the initialization, minibatches, noise, and the sampler at inference.
+
+    Returns:
+        The model and its per-step loss.
+    """
+    if steps < 1 or lr <= 0:
+        raise ValueError(f"need steps >= 1 and lr > 0; got steps={steps}, lr={lr}")
+    states, actions, obs_norm, act_norm = normalized_pairs(demos)
+    torch.manual_seed(seed)
+    model = DiffusionPolicy(obs_norm, act_norm, n_steps, width, depth)
+    model.generator.manual_seed(seed)
+    g = torch.Generator().manual_seed(seed)
+    opt = adam(model.parameters(), lr)
+    sched = linear_decay(opt, steps)
+    losses = []
+    for _ in tqdm(range(steps), desc="diffusion policy", disable=not progress):
+        idx = torch.randint(0, len(states), (batch_size,), generator=g)
+        loss = model.loss(states[idx], actions[idx], g)
+        opt.zero_grad()
+        loss.backward()
+        nn.utils.clip_grad_norm_(model.parameters(), 0.5)
+        opt.step()
+        sched.step()
+        losses.append(loss.item())
+    model.eval()
+    return model, losses

@@ -1,0 +1,166 @@
+"""Implicit BC (Florence et al. 2022), the "Implicit BC" row of Table 1 (paper Section
+5.2; book chapter "The benchmark").
+
+Instead of predicting the action, Implicit BC learns an energy ``E(s, a)`` that is low for
+the expert's action in state ``s`` and high elsewhere, so that ``p(a | s) ∝ exp(−E(s, a))``
+can have many modes. It is trained with InfoNCE: for each expert pair, the expert action
+must win a softmax over ``−E`` against counter-examples drawn uniformly in the action box
+(64 for MAZE, 256 elsewhere, REFERENCE §3). To act, it *searches* for the action of lowest
+energy with a derivative-free optimizer (:func:`dfo_argmin`): many forward passes of the
+energy network per environment step, which is what makes Implicit BC slower than BC and DBC
+at inference (Section 5.3).
+
+Everything here works in normalized units (:class:`dbc_lite.data.Normalizer`); the action
+box is the range of the normalized expert actions.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm.auto import tqdm
+
+from dbc_lite.data import Demonstrations, Normalizer, normalized_pairs
+from dbc_lite.nets import adam, linear_decay, mlp
+
+EnergyFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+
+
+def uniform_in_box(shape: tuple[int, ...], low: torch.Tensor, high: torch.Tensor,
+                   generator: torch.Generator | None = None) -> torch.Tensor:
+    """Samples uniform in the box ``[low, high]`` (the last dimension of ``shape``)."""
+    return low + (high - low) * torch.rand(shape, generator=generator)
+
+
+def dfo_argmin(energy: EnergyFn, states: torch.Tensor, low: torch.Tensor, high: torch.Tensor,
+               n_samples: int = 1000, n_rounds: int = 3, sigma: float = 0.33,
+               generator: torch.Generator | None = None) -> torch.Tensor:
+    """Derivative-free optimization of ``E(s, ·)`` over the action box (Florence et al.).
+
+    For each state: draw ``n_samples`` actions uniformly in the box; then ``n_rounds``
+    times, resample them in proportion to ``softmax(−E)``, add Gaussian noise of standard
+    deviation ``sigma`` (halved each round) and clip to the box; return the sample of
+    lowest energy.
+
+    Args:
+        energy: ``(states (B, N, obs_dim), actions (B, N, action_dim)) -> (B, N)``.
+        states: ``(B, obs_dim)``.
+        low, high: ``(action_dim,)`` corners of the action box.
+
+    Returns:
+        ``(B, action_dim)`` actions.
+    """
+    batch, action_dim = len(states), len(low)
+    s = states.unsqueeze(1).expand(batch, n_samples, states.shape[-1])
+    actions = uniform_in_box((batch, n_samples, action_dim), low, high, generator)
+    for _ in range(n_rounds):
+        probs = torch.softmax(-energy(s, actions), dim=1)
+        idx = torch.multinomial(probs, n_samples, replacement=True, generator=generator)
+        actions = torch.gather(actions, 1, idx.unsqueeze(-1).expand(-1, -1, action_dim))
+        actions = actions + sigma * torch.randn(actions.shape, generator=generator)
+        actions = torch.maximum(torch.minimum(actions, high), low)
+        sigma *= 0.5
+    best = energy(s, actions).argmin(dim=1)
+    return actions[torch.arange(batch), best]
+
+
+class ImplicitBC(nn.Module):
+    """An energy MLP ``E(s, a)`` on ``concat(s, a)`` and the policy it defines.
+
+    Args:
+        obs_normalizer, action_normalizer: the expert data's normalizers.
+        low, high: the action box in normalized units.
+        width, depth: hidden layers of the energy MLP (ReLU).
+        n_samples: DFO samples per state at inference (1,000 as in a PyTorch port of the
+            original, which used 16,384).
+        n_rounds, sigma: DFO rounds and initial noise (3 and 0.33).
+    """
+
+    def __init__(self, obs_normalizer: Normalizer, action_normalizer: Normalizer,
+                 low: torch.Tensor, high: torch.Tensor, width: int = 256, depth: int = 3,
+                 n_samples: int = 1000, n_rounds: int = 3, sigma: float = 0.33):
+        super().__init__()
+        self.obs_normalizer, self.action_normalizer = obs_normalizer, action_normalizer
+        obs_dim, action_dim = len(obs_normalizer.mean), len(action_normalizer.mean)
+        self.net = mlp(obs_dim + action_dim, 1, width, depth, nn.ReLU)
+        self.register_buffer("low", torch.as_tensor(low, dtype=torch.float32))
+        self.register_buffer("high", torch.as_tensor(high, dtype=torch.float32))
+        self.n_samples, self.n_rounds, self.sigma = n_samples, n_rounds, sigma
+        self.generator = torch.Generator().manual_seed(0)
+
+    def energy(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """``E(s, a)`` for states ``(..., obs_dim)`` and actions ``(..., action_dim)``."""
+        return self.net(torch.cat([states, actions], dim=-1)).squeeze(-1)
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Actions for a batch of raw observations ``(B, obs_dim)``, by :func:`dfo_argmin`."""
+        states = self.obs_normalizer.normalize(torch.as_tensor(obs, dtype=torch.float32))
+        actions = dfo_argmin(self.energy, states, self.low, self.high, self.n_samples,
+                             self.n_rounds, self.sigma, self.generator)
+        return self.action_normalizer.denormalize(actions).numpy()
+
+
+def info_nce_loss(model: ImplicitBC, states: torch.Tensor, actions: torch.Tensor,
+                  n_counter: int, generator: torch.Generator | None = None) -> torch.Tensor:
+    """InfoNCE: the expert action must win ``softmax(−E)`` against ``n_counter``
+    counter-examples drawn uniformly in the action box.
+
+    Args:
+        states: ``(B, obs_dim)`` normalized states.
+        actions: ``(B, action_dim)`` normalized expert actions.
+
+    Returns:
+        The cross-entropy of the expert action (index 0 of each row), a scalar.
+    """
+    batch, action_dim = actions.shape
+    negatives = uniform_in_box((batch, n_counter, action_dim), model.low, model.high, generator)
+    candidates = torch.cat([actions.unsqueeze(1), negatives], dim=1)  # (B, 1 + K, A)
+    s = states.unsqueeze(1).expand(batch, 1 + n_counter, states.shape[-1])
+    logits = -model.energy(s, candidates)
+    return nn.functional.cross_entropy(logits, torch.zeros(batch, dtype=torch.long))
+
+
+def train_ibc(demos: Demonstrations, steps: int, lr: float, n_counter: int = 256,
+              batch_size: int = 128, width: int = 256, depth: int = 3, seed: int = 0,
+              n_samples: int = 1000, progress: bool = True
+              ) -> tuple[ImplicitBC, list[float]]:
+    """Fit Implicit BC on expert demonstrations with InfoNCE (Adam, linear decay, clip 0.5).
+
+    Args:
+        demos: expert demonstrations.
+        steps: gradient steps.
+        lr: initial learning rate, decayed linearly to 0.
+        n_counter: counter-examples per expert pair (64 for MAZE, 256 elsewhere).
+        seed: seeds the initialization, the minibatches, the counter-examples and the
+            DFO sampler used at inference.
+
+    Returns:
+        The model and its per-step loss.
+    """
+    if steps < 1 or lr <= 0 or n_counter < 1:
+        raise ValueError(f"need steps >= 1, lr > 0, n_counter >= 1; got {steps}, {lr}, "
+                         f"{n_counter}")
+    states, actions, obs_norm, act_norm = normalized_pairs(demos)
+    torch.manual_seed(seed)
+    low, high = actions.min(0).values, actions.max(0).values
+    model = ImplicitBC(obs_norm, act_norm, low, high, width, depth, n_samples)
+    model.generator.manual_seed(seed)
+    g = torch.Generator().manual_seed(seed)
+    opt = adam(model.parameters(), lr)
+    sched = linear_decay(opt, steps)
+    losses = []
+    for _ in tqdm(range(steps), desc="implicit BC", disable=not progress):
+        idx = torch.randint(0, len(states), (batch_size,), generator=g)
+        loss = info_nce_loss(model, states[idx], actions[idx], n_counter, g)
+        opt.zero_grad()
+        loss.backward()
+        nn.utils.clip_grad_norm_(model.parameters(), 0.5)
+        opt.step()
+        sched.step()
+        losses.append(loss.item())
+    model.eval()
+    return model, losses

@@ -1,0 +1,150 @@
+"""The generative-model guides of Table 2 (EBM, VAE, GAN beside DM) and the stacked
+training of many policies (chapters "Which generative model?" and "Ablations")."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from dbc_lite import ablations, experiments
+from dbc_lite.data import normalized_pairs
+from dbc_lite.guides import (DiffusionGuide, EBMGuide, GANGuide, VAEGuide,
+                             expert_preference)
+from dbc_lite.policy import Member, train_policies_batched, train_policy
+
+FIT_STEPS = 300
+
+
+def _guide(name: str, states: torch.Tensor, actions: torch.Tensor):
+    """A guide after a short fit; the GAN's discriminator trains online against a
+    stand-in policy that outputs shuffled expert actions."""
+    obs_dim, action_dim = states.shape[1], actions.shape[1]
+    guide = {"DM": lambda: DiffusionGuide(obs_dim, action_dim, width=64, depth=3),
+             "EBM": lambda: EBMGuide(obs_dim, action_dim, width=64, depth=2, n_negatives=16),
+             "VAE": lambda: VAEGuide(obs_dim, action_dim, latent_dim=3, width=64),
+             "GAN": lambda: GANGuide(obs_dim, action_dim, width=64, lr=1e-3)}[name]()
+    guide.fit(states, actions, FIT_STEPS, 3e-3, batch_size=128, seed=0, progress=False)
+    if name == "GAN":
+        g = torch.Generator().manual_seed(0)
+        for _ in range(FIT_STEPS):
+            idx = torch.randint(0, len(states), (128,), generator=g)
+            fake = actions[torch.randint(0, len(states), (128,), generator=g)]
+            guide.observe(states[idx], fake, actions[idx])
+    return guide
+
+
+@pytest.fixture(scope="module")
+def pairs(maze_demos_20):
+    states, actions, _, _ = normalized_pairs(maze_demos_20)
+    return states, actions
+
+
+@pytest.fixture(scope="module")
+def fitted(pairs):
+    return {name: _guide(name, *pairs) for name in ablations.GUIDES}
+
+
+@pytest.mark.parametrize("name", ablations.GUIDES)
+def test_guide_scores_expert_pairs_better_than_shuffled(fitted, pairs, name):
+    states, actions = pairs
+    pref = expert_preference(fitted[name], states, actions, "shuffled", n_pairs=1000)
+    assert pref > 0.55, f"{name}: preference {pref:.3f} of expert against shuffled pairs"
+
+
+@pytest.mark.parametrize("name", ablations.GUIDES)
+def test_guide_loss_has_gradients_toward_the_actions_only(fitted, pairs, name):
+    states, actions = pairs
+    guide = fitted[name]
+    g = torch.Generator().manual_seed(1)
+    s, a = states[:64], actions[:64]
+    a_hat = (a[torch.randperm(64, generator=g)] + 1.0).requires_grad_()  # far from expert
+    before = [p.detach().clone() for p in _params(guide)]
+    loss = guide.loss(s, a_hat, a, generator=g)
+    assert loss.ndim == 0 and torch.isfinite(loss)
+    loss.backward()
+    assert a_hat.grad is not None and a_hat.grad.abs().sum() > 0
+    for p, b in zip(_params(guide), before):
+        assert p.grad is None, f"{name}: the guide loss reached the model's parameters"
+        assert torch.equal(p, b)
+
+
+def _params(guide):
+    module = {"DM": lambda: guide.ddpm, "EBM": lambda: guide.energy,
+              "VAE": lambda: guide.vae, "GAN": lambda: guide.discriminator}[guide.name]()
+    return list(module.parameters())
+
+
+def test_gan_discriminator_updates_only_in_observe(pairs):
+    states, actions = pairs
+    guide = GANGuide(states.shape[1], actions.shape[1], width=32)
+    guide.fit(states, actions, seed=0)
+    before = [p.detach().clone() for p in guide.discriminator.parameters()]
+    a_hat = actions[:32].flip(0).clone().requires_grad_()
+    guide.loss(states[:32], a_hat, actions[:32]).backward()
+    assert all(torch.equal(p, b) for p, b in zip(guide.discriminator.parameters(), before))
+    guide.observe(states[:32], a_hat, actions[:32])
+    assert a_hat.grad is not None  # observe works on detached actions: grad unchanged
+    assert any(not torch.equal(p, b) for p, b in zip(guide.discriminator.parameters(), before))
+    assert guide.updates == 1
+
+
+def test_train_policy_calls_observe_each_step(maze_demos_20):
+    states, actions, _, _ = normalized_pairs(maze_demos_20)
+    guide = GANGuide(states.shape[1], actions.shape[1], width=16)
+    guide.fit(states, actions, seed=0)
+    train_policy(maze_demos_20, 7, 1e-3, guide=guide, lam=1.0, width=16, depth=1,
+                 batch_size=32, progress=False)
+    assert guide.updates == 7
+
+
+@pytest.mark.parametrize("name", ["DM", "EBM", "VAE"])
+def test_stacked_loss_equals_per_policy_loss(fitted, pairs, name):
+    states, actions = pairs
+    guide = fitted[name]
+    s, a = states[:50], actions[:50]
+    a_hat = a + 0.3 * torch.randn((3, 50, a.shape[1]), generator=torch.Generator().manual_seed(2))
+    stacked = guide.stacked_loss(s, a_hat, a, generator=torch.Generator().manual_seed(3))
+    one_by_one = torch.stack([guide.loss(s, a_hat[k], a, generator=torch.Generator().manual_seed(3))
+                              for k in range(3)])
+    torch.testing.assert_close(stacked, one_by_one, rtol=1e-5, atol=1e-6)
+
+
+def test_batched_training_equals_one_by_one(maze_demos_20, fitted):
+    """Same seeds, same result: stacked BC across seeds, and DBC / guide-only policies
+    sharing one seed's random stream, against train_policy one at a time."""
+    guide = fitted["DM"]
+    kw = {"batch_size": 32, "width": 32, "depth": 2, "progress": False}
+    members = [Member(1), Member(2), Member(1, 5.0), Member(1, 2.0, bc=False),
+               Member(2, 20.0)]
+    policies, history = train_policies_batched(maze_demos_20, 30, 1e-3, members, guide, **kw)
+    assert history["total"].shape == (30, len(members))
+    for k, m in enumerate(members):
+        ref, ref_history = train_policy(maze_demos_20, 30, 1e-3,
+                                        guide=guide if m.lam > 0 else None, lam=m.lam,
+                                        bc=m.bc, seed=m.seed, **kw)
+        for p, q in zip(policies[k].parameters(), ref.parameters()):
+            torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-5)
+        np.testing.assert_allclose(history["total"][:, k], ref_history["total"],
+                                   rtol=1e-4, atol=1e-6)
+
+
+def test_batched_training_rejects_online_guides(maze_demos_20, pairs):
+    states, actions = pairs
+    gan = GANGuide(states.shape[1], actions.shape[1], width=16)
+    gan.fit(states, actions)
+    with pytest.raises(ValueError, match="learns online"):
+        train_policies_batched(maze_demos_20, 2, 1e-3, [Member(1, 1.0)], gan, progress=False)
+    with pytest.raises(ValueError, match="must be >= 0"):
+        train_policies_batched(maze_demos_20, 2, 1e-3, [Member(1, -1.0)], gan, progress=False)
+
+
+def test_ablation_experiments_are_registered():
+    for name in ("generative_models", "lambda", "normalization"):
+        config_fn, _ = experiments.get_experiment(name)
+        from dbc_lite.budget import get_budget
+
+        config = config_fn(get_budget("smoke"))
+        assert config["experiment"] == name
+        assert experiments.config_hash(config) != experiments.config_hash(
+            config_fn(get_budget("book")))

@@ -1,0 +1,132 @@
+"""The Table 1 tasks, scripted Fetch experts, WALKER data and the benchmark's command line
+(chapter "The benchmark")."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+from dbc_lite import __main__ as cli
+from dbc_lite import data, envs, evaluate, experts, table1
+from dbc_lite.policy import train_policy
+
+
+@pytest.mark.parametrize("task_id", ["fetch_push", "fetch_pick", "walker"])
+def test_benchmark_task_shapes(task_id):
+    task = envs.get_task(task_id)
+    env = envs.make_env(task_id)
+    obs = envs.observe(env.reset(seed=0)[0])
+    assert obs.shape == (task.obs_dim,) and obs.dtype == np.float32
+    assert env.action_space.shape == (task.action_dim,)
+    assert env.spec.max_episode_steps == task.max_steps
+    env.close()
+
+
+def test_hand_rotate_is_defined_without_an_expert():
+    task = envs.get_task("hand_rotate")
+    assert (task.obs_dim, task.action_dim, task.max_steps) == (68, 20, 100)
+    with pytest.raises(ValueError, match="no scripted expert"):
+        experts.collect_fetch("hand_rotate", 10)
+
+
+@pytest.mark.parametrize("task_id", ["fetch_push", "fetch_pick"])
+def test_scripted_fetch_expert_succeeds(task_id):
+    assert experts.fetch_expert_success_rate(task_id, 50) >= 95.0
+
+
+def test_collect_fetch_gives_whole_successful_episodes():
+    demos = experts.collect_fetch("fetch_pick", 120, progress=False)
+    assert len(demos) >= 120 and demos.n_episodes == len(demos) // 50
+    assert demos.obs.shape[1] == 28 and demos.actions.shape[1] == 4
+    assert np.abs(demos.actions).max() <= 1.0 + 1e-6
+
+
+def test_evaluate_task_scores_the_expert_and_is_seeded():
+    expert = experts.FetchPushExpert()
+    act = lambda obs: np.stack([expert.act(o) for o in obs])  # noqa: E731 (stateless)
+    first = evaluate.evaluate_task(act, "fetch_push", 6, seed=3, n_envs=4)
+    again = evaluate.evaluate_task(act, "fetch_push", 6, seed=3, n_envs=2)
+    assert first.success_rate == 100.0 and (first.lengths == 50).all()
+    np.testing.assert_allclose(first.returns, again.returns)
+    with pytest.raises(ValueError, match="maze task"):
+        evaluate.evaluate_task(act, "maze", 2)
+
+
+def test_walker_loader_rejects_a_wrong_checksum(official_dir, tmp_path):
+    if not (official_dir / "walker.pt").is_file():
+        pytest.skip("walker.pt is not in the local copy of the authors' datasets")
+    shutil.copy(official_dir / "walker.pt", tmp_path / "walker.pt")
+    with open(tmp_path / "walker.pt", "ab") as f:
+        f.write(b"\0")
+    with pytest.raises(data.DatasetError, match="sha256"):
+        data.load_official("walker", data_dir=tmp_path)
+
+
+def test_bc_on_walker_beats_a_random_policy(official_dir):
+    if not (official_dir / "walker.pt").is_file():
+        pytest.skip("walker.pt is not in the local copy of the authors' datasets")
+    demos = data.load_official("walker", data_dir=official_dir)
+    assert demos.obs.shape[1] == 17 and demos.actions.shape[1] == 6
+    policy, _ = train_policy(demos, 1500, 1e-3, width=256, depth=2, seed=1, progress=False)
+    bc = evaluate.evaluate_task(policy.act, "walker", 3, seed=1)
+    rng = np.random.default_rng(0)
+    random = evaluate.evaluate_task(lambda o: rng.uniform(-1, 1, (len(o), 6)), "walker", 3,
+                                    seed=1)
+    assert bc.mean_return > random.mean_return + 500, (bc.returns, random.returns)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["reproduce", "benchmark", "--task", "cartpole"], "unknown benchmark task 'cartpole'"),
+    (["reproduce", "benchmark", "--task", "hand_rotate"], "no expert"),
+    (["reproduce", "benchmark", "--method", "gail"], "unknown method 'gail'"),
+    (["reproduce", "maze", "--task", "maze"], "'benchmark' experiment only"),
+])
+def test_cli_rejects_unknown_tasks_and_methods(argv, message, capsys, tmp_path):
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(argv + ["--budget", "smoke", "--results-dir", str(tmp_path)])
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())  # nothing written
+
+
+def test_method_aliases():
+    assert table1.resolve_selection(["walker"], ["dbc", "IBC", "Diffusion Policy"]) == (
+        ["walker"], ["DBC", "Implicit BC", "Diffusion Policy"])
+
+
+def test_benchmark_cells_run_alone_and_merge(official_dir, tmp_path, monkeypatch):
+    """Two (task, method) cells run one after the other end up in one stored table."""
+    if not (official_dir / "walker.pt").is_file():
+        pytest.skip("walker.pt is not in the local copy of the authors' datasets")
+    from dbc_lite import experiments
+
+    monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
+    table1.reproduce_benchmark("smoke", ["walker"], ["bc"], tmp_path, progress=False)
+    csv_path, json_path = table1.reproduce_benchmark("smoke", ["walker"], ["dp"], tmp_path,
+                                                     progress=False)
+    df, meta = experiments.load_stored("benchmark", "smoke", tmp_path)
+    assert sorted(meta["completed"]) == [["walker", "BC"], ["walker", "Diffusion Policy"]]
+    assert set(df.method) == {"BC", "Diffusion Policy"}
+    assert np.isfinite(df[df.metric == "return"].value).all()
+    table = table1.table1(df)
+    assert list(table.index) == ["BC", "Diffusion Policy"]
+    assert table.loc["BC", ("walker", "paper")] == "7067 ± 23"
+
+
+def test_inference_table_puts_the_paper_ratios_beside_ours():
+    rows = [["inference", "maze", m, "", 1, "episodes_per_second", v]
+            for m, v in (("BC", 30.0), ("Implicit BC", 10.0), ("Diffusion Policy", 2.0),
+                         ("DBC", 30.0))]
+    rows += [["inference", "maze", "DBC / Implicit BC", "", 1, "episodes_per_second_ratio", 3.0],
+             ["inference", "maze", "DBC / Diffusion Policy", "", 1,
+              "episodes_per_second_ratio", 15.0]]
+    import pandas as pd
+
+    from dbc_lite.experiments import COLUMNS
+    table = table1.inference_table(pd.DataFrame(rows, columns=COLUMNS))
+    theirs = table["episodes/s (paper, RTX 3080 Ti)"]
+    assert theirs["DBC / Implicit BC"] == pytest.approx(3.1, abs=0.01)
+    assert theirs["DBC / Diffusion Policy"] == pytest.approx(22.31, abs=0.01)
+    assert table.loc["DBC", "episodes/s (ours)"] == 30.0
