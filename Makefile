@@ -50,16 +50,17 @@ student: $(STAMP)
 	$(BIN)/python -m dbc_lite student-edition notebooks _build/student
 
 # The notebooks run once, under nbmake at the smoke budget, two at a time (one torch
-# thread each), in a staged copy of the book (_build/test) that keeps their outputs, and
+# thread each), in a staged copy of the book (_stage/book; nbmake skips any path under a
+# _build folder) that keeps their outputs, and
 # so does the student edition. Then the unit tests run, tests/test_book.py builds the
 # staged book with execution off and warnings as errors, and tests/test_browser.py opens
 # every page of it in headless Chromium.
 test: $(STAMP) browser-deps
-	$(BIN)/python tests/stage_book.py _build/test
-	$(BIN)/python -m dbc_lite student-edition notebooks _build/test/student
+	$(BIN)/python tests/stage_book.py _stage/book
+	$(BIN)/python -m dbc_lite student-edition notebooks _stage/book/student
 	DBC_LITE_BUDGET=smoke OMP_NUM_THREADS=1 $(BIN)/python -m pytest -p no:cacheprovider \
-		-n 2 --nbmake --nbmake-timeout=900 --overwrite _build/test/notebooks _build/test/student
+		-n 2 --nbmake --nbmake-timeout=900 --overwrite _stage/book/notebooks _stage/book/student
 	DBC_LITE_BUDGET=smoke $(BIN)/python -m pytest -p no:cacheprovider tests
 
 clean:
-	rm -rf _build
+	rm -rf _build _stage

@@ -4,7 +4,7 @@ author: the dbc-lite authors
 copyright: "2026"
 logo: ""
 only_build_toc_files: true
-exclude_patterns: [".venv", "_build", "tests", "results", "README.md", "**.ipynb_checkpoints"]
+exclude_patterns: [".venv", "_build", "_stage", "tests", "results", "README.md", "**.ipynb_checkpoints"]
 
 execute:
   # `make book` executes every notebook at $DBC_LITE_BUDGET; `make test` executes them

@@ -2,7 +2,7 @@
 
 ``make test`` executes the staged notebooks once with nbmake (``--overwrite`` keeps their
 outputs in the copy, never in notebooks/), then ``test_book.py`` builds the staged book
-from those outputs. Usage: ``python tests/stage_book.py _build/test``.
+from those outputs. Usage: ``python tests/stage_book.py _stage/book``.
 """
 
 from __future__ import annotations
@@ -35,4 +35,4 @@ def stage(dest: Path) -> Path:
 
 
 if __name__ == "__main__":
-    print(f"staged the book in {stage(Path(sys.argv[1] if len(sys.argv) > 1 else '_build/test'))}")
+    print(f"staged the book in {stage(Path(sys.argv[1] if len(sys.argv) > 1 else '_stage/book'))}")

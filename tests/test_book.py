@@ -1,6 +1,6 @@
 """The book builds with warnings treated as errors (Jupyter Book 1.x).
 
-Under ``make test`` the staged notebooks in _build/test were executed by nbmake just
+Under ``make test`` the staged notebooks in _stage/book were executed by nbmake just
 before this runs, so the build renders their outputs. Run alone, it stages a fresh copy
 and builds it without outputs.
 """
@@ -14,7 +14,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 from stage_book import ROOT, stage  # noqa: E402
 
-STAGE = ROOT / "_build" / "test"
+STAGE = ROOT / "_stage" / "book"
 
 
 @pytest.mark.slow
