@@ -12,7 +12,7 @@ execute:
   execute_notebooks: force
   timeout: 1800
   allow_errors: false
-  stderr_output: remove-warn
+  stderr_output: remove  # progress bars (tqdm writes to stderr)
 
 parse:
   myst_enable_extensions:
