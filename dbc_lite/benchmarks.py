@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
 import torch
 
 from dbc_lite.envs import flatten_obs, make_env

@@ -16,7 +16,7 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
-from dbc_lite.nets import StepConditionedMLP, adam, linear_decay
+from dbc_lite.nets import StepConditionedMLP, adam, gradient_step, linear_decay
 
 
 def sigmoid_beta_schedule(
@@ -132,11 +132,7 @@ class DDPM(nn.Module):
         for _ in tqdm(range(steps), desc="diffusion model", disable=not progress):
             idx = torch.randint(0, len(data), (batch_size,), generator=g)
             loss = self.diffusion_loss(data[idx], generator=g)
-            opt.zero_grad()
-            loss.backward()
-            nn.utils.clip_grad_norm_(self.parameters(), 0.5)
-            opt.step()
-            sched.step()
+            gradient_step(loss, opt, self.parameters(), sched)
             losses.append(loss.item())
         self.eval()
         return losses

@@ -33,7 +33,7 @@ from torch.nn import functional as F
 from tqdm.auto import tqdm
 
 from dbc_lite.diffusion import DDPM, antithetic_steps
-from dbc_lite.nets import adam, linear_decay, mlp
+from dbc_lite.nets import adam, gradient_step, linear_decay, mlp
 
 
 class Guide(Protocol):
@@ -220,11 +220,7 @@ def _fit_loop(module: nn.Module, loss_fn, n_data: int, steps: int, lr: float,
     for _ in tqdm(range(steps), desc=desc, disable=not progress):
         idx = torch.randint(0, n_data, (batch_size,), generator=g)
         loss = loss_fn(idx)
-        opt.zero_grad()
-        loss.backward()
-        nn.utils.clip_grad_norm_(module.parameters(), 0.5)
-        opt.step()
-        sched.step()
+        gradient_step(loss, opt, module.parameters(), sched)
         losses.append(loss.item())
     return losses
 

@@ -67,3 +67,15 @@ def adam(params, lr: float) -> torch.optim.Adam:
 def linear_decay(opt: torch.optim.Optimizer, steps: int):
     """Learning rate decayed linearly to 0 over ``steps`` (the authors' schedule)."""
     return torch.optim.lr_scheduler.LambdaLR(opt, lambda i: max(0.0, 1.0 - i / steps))
+
+
+def gradient_step(loss: torch.Tensor, opt: torch.optim.Optimizer, params,
+                  sched=None, max_norm: float = 0.5) -> None:
+    """One training step as the authors take it: backward, clip the gradient norm at 0.5,
+    Adam step, then the learning-rate schedule (when there is one)."""
+    opt.zero_grad()
+    loss.backward()
+    nn.utils.clip_grad_norm_(params, max_norm)
+    opt.step()
+    if sched is not None:
+        sched.step()

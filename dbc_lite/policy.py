@@ -21,7 +21,7 @@ from tqdm.auto import tqdm
 
 from dbc_lite.data import Demonstrations, Normalizer, normalized_pairs
 from dbc_lite.guides import Guide
-from dbc_lite.nets import adam, linear_decay, mlp
+from dbc_lite.nets import adam, gradient_step, linear_decay, mlp
 
 
 class Policy(nn.Module):
@@ -109,11 +109,7 @@ def train_policy(
         l_bc = bc_loss(a_hat, a)
         l_dm = guide.loss(s, a_hat, a, generator=g) if use_guide else torch.zeros(())
         total = (l_bc if bc else 0.0) + lam * l_dm
-        opt.zero_grad()
-        total.backward()
-        nn.utils.clip_grad_norm_(policy.parameters(), 0.5)
-        opt.step()
-        sched.step()
+        gradient_step(total, opt, policy.parameters(), sched)
         if use_guide and hasattr(guide, "observe"):
             # Optional hook of guides that learn online (the GAN's discriminator step,
             # chapter "Which generative model?"), on the detached actions of this step.

@@ -27,7 +27,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from dbc_lite.data import Demonstrations, Normalizer, normalized_pairs
-from dbc_lite.nets import adam, linear_decay, mlp
+from dbc_lite.nets import adam, gradient_step, linear_decay, mlp
 
 
 def linear_beta_schedule(n_steps: int = 50, beta_start: float = 1e-4,
@@ -150,11 +150,7 @@ def train_diffusion_policy(demos: Demonstrations, steps: int, lr: float,
     for _ in tqdm(range(steps), desc="diffusion policy", disable=not progress):
         idx = torch.randint(0, len(states), (batch_size,), generator=g)
         loss = model.loss(states[idx], actions[idx], g)
-        opt.zero_grad()
-        loss.backward()
-        nn.utils.clip_grad_norm_(model.parameters(), 0.5)
-        opt.step()
-        sched.step()
+        gradient_step(loss, opt, model.parameters(), sched)
         losses.append(loss.item())
     model.eval()
     return model, losses

@@ -24,7 +24,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from dbc_lite.data import Demonstrations, Normalizer, normalized_pairs
-from dbc_lite.nets import adam, linear_decay, mlp
+from dbc_lite.nets import adam, gradient_step, linear_decay, mlp
 
 EnergyFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
@@ -156,11 +156,7 @@ def train_ibc(demos: Demonstrations, steps: int, lr: float, n_counter: int = 256
     for _ in tqdm(range(steps), desc="implicit BC", disable=not progress):
         idx = torch.randint(0, len(states), (batch_size,), generator=g)
         loss = info_nce_loss(model, states[idx], actions[idx], n_counter, g)
-        opt.zero_grad()
-        loss.backward()
-        nn.utils.clip_grad_norm_(model.parameters(), 0.5)
-        opt.step()
-        sched.step()
+        gradient_step(loss, opt, model.parameters(), sched)
         losses.append(loss.item())
     model.eval()
     return model, losses
