@@ -537,12 +537,13 @@ def run(name: str, budget: str | Budget | None = None, progress: bool = True
     make_config, runner = get_experiment(name)
     budget = get_budget(budget)
     config = make_config(budget)
+    commit = _git_commit()  # before the run: the code this process imported
     start = time.perf_counter()
     df, runs = runner(budget, progress=progress)
     provenance = {
         "experiment": name, "budget": budget.name, "seeds": list(budget.seeds),
         "config": config, "config_hash": config_hash(config),
-        "dbc_lite_version": dbc_lite.__version__, "git_commit": _git_commit(),
+        "dbc_lite_version": dbc_lite.__version__, "git_commit": commit,
         "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
         "machine": _machine(), "wall_seconds": round(time.perf_counter() - start, 1),
         "runs": runs,

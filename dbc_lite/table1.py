@@ -250,8 +250,10 @@ def reproduce_benchmark(budget: str | Budget | None = None, tasks: list[str] | N
     budget = get_budget(budget)
     tasks, methods = resolve_selection(tasks, methods)  # fail before any work
     config = benchmark_config(budget)
+    commit = experiments._git_commit()  # before the run: the code this process imported
     start = time.perf_counter()
     df, runs = run_benchmark(budget, progress, tasks, methods)
+    runs = [{**r, "git_commit": commit} for r in runs]  # merged cells may differ in code
     wall = round(time.perf_counter() - start, 1)
     stored = experiments.load_stored("benchmark", budget, directory)
     done = {(t, m) for t in tasks for m in methods}
@@ -266,7 +268,7 @@ def reproduce_benchmark(budget: str | Budget | None = None, tasks: list[str] | N
         "experiment": "benchmark", "budget": budget.name, "seeds": sizes(budget)["seeds"],
         "config": config, "config_hash": experiments.config_hash(config),
         "completed": sorted([list(p) for p in done]),
-        "dbc_lite_version": dbc_lite.__version__, "git_commit": experiments._git_commit(),
+        "dbc_lite_version": dbc_lite.__version__, "git_commit": commit,
         "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
         "machine": {**experiments._machine(), "name": machine_name()},
         "wall_seconds": wall, "runs": runs,
