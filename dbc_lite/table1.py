@@ -318,6 +318,37 @@ def table1(df: pd.DataFrame, digits: int = 1) -> pd.DataFrame:
     return table
 
 
+def table1_claims(df: pd.DataFrame) -> pd.DataFrame:
+    """The paper's Table 1 orderings that involve DBC, each checked on our means.
+
+    One row per task in ``df`` and per other method: "DBC > X" (or "<", as the paper has
+    it), the paper's means, ours with their standard deviations over seeds, whether our
+    means go the paper's way (``yes``, ``no``, ``tie``), and whether our two means are
+    further apart than the larger of the two standard deviations (``clear``); a difference
+    that is not clear is no evidence either way.
+    """
+    rows = []
+    for task_id in [t for t in TABLE1_TASKS if t in set(df.task)]:
+        values = df[(df.task == task_id) & (df.metric == get_task(task_id).metric)]
+        stats = values.groupby("method")["value"].agg(["mean", "std"]).fillna(0.0)
+        if "DBC" not in stats.index:
+            continue
+        d = 0 if task_id == "walker" else 1
+        for other in [m for m in METHODS if m != "DBC" and m in stats.index]:
+            pa, pb = paper.TABLE1[("DBC", task_id)][0], paper.TABLE1[(other, task_id)][0]
+            (oa, sa), (ob, sb) = stats.loc["DBC"], stats.loc[other]
+            sign = ">" if pa > pb else "<"
+            rows.append({
+                "task": task_id, "the paper's ordering": f"DBC {sign} {other}",
+                "paper": f"{pa:.{d}f} vs {pb:.{d}f}",
+                "ours": f"{oa:.{d}f} ± {sa:.{d}f} vs {ob:.{d}f} ± {sb:.{d}f}",
+                "reproduced": "tie" if oa == ob else "yes" if (oa > ob) == (pa > pb) else "no",
+                "clear": bool(abs(oa - ob) > max(sa, sb)),
+            })
+    return pd.DataFrame(rows, columns=["task", "the paper's ordering", "paper", "ours",
+                                       "reproduced", "clear"])
+
+
 # --------------------------------------------------------------- inference speed
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import shutil
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from dbc_lite import __main__ as cli
@@ -122,11 +123,27 @@ def test_inference_table_puts_the_paper_ratios_beside_ours():
     rows += [["inference", "maze", "DBC / Implicit BC", "", 1, "episodes_per_second_ratio", 3.0],
              ["inference", "maze", "DBC / Diffusion Policy", "", 1,
               "episodes_per_second_ratio", 15.0]]
-    import pandas as pd
-
     from dbc_lite.experiments import COLUMNS
+
     table = table1.inference_table(pd.DataFrame(rows, columns=COLUMNS))
     theirs = table["episodes/s (paper, RTX 3080 Ti)"]
     assert theirs["DBC / Implicit BC"] == pytest.approx(3.1, abs=0.01)
     assert theirs["DBC / Diffusion Policy"] == pytest.approx(22.31, abs=0.01)
     assert table.loc["DBC", "episodes/s (ours)"] == 30.0
+
+
+def test_table1_claims_check_the_papers_orderings_on_our_means():
+    from dbc_lite.experiments import COLUMNS
+
+    # MAZE: the paper has DBC 86.99 > BC 79.35 and DBC > Diffusion Policy 73.34.
+    values = {"DBC": [90.0, 92.0, 94.0], "BC": [95.0, 96.0, 97.0],
+              "Diffusion Policy": [91.0, 92.0, 93.0]}
+    rows = [["benchmark", "maze", m, "", seed, "success_rate", v]
+            for m, vs in values.items() for seed, v in enumerate(vs, 1)]
+    claims = table1.table1_claims(pd.DataFrame(rows, columns=COLUMNS)).set_index(
+        "the paper's ordering")
+    assert claims.loc["DBC > BC", "reproduced"] == "no"  # ours: 92 < 96
+    assert claims.loc["DBC > BC", "clear"]  # |92 - 96| = 4 > std 2
+    assert claims.loc["DBC > Diffusion Policy", "reproduced"] == "tie"
+    assert not claims.loc["DBC > Diffusion Policy", "clear"]
+    assert "Implicit BC" not in " ".join(claims.index)  # not run, not claimed
