@@ -255,3 +255,37 @@ def plot_lambda_curve(lambda_table: pd.DataFrame, ax=None):
     ax.set_ylabel("MAZE success rate (%)")
     ax.legend(loc="lower right")
     return ax
+
+
+def plot_table1(df: pd.DataFrame, paper_table: dict, methods: list[str], tasks: list[str],
+                metric_of: dict[str, str]):
+    """Table 1 as one panel per task: our mean ± std over seeds per method (bars) and the
+    paper's value (diamonds); chapter "The benchmark". Methods not run on a task have no
+    bar, only the paper's diamond.
+
+    Args:
+        df: benchmark rows (:func:`dbc_lite.table1.run_benchmark`).
+        paper_table: ``{(method, task): (mean, std)}`` (:data:`dbc_lite.paper.TABLE1`).
+        methods: the methods in display order.
+        tasks: the tasks, one panel each.
+        metric_of: each task's metric (``success_rate`` or ``return``).
+    """
+    fig, axes = plt.subplots(1, len(tasks), figsize=(3.2 * len(tasks), 3.6), squeeze=False)
+    x = np.arange(len(methods))
+    for ax, task_id in zip(axes[0], tasks):
+        sub = df[(df.task == task_id) & (df.metric == metric_of[task_id])]
+        stats = sub.groupby("method")["value"].agg(["mean", "std"]).reindex(methods)
+        ax.bar(x, stats["mean"], yerr=stats["std"].fillna(0), capsize=3, alpha=0.8,
+               color=[f"C{i}" for i in range(len(methods))])
+        ax.plot(x, [paper_table[(m, task_id)][0] for m in methods], "kD", ms=5,
+                label="paper")
+        ax.set_xticks(x, [m.replace(" ", "\n") for m in methods], fontsize=8)
+        ax.set_title(task_id)
+        if metric_of[task_id] == "success_rate":
+            ax.set_ylim(0, 105)
+            ax.set_ylabel("success rate (%)")
+        else:
+            ax.set_ylabel("return")
+    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
+    fig.tight_layout()
+    return fig
