@@ -147,3 +147,23 @@ def test_table1_claims_check_the_papers_orderings_on_our_means():
     assert claims.loc["DBC > Diffusion Policy", "reproduced"] == "tie"
     assert not claims.loc["DBC > Diffusion Policy", "clear"]
     assert "Implicit BC" not in " ".join(claims.index)  # not run, not claimed
+
+
+def test_plot_table1_draws_a_panel_per_task_and_the_papers_values():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from dbc_lite import paper, plotting
+    from dbc_lite.experiments import COLUMNS
+
+    rows = [["benchmark", t, m, "", s, metric, v]
+            for t, metric, v in (("maze", "success_rate", 90.0), ("walker", "return", 5000.0))
+            for m in ("BC", "DBC") for s in (1, 2)]
+    fig = plotting.plot_table1(pd.DataFrame(rows, columns=COLUMNS), paper.TABLE1,
+                               list(table1.METHODS), ["maze", "walker"],
+                               {"maze": "success_rate", "walker": "return"})
+    maze_ax, walker_ax = fig.axes
+    heights = [p.get_height() for p in maze_ax.patches]
+    assert heights[0] == 90.0 and heights[3] == 90.0  # BC and DBC; IBC and DP not run
+    diamonds = walker_ax.lines[-1].get_ydata()
+    assert list(diamonds) == [paper.TABLE1[(m, "walker")][0] for m in table1.METHODS]
