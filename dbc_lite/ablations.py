@@ -25,8 +25,11 @@ import pandas as pd
 from dbc_lite.budget import Budget
 from dbc_lite.data import Demonstrations, normalized_pairs
 from dbc_lite.evaluate import evaluate
+from dbc_lite.experiments import (COLUMNS, MAZE_DATA_SEED, MAZE_DM, MAZE_POLICY, fit_guide,
+                                  maze_demonstrations)
 from dbc_lite.guides import (DiffusionGuide, EBMGuide, GANGuide, VAEGuide,
                              expert_preference)
+from dbc_lite.paper import TABLE1, TABLE2, TABLE3, UNNORMALIZED_MAZE
 from dbc_lite.policy import Member, Policy, train_policies_batched, train_policy
 
 # λ of each guide "with BC" (Table 2). DM: 5, the paper's best (Table 3). The other
@@ -51,7 +54,6 @@ _DDPM_CACHE: dict[str, DiffusionGuide] = {}
 
 
 def _common(experiment: str, budget: Budget) -> dict:
-    from dbc_lite.experiments import MAZE_DATA_SEED, MAZE_DM, MAZE_POLICY
 
     return {
         "experiment": experiment,
@@ -88,7 +90,6 @@ def maze_ddpm(demos: Demonstrations, budget: Budget, seed: int, progress: bool =
               ) -> DiffusionGuide:
     """The frozen MAZE DDPM of ``seed`` (:func:`dbc_lite.experiments.fit_guide`), fit once
     per process and budget and shared by Table 2, Table 3 and Section 5.6.2."""
-    from dbc_lite.experiments import fit_guide
 
     key = json.dumps([budget.to_dict(), seed, len(demos), float(demos.actions.sum())])
     if key not in _DDPM_CACHE:
@@ -134,7 +135,6 @@ def _evaluate_rows(experiment: str, method: str, variant: str, seed: int, policy
 
 def _train_bc(demos: Demonstrations, budget: Budget, progress: bool) -> dict:
     """BC for every seed, stacked (λ = 0: no guide)."""
-    from dbc_lite.experiments import MAZE_POLICY
 
     t0 = time.perf_counter()
     policies, _ = train_policies_batched(
@@ -155,7 +155,6 @@ def run_generative_models(budget: Budget, progress: bool = True
     shuffled and from perturbed pairs (:func:`expert_preference`; for the GAN, its
     discriminator at the end of the "with BC" training).
     """
-    from dbc_lite.experiments import COLUMNS, MAZE_POLICY, maze_demonstrations
 
     demos = maze_demonstrations(budget, "ours", progress)
     states, actions, _, _ = normalized_pairs(demos)
@@ -209,7 +208,6 @@ def run_lambda(budget: Budget, progress: bool = True) -> tuple[pd.DataFrame, lis
     (stacked, same seed: same initialization, minibatches and noise); BC for all seeds is
     trained together too.
     """
-    from dbc_lite.experiments import COLUMNS, MAZE_POLICY, maze_demonstrations
 
     demos = maze_demonstrations(budget, "ours", progress)
     rows: list = []
@@ -239,7 +237,6 @@ def run_normalization(budget: Budget, progress: bool = True
     Per seed, both losses use the same frozen DDPM, the same initialization and the same
     minibatches and noise (one-by-one :func:`train_policy`: the two losses are two guides).
     """
-    from dbc_lite.experiments import COLUMNS, MAZE_POLICY, maze_demonstrations
 
     demos = maze_demonstrations(budget, "ours", progress)
     rows: list = []
@@ -291,7 +288,6 @@ def _with_bc(variant: str) -> str:
 
 def table2(df: pd.DataFrame) -> pd.DataFrame:
     """Table 2 with ours beside the paper's: one row per (guide, with/without BC)."""
-    from dbc_lite.paper import TABLE2
 
     sub = df[df.metric == "success_rate"].copy()
     sub["bc"] = sub.variant.map(_with_bc)
@@ -354,7 +350,6 @@ def preference_table(df: pd.DataFrame) -> pd.DataFrame:
 
 def lambda_table(df: pd.DataFrame) -> pd.DataFrame:
     """Table 3 with ours beside the paper's, one row per λ (λ = 0 is BC, Table 1)."""
-    from dbc_lite.paper import TABLE1, TABLE3
 
     sub = df[df.metric == "success_rate"].copy()
     sub["lam"] = sub.variant.str.replace("λ=", "", regex=False).astype(float)
@@ -391,7 +386,6 @@ def lambda_claims(df: pd.DataFrame) -> pd.DataFrame:
 
 def normalization_table(df: pd.DataFrame) -> pd.DataFrame:
     """Section 5.6.2 with ours beside the paper's: success rate and the final L_BC."""
-    from dbc_lite.paper import TABLE1, UNNORMALIZED_MAZE
 
     succ = table(df)
     bc = table(df, "final_bc_loss", 4)

@@ -31,12 +31,13 @@ import pandas as pd
 import torch
 
 import dbc_lite
-from dbc_lite import paper
+from dbc_lite import experiments, paper
 from dbc_lite.baselines import train_diffusion_policy, train_ibc
 from dbc_lite.budget import Budget, get_budget
 from dbc_lite.data import Demonstrations, load_official, normalized_pairs
 from dbc_lite.envs import get_task
 from dbc_lite.evaluate import evaluate, evaluate_task
+from dbc_lite.experiments import COLUMNS
 from dbc_lite.experts import collect_fetch
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.policy import train_policy
@@ -209,7 +210,6 @@ def run_benchmark(budget: Budget, progress: bool = True, tasks: list[str] | None
         Rows ``experiment, task, method, variant, seed, metric, value`` (variant: the
         data source) and the wall seconds of each run.
     """
-    from dbc_lite.experiments import COLUMNS  # noqa: PLC0415  (experiments imports us)
 
     tasks, methods = resolve_selection(tasks, methods)
     rows, runs = [], []
@@ -245,7 +245,6 @@ def reproduce_benchmark(budget: str | Budget | None = None, tasks: list[str] | N
     were made by the same configuration; otherwise the stored files are started afresh.
     The provenance lists the pairs present (``completed``) and every run's wall time.
     """
-    from dbc_lite import experiments  # noqa: PLC0415
 
     budget = get_budget(budget)
     tasks, methods = resolve_selection(tasks, methods)  # fail before any work
@@ -285,7 +284,6 @@ def load_or_run_selection(budget: str | Budget | None = None, progress: bool = F
     """The rows of :data:`LIVE_SELECTION` for this budget: from the stored benchmark when
     it holds all of them, else from a fresh run. Returns the rows and where they came from.
     """
-    from dbc_lite import experiments  # noqa: PLC0415
 
     budget = get_budget(budget)
     tasks, methods = resolve_selection(**LIVE_SELECTION[budget.name])
@@ -384,7 +382,6 @@ def run_inference(budget: Budget, progress: bool = True) -> tuple[pd.DataFrame, 
     ``episodes_per_second``. The ratios DBC / Implicit BC and DBC / Diffusion Policy are
     rows of their own (method ``"DBC / Implicit BC"``, metric ``episodes_per_second_ratio``).
     """
-    from dbc_lite.experiments import COLUMNS  # noqa: PLC0415
 
     demos = benchmark_demonstrations("maze", budget, progress)
     n_episodes, seed = eval_episodes(budget, "maze"), sizes(budget)["seeds"][0]
