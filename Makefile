@@ -41,8 +41,10 @@ browser-deps: mathjax
 	  else echo "(chromium/chromedriver missing: the browser check will be skipped)"; fi; \
 	fi
 
+# One torch thread per notebook: these networks are small, and two threads on a busy
+# 2-core machine can be many times slower than one.
 book: $(STAMP) mathjax
-	DBC_LITE_BUDGET=$(BUDGET) $(BIN)/jupyter-book build . --warningiserror --keep-going
+	DBC_LITE_BUDGET=$(BUDGET) OMP_NUM_THREADS=$${OMP_NUM_THREADS:-1} $(BIN)/jupyter-book build . --warningiserror --keep-going
 	@echo "The book is in _build/html/index.html (notebooks executed at budget $(BUDGET))."
 
 # The student edition: the notebooks without their solution cells.
