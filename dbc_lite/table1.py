@@ -20,11 +20,17 @@ REFERENCE §3).
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 import json
 import platform
 import time
 from pathlib import Path
+
+try:
+    import fcntl
+except ImportError:  # Windows: cells run one at a time there
+    fcntl = None
 
 import numpy as np
 import pandas as pd
@@ -254,29 +260,44 @@ def reproduce_benchmark(budget: str | Budget | None = None, tasks: list[str] | N
     df, runs = run_benchmark(budget, progress, tasks, methods)
     runs = [{**r, "git_commit": commit} for r in runs]  # merged cells may differ in code
     wall = round(time.perf_counter() - start, 1)
-    stored = experiments.load_stored("benchmark", budget, directory)
-    done = {(t, m) for t in tasks for m in methods}
-    if stored is not None:
-        old_df, old_meta = stored
-        keep = [(t, m) not in done for t, m in zip(old_df.task, old_df.method)]
-        df = pd.concat([old_df[keep], df], ignore_index=True)
-        runs = [r for r in old_meta.get("runs", []) if (r["task"], r["method"]) not in done] + runs
-        done |= {tuple(p) for p in old_meta.get("completed", [])}
-        wall += old_meta.get("wall_seconds", 0.0)
-    provenance = {
-        "experiment": "benchmark", "budget": budget.name, "seeds": sizes(budget)["seeds"],
-        "config": config, "config_hash": experiments.config_hash(config),
-        "completed": sorted([list(p) for p in done]),
-        "dbc_lite_version": dbc_lite.__version__, "git_commit": commit,
-        "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
-        "machine": {**experiments._machine(), "name": machine_name()},
-        "wall_seconds": wall, "runs": runs,
-    }
-    csv_path, json_path = experiments.stored_paths("benchmark", budget.name, directory)
-    experiments._atomic_write(csv_path, df.to_csv(index=False))
-    experiments._atomic_write(json_path, json.dumps(provenance, indent=2,
-                                                    ensure_ascii=False) + "\n")
+    # Two cells run at once (two terminals) must not overwrite each other's rows: the
+    # read-merge-write below holds a lock on a file beside the results.
+    with _merge_lock(directory):
+        stored = experiments.load_stored("benchmark", budget, directory)
+        done = {(t, m) for t in tasks for m in methods}
+        if stored is not None:
+            old_df, old_meta = stored
+            keep = [(t, m) not in done for t, m in zip(old_df.task, old_df.method)]
+            df = pd.concat([old_df[keep], df], ignore_index=True)
+            runs = [r for r in old_meta.get("runs", [])
+                    if (r["task"], r["method"]) not in done] + runs
+            done |= {tuple(p) for p in old_meta.get("completed", [])}
+            wall += old_meta.get("wall_seconds", 0.0)
+        provenance = {
+            "experiment": "benchmark", "budget": budget.name, "seeds": sizes(budget)["seeds"],
+            "config": config, "config_hash": experiments.config_hash(config),
+            "completed": sorted([list(p) for p in done]),
+            "dbc_lite_version": dbc_lite.__version__, "git_commit": commit,
+            "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+            "machine": {**experiments._machine(), "name": machine_name()},
+            "wall_seconds": wall, "runs": runs,
+        }
+        csv_path, json_path = experiments.stored_paths("benchmark", budget.name, directory)
+        experiments._atomic_write(csv_path, df.to_csv(index=False))
+        experiments._atomic_write(json_path, json.dumps(provenance, indent=2,
+                                                        ensure_ascii=False) + "\n")
     return csv_path, json_path
+
+
+@contextlib.contextmanager
+def _merge_lock(directory: Path | None):
+    """An exclusive lock on ``<results>/.benchmark.lock`` (where ``fcntl`` exists)."""
+    path = Path(directory or experiments.results_dir()) / ".benchmark.lock"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w") as f:
+        if fcntl is not None:
+            fcntl.flock(f, fcntl.LOCK_EX)  # released when the file closes
+        yield
 
 
 def load_or_run_selection(budget: str | Budget | None = None, progress: bool = False

@@ -167,3 +167,38 @@ def test_plot_table1_draws_a_panel_per_task_and_the_papers_values():
     assert heights[0] == 90.0 and heights[3] == 90.0  # BC and DBC; IBC and DP not run
     diamonds = walker_ax.lines[-1].get_ydata()
     assert list(diamonds) == [paper.TABLE1[(m, "walker")][0] for m in table1.METHODS]
+
+
+def test_cells_finishing_together_keep_each_others_rows(tmp_path, monkeypatch):
+    import threading
+    import time
+
+    from dbc_lite import experiments
+    from dbc_lite.experiments import COLUMNS
+
+    def fake_run(budget, progress, tasks, methods):  # one row per cell, no training
+        rows = [["benchmark", t, m, "", 1, "success_rate", 50.0] for t in tasks for m in methods]
+        return pd.DataFrame(rows, columns=COLUMNS), [{"task": tasks[0], "method": methods[0],
+                                                       "seed": 1, "train_seconds": 0.0,
+                                                       "eval_seconds": 0.0}]
+
+    real_load = experiments.load_stored
+
+    def slow_load(*args, **kwargs):  # widen the read-merge-write window
+        stored = real_load(*args, **kwargs)
+        time.sleep(0.3)
+        return stored
+
+    monkeypatch.setattr(table1, "run_benchmark", fake_run)
+    monkeypatch.setattr(experiments, "load_stored", slow_load)
+    cells = [("maze", "bc"), ("walker", "dbc"), ("fetch_push", "dp")]
+    threads = [threading.Thread(target=table1.reproduce_benchmark,
+                                args=("smoke", [t], [m], tmp_path, False)) for t, m in cells]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    df, meta = real_load("benchmark", "smoke", tmp_path)
+    assert sorted(map(tuple, meta["completed"])) == sorted(
+        [("fetch_push", "Diffusion Policy"), ("maze", "BC"), ("walker", "DBC")])
+    assert len(df) == 3
