@@ -231,7 +231,7 @@ def plot_table2(table2: pd.DataFrame, ax=None):
     ax.set_xlabel("generative model used as the guide")
     ax.set_ylabel("MAZE success rate (%)")
     ax.set_ylim(0, 105)
-    ax.legend(loc="upper left", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)  # clear of the bars
     return ax
 
 
