@@ -156,6 +156,7 @@ EXPERIMENTS: dict[str, tuple[str, str, str]] = {
     # Table 1 and inference efficiency: chapter "The benchmark"
     "benchmark": ("dbc_lite.table1", "benchmark_config", "run_benchmark"),
     "inference": ("dbc_lite.table1", "inference_config", "run_inference"),
+    "dp_steps": ("dbc_lite.table1", "dp_steps_config", "run_dp_steps"),
 }
 
 
