@@ -369,6 +369,29 @@ def run_dp_steps(budget: Budget, progress: bool = True) -> tuple[pd.DataFrame, l
     return pd.DataFrame(rows, columns=COLUMNS), runs
 
 
+def dp_steps_table(benchmark_df: pd.DataFrame, dp_steps_df: pd.DataFrame) -> pd.DataFrame:
+    """Diffusion Policy's success rate (mean ± std over seeds) at Table 1's steps and at
+    ``DP_STEPS_FACTOR`` times as many, the longer run's final loss, and the paper's."""
+    def over_seeds(values: pd.Series) -> str:
+        return f"{values.mean():.1f} ± {np.nan_to_num(values.std()):.1f}"
+
+    out = {}
+    for task_id in [t for t in DP_STEPS_TASKS if t in set(dp_steps_df.task)]:
+        short = benchmark_df[(benchmark_df.task == task_id)
+                             & (benchmark_df.method == "Diffusion Policy")
+                             & (benchmark_df.metric == "success_rate")].value
+        longer = dp_steps_df[dp_steps_df.task == task_id]
+        variant = longer.variant.iloc[0]
+        out[task_id] = {
+            "Table 1's steps": over_seeds(short) if len(short) else "not run",
+            variant: over_seeds(longer[longer.metric == "success_rate"].value),
+            f"final loss at {variant}": round(
+                float(longer[longer.metric == "final_loss"].value.mean()), 4),
+            "paper": "{:.1f} ± {:.1f}".format(*paper.TABLE1[("Diffusion Policy", task_id)]),
+        }
+    return pd.DataFrame(out).T
+
+
 def table1(df: pd.DataFrame, digits: int = 1) -> pd.DataFrame:
     """``mean ± std`` over seeds per method (rows) and task (columns), ours beside the
     paper's Table 1 (REFERENCE §2). Tasks or methods not in ``df`` are left out."""

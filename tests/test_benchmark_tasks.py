@@ -221,3 +221,20 @@ def test_dp_steps_trains_the_benchmarks_diffusion_policy_longer():
                                       progress=False)
     long_loss = df[(df.task == "fetch_pick") & (df.metric == "final_loss")].value.item()
     assert long_loss < np.mean(short[-5:])
+
+
+def test_dp_steps_table_puts_both_step_counts_beside_the_paper():
+    from dbc_lite.experiments import COLUMNS
+
+    short = pd.DataFrame([["benchmark", "fetch_pick", "Diffusion Policy", "", s,
+                           "success_rate", v] for s, v in ((1, 5.0), (2, 7.0))],
+                         columns=COLUMNS)
+    longer = pd.DataFrame(
+        [["dp_steps", "fetch_pick", "Diffusion Policy", "400 steps", s, m, v]
+         for s, (rate, loss) in ((1, (90.0, 0.02)), (2, (96.0, 0.04)))
+         for m, v in (("success_rate", rate), ("final_loss", loss))], columns=COLUMNS)
+    row = table1.dp_steps_table(short, longer).loc["fetch_pick"]
+    assert row["Table 1's steps"] == "6.0 ± 1.4"
+    assert row["400 steps"] == "93.0 ± 4.2"
+    assert row["final loss at 400 steps"] == 0.03
+    assert row["paper"] == "74.4 ± 3.8"
