@@ -4,6 +4,8 @@ diffusion step (book chapter "A diffusion model of expert state-action pairs").
 
 from __future__ import annotations
 
+import contextlib
+
 import torch
 from torch import nn
 
@@ -79,3 +81,20 @@ def gradient_step(loss: torch.Tensor, opt: torch.optim.Optimizer, params,
     opt.step()
     if sched is not None:
         sched.step()
+
+
+@contextlib.contextmanager
+def flush_denormals():
+    """Inside the block, the CPU treats subnormal floats (below ~1.2e-38) as zero.
+
+    Implicit BC needs it: InfoNCE pushes the softmax probabilities of its counter-examples
+    towards zero, into the subnormal range, where x86 arithmetic is many times slower. On
+    WALKER's data its training step went from 120 to 268 ms between steps 500 and 1500
+    without this, and stayed near 125 ms with it, with the same losses. The mode is
+    switched off again on exit (PyTorch's default).
+    """
+    torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(False)

@@ -91,3 +91,19 @@ def test_baselines_reject_bad_settings():
         train_ibc(demos, 0, 1e-3, progress=False)
     with pytest.raises(ValueError, match="lr"):
         train_diffusion_policy(demos, 10, 0.0, progress=False)
+
+
+def test_flush_denormals_zeroes_subnormals_inside_only():
+    from dbc_lite.nets import flush_denormals
+
+    subnormal = torch.tensor(1e-40)  # below float32's smallest normal, ~1.2e-38
+    with flush_denormals():
+        assert (subnormal * 1.0).item() == 0.0
+    assert (subnormal * 1.0).item() > 0.0  # PyTorch's default again
+    # and Implicit BC leaves the mode as it found it
+    rng = np.random.default_rng(0)
+    s = rng.uniform(-1, 1, (200, 1))
+    model, _ = train_ibc(Demonstrations(s, s, [200]), 5, 1e-3, n_counter=8, width=16,
+                         depth=1, n_samples=16, progress=False)
+    model.act(s[:3].astype(np.float32))
+    assert (subnormal * 1.0).item() > 0.0

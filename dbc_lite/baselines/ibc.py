@@ -24,7 +24,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from dbc_lite.data import Demonstrations, Normalizer, normalized_pairs
-from dbc_lite.nets import adam, gradient_step, linear_decay, mlp
+from dbc_lite.nets import adam, flush_denormals, gradient_step, linear_decay, mlp
 
 EnergyFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
@@ -99,8 +99,9 @@ class ImplicitBC(nn.Module):
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Actions for a batch of raw observations ``(B, obs_dim)``, by :func:`dfo_argmin`."""
         states = self.obs_normalizer.normalize(torch.as_tensor(obs, dtype=torch.float32))
-        actions = dfo_argmin(self.energy, states, self.low, self.high, self.n_samples,
-                             self.n_rounds, self.sigma, self.generator)
+        with flush_denormals():  # softmax(−E) over the samples underflows, as in training
+            actions = dfo_argmin(self.energy, states, self.low, self.high, self.n_samples,
+                                 self.n_rounds, self.sigma, self.generator)
         return self.action_normalizer.denormalize(actions).numpy()
 
 
@@ -153,10 +154,11 @@ def train_ibc(demos: Demonstrations, steps: int, lr: float, n_counter: int = 256
     opt = adam(model.parameters(), lr)
     sched = linear_decay(opt, steps)
     losses = []
-    for _ in tqdm(range(steps), desc="implicit BC", disable=not progress):
-        idx = torch.randint(0, len(states), (batch_size,), generator=g)
-        loss = info_nce_loss(model, states[idx], actions[idx], n_counter, g)
-        gradient_step(loss, opt, model.parameters(), sched)
-        losses.append(loss.item())
+    with flush_denormals():  # InfoNCE's tiny probabilities are subnormal: see the helper
+        for _ in tqdm(range(steps), desc="implicit BC", disable=not progress):
+            idx = torch.randint(0, len(states), (batch_size,), generator=g)
+            loss = info_nce_loss(model, states[idx], actions[idx], n_counter, g)
+            gradient_step(loss, opt, model.parameters(), sched)
+            losses.append(loss.item())
     model.eval()
     return model, losses
