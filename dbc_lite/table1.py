@@ -369,12 +369,14 @@ def run_dp_steps(budget: Budget, progress: bool = True) -> tuple[pd.DataFrame, l
     return pd.DataFrame(rows, columns=COLUMNS), runs
 
 
+def _mean_std(values: pd.Series, digits: int = 1) -> str:
+    """``"mean ± std"`` over seeds (std 0 for a single seed)."""
+    return f"{values.mean():.{digits}f} ± {np.nan_to_num(values.std()):.{digits}f}"
+
+
 def dp_steps_table(benchmark_df: pd.DataFrame, dp_steps_df: pd.DataFrame) -> pd.DataFrame:
     """Diffusion Policy's success rate (mean ± std over seeds) at Table 1's steps and at
     ``DP_STEPS_FACTOR`` times as many, the longer run's final loss, and the paper's."""
-    def over_seeds(values: pd.Series) -> str:
-        return f"{values.mean():.1f} ± {np.nan_to_num(values.std()):.1f}"
-
     out = {}
     for task_id in [t for t in DP_STEPS_TASKS if t in set(dp_steps_df.task)]:
         short = benchmark_df[(benchmark_df.task == task_id)
@@ -383,8 +385,8 @@ def dp_steps_table(benchmark_df: pd.DataFrame, dp_steps_df: pd.DataFrame) -> pd.
         longer = dp_steps_df[dp_steps_df.task == task_id]
         variant = longer.variant.iloc[0]
         out[task_id] = {
-            "Table 1's steps": over_seeds(short) if len(short) else "not run",
-            variant: over_seeds(longer[longer.metric == "success_rate"].value),
+            "Table 1's steps": _mean_std(short) if len(short) else "not run",
+            variant: _mean_std(longer[longer.metric == "success_rate"].value),
             f"final loss at {variant}": round(
                 float(longer[longer.metric == "final_loss"].value.mean()), 4),
             "paper": "{:.1f} ± {:.1f}".format(*paper.TABLE1[("Diffusion Policy", task_id)]),
@@ -400,7 +402,7 @@ def table1(df: pd.DataFrame, digits: int = 1) -> pd.DataFrame:
         values = sub[sub.metric == get_task(task_id).metric]["value"]
         d = 0 if task_id == "walker" else digits
         cells[(method, (task_id, "ours"))] = (
-            f"{values.mean():.{d}f} ± {np.nan_to_num(values.std()):.{d}f}")
+            _mean_std(values, d))
         mean, std = paper.TABLE1[(method, task_id)]
         cells[(method, (task_id, "paper"))] = f"{mean:.{d}f} ± {std:.{d}f}"
     table = pd.Series(cells).unstack()

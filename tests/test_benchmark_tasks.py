@@ -11,6 +11,7 @@ import pytest
 
 from dbc_lite import __main__ as cli
 from dbc_lite import data, envs, evaluate, experts, table1
+from dbc_lite.experiments import COLUMNS
 from dbc_lite.policy import train_policy
 
 
@@ -123,8 +124,6 @@ def test_inference_table_puts_the_paper_ratios_beside_ours():
     rows += [["inference", "maze", "DBC / Implicit BC", "", 1, "episodes_per_second_ratio", 3.0],
              ["inference", "maze", "DBC / Diffusion Policy", "", 1,
               "episodes_per_second_ratio", 15.0]]
-    from dbc_lite.experiments import COLUMNS
-
     table = table1.inference_table(pd.DataFrame(rows, columns=COLUMNS))
     theirs = table["episodes/s (paper, RTX 3080 Ti)"]
     assert theirs["DBC / Implicit BC"] == pytest.approx(3.1, abs=0.01)
@@ -133,8 +132,6 @@ def test_inference_table_puts_the_paper_ratios_beside_ours():
 
 
 def test_table1_claims_check_the_papers_orderings_on_our_means():
-    from dbc_lite.experiments import COLUMNS
-
     # MAZE: the paper has DBC 86.99 > BC 79.35 and DBC > Diffusion Policy 73.34.
     values = {"DBC": [90.0, 92.0, 94.0], "BC": [95.0, 96.0, 97.0],
               "Diffusion Policy": [91.0, 92.0, 93.0]}
@@ -154,8 +151,6 @@ def test_plot_table1_draws_a_panel_per_task_and_the_papers_values():
 
     matplotlib.use("Agg")
     from dbc_lite import paper, plotting
-    from dbc_lite.experiments import COLUMNS
-
     rows = [["benchmark", t, m, "", s, metric, v]
             for t, metric, v in (("maze", "success_rate", 90.0), ("walker", "return", 5000.0))
             for m in ("BC", "DBC") for s in (1, 2)]
@@ -174,8 +169,6 @@ def test_cells_finishing_together_keep_each_others_rows(tmp_path, monkeypatch):
     import time
 
     from dbc_lite import experiments
-    from dbc_lite.experiments import COLUMNS
-
     def fake_run(budget, progress, tasks, methods):  # one row per cell, no training
         rows = [["benchmark", t, m, "", 1, "success_rate", 50.0] for t in tasks for m in methods]
         return pd.DataFrame(rows, columns=COLUMNS), [{"task": tasks[0], "method": methods[0],
@@ -224,8 +217,6 @@ def test_dp_steps_trains_the_benchmarks_diffusion_policy_longer():
 
 
 def test_dp_steps_table_puts_both_step_counts_beside_the_paper():
-    from dbc_lite.experiments import COLUMNS
-
     short = pd.DataFrame([["benchmark", "fetch_pick", "Diffusion Policy", "", s,
                            "success_rate", v] for s, v in ((1, 5.0), (2, 7.0))],
                          columns=COLUMNS)
