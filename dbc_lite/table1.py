@@ -401,8 +401,7 @@ def table1(df: pd.DataFrame, digits: int = 1) -> pd.DataFrame:
     for (task_id, method), sub in df.groupby(["task", "method"], sort=False):
         values = sub[sub.metric == get_task(task_id).metric]["value"]
         d = 0 if task_id == "walker" else digits
-        cells[(method, (task_id, "ours"))] = (
-            _mean_std(values, d))
+        cells[(method, (task_id, "ours"))] = _mean_std(values, d)
         mean, std = paper.TABLE1[(method, task_id)]
         cells[(method, (task_id, "paper"))] = f"{mean:.{d}f} ± {std:.{d}f}"
     table = pd.Series(cells).unstack()
