@@ -5,7 +5,8 @@ Three budgets share one code path:
 * ``smoke``: CI and tests. Proves that everything runs end to end, in seconds.
 * ``book`` (default): a reader on a laptop. Enough steps, seeds and episodes for a
   chapter's claim to be visible, in minutes on 2 CPU cores.
-* ``paper``: the authors' hyperparameters (REFERENCE §3), meant for a GPU.
+* ``paper``: the authors' hyperparameters (REFERENCE §3), meant for a GPU; the library
+  does not place its networks on one yet, so this budget trains on the CPU.
 
 The budget is read from the ``DBC_LITE_BUDGET`` environment variable.
 """
