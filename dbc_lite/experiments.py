@@ -156,7 +156,9 @@ EXPERIMENTS: dict[str, tuple[str, str, str]] = {
     # Table 1 and inference efficiency: chapter "The benchmark"
     "benchmark": ("dbc_lite.table1", "benchmark_config", "run_benchmark"),
     "inference": ("dbc_lite.table1", "inference_config", "run_inference"),
-    "dp_steps": ("dbc_lite.table1", "dp_steps_config", "run_dp_steps"),
+    # Table 1's baselines at longer training or a wider search: the same chapter
+    "dp_steps": ("dbc_lite.budget_checks", "dp_steps_config", "run_dp_steps"),
+    "ibc_search": ("dbc_lite.budget_checks", "ibc_search_config", "run_ibc_search"),
 }
 
 

@@ -319,79 +319,9 @@ def load_or_run_selection(budget: str | Budget | None = None, progress: bool = F
     return df, "run now"
 
 
-# ------------------------------------------------ Diffusion Policy, trained longer
-
-# At the book budget every method gets the same steps, and Diffusion Policy collapses on
-# the Fetch tasks (5-8% against the paper's 74-87%) while BC does not. This experiment
-# trains it DP_STEPS_FACTOR times longer there, all else equal, to tell a weak method
-# from a short budget.
-DP_STEPS_FACTOR = 4
-DP_STEPS_TASKS: tuple[str, ...] = ("fetch_pick", "fetch_push")
-
-
-def dp_steps_config(budget: Budget) -> dict:
-    """Everything that determines the numbers of the ``dp_steps`` experiment."""
-    return {"experiment": "dp_steps", "protocol": 1, "budget": budget.to_dict(),
-            "tasks": list(DP_STEPS_TASKS), "factor": DP_STEPS_FACTOR, "sizes": sizes(budget),
-            "fetch_data_seed": FETCH_DATA_SEED}
-
-
-def run_dp_steps(budget: Budget, progress: bool = True) -> tuple[pd.DataFrame, list[dict]]:
-    """Diffusion Policy on :data:`DP_STEPS_TASKS` with ``DP_STEPS_FACTOR`` times the
-    benchmark's steps (the same network, data, seeds and evaluation as Table 1's row).
-
-    Returns:
-        Rows with variant ``"<steps> steps"``: the task's metric, ``final_loss`` (the mean
-        training loss over the last 5% of steps) and ``train_seconds``; and the runs' times.
-    """
-    size = sizes(budget)
-    steps = DP_STEPS_FACTOR * size["steps"]
-    rows, runs = [], []
-    for task_id in DP_STEPS_TASKS:
-        demos = benchmark_demonstrations(task_id, budget, progress)
-        for seed in size["seeds"]:
-            t0 = time.perf_counter()
-            model, losses = train_diffusion_policy(
-                demos, steps, size["lr"], batch_size=budget.batch_size, **size["baseline"],
-                seed=seed, progress=progress)
-            metrics = evaluate_method(model, task_id, eval_episodes(budget, task_id), seed)
-            metrics["final_loss"] = float(np.mean(losses[-max(1, steps // 20):]))
-            metrics["train_seconds"] = time.perf_counter() - t0
-            rows += [["dp_steps", task_id, "Diffusion Policy", f"{steps} steps", seed, m, v]
-                     for m, v in metrics.items() if m != "eval_seconds"]
-            runs.append({"task": task_id, "seed": seed,
-                         "train_seconds": round(metrics["train_seconds"], 2),
-                         "eval_seconds": round(metrics["eval_seconds"], 2)})
-            if progress:
-                metric = get_task(task_id).metric
-                print(f"{task_id:>10} Diffusion Policy, {steps} steps, seed {seed}: {metric} "
-                      f"{metrics[metric]:8.2f}  final loss {metrics['final_loss']:.4f}")
-    return pd.DataFrame(rows, columns=COLUMNS), runs
-
-
-def _mean_std(values: pd.Series, digits: int = 1) -> str:
+def mean_std(values: pd.Series, digits: int = 1) -> str:
     """``"mean ± std"`` over seeds (std 0 for a single seed)."""
     return f"{values.mean():.{digits}f} ± {np.nan_to_num(values.std()):.{digits}f}"
-
-
-def dp_steps_table(benchmark_df: pd.DataFrame, dp_steps_df: pd.DataFrame) -> pd.DataFrame:
-    """Diffusion Policy's success rate (mean ± std over seeds) at Table 1's steps and at
-    ``DP_STEPS_FACTOR`` times as many, the longer run's final loss, and the paper's."""
-    out = {}
-    for task_id in [t for t in DP_STEPS_TASKS if t in set(dp_steps_df.task)]:
-        short = benchmark_df[(benchmark_df.task == task_id)
-                             & (benchmark_df.method == "Diffusion Policy")
-                             & (benchmark_df.metric == "success_rate")].value
-        longer = dp_steps_df[dp_steps_df.task == task_id]
-        variant = longer.variant.iloc[0]
-        out[task_id] = {
-            "Table 1's steps": _mean_std(short) if len(short) else "not run",
-            variant: _mean_std(longer[longer.metric == "success_rate"].value),
-            f"final loss at {variant}": round(
-                float(longer[longer.metric == "final_loss"].value.mean()), 4),
-            "paper": "{:.1f} ± {:.1f}".format(*paper.TABLE1[("Diffusion Policy", task_id)]),
-        }
-    return pd.DataFrame(out).T
 
 
 def table1(df: pd.DataFrame, digits: int = 1) -> pd.DataFrame:
@@ -401,7 +331,7 @@ def table1(df: pd.DataFrame, digits: int = 1) -> pd.DataFrame:
     for (task_id, method), sub in df.groupby(["task", "method"], sort=False):
         values = sub[sub.metric == get_task(task_id).metric]["value"]
         d = 0 if task_id == "walker" else digits
-        cells[(method, (task_id, "ours"))] = _mean_std(values, d)
+        cells[(method, (task_id, "ours"))] = mean_std(values, d)
         mean, std = paper.TABLE1[(method, task_id)]
         cells[(method, (task_id, "paper"))] = f"{mean:.{d}f} ± {std:.{d}f}"
     table = pd.Series(cells).unstack()

@@ -195,37 +195,3 @@ def test_cells_finishing_together_keep_each_others_rows(tmp_path, monkeypatch):
     assert sorted(map(tuple, meta["completed"])) == sorted(
         [("fetch_push", "Diffusion Policy"), ("maze", "BC"), ("walker", "DBC")])
     assert len(df) == 3
-
-
-def test_dp_steps_trains_the_benchmarks_diffusion_policy_longer():
-    from dbc_lite.baselines import train_diffusion_policy
-    from dbc_lite.budget import get_budget
-
-    budget = get_budget("smoke")
-    df, runs = table1.run_dp_steps(budget, progress=False)
-    steps = table1.DP_STEPS_FACTOR * table1.sizes(budget)["steps"]
-    assert set(df.task) == set(table1.DP_STEPS_TASKS) and len(runs) == 2
-    assert set(df.variant) == {f"{steps} steps"}
-    # Same data and network as the Table 1 row, so the only change is the step count:
-    # the longer run ends with a lower loss than the benchmark's.
-    demos = table1.benchmark_demonstrations("fetch_pick", budget)
-    _, short = train_diffusion_policy(demos, table1.sizes(budget)["steps"], 1e-3,
-                                      **table1.sizes(budget)["baseline"], seed=1,
-                                      progress=False)
-    long_loss = df[(df.task == "fetch_pick") & (df.metric == "final_loss")].value.item()
-    assert long_loss < np.mean(short[-5:])
-
-
-def test_dp_steps_table_puts_both_step_counts_beside_the_paper():
-    short = pd.DataFrame([["benchmark", "fetch_pick", "Diffusion Policy", "", s,
-                           "success_rate", v] for s, v in ((1, 5.0), (2, 7.0))],
-                         columns=COLUMNS)
-    longer = pd.DataFrame(
-        [["dp_steps", "fetch_pick", "Diffusion Policy", "400 steps", s, m, v]
-         for s, (rate, loss) in ((1, (90.0, 0.02)), (2, (96.0, 0.04)))
-         for m, v in (("success_rate", rate), ("final_loss", loss))], columns=COLUMNS)
-    row = table1.dp_steps_table(short, longer).loc["fetch_pick"]
-    assert row["Table 1's steps"] == "6.0 ± 1.4"
-    assert row["400 steps"] == "93.0 ± 4.2"
-    assert row["final loss at 400 steps"] == 0.03
-    assert row["paper"] == "74.4 ± 3.8"

@@ -1,0 +1,174 @@
+"""Is a baseline weak, or is our budget short? Two checks behind Table 1's baseline rows
+(book chapter "The benchmark").
+
+At the book budget Diffusion Policy and Implicit BC fall far below the paper's numbers on
+the Fetch tasks. These experiments change one thing at a time, all else as in Table 1:
+
+* ``dp_steps``: Diffusion Policy trained :data:`DP_STEPS_FACTOR` times longer on
+  FETCHPICK and FETCHPUSH.
+* ``ibc_search``: Implicit BC's FETCHPICK models, the very ones of Table 1's cell (same
+  seeds, same training), each evaluated with fewer and more samples in its
+  derivative-free search (:data:`IBC_SEARCH_SAMPLES`).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pandas as pd
+
+from dbc_lite import paper
+from dbc_lite.baselines import train_diffusion_policy
+from dbc_lite.budget import Budget
+from dbc_lite.envs import get_task
+from dbc_lite.experiments import COLUMNS
+from dbc_lite.table1 import (FETCH_DATA_SEED, TASK_SETTINGS, benchmark_demonstrations,
+                             eval_episodes, evaluate_method, mean_std, sizes, train_method)
+
+# ------------------------------------------------ Diffusion Policy, trained longer
+
+# At the book budget every method gets the same steps, and Diffusion Policy collapses on
+# the Fetch tasks (5-8% against the paper's 74-87%) while BC does not. This experiment
+# trains it DP_STEPS_FACTOR times longer there, all else equal, to tell a weak method
+# from a short budget.
+DP_STEPS_FACTOR = 4
+DP_STEPS_TASKS: tuple[str, ...] = ("fetch_pick", "fetch_push")
+
+
+def dp_steps_config(budget: Budget) -> dict:
+    """Everything that determines the numbers of the ``dp_steps`` experiment."""
+    return {"experiment": "dp_steps", "protocol": 1, "budget": budget.to_dict(),
+            "tasks": list(DP_STEPS_TASKS), "factor": DP_STEPS_FACTOR, "sizes": sizes(budget),
+            "fetch_data_seed": FETCH_DATA_SEED}
+
+
+def run_dp_steps(budget: Budget, progress: bool = True) -> tuple[pd.DataFrame, list[dict]]:
+    """Diffusion Policy on :data:`DP_STEPS_TASKS` with ``DP_STEPS_FACTOR`` times the
+    benchmark's steps (the same network, data, seeds and evaluation as Table 1's row).
+
+    Returns:
+        Rows with variant ``"<steps> steps"``: the task's metric, ``final_loss`` (the mean
+        training loss over the last 5% of steps) and ``train_seconds``; and the runs' times.
+    """
+    size = sizes(budget)
+    steps = DP_STEPS_FACTOR * size["steps"]
+    rows, runs = [], []
+    for task_id in DP_STEPS_TASKS:
+        demos = benchmark_demonstrations(task_id, budget, progress)
+        for seed in size["seeds"]:
+            t0 = time.perf_counter()
+            model, losses = train_diffusion_policy(
+                demos, steps, size["lr"], batch_size=budget.batch_size, **size["baseline"],
+                seed=seed, progress=progress)
+            metrics = evaluate_method(model, task_id, eval_episodes(budget, task_id), seed)
+            metrics["final_loss"] = float(np.mean(losses[-max(1, steps // 20):]))
+            metrics["train_seconds"] = time.perf_counter() - t0
+            rows += [["dp_steps", task_id, "Diffusion Policy", f"{steps} steps", seed, m, v]
+                     for m, v in metrics.items() if m != "eval_seconds"]
+            runs.append({"task": task_id, "seed": seed,
+                         "train_seconds": round(metrics["train_seconds"], 2),
+                         "eval_seconds": round(metrics["eval_seconds"], 2)})
+            if progress:
+                metric = get_task(task_id).metric
+                print(f"{task_id:>10} Diffusion Policy, {steps} steps, seed {seed}: {metric} "
+                      f"{metrics[metric]:8.2f}  final loss {metrics['final_loss']:.4f}")
+    return pd.DataFrame(rows, columns=COLUMNS), runs
+
+
+def dp_steps_table(benchmark_df: pd.DataFrame, dp_steps_df: pd.DataFrame) -> pd.DataFrame:
+    """Diffusion Policy's success rate (mean ± std over seeds) at Table 1's steps and at
+    ``DP_STEPS_FACTOR`` times as many, the longer run's final loss, and the paper's."""
+    out = {}
+    for task_id in [t for t in DP_STEPS_TASKS if t in set(dp_steps_df.task)]:
+        short = benchmark_df[(benchmark_df.task == task_id)
+                             & (benchmark_df.method == "Diffusion Policy")
+                             & (benchmark_df.metric == "success_rate")].value
+        longer = dp_steps_df[dp_steps_df.task == task_id]
+        variant = longer.variant.iloc[0]
+        out[task_id] = {
+            "Table 1's steps": mean_std(short) if len(short) else "not run",
+            variant: mean_std(longer[longer.metric == "success_rate"].value),
+            f"final loss at {variant}": round(
+                float(longer[longer.metric == "final_loss"].value.mean()), 4),
+            "paper": "{:.1f} ± {:.1f}".format(*paper.TABLE1[("Diffusion Policy", task_id)]),
+        }
+    return pd.DataFrame(out).T
+
+
+# ---------------------------------------------- Implicit BC, searched harder or less
+
+# Implicit BC acts by a search over the action box (baselines.ibc.dfo_argmin). The book
+# budget uses 512 samples per state, the authors' port 1,000, the original 16,384. If the
+# search, not the energy, limited Table 1's FETCHPICK cell, more samples would help.
+IBC_SEARCH_TASK = "fetch_pick"
+IBC_SEARCH_FACTORS: tuple[float, ...] = (0.25, 1.0, 4.0)
+
+
+def ibc_search_samples(budget: Budget) -> list[int]:
+    """The search sizes tried: :data:`IBC_SEARCH_FACTORS` times the budget's own."""
+    return [max(1, round(f * sizes(budget)["ibc_samples"])) for f in IBC_SEARCH_FACTORS]
+
+
+def ibc_search_config(budget: Budget) -> dict:
+    """Everything that determines the numbers of the ``ibc_search`` experiment."""
+    return {"experiment": "ibc_search", "protocol": 1, "budget": budget.to_dict(),
+            "task": IBC_SEARCH_TASK, "samples": ibc_search_samples(budget),
+            "task_settings": TASK_SETTINGS[IBC_SEARCH_TASK], "sizes": sizes(budget),
+            "fetch_data_seed": FETCH_DATA_SEED}
+
+
+def run_ibc_search(budget: Budget, progress: bool = True) -> tuple[pd.DataFrame, list[dict]]:
+    """Implicit BC trained as in Table 1 on :data:`IBC_SEARCH_TASK`, one model per seed,
+    each evaluated with every search size of :func:`ibc_search_samples`.
+
+    Every evaluation restarts the search's random generator from the seed, as Table 1's
+    evaluation does, so the row with the budget's own search size repeats Table 1's cell.
+
+    Returns:
+        Rows with variant ``"<n> samples"`` (the task's metric and episodes per second) and
+        ``"training"`` (``train_seconds``); and the runs' times.
+    """
+    task_id, metric = IBC_SEARCH_TASK, get_task(IBC_SEARCH_TASK).metric
+    demos = benchmark_demonstrations(task_id, budget, progress)
+    rows, runs = [], []
+    for seed in sizes(budget)["seeds"]:
+        t0 = time.perf_counter()
+        model = train_method("Implicit BC", task_id, demos, budget, seed, progress)
+        train_seconds = time.perf_counter() - t0
+        rows.append(["ibc_search", task_id, "Implicit BC", "training", seed,
+                     "train_seconds", train_seconds])
+        eval_seconds = 0.0
+        for n_samples in ibc_search_samples(budget):
+            model.n_samples = n_samples
+            model.generator.manual_seed(seed)
+            metrics = evaluate_method(model, task_id, eval_episodes(budget, task_id), seed)
+            eval_seconds += metrics["eval_seconds"]
+            rows += [["ibc_search", task_id, "Implicit BC", f"{n_samples} samples", seed, m,
+                      metrics[m]] for m in (metric, "episodes_per_second")]
+            if progress:
+                print(f"{task_id:>10} Implicit BC seed {seed}, {n_samples:5d} search samples: "
+                      f"{metric} {metrics[metric]:6.2f}")
+        runs.append({"task": task_id, "seed": seed, "train_seconds": round(train_seconds, 2),
+                     "eval_seconds": round(eval_seconds, 2)})
+    return pd.DataFrame(rows, columns=COLUMNS), runs
+
+
+def ibc_search_table(ibc_search_df: pd.DataFrame) -> pd.DataFrame:
+    """Per search size: the success rate (mean ± std over seeds), each seed's, and
+    episodes per second, beside the paper's Implicit BC on the task."""
+    out = {}
+    evals = ibc_search_df[ibc_search_df.variant != "training"]
+    for variant, sub in evals.groupby("variant", sort=False):
+        rate = sub[sub.metric == "success_rate"].sort_values("seed")
+        out[variant] = {
+            "success rate (%)": mean_std(rate.value),
+            "per seed": " / ".join(f"{v:.0f}" for v in rate.value),
+            "episodes/s": round(float(sub[sub.metric == "episodes_per_second"].value.mean()), 1),
+        }
+    table = pd.DataFrame(out).T
+    task_id = ibc_search_df.task.iloc[0]
+    table.index.name = "search samples per state"
+    table["paper (1,000 samples)"] = "{:.1f} ± {:.1f}".format(
+        *paper.TABLE1[("Implicit BC", task_id)])
+    return table

@@ -1,0 +1,83 @@
+"""The checks behind Table 1's baseline rows: Diffusion Policy trained longer, Implicit
+BC searched harder (chapter "The benchmark")."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from dbc_lite import budget_checks, table1
+from dbc_lite.baselines import train_diffusion_policy
+from dbc_lite.budget import get_budget
+from dbc_lite.experiments import COLUMNS
+
+
+def test_dp_steps_trains_the_benchmarks_diffusion_policy_longer():
+    budget = get_budget("smoke")
+    df, runs = budget_checks.run_dp_steps(budget, progress=False)
+    steps = budget_checks.DP_STEPS_FACTOR * table1.sizes(budget)["steps"]
+    assert set(df.task) == set(budget_checks.DP_STEPS_TASKS) and len(runs) == 2
+    assert set(df.variant) == {f"{steps} steps"}
+    # Same data and network as the Table 1 row, so the only change is the step count:
+    # the longer run ends with a lower loss than the benchmark's.
+    demos = table1.benchmark_demonstrations("fetch_pick", budget)
+    _, short = train_diffusion_policy(demos, table1.sizes(budget)["steps"], 1e-3,
+                                      **table1.sizes(budget)["baseline"], seed=1,
+                                      progress=False)
+    long_loss = df[(df.task == "fetch_pick") & (df.metric == "final_loss")].value.item()
+    assert long_loss < np.mean(short[-5:])
+
+
+def test_dp_steps_table_puts_both_step_counts_beside_the_paper():
+    short = pd.DataFrame([["benchmark", "fetch_pick", "Diffusion Policy", "", s,
+                           "success_rate", v] for s, v in ((1, 5.0), (2, 7.0))],
+                         columns=COLUMNS)
+    longer = pd.DataFrame(
+        [["dp_steps", "fetch_pick", "Diffusion Policy", "400 steps", s, m, v]
+         for s, (rate, loss) in ((1, (90.0, 0.02)), (2, (96.0, 0.04)))
+         for m, v in (("success_rate", rate), ("final_loss", loss))], columns=COLUMNS)
+    row = budget_checks.dp_steps_table(short, longer).loc["fetch_pick"]
+    assert row["Table 1's steps"] == "6.0 ± 1.4"
+    assert row["400 steps"] == "93.0 ± 4.2"
+    assert row["final loss at 400 steps"] == 0.03
+    assert row["paper"] == "74.4 ± 3.8"
+
+
+def test_ibc_search_repeats_table1s_cell_at_the_budgets_own_search_size():
+    budget = get_budget("smoke")
+    df, runs = budget_checks.run_ibc_search(budget, progress=False)
+    samples = budget_checks.ibc_search_samples(budget)
+    own = table1.sizes(budget)["ibc_samples"]
+    assert own in samples and samples == sorted(samples) and len(runs) == 1
+    assert set(df.variant) == {f"{n} samples" for n in samples} | {"training"}
+    cell, _ = table1.run_benchmark(budget, progress=False, tasks=["fetch_pick"],
+                                   methods=["Implicit BC"])
+    ours = df[(df.variant == f"{own} samples") & (df.metric == "success_rate")]
+    theirs = cell[cell.metric == "success_rate"]
+    assert ours.value.tolist() == theirs.value.tolist()
+
+
+def test_ibc_search_restarts_the_search_generator_for_each_size():
+    # Without the restart, each evaluation would start where the previous one's random
+    # draws ended, and the sizes would not be compared on the same draws.
+    budget = get_budget("smoke")
+    demos = table1.benchmark_demonstrations("fetch_pick", budget)
+    model = table1.train_method("Implicit BC", "fetch_pick", demos, budget, seed=1)
+    obs = demos.obs[:8]
+    first = model.act(obs)
+    assert not np.allclose(model.act(obs), first)  # the generator moved on
+    model.generator.manual_seed(1)
+    np.testing.assert_array_equal(model.act(obs), first)
+
+
+def test_ibc_search_table_has_a_row_per_search_size_beside_the_paper():
+    rows = [["ibc_search", "fetch_pick", "Implicit BC", f"{n} samples", s, m, v]
+            for n, rates in ((128, (20.0, 30.0)), (512, (40.0, 60.0)))
+            for s, rate in zip((1, 2), rates)
+            for m, v in (("success_rate", rate), ("episodes_per_second", 2.0))]
+    rows.append(["ibc_search", "fetch_pick", "Implicit BC", "training", 1, "train_seconds", 9.0])
+    table = budget_checks.ibc_search_table(pd.DataFrame(rows, columns=COLUMNS))
+    assert list(table.index) == ["128 samples", "512 samples"]
+    assert table.loc["512 samples", "success rate (%)"] == "50.0 ± 14.1"
+    assert table.loc["128 samples", "per seed"] == "20 / 30"
+    assert table.loc["128 samples", "paper (1,000 samples)"] == "72.3 ± 6.7"
