@@ -93,7 +93,7 @@ SIZES: dict[str, dict] = {
 # What the chapter's notebook runs live at each budget when results/ does not hold it
 # (the whole table is a long run): at smoke, the four methods on FETCHPUSH, the task with
 # the shortest episodes; at book, FETCHPUSH without Implicit BC, whose 3 x 10,000 InfoNCE
-# steps over 257 candidates per pair alone take about an hour on 2 CPU cores.
+# steps over 257 candidates per pair alone took 39 minutes on one core.
 LIVE_SELECTION: dict[str, dict] = {
     "smoke": {"tasks": ["fetch_push"], "methods": list(METHODS)},
     "book": {"tasks": ["fetch_push"], "methods": ["BC", "Diffusion Policy", "DBC"]},
