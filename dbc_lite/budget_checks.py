@@ -8,7 +8,9 @@ the Fetch tasks. These experiments change one thing at a time, all else as in Ta
   FETCHPICK and FETCHPUSH.
 * ``ibc_search``: Implicit BC's FETCHPICK models, the very ones of Table 1's cell (same
   seeds, same training), each evaluated with fewer and more samples in its
-  derivative-free search (:data:`IBC_SEARCH_SAMPLES`).
+  derivative-free search (:func:`ibc_search_samples`), and checked on the
+  demonstrations' own states for how often the search misses the expert's energy
+  (:func:`search_missed`).
 """
 
 from __future__ import annotations
@@ -17,12 +19,16 @@ import time
 
 import numpy as np
 import pandas as pd
+import torch
 
 from dbc_lite import paper
 from dbc_lite.baselines import train_diffusion_policy
+from dbc_lite.baselines.ibc import ImplicitBC, dfo_argmin
+from dbc_lite.data import Demonstrations, normalized_pairs
 from dbc_lite.budget import Budget
 from dbc_lite.envs import get_task
 from dbc_lite.experiments import COLUMNS
+from dbc_lite.nets import flush_denormals
 from dbc_lite.table1 import (FETCH_DATA_SEED, TASK_SETTINGS, benchmark_demonstrations,
                              eval_episodes, evaluate_method, mean_std, sizes, train_method)
 
@@ -103,6 +109,7 @@ def dp_steps_table(benchmark_df: pd.DataFrame, dp_steps_df: pd.DataFrame) -> pd.
 # search, not the energy, limited Table 1's FETCHPICK cell, more samples would help.
 IBC_SEARCH_TASK = "fetch_pick"
 IBC_SEARCH_FACTORS: tuple[float, ...] = (0.25, 1.0, 4.0)
+IBC_PROBE_PAIRS = 2000  # demonstration pairs on which search_missed is measured
 
 
 def ibc_search_samples(budget: Budget) -> list[int]:
@@ -112,10 +119,33 @@ def ibc_search_samples(budget: Budget) -> list[int]:
 
 def ibc_search_config(budget: Budget) -> dict:
     """Everything that determines the numbers of the ``ibc_search`` experiment."""
-    return {"experiment": "ibc_search", "protocol": 1, "budget": budget.to_dict(),
+    return {"experiment": "ibc_search", "protocol": 2, "budget": budget.to_dict(),
             "task": IBC_SEARCH_TASK, "samples": ibc_search_samples(budget),
+            "probe_pairs": IBC_PROBE_PAIRS,
             "task_settings": TASK_SETTINGS[IBC_SEARCH_TASK], "sizes": sizes(budget),
             "fetch_data_seed": FETCH_DATA_SEED}
+
+
+@torch.no_grad()
+def search_missed(model: ImplicitBC, demos: Demonstrations, n_samples: int, n_pairs: int,
+                  seed: int) -> float:
+    """The share (%) of demonstration pairs ``(s, a)`` where the search's action ``â`` has
+    a higher energy than the expert's, ``E(s, â) > E(s, a)``: states where a better search
+    would find a lower energy. Elsewhere the search did its job and any error is the
+    energy's: it prefers another action to the expert's.
+
+    ``n_pairs`` pairs drawn with ``seed``; the search uses its own generator, so that the
+    model's evaluation generator is left as it was.
+    """
+    states, actions, _, _ = normalized_pairs(demos)
+    g = torch.Generator().manual_seed(seed)
+    idx = torch.randperm(len(states), generator=g)[:n_pairs]
+    s, a = states[idx], actions[idx]
+    with flush_denormals():
+        a_hat = dfo_argmin(model.energy, s, model.low, model.high, n_samples, model.n_rounds,
+                           model.sigma, g)
+        missed = model.energy(s, a_hat) > model.energy(s, a)
+    return 100.0 * missed.float().mean().item()
 
 
 def run_ibc_search(budget: Budget, progress: bool = True) -> tuple[pd.DataFrame, list[dict]]:
@@ -126,7 +156,8 @@ def run_ibc_search(budget: Budget, progress: bool = True) -> tuple[pd.DataFrame,
     evaluation does, so the row with the budget's own search size repeats Table 1's cell.
 
     Returns:
-        Rows with variant ``"<n> samples"`` (the task's metric and episodes per second) and
+        Rows with variant ``"<n> samples"`` (the task's metric, episodes per second and
+        :func:`search_missed` on :data:`IBC_PROBE_PAIRS` demonstration pairs) and
         ``"training"`` (``train_seconds``); and the runs' times.
     """
     task_id, metric = IBC_SEARCH_TASK, get_task(IBC_SEARCH_TASK).metric
@@ -144,19 +175,22 @@ def run_ibc_search(budget: Budget, progress: bool = True) -> tuple[pd.DataFrame,
             model.generator.manual_seed(seed)
             metrics = evaluate_method(model, task_id, eval_episodes(budget, task_id), seed)
             eval_seconds += metrics["eval_seconds"]
+            metrics["search_missed"] = search_missed(model, demos, n_samples,
+                                                     IBC_PROBE_PAIRS, seed)
             rows += [["ibc_search", task_id, "Implicit BC", f"{n_samples} samples", seed, m,
-                      metrics[m]] for m in (metric, "episodes_per_second")]
+                      metrics[m]] for m in (metric, "episodes_per_second", "search_missed")]
             if progress:
                 print(f"{task_id:>10} Implicit BC seed {seed}, {n_samples:5d} search samples: "
-                      f"{metric} {metrics[metric]:6.2f}")
+                      f"{metric} {metrics[metric]:6.2f}, search missed "
+                      f"{metrics['search_missed']:5.1f}% of demonstration states")
         runs.append({"task": task_id, "seed": seed, "train_seconds": round(train_seconds, 2),
                      "eval_seconds": round(eval_seconds, 2)})
     return pd.DataFrame(rows, columns=COLUMNS), runs
 
 
 def ibc_search_table(ibc_search_df: pd.DataFrame) -> pd.DataFrame:
-    """Per search size: the success rate (mean ± std over seeds), each seed's, and
-    episodes per second, beside the paper's Implicit BC on the task."""
+    """Per search size: the success rate (mean ± std over seeds), each seed's, episodes
+    per second and each seed's :func:`search_missed`, beside the paper's Implicit BC."""
     out = {}
     evals = ibc_search_df[ibc_search_df.variant != "training"]
     for variant, sub in evals.groupby("variant", sort=False):
@@ -166,6 +200,9 @@ def ibc_search_table(ibc_search_df: pd.DataFrame) -> pd.DataFrame:
             "per seed": " / ".join(f"{v:.0f}" for v in rate.value),
             "episodes/s": round(float(sub[sub.metric == "episodes_per_second"].value.mean()), 1),
         }
+        missed = sub[sub.metric == "search_missed"].sort_values("seed")
+        if len(missed):  # E(s, â) > E(s, a) on the demonstrations' states, per seed
+            out[variant]["search missed (%)"] = " / ".join(f"{v:.0f}" for v in missed.value)
     table = pd.DataFrame(out).T
     task_id = ibc_search_df.task.iloc[0]
     table.index.name = "search samples per state"

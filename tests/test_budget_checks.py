@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from dbc_lite import budget_checks, table1
-from dbc_lite.baselines import train_diffusion_policy
+from dbc_lite import budget_checks, data, table1
+from dbc_lite.baselines import ibc, train_diffusion_policy
 from dbc_lite.budget import get_budget
 from dbc_lite.experiments import COLUMNS
 
@@ -50,6 +50,8 @@ def test_ibc_search_repeats_table1s_cell_at_the_budgets_own_search_size():
     own = table1.sizes(budget)["ibc_samples"]
     assert own in samples and samples == sorted(samples) and len(runs) == 1
     assert set(df.variant) == {f"{n} samples" for n in samples} | {"training"}
+    missed = df[df.metric == "search_missed"].value
+    assert len(missed) == len(samples) and missed.between(0, 100).all()
     cell, _ = table1.run_benchmark(budget, progress=False, tasks=["fetch_pick"],
                                    methods=["Implicit BC"])
     ours = df[(df.variant == f"{own} samples") & (df.metric == "success_rate")]
@@ -81,3 +83,22 @@ def test_ibc_search_table_has_a_row_per_search_size_beside_the_paper():
     assert table.loc["512 samples", "success rate (%)"] == "50.0 ± 14.1"
     assert table.loc["128 samples", "per seed"] == "20 / 30"
     assert table.loc["128 samples", "paper (1,000 samples)"] == "72.3 ± 6.7"
+
+
+def _line_demos(n=500):
+    """One state dimension, expert action = state: normalized, both spread over [-1.7, 1.7]."""
+    s = np.linspace(-1.0, 1.0, n, dtype=np.float32)[:, None]
+    return data.Demonstrations(s, s.copy(), np.array([n]))
+
+
+def test_search_missed_is_all_states_when_the_expert_sits_at_the_energys_minimum():
+    demos = _line_demos()
+    states, actions, obs_norm, act_norm = data.normalized_pairs(demos)
+    model = ibc.ImplicitBC(obs_norm, act_norm, actions.min(0).values, actions.max(0).values)
+    # The expert's action is the exact minimum: no finite search can match it.
+    model.energy = lambda s, a: ((a - s) ** 2).sum(-1)
+    assert budget_checks.search_missed(model, demos, 256, 200, seed=0) > 95
+    # Minimum at the mirrored action: the search finds it, and the expert's energy is
+    # higher wherever the state is not near 0: the energy, not the search, is wrong.
+    model.energy = lambda s, a: ((a + s) ** 2).sum(-1)
+    assert budget_checks.search_missed(model, demos, 256, 200, seed=0) < 10
