@@ -26,7 +26,7 @@ from dbc_lite.budget import Budget
 from dbc_lite.data import Demonstrations, normalized_pairs
 from dbc_lite.evaluate import evaluate
 from dbc_lite.experiments import (COLUMNS, MAZE_DATA_SEED, MAZE_DM, MAZE_POLICY, fit_guide,
-                                  maze_demonstrations)
+                                  format_mean_std, maze_demonstrations)
 from dbc_lite.guides import (DiffusionGuide, EBMGuide, GANGuide, VAEGuide,
                              expert_preference)
 from dbc_lite.paper import TABLE1, TABLE2, TABLE3, UNNORMALIZED_MAZE
@@ -269,17 +269,13 @@ def table(df: pd.DataFrame, metric: str = "success_rate", digits: int = 1) -> pd
     out = (sub.groupby(["method", "variant"], sort=False)["value"]
            .agg(mean="mean", std="std", seeds="count").reset_index())
     out[f"{metric} (mean ± std)"] = [
-        f"{m:.{digits}f} ± {np.nan_to_num(s):.{digits}f}" for m, s in zip(out["mean"], out["std"])]
+        format_mean_std(m, s, digits) for m, s in zip(out["mean"], out["std"])]
     return out
 
 
 # ------------------------------------------------------------------------ reporting
 # Tables and the paper's orderings, computed from measured results (no number is typed
 # in here except the paper's, which come from dbc_lite.paper).
-
-
-def _fmt(mean: float, std: float, digits: int = 1) -> str:
-    return f"{mean:.{digits}f} ± {np.nan_to_num(std):.{digits}f}"
 
 
 def _with_bc(variant: str) -> str:
@@ -298,8 +294,8 @@ def table2(df: pd.DataFrame) -> pd.DataFrame:
                            for m, b in zip(stats.method, stats.bc)]
     stats["paper_std"] = [TABLE2.get((m, b), (np.nan, np.nan))[1]
                           for m, b in zip(stats.method, stats.bc)]
-    stats["ours (mean ± std)"] = [_fmt(m, s) for m, s in zip(stats["mean"], stats["std"])]
-    stats["paper (Table 2)"] = [_fmt(m, s) for m, s in zip(stats.paper_mean, stats.paper_std)]
+    stats["ours (mean ± std)"] = [format_mean_std(m, s) for m, s in zip(stats["mean"], stats["std"])]
+    stats["paper (Table 2)"] = [format_mean_std(m, s) for m, s in zip(stats.paper_mean, stats.paper_std)]
     return stats.rename(columns={"method": "guide", "bc": "L_BC"})
 
 
@@ -340,7 +336,7 @@ def preference_table(df: pd.DataFrame) -> pd.DataFrame:
     """Per guide: how often it prefers the expert's action (mean ± std over seeds)."""
     sub = df[df.metric == "expert_preference"]
     stats = sub.groupby(["method", "variant"], sort=False)["value"].agg(["mean", "std"])
-    text = stats.apply(lambda r: _fmt(r["mean"], r["std"], 3), axis=1).unstack("variant")
+    text = stats.apply(lambda r: format_mean_std(r["mean"], r["std"], 3), axis=1).unstack("variant")
     text = text.reindex(index=[g for g in GUIDES if g in text.index])
     text.index.name = "guide"
     text.columns.name = (f"share of states preferring the expert's action "
@@ -357,8 +353,8 @@ def lambda_table(df: pd.DataFrame) -> pd.DataFrame:
     paper_rows = {0.0: TABLE1[("BC", "maze")], **{float(k): v for k, v in TABLE3.items()}}
     stats["paper_mean"] = [paper_rows.get(lam, (np.nan, np.nan))[0] for lam in stats.lam]
     stats["paper_std"] = [paper_rows.get(lam, (np.nan, np.nan))[1] for lam in stats.lam]
-    stats["ours (mean ± std)"] = [_fmt(m, s) for m, s in zip(stats["mean"], stats["std"])]
-    stats["paper"] = [_fmt(m, s) for m, s in zip(stats.paper_mean, stats.paper_std)]
+    stats["ours (mean ± std)"] = [format_mean_std(m, s) for m, s in zip(stats["mean"], stats["std"])]
+    stats["paper"] = [format_mean_std(m, s) for m, s in zip(stats.paper_mean, stats.paper_std)]
     return stats.rename(columns={"lam": "λ"})
 
 

@@ -27,10 +27,10 @@ from dbc_lite.baselines.ibc import ImplicitBC, dfo_argmin
 from dbc_lite.data import Demonstrations, normalized_pairs
 from dbc_lite.budget import Budget
 from dbc_lite.envs import get_task
-from dbc_lite.experiments import COLUMNS
+from dbc_lite.experiments import COLUMNS, format_mean_std, mean_std
 from dbc_lite.nets import flush_denormals
 from dbc_lite.table1 import (FETCH_DATA_SEED, TASK_SETTINGS, benchmark_demonstrations,
-                             eval_episodes, evaluate_method, mean_std, sizes, train_method)
+                             eval_episodes, evaluate_method, sizes, train_method)
 
 # ------------------------------------------------ Diffusion Policy, trained longer
 
@@ -97,7 +97,7 @@ def dp_steps_table(benchmark_df: pd.DataFrame, dp_steps_df: pd.DataFrame) -> pd.
             variant: mean_std(longer[longer.metric == "success_rate"].value),
             f"final loss at {variant}": round(
                 float(longer[longer.metric == "final_loss"].value.mean()), 4),
-            "paper": "{:.1f} ± {:.1f}".format(*paper.TABLE1[("Diffusion Policy", task_id)]),
+            "paper": format_mean_std(*paper.TABLE1[("Diffusion Policy", task_id)]),
         }
     return pd.DataFrame(out).T
 
@@ -191,21 +191,22 @@ def run_ibc_search(budget: Budget, progress: bool = True) -> tuple[pd.DataFrame,
 def ibc_search_table(ibc_search_df: pd.DataFrame) -> pd.DataFrame:
     """Per search size: the success rate (mean ± std over seeds), each seed's, episodes
     per second and each seed's :func:`search_missed`, beside the paper's Implicit BC."""
+    def per_seed(sub: pd.DataFrame, metric: str) -> pd.Series:
+        return sub[sub.metric == metric].sort_values("seed").value
+
     out = {}
     evals = ibc_search_df[ibc_search_df.variant != "training"]
     for variant, sub in evals.groupby("variant", sort=False):
-        rate = sub[sub.metric == "success_rate"].sort_values("seed")
+        rate = per_seed(sub, "success_rate")
         out[variant] = {
-            "success rate (%)": mean_std(rate.value),
-            "per seed": " / ".join(f"{v:.0f}" for v in rate.value),
-            "episodes/s": round(float(sub[sub.metric == "episodes_per_second"].value.mean()), 1),
+            "success rate (%)": mean_std(rate),
+            "per seed": " / ".join(f"{v:.0f}" for v in rate),
+            "episodes/s": round(float(per_seed(sub, "episodes_per_second").mean()), 1),
+            "search missed (%)": " / ".join(
+                f"{v:.0f}" for v in per_seed(sub, "search_missed")),
         }
-        missed = sub[sub.metric == "search_missed"].sort_values("seed")
-        if len(missed):  # E(s, â) > E(s, a) on the demonstrations' states, per seed
-            out[variant]["search missed (%)"] = " / ".join(f"{v:.0f}" for v in missed.value)
     table = pd.DataFrame(out).T
     task_id = ibc_search_df.task.iloc[0]
     table.index.name = "search samples per state"
-    table["paper (1,000 samples)"] = "{:.1f} ± {:.1f}".format(
-        *paper.TABLE1[("Implicit BC", task_id)])
+    table["paper (1,000 samples)"] = format_mean_std(*paper.TABLE1[("Implicit BC", task_id)])
     return table

@@ -273,6 +273,17 @@ def bootstrap_ci(values: np.ndarray, n_boot: int = 10_000, level: float = 0.95,
     return float(lo), float(hi)
 
 
+def format_mean_std(mean: float, std: float, digits: int = 1) -> str:
+    """``"mean ± std"``, the form of every table of the book; a missing std (one seed)
+    prints as 0."""
+    return f"{mean:.{digits}f} ± {np.nan_to_num(std):.{digits}f}"
+
+
+def mean_std(values: pd.Series, digits: int = 1) -> str:
+    """Seed-level values -> ``"mean ± std"`` over seeds."""
+    return format_mean_std(values.mean(), values.std(), digits)
+
+
 def summarize(df: pd.DataFrame, metric: str = "success_rate") -> pd.DataFrame:
     """Mean ± std over seeds per (task, method, variant), with the paper's Table 1 value."""
     sub = df[df.metric == metric]

@@ -25,7 +25,8 @@ from dbc_lite.envs import (
     OPEN_MAZE, OPEN_MAZE_START_CELL, OPEN_MAZE_TRAIN_GOAL_CELLS, OPEN_MAZE_UNSEEN_GOAL_CELLS,
     START_SPREAD, goal_region_options, goal_region_reset, rollout_from_starts)
 from dbc_lite.evaluate import EvalResult, evaluate
-from dbc_lite.experiments import COLUMNS, MAZE_DM, MAZE_POLICY, fit_guide
+from dbc_lite.experiments import (COLUMNS, MAZE_DM, MAZE_POLICY, fit_guide, format_mean_std,
+                                  mean_std)
 from dbc_lite.experts import (
     SPIRAL_ACTIONS, SPIRAL_PHASE_STEPS, OpenMazeExpert, collect, collect_spiral,
     spiral_expert_act)
@@ -290,18 +291,12 @@ def section54_table(df: pd.DataFrame, metric: str, digits: int = 1) -> pd.DataFr
     """``mean ± std`` over seeds of one metric, methods as rows and variants as columns."""
     sub = df[df.metric == metric]
     stats = sub.groupby(["method", "variant"], sort=False)["value"].agg(["mean", "std"])
-    text = stats.apply(lambda r: f"{r['mean']:.{digits}f} ± {np.nan_to_num(r['std']):.{digits}f}",
-                       axis=1)
+    text = stats.apply(lambda r: format_mean_std(r["mean"], r["std"], digits), axis=1)
     table = text.unstack("variant")
     table = table.reindex(index=list(dict.fromkeys(sub.method)),
                           columns=list(dict.fromkeys(sub.variant)))
     table.columns.name = f"{metric} (mean ± std over {sub.seed.nunique()} seeds)"
     return table
-
-
-def _over_seeds(values: pd.Series, digits: int = 1) -> str:
-    """Seed-level values -> ``"mean ± std"``."""
-    return f"{values.mean():.{digits}f} ± {np.nan_to_num(values.std()):.{digits}f}"
 
 
 def _seed_means(df: pd.DataFrame, method: str, metric: str, variants) -> pd.Series:
@@ -318,7 +313,7 @@ def generalization_claims(df: pd.DataFrame) -> pd.DataFrame:
     claims = paper.SECTION54_CLAIMS["generalization"]
 
     def success(method, variants):
-        return _over_seeds(_seed_means(df, method, "success_rate", variants))
+        return mean_std(_seed_means(df, method, "success_rate", variants))
 
     rows = [
         (claims["bc_unseen"], "π_BC success, unseen goals (seen goals)",
@@ -331,7 +326,7 @@ def generalization_claims(df: pd.DataFrame) -> pd.DataFrame:
          f"{success('Expert', unseen)} ({success('Expert', seen)})"),
     ]
     for method, name in (("BC", "π_BC"), ("DM only", "π_DM"), ("DBC", "DBC")):
-        err = [_over_seeds(_seed_means(df, method, "action_error", v), 3) for v in (unseen, seen)]
+        err = [mean_std(_seed_means(df, method, "action_error", v), 3) for v in (unseen, seen)]
         rows.append(("(our addition)", f"{name}: action error against the expert in the states "
                      "it visits, unseen goals (seen goals)", f"{err[0]} ({err[1]})"))
     return pd.DataFrame(rows, columns=["paper's claim", "what we measure", "ours"])
@@ -343,7 +338,7 @@ def spiral_claims(df: pd.DataFrame) -> pd.DataFrame:
     claims = paper.SECTION54_CLAIMS["spiral"]
 
     def value(method, variant, metric, digits=2):
-        return _over_seeds(_seed_means(df, method, metric, [variant]), digits)
+        return mean_std(_seed_means(df, method, metric, [variant]), digits)
 
     dist = "trajectory_distance"
     rows = [

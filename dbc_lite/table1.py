@@ -43,7 +43,7 @@ from dbc_lite.budget import Budget, get_budget
 from dbc_lite.data import Demonstrations, load_official, normalized_pairs
 from dbc_lite.envs import get_task
 from dbc_lite.evaluate import evaluate, evaluate_task
-from dbc_lite.experiments import COLUMNS
+from dbc_lite.experiments import COLUMNS, format_mean_std, mean_std
 from dbc_lite.experts import collect_fetch
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.policy import train_policy
@@ -319,11 +319,6 @@ def load_or_run_selection(budget: str | Budget | None = None, progress: bool = F
     return df, "run now"
 
 
-def mean_std(values: pd.Series, digits: int = 1) -> str:
-    """``"mean ± std"`` over seeds (std 0 for a single seed)."""
-    return f"{values.mean():.{digits}f} ± {np.nan_to_num(values.std()):.{digits}f}"
-
-
 def table1(df: pd.DataFrame, digits: int = 1) -> pd.DataFrame:
     """``mean ± std`` over seeds per method (rows) and task (columns), ours beside the
     paper's Table 1 (REFERENCE §2). Tasks or methods not in ``df`` are left out."""
@@ -332,8 +327,7 @@ def table1(df: pd.DataFrame, digits: int = 1) -> pd.DataFrame:
         values = sub[sub.metric == get_task(task_id).metric]["value"]
         d = 0 if task_id == "walker" else digits
         cells[(method, (task_id, "ours"))] = mean_std(values, d)
-        mean, std = paper.TABLE1[(method, task_id)]
-        cells[(method, (task_id, "paper"))] = f"{mean:.{d}f} ± {std:.{d}f}"
+        cells[(method, (task_id, "paper"))] = format_mean_std(*paper.TABLE1[(method, task_id)], d)
     table = pd.Series(cells).unstack()
     tasks = [t for t in TABLE1_TASKS if t in set(df.task)]
     table = table.reindex(index=[m for m in METHODS if m in set(df.method)],
@@ -364,7 +358,7 @@ def table1_claims(df: pd.DataFrame) -> pd.DataFrame:
             rows.append({
                 "task": task_id, "the paper's ordering": f"DBC {sign} {other}",
                 "paper": f"{pa:.{d}f} vs {pb:.{d}f}",
-                "ours": f"{oa:.{d}f} ± {sa:.{d}f} vs {ob:.{d}f} ± {sb:.{d}f}",
+                "ours": f"{format_mean_std(oa, sa, d)} vs {format_mean_std(ob, sb, d)}",
                 "reproduced": "tie" if oa == ob else "yes" if (oa > ob) == (pa > pb) else "no",
                 "clear": bool(abs(oa - ob) > max(sa, sb)),
             })

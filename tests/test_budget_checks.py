@@ -76,7 +76,8 @@ def test_ibc_search_table_has_a_row_per_search_size_beside_the_paper():
     rows = [["ibc_search", "fetch_pick", "Implicit BC", f"{n} samples", s, m, v]
             for n, rates in ((128, (20.0, 30.0)), (512, (40.0, 60.0)))
             for s, rate in zip((1, 2), rates)
-            for m, v in (("success_rate", rate), ("episodes_per_second", 2.0))]
+            for m, v in (("success_rate", rate), ("episodes_per_second", 2.0),
+                         ("search_missed", 5.0))]
     rows.append(["ibc_search", "fetch_pick", "Implicit BC", "training", 1, "train_seconds", 9.0])
     table = budget_checks.ibc_search_table(pd.DataFrame(rows, columns=COLUMNS))
     assert list(table.index) == ["128 samples", "512 samples"]
