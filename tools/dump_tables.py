@@ -1,0 +1,83 @@
+"""Print every table the book renders from results/, in full, for a before/after diff.
+
+A refactoring that must not change stored numbers (or how they are shown) is checked by
+running this script before and after it and comparing the two outputs byte for byte:
+
+    python tools/dump_tables.py > /tmp/tables-before.txt   # on the untouched code
+    ...refactor...
+    python tools/dump_tables.py > /tmp/tables-after.txt
+    cmp /tmp/tables-before.txt /tmp/tables-after.txt
+
+It reads each results/<experiment>-book.csv directly (not through the store's
+configuration check), so it also works while stored provenance is being migrated.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from dbc_lite import ablations, budget_checks, experiments, paper, section54, table1  # noqa: E402
+
+pd.set_option("display.max_rows", None, "display.max_columns", None,
+              "display.width", 250, "display.max_colwidth", None)
+
+
+def meta(name: str) -> dict:
+    return json.loads((ROOT / "results" / f"{name}-book.json").read_text())
+
+
+def book(name: str) -> pd.DataFrame:
+    return pd.read_csv(ROOT / "results" / f"{name}-book.csv")
+
+
+def show(title: str, obj) -> None:
+    print(f"===== {title}")
+    print(obj.to_string() if hasattr(obj, "to_string") else obj)
+    print()
+
+
+def main() -> None:
+    maze = book("maze")
+    s = experiments.summarize(maze)
+    s["paper (Table 1)"] = s["method"].map(paper.maze_paper_value)
+    show("maze summarize", s)
+    for m, v in zip(s["method"], s["variant"]):
+        show(f"maze success_ci {m} / {v}", experiments.success_ci(maze, m, v, 100))
+    gen = book("generalization")
+    for metric, digits in (("success_rate", 1), ("final_distance", 2), ("action_error", 3)):
+        show(f"generalization {metric}", section54.section54_table(gen, metric, digits))
+    show("generalization claims", section54.generalization_claims(gen))
+    spiral = book("spiral")
+    for metric in ("trajectory_distance", "fraction_near_points", "mean_nearest_point_distance",
+                   "action_error"):
+        show(f"spiral {metric}", section54.section54_table(spiral, metric, 3))
+    show("spiral claims", section54.spiral_claims(spiral))
+    gm = book("generative_models")
+    show("table2", ablations.table2(gm))
+    show("table2 claims", ablations.table2_claims(gm))
+    show("preference", ablations.preference_table(gm))
+    lam = book("lambda")
+    show("lambda table", ablations.lambda_table(lam))
+    show("lambda claims", ablations.lambda_claims(lam))
+    norm = book("normalization")
+    show("normalization table", ablations.normalization_table(norm))
+    show("normalization claims", ablations.normalization_claims(norm))
+    bench = book("benchmark")
+    show("table1", table1.table1(bench))
+    show("table1 claims", table1.table1_claims(bench))
+    show("inference", table1.inference_table(book("inference")))
+    show("dp_steps", budget_checks.dp_steps_table(bench, book("dp_steps")))
+    show("ibc_search", budget_checks.ibc_search_table(book("ibc_search")))
+    for name in ("generative_models", "lambda", "normalization"):
+        show(f"describe {name}", ablations.describe(meta(name)))
+
+
+if __name__ == "__main__":
+    main()
