@@ -14,9 +14,8 @@ from __future__ import annotations
 
 import torch
 from torch import nn
-from tqdm.auto import tqdm
 
-from dbc_lite.nets import StepConditionedMLP, adam, gradient_step, linear_decay
+from dbc_lite.nets import StepConditionedMLP, fit_loop
 
 
 def sigmoid_beta_schedule(
@@ -37,6 +36,36 @@ def antithetic_steps(batch: int, n_steps: int, generator: torch.Generator | None
     return torch.cat([half, n_steps - 1 - half])[:batch]
 
 
+def register_schedule(module: nn.Module, betas: torch.Tensor) -> None:
+    """Give ``module`` the buffers ``betas``, ``alphas`` and ``alpha_bars`` (ᾱ_n) of a
+    noise schedule; shared by DBC's DDPM and Diffusion Policy."""
+    module.register_buffer("betas", betas)
+    module.register_buffer("alphas", 1.0 - betas)
+    module.register_buffer("alpha_bars", torch.cumprod(1.0 - betas, 0))
+
+
+@torch.no_grad()
+def ancestral_sample(eps_fn, shape: tuple[int, int], schedule: nn.Module,
+                     generator: torch.Generator | None = None) -> torch.Tensor:
+    """Ancestral sampling (Ho et al. 2020, Algorithm 2) from x_T ~ N(0, I) down to x_0,
+    with σ_n² = β_n: the one sampler of DBC's DDPM (chapter "A diffusion model") and of
+    Diffusion Policy (chapter "The benchmark").
+
+    Args:
+        eps_fn: ``(x_n, n) -> ε̂``, with ``n`` a ``(B,)`` tensor of steps.
+        shape: ``(B, dim)`` of the samples.
+        schedule: a module with the buffers of :func:`register_schedule`.
+    """
+    x = torch.randn(shape, generator=generator)
+    for n in reversed(range(len(schedule.betas))):
+        eps_hat = eps_fn(x, torch.full((shape[0],), n, dtype=torch.long))
+        a, ab, b = schedule.alphas[n], schedule.alpha_bars[n], schedule.betas[n]
+        x = (x - b / (1.0 - ab).sqrt() * eps_hat) / a.sqrt()
+        if n > 0:
+            x = x + b.sqrt() * torch.randn(x.shape, generator=generator)
+    return x
+
+
 class DDPM(nn.Module):
     """A DDPM over vectors of size ``dim``.
 
@@ -51,11 +80,7 @@ class DDPM(nn.Module):
         super().__init__()
         self.dim, self.n_steps = dim, n_steps
         self.eps_net = StepConditionedMLP(dim, n_steps, width, depth)
-        betas = sigmoid_beta_schedule(n_steps)
-        alphas = 1.0 - betas
-        self.register_buffer("betas", betas)
-        self.register_buffer("alphas", alphas)
-        self.register_buffer("alpha_bars", torch.cumprod(alphas, 0))
+        register_schedule(self, sigmoid_beta_schedule(n_steps))
 
     def q_sample(self, x0: torch.Tensor, n: torch.Tensor, eps: torch.Tensor) -> torch.Tensor:
         """Forward noising: ``x_n = sqrt(ᾱ_n) x_0 + sqrt(1 − ᾱ_n) ε``."""
@@ -92,18 +117,9 @@ class DDPM(nn.Module):
             return per_sample.mean()
         raise ValueError(f"reduction must be 'mean' or 'none', got {reduction!r}")
 
-    @torch.no_grad()
     def sample(self, n_samples: int, generator: torch.Generator | None = None) -> torch.Tensor:
-        """Ancestral sampling from x_T ~ N(0, I) down to x_0 (σ_n² = β_n)."""
-        x = torch.randn((n_samples, self.dim), generator=generator)
-        for n in reversed(range(self.n_steps)):
-            steps = torch.full((n_samples,), n, dtype=torch.long)
-            eps_hat = self.eps_net(x, steps)
-            a, ab, b = self.alphas[n], self.alpha_bars[n], self.betas[n]
-            x = (x - b / (1.0 - ab).sqrt() * eps_hat) / a.sqrt()
-            if n > 0:
-                x = x + b.sqrt() * torch.randn(x.shape, generator=generator)
-        return x
+        """Joint samples ``(n_samples, dim)`` by :func:`ancestral_sample`."""
+        return ancestral_sample(self.eps_net, (n_samples, self.dim), self, generator)
 
     def fit(
         self,
@@ -114,7 +130,7 @@ class DDPM(nn.Module):
         seed: int = 0,
         progress: bool = True,
     ) -> list[float]:
-        """Train on ``data`` (``(N, dim)``, already normalized) with Adam, gradient clip 0.5.
+        """Train on ``data`` (``(N, dim)``, already normalized) by :func:`dbc_lite.nets.fit`.
 
         Returns:
             The loss of every step.
@@ -124,18 +140,9 @@ class DDPM(nn.Module):
         if not torch.isfinite(data).all():
             raise ValueError("data contains NaN or infinite values")
         g = torch.Generator().manual_seed(seed)
-        opt = adam(self.parameters(), lr)
         # Linear decay to 0, as the authors do for the policy: the last steps refine.
-        sched = linear_decay(opt, steps)
-        losses = []
-        self.train()
-        for _ in tqdm(range(steps), desc="diffusion model", disable=not progress):
-            idx = torch.randint(0, len(data), (batch_size,), generator=g)
-            loss = self.diffusion_loss(data[idx], generator=g)
-            gradient_step(loss, opt, self.parameters(), sched)
-            losses.append(loss.item())
-        self.eval()
-        return losses
+        return fit_loop(self, lambda idx: self.diffusion_loss(data[idx], generator=g),
+                        len(data), steps, lr, batch_size, g, "diffusion model", progress)
 
     def freeze(self) -> "DDPM":
         """Stop gradients into the model's parameters (DBC optimizes the policy only)."""

@@ -1,5 +1,6 @@
-"""Networks shared by every model: MLPs, and an MLP with a learned embedding of the
-diffusion step (book chapter "A diffusion model of expert state-action pairs").
+"""Networks shared by every model: MLPs, an MLP with a learned embedding of the diffusion
+step, and the one minibatch fit loop of the generative models and the baselines (book
+chapter "A diffusion model of expert state-action pairs").
 """
 
 from __future__ import annotations
@@ -8,6 +9,7 @@ import contextlib
 
 import torch
 from torch import nn
+from tqdm.auto import tqdm
 
 
 def mlp(
@@ -81,6 +83,31 @@ def gradient_step(loss: torch.Tensor, opt: torch.optim.Optimizer, params,
     opt.step()
     if sched is not None:
         sched.step()
+
+
+def fit_loop(module: nn.Module, loss_fn, n_data: int, steps: int, lr: float,
+             batch_size: int, generator: torch.Generator, desc: str,
+             progress: bool = True) -> list[float]:
+    """The fit loop of every generative model and baseline (the policy's own loop,
+    :func:`dbc_lite.policy.train_policy`, is written out for teaching): ``steps``
+    minibatches of ``batch_size`` indices into ``n_data`` pairs drawn from ``generator``,
+    ``loss_fn(idx)`` on each, then :func:`gradient_step` with Adam and the linear decay
+    of the authors' code (book chapter "A diffusion model of expert state-action pairs").
+
+    Returns:
+        The loss of every step. The module is left in eval mode.
+    """
+    opt = adam(module.parameters(), lr)
+    sched = linear_decay(opt, steps)
+    losses = []
+    module.train()
+    for _ in tqdm(range(steps), desc=desc, disable=not progress):
+        idx = torch.randint(0, n_data, (batch_size,), generator=generator)
+        loss = loss_fn(idx)
+        gradient_step(loss, opt, module.parameters(), sched)
+        losses.append(loss.item())
+    module.eval()
+    return losses
 
 
 @contextlib.contextmanager

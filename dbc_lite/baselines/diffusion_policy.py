@@ -24,10 +24,10 @@ import math
 import numpy as np
 import torch
 from torch import nn
-from tqdm.auto import tqdm
 
 from dbc_lite.data import Demonstrations, Normalizer, normalized_pairs
-from dbc_lite.nets import adam, gradient_step, linear_decay, mlp
+from dbc_lite.diffusion import ancestral_sample, register_schedule
+from dbc_lite.nets import fit_loop, mlp
 
 
 def linear_beta_schedule(n_steps: int = 50, beta_start: float = 1e-4,
@@ -84,10 +84,7 @@ class DiffusionPolicy(nn.Module):
         self.obs_dim, self.action_dim = len(obs_normalizer.mean), len(action_normalizer.mean)
         self.n_steps = n_steps
         self.eps_net = NoisePredictor(self.obs_dim, self.action_dim, width, depth, embed_dim)
-        betas = linear_beta_schedule(n_steps)
-        self.register_buffer("betas", betas)
-        self.register_buffer("alphas", 1.0 - betas)
-        self.register_buffer("alpha_bars", torch.cumprod(1.0 - betas, 0))
+        register_schedule(self, linear_beta_schedule(n_steps))
         self.generator = torch.Generator().manual_seed(0)
 
     def loss(self, states: torch.Tensor, actions: torch.Tensor,
@@ -99,20 +96,12 @@ class DiffusionPolicy(nn.Module):
         noisy = ab.sqrt() * actions + (1.0 - ab).sqrt() * eps
         return (self.eps_net(noisy, n, states) - eps).pow(2).mean()
 
-    @torch.no_grad()
     def sample(self, states: torch.Tensor, generator: torch.Generator | None = None
                ) -> torch.Tensor:
-        """Ancestral sampling of normalized actions ``(B, action_dim)`` given normalized
-        states ``(B, obs_dim)``: from a_T ~ N(0, I) down to a_0, σ_n² = β_n."""
-        a = torch.randn((len(states), self.action_dim), generator=generator)
-        for n in reversed(range(self.n_steps)):
-            steps = torch.full((len(states),), n, dtype=torch.long)
-            eps_hat = self.eps_net(a, steps, states)
-            alpha, ab, beta = self.alphas[n], self.alpha_bars[n], self.betas[n]
-            a = (a - beta / (1.0 - ab).sqrt() * eps_hat) / alpha.sqrt()
-            if n > 0:
-                a = a + beta.sqrt() * torch.randn(a.shape, generator=generator)
-        return a
+        """Normalized actions ``(B, action_dim)`` given normalized states ``(B, obs_dim)``:
+        :func:`dbc_lite.diffusion.ancestral_sample` of the conditional ε-network."""
+        return ancestral_sample(lambda a, n: self.eps_net(a, n, states),
+                                (len(states), self.action_dim), self, generator)
 
     @torch.no_grad()
     def act(self, obs: np.ndarray) -> np.ndarray:
@@ -144,13 +133,6 @@ def train_diffusion_policy(demos: Demonstrations, steps: int, lr: float,
     model = DiffusionPolicy(obs_norm, act_norm, n_steps, width, depth)
     model.generator.manual_seed(seed)
     g = torch.Generator().manual_seed(seed)
-    opt = adam(model.parameters(), lr)
-    sched = linear_decay(opt, steps)
-    losses = []
-    for _ in tqdm(range(steps), desc="diffusion policy", disable=not progress):
-        idx = torch.randint(0, len(states), (batch_size,), generator=g)
-        loss = model.loss(states[idx], actions[idx], g)
-        gradient_step(loss, opt, model.parameters(), sched)
-        losses.append(loss.item())
-    model.eval()
+    losses = fit_loop(model, lambda idx: model.loss(states[idx], actions[idx], g),
+                      len(states), steps, lr, batch_size, g, "diffusion policy", progress)
     return model, losses

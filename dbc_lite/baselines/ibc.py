@@ -21,10 +21,9 @@ from typing import Callable
 import numpy as np
 import torch
 from torch import nn
-from tqdm.auto import tqdm
 
 from dbc_lite.data import Demonstrations, Normalizer, normalized_pairs
-from dbc_lite.nets import adam, flush_denormals, gradient_step, linear_decay, mlp
+from dbc_lite.nets import fit_loop, flush_denormals, mlp
 
 EnergyFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
@@ -151,14 +150,8 @@ def train_ibc(demos: Demonstrations, steps: int, lr: float, n_counter: int = 256
     model = ImplicitBC(obs_norm, act_norm, low, high, width, depth, n_samples)
     model.generator.manual_seed(seed)
     g = torch.Generator().manual_seed(seed)
-    opt = adam(model.parameters(), lr)
-    sched = linear_decay(opt, steps)
-    losses = []
     with flush_denormals():  # InfoNCE's tiny probabilities are subnormal: see the helper
-        for _ in tqdm(range(steps), desc="implicit BC", disable=not progress):
-            idx = torch.randint(0, len(states), (batch_size,), generator=g)
-            loss = info_nce_loss(model, states[idx], actions[idx], n_counter, g)
-            gradient_step(loss, opt, model.parameters(), sched)
-            losses.append(loss.item())
-    model.eval()
+        losses = fit_loop(model, lambda idx: info_nce_loss(model, states[idx], actions[idx],
+                                                      n_counter, g),
+                     len(states), steps, lr, batch_size, g, "implicit BC", progress)
     return model, losses

@@ -1,0 +1,81 @@
+"""What every guide shares (paper Eq. 3-5; book chapter "DBC: behavioral cloning plus a
+diffusion-model loss"): the :class:`Guide` protocol that the policy's training loop needs,
+shape checks, the stacking of ``K`` policies' pairs, freezing, and
+:func:`expert_preference`, how well a fitted guide tells expert pairs from corrupted ones
+(chapter "Which generative model?").
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import torch
+from torch import nn
+
+
+class Guide(Protocol):
+    """What the policy's training loop needs from a generative model."""
+
+    def fit(self, states: torch.Tensor, actions: torch.Tensor, steps: int, lr: float,
+            batch_size: int = 128, seed: int = 0, progress: bool = True) -> list[float]:
+        ...
+
+    def loss(self, states: torch.Tensor, agent_actions: torch.Tensor,
+             expert_actions: torch.Tensor, generator: torch.Generator | None = None
+             ) -> torch.Tensor:
+        ...
+
+
+def check_pairs(states: torch.Tensor, agent_actions: torch.Tensor,
+                expert_actions: torch.Tensor) -> None:
+    """Raise ``ValueError`` unless the agent's ``(B, A)`` or ``(K, B, A)`` actions match
+    the expert's ``(B, A)`` and the ``(B, S)`` states."""
+    if agent_actions.shape[-2:] != expert_actions.shape:
+        raise ValueError(
+            f"agent actions {tuple(agent_actions.shape)} and expert actions "
+            f"{tuple(expert_actions.shape)} differ in shape"
+        )
+    if states.shape[0] != expert_actions.shape[0]:
+        raise ValueError(f"{states.shape[0]} states but {expert_actions.shape[0]} actions")
+
+
+def stacked_pairs(states: torch.Tensor, agent_actions: torch.Tensor) -> torch.Tensor:
+    """``(K, B, A)`` agent actions with the shared ``(B, S)`` states -> ``(K·B, S + A)``."""
+    k = agent_actions.shape[0]
+    return torch.cat([states.expand(k, -1, -1), agent_actions], -1).reshape(
+        -1, states.shape[1] + agent_actions.shape[-1])
+
+
+def freeze(module: nn.Module) -> None:
+    """Stop gradients into ``module`` and drop its last gradients (a guide is frozen
+    once fit: DBC optimizes the policy only)."""
+    for p in module.parameters():
+        p.requires_grad_(False)
+        p.grad = None
+    module.eval()
+
+
+def expert_preference(guide, states: torch.Tensor, actions: torch.Tensor, negatives: str,
+                      n_pairs: int = 2000, seed: int = 0) -> float:
+    """How often a fitted guide prefers the expert's action to a corrupted one in the same
+    state (chapter "Which generative model?").
+
+    For each of ``n_pairs`` expert pairs ``(s, a)`` a corrupted action ``a'`` is made:
+    ``"shuffled"`` (another pair's expert action) or ``"perturbed"`` (``a`` plus
+    N(0, 0.5²) noise, in normalized units). Both are scored in the same state with the
+    same noise (a generator with the same seed), as DBC compares the agent's pair with
+    the expert's (Eq. 3-4). Returns the share of states where ``score(s, a) <
+    score(s, a')`` (ties count half): 0.5 is chance, 1 is a perfect preference.
+    """
+    g = torch.Generator().manual_seed(seed)
+    idx = torch.randperm(len(states), generator=g)[:n_pairs]
+    s, a = states[idx], actions[idx]
+    if negatives == "shuffled":
+        a_neg = a[torch.randperm(len(a), generator=g)]
+    elif negatives == "perturbed":
+        a_neg = a + 0.5 * torch.randn(a.shape, generator=g)
+    else:
+        raise ValueError(f"negatives must be 'shuffled' or 'perturbed', got {negatives!r}")
+    pos = guide.score(s, a, generator=torch.Generator().manual_seed(seed + 1))
+    neg = guide.score(s, a_neg, generator=torch.Generator().manual_seed(seed + 1))
+    return float((pos < neg).double().mean() + 0.5 * (pos == neg).double().mean())

@@ -1,0 +1,85 @@
+"""An energy-based model as the guide (paper Table 2, "EBM"; book chapter "Which
+generative model?")."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from dbc_lite.guides.common import check_pairs, freeze, stacked_pairs
+from dbc_lite.nets import fit_loop, mlp
+
+
+class EBMGuide:
+    """An energy-based model ``E(s, a)`` as the guide (Table 2, "EBM").
+
+    The energy MLP is trained with InfoNCE (van den Oord et al., 2018) as in Implicit BC: for
+    each expert pair, ``n_negatives`` counter-example actions are drawn uniformly in the
+    box of the normalized expert actions, and the loss is the cross-entropy of picking
+    the expert's action among them with logits ``−E``. The guide's loss is
+
+        L_EBM = mean | E(s, â) − E(s, a) |
+
+    (the authors' recipe, REFERENCE §3): zero when the policy's pair has the expert's
+    energy. It is deterministic, so it uses no noise.
+
+    Args:
+        obs_dim: state size.
+        action_dim: action size.
+        width: hidden width of the energy MLP.
+        depth: hidden layers.
+        n_negatives: counter-examples per expert pair (the authors' IBC on MAZE: 64).
+    """
+
+    name = "EBM"
+
+    def __init__(self, obs_dim: int, action_dim: int, width: int = 128, depth: int = 3,
+                 n_negatives: int = 64):
+        self.obs_dim, self.action_dim = obs_dim, action_dim
+        self.width, self.depth, self.n_negatives = width, depth, n_negatives
+        self.energy: nn.Module | None = None
+
+    def energies(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """``E(s, a)`` per pair, shape ``(B,)``."""
+        return self.energy(torch.cat([states, actions], -1)).squeeze(-1)
+
+    def fit(self, states, actions, steps, lr, batch_size=128, seed=0, progress=True):
+        """InfoNCE against uniform counter-examples (initialized from ``seed``), then freeze."""
+        torch.manual_seed(seed)
+        self.energy = mlp(self.obs_dim + self.action_dim, 1, self.width, self.depth)
+        low, high = actions.min(0).values, actions.max(0).values
+        g = torch.Generator().manual_seed(seed)
+
+        def info_nce(idx):
+            s, a = states[idx], actions[idx]
+            neg = low + (high - low) * torch.rand(
+                (len(idx), self.n_negatives, self.action_dim), generator=g)
+            cand = torch.cat([a[:, None], neg], 1)  # the expert's action is candidate 0
+            e = self.energies(s[:, None].expand(-1, cand.shape[1], -1), cand)
+            return F.cross_entropy(-e, torch.zeros(len(idx), dtype=torch.long))
+
+        losses = fit_loop(self.energy, info_nce, len(states), steps, lr, batch_size, g,
+                           "energy model", progress)
+        freeze(self.energy)
+        return losses
+
+    def loss(self, states, agent_actions, expert_actions, generator=None):
+        check_pairs(states, agent_actions, expert_actions)
+        with torch.no_grad():
+            e_expert = self.energies(states, expert_actions)
+        return (self.energies(states, agent_actions) - e_expert).abs().mean()
+
+    def stacked_loss(self, states, agent_actions, expert_actions, generator=None):
+        """:meth:`loss` for ``K`` stacked policies (``agent_actions``: ``(K, B, A)``)."""
+        check_pairs(states, agent_actions, expert_actions)
+        k, b, _ = agent_actions.shape
+        with torch.no_grad():
+            e_expert = self.energies(states, expert_actions)
+        e_agent = self.energy(stacked_pairs(states, agent_actions)).view(k, b)
+        return (e_agent - e_expert).abs().mean(1)
+
+    def score(self, states, actions, generator=None) -> torch.Tensor:
+        """``E(s, a)`` per pair (lower = more expert-like)."""
+        with torch.no_grad():
+            return self.energies(states, actions)
