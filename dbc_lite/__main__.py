@@ -1,6 +1,7 @@
 """Command line: ``python -m dbc_lite reproduce <experiment> --budget book`` writes
-``results/<experiment>-<budget>.csv`` and ``.json``; ``python -m dbc_lite benchmark
-evaluation`` prints evaluation speed against the bare physics rate.
+``results/<experiment>-<budget>.csv`` and ``.json``; ``python -m dbc_lite check-results``
+verifies every stored result; ``python -m dbc_lite benchmark evaluation`` prints
+evaluation speed against the bare physics rate.
 """
 
 from __future__ import annotations
@@ -25,6 +26,9 @@ def main(argv: list[str] | None = None) -> int:
     rep.add_argument("--method", action="append", default=None,
                      help="benchmark only: restrict to this method, e.g. bc, ibc, dp, dbc "
                           "(repeatable)")
+    check = sub.add_parser("check-results",
+                           help="verify every stored result against the code and itself")
+    check.add_argument("--results-dir", default=None)
     student = sub.add_parser("student-edition",
                              help="copy the notebooks without their solution cells")
     student.add_argument("source", nargs="?", default="notebooks")
@@ -35,28 +39,27 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     if args.command == "reproduce":
-        from dbc_lite import experiments
+        from dbc_lite import results
 
         try:
-            experiments.get_experiment(args.experiment)
+            csv_path, json_path = results.reproduce(
+                args.experiment, args.budget, args.results_dir, progress=not args.quiet,
+                tasks=args.task, methods=args.method)
+        except results.StoredResultError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 1
         except ValueError as e:
             parser.error(str(e))
-        if args.experiment == "benchmark":  # runnable per (task, method): dbc_lite.table1
-            from dbc_lite import table1
-
-            try:
-                table1.resolve_selection(args.task, args.method)
-            except ValueError as e:
-                parser.error(str(e))
-            csv_path, json_path = table1.reproduce_benchmark(
-                args.budget, args.task, args.method, args.results_dir,
-                progress=not args.quiet)
-        elif args.task or args.method:
-            parser.error("--task and --method apply to the 'benchmark' experiment only")
-        else:
-            csv_path, json_path = experiments.reproduce(
-                args.experiment, args.budget, args.results_dir, progress=not args.quiet)
         print(f"wrote {csv_path} and {json_path}")
+    elif args.command == "check-results":
+        from dbc_lite import results
+
+        problems = results.check_results(args.results_dir)
+        for line in problems:
+            print(line, file=sys.stderr)
+        if problems:
+            return 1
+        print(f"every stored result in {args.results_dir or results.results_dir()} verifies")
     elif args.command == "student-edition":
         from dbc_lite.student import write_student_edition
 

@@ -5,7 +5,7 @@ Three budgets share one code path:
 * ``smoke``: CI and tests. Proves that everything runs end to end, in seconds.
 * ``book`` (default): a reader on a laptop. Enough steps, seeds and episodes for a
   chapter's claim to be visible, in minutes on 2 CPU cores.
-* ``paper``: the authors' hyperparameters (REFERENCE §3), meant for a GPU; the library
+* ``paper``: the authors' hyperparameters (their configuration files), meant for a GPU; the library
   does not place its networks on one yet, so this budget trains on the CPU.
 
 The budget is read from the ``DBC_LITE_BUDGET`` environment variable.
@@ -15,9 +15,53 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import platform
+from pathlib import Path
 from dataclasses import dataclass
 
+import torch
+
 ENV_VAR = "DBC_LITE_BUDGET"
+
+
+@dataclass(frozen=True)
+class NetSize:
+    """Hidden width and number of hidden layers of an MLP."""
+
+    width: int
+    depth: int
+
+
+@dataclass(frozen=True)
+class BenchmarkSizes:
+    """How much the Table 1 experiments spend (book chapter "The benchmark"); the same
+    for every task, except evaluation episodes, which a task may override
+    (:mod:`dbc_lite.registry`).
+
+    Attributes:
+        steps: gradient steps of every method's policy or model.
+        dm_steps: gradient steps of DBC's diffusion model.
+        lr: initial Adam learning rate of every method, decayed linearly to 0.
+        fetch_transitions: pairs of the scripted Fetch experts' demonstrations (whole
+            episodes).
+        eval_episodes: evaluation episodes per seed.
+        dm_width_cap: caps the DBC guide's width on a CPU (the authors' 1024 is for a GPU).
+        baseline: Diffusion Policy's network.
+        ibc: Implicit BC's energy network, smaller on a CPU because every training step
+            scores 1 + K candidates per pair (K = 256 outside MAZE).
+        ibc_samples: samples of Implicit BC's search per action (each action scores 4 x
+            this; 1,000 in a PyTorch port of the original, 16,384 in the original).
+    """
+
+    steps: int
+    dm_steps: int
+    lr: float
+    fetch_transitions: int
+    eval_episodes: int
+    dm_width_cap: int
+    baseline: NetSize
+    ibc: NetSize
+    ibc_samples: int
 
 
 @dataclass(frozen=True)
@@ -33,6 +77,7 @@ class Budget:
         dm_lr: Adam learning rate of the diffusion model.
         policy_steps: gradient steps of the policy (BC and DBC alike).
         policy_lr: initial Adam learning rate of the policy, decayed linearly to 0.
+        benchmark: the sizes of Table 1 and the experiments built on it.
         batch_size: minibatch size of every training loop (the paper: 128).
     """
 
@@ -44,6 +89,7 @@ class Budget:
     dm_lr: float
     policy_steps: int
     policy_lr: float
+    benchmark: BenchmarkSizes
     batch_size: int = 128
 
     def to_dict(self) -> dict:
@@ -54,38 +100,19 @@ class Budget:
 
 
 BUDGETS: dict[str, Budget] = {
-    "smoke": Budget(
-        name="smoke",
-        seeds=(1,),
-        eval_episodes=10,
-        demo_episodes=20,
-        dm_steps=300,
-        dm_lr=1e-3,
-        policy_steps=300,
-        policy_lr=1e-3,
-    ),
-    "book": Budget(
-        name="book",
-        seeds=(1, 2, 3),
-        eval_episodes=100,
-        demo_episodes=100,
-        dm_steps=10_000,
-        dm_lr=1e-3,
-        policy_steps=10_000,
-        policy_lr=1e-3,
-    ),
+    "smoke": Budget("smoke", seeds=(1,), eval_episodes=10, demo_episodes=20, dm_steps=300,
+                    dm_lr=1e-3, policy_steps=300, policy_lr=1e-3, benchmark=BenchmarkSizes(
+                        steps=100, dm_steps=100, lr=1e-3, fetch_transitions=200,
+                        eval_episodes=4, dm_width_cap=128, baseline=NetSize(128, 2),
+                        ibc=NetSize(64, 2), ibc_samples=64)),
+    "book": Budget("book", (1, 2, 3), 100, 100, 10_000, 1e-3, 10_000, 1e-3, BenchmarkSizes(
+        10_000, 10_000, 1e-3, 10_000, 100, 256, NetSize(256, 3), NetSize(128, 2), 512)),
     # The authors' MAZE settings: 8000 DM epochs at lr 1e-4 and 2000 policy epochs at
-    # lr 5e-5 over 18,525 pairs with batch 128 (145 steps per epoch).
-    "paper": Budget(
-        name="paper",
-        seeds=(1, 2, 3),
-        eval_episodes=100,
-        demo_episodes=100,
-        dm_steps=8000 * 145,
-        dm_lr=1e-4,
-        policy_steps=2000 * 145,
-        policy_lr=5e-5,
-    ),
+    # lr 5e-5 over 18,525 pairs with batch 128 (145 steps per epoch); Table 1's steps
+    # and learning rate from their configurations.
+    "paper": Budget("paper", (1, 2, 3), 100, 100, 8000 * 145, 1e-4, 2000 * 145, 5e-5,
+                    BenchmarkSizes(100_000, 200_000, 1e-4, 10_000, 100, 2048, NetSize(512, 3),
+                                   NetSize(512, 3), 1000)),
 }
 
 
@@ -105,3 +132,18 @@ def get_budget(name: str | None = None) -> Budget:
             f"choose one of {sorted(BUDGETS)}"
         )
     return BUDGETS[name]
+
+
+def machine_name() -> str:
+    """The device in words: the CPU model (from /proc/cpuinfo where there is one), the
+    torch threads and the GPU, for the provenance of timings."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "no GPU"
+    return f"{cpu}, {torch.get_num_threads()} torch threads, {gpu}"

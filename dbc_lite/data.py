@@ -103,7 +103,7 @@ class Demonstrations:
 
 
 class Normalizer:
-    """``(x - mean) / (std + 1e-8)`` clamped to ±10, as in the authors' code (REFERENCE §3).
+    """``(x - mean) / (std + 1e-8)`` clamped to ±10, as in the authors' code.
 
     Args:
         x: ``(N, dim)`` data to take the mean and standard deviation from.

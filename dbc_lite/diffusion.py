@@ -21,7 +21,8 @@ from dbc_lite.nets import StepConditionedMLP, fit_loop
 def sigmoid_beta_schedule(
     n_steps: int = 1000, beta_start: float = 1e-4, beta_end: float = 0.02
 ) -> torch.Tensor:
-    """β_n = sigmoid(linspace(−6, 6, T)) rescaled to [beta_start, beta_end] (REFERENCE §3)."""
+    """β_n = sigmoid(linspace(−6, 6, T)) rescaled to [beta_start, beta_end] (the authors'
+    code)."""
     s = torch.sigmoid(torch.linspace(-6.0, 6.0, n_steps, dtype=torch.float64))
     s = (s - s.min()) / (s.max() - s.min())
     return (s * (beta_end - beta_start) + beta_start).float()

@@ -327,8 +327,8 @@ def rollout_from_starts(act, starts: np.ndarray, n_steps: int,
 
 
 # ------------------------------------------------------------- Table 1: the benchmark
-# Book chapter "The benchmark". FETCHPUSH and FETCHPICK (gymnasium-robotics, -v4 ids:
-# REFERENCE §4) see ``[observation (25), desired_goal (3)]`` and score success at the
+# Book chapter "The benchmark". FETCHPUSH and FETCHPICK (gymnasium-robotics, -v4 ids)
+# see ``[observation (25), desired_goal (3)]`` and score success at the
 # episode's end; WALKER is Walker2d-v4, the model of the authors' walker.pt, scored by
 # its return; HANDROTATE is defined, but it has no expert here (the authors trained SAC
 # for 10M steps).

@@ -44,7 +44,7 @@ class StepConditionedMLP(nn.Module):
     """ε-network of the DDPM: an MLP whose hidden layers each add a learned embedding
     of the diffusion step ``n`` (``nn.Embedding(T, width)``), then apply ReLU.
 
-    This is the authors' design (REFERENCE §3).
+    This is the authors' design (their DDPM's ε-network).
     """
 
     def __init__(self, dim: int, n_steps: int, width: int = 128, depth: int = 4):

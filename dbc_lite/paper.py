@@ -1,6 +1,6 @@
 """The numbers the paper reports (Chen et al., ICML 2024), to put beside ours.
 
-These are the paper's results, copied from its tables (REFERENCE §2); nothing here was
+These are the paper's results, copied from its tables; nothing here was
 measured by this project.
 """
 

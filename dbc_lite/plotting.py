@@ -216,7 +216,7 @@ def plot_table2(table2: pd.DataFrame, ax=None):
     Table 2 (diamonds); chapter "Which generative model?".
 
     Args:
-        table2: :func:`dbc_lite.ablations.table2`.
+        table2: :func:`dbc_lite.experiments.generative_models.table2`.
     """
     ax = _axes(ax, figsize=(7, 4))
     guides = list(dict.fromkeys(table2.guide))
@@ -240,7 +240,7 @@ def plot_lambda_curve(lambda_table: pd.DataFrame, ax=None):
     (λ = 0 is BC, Table 1); chapter "Ablations".
 
     Args:
-        lambda_table: :func:`dbc_lite.ablations.lambda_table`.
+        lambda_table: :func:`dbc_lite.experiments.ablations.lambda_table`.
     """
     ax = _axes(ax, figsize=(6, 4))
     lam = lambda_table["λ"].to_numpy()
@@ -264,7 +264,7 @@ def plot_table1(df: pd.DataFrame, paper_table: dict, methods: list[str], tasks: 
     bar, only the paper's diamond.
 
     Args:
-        df: benchmark rows (:func:`dbc_lite.table1.run_benchmark`).
+        df: benchmark rows (:func:`dbc_lite.experiments.table1.run_benchmark`).
         paper_table: ``{(method, task): (mean, std)}`` (:data:`dbc_lite.paper.TABLE1`).
         methods: the methods in display order.
         tasks: the tasks, one panel each.

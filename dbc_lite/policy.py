@@ -25,7 +25,7 @@ from dbc_lite.nets import adam, gradient_step, linear_decay, mlp
 
 
 class Policy(nn.Module):
-    """An MLP with Tanh hidden layers, orthogonal init and a linear output (REFERENCE §3).
+    """An MLP with Tanh hidden layers, orthogonal init and a linear output (the authors' policy).
 
     It maps normalized observations to normalized actions; :meth:`act` wraps it with the
     normalizers for use in an environment.

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-from dbc_lite import ablations, experiments
+from dbc_lite import results
+from dbc_lite.experiments import generative_models
 from dbc_lite.data import normalized_pairs
 from dbc_lite.guides import (DiffusionGuide, EBMGuide, GANGuide, VAEGuide,
                              expert_preference)
@@ -42,17 +43,17 @@ def pairs(maze_demos_20):
 
 @pytest.fixture(scope="module")
 def fitted(pairs):
-    return {name: _guide(name, *pairs) for name in ablations.GUIDES}
+    return {name: _guide(name, *pairs) for name in generative_models.GUIDES}
 
 
-@pytest.mark.parametrize("name", ablations.GUIDES)
+@pytest.mark.parametrize("name", generative_models.GUIDES)
 def test_guide_scores_expert_pairs_better_than_shuffled(fitted, pairs, name):
     states, actions = pairs
     pref = expert_preference(fitted[name], states, actions, "shuffled", n_pairs=1000)
     assert pref > 0.55, f"{name}: preference {pref:.3f} of expert against shuffled pairs"
 
 
-@pytest.mark.parametrize("name", ablations.GUIDES)
+@pytest.mark.parametrize("name", generative_models.GUIDES)
 def test_guide_loss_has_gradients_toward_the_actions_only(fitted, pairs, name):
     states, actions = pairs
     guide = fitted[name]
@@ -140,11 +141,11 @@ def test_batched_training_rejects_online_guides(maze_demos_20, pairs):
 
 
 def test_ablation_experiments_are_registered():
-    for name in ("generative_models", "lambda", "normalization"):
-        config_fn, _ = experiments.get_experiment(name)
-        from dbc_lite.budget import get_budget
+    from dbc_lite.budget import get_budget
 
-        config = config_fn(get_budget("smoke"))
-        assert config["experiment"] == name
-        assert experiments.config_hash(config) != experiments.config_hash(
-            config_fn(get_budget("book")))
+    for name in ("generative_models", "lambda", "normalization"):
+        config_type = results.get_experiment(name).config
+        config = config_type.from_budget(get_budget("smoke"))
+        assert config.budget.name == "smoke"
+        assert results.config_hash(config) != results.config_hash(
+            config_type.from_budget(get_budget("book")))

@@ -10,8 +10,9 @@ import pandas as pd
 import pytest
 
 from dbc_lite import __main__ as cli
-from dbc_lite import data, envs, evaluate, experts, table1
-from dbc_lite.experiments import COLUMNS
+from dbc_lite import data, envs, evaluate, experts, registry, results
+from dbc_lite.experiments import table1
+from dbc_lite.experiments.recorder import COLUMNS
 from dbc_lite.policy import train_policy
 
 
@@ -94,7 +95,7 @@ def test_cli_rejects_unknown_tasks_and_methods(argv, message, capsys, tmp_path):
 
 
 def test_method_aliases():
-    assert table1.resolve_selection(["walker"], ["dbc", "IBC", "Diffusion Policy"]) == (
+    assert registry.resolve(["walker"], ["dbc", "IBC", "Diffusion Policy"]) == (
         ["walker"], ["DBC", "Implicit BC", "Diffusion Policy"])
 
 
@@ -102,13 +103,13 @@ def test_benchmark_cells_run_alone_and_merge(official_dir, tmp_path, monkeypatch
     """Two (task, method) cells run one after the other end up in one stored table."""
     if not (official_dir / "walker.pt").is_file():
         pytest.skip("walker.pt is not in the local copy of the authors' datasets")
-    from dbc_lite import experiments
-
     monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
-    table1.reproduce_benchmark("smoke", ["walker"], ["bc"], tmp_path, progress=False)
-    csv_path, json_path = table1.reproduce_benchmark("smoke", ["walker"], ["dp"], tmp_path,
-                                                     progress=False)
-    df, meta = experiments.load_stored("benchmark", "smoke", tmp_path)
+    results.reproduce("benchmark", "smoke", tmp_path, progress=False, tasks=["walker"],
+                      methods=["bc"])
+    csv_path, json_path = results.reproduce("benchmark", "smoke", tmp_path, progress=False,
+                                            tasks=["walker"], methods=["dp"])
+    df, meta = results.load_stored("benchmark", "smoke", tmp_path)
+    results.check_reference("benchmark", df)  # these cells still make the stored numbers
     assert sorted(meta["completed"]) == [["walker", "BC"], ["walker", "Diffusion Policy"]]
     assert set(df.method) == {"BC", "Diffusion Policy"}
     assert np.isfinite(df[df.metric == "return"].value).all()
@@ -155,43 +156,45 @@ def test_plot_table1_draws_a_panel_per_task_and_the_papers_values():
             for t, metric, v in (("maze", "success_rate", 90.0), ("walker", "return", 5000.0))
             for m in ("BC", "DBC") for s in (1, 2)]
     fig = plotting.plot_table1(pd.DataFrame(rows, columns=COLUMNS), paper.TABLE1,
-                               list(table1.METHODS), ["maze", "walker"],
+                               list(registry.METHODS), ["maze", "walker"],
                                {"maze": "success_rate", "walker": "return"})
     maze_ax, walker_ax = fig.axes
     heights = [p.get_height() for p in maze_ax.patches]
     assert heights[0] == 90.0 and heights[3] == 90.0  # BC and DBC; IBC and DP not run
     diamonds = walker_ax.lines[-1].get_ydata()
-    assert list(diamonds) == [paper.TABLE1[(m, "walker")][0] for m in table1.METHODS]
+    assert list(diamonds) == [paper.TABLE1[(m, "walker")][0] for m in registry.METHODS]
 
 
 def test_cells_finishing_together_keep_each_others_rows(tmp_path, monkeypatch):
     import threading
     import time
 
-    from dbc_lite import experiments
-    def fake_run(budget, progress, tasks, methods):  # one row per cell, no training
+    real_read = results.read_pair
+
+    def fake_run(name, budget, progress, tasks, methods):  # one row per cell, no training
         rows = [["benchmark", t, m, "", 1, "success_rate", 50.0] for t in tasks for m in methods]
-        return pd.DataFrame(rows, columns=COLUMNS), [{"task": tasks[0], "method": methods[0],
-                                                       "seed": 1, "train_seconds": 0.0,
-                                                       "eval_seconds": 0.0}]
+        config = results.get_experiment(name).config.from_budget(budget)
+        provenance = {"config_hash": results.config_hash(config), "wall_seconds": 0.0,
+                      "completed": [[t, m] for t in tasks for m in methods],
+                      "runs": [{"task": tasks[0], "method": methods[0], "seed": 1}]}
+        return pd.DataFrame(rows, columns=COLUMNS), provenance
 
-    real_load = experiments.load_stored
-
-    def slow_load(*args, **kwargs):  # widen the read-merge-write window
-        stored = real_load(*args, **kwargs)
+    def slow_read(*args, **kwargs):  # widen the read-merge-write window
+        stored = real_read(*args, **kwargs)
         time.sleep(0.3)
         return stored
 
-    monkeypatch.setattr(table1, "run_benchmark", fake_run)
-    monkeypatch.setattr(experiments, "load_stored", slow_load)
+    monkeypatch.setattr(results, "run", fake_run)
+    monkeypatch.setattr(results, "read_pair", slow_read)
     cells = [("maze", "bc"), ("walker", "dbc"), ("fetch_push", "dp")]
-    threads = [threading.Thread(target=table1.reproduce_benchmark,
-                                args=("smoke", [t], [m], tmp_path, False)) for t, m in cells]
+    threads = [threading.Thread(target=results.reproduce,
+                                args=("benchmark", "smoke", tmp_path, False, [t], [m]))
+               for t, m in cells]
     for thread in threads:
         thread.start()
     for thread in threads:
         thread.join()
-    df, meta = real_load("benchmark", "smoke", tmp_path)
+    df, meta = real_read(*results.stored_paths("benchmark", "smoke", tmp_path))
     assert sorted(map(tuple, meta["completed"])) == sorted(
         [("fetch_push", "Diffusion Policy"), ("maze", "BC"), ("walker", "DBC")])
     assert len(df) == 3

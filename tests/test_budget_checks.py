@@ -6,24 +6,27 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from dbc_lite import budget_checks, data, table1
+from dbc_lite import data, registry, results
+from dbc_lite.experiments import budget_checks, table1
 from dbc_lite.baselines import ibc, train_diffusion_policy
 from dbc_lite.budget import get_budget
-from dbc_lite.experiments import COLUMNS
+from dbc_lite.experiments.recorder import COLUMNS
 
 
 def test_dp_steps_trains_the_benchmarks_diffusion_policy_longer():
     budget = get_budget("smoke")
-    df, runs = budget_checks.run_dp_steps(budget, progress=False)
-    steps = budget_checks.DP_STEPS_FACTOR * table1.sizes(budget)["steps"]
+    df, runs = budget_checks.run_dp_steps(budget_checks.DpStepsConfig.from_budget(budget),
+                                          progress=False)
+    results.check_reference("dp_steps", df)  # the code still makes the stored numbers
+    steps = budget_checks.DP_STEPS_FACTOR * budget.benchmark.steps
     assert set(df.task) == set(budget_checks.DP_STEPS_TASKS) and len(runs) == 2
     assert set(df.variant) == {f"{steps} steps"}
     # Same data and network as the Table 1 row, so the only change is the step count:
     # the longer run ends with a lower loss than the benchmark's.
-    demos = table1.benchmark_demonstrations("fetch_pick", budget)
-    _, short = train_diffusion_policy(demos, table1.sizes(budget)["steps"], 1e-3,
-                                      **table1.sizes(budget)["baseline"], seed=1,
-                                      progress=False)
+    demos = registry.demonstrations("fetch_pick", budget)
+    size = budget.benchmark
+    _, short = train_diffusion_policy(demos, size.steps, 1e-3, width=size.baseline.width,
+                                      depth=size.baseline.depth, seed=1, progress=False)
     long_loss = df[(df.task == "fetch_pick") & (df.metric == "final_loss")].value.item()
     assert long_loss < np.mean(short[-5:])
 
@@ -45,15 +48,17 @@ def test_dp_steps_table_puts_both_step_counts_beside_the_paper():
 
 def test_ibc_search_repeats_table1s_cell_at_the_budgets_own_search_size():
     budget = get_budget("smoke")
-    df, runs = budget_checks.run_ibc_search(budget, progress=False)
+    df, runs = budget_checks.run_ibc_search(
+        budget_checks.IbcSearchConfig.from_budget(budget), progress=False)
+    results.check_reference("ibc_search", df)  # the code still makes the stored numbers
     samples = budget_checks.ibc_search_samples(budget)
-    own = table1.sizes(budget)["ibc_samples"]
+    own = budget.benchmark.ibc_samples
     assert own in samples and samples == sorted(samples) and len(runs) == 1
     assert set(df.variant) == {f"{n} samples" for n in samples} | {"training"}
     missed = df[df.metric == "search_missed"].value
     assert len(missed) == len(samples) and missed.between(0, 100).all()
-    cell, _ = table1.run_benchmark(budget, progress=False, tasks=["fetch_pick"],
-                                   methods=["Implicit BC"])
+    cell, _ = table1.run_benchmark(table1.BenchmarkConfig.from_budget(budget), progress=False,
+                                   tasks=["fetch_pick"], methods=["Implicit BC"])
     ours = df[(df.variant == f"{own} samples") & (df.metric == "success_rate")]
     theirs = cell[cell.metric == "success_rate"]
     assert ours.value.tolist() == theirs.value.tolist()
@@ -63,8 +68,8 @@ def test_ibc_search_restarts_the_search_generator_for_each_size():
     # Without the restart, each evaluation would start where the previous one's random
     # draws ended, and the sizes would not be compared on the same draws.
     budget = get_budget("smoke")
-    demos = table1.benchmark_demonstrations("fetch_pick", budget)
-    model = table1.train_method("Implicit BC", "fetch_pick", demos, budget, seed=1)
+    demos = registry.demonstrations("fetch_pick", budget)
+    model = registry.train_method("Implicit BC", "fetch_pick", demos, budget, seed=1)
     obs = demos.obs[:8]
     first = model.act(obs)
     assert not np.allclose(model.act(obs), first)  # the generator moved on

@@ -15,7 +15,8 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 import torch  # noqa: E402
 
-from dbc_lite import envs, experiments, experts, plotting, section54  # noqa: E402
+from dbc_lite import envs, experts, plotting, results  # noqa: E402
+from dbc_lite.experiments import section54  # noqa: E402
 from dbc_lite.budget import get_budget  # noqa: E402
 from dbc_lite.data import normalized_pairs  # noqa: E402
 from dbc_lite.evaluate import evaluate  # noqa: E402
@@ -105,11 +106,11 @@ def test_generalization_regions_and_configs():
     assert labels == ["unseen (1, 1)", "seen (1, 2)", "unseen (1, 3)", "seen (1, 4)",
                       "unseen (1, 5)"]
     for name in ("generalization", "spiral"):
-        make_config, _ = experiments.get_experiment(name)
-        configs = {b: make_config(get_budget(b)) for b in ("smoke", "book", "paper")}
-        json.dumps(configs)
-        assert len({experiments.config_hash(c) for c in configs.values()}) == 3
-        assert [r["method"] for r in configs["book"]["runs"]] == ["BC", "DM only", "DBC"]
+        config_type = results.get_experiment(name).config
+        configs = {b: config_type.from_budget(get_budget(b)) for b in ("smoke", "book", "paper")}
+        json.dumps({b: results.config_dict(c) for b, c in configs.items()})
+        assert len({results.config_hash(c) for c in configs.values()}) == 3
+        assert [r.method for r in configs["book"].runs] == ["BC", "DM only", "DBC"]
 
 
 # ------------------------------------------------------------------ π_DM, metrics

@@ -23,7 +23,9 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from dbc_lite import ablations, budget_checks, experiments, paper, section54, table1  # noqa: E402
+from dbc_lite import paper, report  # noqa: E402
+from dbc_lite.experiments import (ablations, budget_checks, generative_models, maze,  # noqa: E402
+                                  section54, table1)
 
 pd.set_option("display.max_rows", None, "display.max_columns", None,
               "display.width", 250, "display.max_colwidth", None)
@@ -44,12 +46,13 @@ def show(title: str, obj) -> None:
 
 
 def main() -> None:
-    maze = book("maze")
-    s = experiments.summarize(maze)
+    maze_df = book("maze")
+    s = report.summarize(maze_df)
     s["paper (Table 1)"] = s["method"].map(paper.maze_paper_value)
     show("maze summarize", s)
+    show("maze table", maze.maze_table(maze_df))
     for m, v in zip(s["method"], s["variant"]):
-        show(f"maze success_ci {m} / {v}", experiments.success_ci(maze, m, v, 100))
+        show(f"maze success_ci {m} / {v}", report.success_ci(maze_df, m, v, 100))
     gen = book("generalization")
     for metric, digits in (("success_rate", 1), ("final_distance", 2), ("action_error", 3)):
         show(f"generalization {metric}", section54.section54_table(gen, metric, digits))
@@ -60,9 +63,9 @@ def main() -> None:
         show(f"spiral {metric}", section54.section54_table(spiral, metric, 3))
     show("spiral claims", section54.spiral_claims(spiral))
     gm = book("generative_models")
-    show("table2", ablations.table2(gm))
-    show("table2 claims", ablations.table2_claims(gm))
-    show("preference", ablations.preference_table(gm))
+    show("table2", generative_models.table2(gm))
+    show("table2 claims", generative_models.table2_claims(gm))
+    show("preference", generative_models.preference_table(gm))
     lam = book("lambda")
     show("lambda table", ablations.lambda_table(lam))
     show("lambda claims", ablations.lambda_claims(lam))
@@ -76,7 +79,7 @@ def main() -> None:
     show("dp_steps", budget_checks.dp_steps_table(bench, book("dp_steps")))
     show("ibc_search", budget_checks.ibc_search_table(book("ibc_search")))
     for name in ("generative_models", "lambda", "normalization"):
-        show(f"describe {name}", ablations.describe(meta(name)))
+        show(f"describe {name}", report.describe(meta(name)))
 
 
 if __name__ == "__main__":

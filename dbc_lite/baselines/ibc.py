@@ -5,7 +5,7 @@ Instead of predicting the action, Implicit BC learns an energy ``E(s, a)`` that 
 the expert's action in state ``s`` and high elsewhere, so that ``p(a | s) ∝ exp(−E(s, a))``
 can have many modes. It is trained with InfoNCE: for each expert pair, the expert action
 must win a softmax over ``−E`` against counter-examples drawn uniformly in the action box
-(64 for MAZE, 256 elsewhere, REFERENCE §3). To act, it *searches* for the action of lowest
+(64 for MAZE, 256 elsewhere, as the authors set it). To act, it *searches* for the action of lowest
 energy with a derivative-free optimizer (:func:`dfo_argmin`): many forward passes of the
 energy network per environment step, which is what makes Implicit BC slower than BC and DBC
 at inference (Section 5.3).

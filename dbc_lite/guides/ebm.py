@@ -21,7 +21,7 @@ class EBMGuide:
 
         L_EBM = mean | E(s, â) − E(s, a) |
 
-    (the authors' recipe, REFERENCE §3): zero when the policy's pair has the expert's
+    (the authors' recipe): zero when the policy's pair has the expert's
     energy. It is deterministic, so it uses no noise.
 
     Args:

@@ -16,21 +16,22 @@ the Fetch tasks. These experiments change one thing at a time, all else as in Ta
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 import torch
 
 from dbc_lite import paper
-from dbc_lite.baselines import train_diffusion_policy
 from dbc_lite.baselines.ibc import ImplicitBC, dfo_argmin
-from dbc_lite.data import Demonstrations, normalized_pairs
 from dbc_lite.budget import Budget
+from dbc_lite.data import Demonstrations, normalized_pairs
 from dbc_lite.envs import get_task
-from dbc_lite.experiments import COLUMNS, format_mean_std, mean_std
+from dbc_lite.experiments.recorder import Recorder
 from dbc_lite.nets import flush_denormals
-from dbc_lite.table1 import (FETCH_DATA_SEED, TASK_SETTINGS, benchmark_demonstrations,
-                             eval_episodes, evaluate_method, sizes, train_method)
+from dbc_lite.registry import (FETCH_DATA_SEED, METHODS, TASKS, TaskEntry, evaluate_method,
+                               train_diffusion_policy_for)
+from dbc_lite.report import format_mean_std, mean_std
 
 # ------------------------------------------------ Diffusion Policy, trained longer
 
@@ -42,14 +43,24 @@ DP_STEPS_FACTOR = 4
 DP_STEPS_TASKS: tuple[str, ...] = ("fetch_pick", "fetch_push")
 
 
-def dp_steps_config(budget: Budget) -> dict:
-    """Everything that determines the numbers of the ``dp_steps`` experiment."""
-    return {"experiment": "dp_steps", "protocol": 1, "budget": budget.to_dict(),
-            "tasks": list(DP_STEPS_TASKS), "factor": DP_STEPS_FACTOR, "sizes": sizes(budget),
-            "fetch_data_seed": FETCH_DATA_SEED}
+@dataclass(frozen=True)
+class DpStepsConfig:
+    """Everything that determines the numbers of the ``dp_steps`` experiment: Table 1's
+    Diffusion Policy (the budget's ``benchmark`` sizes) with ``factor`` times its steps."""
+
+    budget: Budget
+    tasks: tuple[TaskEntry, ...] = tuple(TASKS[t] for t in DP_STEPS_TASKS)
+    factor: int = DP_STEPS_FACTOR
+    fetch_data_seed: int = FETCH_DATA_SEED
+    protocol: int = 1
+
+    @classmethod
+    def from_budget(cls, budget: Budget) -> "DpStepsConfig":
+        return cls(budget)
 
 
-def run_dp_steps(budget: Budget, progress: bool = True) -> tuple[pd.DataFrame, list[dict]]:
+def run_dp_steps(config: DpStepsConfig, progress: bool = True
+                 ) -> tuple[pd.DataFrame, list[dict]]:
     """Diffusion Policy on :data:`DP_STEPS_TASKS` with ``DP_STEPS_FACTOR`` times the
     benchmark's steps (the same network, data, seeds and evaluation as Table 1's row).
 
@@ -57,29 +68,25 @@ def run_dp_steps(budget: Budget, progress: bool = True) -> tuple[pd.DataFrame, l
         Rows with variant ``"<steps> steps"``: the task's metric, ``final_loss`` (the mean
         training loss over the last 5% of steps) and ``train_seconds``; and the runs' times.
     """
-    size = sizes(budget)
-    steps = DP_STEPS_FACTOR * size["steps"]
-    rows, runs = [], []
-    for task_id in DP_STEPS_TASKS:
-        demos = benchmark_demonstrations(task_id, budget, progress)
-        for seed in size["seeds"]:
+    budget, rec = config.budget, Recorder("dp_steps", progress)
+    steps = config.factor * budget.benchmark.steps
+    for task in config.tasks:
+        demos = task.demonstrations(task.id, budget, progress)
+        for seed in budget.seeds:
             t0 = time.perf_counter()
-            model, losses = train_diffusion_policy(
-                demos, steps, size["lr"], batch_size=budget.batch_size, **size["baseline"],
-                seed=seed, progress=progress)
-            metrics = evaluate_method(model, task_id, eval_episodes(budget, task_id), seed)
+            model, losses = train_diffusion_policy_for(task.id, demos, budget, seed, steps,
+                                                       progress)
+            metrics = evaluate_method(model, task, task.episodes(budget), seed)
             metrics["final_loss"] = float(np.mean(losses[-max(1, steps // 20):]))
             metrics["train_seconds"] = time.perf_counter() - t0
-            rows += [["dp_steps", task_id, "Diffusion Policy", f"{steps} steps", seed, m, v]
-                     for m, v in metrics.items() if m != "eval_seconds"]
-            runs.append({"task": task_id, "seed": seed,
-                         "train_seconds": round(metrics["train_seconds"], 2),
-                         "eval_seconds": round(metrics["eval_seconds"], 2)})
-            if progress:
-                metric = get_task(task_id).metric
-                print(f"{task_id:>10} Diffusion Policy, {steps} steps, seed {seed}: {metric} "
-                      f"{metrics[metric]:8.2f}  final loss {metrics['final_loss']:.4f}")
-    return pd.DataFrame(rows, columns=COLUMNS), runs
+            rec.add(task.id, "Diffusion Policy", f"{steps} steps", seed, metrics,
+                    skip=("eval_seconds",))
+            rec.run(task=task.id, seed=seed, train_seconds=metrics["train_seconds"],
+                    eval_seconds=metrics["eval_seconds"])
+            metric = get_task(task.id).metric
+            rec.say(f"{task.id:>10} Diffusion Policy, {steps} steps, seed {seed}: {metric} "
+                    f"{metrics[metric]:8.2f}  final loss {metrics['final_loss']:.4f}")
+    return rec.result()
 
 
 def dp_steps_table(benchmark_df: pd.DataFrame, dp_steps_df: pd.DataFrame) -> pd.DataFrame:
@@ -114,16 +121,24 @@ IBC_PROBE_PAIRS = 2000  # demonstration pairs on which search_missed is measured
 
 def ibc_search_samples(budget: Budget) -> list[int]:
     """The search sizes tried: :data:`IBC_SEARCH_FACTORS` times the budget's own."""
-    return [max(1, round(f * sizes(budget)["ibc_samples"])) for f in IBC_SEARCH_FACTORS]
+    return [max(1, round(f * budget.benchmark.ibc_samples)) for f in IBC_SEARCH_FACTORS]
 
 
-def ibc_search_config(budget: Budget) -> dict:
-    """Everything that determines the numbers of the ``ibc_search`` experiment."""
-    return {"experiment": "ibc_search", "protocol": 2, "budget": budget.to_dict(),
-            "task": IBC_SEARCH_TASK, "samples": ibc_search_samples(budget),
-            "probe_pairs": IBC_PROBE_PAIRS,
-            "task_settings": TASK_SETTINGS[IBC_SEARCH_TASK], "sizes": sizes(budget),
-            "fetch_data_seed": FETCH_DATA_SEED}
+@dataclass(frozen=True)
+class IbcSearchConfig:
+    """Everything that determines the numbers of the ``ibc_search`` experiment: Table 1's
+    Implicit BC on one task, evaluated with each search size of ``samples``."""
+
+    budget: Budget
+    task: TaskEntry = TASKS[IBC_SEARCH_TASK]
+    samples: tuple[int, ...] = ()
+    probe_pairs: int = IBC_PROBE_PAIRS
+    fetch_data_seed: int = FETCH_DATA_SEED
+    protocol: int = 2
+
+    @classmethod
+    def from_budget(cls, budget: Budget) -> "IbcSearchConfig":
+        return cls(budget, samples=tuple(ibc_search_samples(budget)))
 
 
 @torch.no_grad()
@@ -148,7 +163,8 @@ def search_missed(model: ImplicitBC, demos: Demonstrations, n_samples: int, n_pa
     return 100.0 * missed.float().mean().item()
 
 
-def run_ibc_search(budget: Budget, progress: bool = True) -> tuple[pd.DataFrame, list[dict]]:
+def run_ibc_search(config: IbcSearchConfig, progress: bool = True
+                   ) -> tuple[pd.DataFrame, list[dict]]:
     """Implicit BC trained as in Table 1 on :data:`IBC_SEARCH_TASK`, one model per seed,
     each evaluated with every search size of :func:`ibc_search_samples`.
 
@@ -160,32 +176,30 @@ def run_ibc_search(budget: Budget, progress: bool = True) -> tuple[pd.DataFrame,
         :func:`search_missed` on :data:`IBC_PROBE_PAIRS` demonstration pairs) and
         ``"training"`` (``train_seconds``); and the runs' times.
     """
-    task_id, metric = IBC_SEARCH_TASK, get_task(IBC_SEARCH_TASK).metric
-    demos = benchmark_demonstrations(task_id, budget, progress)
-    rows, runs = [], []
-    for seed in sizes(budget)["seeds"]:
+    budget, task, rec = config.budget, config.task, Recorder("ibc_search", progress)
+    metric = get_task(task.id).metric
+    demos = task.demonstrations(task.id, budget, progress)
+    for seed in budget.seeds:
         t0 = time.perf_counter()
-        model = train_method("Implicit BC", task_id, demos, budget, seed, progress)
+        model = METHODS["Implicit BC"].train(task, demos, budget, seed, progress)
         train_seconds = time.perf_counter() - t0
-        rows.append(["ibc_search", task_id, "Implicit BC", "training", seed,
-                     "train_seconds", train_seconds])
+        rec.add(task.id, "Implicit BC", "training", seed, {"train_seconds": train_seconds})
         eval_seconds = 0.0
-        for n_samples in ibc_search_samples(budget):
+        for n_samples in config.samples:
             model.n_samples = n_samples
             model.generator.manual_seed(seed)
-            metrics = evaluate_method(model, task_id, eval_episodes(budget, task_id), seed)
+            metrics = evaluate_method(model, task, task.episodes(budget), seed)
             eval_seconds += metrics["eval_seconds"]
             metrics["search_missed"] = search_missed(model, demos, n_samples,
-                                                     IBC_PROBE_PAIRS, seed)
-            rows += [["ibc_search", task_id, "Implicit BC", f"{n_samples} samples", seed, m,
-                      metrics[m]] for m in (metric, "episodes_per_second", "search_missed")]
-            if progress:
-                print(f"{task_id:>10} Implicit BC seed {seed}, {n_samples:5d} search samples: "
-                      f"{metric} {metrics[metric]:6.2f}, search missed "
-                      f"{metrics['search_missed']:5.1f}% of demonstration states")
-        runs.append({"task": task_id, "seed": seed, "train_seconds": round(train_seconds, 2),
-                     "eval_seconds": round(eval_seconds, 2)})
-    return pd.DataFrame(rows, columns=COLUMNS), runs
+                                                     config.probe_pairs, seed)
+            rec.add(task.id, "Implicit BC", f"{n_samples} samples", seed,
+                    {m: metrics[m] for m in (metric, "episodes_per_second", "search_missed")})
+            rec.say(f"{task.id:>10} Implicit BC seed {seed}, {n_samples:5d} search samples: "
+                    f"{metric} {metrics[metric]:6.2f}, search missed "
+                    f"{metrics['search_missed']:5.1f}% of demonstration states")
+        rec.run(task=task.id, seed=seed, train_seconds=train_seconds,
+                eval_seconds=eval_seconds)
+    return rec.result()
 
 
 def ibc_search_table(ibc_search_df: pd.DataFrame) -> pd.DataFrame:

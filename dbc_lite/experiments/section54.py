@@ -13,31 +13,34 @@ joint (s, a): π_BC (L_BC only), π_DM (L_DM only, Eq. 5) and DBC (L_BC + λ L_D
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 import torch
 
 from dbc_lite import paper
-from dbc_lite.budget import Budget
+from dbc_lite.budget import Budget, NetSize
 from dbc_lite.data import Demonstrations, normalized_pairs
 from dbc_lite.envs import (
     OPEN_MAZE, OPEN_MAZE_START_CELL, OPEN_MAZE_TRAIN_GOAL_CELLS, OPEN_MAZE_UNSEEN_GOAL_CELLS,
     START_SPREAD, goal_region_options, goal_region_reset, rollout_from_starts)
 from dbc_lite.evaluate import EvalResult, evaluate
-from dbc_lite.experiments import (COLUMNS, MAZE_DM, MAZE_POLICY, fit_guide, format_mean_std,
-                                  mean_std)
+from dbc_lite.experiments.maze import PolicyRun, fit_guide, train_runs
+from dbc_lite.experiments.recorder import Recorder
 from dbc_lite.experts import (
-    SPIRAL_ACTIONS, SPIRAL_PHASE_STEPS, OpenMazeExpert, collect, collect_spiral,
-    spiral_expert_act)
+    MAZE_KD, MAZE_KP, SPIRAL_ACTIONS, SPIRAL_PHASE_STEPS, OpenMazeExpert, collect,
+    collect_spiral, spiral_expert_act)
 from dbc_lite.guides import DiffusionGuide
-from dbc_lite.policy import Policy, train_policy
+from dbc_lite.policy import Policy
+from dbc_lite.registry import MAZE
+from dbc_lite.report import format_mean_std, mean_std
 
-SECTION54_RUNS = [
-    {"method": "BC", "bc": True, "lam": 0.0},       # π_BC
-    {"method": "DM only", "bc": False, "lam": 1.0},  # π_DM
-    {"method": "DBC", "bc": True, "lam": 5.0},       # λ = 5, the paper's best (Table 3)
-]
+SECTION54_RUNS = (
+    PolicyRun("BC", 0.0),              # π_BC
+    PolicyRun("DM only", 1.0, False),  # π_DM
+    PolicyRun("DBC", MAZE.lam),        # λ = 5, the paper's best (Table 3)
+)
 GENERALIZATION_GOAL_SPREAD = 0.4  # goals uniform within ±0.4 of a cell centre
 GENERALIZATION_DATA_SEED = 0
 SPIRAL_STEPS = 2 * len(SPIRAL_ACTIONS) * SPIRAL_PHASE_STEPS  # two cycles, 320 steps
@@ -47,31 +50,6 @@ SPIRAL_DM_SAMPLES = 2000
 SPIRAL_NEAR = 0.1  # an action "on the manifold" is within 0.1 of one of the four points
 
 
-def section54_policies(demos: Demonstrations, budget: Budget, seed: int,
-                       progress: bool = False
-                       ) -> tuple[DiffusionGuide, dict[str, Policy], dict[str, float]]:
-    """Fit the diffusion model of the joint (s, a), then train π_BC, π_DM and DBC on it.
-
-    All three policies start from the same seed and see the same minibatches; π_DM is
-    ``train_policy(bc=False, lam=1)`` (Section 5.4), DBC uses λ = 5.
-
-    Returns:
-        The frozen guide, the policies by method name, and wall seconds per stage.
-    """
-    t0 = time.perf_counter()
-    guide = fit_guide(demos, budget, seed, progress)
-    seconds = {"dm": time.perf_counter() - t0}
-    policies = {}
-    for run in SECTION54_RUNS:
-        t0 = time.perf_counter()
-        policies[run["method"]], _ = train_policy(
-            demos, budget.policy_steps, budget.policy_lr,
-            guide=guide if run["lam"] > 0 else None, lam=run["lam"], bc=run["bc"],
-            batch_size=budget.batch_size, seed=seed, progress=progress, **MAZE_POLICY)
-        seconds[run["method"]] = time.perf_counter() - t0
-    return guide, policies, seconds
-
-
 def generalization_regions() -> list[tuple[str, tuple[int, int]]]:
     """``(variant label, cell)`` of each evaluation goal region, e.g. ``"unseen (1, 3)"``."""
     cells = [("seen", c) for c in OPEN_MAZE_TRAIN_GOAL_CELLS]
@@ -79,33 +57,91 @@ def generalization_regions() -> list[tuple[str, tuple[int, int]]]:
     return [(f"{kind} {cell}", cell) for kind, cell in sorted(cells, key=lambda kc: kc[1])]
 
 
-def generalization_config(budget: Budget) -> dict:
-    """Everything that determines the numbers of the generalization experiment (Fig. 4a)."""
-    return {
-        "experiment": "generalization",
-        "protocol": 1,
-        "budget": budget.to_dict(),
-        "runs": SECTION54_RUNS,
-        "maze": "open 5x5 (OPEN_MAZE)",
-        "start_cell": list(OPEN_MAZE_START_CELL),
-        "start_spread": START_SPREAD,
-        "train_goal_cells": [list(c) for c in OPEN_MAZE_TRAIN_GOAL_CELLS],
-        "eval_regions": [label for label, _ in generalization_regions()],
-        "goal_spread": GENERALIZATION_GOAL_SPREAD,
-        "metrics": ["success_rate", "final_distance", "action_error"],
-        "expert": {"controller": "OpenMazeExpert", "kp": 10.0, "kd": 1.0},
-        "data": {"episodes": budget.demo_episodes, "seed": GENERALIZATION_DATA_SEED},
-        "policy": MAZE_POLICY,
-        "dm": MAZE_DM,
-    }
+@dataclass(frozen=True)
+class GeneralizationConfig:
+    """Everything that determines the numbers of the generalization experiment (Fig. 4a):
+    what runs, and what is hashed and stored. The expert's gains are read by the run."""
+
+    budget: Budget
+    runs: tuple[PolicyRun, ...] = SECTION54_RUNS
+    maze: str = "open 5x5 (OPEN_MAZE)"
+    start_cell: tuple[int, int] = OPEN_MAZE_START_CELL
+    start_spread: float = START_SPREAD
+    train_goal_cells: tuple[tuple[int, int], ...] = tuple(OPEN_MAZE_TRAIN_GOAL_CELLS)
+    eval_regions: tuple[str, ...] = tuple(label for label, _ in generalization_regions())
+    goal_spread: float = GENERALIZATION_GOAL_SPREAD
+    metrics: tuple[str, ...] = ("success_rate", "final_distance", "action_error")
+    expert_kp: float = MAZE_KP
+    expert_kd: float = MAZE_KD
+    data_seed: int = GENERALIZATION_DATA_SEED
+    policy: NetSize = MAZE.policy
+    dm: NetSize = MAZE.dm
+    protocol: int = 1
+
+    @classmethod
+    def from_budget(cls, budget: Budget) -> "GeneralizationConfig":
+        return cls(budget)
+
+    def expert(self) -> OpenMazeExpert:
+        return OpenMazeExpert(OPEN_MAZE, kp=self.expert_kp, kd=self.expert_kd)
+
+
+@dataclass(frozen=True)
+class SpiralConfig:
+    """Everything that determines the numbers of the manifold-overfitting experiment
+    (Fig. 4b-c)."""
+
+    budget: Budget
+    runs: tuple[PolicyRun, ...] = SECTION54_RUNS
+    script_actions: tuple[tuple[float, float], ...] = tuple(map(tuple, SPIRAL_ACTIONS.tolist()))
+    steps_per_action: int = SPIRAL_PHASE_STEPS
+    steps: int = SPIRAL_STEPS
+    arena: str = "9x9 free area (SPIRAL_MAZE)"
+    n_starts: int = SPIRAL_N_STARTS
+    start_box: tuple = SPIRAL_START_BOX
+    start_seeds: tuple[int, int] = (0, 1)
+    dm_samples: int = SPIRAL_DM_SAMPLES
+    near: float = SPIRAL_NEAR
+    policy: NetSize = MAZE.policy
+    dm: NetSize = MAZE.dm
+    protocol: int = 1
+
+    @classmethod
+    def from_budget(cls, budget: Budget) -> "SpiralConfig":
+        return cls(budget)
+
+
+def section54_policies(demos: Demonstrations, config, seed: int, progress: bool = False
+                       ) -> tuple[DiffusionGuide, dict[str, Policy], dict[str, float]]:
+    """Fit the diffusion model of the joint (s, a), then train π_BC, π_DM and DBC on it.
+
+    All three policies start from the same seed and see the same minibatches; π_DM is
+    ``train_policy(bc=False, lam=1)`` (Section 5.4), DBC uses λ = 5.
+
+    Args:
+        config: a :class:`GeneralizationConfig` or :class:`SpiralConfig` (or one built
+            from a budget by either's ``from_budget``).
+
+    Returns:
+        The frozen guide, the policies by method name, and wall seconds per stage.
+    """
+    t0 = time.perf_counter()
+    guide = fit_guide(demos, config.budget, seed, progress, dm=config.dm)
+    seconds = {"dm": time.perf_counter() - t0}
+    policies = {}
+    for run, policy, train_seconds in train_runs(demos, config, guide, seed, progress):
+        policies[run.method], seconds[run.method] = policy, train_seconds
+    return guide, policies, seconds
 
 
 def generalization_demonstrations(budget: Budget, progress: bool = False,
-                                  goal_spread: float = GENERALIZATION_GOAL_SPREAD
-                                  ) -> Demonstrations:
-    """Expert episodes from around cell (5, 3) to goals around (1, 2) and (1, 4)."""
-    return collect("open_maze", budget.demo_episodes, seed=GENERALIZATION_DATA_SEED,
-                   expert=OpenMazeExpert(OPEN_MAZE),
+                                  goal_spread: float = GENERALIZATION_GOAL_SPREAD,
+                                  expert: OpenMazeExpert | None = None,
+                                  seed: int = GENERALIZATION_DATA_SEED) -> Demonstrations:
+    """Expert episodes from around cell (5, 3) to goals around (1, 2) and (1, 4), by
+    ``expert`` (the configuration's; by default the gains of :mod:`dbc_lite.experts`)."""
+    return collect("open_maze", budget.demo_episodes, seed=seed,
+                   expert=expert or GeneralizationConfig(budget).expert(),
                    reset_options=goal_region_options(OPEN_MAZE_TRAIN_GOAL_CELLS, goal_spread),
                    progress=progress)
 
@@ -127,7 +163,7 @@ def expert_action_error(result: EvalResult, expert: OpenMazeExpert) -> float:
     return float(np.linalg.norm(actions - expert.act(obs), axis=1).mean())
 
 
-def run_generalization(budget: Budget, progress: bool = True
+def run_generalization(config: GeneralizationConfig, progress: bool = True
                        ) -> tuple[pd.DataFrame, list[dict]]:
     """π_BC, π_DM and DBC on seen and unseen goal regions of the open maze (Fig. 4a).
 
@@ -137,31 +173,28 @@ def run_generalization(budget: Budget, progress: bool = True
     Metrics: success rate (%), final distance to the goal, and the action error against
     the expert in the visited states (:func:`expert_action_error`).
     """
-    demos = generalization_demonstrations(budget, progress)
-    expert = OpenMazeExpert(OPEN_MAZE)
-    rows, runs = [], []
+    budget, expert = config.budget, config.expert()
+    demos = generalization_demonstrations(budget, progress, config.goal_spread, expert,
+                                          config.data_seed)
+    rec = Recorder("generalization", progress)
     for seed in budget.seeds:
-        _, policies, seconds = section54_policies(demos, budget, seed, progress)
+        _, policies, seconds = section54_policies(demos, config, seed, progress)
         acts = {"Expert": expert.act, **{m: p.act for m, p in policies.items()}}
         for method, act in acts.items():
             for variant, cell in generalization_regions():
                 result = evaluate_goal_region(act, cell, budget.eval_episodes, seed,
-                                              record=True)
-                for metric, value in (("success_rate", result.success_rate),
-                                      ("final_distance", float(result.final_distance.mean())),
-                                      ("action_error", expert_action_error(result, expert))):
-                    rows.append(["generalization", "open_maze", method, variant, seed,
-                                 metric, value])
-                runs.append({"method": method, "variant": variant, "seed": seed,
-                             "train_seconds": round(seconds.get(method, 0.0), 2),
-                             "eval_seconds": round(result.seconds, 2)})
-                if progress:
-                    print(f"{method:>7} {variant:<14} seed {seed}: success "
-                          f"{result.success_rate:5.1f}%  final distance "
-                          f"{result.final_distance.mean():.2f}")
-        runs.append({"method": "diffusion model", "seed": seed,
-                     "dm_seconds": round(seconds["dm"], 2)})
-    return pd.DataFrame(rows, columns=COLUMNS), runs
+                                              record=True, goal_spread=config.goal_spread)
+                rec.add("open_maze", method, variant, seed, {
+                    "success_rate": result.success_rate,
+                    "final_distance": float(result.final_distance.mean()),
+                    "action_error": expert_action_error(result, expert)})
+                rec.run(method=method, variant=variant, seed=seed,
+                        train_seconds=seconds.get(method, 0.0), eval_seconds=result.seconds)
+                rec.say(f"{method:>7} {variant:<14} seed {seed}: success "
+                        f"{result.success_rate:5.1f}%  final distance "
+                        f"{result.final_distance.mean():.2f}")
+        rec.run(method="diffusion model", seed=seed, dm_seconds=seconds["dm"])
+    return rec.result()
 
 
 def spiral_starts(which: str = "training", n: int = SPIRAL_N_STARTS) -> np.ndarray:
@@ -178,24 +211,6 @@ def spiral_starts(which: str = "training", n: int = SPIRAL_N_STARTS) -> np.ndarr
 def spiral_demonstrations() -> Demonstrations:
     """The spiral script run for two cycles from each training start (Fig. 4c)."""
     return collect_spiral(spiral_starts("training"), SPIRAL_STEPS)
-
-
-def spiral_config(budget: Budget) -> dict:
-    """Everything that determines the numbers of the manifold-overfitting experiment."""
-    return {
-        "experiment": "spiral",
-        "protocol": 1,
-        "budget": budget.to_dict(),
-        "runs": SECTION54_RUNS,
-        "script": {"actions": SPIRAL_ACTIONS.tolist(), "steps_per_action": SPIRAL_PHASE_STEPS,
-                   "steps": SPIRAL_STEPS},
-        "arena": "9x9 free area (SPIRAL_MAZE)",
-        "starts": {"n": SPIRAL_N_STARTS, "box": SPIRAL_START_BOX, "seeds": [0, 1]},
-        "dm_samples": SPIRAL_DM_SAMPLES,
-        "near": SPIRAL_NEAR,
-        "policy": MAZE_POLICY,
-        "dm": MAZE_DM,
-    }
 
 
 def spiral_rollouts(policy: Policy, starts: np.ndarray) -> np.ndarray:
@@ -229,7 +244,8 @@ def dm_action_samples(guide: DiffusionGuide, demos: Demonstrations, n: int, seed
     return act_norm.denormalize(x[:, demos.obs.shape[1]:]).numpy()
 
 
-def run_spiral(budget: Budget, progress: bool = True) -> tuple[pd.DataFrame, list[dict]]:
+def run_spiral(config: SpiralConfig, progress: bool = True
+               ) -> tuple[pd.DataFrame, list[dict]]:
     """π_BC, π_DM and DBC on the spiral script's demonstrations (Fig. 4b-c).
 
     Per seed: the diffusion model's action samples against the four action points; each
@@ -237,39 +253,32 @@ def run_spiral(budget: Budget, progress: bool = True) -> tuple[pd.DataFrame, lis
     training starts and from new starts against the expert's.
     """
     demos = spiral_demonstrations()
-    expert_actions = demos.actions
     start_sets = {variant: spiral_starts(which) for variant, which in
                   (("training starts", "training"), ("new starts", "new"))}
     expert_states = {variant: rollout_from_starts(spiral_expert_act, starts, SPIRAL_STEPS)[0]
                      for variant, starts in start_sets.items()}
-    rows, runs = [], []
-
-    def add(method, variant, seed, metrics):
-        rows.extend(["spiral", "spiral", method, variant, seed, m, v] for m, v in metrics.items())
-
-    for seed in budget.seeds:
-        guide, policies, seconds = section54_policies(demos, budget, seed, progress)
+    rec = Recorder("spiral", progress)
+    for seed in config.budget.seeds:
+        guide, policies, seconds = section54_policies(demos, config, seed, progress)
         t0 = time.perf_counter()
-        samples = dm_action_samples(guide, demos, SPIRAL_DM_SAMPLES, seed)
-        add("diffusion model", "action samples", seed, action_manifold_stats(samples))
-        runs.append({"method": "diffusion model", "seed": seed,
-                     "dm_seconds": round(seconds["dm"], 2),
-                     "sample_seconds": round(time.perf_counter() - t0, 2)})
+        samples = dm_action_samples(guide, demos, config.dm_samples, seed)
+        rec.add("spiral", "diffusion model", "action samples", seed,
+                action_manifold_stats(samples, near=config.near))
+        rec.run(method="diffusion model", seed=seed, dm_seconds=seconds["dm"],
+                sample_seconds=time.perf_counter() - t0)
         for method, policy in policies.items():
             actions = policy.act(demos.obs)
-            add(method, "actions on expert states", seed, {
-                **action_manifold_stats(actions),
-                "action_error": float(np.linalg.norm(actions - expert_actions, axis=1).mean())})
+            rec.add("spiral", method, "actions on expert states", seed, {
+                **action_manifold_stats(actions, near=config.near),
+                "action_error": float(np.linalg.norm(actions - demos.actions, axis=1).mean())})
             for variant, starts in start_sets.items():
                 distance = trajectory_distance(spiral_rollouts(policy, starts),
                                                expert_states[variant])
-                add(method, variant, seed, {"trajectory_distance": distance})
-                if progress:
-                    print(f"{method:>7} {variant:<16} seed {seed}: trajectory distance "
-                          f"{distance:.3f}")
-            runs.append({"method": method, "seed": seed,
-                         "train_seconds": round(seconds[method], 2)})
-    return pd.DataFrame(rows, columns=COLUMNS), runs
+                rec.add("spiral", method, variant, seed, {"trajectory_distance": distance})
+                rec.say(f"{method:>7} {variant:<16} seed {seed}: trajectory distance "
+                        f"{distance:.3f}")
+            rec.run(method=method, seed=seed, train_seconds=seconds[method])
+    return rec.result()
 
 
 def generalization_trajectories(act, cells, n_per_cell: int, seed: int

@@ -1,0 +1,74 @@
+"""The experiments of the book, one module per group of chapters, each experiment with a
+frozen configuration dataclass built from the budget, which is both what runs and what is
+hashed and stored (:mod:`dbc_lite.results`):
+
+* :mod:`~dbc_lite.experiments.maze`: BC and DBC on MAZE (chapters 1-3);
+* :mod:`~dbc_lite.experiments.section54`: generalization and manifold overfitting
+  (Section 5.4; chapters 4-5);
+* :mod:`~dbc_lite.experiments.generative_models`: Table 2 (chapter 6);
+* :mod:`~dbc_lite.experiments.ablations`: Table 3 and Section 5.6.2 (chapter 7);
+* :mod:`~dbc_lite.experiments.table1` and :mod:`~dbc_lite.experiments.budget_checks`:
+  Table 1, inference speed, and two checks of its baselines (chapter 8).
+
+:data:`EXPERIMENTS` is the registry of experiments by name, imported here in code.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+from dbc_lite import registry
+from dbc_lite.experiments import (ablations, budget_checks, generative_models, maze,
+                                  section54, table1)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One experiment: its name (of ``results/<name>-<budget>.*``), its configuration type
+    (``config.from_budget(budget)``), and ``run(config, progress) -> (rows, runs)``.
+
+    ``cells``: the experiment can be run for some tasks and methods
+    (``run(config, progress, tasks, methods)``), each run's rows replacing theirs in the
+    stored result; ``select`` checks such a restriction.
+    """
+
+    name: str
+    config: type
+    run: Callable
+    cells: bool = False
+
+    @staticmethod
+    def select(tasks, methods):
+        return registry.resolve(tasks, methods)
+
+
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
+    # chapters "Behavioral cloning on MAZE" to "DBC"
+    Experiment("maze", maze.MazeConfig, maze.run_maze),
+    # Section 5.4, Fig. 4: chapters "Generalization" and "Manifold overfitting"
+    Experiment("generalization", section54.GeneralizationConfig, section54.run_generalization),
+    Experiment("spiral", section54.SpiralConfig, section54.run_spiral),
+    # Table 2, Table 3, Section 5.6.2: chapters "Which generative model?" and "Ablations"
+    Experiment("generative_models", generative_models.GenerativeModelsConfig,
+               generative_models.run_generative_models),
+    Experiment("lambda", ablations.LambdaConfig, ablations.run_lambda),
+    Experiment("normalization", ablations.NormalizationConfig, ablations.run_normalization),
+    # Table 1 and inference efficiency: chapter "The benchmark"
+    Experiment("benchmark", table1.BenchmarkConfig, table1.run_benchmark, cells=True),
+    Experiment("inference", table1.InferenceConfig, table1.run_inference),
+    # Table 1's baselines at longer training or a wider search: the same chapter
+    Experiment("dp_steps", budget_checks.DpStepsConfig, budget_checks.run_dp_steps),
+    Experiment("ibc_search", budget_checks.IbcSearchConfig, budget_checks.run_ibc_search),
+)}
+
+
+def get_experiment(name: str) -> Experiment:
+    """The registry entry of an experiment.
+
+    Raises:
+        ValueError: an unknown name, listing the known ones.
+    """
+    if name not in EXPERIMENTS:
+        raise ValueError(f"unknown experiment {name!r}; known: {sorted(EXPERIMENTS)}")
+    return EXPERIMENTS[name]

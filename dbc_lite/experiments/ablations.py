@@ -1,0 +1,188 @@
+"""The ablations of DBC on MAZE (book chapter "Ablations"): the weight λ of the guide's
+loss (paper Table 3), and the normalization of the diffusion loss by the expert's
+(Section 5.6.2).
+
+Both use our scripted expert's MAZE demonstrations, the MAZE policy (256 × 3) and the
+budget's steps, seeds and evaluation episodes, and per seed the one frozen DDPM that
+Table 2's DM rows use too (:func:`dbc_lite.experiments.maze.maze_ddpm`). The λ grid of a
+seed, and BC across seeds, are trained together by
+:func:`dbc_lite.policy.train_policies_batched`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from dbc_lite.budget import Budget, NetSize
+from dbc_lite.experiments.maze import (MAZE_DATA_SEED, maze_ddpm, maze_demonstrations,
+                                       record_maze_eval, train_bc_stacked)
+from dbc_lite.experiments.recorder import Recorder
+from dbc_lite.guides import DiffusionGuide
+from dbc_lite.paper import TABLE1, TABLE3, UNNORMALIZED_MAZE
+from dbc_lite.policy import Member, train_policies_batched, train_policy
+from dbc_lite.registry import MAZE
+from dbc_lite.report import format_mean_std, ordering_claims, seed_stats
+
+LAMBDAS = (1.0, 2.0, 5.0, 10.0, 20.0)  # Table 3
+
+
+@dataclass(frozen=True)
+class LambdaConfig:
+    """Everything that determines the numbers of Table 3: what runs, and what is hashed
+    and stored. λ = 0 is BC."""
+
+    budget: Budget
+    lambdas: tuple[float, ...] = LAMBDAS
+    data_seed: int = MAZE_DATA_SEED
+    policy: NetSize = MAZE.policy
+    dm: NetSize = MAZE.dm
+    trainer: str = "train_policies_batched"
+    protocol: int = 1
+
+    @classmethod
+    def from_budget(cls, budget: Budget) -> "LambdaConfig":
+        return cls(budget)
+
+
+@dataclass(frozen=True)
+class NormalizationConfig:
+    """Everything that determines the numbers of Section 5.6.2: L_DM (Eq. 5) against
+    L_agent alone, at the paper's best λ (Table 3)."""
+
+    budget: Budget
+    lam: float = MAZE.lam
+    losses: tuple[str, ...] = ("L_DM (Eq. 5)", "L_agent alone")
+    data_seed: int = MAZE_DATA_SEED
+    policy: NetSize = MAZE.policy
+    dm: NetSize = MAZE.dm
+    trainer: str = "train_policy"
+    protocol: int = 1
+
+    @classmethod
+    def from_budget(cls, budget: Budget) -> "NormalizationConfig":
+        return cls(budget)
+
+
+def run_lambda(config: LambdaConfig, progress: bool = True) -> tuple[pd.DataFrame, list[dict]]:
+    """Table 3: DBC with λ ∈ {1, 2, 5, 10, 20} and BC (λ = 0) on MAZE.
+
+    Per seed, one DDPM is fit and frozen; the five DBC policies are trained on it together
+    (stacked, same seed: same initialization, minibatches and noise); BC for all seeds is
+    trained together too.
+    """
+    budget, rec = config.budget, Recorder("lambda", progress)
+    demos = maze_demonstrations(budget, "ours", progress, config.data_seed)
+    for seed, (pol, sec) in train_bc_stacked(demos, budget, config.policy, progress).items():
+        record_maze_eval(rec, "BC", "λ=0", seed, pol, budget, sec)
+    for seed in budget.seeds:
+        t0 = time.perf_counter()
+        guide = maze_ddpm(demos, budget, seed, progress)
+        rec.run(method="DM", seed=seed, fit_seconds=time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        pols, _ = train_policies_batched(
+            demos, budget.policy_steps, budget.policy_lr,
+            [Member(seed, lam) for lam in config.lambdas], guide=guide,
+            batch_size=budget.batch_size, progress=progress, width=config.policy.width,
+            depth=config.policy.depth)
+        sec = (time.perf_counter() - t0) / len(pols)
+        for lam, pol in zip(config.lambdas, pols):
+            record_maze_eval(rec, "DBC", f"λ={lam:g}", seed, pol, budget, sec)
+    return rec.result()
+
+
+def run_normalization(config: NormalizationConfig, progress: bool = True
+                      ) -> tuple[pd.DataFrame, list[dict]]:
+    """Section 5.6.2: DBC with L_DM (Eq. 5) against DBC with L_agent alone, λ = 5, MAZE.
+
+    Per seed, both losses use the same frozen DDPM, the same initialization and the same
+    minibatches and noise (one-by-one :func:`train_policy`: the two losses are two guides).
+    """
+    budget, rec = config.budget, Recorder("normalization", progress)
+    demos = maze_demonstrations(budget, "ours", progress, config.data_seed)
+    for seed in budget.seeds:
+        normalized = maze_ddpm(demos, budget, seed, progress)
+        unnormalized = DiffusionGuide(normalized.dim - demos.actions.shape[1],
+                                      demos.actions.shape[1], normalized.width,
+                                      normalized.depth, normalized=False)
+        unnormalized.ddpm = normalized.ddpm  # same frozen model, only the loss differs
+        for (method, guide), loss in zip((("DBC", normalized),
+                                          ("DBC, unnormalized", unnormalized)), config.losses):
+            t0 = time.perf_counter()
+            pol, history = train_policy(
+                demos, budget.policy_steps, budget.policy_lr, guide=guide, lam=config.lam,
+                batch_size=budget.batch_size, seed=seed, progress=progress,
+                width=config.policy.width, depth=config.policy.depth)
+            variant = f"{loss}, λ={config.lam:g}"
+            record_maze_eval(rec, method, variant, seed, pol, budget, time.perf_counter() - t0)
+            tail = max(1, len(history["bc_loss"]) // 20)
+            rec.add("maze", method, variant, seed,
+                    {"final_bc_loss": float(np.mean(history["bc_loss"][-tail:]))})
+    return rec.result()
+
+
+def table(df: pd.DataFrame, metric: str = "success_rate", digits: int = 1) -> pd.DataFrame:
+    """``mean ± std`` over seeds and the number of seeds, per (method, variant)."""
+    out = seed_stats(df, metric, ["method", "variant"])
+    out[f"{metric} (mean ± std)"] = [
+        format_mean_std(m, s, digits) for m, s in zip(out["mean"], out["std"])]
+    return out
+
+
+def lambda_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Table 3 with ours beside the paper's, one row per λ (λ = 0 is BC, Table 1)."""
+
+    sub = df[df.metric == "success_rate"].copy()
+    sub["lam"] = sub.variant.str.replace("λ=", "", regex=False).astype(float)
+    stats = sub.groupby("lam")["value"].agg(mean="mean", std="std", seeds="count").reset_index()
+    paper_rows = {0.0: TABLE1[("BC", "maze")], **{float(k): v for k, v in TABLE3.items()}}
+    stats["paper_mean"] = [paper_rows.get(lam, (np.nan, np.nan))[0] for lam in stats.lam]
+    stats["paper_std"] = [paper_rows.get(lam, (np.nan, np.nan))[1] for lam in stats.lam]
+    stats["ours (mean ± std)"] = [format_mean_std(m, s) for m, s in zip(stats["mean"], stats["std"])]
+    stats["paper"] = [format_mean_std(m, s) for m, s in zip(stats.paper_mean, stats.paper_std)]
+    return stats.rename(columns={"lam": "λ"})
+
+
+def lambda_claims(df: pd.DataFrame) -> pd.DataFrame:
+    """The orderings of Table 3 (and Table 1's BC at λ = 0), checked on our means."""
+    t = lambda_table(df).set_index("λ")
+    ours, paper_ = t["mean"], t["paper_mean"]
+    lams = [lam for lam in t.index if lam > 0]
+    best_o = ours[lams].idxmax()
+    rows = [(f"DBC (λ={lam:g}) > BC", paper_[lam], paper_[0.0], ours[lam], ours[0.0])
+            for lam in lams]
+    rows.append((f"λ=5 is the best λ (ours: λ={best_o:g})", paper_[5.0],
+                 paper_[[lam for lam in lams if lam != 5.0]].max(), ours[5.0],
+                 ours[[lam for lam in lams if lam != 5.0]].max()))
+    table = ordering_claims(rows)
+    spread_p = paper_[lams].max() - paper_[lams].min()
+    spread_o = ours[lams].max() - ours[lams].min()
+    std_p, std_o = t["paper_std"][lams].mean(), t["std"][lams].mean()
+    table.loc[len(table)] = [
+        "the curve is flat: max − min over λ > 0 is below the mean std over seeds",
+        f"{spread_p:.2f} vs {std_p:.2f}", f"{spread_o:.1f} vs {std_o:.1f}",
+        "yes" if (spread_o < std_o) == (spread_p < std_p) else "no"]
+    return table
+
+
+def normalization_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Section 5.6.2 with ours beside the paper's: success rate and the final L_BC."""
+
+    succ = table(df)
+    bc = table(df, "final_bc_loss", 4)
+    out = succ[["method", "variant", "mean", "std", "seeds", "success_rate (mean ± std)"]].copy()
+    out["final L_BC (mean ± std)"] = bc["final_bc_loss (mean ± std)"].to_numpy()
+    out["paper"] = [TABLE1[("DBC", "maze")][0] if m == "DBC" else UNNORMALIZED_MAZE
+                    for m in out.method]
+    return out
+
+
+def normalization_claims(df: pd.DataFrame) -> pd.DataFrame:
+    """Section 5.6.2's ordering, full DBC > unnormalized, checked on our means."""
+    t = normalization_table(df).set_index("method")
+    return ordering_claims([("DBC with L_DM (Eq. 5) > DBC with L_agent alone",
+                     t.loc["DBC", "paper"], t.loc["DBC, unnormalized", "paper"],
+                     t.loc["DBC", "mean"], t.loc["DBC, unnormalized", "mean"])])

@@ -1,0 +1,206 @@
+"""Which generative model guides the policy best? (paper Table 2; book chapter "Which
+generative model?").
+
+On our scripted expert's MAZE demonstrations, with the MAZE policy (256 × 3) and the
+budget's steps, seeds and evaluation episodes: BC, and each generative model of
+:data:`dbc_lite.guides.GUIDES` as the guide, with and without L_BC. Per seed, each model is
+fit once and frozen, and both of that seed's policies train on it, stacked by
+:func:`dbc_lite.policy.train_policies_batched` (the GAN, whose discriminator trains online
+against one policy, one by one). The DDPM of a seed is the one Table 3 and Section 5.6.2
+use too (:func:`dbc_lite.experiments.maze.maze_ddpm`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from dbc_lite.budget import Budget, NetSize
+from dbc_lite.data import Demonstrations, normalized_pairs
+from dbc_lite.experiments.maze import (MAZE_DATA_SEED, maze_ddpm, maze_demonstrations,
+                                       record_maze_eval, train_bc_stacked)
+from dbc_lite.experiments.recorder import Recorder
+from dbc_lite.guides import GUIDES as GUIDE_TYPES, expert_preference
+from dbc_lite.paper import TABLE2
+from dbc_lite.policy import Member, train_policies_batched, train_policy
+from dbc_lite.registry import MAZE
+from dbc_lite.report import format_mean_std, ordering_claims, seed_stats
+
+# λ of each guide "with BC" (Table 2). DM: 5, the paper's best (Table 3). The other
+# guides' losses live on other scales (an energy difference, a reconstruction error, a
+# BCE), so their λ was set once, before any success rate was measured, by one rule: the
+# gradient of λ·guide on near-expert actions (a + N(0, 0.1²), normalized units) should be
+# about as large as DM's at λ = 5. Measured in a pilot (50 demonstration episodes, 600
+# fitting steps per model, seed 1; the GAN's discriminator trained online for 600 steps
+# against such actions), the rule gave λ ≈ 0.034 (EBM), 3.0 (VAE), 17 (GAN), rounded to
+# one significant figure below. "Without BC" trains on λ·guide alone with Adam, which is
+# nearly scale-free, so the same λ is used there.
+GUIDE_LAMBDA = {"EBM": 0.03, "VAE": 3.0, "GAN": 20.0, "DM": MAZE.lam}
+GUIDES = tuple(GUIDE_TYPES)  # EBM, VAE, GAN, DM: the order of Table 2
+
+
+@dataclass(frozen=True)
+class GenerativeModelsConfig:
+    """Everything that determines the numbers of Table 2: what runs, and what is hashed
+    and stored. The models other than DM are built from ``guide_sizes`` and fit for the
+    budget's ``dm_steps`` at ``dm_lr``, as the DDPM is."""
+
+    budget: Budget
+    guides: tuple[str, ...] = GUIDES
+    lam: dict = field(default_factory=lambda: dict(GUIDE_LAMBDA))
+    guide_sizes: dict = field(default_factory=lambda: {
+        "EBM": {"width": 128, "depth": 3, "n_negatives": 64},
+        "VAE": {"latent_dim": 4, "width": 128, "depth": 2, "beta": 1.0},
+        "GAN": {"width": 128, "depth": 2, "lr": 2e-4}})
+    separation_pairs: int = 2000
+    negatives: tuple[str, ...] = ("shuffled", "perturbed")
+    data_seed: int = MAZE_DATA_SEED
+    policy: NetSize = MAZE.policy
+    dm: NetSize = MAZE.dm
+    trainer: str = "train_policies_batched where guides allow, else train_policy"
+    protocol: int = 1
+
+    @classmethod
+    def from_budget(cls, budget: Budget) -> "GenerativeModelsConfig":
+        return cls(budget)
+
+
+def fit_maze_guide(name: str, demos: Demonstrations, budget: Budget, seed: int,
+                   progress: bool = False, config: GenerativeModelsConfig | None = None):
+    """A fitted guide of Table 2 by name (``EBM``, ``VAE``, ``GAN``, ``DM``) for ``seed``.
+
+    EBM and VAE train for ``budget.dm_steps`` at ``budget.dm_lr``, as the DDPM does; the
+    GAN's discriminator is only initialized (it trains online, with its policy).
+    """
+    if name == "DM":
+        return maze_ddpm(demos, budget, seed, progress)
+    config = config or GenerativeModelsConfig(budget)
+    states, actions, _, _ = normalized_pairs(demos)
+    guide = GUIDE_TYPES[name](states.shape[1], actions.shape[1], **config.guide_sizes[name])
+    guide.fit(states, actions, budget.dm_steps, budget.dm_lr, budget.batch_size, seed,
+              progress)
+    return guide
+
+
+def _train_with_guide(name: str, lam: float, demos: Demonstrations,
+                      config: GenerativeModelsConfig, seed: int, progress: bool):
+    """Both policies of a guide and seed, "with BC" and "without BC": their policies and
+    seconds, the guide that scores the expert's pairs afterwards, and the seconds of the
+    guide's fit."""
+    budget = config.budget
+    train = dict(batch_size=budget.batch_size, progress=progress,
+                 width=config.policy.width, depth=config.policy.depth)
+    variants = (True, False)
+    t0 = time.perf_counter()
+    guide = fit_maze_guide(name, demos, budget, seed, progress, config)
+    fit_seconds = time.perf_counter() - t0
+    if not hasattr(guide, "observe"):
+        t0 = time.perf_counter()
+        pols, _ = train_policies_batched(
+            demos, budget.policy_steps, budget.policy_lr,
+            [Member(seed, lam, bc) for bc in variants], guide=guide, **train)
+        sec = (time.perf_counter() - t0) / len(pols)
+        return [(p, sec) for p in pols], guide, fit_seconds
+    trained, scorer = [], None
+    for bc in variants:  # a guide that learns online serves one policy: a fresh one each
+        t0 = time.perf_counter()
+        guide = fit_maze_guide(name, demos, budget, seed, progress, config)
+        pol, _ = train_policy(demos, budget.policy_steps, budget.policy_lr, guide=guide,
+                              lam=lam, bc=bc, seed=seed, **train)
+        trained.append((pol, time.perf_counter() - t0))
+        scorer = guide if bc else scorer  # the discriminator trained against π with BC
+    return trained, scorer, fit_seconds
+
+
+def run_generative_models(config: GenerativeModelsConfig, progress: bool = True
+                          ) -> tuple[pd.DataFrame, list[dict]]:
+    """Table 2: BC, and each generative model as the guide with and without BC, on MAZE.
+
+    Per seed and guide: fit the model once, train "with BC" (``L_BC + λ·guide``) and
+    "without BC" (``λ·guide`` alone) from the same seed, evaluate both on the same
+    episodes, and measure how well the model separates expert pairs from shuffled and
+    from perturbed pairs (:func:`expert_preference`; for the GAN, its discriminator at
+    the end of the "with BC" training).
+    """
+    budget, rec = config.budget, Recorder("generative_models", progress)
+    demos = maze_demonstrations(budget, "ours", progress, config.data_seed)
+    states, actions, _, _ = normalized_pairs(demos)
+    for seed, (pol, sec) in train_bc_stacked(demos, budget, config.policy, progress).items():
+        record_maze_eval(rec, "BC", "BC alone", seed, pol, budget, sec)
+    for seed in budget.seeds:
+        for name in config.guides:
+            lam = config.lam[name]
+            trained, scorer, fit_seconds = _train_with_guide(name, lam, demos, config, seed,
+                                                             progress)
+            for variant, (pol, sec) in zip((f"with BC (λ={lam:g})", f"without BC (λ={lam:g})"),
+                                           trained):
+                record_maze_eval(rec, name, variant, seed, pol, budget, sec)
+            for negatives in config.negatives:
+                pref = expert_preference(scorer, states, actions, negatives,
+                                         min(config.separation_pairs, len(states)), seed)
+                rec.add("maze", name, f"expert vs {negatives}", seed,
+                        {"expert_preference": pref})
+            rec.run(method=name, seed=seed, fit_seconds=fit_seconds)
+    return rec.result()
+
+
+# ------------------------------------------------------------------------ reporting
+# Tables and the paper's orderings, computed from measured results (no number is typed
+# in here except the paper's, which come from dbc_lite.paper).
+
+
+def _with_bc(variant: str) -> str:
+    return "without BC" if variant.startswith("without BC") else "with BC"
+
+
+def table2(df: pd.DataFrame) -> pd.DataFrame:
+    """Table 2 with ours beside the paper's: one row per (guide, with/without BC)."""
+
+    stats = seed_stats(df.assign(bc=df.variant.map(_with_bc)), "success_rate",
+                       ["method", "bc"])
+    stats["lam"] = stats.method.map(GUIDE_LAMBDA)
+    stats["paper_mean"] = [TABLE2.get((m, b), (np.nan, np.nan))[0]
+                           for m, b in zip(stats.method, stats.bc)]
+    stats["paper_std"] = [TABLE2.get((m, b), (np.nan, np.nan))[1]
+                          for m, b in zip(stats.method, stats.bc)]
+    stats["ours (mean ± std)"] = [format_mean_std(m, s) for m, s in zip(stats["mean"], stats["std"])]
+    stats["paper (Table 2)"] = [format_mean_std(m, s) for m, s in zip(stats.paper_mean, stats.paper_std)]
+    return stats.rename(columns={"method": "guide", "bc": "L_BC"})
+
+
+def table2_claims(df: pd.DataFrame) -> pd.DataFrame:
+    """The orderings of Table 2, each checked on our means (success rate, %)."""
+    t = table2(df).set_index(["guide", "L_BC"])
+    ours, paper_ = t["mean"], t["paper_mean"]
+    rows = []
+    for g in GUIDES:
+        a, b = (g, "with BC"), (g, "without BC")
+        rows.append((f"{g}: with BC > without BC", paper_[a], paper_[b], ours[a], ours[b]))
+    bc = ("BC", "with BC")
+    for g in GUIDES:
+        a = (g, "with BC")
+        sign = ">" if paper_[a] > paper_[bc] else "<"
+        rows.append((f"{g} with BC {sign} BC alone", paper_[a], paper_[bc], ours[a], ours[bc]))
+    for kind in ("with BC", "without BC"):
+        others = [g for g in GUIDES if g != "DM"]
+        best_paper = max(others, key=lambda g: paper_[(g, kind)])
+        best_ours = max(others, key=lambda g: ours[(g, kind)])
+        rows.append((f"DM {kind} > the best other guide {kind} (paper: {best_paper}; "
+                     f"ours: {best_ours})", paper_[("DM", kind)], paper_[(best_paper, kind)],
+                     ours[("DM", kind)], ours[(best_ours, kind)]))
+    return ordering_claims(rows)
+
+
+def preference_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Per guide: how often it prefers the expert's action (mean ± std over seeds)."""
+    sub = df[df.metric == "expert_preference"]
+    stats = sub.groupby(["method", "variant"], sort=False)["value"].agg(["mean", "std"])
+    text = stats.apply(lambda r: format_mean_std(r["mean"], r["std"], 3), axis=1).unstack("variant")
+    text = text.reindex(index=[g for g in GUIDES if g in text.index])
+    text.index.name = "guide"
+    text.columns.name = (f"share of states preferring the expert's action "
+                         f"({sub.seed.nunique()} seeds)")
+    return text

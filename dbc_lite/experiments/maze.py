@@ -1,0 +1,171 @@
+"""The MAZE experiment: BC and DBC on our and the authors' demonstrations (paper Table 1's
+MAZE column; book chapters "Behavioral cloning on MAZE" to "DBC"), and what the other
+MAZE experiments share with it: the demonstrations, the frozen diffusion model of a seed,
+and the training of a configuration's policies on it.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+
+import pandas as pd
+
+from dbc_lite import paper
+from dbc_lite.budget import Budget, NetSize
+from dbc_lite.data import Demonstrations, load_official, normalized_pairs
+from dbc_lite.evaluate import evaluate
+from dbc_lite.experiments.recorder import Recorder
+from dbc_lite.experts import collect
+from dbc_lite.guides import DiffusionGuide
+from dbc_lite.policy import Member, Policy, train_policies_batched, train_policy
+from dbc_lite.registry import MAZE
+from dbc_lite.report import summarize
+
+MAZE_DATA_SEED = 0
+_DDPM_CACHE: dict[str, DiffusionGuide] = {}
+
+
+@dataclass(frozen=True)
+class PolicyRun:
+    """One policy of an experiment: its name in the tables, λ, and whether L_BC is in its
+    loss (Eq. 6; ``bc=False`` is π_DM of Section 5.4)."""
+
+    method: str
+    lam: float
+    bc: bool = True
+
+
+@dataclass(frozen=True)
+class MazeConfig:
+    """Everything that determines the numbers of the MAZE experiment: what runs, and what
+    is hashed and stored with its results."""
+
+    budget: Budget
+    runs: tuple[PolicyRun, ...] = (PolicyRun("BC", 0.0), PolicyRun("DBC", MAZE.lam),
+                                   PolicyRun("DBC", 30.0))
+    data_seed: int = MAZE_DATA_SEED
+    authors_data: str = "maze.pt"
+    policy: NetSize = MAZE.policy
+    dm: NetSize = MAZE.dm
+    protocol: int = 1
+
+    @classmethod
+    def from_budget(cls, budget: Budget) -> "MazeConfig":
+        return cls(budget)
+
+
+def maze_demonstrations(budget: Budget, source: str, progress: bool = False,
+                        seed: int = MAZE_DATA_SEED) -> Demonstrations:
+    """The MAZE demonstrations: ``"ours"`` (scripted expert) or ``"authors"`` (maze.pt)."""
+    if source == "ours":
+        return collect("maze", budget.demo_episodes, seed=seed, progress=progress)
+    if source == "authors":
+        return load_official("maze")
+    raise ValueError(f"unknown data source {source!r}; use 'ours' or 'authors'")
+
+
+def fit_guide(demos: Demonstrations, budget: Budget, seed: int, progress: bool = False,
+              normalized: bool = True, dm: NetSize = MAZE.dm) -> DiffusionGuide:
+    """Fit the MAZE diffusion model on the demonstrations (book chapter "A diffusion model")."""
+    states, actions, _, _ = normalized_pairs(demos)
+    guide = DiffusionGuide(states.shape[1], actions.shape[1], dm.width, dm.depth,
+                           normalized=normalized)
+    guide.fit(states, actions, budget.dm_steps, budget.dm_lr, budget.batch_size, seed, progress)
+    return guide
+
+
+def train_runs(demos: Demonstrations, config, guide: DiffusionGuide, seed: int,
+               progress: bool = False) -> list[tuple[PolicyRun, Policy, float]]:
+    """Train each of ``config.runs`` from ``seed`` on one frozen guide (Eq. 6): the same
+    initialization and minibatches for all; returns each run, its policy and seconds."""
+    budget, out = config.budget, []
+    for run in config.runs:
+        t0 = time.perf_counter()
+        policy, _ = train_policy(
+            demos, budget.policy_steps, budget.policy_lr,
+            guide=guide if run.lam > 0 else None, lam=run.lam, bc=run.bc,
+            batch_size=budget.batch_size, seed=seed, progress=progress,
+            width=config.policy.width, depth=config.policy.depth)
+        out.append((run, policy, time.perf_counter() - t0))
+    return out
+
+
+def run_maze(config: MazeConfig, progress: bool = True) -> tuple[pd.DataFrame, list[dict]]:
+    """BC and DBC (λ = 5, 30) on our and the authors' MAZE demonstrations.
+
+    For each data source and seed, one diffusion model is fit and frozen, then BC and
+    both DBC policies are trained from the same seed and evaluated on the same episodes.
+    """
+    budget, rec = config.budget, Recorder("maze", progress)
+    for source in ("ours", "authors"):
+        demos = maze_demonstrations(budget, source, progress, config.data_seed)
+        for seed in budget.seeds:
+            t0 = time.perf_counter()
+            guide = fit_guide(demos, budget, seed, progress, dm=config.dm)
+            dm_seconds = time.perf_counter() - t0
+            for run, policy, train_seconds in train_runs(demos, config, guide, seed, progress):
+                result = evaluate(policy.act, "maze", budget.eval_episodes, seed=seed)
+                variant = f"{source} data" + (f", λ={run.lam:g}" if run.lam else "")
+                rec.add("maze", run.method, variant, seed, {
+                    "success_rate": result.success_rate,
+                    "episodes_per_second": result.episodes_per_second,
+                    "mean_episode_length": float(result.lengths.mean()),
+                    "train_seconds": train_seconds})
+                rec.run(method=run.method, variant=variant, seed=seed, dm_seconds=dm_seconds,
+                        train_seconds=train_seconds, eval_seconds=result.seconds)
+                rec.say(f"{run.method:>4} {variant:<22} seed {seed}: success "
+                        f"{result.success_rate:5.1f}%  train {train_seconds:6.1f}s  "
+                        f"eval {result.seconds:5.2f}s")
+    return rec.result()
+
+
+def maze_ddpm(demos: Demonstrations, budget: Budget, seed: int, progress: bool = False
+              ) -> DiffusionGuide:
+    """The frozen MAZE DDPM of ``seed`` (:func:`fit_guide`), fit once per process and
+    budget and shared by Table 2, Table 3 and Section 5.6.2 (chapters "Which generative
+    model?" and "Ablations")."""
+    key = json.dumps([budget.to_dict(), seed, len(demos), float(demos.actions.sum())])
+    if key not in _DDPM_CACHE:
+        _DDPM_CACHE[key] = fit_guide(demos, budget, seed, progress)
+    return _DDPM_CACHE[key]
+
+
+def train_bc_stacked(demos: Demonstrations, budget: Budget, policy: NetSize = MAZE.policy,
+                     progress: bool = False) -> dict[int, tuple[Policy, float]]:
+    """BC (λ = 0: no guide) for every seed of the budget, stacked; each seed's policy and
+    its share of the seconds."""
+    t0 = time.perf_counter()
+    policies, _ = train_policies_batched(
+        demos, budget.policy_steps, budget.policy_lr, [Member(s) for s in budget.seeds],
+        batch_size=budget.batch_size, progress=progress, width=policy.width,
+        depth=policy.depth)
+    seconds = (time.perf_counter() - t0) / len(budget.seeds)  # per policy
+    return {seed: (pol, seconds) for seed, pol in zip(budget.seeds, policies)}
+
+
+def record_maze_eval(rec: Recorder, method: str, variant: str, seed: int, policy: Policy,
+                     budget: Budget, train_seconds: float) -> float:
+    """Evaluate a MAZE policy on the budget's episodes and record its success rate, mean
+    episode length and training seconds; returns the success rate."""
+    result = evaluate(policy.act, "maze", budget.eval_episodes, seed=seed)
+    rec.add("maze", method, variant, seed, {
+        "success_rate": result.success_rate,
+        "mean_episode_length": float(result.lengths.mean()),
+        "train_seconds": train_seconds})
+    rec.run(method=method, variant=variant, seed=seed, train_seconds=train_seconds,
+            eval_seconds=result.seconds)
+    rec.say(f"{method:>4} {variant:<18} seed {seed}: success {result.success_rate:5.1f}%  "
+            f"train {train_seconds:6.1f}s")
+    return result.success_rate
+
+
+def maze_table(df: pd.DataFrame) -> pd.DataFrame:
+    """The MAZE experiment's table (chapter "DBC"): success rate, mean ± std over seeds
+    (the mean alone for one seed), beside the paper's Table 1 value of the method."""
+    s = summarize(df)
+    s["paper (Table 1)"] = s["method"].map(paper.maze_paper_value)
+    s["success rate (%)"] = [f"{m:.1f} ± {sd:.1f}" if sd == sd else f"{m:.1f}"
+                             for m, sd in zip(s["mean"], s["std"])]
+    return s[["method", "variant", "success rate (%)", "seeds", "paper (Table 1)"]]

@@ -1,0 +1,215 @@
+"""Table 1 and the inference-efficiency comparison (paper Sections 5.2-5.3; book chapter
+"The benchmark").
+
+Two experiments live here:
+
+* ``benchmark``: every method of :data:`dbc_lite.registry.METHODS` on every task of
+  :data:`dbc_lite.registry.TASKS` (HANDROTATE is defined in :mod:`dbc_lite.envs`, but has
+  no expert). Each (task, method) cell can be run alone (``python -m dbc_lite reproduce
+  benchmark --task walker --method dbc``); its rows then replace that cell's rows in
+  ``results/benchmark-<budget>.csv`` (:func:`dbc_lite.results.reproduce`), so that a long
+  run can be done piece by piece.
+* ``inference``: evaluation episodes per second on MAZE of the four methods, measured in
+  one run on one machine, with the ratios DBC/IBC and DBC/DP beside the paper's 3.1 and
+  22.3 (Section 5.3).
+
+Sizes per budget are the budget's ``benchmark`` sizes, and each task's network sizes and λ
+are in its registry entry (the authors' policy sizes and λ).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from dbc_lite import paper
+from dbc_lite.budget import Budget, machine_name
+from dbc_lite.envs import get_task
+from dbc_lite.evaluate import evaluate
+from dbc_lite.experiments.recorder import Recorder
+from dbc_lite.registry import FETCH_DATA_SEED, MAZE, METHODS, TASKS, TaskEntry, evaluate_method
+from dbc_lite.report import format_mean_std, mean_std, reproduced
+
+
+@dataclass(frozen=True)
+class BenchmarkConfig:
+    """Everything that determines the numbers of Table 1: the budget (its ``benchmark``
+    sizes), the tasks' registry entries (their settings; their functions are not hashed)
+    and the methods. What runs, and what is hashed and stored."""
+
+    budget: Budget
+    tasks: tuple[TaskEntry, ...] = tuple(TASKS.values())
+    methods: tuple[str, ...] = tuple(METHODS)
+    fetch_data_seed: int = FETCH_DATA_SEED
+    protocol: int = 1
+
+    @classmethod
+    def from_budget(cls, budget: Budget) -> "BenchmarkConfig":
+        return cls(budget)
+
+
+@dataclass(frozen=True)
+class InferenceConfig:
+    """Everything that determines the numbers of the inference-efficiency comparison."""
+
+    budget: Budget
+    task: TaskEntry = MAZE
+    methods: tuple[str, ...] = tuple(METHODS)
+    protocol: int = 1
+
+    @classmethod
+    def from_budget(cls, budget: Budget) -> "InferenceConfig":
+        return cls(budget)
+
+
+# What the chapter's notebook runs live at each budget when results/ does not hold it
+# (the whole table is a long run): at smoke, the four methods on FETCHPUSH, the task with
+# the shortest episodes; at book, FETCHPUSH without Implicit BC, whose 3 x 10,000 InfoNCE
+# steps over 257 candidates per pair alone took 39 minutes on one core.
+LIVE_SELECTION: dict[str, dict] = {
+    "smoke": {"tasks": ["fetch_push"], "methods": list(METHODS)},
+    "book": {"tasks": ["fetch_push"], "methods": ["BC", "Diffusion Policy", "DBC"]},
+    "paper": {"tasks": list(TASKS), "methods": list(METHODS)},
+}
+
+
+def run_benchmark(config: BenchmarkConfig, progress: bool = True,
+                  tasks: list[str] | None = None, methods: list[str] | None = None
+                  ) -> tuple[pd.DataFrame, list[dict]]:
+    """Table 1: every selected method on every selected task, for each seed.
+
+    Returns:
+        Rows ``experiment, task, method, variant, seed, metric, value`` (variant: the
+        data source) and the wall seconds of each run.
+    """
+    budget, rec = config.budget, Recorder("benchmark", progress)
+    for task in config.tasks:
+        if tasks is not None and task.id not in tasks:
+            continue
+        demos = task.demonstrations(task.id, budget, progress)
+        for method in [m for m in config.methods if methods is None or m in methods]:
+            for seed in budget.seeds:
+                t0 = time.perf_counter()
+                model = METHODS[method].train(task, demos, budget, seed, progress)
+                train_seconds = time.perf_counter() - t0
+                metrics = evaluate_method(model, task, task.episodes(budget), seed)
+                metrics["train_seconds"] = train_seconds
+                rec.add(task.id, method, task.data, seed, metrics, skip=("eval_seconds",))
+                rec.run(task=task.id, method=method, seed=seed, train_seconds=train_seconds,
+                        eval_seconds=metrics["eval_seconds"])
+                metric = get_task(task.id).metric
+                rec.say(f"{task.id:>10} {method:>16} seed {seed}: {metric} "
+                        f"{metrics[metric]:8.2f}  train {train_seconds:6.1f}s  "
+                        f"eval {metrics['eval_seconds']:5.1f}s")
+    return rec.result()
+
+
+def table1(df: pd.DataFrame, digits: int = 1) -> pd.DataFrame:
+    """``mean ± std`` over seeds per method (rows) and task (columns), ours beside the
+    paper's Table 1. Tasks or methods not in ``df`` are left out."""
+    cells = {}
+    for (task_id, method), sub in df.groupby(["task", "method"], sort=False):
+        values = sub[sub.metric == get_task(task_id).metric]["value"]
+        d = 0 if task_id == "walker" else digits
+        cells[(method, (task_id, "ours"))] = mean_std(values, d)
+        cells[(method, (task_id, "paper"))] = format_mean_std(*paper.TABLE1[(method, task_id)], d)
+    table = pd.Series(cells).unstack()
+    tasks = [t for t in TASKS if t in set(df.task)]
+    table = table.reindex(index=[m for m in METHODS if m in set(df.method)],
+                          columns=pd.MultiIndex.from_product([tasks, ["ours", "paper"]]))
+    return table
+
+
+def table1_claims(df: pd.DataFrame) -> pd.DataFrame:
+    """The paper's Table 1 orderings that involve DBC, each checked on our means.
+
+    One row per task in ``df`` and per other method: "DBC > X" (or "<", as the paper has
+    it), the paper's means, ours with their standard deviations over seeds, whether our
+    means go the paper's way (``yes``, ``no``, ``tie``), and whether our two means are
+    further apart than the larger of the two standard deviations (``clear``); a difference
+    that is not clear is no evidence either way.
+    """
+    rows = []
+    for task_id in [t for t in TASKS if t in set(df.task)]:
+        values = df[(df.task == task_id) & (df.metric == get_task(task_id).metric)]
+        stats = values.groupby("method")["value"].agg(["mean", "std"]).fillna(0.0)
+        if "DBC" not in stats.index:
+            continue
+        d = 0 if task_id == "walker" else 1
+        for other in [m for m in METHODS if m != "DBC" and m in stats.index]:
+            pa, pb = paper.TABLE1[("DBC", task_id)][0], paper.TABLE1[(other, task_id)][0]
+            (oa, sa), (ob, sb) = stats.loc["DBC"], stats.loc[other]
+            sign = ">" if pa > pb else "<"
+            rows.append({
+                "task": task_id, "the paper's ordering": f"DBC {sign} {other}",
+                "paper": f"{pa:.{d}f} vs {pb:.{d}f}",
+                "ours": f"{format_mean_std(oa, sa, d)} vs {format_mean_std(ob, sb, d)}",
+                "reproduced": reproduced(oa, ob, pa, pb),
+                "clear": bool(abs(oa - ob) > max(sa, sb)),
+            })
+    return pd.DataFrame(rows, columns=["task", "the paper's ordering", "paper", "ours",
+                                       "reproduced", "clear"])
+
+
+# --------------------------------------------------------------- inference speed
+
+
+def run_inference(config: InferenceConfig, progress: bool = True
+                  ) -> tuple[pd.DataFrame, list[dict]]:
+    """Evaluation episodes per second on MAZE of BC, DBC, Implicit BC and Diffusion Policy
+    (Section 5.3), all in one run on this machine, on the same episodes.
+
+    Each method is trained once (seed 1) at the budget's benchmark sizes and evaluated on
+    ``eval_episodes`` MAZE episodes stepped together, twice (the faster pass is timed).
+    Episodes end on success, so a better
+    policy also finishes sooner: ``steps_per_second`` is reported beside
+    ``episodes_per_second``. The ratios DBC / Implicit BC and DBC / Diffusion Policy are
+    rows of their own (method ``"DBC / Implicit BC"``, metric ``episodes_per_second_ratio``).
+    """
+
+    budget, task, rec = config.budget, config.task, Recorder("inference", progress)
+    demos = task.demonstrations(task.id, budget, progress)
+    n_episodes, seed, speed = task.episodes(budget), budget.seeds[0], {}
+    for method in config.methods:
+        t0 = time.perf_counter()
+        model = METHODS[method].train(task, demos, budget, seed, progress)
+        train_seconds = time.perf_counter() - t0
+        # The same episodes twice; the faster pass counts (the first also pays for
+        # building the environments, and a shared machine adds noise).
+        result, again = (evaluate(model.act, task.id, n_episodes, seed=seed) for _ in range(2))
+        seconds = min(result.seconds, again.seconds)
+        speed[method] = n_episodes / seconds
+        metrics = {"episodes_per_second": speed[method],
+                   "steps_per_second": float(result.lengths.sum()) / seconds,
+                   "success_rate": result.success_rate,
+                   "mean_episode_length": float(result.lengths.mean())}
+        rec.add(task.id, method, "", seed, metrics)
+        rec.run(method=method, seed=seed, train_seconds=train_seconds, eval_seconds=seconds,
+                machine=machine_name())
+        rec.say(f"{method:>16}: {metrics['episodes_per_second']:8.2f} episodes/s "
+                f"{metrics['steps_per_second']:9.0f} steps/s  success "
+                f"{result.success_rate:5.1f}%")
+    for other in ("Implicit BC", "Diffusion Policy"):
+        rec.add(task.id, f"DBC / {other}", "", seed,
+                {"episodes_per_second_ratio": speed["DBC"] / speed[other]})
+    return rec.result()
+
+
+def inference_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Episodes per second (ours, and the paper's on one RTX 3080 Ti), the ratios
+    DBC / Implicit BC and DBC / Diffusion Policy (the paper: 3.1 and 22.3), and our env
+    steps per second (the cost per step, whatever the episodes' lengths)."""
+    ours = df[df.metric.isin(["episodes_per_second", "episodes_per_second_ratio"])]
+    ours = ours.groupby("method", sort=False)["value"].mean()
+    steps = df[df.metric == "steps_per_second"].groupby("method")["value"].mean()
+    theirs = dict(paper.INFERENCE_EPISODES_PER_SECOND)
+    for other in ("Implicit BC", "Diffusion Policy"):
+        theirs[f"DBC / {other}"] = theirs["DBC"] / theirs[other]
+    return pd.DataFrame({"episodes/s (ours)": ours.round(2),
+                         "episodes/s (paper, RTX 3080 Ti)": [
+                             round(theirs[m], 2) if m in theirs else np.nan for m in ours.index],
+                         "steps/s (ours)": [round(float(steps[m])) if m in steps else np.nan
+                                            for m in ours.index]})

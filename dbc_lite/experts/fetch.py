@@ -1,0 +1,199 @@
+"""Scripted Fetch experts and their demonstrations (paper Table 1; book chapter "The
+benchmark").
+
+FETCHPUSH and FETCHPICK demonstrations come from scripted P-controllers, as the authors'
+do. The observation is ``[observation (25), desired_goal (3)]``
+(:func:`dbc_lite.envs.flatten_obs`); in it, ``[0:3]`` is the gripper position, ``[3:6]``
+the object position and ``[25:28]`` the goal. An action is a displacement of the gripper
+in units of 5 cm per step, and a finger command (+1 opens, −1 closes).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from dbc_lite.data import Demonstrations
+from dbc_lite.envs import flatten_obs, get_task, make_env
+
+FETCH_GRIP, FETCH_OBJECT, FETCH_GOAL = slice(0, 3), slice(3, 6), slice(25, 28)
+FETCH_STEP = 0.05  # metres of gripper motion per unit of action
+
+
+def _move_toward(grip: np.ndarray, target: np.ndarray, gain: float, limit: float = 1.0
+                 ) -> np.ndarray:
+    """The P-controller ``gain · (target − grip) / 5 cm``, scaled down to length ``limit``
+    when longer (scaling, unlike clipping each axis, keeps the direction)."""
+    move = gain * (target - grip) / FETCH_STEP
+    length = np.linalg.norm(move)
+    return move * (limit / length) if length > limit else move
+
+
+class FetchPushExpert:
+    """Scripted FETCHPUSH controller: approach behind the object, lower, push to the goal.
+
+    "Behind" is on the far side of the object from the goal, so that pushing moves the
+    object along the line to the goal. The controller picks its phase from the geometry
+    at every step, so it goes back to the approach whenever the object slides off line:
+
+    1. *approach*: rise in place, then travel above the point ``behind`` the object;
+    2. *lower*: down to the object's height behind it;
+    3. *push*: toward the point ``contact`` short of the goal, fingers closed;
+    4. *hold*: once the object is within ``done`` of the goal, keep still.
+
+    Args:
+        behind: distance behind the object's centre to approach (m).
+        contact: distance from the gripper to the object's centre while pushing (m).
+        gain: P-gain of the controller.
+        hover: height above the object at which to travel to the approach point (m).
+        done: the object is left alone once this close to the goal (m).
+    """
+
+    def __init__(self, behind: float = 0.06, contact: float = 0.035, gain: float = 1.0,
+                 hover: float = 0.08, done: float = 0.02):
+        self.behind, self.contact, self.gain = behind, contact, gain
+        self.hover, self.done = hover, done
+
+    def reset(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> None:
+        """Nothing to plan: the phase is read from each observation."""
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        grip, obj, goal = obs[FETCH_GRIP], obs[FETCH_OBJECT], obs[FETCH_GOAL]
+        to_goal = goal[:2] - obj[:2]
+        d = to_goal / max(np.linalg.norm(to_goal), 1e-6)
+        rel = grip[:2] - obj[:2]
+        along = rel @ d  # negative when the gripper is behind the object
+        lateral = np.linalg.norm(rel - along * d)
+        behind_xy = obj[:2] - self.behind * d
+        low = grip[2] < obj[2] + 0.02
+        if np.linalg.norm(to_goal) < self.done:
+            move = np.zeros(3)  # at the goal: hold still, do not knock it off again
+        elif low and lateral < 0.02 and -self.behind - 0.015 < along < -0.02:
+            # Push: aim at the point behind the goal, at the object's height.
+            target = np.r_[goal[:2] - self.contact * d, obj[2]]
+            move = _move_toward(grip, target, self.gain, limit=0.5)
+        elif np.linalg.norm(grip[:2] - behind_xy) < 0.015:
+            move = _move_toward(grip, np.r_[behind_xy, obj[2]], self.gain)  # lower
+        elif grip[2] < obj[2] + self.hover - 0.01:
+            # Rise in place first: travelling low would sweep the object off the table.
+            move = _move_toward(grip, np.r_[grip[:2], obj[2] + self.hover], self.gain)
+        else:
+            move = _move_toward(grip, np.r_[behind_xy, obj[2] + self.hover], self.gain)
+        return np.r_[move, -1.0].astype(np.float32)
+
+
+class FetchPickExpert:
+    """Scripted FETCHPICK controller: approach above, descend, grasp, lift, carry.
+
+    A small state machine (its phase persists between steps, because grasping takes a
+    few steps with no visible progress):
+
+    0. *approach*: above the object, fingers open;
+    1. *descend*: to the object's centre;
+    2. *grasp*: close the fingers for ``grasp_steps`` steps;
+    3. *carry*: lift and move to the goal; back to 0 if the object slips out.
+
+    Args:
+        hover: height above the object to approach at (m).
+        gain: P-gain of the controller.
+        grasp_steps: steps spent closing the fingers.
+    """
+
+    def __init__(self, hover: float = 0.05, gain: float = 1.0, grasp_steps: int = 3):
+        self.hover, self.gain, self.grasp_steps = hover, gain, grasp_steps
+        self.phase, self.timer = 0, 0
+
+    def reset(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> None:
+        self.phase, self.timer = 0, 0
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        grip, obj, goal = obs[FETCH_GRIP], obs[FETCH_OBJECT], obs[FETCH_GOAL]
+        if self.phase == 3 and np.linalg.norm(obj - grip) > 0.03:
+            self.phase = 0  # dropped it
+        if self.phase == 0:
+            target, fingers = obj + [0.0, 0.0, self.hover], 1.0
+            if np.linalg.norm(grip[:2] - obj[:2]) < 0.01:
+                self.phase = 1
+        if self.phase == 1:
+            target, fingers = obj, 1.0
+            if np.linalg.norm(grip - obj) < 0.01:
+                self.phase, self.timer = 2, 0
+        if self.phase == 2:
+            target, fingers = grip, -1.0
+            self.timer += 1
+            if self.timer >= self.grasp_steps:
+                self.phase = 3
+        if self.phase == 3:
+            target, fingers = goal, -1.0
+        move = _move_toward(grip, target, self.gain)
+        return np.r_[move, fingers].astype(np.float32)
+
+
+FETCH_EXPERTS = {"fetch_push": FetchPushExpert, "fetch_pick": FetchPickExpert}
+
+
+def fetch_episode(env, expert, seed: int, max_steps: int
+                  ) -> tuple[list[np.ndarray], list[np.ndarray], bool]:
+    """One scripted Fetch episode: observations, actions, success at its last step."""
+    o, _ = env.reset(seed=seed)
+    obs = flatten_obs(o)
+    expert.reset(obs)
+    ep_obs, ep_act, success = [], [], False
+    for _ in range(max_steps):
+        action = expert.act(obs)
+        ep_obs.append(obs)
+        ep_act.append(action)
+        o, _, terminated, truncated, info = env.step(action)
+        obs = flatten_obs(o)
+        success = bool(info["is_success"])
+        if terminated or truncated:
+            break
+    return ep_obs, ep_act, success
+
+
+def collect_fetch(task_id: str, n_transitions: int, seed: int = 0,
+                  only_successes: bool = True, progress: bool = True) -> Demonstrations:
+    """Demonstrations of the scripted Fetch expert, whole 50-step episodes, until at least
+    ``n_transitions`` pairs are kept (Table 1; chapter "The benchmark").
+
+    Episode ``k`` is reset with seed ``seed * 100_003 + k`` (disjoint from evaluation).
+    The authors stopped each episode at success (10k pairs were 303 FETCHPICK and 185
+    FETCHPUSH episodes); we keep whole episodes, because our metric is success at the
+    episode's end, and the policy must learn to hold the object at the goal.
+
+    Raises:
+        ValueError: an unknown Fetch task or ``n_transitions < 1``.
+    """
+    if task_id not in FETCH_EXPERTS:
+        raise ValueError(f"no scripted expert for {task_id!r}; known: {sorted(FETCH_EXPERTS)}")
+    if n_transitions < 1:
+        raise ValueError(f"n_transitions must be >= 1, got {n_transitions}")
+    task = get_task(task_id)
+    expert = FETCH_EXPERTS[task_id]()
+    env = make_env(task_id)
+    obs_list, act_list, ends, k = [], [], [], 0
+    with tqdm(total=n_transitions, desc=f"expert on {task_id}", disable=not progress) as bar:
+        while len(obs_list) < n_transitions:
+            if k > 10 + 2 * n_transitions // task.max_steps:
+                raise RuntimeError(f"the expert succeeded in only {len(ends)} of {k} episodes")
+            ep_obs, ep_act, success = fetch_episode(env, expert, seed * 100_003 + k,
+                                                    task.max_steps)
+            k += 1
+            if success or not only_successes:
+                obs_list += ep_obs
+                act_list += ep_act
+                ends.append(len(obs_list))
+                bar.update(len(ep_obs))
+    env.close()
+    return Demonstrations(np.array(obs_list), np.array(act_list), np.array(ends))
+
+
+def fetch_expert_success_rate(task_id: str, n_episodes: int, seed: int = 0) -> float:
+    """Percentage of ``n_episodes`` the scripted Fetch expert ends at the goal."""
+    if task_id not in FETCH_EXPERTS:
+        raise ValueError(f"no scripted expert for {task_id!r}; known: {sorted(FETCH_EXPERTS)}")
+    task, expert, env = get_task(task_id), FETCH_EXPERTS[task_id](), make_env(task_id)
+    wins = sum(fetch_episode(env, expert, seed * 100_003 + k, task.max_steps)[2]
+               for k in range(n_episodes))
+    env.close()
+    return 100.0 * wins / n_episodes

@@ -1,0 +1,215 @@
+"""Tasks and methods, one entry each (book chapter "The benchmark").
+
+A task entry holds what an experiment needs of a task: its demonstrations, its evaluator,
+the authors' policy size and λ for it, the DBC guide's size, Implicit BC's counter-examples
+and any evaluation episodes that differ from the budget's. A method entry holds its train
+function. Adding a task or a method to Table 1 is one entry here; nothing else branches on
+their names. The experiments above (:mod:`dbc_lite.experiments`) read their settings from
+these entries, so that each setting has one home (MAZE's policy size and λ = 5 among them).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Callable, Mapping
+
+from dbc_lite.baselines import train_diffusion_policy, train_ibc
+from dbc_lite.budget import Budget, NetSize
+from dbc_lite.data import Demonstrations, load_official, normalized_pairs
+from dbc_lite.envs import get_task
+from dbc_lite.evaluate import evaluate, evaluate_task
+from dbc_lite.experts import collect_fetch
+from dbc_lite.guides import DiffusionGuide
+from dbc_lite.policy import train_policy
+
+FETCH_DATA_SEED = 0
+
+
+def _authors_data(task_id: str, budget: Budget, progress: bool) -> Demonstrations:
+    return load_official(task_id)
+
+
+def _fetch_data(task_id: str, budget: Budget, progress: bool) -> Demonstrations:
+    return collect_fetch(task_id, budget.benchmark.fetch_transitions, seed=FETCH_DATA_SEED,
+                         progress=progress)
+
+
+def _success_rate(act, task_id: str, n_episodes: int, seed: int):
+    result = evaluate(act, task_id, n_episodes, seed=seed)
+    return result.success_rate, result
+
+
+def _task_metric(act, task_id: str, n_episodes: int, seed: int):
+    result = evaluate_task(act, task_id, n_episodes, seed=seed)
+    return result.value, result
+
+
+@dataclass(frozen=True)
+class TaskEntry:
+    """One task of Table 1.
+
+    Attributes:
+        id: the task id of :func:`dbc_lite.envs.get_task`.
+        data: where its demonstrations come from, in words (the ``variant`` of its rows).
+        policy: the authors' policy size for it (BC and DBC).
+        dm: the DBC guide's ε-network (its width capped by the budget on a CPU).
+        lam: the authors' λ for it (FETCHPUSH takes FETCHPICK's).
+        n_counter: Implicit BC's counter-examples per expert pair.
+        eval_episodes: evaluation episodes per budget name where they differ from the
+            budget's ``benchmark.eval_episodes``.
+        demonstrations: ``(task_id, budget, progress) -> Demonstrations``.
+        evaluator: ``(act, task_id, n_episodes, seed) -> (metric value, result)``.
+    """
+
+    id: str
+    data: str
+    policy: NetSize
+    dm: NetSize
+    lam: float
+    n_counter: int
+    eval_episodes: Mapping[str, int] = field(default_factory=dict)
+    demonstrations: Callable = field(default=_authors_data, metadata={"config": False})
+    evaluator: Callable = field(default=_task_metric, metadata={"config": False})
+
+    def episodes(self, budget: Budget) -> int:
+        """Evaluation episodes per seed of this task at ``budget``."""
+        return self.eval_episodes.get(budget.name, budget.benchmark.eval_episodes)
+
+    def settings(self) -> dict:
+        """The entry's numbers, without its functions (for configurations)."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                if f.metadata.get("config", True)}
+
+
+_FETCH = {"data": "scripted expert", "policy": NetSize(750, 2), "dm": NetSize(1024, 4),
+          "lam": 0.5, "n_counter": 256, "demonstrations": _fetch_data}
+TASKS: dict[str, TaskEntry] = {
+    "maze": TaskEntry("maze", "authors' maze.pt", NetSize(256, 3), NetSize(128, 4), lam=5.0,
+                      n_counter=64, evaluator=_success_rate),
+    "fetch_pick": TaskEntry("fetch_pick", **_FETCH),
+    "fetch_push": TaskEntry("fetch_push", **_FETCH),
+    "walker": TaskEntry("walker", "authors' walker.pt", NetSize(1024, 2), NetSize(1024, 4),
+                        lam=0.2, n_counter=256, eval_episodes={"smoke": 2, "book": 20}),
+}
+# MAZE's settings are also those of every MAZE experiment of the book (chapters 1-7):
+# its policy (256 x 3), its DDPM (width 128) and λ = 5, the paper's best (Table 3).
+MAZE = TASKS["maze"]
+
+
+def _train_bc(task: TaskEntry, demos: Demonstrations, budget: Budget, seed: int,
+              progress: bool):
+    size = budget.benchmark
+    return train_policy(demos, size.steps, size.lr, width=task.policy.width,
+                        depth=task.policy.depth, batch_size=budget.batch_size, seed=seed,
+                        progress=progress)[0]
+
+
+def _train_dbc(task: TaskEntry, demos: Demonstrations, budget: Budget, seed: int,
+               progress: bool):
+    size = budget.benchmark
+    states, actions, _, _ = normalized_pairs(demos)
+    guide = DiffusionGuide(states.shape[1], actions.shape[1],
+                           min(task.dm.width, size.dm_width_cap), depth=task.dm.depth)
+    guide.fit(states, actions, size.dm_steps, size.lr, budget.batch_size, seed, progress)
+    return train_policy(demos, size.steps, size.lr, guide=guide, lam=task.lam,
+                        width=task.policy.width, depth=task.policy.depth,
+                        batch_size=budget.batch_size, seed=seed, progress=progress)[0]
+
+
+def _train_ibc(task: TaskEntry, demos: Demonstrations, budget: Budget, seed: int,
+               progress: bool):
+    size = budget.benchmark
+    return train_ibc(demos, size.steps, size.lr, n_counter=task.n_counter,
+                     n_samples=size.ibc_samples, width=size.ibc.width, depth=size.ibc.depth,
+                     batch_size=budget.batch_size, seed=seed, progress=progress)[0]
+
+
+def _train_dp(task: TaskEntry, demos: Demonstrations, budget: Budget, seed: int,
+              progress: bool, steps: int | None = None):
+    size = budget.benchmark
+    return train_diffusion_policy(demos, steps or size.steps, size.lr,
+                                  width=size.baseline.width, depth=size.baseline.depth,
+                                  batch_size=budget.batch_size, seed=seed, progress=progress)
+
+
+def _train_dp_model(task: TaskEntry, demos: Demonstrations, budget: Budget, seed: int,
+                    progress: bool):
+    return _train_dp(task, demos, budget, seed, progress)[0]
+
+
+@dataclass(frozen=True)
+class MethodEntry:
+    """One method of Table 1: its name in the paper, short names for the command line,
+    and ``train(task, demos, budget, seed, progress) -> model`` (a model has ``act``)."""
+
+    name: str
+    aliases: tuple[str, ...]
+    train: Callable
+
+
+METHODS: dict[str, MethodEntry] = {
+    "BC": MethodEntry("BC", ("bc",), _train_bc),
+    "Implicit BC": MethodEntry("Implicit BC", ("ibc", "implicit_bc"), _train_ibc),
+    "Diffusion Policy": MethodEntry("Diffusion Policy", ("dp", "diffusion_policy"),
+                                    _train_dp_model),
+    "DBC": MethodEntry("DBC", ("dbc",), _train_dbc),
+}
+
+
+def train_diffusion_policy_for(task_id: str, demos: Demonstrations, budget: Budget,
+                               seed: int, steps: int, progress: bool = False):
+    """Diffusion Policy as Table 1 trains it on a task, for ``steps`` steps; returns the
+    model and its per-step loss (the ``dp_steps`` check of chapter "The benchmark")."""
+    return _train_dp(TASKS[task_id], demos, budget, seed, progress, steps)
+
+
+def resolve(tasks: list[str] | None, methods: list[str] | None
+            ) -> tuple[list[str], list[str]]:
+    """Check a ``--task``/``--method`` restriction; ``None`` means every entry.
+
+    Methods may be given by name (``"Implicit BC"``) or alias (``ibc``, ``dp``...).
+
+    Raises:
+        ValueError: an unknown task or method, naming the known ones.
+    """
+    for t in tasks or ():
+        if t not in TASKS:
+            hint = (" (HANDROTATE has no expert here: see chapter 'The benchmark')"
+                    if t == "hand_rotate" else "")
+            raise ValueError(f"unknown benchmark task {t!r}{hint}; choose from {list(TASKS)}")
+    aliases = {a: m.name for m in METHODS.values() for a in m.aliases}
+    resolved = []
+    for m in methods or METHODS:
+        name = m if m in METHODS else aliases.get(m.lower())
+        if name is None:
+            raise ValueError(f"unknown method {m!r}; choose from {list(METHODS)} or "
+                             f"{sorted(aliases)}")
+        resolved.append(name)
+    return list(tasks or TASKS), list(dict.fromkeys(resolved))
+
+
+def train_method(method: str, task_id: str, demos: Demonstrations, budget: Budget,
+                 seed: int, progress: bool = False):
+    """Train one Table 1 method on a task's demonstrations; returns the trained model."""
+    return METHODS[method].train(TASKS[task_id], demos, budget, seed, progress)
+
+
+def evaluate_method(model, task: TaskEntry | str, n_episodes: int, seed: int
+                    ) -> dict[str, float]:
+    """Evaluate a trained model by its task's evaluator: the task's metric, episodes per
+    second, mean episode length and the evaluation's seconds."""
+    task = TASKS[task] if isinstance(task, str) else task
+    value, result = task.evaluator(model.act, task.id, n_episodes, seed)
+    return {get_task(task.id).metric: value,
+            "episodes_per_second": result.episodes_per_second,
+            "mean_episode_length": float(result.lengths.mean()),
+            "eval_seconds": result.seconds}
+
+
+def demonstrations(task_id: str, budget: Budget, progress: bool = False) -> Demonstrations:
+    """The demonstrations of a Table 1 task: the authors' maze.pt and walker.pt, and our
+    scripted Fetch experts (``budget.benchmark.fetch_transitions`` pairs)."""
+    if task_id not in TASKS:
+        raise ValueError(f"no demonstrations for {task_id!r}; Table 1 tasks: {list(TASKS)}")
+    return TASKS[task_id].demonstrations(task_id, budget, progress)

@@ -1,0 +1,387 @@
+"""The results store: one experiment at one budget is a pair of files under ``results/``,
+``<experiment>-<budget>.csv`` (one row per run and metric) and ``.json`` (its provenance);
+book chapter "Introduction", section on stored results.
+
+The store verifies its data. A JSON records its configuration and the configuration's
+hash, and the sha256 and row count of its CSV; :func:`check_results` (``python -m dbc_lite
+check-results``) checks every stored pair against the code (the hash of the configuration
+the code would run now) and against itself (the CSV's hash and rows). A pair is written
+CSV first, then JSON, each through a temporary file and a rename: a crash between the two
+leaves a CSV whose hash its JSON does not record, which the store refuses to read.
+
+Each experiment also stores a run at the smoke budget, its *reference*: the tests recompute
+it and compare row by row (:func:`reference_differences`), so a code change that changes
+an experiment's numbers fails a test until the reference is regenerated; and each result
+at another budget records the hash of the reference's numbers that the same code made,
+so that regenerating the reference makes the results it no longer matches fail
+:func:`check_results` until they are rerun too.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import datetime as dt
+import hashlib
+import io
+import json
+import os
+import platform
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+try:
+    import fcntl
+except ImportError:  # Windows: cells run one at a time there
+    fcntl = None
+
+import numpy as np
+import pandas as pd
+import torch
+
+import dbc_lite
+from dbc_lite.budget import BUDGETS, Budget, get_budget, machine_name
+from dbc_lite.experiments import EXPERIMENTS, get_experiment
+from dbc_lite.experiments.recorder import COLUMNS
+
+RESULTS_ENV = "DBC_LITE_RESULTS"
+REPO_ROOT = Path(dbc_lite.__file__).resolve().parent.parent
+REFERENCE_BUDGET = "smoke"
+# Metrics that measure the machine, not the method: left out of reference comparisons.
+TIMING_METRICS = frozenset({"train_seconds", "episodes_per_second", "steps_per_second",
+                            "episodes_per_second_ratio"})
+# Reference rows agree when |ours - stored| <= ATOL + RTOL * |stored|: the same code on the
+# same kind of machine gives the same bits; this allows for rounding elsewhere, not for a
+# change of method (a success rate moves by whole episodes, 10% at the smoke budget).
+RTOL, ATOL = 1e-4, 1e-6
+
+
+class StoredResultError(ValueError):
+    """A stored result that does not verify (hashes, rows, a missing half of a pair)."""
+
+
+def results_dir() -> Path:
+    """``$DBC_LITE_RESULTS`` or the repository's ``results/``."""
+    return Path(os.environ.get(RESULTS_ENV, REPO_ROOT / "results"))
+
+
+def config_dict(config) -> dict:
+    """A configuration dataclass as plain JSON data; fields marked
+    ``metadata={"config": False}`` (functions of a registry entry) are left out."""
+    if dataclasses.is_dataclass(config):
+        return {f.name: config_dict(getattr(config, f.name))
+                for f in dataclasses.fields(config) if f.metadata.get("config", True)}
+    if isinstance(config, dict):
+        return {str(k): config_dict(v) for k, v in config.items()}
+    if isinstance(config, (list, tuple)):
+        return [config_dict(v) for v in config]
+    return config
+
+
+def config_hash(config) -> str:
+    """First 16 hex digits of the sha256 of the configuration as canonical JSON."""
+    text = json.dumps(config_dict(config), sort_keys=True, ensure_ascii=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def stored_paths(name: str, budget_name: str, directory: Path | None = None):
+    directory = Path(directory or results_dir())
+    return directory / f"{name}-{budget_name}.csv", directory / f"{name}-{budget_name}.json"
+
+
+def regenerate_command(name: str, budget_name: str) -> str:
+    return f"python -m dbc_lite reproduce {name} --budget {budget_name}"
+
+
+def numbers_hash(df: pd.DataFrame) -> str:
+    """sha256 of a result's numbers without its timing metrics, each value to 6
+    significant digits: what a reference records and a result checks."""
+    df = pd.read_csv(io.StringIO(df.to_csv(index=False)))  # as stored: "" reads as NaN
+    rows = df[~df.metric.isin(TIMING_METRICS)]
+    text = "\n".join(",".join(map(str, r[:-1])) + f",{r[-1]:.6g}"
+                     for r in rows[COLUMNS].itertuples(index=False))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+# ----------------------------------------------------------------- provenance
+
+
+def git_commit() -> str | None:
+    """HEAD's commit, with ``+dirty`` when the library differs from it."""
+    try:
+        def git(*args):
+            return subprocess.run(["git", *args], cwd=REPO_ROOT, capture_output=True,
+                                  text=True, check=True).stdout.strip()
+        dirty = git("status", "--porcelain", "--", "dbc_lite")
+        return git("rev-parse", "HEAD") + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return None
+
+
+def machine() -> dict:
+    return {"platform": platform.platform(), "processor": platform.processor() or
+            platform.machine(), "cpu_count": os.cpu_count(),
+            "torch_threads": torch.get_num_threads(), "torch": torch.__version__,
+            "gpu": torch.cuda.get_device_name(0) if torch.cuda.is_available() else None,
+            "name": machine_name()}
+
+
+def run(name: str, budget: str | Budget | None = None, progress: bool = True,
+        tasks: list[str] | None = None, methods: list[str] | None = None
+        ) -> tuple[pd.DataFrame, dict]:
+    """Run an experiment (or some of its cells); returns its results and provenance."""
+    experiment = get_experiment(name)
+    budget = get_budget(budget)
+    config = experiment.config.from_budget(budget)
+    commit = git_commit()  # before the run: the code this process imported
+    start = time.perf_counter()
+    cells = experiment.select(tasks, methods) if experiment.cells else None
+    df, runs = (experiment.run(config, progress, *cells) if cells else
+                experiment.run(config, progress))
+    provenance = {
+        "experiment": name, "budget": budget.name, "seeds": list(budget.seeds),
+        "config": config_dict(config), "config_hash": config_hash(config),
+        "dbc_lite_version": dbc_lite.__version__, "git_commit": commit,
+        "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+        "machine": machine(), "wall_seconds": round(time.perf_counter() - start, 1),
+        "runs": runs,
+    }
+    if cells:
+        provenance["completed"] = sorted([t, m] for t in cells[0] for m in cells[1])
+        provenance["runs"] = [{**r, "git_commit": commit} for r in runs]
+    return df, provenance
+
+
+# ------------------------------------------------------------------ the pair
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile("wb", dir=path.parent, delete=False, suffix=".tmp") as f:
+        f.write(data)
+    os.chmod(f.name, 0o644)  # NamedTemporaryFile creates 0600 files
+    os.replace(f.name, path)
+
+
+def write_pair(name: str, budget_name: str, df: pd.DataFrame, provenance: dict,
+               directory: Path | None = None) -> tuple[Path, Path]:
+    """Write ``<name>-<budget>.csv`` and ``.json``, the JSON recording the CSV's sha256 and
+    row count, CSV first, each by a rename (see the module's docstring)."""
+    csv_path, json_path = stored_paths(name, budget_name, directory)
+    data = df.to_csv(index=False).encode()
+    provenance = {**provenance, "csv_sha256": hashlib.sha256(data).hexdigest(),
+                  "csv_rows": len(df)}
+    if budget_name != REFERENCE_BUDGET:
+        provenance["smoke_reference"] = reference_hash(name, directory)
+    else:
+        provenance["numbers_sha256"] = numbers_hash(df)
+    _atomic_write(csv_path, data)
+    _atomic_write(json_path, (json.dumps(provenance, indent=2, ensure_ascii=False)
+                              + "\n").encode())
+    return csv_path, json_path
+
+
+def read_pair(csv_path: Path, json_path: Path) -> tuple[pd.DataFrame, dict]:
+    """A stored pair, verified against itself.
+
+    Raises:
+        StoredResultError: a missing file, or a CSV whose sha256 or row count is not the
+            one its JSON records.
+    """
+    for path in (csv_path, json_path):
+        if not path.is_file():
+            raise StoredResultError(f"{path} is missing (its pair is half written)")
+    provenance = json.loads(json_path.read_text())
+    data = csv_path.read_bytes()
+    if provenance.get("csv_sha256") != hashlib.sha256(data).hexdigest():
+        raise StoredResultError(f"{csv_path}: its sha256 is not the one {json_path.name} "
+                                "records (edited, or written by another run)")
+    df = pd.read_csv(io.BytesIO(data))
+    if provenance.get("csv_rows") != len(df):
+        raise StoredResultError(f"{csv_path}: {len(df)} rows, {json_path.name} records "
+                                f"{provenance.get('csv_rows')}")
+    return df, provenance
+
+
+def reference_hash(name: str, directory: Path | None = None) -> str | None:
+    """The numbers hash of the stored smoke reference of ``name``, or ``None``."""
+    _, json_path = stored_paths(name, REFERENCE_BUDGET, directory)
+    if not json_path.is_file():
+        return None
+    return json.loads(json_path.read_text()).get("numbers_sha256")
+
+
+def load_stored(name: str, budget: str | Budget, directory: Path | None = None
+                ) -> tuple[pd.DataFrame, dict] | None:
+    """Stored results and provenance, or ``None`` if absent or made by another
+    configuration.
+
+    Raises:
+        StoredResultError: a pair that does not verify against itself.
+    """
+    experiment = get_experiment(name)
+    budget = get_budget(budget)
+    csv_path, json_path = stored_paths(name, budget.name, directory)
+    if not (csv_path.exists() or json_path.exists()):
+        return None
+    df, provenance = read_pair(csv_path, json_path)
+    if provenance.get("config_hash") != config_hash(experiment.config.from_budget(budget)):
+        return None
+    return df, provenance
+
+
+# ------------------------------------------------------ reproduce, merge cells
+
+
+@contextlib.contextmanager
+def _merge_lock(directory: Path | None, name: str):
+    """An exclusive lock on ``<results>/.<name>.lock`` (where ``fcntl`` exists)."""
+    path = Path(directory or results_dir()) / f".{name}.lock"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w") as f:
+        if fcntl is not None:
+            fcntl.flock(f, fcntl.LOCK_EX)  # released when the file closes
+        yield
+
+
+def _merge(name: str, budget: Budget, df: pd.DataFrame, provenance: dict,
+           directory: Path | None) -> tuple[pd.DataFrame, dict]:
+    """Rows of the cells just run, merged into the stored result of the same
+    configuration.
+
+    Raises:
+        StoredResultError: the stored result was made by another configuration: its
+            cells would be dropped silently, so the run stops, naming them.
+    """
+    csv_path, json_path = stored_paths(name, budget.name, directory)
+    if not (csv_path.exists() or json_path.exists()):
+        return df, provenance
+    old_df, old = read_pair(csv_path, json_path)
+    done = {tuple(c) for c in provenance["completed"]}
+    if old["config_hash"] != provenance["config_hash"]:
+        stale = sorted({tuple(c) for c in old.get("completed", [])} - done)
+        fix = regenerate_command(name, budget.name)
+        raise StoredResultError(
+            f"{json_path} was made by another configuration (hash {old['config_hash']}, "
+            f"the code's is {provenance['config_hash']}); a restricted run would drop its "
+            f"cells {[list(c) for c in stale]}. Rerun them all ({fix}) or move "
+            f"{csv_path.name} and {json_path.name} aside first.")
+    keep = [(t, m) not in done for t, m in zip(old_df.task, old_df.method)]
+    merged = {**provenance,
+              "completed": sorted(map(list, done | {tuple(c) for c in old["completed"]})),
+              "wall_seconds": provenance["wall_seconds"] + old.get("wall_seconds", 0.0),
+              "runs": [r for r in old["runs"] if (r["task"], r["method"]) not in done]
+              + provenance["runs"]}
+    return pd.concat([old_df[keep], df], ignore_index=True), merged
+
+
+def reproduce(name: str, budget: str | Budget | None = None, directory: Path | None = None,
+              progress: bool = True, tasks: list[str] | None = None,
+              methods: list[str] | None = None) -> tuple[Path, Path]:
+    """Run an experiment and store it; an experiment of cells (Table 1) may be run for
+    some tasks and methods, whose rows then replace theirs in the stored result."""
+    experiment = get_experiment(name)
+    budget = get_budget(budget)
+    if (tasks or methods) and not experiment.cells:
+        raise ValueError(f"--task and --method apply to experiments of cells "
+                         f"({[e.name for e in EXPERIMENTS.values() if e.cells]}) only")
+    if experiment.cells:
+        experiment.select(tasks, methods)  # fail on a bad name before any work
+    if budget.name != REFERENCE_BUDGET:
+        # The smoke reference this result will record must be what this code makes.
+        check_reference(name, run(name, REFERENCE_BUDGET, False, tasks, methods)[0],
+                        directory)
+    df, provenance = run(name, budget, progress, tasks, methods)
+    if not experiment.cells:
+        return write_pair(name, budget.name, df, provenance, directory)
+    # Two cells run at once (two terminals) must not overwrite each other's rows.
+    with _merge_lock(directory, name):
+        df, provenance = _merge(name, budget, df, provenance, directory)
+        return write_pair(name, budget.name, df, provenance, directory)
+
+
+def load_or_run(name: str, budget: str | Budget | None = None, progress: bool = True
+                ) -> tuple[pd.DataFrame, dict]:
+    """Valid stored results of this budget if there are any, else a fresh run."""
+    stored = load_stored(name, get_budget(budget))
+    return stored if stored is not None else run(name, budget, progress)
+
+
+# ------------------------------------------------------------------- checks
+
+
+def reference_differences(name: str, df: pd.DataFrame, directory: Path | None = None
+                          ) -> list[str]:
+    """How ``df``, a fresh smoke run of ``name`` (or some of its cells), differs from the
+    stored reference, row by row, timing metrics left out; ``[]`` when it agrees.
+
+    Raises:
+        StoredResultError: there is no reference, or it does not verify.
+    """
+    csv_path, json_path = stored_paths(name, REFERENCE_BUDGET, directory)
+    ref, _ = read_pair(csv_path, json_path)
+    key = ["task", "method", "variant", "seed", "metric"]
+    ours = pd.read_csv(io.StringIO(df.to_csv(index=False)))
+    ours, ref = (d[~d.metric.isin(TIMING_METRICS)].fillna({"variant": ""})
+                 for d in (ours, ref))
+    cells = set(zip(ours.task, ours.method))
+    ref = ref[[c in cells for c in zip(ref.task, ref.method)]]
+    both = ours.merge(ref, on=key, how="outer", suffixes=("", "_ref"), indicator=True)
+    out = [f"{'missing from' if r._merge == 'right_only' else 'not in'} the reference: "
+           f"{dict(zip(key, (getattr(r, k) for k in key)))}"
+           for r in both[both._merge != "both"].itertuples()]
+    same = both[both._merge == "both"]
+    close = np.isclose(same.value, same.value_ref, rtol=RTOL, atol=ATOL, equal_nan=True)
+    out += [f"{dict(zip(key, (getattr(r, k) for k in key)))}: {r.value!r}, the reference "
+            f"{r.value_ref!r}" for r in same[~close].itertuples()]
+    return out
+
+
+def check_reference(name: str, df: pd.DataFrame, directory: Path | None = None) -> None:
+    """Raise ``AssertionError`` naming the rows where a fresh smoke run of ``name``
+    differs from its stored reference, and the command that regenerates it."""
+    diff = reference_differences(name, df, directory)
+    if diff:
+        raise AssertionError(
+            f"the smoke run of {name!r} differs from results/{name}-smoke.csv in "
+            f"{len(diff)} rows: the code changed its numbers. If that is intended, "
+            f"regenerate the reference ({regenerate_command(name, REFERENCE_BUDGET)}) and "
+            f"then its other budgets' results. First rows:\n" + "\n".join(diff[:10]))
+
+
+def _check_one(json_path: Path, directory: Path) -> str | None:
+    name, _, budget_name = json_path.stem.rpartition("-")
+    if name not in EXPERIMENTS or budget_name not in BUDGETS:
+        return f"{json_path}: not a stored result of a known experiment and budget"
+    fix = regenerate_command(name, budget_name)
+    try:
+        _, provenance = read_pair(json_path.with_suffix(".csv"), json_path)
+    except (StoredResultError, ValueError) as e:
+        return f"{e}; regenerate it: {fix}"
+    config = EXPERIMENTS[name].config.from_budget(get_budget(budget_name))
+    if provenance.get("config_hash") != config_hash(config):
+        return (f"{json_path}: made by configuration {provenance.get('config_hash')}, the "
+                f"code's is {config_hash(config)}; regenerate it: {fix}")
+    if budget_name != REFERENCE_BUDGET and (provenance.get("smoke_reference")
+                                            != reference_hash(name, directory)):
+        return (f"{json_path}: made by code whose smoke reference had numbers "
+                f"{provenance.get('smoke_reference')}, the stored reference's are "
+                f"{reference_hash(name, directory)}; regenerate it: {fix}")
+    return None
+
+
+def check_results(directory: Path | None = None) -> list[str]:
+    """Every problem of the stored results in ``directory``, one line each naming the
+    file and the command that regenerates it; ``[]`` when all verify."""
+    directory = Path(directory or results_dir())
+    problems = [p for j in sorted(directory.glob("*.json")) if (p := _check_one(j, directory))]
+    problems += [f"{c}: no {c.with_suffix('.json').name} beside it; regenerate it: "
+                 f"{regenerate_command(*c.stem.rsplit('-', 1))}"
+                 for c in sorted(directory.glob("*.csv")) if not c.with_suffix(".json").exists()]
+    problems += [f"{e.name}: no smoke reference results/{e.name}-{REFERENCE_BUDGET}.csv; "
+                 f"create it: {regenerate_command(e.name, REFERENCE_BUDGET)}"
+                 for e in EXPERIMENTS.values()
+                 if not stored_paths(e.name, REFERENCE_BUDGET, directory)[1].exists()]
+    return problems
