@@ -10,7 +10,7 @@ import argparse
 import sys
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     from dbc_lite.budget import BUDGETS
 
     parser = argparse.ArgumentParser(prog="python -m dbc_lite")
@@ -36,6 +36,11 @@ def main(argv: list[str] | None = None) -> int:
     bench = sub.add_parser("benchmark", help="print speed figures")
     bench.add_argument("what", choices=["evaluation", "batched-training"])
     bench.add_argument("--episodes", type=int, default=200)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
     args = parser.parse_args(argv)
 
     if args.command == "reproduce":

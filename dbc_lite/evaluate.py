@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 from tqdm.auto import tqdm
 
-from dbc_lite.envs import PointMazeBatch, get_task
+from dbc_lite.envs import PointMazeBatch, get_task, make_env, observe
 
 ActFn = Callable[[np.ndarray], np.ndarray]
 # reset_fn(batch, slot, episode_seed, episode_index) -> flattened observation
@@ -59,6 +59,36 @@ class EvalResult:
         return float(self.lengths.sum()) / self.seconds
 
 
+class _Outcomes:
+    """Per-episode outcomes of :func:`evaluate`, filled in as episodes end, and each
+    episode's observations and actions when recorded."""
+
+    def __init__(self, n_episodes: int, record: bool):
+        self.success = np.zeros(n_episodes, dtype=bool)
+        self.lengths = np.zeros(n_episodes, dtype=np.int64)
+        self.final_distance = np.zeros(n_episodes)
+        self.logs = [([], []) for _ in range(n_episodes)] if record else None
+
+    def step(self, episodes, obs: np.ndarray, actions: np.ndarray) -> None:
+        """The state each episode acted in, and its action."""
+        if self.logs is not None:
+            for k, o, a in zip(episodes, obs, actions):
+                self.logs[k][0].append(o.copy())
+                self.logs[k][1].append(np.asarray(a, dtype=np.float32))
+
+    def end(self, k: int, reached: bool, length: int, last_obs: np.ndarray) -> None:
+        self.success[k], self.lengths[k] = reached, length
+        self.final_distance[k] = float(np.linalg.norm(last_obs[:2] - last_obs[4:6]))
+        if self.logs is not None:
+            self.logs[k][0].append(last_obs.copy())  # the last state, for plotting
+
+    def result(self, seconds: float) -> "EvalResult":
+        trajectories = ([(np.array(o), np.array(a)) for o, a in self.logs]
+                        if self.logs is not None else None)
+        return EvalResult(self.success, self.lengths, self.final_distance, seconds,
+                          trajectories)
+
+
 def evaluate(
     act: ActFn,
     task_id: str,
@@ -88,37 +118,26 @@ def evaluate(
     n_envs = min(n_envs, n_episodes)
     batch = PointMazeBatch(task_id, n_envs, maze_map=maze_map)
     reset = reset_fn or (lambda b, i, s, k: b.reset_slot(i, s))
-    success = np.zeros(n_episodes, dtype=bool)
-    lengths = np.zeros(n_episodes, dtype=np.int64)
-    final_distance = np.zeros(n_episodes)
-    logs: list[tuple[list, list]] = [([], []) for _ in range(n_episodes)] if record else []
+    out = _Outcomes(n_episodes, record)
 
     start = time.perf_counter()
     episode_of = np.arange(n_envs)  # which episode each slot runs
     obs = np.stack([reset(batch, i, episode_seed(seed, i), i) for i in range(n_envs)])
     steps = np.zeros(n_envs, dtype=np.int64)
-    next_episode, done_count = n_envs, 0
+    next_episode = n_envs
     active = np.ones(n_envs, dtype=bool)
     bar = tqdm(total=n_episodes, desc=f"evaluate on {task_id}", disable=not progress)
     while active.any():
         slots = np.flatnonzero(active)
         actions = act(obs[slots])
         new_obs, reached = batch.step(slots, actions)
-        if record:
-            for j, i in enumerate(slots):
-                logs[episode_of[i]][0].append(obs[i].copy())
-                logs[episode_of[i]][1].append(np.asarray(actions[j], dtype=np.float32))
+        out.step(episode_of[slots], obs[slots], actions)
         obs[slots] = new_obs
         steps[slots] += 1
         finished = reached | (steps[slots] >= task.max_steps)
         for j in np.flatnonzero(finished):
             i = slots[j]
-            k = episode_of[i]
-            success[k], lengths[k] = reached[j], steps[i]
-            final_distance[k] = float(np.linalg.norm(new_obs[j, :2] - new_obs[j, 4:6]))
-            if record:
-                logs[k][0].append(new_obs[j].copy())  # the last state, for plotting
-            done_count += 1
+            out.end(episode_of[i], reached[j], steps[i], new_obs[j])
             bar.update()
             if next_episode < n_episodes:
                 episode_of[i], steps[i] = next_episode, 0
@@ -129,8 +148,7 @@ def evaluate(
     bar.close()
     seconds = time.perf_counter() - start
     batch.close()
-    trajectories = [(np.array(o), np.array(a)) for o, a in logs] if record else None
-    return EvalResult(success, lengths, final_distance, seconds, trajectories)
+    return out.result(seconds)
 
 
 def bare_physics_rate(task_id: str, result: EvalResult, seed: int = 0,
@@ -221,8 +239,6 @@ def evaluate_task(act: ActFn, task_id: str, n_episodes: int, seed: int = 0,
         n_envs: environments stepped together (each Fetch env holds its own MuJoCo
             model: about 50 of them fit comfortably in a laptop's memory).
     """
-    from dbc_lite.envs import make_env, observe  # noqa: PLC0415
-
     task = get_task(task_id)
     if task.maze_map is not None:
         raise ValueError(f"{task_id!r} is a maze task: use evaluate() instead")

@@ -5,28 +5,16 @@ measured by this project.
 """
 
 # Table 1: success rate (%) for goal tasks, return for WALKER; mean and std over 3 seeds.
-TABLE1 = {
-    ("BC", "maze"): (79.35, 5.05),
-    ("Implicit BC", "maze"): (81.43, 4.88),
-    ("Diffusion Policy", "maze"): (73.34, 5.30),
-    ("DBC", "maze"): (86.99, 2.84),
-    ("BC", "fetch_pick"): (69.15, 5.00),
-    ("Implicit BC", "fetch_pick"): (72.27, 6.71),
-    ("Diffusion Policy", "fetch_pick"): (74.37, 3.80),
-    ("DBC", "fetch_pick"): (88.71, 6.46),
-    ("BC", "fetch_push"): (66.02, 6.88),
-    ("Implicit BC", "fetch_push"): (77.70, 4.42),
-    ("Diffusion Policy", "fetch_push"): (86.93, 3.26),
-    ("DBC", "fetch_push"): (89.50, 3.99),
-    ("BC", "hand_rotate"): (55.48, 3.97),
-    ("Implicit BC", "hand_rotate"): (14.52, 3.04),
-    ("Diffusion Policy", "hand_rotate"): (58.59, 2.85),
-    ("DBC", "hand_rotate"): (60.34, 4.60),
-    ("BC", "walker"): (7066.61, 22.79),
-    ("Implicit BC", "walker"): (685.92, 150.26),
-    ("Diffusion Policy", "walker"): (6429.87, 356.70),
-    ("DBC", "walker"): (7057.42, 36.19),
+# Per task, the four methods in the order of TABLE1_METHODS, each (mean, std).
+TABLE1_METHODS = ("BC", "Implicit BC", "Diffusion Policy", "DBC")
+_TABLE1_ROWS = {
+    "maze": ((79.35, 5.05), (81.43, 4.88), (73.34, 5.30), (86.99, 2.84)),
+    "fetch_pick": ((69.15, 5.00), (72.27, 6.71), (74.37, 3.80), (88.71, 6.46)),
+    "fetch_push": ((66.02, 6.88), (77.70, 4.42), (86.93, 3.26), (89.50, 3.99)),
+    "hand_rotate": ((55.48, 3.97), (14.52, 3.04), (58.59, 2.85), (60.34, 4.60)),
+    "walker": ((7066.61, 22.79), (685.92, 150.26), (6429.87, 356.70), (7057.42, 36.19)),
 }
+TABLE1 = {(m, t): v for t, row in _TABLE1_ROWS.items() for m, v in zip(TABLE1_METHODS, row)}
 WALKER_EXPERT_RETURN = 7063.72
 
 # Table 2: MAZE success rate (%) with each generative model as the guide, with and

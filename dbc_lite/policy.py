@@ -6,6 +6,20 @@ book chapters "Behavioral cloning on MAZE" and "DBC").
 with ``L_BC = ||â − a||²`` (Eq. 1) and ``L_DM`` from a frozen guide (Eq. 5). ``lam = 0``
 is plain BC; ``bc=False`` drops L_BC and trains on ``λ · L_DM`` alone (π_DM of Section
 5.4 and the "without BC" rows of Table 2).
+
+Stacked training (:func:`train_policies_batched`; chapters "Which generative model?" and
+"Ablations", whose grids are many small trainings of the same network): the ``K``
+policies' parameters are stacked (``torch.func.stack_module_state``) and run with ``vmap``
+over ``torch.func.functional_call``; one fused Adam steps all of them (Adam is
+elementwise, so this equals ``K`` optimizers), and gradients are clipped at 0.5 per
+member. Each member is initialized as ``train_policy(seed=member.seed)`` does and draws
+the same minibatches and guide noise: members with the same seed that use the guide share
+one random stream (``train_policy`` would draw the same numbers for each), so their
+minibatch is drawn once and the guide is evaluated once on all of them with
+``stacked_loss`` (the same noise for all, as one-by-one training gives each). The result
+equals one-by-one training up to floating-point rounding (batched matrix products round
+differently); over thousands of steps these differences grow, as between two machines, so
+long trainings agree in distribution, not bit for bit.
 """
 
 from __future__ import annotations
@@ -53,6 +67,18 @@ def bc_loss(agent_actions: torch.Tensor, expert_actions: torch.Tensor) -> torch.
     return (agent_actions - expert_actions).pow(2).mean()
 
 
+def _check_training(lam: float, bc: bool, has_guide: bool, steps: int, lr: float) -> None:
+    """Raise ``ValueError`` for a training with nothing to train on or a bad setting."""
+    if lam < 0:
+        raise ValueError(f"lam (λ) must be >= 0, got {lam}")
+    if lam > 0 and not has_guide:
+        raise ValueError(f"lam={lam} needs a fitted guide")
+    if not bc and (lam == 0 or not has_guide):
+        raise ValueError("bc=False needs a guide and lam > 0: there would be no loss")
+    if steps < 1 or lr <= 0:
+        raise ValueError(f"steps must be >= 1 and lr > 0; got steps={steps}, lr={lr}")
+
+
 def train_policy(
     demos: Demonstrations,
     steps: int,
@@ -86,14 +112,7 @@ def train_policy(
     Raises:
         ValueError: negative λ, a missing guide, or nothing to train on.
     """
-    if lam < 0:
-        raise ValueError(f"lam (λ) must be >= 0, got {lam}")
-    if lam > 0 and guide is None:
-        raise ValueError(f"lam={lam} needs a fitted guide")
-    if not bc and (lam == 0 or guide is None):
-        raise ValueError("bc=False needs a guide and lam > 0: there would be no loss")
-    if steps < 1 or lr <= 0:
-        raise ValueError(f"steps must be >= 1 and lr > 0; got steps={steps}, lr={lr}")
+    _check_training(lam, bc, guide is not None, steps, lr)
     states, actions, obs_norm, act_norm = normalized_pairs(demos)
     torch.manual_seed(seed)
     policy = Policy(obs_norm, act_norm, width, depth)
@@ -130,117 +149,55 @@ class Member:
     bc: bool = True
 
 
-def train_policies_batched(
-    demos: Demonstrations,
-    steps: int,
-    lr: float,
-    members: Sequence[Member],
-    guide: Guide | None = None,
-    batch_size: int = 128,
-    width: int = 256,
-    depth: int = 3,
-    progress: bool = True,
-) -> tuple[list[Policy], dict[str, np.ndarray]]:
-    """Train ``K`` policies in one loop, each as :func:`train_policy` would (Eq. 6).
-
-    Used by the chapters "Which generative model?" and "Ablations", whose grids are many
-    small trainings of the same network. The ``K`` policies' parameters are stacked
-    (``torch.func.stack_module_state``) and run with ``vmap`` over
-    ``torch.func.functional_call``; one fused Adam steps all of them (Adam is
-    elementwise, so this equals ``K`` optimizers), and gradients are clipped at 0.5 per
-    member. Each member is initialized as ``train_policy(seed=member.seed)`` does and
-    draws the same minibatches and guide noise: members with the same seed that use the
-    guide share one random stream (``train_policy`` would draw the same numbers for
-    each), so their minibatch is drawn once and the guide is evaluated once on all of
-    them with :meth:`stacked_loss` (the same noise for all, as one-by-one training gives
-    each). The result equals one-by-one training up to floating-point rounding (batched
-    matrix products round differently); over thousands of steps these differences grow,
-    as between two machines, so long trainings agree in distribution, not bit for bit.
+def train_policies_batched(demos: Demonstrations, steps: int, lr: float,
+                           members: Sequence[Member], guide: Guide | None = None,
+                           batch_size: int = 128, width: int = 256, depth: int = 3,
+                           progress: bool = True
+                           ) -> tuple[list[Policy], dict[str, np.ndarray]]:
+    """Train ``K`` policies in one loop, each as :func:`train_policy` would (Eq. 6), by
+    stacking them (see the module's docstring); equal to one-by-one training up to
+    floating-point rounding.
 
     Args:
-        demos: expert demonstrations.
-        steps: gradient steps.
-        lr: initial learning rate, decayed linearly to 0.
         members: the policies to train.
         guide: one fitted, frozen guide shared by every member with ``lam > 0``; it needs
             ``stacked_loss``. Guides that learn online (``observe``, the GAN) are not
             supported: each policy needs its own discriminator; use :func:`train_policy`.
-        batch_size, width, depth, progress: as in :func:`train_policy`.
+        demos, steps, lr, batch_size, width, depth, progress: as in :func:`train_policy`.
 
     Returns:
-        The trained policies in the order of ``members``, and the per-step history of
-        ``bc_loss``, ``dm_loss`` and ``total`` as ``(steps, K)`` arrays.
-
-    Raises:
-        ValueError: as :func:`train_policy` for any member, or an unsupported guide.
+        The policies in the order of ``members``; ``(steps, K)`` histories as
+        :func:`train_policy`'s. Raises ``ValueError`` as it does, or for a guide that
+        cannot be shared.
     """
-    if not members:
-        raise ValueError("members is empty: nothing to train")
-    for m in members:
-        if m.lam < 0:
-            raise ValueError(f"lam (λ) must be >= 0, got {m.lam}")
-        if m.lam > 0 and guide is None:
-            raise ValueError(f"lam={m.lam} needs a fitted guide")
-        if not m.bc and m.lam == 0:
-            raise ValueError("bc=False needs a guide and lam > 0: there would be no loss")
-    if steps < 1 or lr <= 0:
-        raise ValueError(f"steps must be >= 1 and lr > 0; got steps={steps}, lr={lr}")
-    if guide is not None and any(m.lam > 0 for m in members):
-        if hasattr(guide, "observe") or not hasattr(guide, "stacked_loss"):
-            raise ValueError(f"{type(guide).__name__} cannot be shared by stacked policies "
-                             "(it learns online or has no stacked_loss); use train_policy")
+    _check_stackable(members, guide, steps, lr)
     states, actions, obs_norm, act_norm = normalized_pairs(demos)
     policies = []
     for m in members:
         torch.manual_seed(m.seed)
         policies.append(Policy(obs_norm, act_norm, width, depth))
-    params, buffers = torch.func.stack_module_state([p.net for p in policies])
-    base = copy.deepcopy(policies[0].net).to("meta")
-
-    def forward(p, b, x):
-        return torch.func.functional_call(base, (p, b), (x,))
-
-    stacked_forward = torch.vmap(forward)
+    params, buffers, stacked_forward = _stack(policies)
     opt = adam(list(params.values()), lr)
     sched = linear_decay(opt, steps)
-
-    # Random streams: one per (seed, uses the guide), in the order of first appearance.
-    streams: dict[tuple[int, bool], list[int]] = {}
-    for k, m in enumerate(members):
-        streams.setdefault((m.seed, m.lam > 0), []).append(k)
-    gens = {key: torch.Generator().manual_seed(key[0]) for key in streams}
-    order = torch.tensor([k for ks in streams.values() for k in ks])
-    inverse = torch.empty_like(order)
-    inverse[order] = torch.arange(len(order))
+    streams, gens, inverse = _random_streams(members)
     lam = torch.tensor([m.lam for m in members])
     bc_weight = torch.tensor([1.0 if m.bc else 0.0 for m in members])
     n_k = len(members)
     hist_bc, hist_dm, hist_total = [], [], []
     for _ in tqdm(range(steps), desc=f"{n_k} policies", disable=not progress):
-        batches = []
-        for key, ks in streams.items():
-            idx = torch.randint(0, len(states), (batch_size,), generator=gens[key])
-            batches.append((key, ks, states[idx], actions[idx]))
+        # One minibatch per random stream, as each member's train_policy would draw it.
+        batches = [(key, ks, *_minibatch(states, actions, batch_size, gens[key]))
+                   for key, ks in streams.items()]
         s_all = torch.cat([s.expand(len(ks), -1, -1) for _, ks, s, _ in batches])[inverse]
         a_all = torch.cat([a.expand(len(ks), -1, -1) for _, ks, _, a in batches])[inverse]
         a_hat = stacked_forward(params, buffers, s_all)
         l_bc = (a_hat - a_all).pow(2).mean((1, 2))
-        parts = []
-        for key, ks, s, a in batches:
-            if key[1]:
-                parts.append(guide.stacked_loss(s, a_hat[ks], a, generator=gens[key]))
-            else:
-                parts.append(torch.zeros(len(ks)))
-        l_dm = torch.cat(parts)[inverse]
+        l_dm = torch.cat([guide.stacked_loss(s, a_hat[ks], a, generator=gens[key]) if key[1]
+                          else torch.zeros(len(ks)) for key, ks, s, a in batches])[inverse]
         total = bc_weight * l_bc + lam * l_dm
         opt.zero_grad()
         total.sum().backward()  # members share no parameters: each gets its own gradient
-        with torch.no_grad():
-            grads = [p.grad for p in params.values()]
-            norms = torch.stack([g.pow(2).flatten(1).sum(1) for g in grads]).sum(0).sqrt()
-            coef = torch.clamp(0.5 / (norms + 1e-6), max=1.0)
-            for g in grads:
-                g.mul_(coef.view(-1, *([1] * (g.ndim - 1))))
+        _clip_per_member(params)
         opt.step()
         sched.step()
         hist_bc.append(l_bc.detach())
@@ -252,3 +209,57 @@ def train_policies_batched(
     history = {"bc_loss": torch.stack(hist_bc).numpy(), "dm_loss": torch.stack(hist_dm).numpy(),
                "total": torch.stack(hist_total).numpy()}
     return policies, history
+
+
+def _check_stackable(members: Sequence[Member], guide: Guide | None, steps: int,
+                     lr: float) -> None:
+    if not members:
+        raise ValueError("members is empty: nothing to train")
+    for m in members:
+        _check_training(m.lam, m.bc, guide is not None, steps, lr)
+    if guide is not None and any(m.lam > 0 for m in members):
+        if hasattr(guide, "observe") or not hasattr(guide, "stacked_loss"):
+            raise ValueError(f"{type(guide).__name__} cannot be shared by stacked policies "
+                             "(it learns online or has no stacked_loss); use train_policy")
+
+
+def _minibatch(states: torch.Tensor, actions: torch.Tensor, batch_size: int,
+               generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    idx = torch.randint(0, len(states), (batch_size,), generator=generator)
+    return states[idx], actions[idx]
+
+
+def _stack(policies: list[Policy]):
+    """The policies' parameters and buffers stacked, and their networks as one
+    ``vmap``-ed function ``(params, buffers, states (K, B, S)) -> actions (K, B, A)``."""
+    params, buffers = torch.func.stack_module_state([p.net for p in policies])
+    base = copy.deepcopy(policies[0].net).to("meta")
+
+    def forward(p, b, x):
+        return torch.func.functional_call(base, (p, b), (x,))
+
+    return params, buffers, torch.vmap(forward)
+
+
+def _random_streams(members: Sequence[Member]):
+    """One random stream per (seed, uses the guide), in the order of first appearance:
+    the members of each stream, its generator, and the permutation back to members."""
+    streams: dict[tuple[int, bool], list[int]] = {}
+    for k, m in enumerate(members):
+        streams.setdefault((m.seed, m.lam > 0), []).append(k)
+    gens = {key: torch.Generator().manual_seed(key[0]) for key in streams}
+    order = torch.tensor([k for ks in streams.values() for k in ks])
+    inverse = torch.empty_like(order)
+    inverse[order] = torch.arange(len(order))
+    return streams, gens, inverse
+
+
+@torch.no_grad()
+def _clip_per_member(params: dict, max_norm: float = 0.5) -> None:
+    """Clip each member's gradient norm at ``max_norm``, as ``clip_grad_norm_`` does for
+    one policy."""
+    grads = [p.grad for p in params.values()]
+    norms = torch.stack([g.pow(2).flatten(1).sum(1) for g in grads]).sum(0).sqrt()
+    coef = torch.clamp(max_norm / (norms + 1e-6), max=1.0)
+    for g in grads:
+        g.mul_(coef.view(-1, *([1] * (g.ndim - 1))))

@@ -44,7 +44,7 @@ import torch
 import dbc_lite
 from dbc_lite.budget import BUDGETS, Budget, get_budget, machine_name
 from dbc_lite.experiments import EXPERIMENTS, get_experiment
-from dbc_lite.experiments.recorder import COLUMNS
+from dbc_lite.experiments.base import COLUMNS
 
 RESULTS_ENV = "DBC_LITE_RESULTS"
 REPO_ROOT = Path(dbc_lite.__file__).resolve().parent.parent

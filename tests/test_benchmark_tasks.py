@@ -12,7 +12,7 @@ import pytest
 from dbc_lite import __main__ as cli
 from dbc_lite import data, envs, evaluate, experts, registry, results
 from dbc_lite.experiments import table1
-from dbc_lite.experiments.recorder import COLUMNS
+from dbc_lite.experiments.base import COLUMNS
 from dbc_lite.policy import train_policy
 
 

@@ -10,7 +10,7 @@ from dbc_lite import data, registry, results
 from dbc_lite.experiments import budget_checks, table1
 from dbc_lite.baselines import ibc, train_diffusion_policy
 from dbc_lite.budget import get_budget
-from dbc_lite.experiments.recorder import COLUMNS
+from dbc_lite.experiments.base import COLUMNS
 
 
 def test_dp_steps_trains_the_benchmarks_diffusion_policy_longer():

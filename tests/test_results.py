@@ -19,7 +19,7 @@ from dbc_lite import results
 from dbc_lite.__main__ import main
 from dbc_lite.budget import BUDGETS, get_budget
 from dbc_lite.experiments import maze
-from dbc_lite.experiments.recorder import COLUMNS
+from dbc_lite.experiments.base import COLUMNS
 
 KNOWN = str(sorted(results.EXPERIMENTS))  # "['maze', ...]"
 PROVENANCE_KEYS = {"config", "config_hash", "budget", "seeds", "dbc_lite_version",

@@ -17,10 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from dbc_lite.budget import Budget, NetSize
-from dbc_lite.experiments.maze import (MAZE_DATA_SEED, maze_ddpm, maze_demonstrations,
-                                       record_maze_eval, train_bc_stacked)
-from dbc_lite.experiments.recorder import Recorder
+from dbc_lite.experiments.maze import (MAZE_DATA_SEED, PointMassConfig, maze_ddpm,
+                                       maze_demonstrations, record_maze_eval,
+                                       train_bc_stacked)
+from dbc_lite.experiments.base import Recorder
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.paper import TABLE1, TABLE3, UNNORMALIZED_MAZE
 from dbc_lite.policy import Member, train_policies_batched, train_policy
@@ -31,40 +31,24 @@ LAMBDAS = (1.0, 2.0, 5.0, 10.0, 20.0)  # Table 3
 
 
 @dataclass(frozen=True)
-class LambdaConfig:
+class LambdaConfig(PointMassConfig):
     """Everything that determines the numbers of Table 3: what runs, and what is hashed
     and stored. λ = 0 is BC."""
 
-    budget: Budget
     lambdas: tuple[float, ...] = LAMBDAS
     data_seed: int = MAZE_DATA_SEED
-    policy: NetSize = MAZE.policy
-    dm: NetSize = MAZE.dm
     trainer: str = "train_policies_batched"
-    protocol: int = 1
-
-    @classmethod
-    def from_budget(cls, budget: Budget) -> "LambdaConfig":
-        return cls(budget)
 
 
 @dataclass(frozen=True)
-class NormalizationConfig:
+class NormalizationConfig(PointMassConfig):
     """Everything that determines the numbers of Section 5.6.2: L_DM (Eq. 5) against
     L_agent alone, at the paper's best λ (Table 3)."""
 
-    budget: Budget
     lam: float = MAZE.lam
     losses: tuple[str, ...] = ("L_DM (Eq. 5)", "L_agent alone")
     data_seed: int = MAZE_DATA_SEED
-    policy: NetSize = MAZE.policy
-    dm: NetSize = MAZE.dm
     trainer: str = "train_policy"
-    protocol: int = 1
-
-    @classmethod
-    def from_budget(cls, budget: Budget) -> "NormalizationConfig":
-        return cls(budget)
 
 
 def run_lambda(config: LambdaConfig, progress: bool = True) -> tuple[pd.DataFrame, list[dict]]:

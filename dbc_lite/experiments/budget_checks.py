@@ -27,7 +27,7 @@ from dbc_lite.baselines.ibc import ImplicitBC, dfo_argmin
 from dbc_lite.budget import Budget
 from dbc_lite.data import Demonstrations, normalized_pairs
 from dbc_lite.envs import get_task
-from dbc_lite.experiments.recorder import Recorder
+from dbc_lite.experiments.base import ExperimentConfig, Recorder
 from dbc_lite.nets import flush_denormals
 from dbc_lite.registry import (FETCH_DATA_SEED, METHODS, TASKS, TaskEntry, evaluate_method,
                                train_diffusion_policy_for)
@@ -44,19 +44,14 @@ DP_STEPS_TASKS: tuple[str, ...] = ("fetch_pick", "fetch_push")
 
 
 @dataclass(frozen=True)
-class DpStepsConfig:
+class DpStepsConfig(ExperimentConfig):
     """Everything that determines the numbers of the ``dp_steps`` experiment: Table 1's
     Diffusion Policy (the budget's ``benchmark`` sizes) with ``factor`` times its steps."""
 
-    budget: Budget
     tasks: tuple[TaskEntry, ...] = tuple(TASKS[t] for t in DP_STEPS_TASKS)
     factor: int = DP_STEPS_FACTOR
     fetch_data_seed: int = FETCH_DATA_SEED
     protocol: int = 1
-
-    @classmethod
-    def from_budget(cls, budget: Budget) -> "DpStepsConfig":
-        return cls(budget)
 
 
 def run_dp_steps(config: DpStepsConfig, progress: bool = True
@@ -125,11 +120,10 @@ def ibc_search_samples(budget: Budget) -> list[int]:
 
 
 @dataclass(frozen=True)
-class IbcSearchConfig:
+class IbcSearchConfig(ExperimentConfig):
     """Everything that determines the numbers of the ``ibc_search`` experiment: Table 1's
     Implicit BC on one task, evaluated with each search size of ``samples``."""
 
-    budget: Budget
     task: TaskEntry = TASKS[IBC_SEARCH_TASK]
     samples: tuple[int, ...] = ()
     probe_pairs: int = IBC_PROBE_PAIRS

@@ -18,11 +18,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from dbc_lite.budget import Budget, NetSize
+from dbc_lite.budget import Budget
 from dbc_lite.data import Demonstrations, normalized_pairs
-from dbc_lite.experiments.maze import (MAZE_DATA_SEED, maze_ddpm, maze_demonstrations,
-                                       record_maze_eval, train_bc_stacked)
-from dbc_lite.experiments.recorder import Recorder
+from dbc_lite.experiments.maze import (MAZE_DATA_SEED, PointMassConfig, maze_ddpm,
+                                       maze_demonstrations, record_maze_eval,
+                                       train_bc_stacked)
+from dbc_lite.experiments.base import Recorder
 from dbc_lite.guides import GUIDES as GUIDE_TYPES, expert_preference
 from dbc_lite.paper import TABLE2
 from dbc_lite.policy import Member, train_policies_batched, train_policy
@@ -43,12 +44,11 @@ GUIDES = tuple(GUIDE_TYPES)  # EBM, VAE, GAN, DM: the order of Table 2
 
 
 @dataclass(frozen=True)
-class GenerativeModelsConfig:
+class GenerativeModelsConfig(PointMassConfig):
     """Everything that determines the numbers of Table 2: what runs, and what is hashed
     and stored. The models other than DM are built from ``guide_sizes`` and fit for the
     budget's ``dm_steps`` at ``dm_lr``, as the DDPM is."""
 
-    budget: Budget
     guides: tuple[str, ...] = GUIDES
     lam: dict = field(default_factory=lambda: dict(GUIDE_LAMBDA))
     guide_sizes: dict = field(default_factory=lambda: {
@@ -58,14 +58,7 @@ class GenerativeModelsConfig:
     separation_pairs: int = 2000
     negatives: tuple[str, ...] = ("shuffled", "perturbed")
     data_seed: int = MAZE_DATA_SEED
-    policy: NetSize = MAZE.policy
-    dm: NetSize = MAZE.dm
     trainer: str = "train_policies_batched where guides allow, else train_policy"
-    protocol: int = 1
-
-    @classmethod
-    def from_budget(cls, budget: Budget) -> "GenerativeModelsConfig":
-        return cls(budget)
 
 
 def fit_maze_guide(name: str, demos: Demonstrations, budget: Budget, seed: int,

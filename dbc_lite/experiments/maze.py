@@ -16,7 +16,7 @@ from dbc_lite import paper
 from dbc_lite.budget import Budget, NetSize
 from dbc_lite.data import Demonstrations, load_official, normalized_pairs
 from dbc_lite.evaluate import evaluate
-from dbc_lite.experiments.recorder import Recorder
+from dbc_lite.experiments.base import ExperimentConfig, Recorder
 from dbc_lite.experts import collect
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.policy import Member, Policy, train_policies_batched, train_policy
@@ -38,22 +38,24 @@ class PolicyRun:
 
 
 @dataclass(frozen=True)
-class MazeConfig:
-    """Everything that determines the numbers of the MAZE experiment: what runs, and what
-    is hashed and stored with its results."""
+class PointMassConfig(ExperimentConfig):
+    """What the experiments on the point mass (MAZE and Section 5.4) share: MAZE's policy
+    (256 x 3) and DDPM (width 128), from the registry's MAZE entry."""
 
-    budget: Budget
-    runs: tuple[PolicyRun, ...] = (PolicyRun("BC", 0.0), PolicyRun("DBC", MAZE.lam),
-                                   PolicyRun("DBC", 30.0))
-    data_seed: int = MAZE_DATA_SEED
-    authors_data: str = "maze.pt"
     policy: NetSize = MAZE.policy
     dm: NetSize = MAZE.dm
     protocol: int = 1
 
-    @classmethod
-    def from_budget(cls, budget: Budget) -> "MazeConfig":
-        return cls(budget)
+
+@dataclass(frozen=True)
+class MazeConfig(PointMassConfig):
+    """Everything that determines the numbers of the MAZE experiment: what runs, and what
+    is hashed and stored with its results."""
+
+    runs: tuple[PolicyRun, ...] = (PolicyRun("BC", 0.0), PolicyRun("DBC", MAZE.lam),
+                                   PolicyRun("DBC", 30.0))
+    data_seed: int = MAZE_DATA_SEED
+    authors_data: str = "maze.pt"
 
 
 def maze_demonstrations(budget: Budget, source: str, progress: bool = False,

@@ -20,14 +20,14 @@ import pandas as pd
 import torch
 
 from dbc_lite import paper
-from dbc_lite.budget import Budget, NetSize
+from dbc_lite.budget import Budget
 from dbc_lite.data import Demonstrations, normalized_pairs
 from dbc_lite.envs import (
     OPEN_MAZE, OPEN_MAZE_START_CELL, OPEN_MAZE_TRAIN_GOAL_CELLS, OPEN_MAZE_UNSEEN_GOAL_CELLS,
     START_SPREAD, goal_region_options, goal_region_reset, rollout_from_starts)
 from dbc_lite.evaluate import EvalResult, evaluate
-from dbc_lite.experiments.maze import PolicyRun, fit_guide, train_runs
-from dbc_lite.experiments.recorder import Recorder
+from dbc_lite.experiments.maze import PointMassConfig, PolicyRun, fit_guide, train_runs
+from dbc_lite.experiments.base import Recorder
 from dbc_lite.experts import (
     MAZE_KD, MAZE_KP, SPIRAL_ACTIONS, SPIRAL_PHASE_STEPS, OpenMazeExpert, collect,
     collect_spiral, spiral_expert_act)
@@ -58,11 +58,10 @@ def generalization_regions() -> list[tuple[str, tuple[int, int]]]:
 
 
 @dataclass(frozen=True)
-class GeneralizationConfig:
+class GeneralizationConfig(PointMassConfig):
     """Everything that determines the numbers of the generalization experiment (Fig. 4a):
     what runs, and what is hashed and stored. The expert's gains are read by the run."""
 
-    budget: Budget
     runs: tuple[PolicyRun, ...] = SECTION54_RUNS
     maze: str = "open 5x5 (OPEN_MAZE)"
     start_cell: tuple[int, int] = OPEN_MAZE_START_CELL
@@ -74,24 +73,16 @@ class GeneralizationConfig:
     expert_kp: float = MAZE_KP
     expert_kd: float = MAZE_KD
     data_seed: int = GENERALIZATION_DATA_SEED
-    policy: NetSize = MAZE.policy
-    dm: NetSize = MAZE.dm
-    protocol: int = 1
-
-    @classmethod
-    def from_budget(cls, budget: Budget) -> "GeneralizationConfig":
-        return cls(budget)
 
     def expert(self) -> OpenMazeExpert:
         return OpenMazeExpert(OPEN_MAZE, kp=self.expert_kp, kd=self.expert_kd)
 
 
 @dataclass(frozen=True)
-class SpiralConfig:
+class SpiralConfig(PointMassConfig):
     """Everything that determines the numbers of the manifold-overfitting experiment
     (Fig. 4b-c)."""
 
-    budget: Budget
     runs: tuple[PolicyRun, ...] = SECTION54_RUNS
     script_actions: tuple[tuple[float, float], ...] = tuple(map(tuple, SPIRAL_ACTIONS.tolist()))
     steps_per_action: int = SPIRAL_PHASE_STEPS
@@ -102,13 +93,6 @@ class SpiralConfig:
     start_seeds: tuple[int, int] = (0, 1)
     dm_samples: int = SPIRAL_DM_SAMPLES
     near: float = SPIRAL_NEAR
-    policy: NetSize = MAZE.policy
-    dm: NetSize = MAZE.dm
-    protocol: int = 1
-
-    @classmethod
-    def from_budget(cls, budget: Budget) -> "SpiralConfig":
-        return cls(budget)
 
 
 def section54_policies(demos: Demonstrations, config, seed: int, progress: bool = False

@@ -26,43 +26,33 @@ import numpy as np
 import pandas as pd
 
 from dbc_lite import paper
-from dbc_lite.budget import Budget, machine_name
+from dbc_lite.budget import machine_name
 from dbc_lite.envs import get_task
 from dbc_lite.evaluate import evaluate
-from dbc_lite.experiments.recorder import Recorder
+from dbc_lite.experiments.base import ExperimentConfig, Recorder
 from dbc_lite.registry import FETCH_DATA_SEED, MAZE, METHODS, TASKS, TaskEntry, evaluate_method
 from dbc_lite.report import format_mean_std, mean_std, reproduced
 
 
 @dataclass(frozen=True)
-class BenchmarkConfig:
+class BenchmarkConfig(ExperimentConfig):
     """Everything that determines the numbers of Table 1: the budget (its ``benchmark``
     sizes), the tasks' registry entries (their settings; their functions are not hashed)
     and the methods. What runs, and what is hashed and stored."""
 
-    budget: Budget
     tasks: tuple[TaskEntry, ...] = tuple(TASKS.values())
     methods: tuple[str, ...] = tuple(METHODS)
     fetch_data_seed: int = FETCH_DATA_SEED
     protocol: int = 1
 
-    @classmethod
-    def from_budget(cls, budget: Budget) -> "BenchmarkConfig":
-        return cls(budget)
-
 
 @dataclass(frozen=True)
-class InferenceConfig:
+class InferenceConfig(ExperimentConfig):
     """Everything that determines the numbers of the inference-efficiency comparison."""
 
-    budget: Budget
     task: TaskEntry = MAZE
     methods: tuple[str, ...] = tuple(METHODS)
     protocol: int = 1
-
-    @classmethod
-    def from_budget(cls, budget: Budget) -> "InferenceConfig":
-        return cls(budget)
 
 
 # What the chapter's notebook runs live at each budget when results/ does not hold it

@@ -1,13 +1,31 @@
-"""The one recorder of an experiment's rows and runs (book chapter "Introduction", section
-on stored results): every experiment writes its numbers through it, in the columns of the
-results store, ``experiment, task, method, variant, seed, metric, value``.
+"""What every experiment shares (book chapter "Introduction", section on stored results):
+the base of its configuration, and the one recorder of its rows and runs, in the columns
+of the results store, ``experiment, task, method, variant, seed, metric, value``.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import pandas as pd
 
+from dbc_lite.budget import Budget
+
 COLUMNS = ["experiment", "task", "method", "variant", "seed", "metric", "value"]
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """The base of every experiment's configuration: a frozen dataclass built from the
+    budget (:meth:`from_budget`), which is both what runs and what is hashed and stored.
+    Subclasses add their settings as fields with defaults, taken from where each setting
+    lives (the registry's task entries, the experts' gains...)."""
+
+    budget: Budget
+
+    @classmethod
+    def from_budget(cls, budget: Budget):
+        return cls(budget)
 
 
 class Recorder:
