@@ -1,0 +1,44 @@
+"""The smoke references: every experiment's stored smoke-budget run is recomputed by some
+test and compared row by row (:func:`dbc_lite.results.check_reference`), so that a code
+change that changes an experiment's numbers fails until its reference is regenerated.
+
+Most of them are recomputed by runs the suite does anyway: the notebooks, executed at the
+smoke budget under nbmake, run their experiments through :func:`dbc_lite.notebook.live`,
+which checks the reference; a few unit tests check it after their own smoke runs. The
+rest run here.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from dbc_lite import results
+
+# Experiment -> where its smoke run is compared with its reference.
+CHECKED_BY = {
+    "maze": "tests/test_results.py::test_reproduce_smoke_writes_results_with_provenance "
+            "and notebooks/03_dbc.ipynb",
+    "generalization": "notebooks/04_generalization.ipynb",
+    "spiral": "notebooks/05_manifold_overfitting.ipynb",
+    "generative_models": "notebooks/06_generative_models.ipynb",
+    "lambda": "notebooks/07_ablations.ipynb",
+    "normalization": "notebooks/07_ablations.ipynb",
+    "dp_steps": "tests/test_budget_checks.py",
+    "ibc_search": "tests/test_budget_checks.py",
+    "benchmark": "here",
+    "inference": "here",
+}
+
+
+def test_every_experiment_has_a_reference_and_a_check():
+    assert set(CHECKED_BY) == set(results.EXPERIMENTS)
+    for name in results.EXPERIMENTS:
+        csv_path, json_path = results.stored_paths(name, results.REFERENCE_BUDGET)
+        results.read_pair(csv_path, json_path)  # present, and verifies
+
+
+@pytest.mark.parametrize("name", [n for n, where in CHECKED_BY.items() if where == "here"])
+def test_smoke_run_reproduces_the_stored_reference(name, official_dir, monkeypatch):
+    monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
+    df, _ = results.run(name, results.REFERENCE_BUDGET, progress=False)
+    results.check_reference(name, df)
