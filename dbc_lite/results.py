@@ -285,10 +285,10 @@ def reproduce(name: str, budget: str | Budget | None = None, directory: Path | N
     experiment = get_experiment(name)
     budget = get_budget(budget)
     if (tasks or methods) and not experiment.cells:
-        raise ValueError(f"--task and --method apply to experiments of cells "
-                         f"({[e.name for e in EXPERIMENTS.values() if e.cells]}) only")
+        cells = " and ".join(repr(e.name) for e in EXPERIMENTS.values() if e.cells)
+        raise ValueError(f"--task and --method apply to the {cells} experiment only")
     if experiment.cells:
-        experiment.select(tasks, methods)  # fail on a bad name before any work
+        tasks, methods = experiment.select(tasks, methods)  # fail before any work
     if budget.name != REFERENCE_BUDGET:
         # The smoke reference this result will record must be what this code makes.
         check_reference(name, run(name, REFERENCE_BUDGET, False, tasks, methods)[0],
@@ -324,8 +324,8 @@ def reference_differences(name: str, df: pd.DataFrame, directory: Path | None = 
     ref, _ = read_pair(csv_path, json_path)
     key = ["task", "method", "variant", "seed", "metric"]
     ours = pd.read_csv(io.StringIO(df.to_csv(index=False)))
-    ours, ref = (d[~d.metric.isin(TIMING_METRICS)].fillna({"variant": ""})
-                 for d in (ours, ref))
+    ours, ref = (d[~d.metric.isin(TIMING_METRICS)].assign(
+        variant=d.variant.astype(object).fillna("").astype(str)) for d in (ours, ref))
     cells = set(zip(ours.task, ours.method))
     ref = ref[[c in cells for c in zip(ref.task, ref.method)]]
     both = ours.merge(ref, on=key, how="outer", suffixes=("", "_ref"), indicator=True)
