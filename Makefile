@@ -12,7 +12,6 @@ BUDGET ?= smoke
 export DBC_LITE_DATA_DIR ?= $(abspath $(wildcard ../shared/datasets/official-dbc))
 # A local MathJax (npm package), so that the book renders math without internet.
 export DBC_LITE_MATHJAX ?= $(abspath _build/vendor/node_modules/mathjax/es5)
-export MPLBACKEND := Agg
 
 .PHONY: book test venv mathjax browser-deps student clean
 
@@ -44,8 +43,10 @@ browser-deps: mathjax
 # One torch thread per notebook: these networks are small, and two threads on a busy
 # 2-core machine can be many times slower than one.
 book: $(STAMP) mathjax
+	@mkdir -p _build && date +%s > _build/.book-start
 	DBC_LITE_BUDGET=$(BUDGET) OMP_NUM_THREADS=$${OMP_NUM_THREADS:-1} $(BIN)/jupyter-book build . --warningiserror --keep-going
-	@echo "The book is in _build/html/index.html (notebooks executed at budget $(BUDGET))."
+	@echo "The book is in _build/html/index.html (notebooks executed at budget $(BUDGET)," \
+	  "built in $$(( $$(date +%s) - $$(cat _build/.book-start) )) s)."
 
 # The student edition: the notebooks without their solution cells.
 student: $(STAMP)

@@ -36,7 +36,10 @@ latex:
 sphinx:
   local_extensions:
     local_mathjax: book/_ext
+    results_glance: book/_ext
   config:
     bibtex_reference_style: author_year
     suppress_warnings: ["mystnb.unknown_mime_type"]
+    # One output box per stream: a run's progress lines render as one block.
+    nb_merge_streams: true
     html_show_copyright: false

@@ -17,7 +17,7 @@ parts:
     chapters:
       - file: notebooks/06_generative_models
       - file: notebooks/07_ablations
-  - caption: The benchmark
+  - caption: Table 1
     chapters:
       - file: notebooks/08_benchmark
   - caption: Back matter

@@ -67,6 +67,26 @@ def plot_result_bars(summary: pd.DataFrame, label_col: str = "label", ax=None,
     return ax
 
 
+def plot_grouped_bars(df: pd.DataFrame, metric: str, groups: list[str], methods: list[str],
+                      ax=None, ylabel: str | None = None):
+    """Mean ± std over seeds of ``metric``, one group of bars per ``variant`` in ``groups``
+    and one bar per method (chapters 4-5: each goal region, or each set of start states)."""
+    ax = _axes(ax, figsize=(8, 3.8))
+    rows = df[df.metric == metric]
+    width = 0.8 / len(methods)
+    x = np.arange(len(groups))
+    for k, method in enumerate(methods):
+        per_seed = rows[rows.method == method].groupby(["variant", "seed"])["value"].mean()
+        stats = per_seed.groupby(level=0).agg(["mean", "std"]).reindex(groups)
+        ax.bar(x + (k - (len(methods) - 1) / 2) * width, stats["mean"], width,
+               yerr=stats["std"].fillna(0), capsize=3, color=f"C{k}", alpha=0.85,
+               label=method)
+    ax.set_xticks(x, groups)
+    ax.set_ylabel(ylabel or metric.replace("_", " "))
+    ax.legend(fontsize=8)
+    return ax
+
+
 def plot_loss_landscape(grid_x, grid_y, values, expert_action=None, ax=None, title=None):
     """A heatmap of a scalar over the 2-D action space, the expert's action marked."""
     ax = _axes(ax, figsize=(4, 4))

@@ -1,6 +1,8 @@
 """The rendered book, checked in headless Chromium.
 
-For every page of the table of contents: it loads; every image loads (natural width > 0);
+For every page of the table of contents: it loads; it shows at least as many loaded
+images as it declares (a chapter's ``"dbc_lite": {"figures": N}`` metadata), and every
+image loads (natural width > 0); no table cell reads NaN;
 internal links point to files that exist (and to anchors that exist in them); math is
 typeset by MathJax; and every hidden solution opens on click. A screenshot of each page
 is saved under ``_build/screenshots/``.
@@ -11,6 +13,7 @@ run alone, this module builds the staged book itself.
 """
 
 import functools
+import json
 import http.server
 import re
 import shutil
@@ -81,6 +84,14 @@ def browser():
     driver.quit()
 
 
+def min_images(page: str) -> int:
+    """The figures a page must show: a chapter's declared count, else none."""
+    notebook = ROOT / f"{page}.ipynb"
+    if notebook.exists():
+        return json.loads(notebook.read_text())["metadata"]["dbc_lite"]["figures"]
+    return 0
+
+
 def _internal_target(page: Path, href: str) -> tuple[Path, str] | None:
     url = urlparse(href)
     if url.scheme in ("http", "https") and url.hostname not in ("127.0.0.1", "localhost"):
@@ -111,6 +122,17 @@ def test_page_in_browser(page, site, browser):
     broken = browser.execute_script(
         "return Array.from(document.images).filter(i => i.naturalWidth === 0).map(i => i.src)")
     assert not broken, f"images that did not load on {page}: {broken}"
+    loaded = browser.execute_script(
+        "return Array.from(document.images).filter(i => i.naturalWidth > 0"
+        " && !i.closest('.navbar-brand, .logo')).length")
+    assert loaded >= min_images(page), \
+        f"{page} shows {loaded} images, it declares {min_images(page)}"
+
+    # No table cell reads NaN (a missing value is shown as "—", with a note).
+    nan_cells = browser.execute_script(
+        "return Array.from(document.querySelectorAll('td, th'))"
+        ".filter(c => /^\\s*(nan|NaN|None)\\s*$/.test(c.textContent)).length")
+    assert nan_cells == 0, f"{nan_cells} table cells on {page} read NaN or None"
 
     # Internal links lead to existing pages and anchors.
     hrefs = browser.execute_script(
@@ -150,5 +172,10 @@ def test_page_in_browser(page, site, browser):
     if page.startswith("notebooks/"):
         assert hidden, f"{page} has no hidden solution to reveal"
 
+    # The whole page, top to bottom, so that a reader's view can be checked by eye.
     SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+    browser.execute_script("window.scrollTo(0, 0);")
+    height = browser.execute_script("return document.documentElement.scrollHeight")
+    browser.set_window_size(1280, min(max(height, 800), 30000))
     browser.save_screenshot(str(SCREENSHOTS / (page.replace("/", "_") + ".png")))
+    browser.set_window_size(1280, 1600)

@@ -1,0 +1,295 @@
+"""What the chapters call to show results: stored tables, notices on live runs, clean
+tables, source excerpts, and the landing page's results at a glance.
+
+Every chapter shows two kinds of numbers. The **stored** ones come from a full run at the
+``book`` budget (three seeds), read from ``results/`` with :func:`stored`; they are the
+results, whatever budget executes the notebook. The **live** ones are computed while the
+notebook runs; at the ``smoke`` budget (what ``make book`` and the tests use) they only
+show that the code runs, and :func:`live_notice` says so above them.
+"""
+
+from __future__ import annotations
+
+import html
+import inspect
+import textwrap
+
+import pandas as pd
+
+from dbc_lite import paper
+from dbc_lite.budget import Budget
+from dbc_lite.experiments import format_mean_std, load_stored, summarize
+
+MISSING = "—"
+STORED_BUDGET = "book"
+
+
+class Table:
+    """A DataFrame shown without its index, with empty cells as "—" and no truncated
+    text; ``mean ± std`` never wraps across lines (its spaces are non-breaking)."""
+
+    def __init__(self, df: pd.DataFrame, note: str | None = None):
+        plain = isinstance(df.index, pd.RangeIndex) and df.index.name is None
+        # Row labels become a column (headed by the index's name); a plain range is dropped.
+        if not plain and df.index.nlevels == 1 and df.index.name is None:
+            df = df.rename_axis("")
+        self.df = df.reset_index(drop=plain)
+        self.df.columns.name = None
+        self.note = note
+
+    def _repr_html_(self) -> str:
+        with pd.option_context("display.max_colwidth", None):
+            body = self.df.to_html(index=False, na_rep=MISSING, border=0, justify="left",
+                                   classes="dataframe dbc-table", escape=True)
+        for joined in (" ± ", " vs "):  # a number pair is read as one: never wrap it
+            body = body.replace(joined, joined.replace(" ", "\u00a0"))
+        body = body.replace('<tr style="text-align: left;">', "<tr>")
+        if self.note:
+            body += f'<p class="dbc-table-note">{html.escape(self.note)}</p>'
+        return body
+
+    def __repr__(self) -> str:
+        with pd.option_context("display.max_colwidth", None, "display.width", 200):
+            text = self.df.to_string(index=False, na_rep=MISSING)
+        return text + (f"\n{self.note}" if self.note else "")
+
+
+def table(df: pd.DataFrame, note: str | None = None) -> Table:
+    """``df`` as the book shows tables (chapter 3 onwards); ``note`` explains any "—"."""
+    return Table(df, note)
+
+
+class Notice:
+    """An admonition box, rendered the same in Jupyter and in the built book."""
+
+    def __init__(self, title: str, text: str, kind: str = "warning"):
+        self.title, self.text, self.kind = title, text, kind
+
+    def _repr_html_(self) -> str:
+        return (f'<div class="admonition {self.kind}"><p class="admonition-title">'
+                f'{html.escape(self.title)}</p><p>{html.escape(self.text)}</p></div>')
+
+    def __repr__(self) -> str:
+        return f"[{self.title}] {self.text}"
+
+
+class Provenance(str):
+    """A stored result's provenance line, as a paragraph that wraps in the book."""
+
+    def _repr_html_(self) -> str:
+        return f'<p class="dbc-provenance"><em>{html.escape(self)}</em></p>'
+
+
+def _show(obj) -> None:
+    from IPython.display import display
+
+    display(obj)
+
+
+def budget_banner(budget: Budget) -> None:
+    """Print the budget; at ``smoke`` also say what that means for the whole page."""
+    print(textwrap.fill(repr(budget), 78, subsequent_indent="       "))
+    if budget.name == "smoke":
+        _show(Notice(
+            "This page was executed at the smoke budget",
+            f"Every number and figure computed live on this page comes from a run of "
+            f"{budget.policy_steps} policy steps, {len(budget.seeds)} seed(s) and "
+            f"{budget.eval_episodes} evaluation episodes: it only shows that the code runs. "
+            f"The results are the stored tables of the {STORED_BUDGET} budget, read from "
+            f"results/ and labelled as such. Set DBC_LITE_BUDGET=book to run it at the book "
+            f"budget."))
+
+
+def live_notice(budget: Budget, what: str = "The numbers below") -> None:
+    """Above a cell's live numbers: at ``smoke`` they are not results, say so."""
+    if budget.name == "smoke":
+        _show(Notice("Smoke run: not a result",
+                     f"{what}: computed now at the smoke budget ({budget.policy_steps} policy "
+                     f"steps, {budget.eval_episodes} evaluation episodes). This only shows "
+                     f"that the code runs end to end; the results are the stored tables."))
+    elif budget.name == "book":
+        _show(Notice("Live run",
+                     f"{what}: computed now at the book budget, on the seeds this cell "
+                     f"runs; the chapter's stored tables give the experiment over all its "
+                     f"seeds.", kind="note"))
+
+
+def provenance(meta: dict) -> str:
+    """One line: budget, seeds, episodes, wall time, date, machine and commit of a run."""
+    episodes = meta.get("config", {}).get("budget", {}).get("eval_episodes")
+    cores = meta.get("machine", {}).get("cpu_count")
+    parts = [f"budget {meta['budget']}", f"seeds {meta['seeds']}"]
+    if episodes:
+        parts.append(f"{episodes} episodes per seed")
+    if meta.get("wall_seconds") is not None:
+        parts.append(f"{meta['wall_seconds'] / 60:.0f} min"
+                     + (f" on {cores} CPU cores" if cores else ""))
+    parts.append(str(meta.get("date", ""))[:10])
+    if meta.get("git_commit"):
+        parts.append(f"commit {str(meta['git_commit'])[:7]}")
+    return "Stored results: " + ", ".join(parts) + "."
+
+
+def stored(name: str, budget: str = STORED_BUDGET, quiet: bool = False
+           ) -> tuple[pd.DataFrame, dict] | None:
+    """The stored results of experiment ``name`` (chapter 3 onwards), with a line saying
+    where they come from; ``None``, with a notice naming the command, when they are absent
+    or were made by another configuration than the current code's."""
+    found = load_stored(name, budget)
+    if found is None:
+        _show(Notice(f"No stored {budget}-budget results for '{name}'",
+                     f"Run `python -m dbc_lite reproduce {name} --budget {budget}` to make "
+                     f"them; until then this section has no results to show."))
+        return None
+    if not quiet:
+        _show(Provenance(provenance(found[1])))
+    return found
+
+
+def maze_table(df: pd.DataFrame) -> pd.DataFrame:
+    """The MAZE experiment's rows (chapters 1 and 3): method, data, success rate over
+    seeds and the paper's Table 1 value."""
+    s = summarize(df)
+    return pd.DataFrame({
+        "method": s["method"], "variant": s["variant"],
+        "success rate (%)": [format_mean_std(m, sd) for m, sd in zip(s["mean"], s["std"])],
+        "seeds": s["seeds"], "paper (Table 1)": s["method"].map(paper.maze_paper_value)})
+
+
+def show_source(obj, start: str | None = None, stop: str | None = None) -> None:
+    """Print ``obj``'s source from its ``def``/``class`` line; with ``start`` (and
+    ``stop``), only its signature, then the lines from ``start`` up to ``stop``."""
+    source = textwrap.dedent(inspect.getsource(obj))
+    lines = source.splitlines()
+    first = next(i for i, ln in enumerate(lines) if ln.lstrip().startswith(("def ", "class ")))
+    lines = lines[first:]
+    if start is None:
+        print("\n".join(lines))
+        return
+    header_end = next(i for i, ln in enumerate(lines) if ln.rstrip().endswith(":"))
+    body = "\n".join(lines[header_end + 1:])
+    if start not in body:
+        raise ValueError(f"{start!r} is not in the source of {obj.__qualname__}")
+    excerpt = body[body.index(start):]
+    if stop is not None:
+        excerpt = excerpt[:excerpt.index(stop)]
+    begin = body[:body.index(start)].rsplit("\n", 1)[-1]  # the excerpt's own indentation
+    print("\n".join(lines[:header_end + 1]) + "\n    ...\n" + begin + excerpt.rstrip())
+
+
+# ---------------------------------------------------------------- results at a glance
+
+
+def _values(df: pd.DataFrame, metric: str = "success_rate", **where) -> pd.Series:
+    rows = df[df.metric == metric]
+    for column, value in where.items():
+        rows = rows[rows[column] == value]
+    return rows.groupby("seed")["value"].mean()
+
+
+def _ours(values: pd.Series, digits: int = 1) -> str:
+    if values.empty:
+        return MISSING
+    return format_mean_std(values.mean(), values.std(), digits) + f" ({len(values)} seeds)"
+
+
+def _paper(entry) -> str:
+    return format_mean_std(*entry, digits=2) if entry else MISSING
+
+
+def results_at_a_glance() -> Table:
+    """Each experiment's headline numbers from the stored ``book`` results beside the
+    paper's (the landing page). Experiments without stored results show "—"."""
+    rows: list[tuple[str, str, str, str]] = []
+
+    def add(chapter: str, what: str, ours: str, theirs: str) -> None:
+        rows.append((chapter, what, ours, theirs))
+
+    maze = load_stored("maze", STORED_BUDGET)
+    for method, variant, data in [("BC", "ours data", "our expert's data"),
+                                  ("DBC", "ours data, λ=5", "our expert's data"),
+                                  ("BC", "authors data", "the authors' data"),
+                                  ("DBC", "authors data, λ=5", "the authors' data")]:
+        ours = _ours(_values(maze[0], method=method, variant=variant)) if maze else MISSING
+        add("3", f"MAZE success (%), {method}, {data}", ours,
+            _paper(paper.TABLE1[(method, "maze")]))
+
+    gen = load_stored("generalization", STORED_BUDGET)
+    for method, claim in [("BC", "fails (Fig. 4a)"), ("DM only", "extrapolates somewhat")]:
+        ours = MISSING
+        if gen:
+            d = gen[0][(gen[0].method == method) & gen[0].variant.str.startswith("unseen")]
+            ours = _ours(_values(d))
+        add("4", f"open maze, unseen goals, success (%), π_{method.split()[0]}", ours, claim)
+
+    spiral = load_stored("spiral", STORED_BUDGET)
+    for method, claim in [("BC", "follows closely (Fig. 4c)"), ("DM only", "deviates")]:
+        ours = (_ours(_values(spiral[0], "trajectory_distance", method=method,
+                              variant="training starts"), 3) if spiral else MISSING)
+        add("5", f"spiral, distance to the expert's trajectory, π_{method.split()[0]}",
+            ours, claim)
+
+    gm = load_stored("generative_models", STORED_BUDGET)
+    for guide in ("EBM", "VAE", "GAN", "DM"):
+        ours = MISSING
+        if gm:
+            d = gm[0][(gm[0].method == guide) & gm[0].variant.str.startswith("with BC")]
+            ours = _ours(_values(d))
+        add("6", f"MAZE success (%), {guide} guide with BC", ours,
+            _paper(paper.TABLE2[(guide, "with BC")]))
+
+    lam = load_stored("lambda", STORED_BUDGET)
+    for value in (1, 5, 20):
+        ours = _ours(_values(lam[0], variant=f"λ={value}")) if lam else MISSING
+        add("7", f"MAZE success (%), DBC with λ = {value}", ours, _paper(paper.TABLE3[value]))
+    norm = load_stored("normalization", STORED_BUDGET)
+    ours = _ours(_values(norm[0], method="DBC, unnormalized")) if norm else MISSING
+    add("7", "MAZE success (%), DBC with L_agent alone (no normalization)", ours,
+        f"{paper.UNNORMALIZED_MAZE:.2f}")
+
+    bench = load_stored("benchmark", STORED_BUDGET)
+    for task, label in [("maze", "MAZE"), ("fetch_pick", "FETCHPICK"),
+                        ("fetch_push", "FETCHPUSH"), ("walker", "WALKER (return)")]:
+        for method in ("BC", "DBC"):
+            metric, digits = ("return", 0) if task == "walker" else ("success_rate", 1)
+            ours = (_ours(_values(bench[0], metric, task=task, method=method), digits)
+                    if bench else MISSING)
+            mean, std = paper.TABLE1[(method, task)]
+            add("8", f"Table 1, {label}, {method}", ours,
+                format_mean_std(mean, std, 2 * digits))
+
+    inference = load_stored("inference", STORED_BUDGET)
+    for baseline in ("Implicit BC", "Diffusion Policy"):
+        ratio = MISSING
+        if inference:
+            v = _values(inference[0], "episodes_per_second_ratio",
+                        method=f"DBC / {baseline}")
+            ratio = f"{v.mean():.1f}× (one run)" if not v.empty else MISSING
+        theirs = (paper.INFERENCE_EPISODES_PER_SECOND["DBC"]
+                  / paper.INFERENCE_EPISODES_PER_SECOND[baseline])
+        add("8", f"evaluation speed, DBC / {baseline}", ratio, f"{theirs:.1f}×")
+
+    df = pd.DataFrame(rows, columns=["chapter", "result", "ours (mean ± std)", "paper"])
+    return Table(df, note=f"Ours: the stored {STORED_BUDGET}-budget runs in results/, mean ± "
+                          "standard deviation over seeds. The paper's Section 5.4 results are "
+                          "figures, so its column states the claim. — : not stored yet.")
+
+
+def glance_markdown() -> str:
+    """:func:`results_at_a_glance` as a Markdown table with links to the chapters (the
+    book's landing page builds it with this)."""
+    chapters = {p[:2].lstrip("0"): p for p in (
+        "01_bc_maze", "02_diffusion_model", "03_dbc", "04_generalization",
+        "05_manifold_overfitting", "06_generative_models", "07_ablations", "08_benchmark")}
+    df = results_at_a_glance().df
+    lines = ["| chapter | result | ours (mean ± std) | paper |", "|---|---|---|---|"]
+    for chapter, what, ours, theirs in df.itertuples(index=False):
+        link = f"{{doc}}`{chapter} <../notebooks/{chapters[chapter]}>`"
+        cells = [link, what, ours.replace(" ± ", "\u00a0±\u00a0"),
+                 theirs.replace(" ± ", "\u00a0±\u00a0")]
+        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+    return "\n".join(lines)
+
+
+__all__ = ["table", "Table", "Notice", "budget_banner", "live_notice", "provenance",
+           "stored", "maze_table", "show_source", "results_at_a_glance", "glance_markdown"]

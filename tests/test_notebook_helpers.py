@@ -1,0 +1,58 @@
+"""The helpers the chapters show results with (dbc_lite.notebook)."""
+
+import html
+
+import numpy as np
+import pandas as pd
+
+from dbc_lite import notebook, policy
+from dbc_lite.budget import get_budget
+
+
+def test_table_drops_a_plain_index_and_shows_missing_values_as_a_dash():
+    df = pd.DataFrame({"method": ["BC", "DBC"], "ours": ["94.0 ± 1.0", "93.7 ± 0.6"],
+                       "paper": [79.35, np.nan]})
+    html = notebook.table(df)._repr_html_()
+    assert "<th></th>" not in html and ">0<" not in html, "the index is not a column"
+    assert ">—<" in html and "nan" not in html.lower()
+    assert "94.0\u00a0±\u00a01.0" in html, "mean ± std must not wrap"
+
+
+def test_table_keeps_row_labels_as_a_named_column():
+    df = pd.DataFrame({"success": [1.0, 2.0]}, index=pd.Index(["BC", "DBC"], name="method"))
+    shown = notebook.table(df).df
+    assert list(shown.columns) == ["method", "success"] and list(shown.method) == ["BC", "DBC"]
+
+
+def test_table_never_truncates_long_text():
+    claim = "DM without BC > the best other guide without BC (paper: GAN; ours: GAN) " * 2
+    shown = notebook.table(pd.DataFrame({"claim": [claim.strip()]}))._repr_html_()
+    assert html.escape(claim.strip()) in shown
+
+
+def test_live_notice_only_warns_at_smoke(capsys, monkeypatch):
+    shown = []
+    monkeypatch.setattr(notebook, "_show", shown.append)
+    notebook.live_notice(get_budget("smoke"))
+    notebook.live_notice(get_budget("paper"))
+    assert len(shown) == 1 and "smoke budget" in shown[0].text
+    assert "not a result" in shown[0].title
+
+
+def test_show_source_starts_at_the_def_line(capsys):
+    notebook.show_source(policy.bc_loss)
+    assert capsys.readouterr().out.startswith("def bc_loss(")
+    notebook.show_source(policy.train_policies_batched, start="    for _ in tqdm")
+    out = capsys.readouterr().out
+    assert out.startswith("def train_policies_batched(") and "\n    ...\n    for _ in tqdm" in out
+
+
+def test_results_at_a_glance_reads_every_stored_experiment():
+    df = notebook.results_at_a_glance().df
+    assert set(df.chapter) == {"3", "4", "5", "6", "7", "8"}
+    assert (df["ours (mean ± std)"] != notebook.MISSING).all(), \
+        df[df["ours (mean ± std)"] == notebook.MISSING]
+    assert not df.isna().any().any()
+    markdown = notebook.glance_markdown()
+    assert "{doc}`8 <../notebooks/08_benchmark>`" in markdown
+    assert markdown.count("\n") == len(df) + 1
