@@ -21,6 +21,9 @@ from dbc_lite.budget import Budget
 from dbc_lite.experiments import format_mean_std, load_stored, summarize
 
 MISSING = "—"
+# Cells padded apart and text left-aligned, in Jupyter and in the built book alike.
+_TABLE_STYLE = ("<style>.dbc-table td, .dbc-table th {padding: 0.2em 0.8em; "
+                "text-align: left;}</style>")
 STORED_BUDGET = "book"
 
 
@@ -44,6 +47,7 @@ class Table:
         for joined in (" ± ", " vs "):  # a number pair is read as one: never wrap it
             body = body.replace(joined, joined.replace(" ", "\u00a0"))
         body = body.replace('<tr style="text-align: left;">', "<tr>")
+        body = _TABLE_STYLE + body
         if self.note:
             body += f'<p class="dbc-table-note">{html.escape(self.note)}</p>'
         return body
@@ -104,9 +108,9 @@ def live_notice(budget: Budget, what: str = "The numbers below") -> None:
     """Above a cell's live numbers: at ``smoke`` they are not results, say so."""
     if budget.name == "smoke":
         _show(Notice("Smoke run: not a result",
-                     f"{what}: computed now at the smoke budget ({budget.policy_steps} policy "
-                     f"steps, {budget.eval_episodes} evaluation episodes). This only shows "
-                     f"that the code runs end to end; the results are the stored tables."))
+                     f"{what}: computed now at the smoke budget, which trains for seconds "
+                     f"and evaluates on a handful of episodes. This only shows that the code "
+                     f"runs end to end; the results are the stored tables."))
     elif budget.name == "book":
         _show(Notice("Live run",
                      f"{what}: computed now at the book budget, on the seeds this cell "
