@@ -22,4 +22,5 @@ dependencies:
       - pytest-xdist>=3.5
       - pyyaml>=6
       - selenium>=4.15
+      - minari[hdf5]>=0.5.4,<0.6
       - -e .
