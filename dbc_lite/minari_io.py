@@ -44,10 +44,12 @@ what the loader does about it:
   marked the first success of each episode as a truncation, so episodes end on
   ``truncations``, not ``terminations``, and one episode may start where the previous
   one stopped. The loader takes Minari's episodes as they are. MAZE ends an episode on
-  success within 600 steps: keep only the episodes whose last observation is within
-  0.45 of the goal and at most 600 steps long to match our expert data. Their actions
-  come from a noisy waypoint controller, not our expert, and there are about a million
-  steps, far more than chapter 1's demonstrations.
+  success within 600 steps: ``only_successes=True`` keeps only the episodes whose final
+  observation is within 0.45 of the goal, at most 600 steps long, as our expert data
+  are. Their actions come from Minari's waypoint controller (see the dataset's card),
+  not our expert, and there are far more steps than in chapter 1's demonstrations.
+* Rewards: ``medium-dense-v2`` was recorded in ``PointMaze_MediumDense-v3``, the same
+  maze with a dense reward; the loader accepts it for ``maze`` (rewards are not read).
 """
 
 from __future__ import annotations
@@ -65,6 +67,12 @@ from dbc_lite.data import Demonstrations
 from dbc_lite.envs import SUCCESS_DISTANCE, PointMazeBatch, Task, get_task
 
 SUPPORTED_TASKS: tuple[str, ...] = ("maze", "open_maze")
+# The gymnasium ids whose datasets a task reads: its own and the dense-reward variant of
+# the same maze (rewards are not used by behavioral cloning).
+GYM_IDS: dict[str, tuple[str, ...]] = {
+    "maze": ("PointMaze_Medium-v3", "PointMaze_MediumDense-v3"),
+    "open_maze": ("PointMaze_Open-v3", "PointMaze_OpenDense-v3"),
+}
 INSTALL_HINT = 'Minari is an optional extra: pip install -e ".[minari]"'
 
 
@@ -300,6 +308,7 @@ def load_minari(
     task: str | None = None,
     *,
     root: str | os.PathLike | None = None,
+    only_successes: bool = False,
 ) -> Demonstrations:
     """Read a local Minari dataset of a PointMaze task as Demonstrations (chapter 1,
     ``01_bc_maze``).
@@ -312,9 +321,12 @@ def load_minari(
         dataset: a dataset folder (the one holding ``data/``), or a Minari id looked up
             under ``root``.
         task: ``"maze"`` or ``"open_maze"``; by default the task whose environment the
-            dataset records.
+            dataset records (see :data:`GYM_IDS`).
         root: the Minari datasets folder for an id; by default ``$MINARI_DATASETS_PATH``,
             else ``~/.minari/datasets``.
+        only_successes: keep only the episodes that end as MAZE's do: their final
+            observation within 0.45 of the goal, in at most the task's ``max_steps``
+            actions (for D4RL PointMaze datasets; our own exports all pass).
 
     Raises:
         FileNotFoundError: no such local dataset (nothing is downloaded).
@@ -337,19 +349,18 @@ def load_minari(
                 f"{list(SUPPORTED_TASKS)}"
             )
     else:
-        by_gym_id = {get_task(k).gym_id: k for k in SUPPORTED_TASKS}
+        by_gym_id = {g: k for k, ids in GYM_IDS.items() for g in ids}
         if task is None:
             if spec.id not in by_gym_id:
                 raise ValueError(
                     f"Minari dataset {name!r} was recorded in {spec.id}, which no "
-                    f"supported task uses (supported: "
-                    f"{ {k: get_task(k).gym_id for k in SUPPORTED_TASKS} })"
+                    f"supported task uses (supported: {GYM_IDS})"
                 )
             task = by_gym_id[spec.id]
-        elif spec.id != get_task(task).gym_id:
+        elif spec.id not in GYM_IDS[task]:
             raise ValueError(
                 f"Minari dataset {name!r} was recorded in {spec.id}, but task {task!r} "
-                f"is {get_task(task).gym_id}"
+                f"is {' or '.join(GYM_IDS[task])}"
             )
     t = get_task(task)
     maze_map = spec.kwargs.get("maze_map") if spec is not None else None
@@ -385,10 +396,14 @@ def load_minari(
                 f"episode {ep.id} of {name!r} has {len(o)} observations for {len(a)} "
                 "actions (Minari stores one more observation than actions)"
             )
+        if only_successes and (len(a) > t.max_steps or np.linalg.norm(
+                o[-1, 0:2] - o[-1, 4:6]) > SUCCESS_DISTANCE):
+            continue
         obs.append(o[:-1])
         actions.append(a)
         n += len(a)
         ends.append(n)
     if not ends:
-        raise ValueError(f"Minari dataset {name!r} has no steps")
+        kept = " in episodes that end in success" if only_successes else ""
+        raise ValueError(f"Minari dataset {name!r} has no steps{kept}")
     return Demonstrations(np.concatenate(obs), np.concatenate(actions), np.array(ends))

@@ -77,6 +77,21 @@ def test_round_trip_of_the_authors_maze_dataset(official_dir, tmp_path):
     _assert_same(back, demos)
 
 
+def test_only_successes_keeps_the_episodes_that_end_at_the_goal(maze_demos, tmp_path):
+    ends = maze_demos.episode_ends
+    # episode 1 cut 20 steps short of the goal: it no longer ends in success
+    keep = np.r_[0:ends[1] - 20, ends[1]:ends[2]]
+    cut = Demonstrations(maze_demos.obs[keep], maze_demos.actions[keep],
+                         [ends[0], ends[1] - 20, ends[2] - 20])
+    path = minari_io.export_minari(cut, "maze-cut-v0", root=tmp_path)
+    _assert_same(minari_io.load_minari(path), cut)
+    kept = minari_io.load_minari(path, only_successes=True)
+    both = [0, 2]
+    obs, actions = zip(*[maze_demos.episodes()[i] for i in both])
+    _assert_same(kept, Demonstrations(np.concatenate(obs), np.concatenate(actions),
+                                      np.cumsum([len(a) for a in actions])))
+
+
 def test_overwrite_replaces_and_refusal_keeps_the_old_dataset(maze_demos, tmp_path):
     minari_io.export_minari(maze_demos, "maze-expert-v0", root=tmp_path)
     fewer = Demonstrations(maze_demos.obs[:maze_demos.episode_ends[0]],
@@ -125,7 +140,8 @@ def test_export_rejects_demonstrations_of_another_shape(tmp_path):
 def test_load_rejects_another_task_and_a_missing_dataset(maze_demos, tmp_path):
     path = minari_io.export_minari(maze_demos, "maze-expert-v0", root=tmp_path)
     with pytest.raises(ValueError, match="recorded in PointMaze_Medium-v3, but task "
-                                         "'open_maze' is PointMaze_Open-v3"):
+                                         "'open_maze' is PointMaze_Open-v3 or "
+                                         "PointMaze_OpenDense-v3"):
         minari_io.load_minari(path, task="open_maze")
     with pytest.raises(FileNotFoundError, match="never downloads"):
         minari_io.load_minari("D4RL/pointmaze/medium-v2", root=tmp_path)
@@ -168,12 +184,25 @@ def test_load_rejects_unsupported_environments_and_mismatched_shapes(tmp_path):
         minari_io.load_minari(goal, task="maze")
 
 
-def test_load_rejects_a_different_maze_layout(maze_demos, tmp_path):
-    path = minari_io.export_minari(maze_demos, "maze-expert-v0", root=tmp_path)
+def _edit_metadata(path, old, new):
     meta = path / "data" / "metadata.json"
     text = meta.read_text()
-    # PointMaze_Medium-v3 recorded with another map: a free cell walled off
-    assert "[1, 0, 0, 1, 1, 0, 0, 1]" in text
-    meta.write_text(text.replace("[1, 0, 0, 1, 1, 0, 0, 1]", "[1, 1, 0, 1, 1, 0, 0, 1]", 1))
+    assert old in text
+    meta.write_text(text.replace(old, new))
+
+
+def test_load_checks_the_recorded_environment_and_maze(maze_demos, tmp_path):
+    path = minari_io.export_minari(maze_demos, "maze-expert-v0", root=tmp_path)
+    # the dense-reward variant of the same maze is MAZE's (rewards are not read)
+    _edit_metadata(path, "PointMaze_Medium-v3", "PointMaze_MediumDense-v3")
+    _assert_same(minari_io.load_minari(path), maze_demos)
+    # another PointMaze: no supported task
+    _edit_metadata(path, "PointMaze_MediumDense-v3", "PointMaze_UMaze-v3")
+    with pytest.raises(ValueError, match="recorded in PointMaze_UMaze-v3, which no "
+                                         "supported task uses"):
+        minari_io.load_minari(path)
+    # MAZE's environment recorded with another map: a free cell walled off
+    _edit_metadata(path, "PointMaze_UMaze-v3", "PointMaze_Medium-v3")
+    _edit_metadata(path, "[1, 0, 0, 1, 1, 0, 0, 1]", "[1, 1, 0, 1, 1, 0, 0, 1]")
     with pytest.raises(ValueError, match="different maze layout from task 'maze'"):
         minari_io.load_minari(path)
