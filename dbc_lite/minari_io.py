@@ -64,7 +64,7 @@ from pathlib import Path
 import numpy as np
 
 from dbc_lite.data import Demonstrations
-from dbc_lite.envs import SUCCESS_DISTANCE, PointMazeBatch, Task, get_task
+from dbc_lite.envs import SUCCESS_DISTANCE, PointMazeBatch, Task, get_task, make_env
 
 SUPPORTED_TASKS: tuple[str, ...] = ("maze", "open_maze")
 # The gymnasium ids whose datasets a task reads: its own and the dense-reward variant of
@@ -242,12 +242,12 @@ def export_minari(
         parse_dataset_id(dataset_id)
     except Exception as e:
         raise ValueError(f"{dataset_id!r} is not a Minari dataset id ({e})") from e
+    if Path(dataset_id).is_absolute() or ".." in Path(dataset_id).parts:
+        raise ValueError(f"{dataset_id!r} is not a Minari dataset id (a path, not a name)")
     root = _datasets_root(root)
     target = root / dataset_id
     if target.exists() and not overwrite:
         raise FileExistsError(f"{target} exists; pass overwrite=True to replace it")
-
-    from dbc_lite.envs import make_env
 
     buffers = _episode_buffers(t, demos, EpisodeBuffer)
     if description is None:

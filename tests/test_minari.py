@@ -40,7 +40,7 @@ def test_round_trip_reproduces_our_demonstrations(maze_demos, tmp_path):
         minari_io.load_minari("dbc-lite/maze-expert-v0", task="maze", root=tmp_path),
         maze_demos,
     )
-    # nothing left beside the dataset but Minari's namespace file
+    # no temporary folder left in root, and nothing written to the default root
     assert sorted(p.name for p in tmp_path.iterdir()) == ["dbc-lite"]
     assert not (tmp_path / "default-root").exists()
 
@@ -118,6 +118,7 @@ def test_a_failed_write_leaves_nothing(maze_demos, tmp_path, monkeypatch):
 @pytest.mark.parametrize("kwargs, error, match", [
     ({"task": "walker"}, ValueError, r"supports the tasks \['maze', 'open_maze'\]"),
     ({"dataset_id": "not an id!"}, ValueError, "is not a Minari dataset id"),
+    ({"dataset_id": "../outside-v0"}, ValueError, "is not a Minari dataset id"),
 ])
 def test_export_rejects_bad_input_before_writing(maze_demos, tmp_path, kwargs, error, match):
     kwargs = {"dataset_id": "maze-expert-v0", **kwargs}
