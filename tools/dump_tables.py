@@ -23,8 +23,8 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from dbc_lite import paper, report  # noqa: E402
-from dbc_lite.experiments import (ablations, budget_checks, generative_models, maze,  # noqa: E402
+from dbc_lite import notebook, paper, report  # noqa: E402
+from dbc_lite.experiments import (ablations, budget_checks, generative_models,  # noqa: E402
                                   section54, table1)
 
 pd.set_option("display.max_rows", None, "display.max_columns", None,
@@ -50,7 +50,7 @@ def main() -> None:
     s = report.summarize(maze_df)
     s["paper (Table 1)"] = s["method"].map(paper.maze_paper_value)
     show("maze summarize", s)
-    show("maze table", maze.maze_table(maze_df))
+    show("maze table", notebook.maze_table(maze_df))
     for m, v in zip(s["method"], s["variant"]):
         show(f"maze success_ci {m} / {v}", report.success_ci(maze_df, m, v, 100))
     gen = book("generalization")

@@ -12,7 +12,6 @@ from dataclasses import dataclass
 
 import pandas as pd
 
-from dbc_lite import paper
 from dbc_lite.budget import Budget, NetSize
 from dbc_lite.data import Demonstrations, load_official, normalized_pairs
 from dbc_lite.evaluate import evaluate
@@ -21,7 +20,6 @@ from dbc_lite.experts import collect
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.policy import Member, Policy, train_policies_batched, train_policy
 from dbc_lite.registry import MAZE
-from dbc_lite.report import summarize
 
 MAZE_DATA_SEED = 0
 _DDPM_CACHE: dict[str, DiffusionGuide] = {}
@@ -161,13 +159,3 @@ def record_maze_eval(rec: Recorder, method: str, variant: str, seed: int, policy
     rec.say(f"{method:>4} {variant:<18} seed {seed}: success {result.success_rate:5.1f}%  "
             f"train {train_seconds:6.1f}s")
     return result.success_rate
-
-
-def maze_table(df: pd.DataFrame) -> pd.DataFrame:
-    """The MAZE experiment's table (chapter "DBC"): success rate, mean ± std over seeds
-    (the mean alone for one seed), beside the paper's Table 1 value of the method."""
-    s = summarize(df)
-    s["paper (Table 1)"] = s["method"].map(paper.maze_paper_value)
-    s["success rate (%)"] = [f"{m:.1f} ± {sd:.1f}" if sd == sd else f"{m:.1f}"
-                             for m, sd in zip(s["mean"], s["std"])]
-    return s[["method", "variant", "success rate (%)", "seeds", "paper (Table 1)"]]
