@@ -256,14 +256,7 @@ def _paper(entry) -> str:
     return format_mean_std(*entry, digits=2) if entry else MISSING
 
 
-def results_at_a_glance() -> Table:
-    """Each experiment's headline numbers from the stored ``book`` results beside the
-    paper's (the landing page). Experiments without stored results show "—"."""
-    rows: list[tuple[str, str, str, str]] = []
-
-    def add(chapter: str, what: str, ours: str, theirs: str) -> None:
-        rows.append((chapter, what, ours, theirs))
-
+def _glance_chapters_3_to_5(add) -> None:
     maze = load_stored("maze", STORED_BUDGET)
     for method, variant, data in [("BC", "ours data", "our expert's data"),
                                   ("DBC", "ours data, λ=5", "our expert's data"),
@@ -288,6 +281,8 @@ def results_at_a_glance() -> Table:
         add("5", f"spiral, distance to the expert's trajectory, π_{method.split()[0]}",
             ours, claim)
 
+
+def _glance_chapters_6_and_7(add) -> None:
     gm = load_stored("generative_models", STORED_BUDGET)
     for guide in ("EBM", "VAE", "GAN", "DM"):
         ours = MISSING
@@ -306,6 +301,8 @@ def results_at_a_glance() -> Table:
     add("7", "MAZE success (%), DBC with L_agent alone (no normalization)", ours,
         f"{paper.UNNORMALIZED_MAZE:.2f}")
 
+
+def _glance_chapter_8(add) -> None:
     bench = load_stored("benchmark", STORED_BUDGET)
     for task, label in [("maze", "MAZE"), ("fetch_pick", "FETCHPICK"),
                         ("fetch_push", "FETCHPUSH"), ("walker", "WALKER (return)")]:
@@ -328,6 +325,17 @@ def results_at_a_glance() -> Table:
                   / paper.INFERENCE_EPISODES_PER_SECOND[baseline])
         add("8", f"evaluation speed, DBC / {baseline}", ratio, f"{theirs:.1f}×")
 
+
+def results_at_a_glance() -> Table:
+    """Each experiment's headline numbers from the stored ``book`` results beside the
+    paper's (the landing page). Experiments without stored results show "—"."""
+    rows: list[tuple[str, str, str, str]] = []
+
+    def add(chapter: str, what: str, ours: str, theirs: str) -> None:
+        rows.append((chapter, what, ours, theirs))
+
+    for chapters in (_glance_chapters_3_to_5, _glance_chapters_6_and_7, _glance_chapter_8):
+        chapters(add)
     df = pd.DataFrame(rows, columns=["chapter", "result", "ours (mean ± std)", "paper"])
     return Table(df, note=f"Ours: the stored {STORED_BUDGET}-budget runs in results/, mean ± "
                           "standard deviation over seeds. The paper's Section 5.4 results are "
