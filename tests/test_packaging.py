@@ -37,3 +37,12 @@ def test_mujoco_is_pinned_below_3_12():
     """mujoco >= 3.12 breaks the Fetch and Hand envs (REFERENCE §4)."""
     deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
     assert any(d.startswith("mujoco") and "<3.12" in d for d in deps)
+
+
+def test_every_subpackage_of_the_library_is_packaged():
+    """A wheel holds only the listed packages: a subpackage left out installs broken."""
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+                 ["packages"])
+    found = {".".join(p.parent.relative_to(ROOT).parts)
+             for p in (ROOT / "dbc_lite").rglob("__init__.py")}
+    assert found == listed, f"pyproject.toml lists {sorted(listed)}; found {sorted(found)}"
