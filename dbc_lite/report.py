@@ -24,9 +24,11 @@ def bootstrap_ci(values: np.ndarray, n_boot: int = 10_000, level: float = 0.95,
 
 
 def format_mean_std(mean: float, std: float, digits: int = 1) -> str:
-    """``"mean ± std"``, the form of every table of the book; a missing std (one seed)
-    prints as 0."""
-    return f"{mean:.{digits}f} ± {np.nan_to_num(std):.{digits}f}"
+    """``"mean ± std"``, the form of every table of the book; with a missing std (one
+    seed) the mean alone, since "± 0" would claim a spread that was never measured."""
+    if np.isnan(std):
+        return f"{mean:.{digits}f}"
+    return f"{mean:.{digits}f} ± {std:.{digits}f}"
 
 
 def mean_std(values: pd.Series, digits: int = 1) -> str:
