@@ -240,6 +240,33 @@ def test_fit_is_reproducible_and_freeze_stops_gradients():
     assert all(not p.requires_grad for p in ddpm.parameters())
 
 
+class _GaussianEpsNet(nn.Module):
+    """The exact ε-predictor for data x_0 ~ N(μ, diag σ²): E[ε | x_n] =
+    sqrt(1 − ᾱ_n) (x_n − sqrt(ᾱ_n) μ) / (ᾱ_n σ² + 1 − ᾱ_n)."""
+
+    def __init__(self, mu: torch.Tensor, sigma: torch.Tensor, alpha_bars: torch.Tensor):
+        super().__init__()
+        self.mu, self.var, self.alpha_bars = mu, sigma**2, alpha_bars
+
+    def forward(self, x, n):
+        ab = self.alpha_bars[n].unsqueeze(-1)
+        return (1 - ab).sqrt() * (x - ab.sqrt() * self.mu) / (ab * self.var + 1 - ab)
+
+
+def test_sample_recovers_a_gaussian_through_the_analytic_eps_network():
+    """Ancestral sampling with the exact ε of N(μ, σ²) returns samples of N(μ, σ²)."""
+    ddpm = DDPM(2, n_steps=1000, width=8, depth=1)
+    mu, sigma = torch.tensor([1.5, -0.5]), torch.tensor([0.5, 2.0])
+    ddpm.eps_net = _GaussianEpsNet(mu, sigma, ddpm.alpha_bars)
+    m = 10_000
+    s = ddpm.sample(m, generator=torch.Generator().manual_seed(0))
+    assert s.shape == (m, 2)
+    # 5 standard errors of the mean; the standard deviation within 4 %.
+    torch.testing.assert_close(s.mean(0), mu, atol=(5 * sigma / math.sqrt(m)).max().item(),
+                               rtol=0)
+    torch.testing.assert_close(s.std(0), sigma, rtol=0.04, atol=0)
+
+
 def test_sample_shape_and_finite():
     ddpm = DDPM(3, n_steps=20, width=8, depth=1)
     s = ddpm.sample(5, generator=torch.Generator().manual_seed(0))
