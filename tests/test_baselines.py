@@ -58,6 +58,9 @@ def test_diffusion_policy_schedule_is_pearce_et_al():
     betas = linear_beta_schedule()
     assert len(betas) == 50
     assert betas[0].item() == pytest.approx(1e-4) and betas[-1].item() == pytest.approx(0.02)
+    # Linear: every step adds the same (0.02 − 1e-4) / 49.
+    torch.testing.assert_close(torch.diff(betas), torch.full((49,), (0.02 - 1e-4) / 49),
+                               rtol=1e-4, atol=1e-8)
 
 
 def test_ibc_learns_a_state_dependent_action():

@@ -56,6 +56,28 @@ def test_evaluate_task_scores_the_expert_and_is_seeded():
         evaluate.evaluate_task(act, "maze", 2)
 
 
+def test_evaluate_task_starts_episode_k_from_its_evaluation_seed():
+    """Episode k starts where ``reset(seed=episode_seed(seed, k))`` puts it: another
+    evaluation seed gives other first observations."""
+    first_obs = []
+
+    def still(obs):  # records the first observations it is shown
+        if not first_obs:
+            first_obs.append(obs.copy())
+        return np.zeros((len(obs), 4), dtype=np.float32)
+
+    evaluate.evaluate_task(still, "fetch_push", 2, seed=3, n_envs=2)
+    env = envs.make_env("fetch_push")
+    expected = np.stack([envs.observe(env.reset(seed=evaluate.episode_seed(3, k))[0])
+                         for k in range(2)])
+    other = np.stack([envs.observe(env.reset(seed=evaluate.episode_seed(4, k))[0])
+                      for k in range(2)])
+    env.close()
+    np.testing.assert_allclose(first_obs[0], expected, rtol=0, atol=1e-6)
+    # The object and goal positions (not the gripper's) depend on the seed.
+    assert np.abs(first_obs[0] - other).max() > 1e-3
+
+
 def test_walker_loader_rejects_a_wrong_checksum(official_dir, tmp_path):
     if not (official_dir / "walker.pt").is_file():
         pytest.skip("walker.pt is not in the local copy of the authors' datasets")

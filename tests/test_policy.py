@@ -177,6 +177,38 @@ def test_evaluation_episodes_are_disjoint_from_expert_seeds():
     assert not expert_seeds & {ev.episode_seed(s, k) for s in (1, 2, 3) for k in range(100)}
 
 
+def test_evaluate_resets_with_the_evaluation_seeds_not_the_experts(monkeypatch):
+    """The seeds that evaluate() hands to resets are episode_seed(seed, k), episode by
+    episode, and none of them is a seed the expert's demonstrations were collected with."""
+    from dbc_lite import envs, experts
+
+    evaluated, collected = [], []
+    real_reset_slot, real_run_episode = envs.PointMazeBatch.reset_slot, experts.run_episode
+
+    def spy_reset_slot(self, i, seed, options=None):
+        evaluated.append(seed)
+        return real_reset_slot(self, i, seed, options)
+
+    def spy_run_episode(env, expert, seed, *args, **kwargs):
+        collected.append(seed)
+        return real_run_episode(env, expert, seed, *args, **kwargs)
+
+    monkeypatch.setattr(envs.PointMazeBatch, "reset_slot", spy_reset_slot)
+    monkeypatch.setattr(experts, "run_episode", spy_run_episode)
+    # 5 episodes through 2 slots: slots are refilled as episodes end.
+    ev.evaluate(_goal_seeking, "maze", 5, seed=1, n_envs=2)
+    assert sorted(evaluated) == sorted(ev.episode_seed(1, k) for k in range(5))
+    assert evaluated[:2] == [ev.episode_seed(1, 0), ev.episode_seed(1, 1)]
+    for seed in (0, 1):  # the demonstrations' seed, and the evaluation's
+        experts.collect("maze", 3, seed=seed, progress=False)
+    assert collected and not set(collected) & set(evaluated), "evaluation reuses expert seeds"
+    # and the other way round: evaluation seeds 0..3 miss every expert seed 0..9.
+    evaluated.clear()
+    for seed in range(4):
+        ev.evaluate(_goal_seeking, "maze", 2, seed=seed)
+    assert not {s * 100_003 + k for s in range(10) for k in range(1000)} & set(evaluated)
+
+
 # -------------------------------------------------------------- reproducibility
 
 
