@@ -43,8 +43,29 @@ def test_dp_steps_table_puts_both_step_counts_beside_the_paper():
     assert row["paper"] == "74.4 ± 3.8"
 
 
-def test_ibc_search_repeats_table1s_cell_at_the_budgets_own_search_size():
+def _recording_evaluate_method(log: list):
+    """table1.evaluate_method, also keeping every action the model took (a continuous
+    output: success rates at the smoke budget are all 0)."""
+    real = table1.evaluate_method
+
+    def evaluate_method(model, task_id, n_episodes, seed):
+        act, actions = model.act, []
+        model.act = lambda obs: actions.append(act(obs)) or actions[-1]
+        try:
+            metrics = real(model, task_id, n_episodes, seed)
+        finally:
+            del model.act  # the instance attribute; the class's method again
+        log.append((model.n_samples, np.concatenate(actions)))
+        return metrics
+
+    return evaluate_method
+
+
+def test_ibc_search_repeats_table1s_cell_at_the_budgets_own_search_size(monkeypatch):
     budget = get_budget("smoke")
+    searched, benchmarked = [], []
+    monkeypatch.setattr(budget_checks, "evaluate_method", _recording_evaluate_method(searched))
+    monkeypatch.setattr(table1, "evaluate_method", _recording_evaluate_method(benchmarked))
     df, runs = budget_checks.run_ibc_search(budget, progress=False)
     samples = budget_checks.ibc_search_samples(budget)
     own = table1.sizes(budget)["ibc_samples"]
@@ -57,6 +78,13 @@ def test_ibc_search_repeats_table1s_cell_at_the_budgets_own_search_size():
     ours = df[(df.variant == f"{own} samples") & (df.metric == "success_rate")]
     theirs = cell[cell.metric == "success_rate"]
     assert ours.value.tolist() == theirs.value.tolist()
+    # The same episodes and the same actions, step by step: the same search size, the
+    # same weights and the same search draws as Table 1's evaluation.
+    assert [n for n, _ in searched] == samples and [n for n, _ in benchmarked] == [own]
+    own_actions = searched[samples.index(own)][1]
+    np.testing.assert_array_equal(own_actions, benchmarked[0][1])
+    # A smaller search acts otherwise (so the comparison above can fail).
+    assert not np.array_equal(searched[0][1][:len(own_actions)], own_actions[:len(searched[0][1])])
 
 
 def test_ibc_search_restarts_the_search_generator_for_each_size():

@@ -168,3 +168,26 @@ def test_section54_figures_draw_without_a_display(spiral_demos):
     fig2 = plotting.plot_spiral_trajectories(states, {"BC": states, "DM only": states + 0.1})
     assert len(fig2.axes) == 2 and fig2.axes[0].get_ylabel() == "y"
     plt.close("all")
+
+
+def test_generalization_figure_draws_each_outcome_in_its_colour():
+    """Fig. 4a: each policy panel draws every one of its trajectories once, reached ones
+    in green (C2) and failed ones in red (C3), and its title gives the share reached."""
+    from matplotlib.colors import to_rgba
+
+    rng = np.random.default_rng(1)
+    trajs = [np.c_[rng.normal(size=(6, 4)), np.zeros((6, 2))] for _ in range(5)]
+    success = np.array([True, False, False, True, False])
+    fig = plotting.plot_generalization(
+        envs.OPEN_MAZE, envs.OPEN_MAZE_START_CELL, envs.OPEN_MAZE_TRAIN_GOAL_CELLS,
+        envs.OPEN_MAZE_UNSEEN_GOAL_CELLS, 0.4, trajs[:2], {"BC": (trajs, success)})
+    demo_ax, bc_ax = fig.axes
+    paths = [line for line in bc_ax.lines if line.get_linestyle() == "-"]
+    assert len(paths) == len(trajs), "each trajectory is drawn once"
+    colour = {tuple(np.round(line.get_xydata(), 6).ravel()): line.get_color() for line in paths}
+    for traj, reached in zip(trajs, success):
+        drawn = colour[tuple(np.round(traj[:, :2], 6).ravel())]
+        assert to_rgba(drawn) == to_rgba("C2" if reached else "C3"), (reached, drawn)
+    assert "40% reached" in bc_ax.get_title()
+    assert len([line for line in demo_ax.lines if line.get_linestyle() == "-"]) == 2
+    plt.close("all")
