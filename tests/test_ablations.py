@@ -3,6 +3,8 @@ training of many policies (chapters "Which generative model?" and "Ablations")."
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 import torch
@@ -14,6 +16,12 @@ from dbc_lite.guides import (DiffusionGuide, EBMGuide, GANGuide, VAEGuide,
 from dbc_lite.policy import Member, train_policies_batched, train_policy
 
 FIT_STEPS = 300
+# The DDPM scores each pair by its L_diff over a few noise draws, a noisy score: 300
+# steps leave its preference for expert pairs at 0.53 to 0.58 (chance 0.5), 2000 at 0.59
+# to 0.62, with a standard error of 0.01 on a test's 2488 pairs.
+DM_FIT_STEPS = 2000
+# A preference counts when it is this many standard errors above chance.
+CHANCE_MARGIN_SE = 5.0
 
 
 def _guide(name: str, states: torch.Tensor, actions: torch.Tensor):
@@ -24,7 +32,8 @@ def _guide(name: str, states: torch.Tensor, actions: torch.Tensor):
              "EBM": lambda: EBMGuide(obs_dim, action_dim, width=64, depth=2, n_negatives=16),
              "VAE": lambda: VAEGuide(obs_dim, action_dim, latent_dim=3, width=64),
              "GAN": lambda: GANGuide(obs_dim, action_dim, width=64, lr=1e-3)}[name]()
-    guide.fit(states, actions, FIT_STEPS, 3e-3, batch_size=128, seed=0, progress=False)
+    guide.fit(states, actions, DM_FIT_STEPS if name == "DM" else FIT_STEPS, 3e-3,
+              batch_size=128, seed=0, progress=False)
     if name == "GAN":
         g = torch.Generator().manual_seed(0)
         for _ in range(FIT_STEPS):
@@ -45,11 +54,32 @@ def fitted(pairs):
     return {name: _guide(name, *pairs) for name in ablations.GUIDES}
 
 
+def _chance_threshold(n_pairs: int) -> float:
+    """Chance (0.5) plus CHANCE_MARGIN_SE standard errors of a share of n_pairs coin
+    flips (sqrt(0.25 / n)): a guide that cannot tell the pairs apart stays below it."""
+    return 0.5 + CHANCE_MARGIN_SE * math.sqrt(0.25 / n_pairs)
+
+
 @pytest.mark.parametrize("name", ablations.GUIDES)
 def test_guide_scores_expert_pairs_better_than_shuffled(fitted, pairs, name):
     states, actions = pairs
-    pref = expert_preference(fitted[name], states, actions, "shuffled", n_pairs=1000)
-    assert pref > 0.55, f"{name}: preference {pref:.3f} of expert against shuffled pairs"
+    n = len(states)
+    pref = expert_preference(fitted[name], states, actions, "shuffled", n_pairs=n)
+    assert pref > _chance_threshold(n), (
+        f"{name}: preference {pref:.3f} of expert against shuffled pairs, not "
+        f"{CHANCE_MARGIN_SE:g} standard errors above chance ({_chance_threshold(n):.3f})")
+
+
+def test_a_diffusion_model_of_shuffled_pairs_prefers_nothing(pairs):
+    """The check above fails for a broken guide: a DDPM fit on pairs whose actions were
+    shuffled learns no link between state and action, and stays below the threshold."""
+    states, actions = pairs
+    perm = torch.randperm(len(actions), generator=torch.Generator().manual_seed(0))
+    broken = DiffusionGuide(states.shape[1], actions.shape[1], width=64, depth=3)
+    broken.fit(states, actions[perm], DM_FIT_STEPS, 3e-3, batch_size=128, seed=0,
+               progress=False)
+    pref = expert_preference(broken, states, actions, "shuffled", n_pairs=len(states))
+    assert abs(pref - 0.5) < _chance_threshold(len(states)) - 0.5, pref
 
 
 @pytest.mark.parametrize("name", ablations.GUIDES)
