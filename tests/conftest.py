@@ -3,6 +3,11 @@
 The suite is sized for a 2-core laptop: torch is kept to one thread (on a shared, small
 machine more threads only oversubscribe the cores), and the expert demonstrations that
 several tests need are collected once per session.
+
+Outside CI a test whose browser, dataset or optional package is missing is skipped. When
+the ``CI`` environment variable is set (to anything but ``""``, ``0``, ``false`` or
+``no``), every skip fails the run instead, with a message that says what to install: CI
+must not pass by testing less than it did.
 """
 
 from __future__ import annotations
@@ -20,24 +25,91 @@ DEFAULT_OFFICIAL_DIR = Path(__file__).resolve().parents[2] / "shared/datasets/of
 ENV_OFFICIAL_DIR = os.environ.get("DBC_LITE_DATA_DIR")
 
 
+IN_CI = os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
+
+DATASETS_HINT = (
+    "to install them, download the authors' datasets (checked against their sha256) with "
+    "`.venv/bin/python -c \"from dbc_lite import data; [data.official_path(n) for n in "
+    "('maze', 'walker')]\"` and set DBC_LITE_DATA_DIR=~/.cache/dbc_lite, or point "
+    "DBC_LITE_DATA_DIR at a folder that holds maze.pt and walker.pt")
+# What to install, by a word of the skip's reason (the first match is given).
+INSTALL_HINTS = (
+    ("chromium", "install Debian's chromium and chromium-driver: `make browser-deps` as "
+                 "root, or `sudo apt-get install chromium chromium-driver`"),
+    ("selenium", "install the test extras: `.venv/bin/pip install -e '.[test]'`"),
+    ("datasets", DATASETS_HINT),
+    (".pt", DATASETS_HINT),
+    ("stored results", "run `.venv/bin/python -m dbc_lite reproduce <experiment> --budget "
+                       "book` or restore results/ from git"),
+)
+
+
+def install_hint(reason: str) -> str:
+    """What to install so that a test skipped for ``reason`` runs."""
+    lowered = reason.lower()
+    for word, hint in INSTALL_HINTS:
+        if word in lowered:
+            return hint
+    return "install what the reason names, or remove the skip"
+
+
+def _ci_failure(reason: str) -> str:
+    hint = install_hint(reason)
+    return f"CI is set, so this skip fails the run: {reason}" + (
+        "" if hint in reason else f"\nWhat to do: {hint}")
+
+
+def _skip_reason(longrepr) -> str:
+    # A skip's longrepr is (file, line, "Skipped: reason").
+    if isinstance(longrepr, tuple) and len(longrepr) == 3:
+        return str(longrepr[2]).removeprefix("Skipped: ")
+    return str(longrepr)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """Under CI, a skipped test (skip marks, ``pytest.skip``, ``importorskip``) fails."""
+    outcome = yield
+    report = outcome.get_result()
+    if IN_CI and report.skipped and not hasattr(report, "wasxfail"):
+        report.outcome = "failed"
+        report.longrepr = _ci_failure(_skip_reason(report.longrepr))
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector):
+    """Under CI, a module skipped at import (a module-level ``importorskip``) fails."""
+    outcome = yield
+    report = outcome.get_result()
+    if IN_CI and report.skipped:
+        report.outcome = "failed"
+        report.longrepr = _ci_failure(_skip_reason(report.longrepr))
+
+
 @pytest.fixture(scope="session")
 def official_dir() -> Path:
     """Directory holding the authors' published datasets (maze.pt, ...).
 
-    ``$DBC_LITE_DATA_DIR`` if set, else ``<repo>/../shared/datasets/official-dbc``; the
-    test is skipped when neither holds maze.pt (tests never download).
+    ``$DBC_LITE_DATA_DIR`` when it is set, else ``<repo>/../shared/datasets/official-dbc``;
+    the test is skipped (fails under CI) when that folder lacks maze.pt: tests never
+    download.
     """
-    candidates = []
-    if ENV_OFFICIAL_DIR:
-        candidates.append(Path(ENV_OFFICIAL_DIR))
-    candidates.append(DEFAULT_OFFICIAL_DIR)
-    for d in candidates:
-        if (d / "maze.pt").is_file():
-            return d
-    pytest.skip(
-        "the authors' datasets are not available: set DBC_LITE_DATA_DIR to a directory "
-        f"holding maze.pt (looked in {[str(c) for c in candidates]})"
-    )
+    directory = Path(ENV_OFFICIAL_DIR) if ENV_OFFICIAL_DIR else DEFAULT_OFFICIAL_DIR
+    if (directory / "maze.pt").is_file():
+        return directory
+    pytest.skip(f"the authors' datasets are not available: {directory} holds no maze.pt "
+                f"(from {'DBC_LITE_DATA_DIR' if ENV_OFFICIAL_DIR else 'the default'}); "
+                + DATASETS_HINT)
+
+
+@pytest.fixture(scope="session")
+def walker_dir(official_dir) -> Path:
+    """:func:`official_dir`, when it also holds walker.pt (skipped, or failed under CI,
+    otherwise)."""
+    if not (official_dir / "walker.pt").is_file():
+        pytest.skip(f"walker.pt is not in the local copy of the authors' datasets "
+                    f"({official_dir}); " + DATASETS_HINT)
+    return official_dir
 
 
 @pytest.fixture(autouse=True)

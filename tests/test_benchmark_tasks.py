@@ -78,20 +78,16 @@ def test_evaluate_task_starts_episode_k_from_its_evaluation_seed():
     assert np.abs(first_obs[0] - other).max() > 1e-3
 
 
-def test_walker_loader_rejects_a_wrong_checksum(official_dir, tmp_path):
-    if not (official_dir / "walker.pt").is_file():
-        pytest.skip("walker.pt is not in the local copy of the authors' datasets")
-    shutil.copy(official_dir / "walker.pt", tmp_path / "walker.pt")
+def test_walker_loader_rejects_a_wrong_checksum(walker_dir, tmp_path):
+    shutil.copy(walker_dir / "walker.pt", tmp_path / "walker.pt")
     with open(tmp_path / "walker.pt", "ab") as f:
         f.write(b"\0")
     with pytest.raises(data.DatasetError, match="sha256"):
         data.load_official("walker", data_dir=tmp_path)
 
 
-def test_bc_on_walker_beats_a_random_policy(official_dir):
-    if not (official_dir / "walker.pt").is_file():
-        pytest.skip("walker.pt is not in the local copy of the authors' datasets")
-    demos = data.load_official("walker", data_dir=official_dir)
+def test_bc_on_walker_beats_a_random_policy(walker_dir):
+    demos = data.load_official("walker", data_dir=walker_dir)
     assert demos.obs.shape[1] == 17 and demos.actions.shape[1] == 6
     policy, _ = train_policy(demos, 1500, 1e-3, width=256, depth=2, seed=1, progress=False)
     bc = evaluate.evaluate_task(policy.act, "walker", 3, seed=1)
@@ -120,13 +116,11 @@ def test_method_aliases():
         ["walker"], ["DBC", "Implicit BC", "Diffusion Policy"])
 
 
-def test_benchmark_cells_run_alone_and_merge(official_dir, tmp_path, monkeypatch):
+def test_benchmark_cells_run_alone_and_merge(walker_dir, tmp_path, monkeypatch):
     """Two (task, method) cells run one after the other end up in one stored table."""
-    if not (official_dir / "walker.pt").is_file():
-        pytest.skip("walker.pt is not in the local copy of the authors' datasets")
     from dbc_lite import experiments
 
-    monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
+    monkeypatch.setenv("DBC_LITE_DATA_DIR", str(walker_dir))
     table1.reproduce_benchmark("smoke", ["walker"], ["bc"], tmp_path, progress=False)
     csv_path, json_path = table1.reproduce_benchmark("smoke", ["walker"], ["dp"], tmp_path,
                                                      progress=False)
