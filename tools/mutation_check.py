@@ -95,6 +95,13 @@ MUTATIONS: tuple[Mutation, ...] = (
          "test_ibc_search_repeats_table1s_cell_at_the_budgets_own_search_size",),
         "ibc_search evaluates with 1 search sample and another generator seed"),
     Mutation(
+        "ibc_search_other_generator_seed", "dbc_lite/budget_checks.py",
+        (("model.n_samples = n_samples\n            model.generator.manual_seed(seed)",
+          "model.n_samples = n_samples\n            model.generator.manual_seed(seed + 1)"),),
+        ("tests/test_budget_checks.py::"
+         "test_ibc_search_repeats_table1s_cell_at_the_budgets_own_search_size",),
+        "ibc_search's search draws differ from Table 1's (same search size)"),
+    Mutation(
         "dp_schedule_geometric", "dbc_lite/baselines/diffusion_policy.py",
         (("return torch.linspace(beta_start, beta_end, n_steps)",
           "return torch.logspace(math.log10(beta_start), math.log10(beta_end), n_steps)"),),
@@ -229,6 +236,67 @@ MUTATIONS: tuple[Mutation, ...] = (
           "return F.softplus(self.logits(states, agent_actions)).mean()"),),
         ("tests/test_ablations.py",),
         "the GAN's generator loss pushes the policy away from expert-like pairs"),
+    # ------------------------------------------- statistics and verdicts of the book
+    Mutation(
+        "bootstrap_quantiles", "dbc_lite/experiments.py",
+        (("np.quantile(means, [(1 - level) / 2, (1 + level) / 2])",
+          "np.quantile(means, [1 - level, level])"),),
+        ("tests/test_verdicts.py",),
+        "the bootstrap interval at the wrong quantiles"),
+    Mutation(
+        "success_ci_all_variants", "dbc_lite/experiments.py",
+        (("(df.method == method) &\n               (df.variant == variant)]",
+          "(df.method == method)]"),),
+        ("tests/test_verdicts.py",),
+        "success_ci pools every variant of a method"),
+    Mutation(
+        "summarize_std_is_var", "dbc_lite/experiments.py",
+        ((".agg(mean=\"mean\", std=\"std\", seeds=\"count\").reset_index())\n    out[\"paper\"]",
+          ".agg(mean=\"mean\", std=\"var\", seeds=\"count\").reset_index())\n    out[\"paper\"]"),),
+        ("tests/test_verdicts.py",),
+        "summarize reports the variance as the std"),
+    Mutation(
+        "score_grid_steps_per_point", "dbc_lite/guides.py",
+        (("n = torch.randint(0, guide.ddpm.n_steps, (1,), generator=g).expand(len(x))",
+          "n = torch.randint(0, guide.ddpm.n_steps, (len(x),), generator=g)"),),
+        ("tests/test_verdicts.py",),
+        "the loss landscape draws other steps at each grid point"),
+    Mutation(
+        "score_grid_raw_actions", "dbc_lite/guides.py",
+        (("x = torch.cat([states, action_normalizer.normalize(actions)], 1)",
+          "x = torch.cat([states, actions], 1)"),),
+        ("tests/test_verdicts.py",),
+        "the loss landscape scores raw, unnormalized actions"),
+    Mutation(
+        "claims_ignore_paper_direction", "dbc_lite/ablations.py",
+        (('"tie" if oa == ob else "yes" if (oa > ob) == (pa > pb) else "no")',
+          '"tie" if oa == ob else "yes" if oa > ob else "no")'),),
+        ("tests/test_verdicts.py",),
+        "an ordering counts as reproduced when ours has A > B, whichever way the paper has it"),
+    Mutation(
+        "table2_best_guide_by_paper", "dbc_lite/ablations.py",
+        (("best_ours = max(others, key=lambda g: ours[(g, kind)])",
+          "best_ours = max(others, key=lambda g: paper_[(g, kind)])"),),
+        ("tests/test_verdicts.py",),
+        "DM is compared with the paper's best other guide, not ours"),
+    Mutation(
+        "lambda_best_excludes_nothing", "dbc_lite/ablations.py",
+        (("ours[[lam for lam in lams if lam != 5.0]].max()))",
+          "ours[lams].max()))"),),
+        ("tests/test_verdicts.py",),
+        "λ = 5 compared with a maximum that includes itself"),
+    Mutation(
+        "generalization_seen_unseen_swapped", "dbc_lite/section54.py",
+        (("f\"{success('BC', unseen)} ({success('BC', seen)})\"",
+          "f\"{success('BC', seen)} ({success('BC', unseen)})\""),),
+        ("tests/test_verdicts.py",),
+        "π_BC's row shows seen-goal success as unseen"),
+    Mutation(
+        "spiral_new_starts_for_training", "dbc_lite/section54.py",
+        (("f\"{value('BC', 'training starts', dist)}; {value('BC', 'new starts', dist)}\"",
+          "f\"{value('BC', 'new starts', dist)}; {value('BC', 'new starts', dist)}\""),),
+        ("tests/test_verdicts.py",),
+        "π_BC's trajectory distance from new starts shown for the training starts"),
 )
 
 
