@@ -105,6 +105,27 @@ def _params(guide):
     return list(module.parameters())
 
 
+def test_ebm_and_gan_losses_follow_their_equations():
+    """L_EBM = mean |E(s, â) − E(s, a)| and L_GAN = mean softplus(−D(s, â)), on an energy
+    E(s, a) = s + a and a discriminator D(s, a) = a; descending L_GAN raises D(s, â)."""
+    s = torch.tensor([[0.0], [1.0], [2.0]])
+    a = torch.full((3, 1), 0.5)
+    a_hat = torch.tensor([[1.5], [-0.5], [0.5]], requires_grad=True)  # â − a = 1, −1, 0
+    ebm = EBMGuide(1, 1)
+    ebm.energy = lambda x: x.sum(-1, keepdim=True)
+    assert ebm.loss(s, a_hat, a).item() == pytest.approx(2 / 3)
+    gan = GANGuide(1, 1)
+    gan.discriminator = torch.nn.Linear(2, 1)
+    with torch.no_grad():
+        gan.discriminator.weight.copy_(torch.tensor([[0.0, 1.0]]))
+        gan.discriminator.bias.zero_()
+    loss = gan.loss(s, a_hat, a)
+    expected = torch.nn.functional.softplus(-a_hat.detach()).mean()
+    assert loss.item() == pytest.approx(expected.item(), rel=1e-6)
+    loss.backward()
+    assert (a_hat.grad < 0).all(), "a gradient step on L_GAN must raise D(s, â)"
+
+
 def test_gan_discriminator_updates_only_in_observe(pairs):
     states, actions = pairs
     guide = GANGuide(states.shape[1], actions.shape[1], width=32)
