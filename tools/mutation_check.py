@@ -228,13 +228,15 @@ MUTATIONS: tuple[Mutation, ...] = (
         "ebm_loss_no_abs", "dbc_lite/guides.py",
         (("return (self.energies(states, agent_actions) - e_expert).abs().mean()",
           "return (self.energies(states, agent_actions) - e_expert).mean()"),),
-        ("tests/test_ablations.py",),
+        ("tests/test_ablations.py::test_ebm_and_gan_losses_follow_their_equations",
+         "tests/test_ablations.py"),
         "L_EBM without the absolute value"),
     Mutation(
         "gan_loss_sign", "dbc_lite/guides.py",
         (("return F.softplus(-self.logits(states, agent_actions)).mean()",
           "return F.softplus(self.logits(states, agent_actions)).mean()"),),
-        ("tests/test_ablations.py",),
+        ("tests/test_ablations.py::test_ebm_and_gan_losses_follow_their_equations",
+         "tests/test_ablations.py"),
         "the GAN's generator loss pushes the policy away from expert-like pairs"),
     # ------------------------------------------- statistics and verdicts of the book
     Mutation(
