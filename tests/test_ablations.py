@@ -3,6 +3,8 @@ training of many policies (chapters "Which generative model?" and "Ablations")."
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 import torch
@@ -15,6 +17,12 @@ from dbc_lite.guides import (DiffusionGuide, EBMGuide, GANGuide, VAEGuide,
 from dbc_lite.policy import Member, train_policies_batched, train_policy
 
 FIT_STEPS = 300
+# The DDPM scores each pair by its L_diff over a few noise draws, a noisy score: 300
+# steps leave its preference for expert pairs at 0.53 to 0.58 (chance 0.5), 2000 at 0.59
+# to 0.62, with a standard error of 0.01 on a test's 2488 pairs.
+DM_FIT_STEPS = 2000
+# A preference counts when it is this many standard errors above chance.
+CHANCE_MARGIN_SE = 5.0
 
 
 def _guide(name: str, states: torch.Tensor, actions: torch.Tensor):
@@ -25,7 +33,8 @@ def _guide(name: str, states: torch.Tensor, actions: torch.Tensor):
              "EBM": lambda: EBMGuide(obs_dim, action_dim, width=64, depth=2, n_negatives=16),
              "VAE": lambda: VAEGuide(obs_dim, action_dim, latent_dim=3, width=64),
              "GAN": lambda: GANGuide(obs_dim, action_dim, width=64, lr=1e-3)}[name]()
-    guide.fit(states, actions, FIT_STEPS, 3e-3, batch_size=128, seed=0, progress=False)
+    guide.fit(states, actions, DM_FIT_STEPS if name == "DM" else FIT_STEPS, 3e-3,
+              batch_size=128, seed=0, progress=False)
     if name == "GAN":
         g = torch.Generator().manual_seed(0)
         for _ in range(FIT_STEPS):
@@ -46,11 +55,32 @@ def fitted(pairs):
     return {name: _guide(name, *pairs) for name in generative_models.GUIDES}
 
 
+def _chance_threshold(n_pairs: int) -> float:
+    """Chance (0.5) plus CHANCE_MARGIN_SE standard errors of a share of n_pairs coin
+    flips (sqrt(0.25 / n)): a guide that cannot tell the pairs apart stays below it."""
+    return 0.5 + CHANCE_MARGIN_SE * math.sqrt(0.25 / n_pairs)
+
+
 @pytest.mark.parametrize("name", generative_models.GUIDES)
 def test_guide_scores_expert_pairs_better_than_shuffled(fitted, pairs, name):
     states, actions = pairs
-    pref = expert_preference(fitted[name], states, actions, "shuffled", n_pairs=1000)
-    assert pref > 0.55, f"{name}: preference {pref:.3f} of expert against shuffled pairs"
+    n = len(states)
+    pref = expert_preference(fitted[name], states, actions, "shuffled", n_pairs=n)
+    assert pref > _chance_threshold(n), (
+        f"{name}: preference {pref:.3f} of expert against shuffled pairs, not "
+        f"{CHANCE_MARGIN_SE:g} standard errors above chance ({_chance_threshold(n):.3f})")
+
+
+def test_a_diffusion_model_of_shuffled_pairs_prefers_nothing(pairs):
+    """The check above fails for a broken guide: a DDPM fit on pairs whose actions were
+    shuffled learns no link between state and action, and stays below the threshold."""
+    states, actions = pairs
+    perm = torch.randperm(len(actions), generator=torch.Generator().manual_seed(0))
+    broken = DiffusionGuide(states.shape[1], actions.shape[1], width=64, depth=3)
+    broken.fit(states, actions[perm], DM_FIT_STEPS, 3e-3, batch_size=128, seed=0,
+               progress=False)
+    pref = expert_preference(broken, states, actions, "shuffled", n_pairs=len(states))
+    assert abs(pref - 0.5) < _chance_threshold(len(states)) - 0.5, pref
 
 
 @pytest.mark.parametrize("name", generative_models.GUIDES)
@@ -74,6 +104,27 @@ def _params(guide):
     module = {"DM": lambda: guide.ddpm, "EBM": lambda: guide.energy,
               "VAE": lambda: guide.vae, "GAN": lambda: guide.discriminator}[guide.name]()
     return list(module.parameters())
+
+
+def test_ebm_and_gan_losses_follow_their_equations():
+    """L_EBM = mean |E(s, â) − E(s, a)| and L_GAN = mean softplus(−D(s, â)), on an energy
+    E(s, a) = s + a and a discriminator D(s, a) = a; descending L_GAN raises D(s, â)."""
+    s = torch.tensor([[0.0], [1.0], [2.0]])
+    a = torch.full((3, 1), 0.5)
+    a_hat = torch.tensor([[1.5], [-0.5], [0.5]], requires_grad=True)  # â − a = 1, −1, 0
+    ebm = EBMGuide(1, 1)
+    ebm.energy = lambda x: x.sum(-1, keepdim=True)
+    assert ebm.loss(s, a_hat, a).item() == pytest.approx(2 / 3)
+    gan = GANGuide(1, 1)
+    gan.discriminator = torch.nn.Linear(2, 1)
+    with torch.no_grad():
+        gan.discriminator.weight.copy_(torch.tensor([[0.0, 1.0]]))
+        gan.discriminator.bias.zero_()
+    loss = gan.loss(s, a_hat, a)
+    expected = torch.nn.functional.softplus(-a_hat.detach()).mean()
+    assert loss.item() == pytest.approx(expected.item(), rel=1e-6)
+    loss.backward()
+    assert (a_hat.grad < 0).all(), "a gradient step on L_GAN must raise D(s, â)"
 
 
 def test_gan_discriminator_updates_only_in_observe(pairs):
