@@ -37,7 +37,8 @@ browser-deps: mathjax
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
 	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
 	      chromium chromium-driver >/dev/null; \
-	  else echo "(chromium/chromedriver missing: the browser check will be skipped)"; fi; \
+	  else echo "(chromium/chromedriver missing: the browser check will be skipped," \
+	    "and fail when CI is set; install Debian's chromium and chromium-driver)"; fi; \
 	fi
 
 # One torch thread per notebook: these networks are small, and two threads on a busy
