@@ -15,6 +15,7 @@ dependencies:
       - pandas>=2.0
       - matplotlib>=3.7
       - tqdm>=4.60
+      - scipy>=1.15,<2
       - jupyter-book>=1.0,<2
       - ipykernel>=6
       - pytest>=8

@@ -196,9 +196,10 @@ def live_selection(budget: str | Budget | None = None, progress: bool = False
     return df, "run now"
 
 
-def show_verdict(claims: pd.DataFrame, label: str = "the paper's ordering") -> None:
-    """Display a claims table and, under it, which claims held, failed and tied
-    (:func:`dbc_lite.report.verdict_text`)."""
+def show_verdict(claims: pd.DataFrame, label: str = "the paper's claim") -> None:
+    """Display a claims table (:func:`dbc_lite.report.claims_table`: every claim decided by
+    the book's one verdict rule) and, under it, which claims were reproduced, contradicted
+    and left inconclusive (:func:`dbc_lite.report.verdict_text`)."""
     from IPython.display import Markdown
 
     _show(table(claims))

@@ -25,7 +25,7 @@ from dbc_lite.guides import DiffusionGuide
 from dbc_lite.paper import TABLE1, TABLE3, UNNORMALIZED_MAZE
 from dbc_lite.policy import Member, train_policies_batched, train_policy
 from dbc_lite.registry import MAZE
-from dbc_lite.report import format_mean_std, ordering_claims, seed_stats
+from dbc_lite.report import Claim, claims_table, format_mean_std, seed_stats, seed_values
 
 LAMBDAS = (1.0, 2.0, 5.0, 10.0, 20.0)  # Table 3
 
@@ -131,25 +131,26 @@ def lambda_table(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def lambda_claims(df: pd.DataFrame) -> pd.DataFrame:
-    """The orderings of Table 3 (and Table 1's BC at λ = 0), checked on our means."""
-    t = lambda_table(df).set_index("λ")
-    ours, paper_ = t["mean"], t["paper_mean"]
-    lams = [lam for lam in t.index if lam > 0]
-    best_o = ours[lams].idxmax()
-    rows = [(f"DBC (λ={lam:g}) > BC", paper_[lam], paper_[0.0], ours[lam], ours[0.0])
-            for lam in lams]
-    rows.append((f"λ=5 is the best λ (ours: λ={best_o:g})", paper_[5.0],
-                 paper_[[lam for lam in lams if lam != 5.0]].max(), ours[5.0],
-                 ours[[lam for lam in lams if lam != 5.0]].max()))
-    table = ordering_claims(rows)
-    spread_p = paper_[lams].max() - paper_[lams].min()
-    spread_o = ours[lams].max() - ours[lams].min()
-    std_p, std_o = t["paper_std"][lams].mean(), t["std"][lams].mean()
-    table.loc[len(table)] = [
-        "the curve is flat: max − min over λ > 0 is below the mean std over seeds",
-        f"{spread_p:.2f} vs {std_p:.2f}", f"{spread_o:.1f} vs {std_o:.1f}",
-        "yes" if (spread_o < std_o) == (spread_p < std_p) else "no"]
-    return table
+    """The orderings of Table 3 (and Table 1's BC at λ = 0), each decided by the book's
+    verdict rule (:func:`dbc_lite.report.decide`): DBC at every λ > BC, and "λ = 5 is
+    the best λ" as one ordering per other λ (λ = 5 > λ), since a best value is only
+    decided once it beats every other one."""
+    sub = df[df.metric == "success_rate"].copy()
+    sub["lam"] = sub.variant.str.replace("λ=", "", regex=False).astype(float)
+    paper_rows = {0.0: TABLE1[("BC", "maze")], **{float(k): v for k, v in TABLE3.items()}}
+    lams = sorted(lam for lam in set(sub.lam) if lam > 0)
+    at = {lam: seed_values(sub, lam=lam) for lam in [0.0, *lams]}
+
+    def theirs(lam):
+        return paper_rows.get(lam, (np.nan,))[0]
+
+    claims = [Claim(f"DBC (λ={lam:g}) > BC", f"{theirs(lam):.2f} vs {theirs(0.0):.2f}",
+                    at[lam], at[0.0]) for lam in lams]
+    if 5.0 in at:
+        claims += [Claim(f"λ=5 > λ={lam:g} (λ=5 is the best λ)",
+                         f"{theirs(5.0):.2f} vs {theirs(lam):.2f}", at[5.0], at[lam])
+                   for lam in lams if lam != 5.0]
+    return claims_table(claims)
 
 
 def normalization_table(df: pd.DataFrame) -> pd.DataFrame:
@@ -165,8 +166,9 @@ def normalization_table(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def normalization_claims(df: pd.DataFrame) -> pd.DataFrame:
-    """Section 5.6.2's ordering, full DBC > unnormalized, checked on our means."""
-    t = normalization_table(df).set_index("method")
-    return ordering_claims([("DBC with L_DM (Eq. 5) > DBC with L_agent alone",
-                     t.loc["DBC", "paper"], t.loc["DBC, unnormalized", "paper"],
-                     t.loc["DBC", "mean"], t.loc["DBC, unnormalized", "mean"])])
+    """Section 5.6.2's ordering, full DBC > unnormalized, decided by the book's verdict
+    rule (:func:`dbc_lite.report.decide`)."""
+    return claims_table([Claim(
+        "DBC with L_DM (Eq. 5) > DBC with L_agent alone",
+        f"{TABLE1[('DBC', 'maze')][0]:.2f} vs {UNNORMALIZED_MAZE:.2f}",
+        seed_values(df, method="DBC"), seed_values(df, method="DBC, unnormalized"))])

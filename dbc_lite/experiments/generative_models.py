@@ -28,7 +28,7 @@ from dbc_lite.guides import GUIDES as GUIDE_TYPES, expert_preference
 from dbc_lite.paper import TABLE2
 from dbc_lite.policy import Member, train_policies_batched, train_policy
 from dbc_lite.registry import MAZE
-from dbc_lite.report import format_mean_std, ordering_claims, seed_stats
+from dbc_lite.report import Claim, claims_table, format_mean_std, seed_stats, seed_values
 
 # λ of each guide "with BC" (Table 2). DM: 5, the paper's best (Table 3). The other
 # guides' losses live on other scales (an energy difference, a reconstruction error, a
@@ -165,26 +165,35 @@ def table2(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def table2_claims(df: pd.DataFrame) -> pd.DataFrame:
-    """The orderings of Table 2, each checked on our means (success rate, %)."""
-    t = table2(df).set_index(["guide", "L_BC"])
-    ours, paper_ = t["mean"], t["paper_mean"]
-    rows = []
+    """The orderings of Table 2 (success rate, %), each decided by the book's verdict rule
+    (:func:`dbc_lite.report.decide`): every guide with BC > without BC; each guide with BC
+    against BC alone, as the paper's means have it; and "DM is the best guide", with and
+    without BC, as one ordering per other guide (DM > that guide)."""
+    rows = df.assign(bc=df.variant.map(_with_bc))
+
+    def ours(guide, kind):
+        return seed_values(rows, method=guide, bc=kind)
+
+    def theirs(guide, kind):
+        return TABLE2[(guide, kind)][0]
+
+    claims = [Claim(f"{g}: with BC > without BC",
+                    f"{theirs(g, 'with BC'):.2f} vs {theirs(g, 'without BC'):.2f}",
+                    ours(g, "with BC"), ours(g, "without BC")) for g in GUIDES]
+    alone = ("BC", "with BC")
     for g in GUIDES:
-        a, b = (g, "with BC"), (g, "without BC")
-        rows.append((f"{g}: with BC > without BC", paper_[a], paper_[b], ours[a], ours[b]))
-    bc = ("BC", "with BC")
-    for g in GUIDES:
-        a = (g, "with BC")
-        sign = ">" if paper_[a] > paper_[bc] else "<"
-        rows.append((f"{g} with BC {sign} BC alone", paper_[a], paper_[bc], ours[a], ours[bc]))
+        pa, pb = theirs(g, "with BC"), theirs(*alone)
+        if pa > pb:
+            claims.append(Claim(f"{g} with BC > BC alone", f"{pa:.2f} vs {pb:.2f}",
+                                ours(g, "with BC"), ours(*alone)))
+        else:
+            claims.append(Claim(f"BC alone > {g} with BC", f"{pb:.2f} vs {pa:.2f}",
+                                ours(*alone), ours(g, "with BC")))
     for kind in ("with BC", "without BC"):
-        others = [g for g in GUIDES if g != "DM"]
-        best_paper = max(others, key=lambda g: paper_[(g, kind)])
-        best_ours = max(others, key=lambda g: ours[(g, kind)])
-        rows.append((f"DM {kind} > the best other guide {kind} (paper: {best_paper}; "
-                     f"ours: {best_ours})", paper_[("DM", kind)], paper_[(best_paper, kind)],
-                     ours[("DM", kind)], ours[(best_ours, kind)]))
-    return ordering_claims(rows)
+        claims += [Claim(f"DM {kind} > {g} {kind} (DM is the best guide)",
+                         f"{theirs('DM', kind):.2f} vs {theirs(g, kind):.2f}",
+                         ours("DM", kind), ours(g, kind)) for g in GUIDES if g != "DM"]
+    return claims_table(claims)
 
 
 def preference_table(df: pd.DataFrame) -> pd.DataFrame:

@@ -21,7 +21,7 @@ from dbc_lite.experts import collect
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.policy import Member, Policy, train_policies_batched, train_policy
 from dbc_lite.registry import MAZE
-from dbc_lite.report import summarize
+from dbc_lite.report import Claim, claims_table, seed_values, summarize
 
 MAZE_DATA_SEED = 0
 _DDPM_CACHE: dict[str, DiffusionGuide] = {}
@@ -171,3 +171,22 @@ def maze_table(df: pd.DataFrame) -> pd.DataFrame:
     s["success rate (%)"] = [f"{m:.1f} ± {sd:.1f}" if sd == sd else f"{m:.1f}"
                              for m, sd in zip(s["mean"], s["std"])]
     return s[["method", "variant", "success rate (%)", "seeds", "paper (Table 1)"]]
+
+
+def maze_claims(df: pd.DataFrame) -> pd.DataFrame:
+    """Table 1's MAZE claim, DBC > BC, on each data source of the experiment (our expert's
+    and the authors'), with λ = 5 (the paper's, Table 3) and λ = 30 (the authors'
+    configuration files), each decided by the book's verdict rule
+    (:func:`dbc_lite.report.decide`)."""
+    theirs = f"{paper.TABLE1[('DBC', 'maze')][0]:.2f} vs {paper.TABLE1[('BC', 'maze')][0]:.2f}"
+    claims = []
+    for source, label in (("ours data", "our expert's data"),
+                          ("authors data", "the authors' data")):
+        bc = seed_values(df, method="BC", variant=source)
+        for lam in (5, 30):
+            variant = f"{source}, λ={lam}"
+            if variant in set(df.variant):
+                claims.append(Claim(f"DBC (λ={lam}) > BC, {label}",
+                                    theirs if lam == 5 else "—",
+                                    seed_values(df, method="DBC", variant=variant), bc))
+    return claims_table(claims)

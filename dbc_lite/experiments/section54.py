@@ -34,7 +34,7 @@ from dbc_lite.experts import (
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.policy import Policy
 from dbc_lite.registry import MAZE
-from dbc_lite.report import format_mean_std, mean_std
+from dbc_lite.report import Claim, claims_table, format_mean_std, mean_std, seed_values
 
 SECTION54_RUNS = (
     PolicyRun("BC", 0.0),              # π_BC
@@ -355,3 +355,41 @@ def spiral_claims(df: pd.DataFrame) -> pd.DataFrame:
     ]
     return pd.DataFrame(rows, columns=["paper's claim", "what we measure", "ours"])
 
+
+
+def generalization_verdicts(df: pd.DataFrame) -> pd.DataFrame:
+    """Fig. 4a's two claims as orderings, decided by the book's verdict rule
+    (:func:`dbc_lite.report.decide`) on the success rate (%), averaged per seed over the
+    regions of a kind: π_BC fails on the unseen goals (its success on the seen goals >
+    on the unseen ones), and π_DM extrapolates where π_BC fails (π_DM > π_BC on the
+    unseen goals). The paper shows a figure, not numbers."""
+    labels = [label for label, _ in generalization_regions()]
+    seen = [v for v in labels if v.startswith("seen")]
+    unseen = [v for v in labels if v.startswith("unseen")]
+
+    def success(method, variants):
+        return seed_values(df, method=method, variant=variants)
+
+    return claims_table([
+        Claim("π_BC: seen goals > unseen goals (π_BC fails on the unseen goals)",
+              "figure only (Fig. 4a)", success("BC", seen), success("BC", unseen)),
+        Claim("π_DM > π_BC on the unseen goals (π_DM extrapolates)",
+              "figure only (Fig. 4a)", success("DM only", unseen), success("BC", unseen)),
+    ])
+
+
+def spiral_verdicts(df: pd.DataFrame) -> pd.DataFrame:
+    """Fig. 4c's claim as an ordering, decided by the book's verdict rule
+    (:func:`dbc_lite.report.decide`): π_DM's trajectories end further from the expert's
+    than π_BC's (mean distance to the expert's trajectory), from the training starts; the
+    same from new starts is our addition. The paper shows a figure, not numbers."""
+    dist = "trajectory_distance"
+    return claims_table([
+        Claim("π_DM's distance to the expert's trajectories > π_BC's, training starts",
+              "figure only (Fig. 4c)",
+              seed_values(df, dist, method="DM only", variant="training starts"),
+              seed_values(df, dist, method="BC", variant="training starts"), digits=3),
+        Claim("the same from new starts (our addition)", "—",
+              seed_values(df, dist, method="DM only", variant="new starts"),
+              seed_values(df, dist, method="BC", variant="new starts"), digits=3),
+    ])

@@ -31,7 +31,8 @@ from dbc_lite.envs import get_task
 from dbc_lite.evaluate import evaluate
 from dbc_lite.experiments.base import ExperimentConfig, Recorder
 from dbc_lite.registry import FETCH_DATA_SEED, MAZE, METHODS, TASKS, TaskEntry, evaluate_method
-from dbc_lite.report import format_mean_std, mean_std, reproduced
+from dbc_lite.report import (WALKER_TIE_MARGIN, Claim, claims_table, format_mean_std, mean_std,
+                             seed_values)
 
 
 @dataclass(frozen=True)
@@ -113,35 +114,46 @@ def table1(df: pd.DataFrame, digits: int = 1) -> pd.DataFrame:
     return table
 
 
-def table1_claims(df: pd.DataFrame) -> pd.DataFrame:
-    """The paper's Table 1 orderings that involve DBC, each checked on our means.
+# The paper's claimed ties, with their equivalence margins: DBC "performs competitively"
+# with BC on WALKER (Section 5.3); every other Table 1 cell is an ordering.
+PAPER_TIES: dict[tuple[str, str], float] = {("walker", "BC"): WALKER_TIE_MARGIN}
 
-    One row per task in ``df`` and per other method: "DBC > X" (or "<", as the paper has
-    it), the paper's means, ours with their standard deviations over seeds, whether our
-    means go the paper's way (``yes``, ``no``, ``tie``), and whether our two means are
-    further apart than the larger of the two standard deviations (``clear``); a difference
-    that is not clear is no evidence either way.
+
+def table1_claims(df: pd.DataFrame) -> pd.DataFrame:
+    """The paper's Table 1 claims that involve DBC, each decided by the book's verdict rule
+    (:func:`dbc_lite.report.decide`: paired differences over seeds, their 95% bootstrap
+    interval).
+
+    One row per task in ``df`` and per other method: "DBC > X" as the paper's means have it
+    ("X > DBC" where the paper has X ahead), or "DBC ≈ X" for the ties of
+    :data:`PAPER_TIES`; the paper's means, ours (mean ± std over seeds), the number of seeds,
+    the mean paired difference, its interval and the verdict.
     """
     rows = []
     for task_id in [t for t in TASKS if t in set(df.task)]:
-        values = df[(df.task == task_id) & (df.metric == get_task(task_id).metric)]
-        stats = values.groupby("method")["value"].agg(["mean", "std"]).fillna(0.0)
-        if "DBC" not in stats.index:
+        metric = get_task(task_id).metric
+        here = df[df.task == task_id]
+        if "DBC" not in set(here.method):
             continue
         d = 0 if task_id == "walker" else 1
-        for other in [m for m in METHODS if m != "DBC" and m in stats.index]:
+        dbc = seed_values(here, metric, method="DBC")
+        for other in [m for m in METHODS if m != "DBC" and m in set(here.method)]:
             pa, pb = paper.TABLE1[("DBC", task_id)][0], paper.TABLE1[(other, task_id)][0]
-            (oa, sa), (ob, sb) = stats.loc["DBC"], stats.loc[other]
-            sign = ">" if pa > pb else "<"
-            rows.append({
-                "task": task_id, "the paper's ordering": f"DBC {sign} {other}",
-                "paper": f"{pa:.{d}f} vs {pb:.{d}f}",
-                "ours": f"{format_mean_std(oa, sa, d)} vs {format_mean_std(ob, sb, d)}",
-                "reproduced": reproduced(oa, ob, pa, pb),
-                "clear": bool(abs(oa - ob) > max(sa, sb)),
-            })
-    return pd.DataFrame(rows, columns=["task", "the paper's ordering", "paper", "ours",
-                                       "reproduced", "clear"])
+            theirs = seed_values(here, metric, method=other)
+            margin = PAPER_TIES.get((task_id, other))
+            if margin is not None:
+                claim = Claim(f"DBC ≈ {other}", f"{pa:.2f} vs {pb:.2f}", dbc, theirs,
+                              margin, d)
+            elif pa > pb:
+                claim = Claim(f"DBC > {other}", f"{pa:.2f} vs {pb:.2f}", dbc, theirs,
+                              digits=d)
+            else:
+                claim = Claim(f"{other} > DBC", f"{pb:.2f} vs {pa:.2f}", theirs, dbc,
+                              digits=d)
+            rows.append((task_id, claim))
+    table = claims_table([c for _, c in rows])
+    table.insert(0, "task", [t for t, _ in rows])
+    return table
 
 
 # --------------------------------------------------------------- inference speed
