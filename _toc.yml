@@ -20,6 +20,9 @@ parts:
   - caption: Table 1
     chapters:
       - file: notebooks/08_benchmark
+  - caption: The verdicts
+    chapters:
+      - file: book/claims
   - caption: Back matter
     chapters:
       - file: book/instructors

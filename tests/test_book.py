@@ -27,7 +27,8 @@ def test_book_builds_without_warnings():
         capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
     html = STAGE / "_build" / "html"
-    for page in ["book/intro.html", "notebooks/01_bc_maze.html", "notebooks/03_dbc.html",
+    for page in ["book/intro.html", "book/claims.html", "notebooks/01_bc_maze.html",
+                 "notebooks/03_dbc.html",
                  "book/references.html"]:
         assert (html / page).exists(), f"{page} missing from the built book"
     # Notebook pages offer their .ipynb for download.

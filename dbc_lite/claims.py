@@ -1,0 +1,258 @@
+"""The paper's eleven claims, C1-C11, and what became of each (the book's page "Claims").
+
+Each claim is split into the parts our experiments test one at a time (C2, for instance,
+is DBC against three baselines on two tasks: six parts). A testable part is one row of a
+chapter's claims table, so the page and the chapter decide it with the same code and the
+same rule (:func:`dbc_lite.report.decide`: paired differences over seeds, their 95%
+bootstrap interval). A part the stored results cannot test says so and why, with what we
+measured where there is something, and never gets a verdict. Everything is read from the
+stored ``book`` results at every build, so more seeds change the page with no change here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import pandas as pd
+
+from dbc_lite import paper
+from dbc_lite.experiments import ablations, generative_models, maze, section54, table1
+from dbc_lite.report import format_mean_std
+from dbc_lite.results import load_stored
+
+STORED_BUDGET = "book"
+NOT_TESTABLE = "not testable here"
+NOT_STORED = "not stored yet"
+MISSING = "—"
+
+OVERVIEW_COLUMNS = ["claim", "part", "paper", "ours", "seeds", "mean difference",
+                    "95% interval", "verdict", "chapter"]
+
+
+@dataclass(frozen=True)
+class Part:
+    """One testable part of a claim: the row of a chapter's claims table that decides it.
+
+    ``experiment``: the stored results it reads; ``table``: the chapter's claims function
+    (rows -> claims table); ``row``: the text of the row in that table's column "the
+    paper's claim" (and, for Table 1, its task); ``label``: how the page names the part.
+    """
+
+    label: str
+    experiment: str
+    table: Callable[[pd.DataFrame], pd.DataFrame]
+    row: str
+    task: str | None = None
+
+
+@dataclass(frozen=True)
+class Untestable:
+    """A part our stored results cannot test, the reason, and what we measured (if any)."""
+
+    label: str
+    reason: str
+    ours: Callable[[], str] | None = None
+    paper: str = MISSING
+
+
+@dataclass(frozen=True)
+class PaperClaim:
+    """One of the paper's claims: its id, its statement, where the paper makes it, the
+    chapter of the book that tests it, and its parts."""
+
+    id: str
+    text: str
+    where: str
+    chapter: str
+    parts: tuple = field(default_factory=tuple)
+
+
+def _t1(label: str, task: str, row: str) -> Part:
+    return Part(label, "benchmark", table1.table1_claims, row, task)
+
+
+def _inference_ratio(baseline: str) -> str:
+    found = load_stored("inference", STORED_BUDGET)
+    if found is None:
+        return MISSING
+    df = found[0]
+    v = df[(df.metric == "episodes_per_second_ratio") & (df.method == f"DBC / {baseline}")]
+    return f"{v.value.mean():.1f}× (one run, seed {v.seed.iloc[0]})" if not v.empty else MISSING
+
+
+def _dm_samples() -> str:
+    found = load_stored("spiral", STORED_BUDGET)
+    if found is None:
+        return MISSING
+    df = found[0]
+    v = df[(df.method == "diffusion model") & (df.metric == "fraction_near_points")]
+    d = v.groupby("seed")["value"].mean()
+    return (f"{format_mean_std(d.mean(), d.std(), 3)} of the samples within "
+            f"{section54.SPIRAL_NEAR} of an action point ({len(d)} seeds)")
+
+
+def _ratio(baseline: str) -> str:
+    s = paper.INFERENCE_EPISODES_PER_SECOND
+    return f"{s['DBC'] / s[baseline]:.1f}× ({s['DBC']} vs {s[baseline]} episodes/s)"
+
+
+_T = "the paper's claim"
+CLAIMS: tuple[PaperClaim, ...] = (
+    PaperClaim("C1", "DBC > BC on MAZE", "Table 1", "03_dbc", (
+        Part("our expert's data", "maze", maze.maze_claims,
+             "DBC (λ=5) > BC, our expert's data"),
+        Part("the authors' data (maze.pt; Table 1's cell in chapter 8)", "maze",
+             maze.maze_claims, "DBC (λ=5) > BC, the authors' data"),
+    )),
+    PaperClaim("C2", "DBC > BC, Implicit BC and Diffusion Policy on FETCHPICK and FETCHPUSH",
+               "Table 1", "08_benchmark", tuple(
+                   _t1(f"{name}: DBC > {other}", task, f"DBC > {other}")
+                   for task, name in (("fetch_pick", "FETCHPICK"), ("fetch_push", "FETCHPUSH"))
+                   for other in ("BC", "Implicit BC", "Diffusion Policy"))),
+    PaperClaim("C3", "DBC ≈ BC on WALKER (DBC performs competitively)", "Table 1, Section 5.3",
+               "08_benchmark", (_t1("WALKER: DBC ≈ BC (return)", "walker", "DBC ≈ BC"),)),
+    PaperClaim("C4", "Implicit BC collapses on high-dimensional actions (HANDROTATE, 20-D; "
+               "WALKER, 6-D), where DBC does not", "Section 5.3", "08_benchmark", (
+                   Untestable("HANDROTATE (20-D actions): DBC > Implicit BC",
+                              "no HANDROTATE demonstrations here: the authors published none "
+                              "(their expert is a SAC agent trained for 10 million steps) and "
+                              "no scripted controller rotates the block, so no method was run "
+                              "on it",
+                              paper=f"{paper.TABLE1[('DBC', 'hand_rotate')][0]:.2f} vs "
+                                    f"{paper.TABLE1[('Implicit BC', 'hand_rotate')][0]:.2f}"),
+                   _t1("WALKER (6-D actions): DBC > Implicit BC (return)", "walker",
+                       "DBC > Implicit BC"),
+               )),
+    PaperClaim("C5", "the diffusion model is the best guide, with and without BC", "Table 2",
+               "06_generative_models", tuple(
+                   Part(f"{kind}: DM > {g}", "generative_models",
+                        generative_models.table2_claims,
+                        f"DM {kind} > {g} {kind} (DM is the best guide)")
+                   for kind in ("with BC", "without BC") for g in ("EBM", "VAE", "GAN"))),
+    PaperClaim("C6", "every guide improves when BC is added", "Table 2", "06_generative_models",
+               tuple(Part(f"{g}: with BC > without BC", "generative_models",
+                          generative_models.table2_claims, f"{g}: with BC > without BC")
+                     for g in ("EBM", "VAE", "GAN", "DM"))),
+    PaperClaim("C7", "λ = 5 is the best λ", "Table 3, Section 5.6.1", "07_ablations", tuple(
+        Part(f"λ=5 > λ={lam}", "lambda", ablations.lambda_claims,
+             f"λ=5 > λ={lam} (λ=5 is the best λ)") for lam in (1, 2, 10, 20))),
+    PaperClaim("C8", "normalizing by the expert's diffusion loss helps", "Section 5.6.2",
+               "07_ablations", (
+                   Part("DBC with L_DM > DBC with L_agent alone", "normalization",
+                        ablations.normalization_claims,
+                        "DBC with L_DM (Eq. 5) > DBC with L_agent alone"),)),
+    PaperClaim("C9", "π_BC fails on unseen goals, while π_DM extrapolates", "Section 5.4, "
+               "Fig. 4a", "04_generalization", (
+                   Part("π_BC: success on seen goals > on unseen goals", "generalization",
+                        section54.generalization_verdicts,
+                        "π_BC: seen goals > unseen goals (π_BC fails on the unseen goals)"),
+                   Part("unseen goals: π_DM > π_BC", "generalization",
+                        section54.generalization_verdicts,
+                        "π_DM > π_BC on the unseen goals (π_DM extrapolates)"),
+               )),
+    PaperClaim("C10", "the diffusion model struggles on the spiral, while π_BC follows it",
+               "Section 5.4, Fig. 4b-c", "05_manifold_overfitting", (
+                   Part("distance to the expert's trajectories: π_DM > π_BC (training starts)",
+                        "spiral", section54.spiral_verdicts,
+                        "π_DM's distance to the expert's trajectories > π_BC's, training "
+                        "starts"),
+                   Untestable("the diffusion model's action samples miss the four action "
+                              "points", "a property of one model per seed with nothing to "
+                              "pair it with, and the paper states no threshold: the rule "
+                              "decides comparisons, not this", _dm_samples,
+                              paper="figure only (Fig. 4b)"),
+               )),
+    PaperClaim("C11", "DBC infers 3× faster than Implicit BC and 22× faster than Diffusion "
+               "Policy", "Section 5.3", "08_benchmark", tuple(
+                   Untestable(f"evaluation episodes per second, DBC / {b}",
+                              "one timing run (seed 1) on one CPU machine, not seeds: there "
+                              "is no spread to put an interval on, and the paper's ratio "
+                              "is on a GPU", lambda b=b: _inference_ratio(b), _ratio(b))
+                   for b in ("Implicit BC", "Diffusion Policy"))),
+)
+
+
+def claims_overview() -> pd.DataFrame:
+    """Every part of C1-C11 (:data:`CLAIMS`) with the paper's numbers, ours (mean ± std
+    over seeds of each side), the seeds, the mean paired difference, its 95% interval and
+    the verdict of the rule, read from the stored ``book`` results; "not testable here"
+    with the reason for a part they cannot test; "not stored yet" where an experiment's
+    results are missing."""
+    stored: dict[str, pd.DataFrame | None] = {}
+    tables: dict[tuple[str, Callable], pd.DataFrame] = {}
+    rows = []
+    for claim in CLAIMS:
+        for part in claim.parts:
+            base = {"claim": claim.id, "part": part.label, "chapter": claim.chapter}
+            if isinstance(part, Untestable):
+                ours = part.ours() if part.ours else MISSING
+                rows.append({**base, "paper": part.paper, "ours": ours, "seeds": MISSING,
+                             "mean difference": MISSING, "95% interval": MISSING,
+                             "verdict": NOT_TESTABLE, "reason": part.reason})
+                continue
+            if part.experiment not in stored:
+                found = load_stored(part.experiment, STORED_BUDGET)
+                stored[part.experiment] = None if found is None else found[0]
+            df = stored[part.experiment]
+            if df is None:
+                rows.append({**base, "paper": MISSING, "ours": MISSING, "seeds": MISSING,
+                             "mean difference": MISSING, "95% interval": MISSING,
+                             "verdict": NOT_STORED,
+                             "reason": f"no valid results/{part.experiment}-"
+                                       f"{STORED_BUDGET}.csv"})
+                continue
+            key = (part.experiment, part.table)
+            if key not in tables:
+                tables[key] = part.table(df)
+            t = tables[key]
+            match = t[_T] == part.row
+            if part.task is not None:
+                match &= t["task"] == part.task
+            if match.sum() != 1:
+                raise ValueError(f"{claim.id}: the claims table of {part.experiment!r} has "
+                                 f"{match.sum()} rows {part.row!r} (task {part.task})")
+            r = t[match].iloc[0]
+            rows.append({**base, **{c: r[c] for c in ("paper", "ours", "seeds",
+                                                      "mean difference", "95% interval",
+                                                      "verdict")}, "reason": ""})
+    return pd.DataFrame(rows, columns=[*OVERVIEW_COLUMNS, "reason"])
+
+
+def claims_markdown() -> str:
+    """:func:`claims_overview` as the Markdown of the page "Claims": one table, a row per
+    part, each claim's id and statement on its first row, links to the chapters, and the
+    reason under every part that is not testable here; then the count of verdicts."""
+    df = claims_overview()
+    text = {c.id: c for c in CLAIMS}
+    lines = ["| claim | part | paper | ours | seeds | mean difference | 95% interval | "
+             "verdict | chapter |", "|---|---|---|---|---|---|---|---|---|"]
+    seen, notes = set(), []
+    for r in df.to_dict("records"):
+        c = text[r["claim"]]
+        head = f"**{c.id}** {c.text} ({c.where})" if c.id not in seen else ""
+        seen.add(c.id)
+        verdict = f"**{r['verdict']}**"
+        if r["reason"]:
+            notes.append(f"[{len(notes) + 1}] {r['claim']}, {r['part']}: {r['reason']}.")
+            verdict += f" [{len(notes)}]"
+        link = f"{{doc}}`{c.chapter[:2].lstrip('0')} <../notebooks/{c.chapter}>`"
+        cells = [head, r["part"], *(str(r[k]) for k in ("paper", "ours", "seeds",
+                                                         "mean difference", "95% interval")),
+                 verdict, link]
+        cells = [x.replace(" ± ", "\u00a0±\u00a0").replace("|", "\\|") for x in cells]
+        lines.append("| " + " | ".join(cells) + " |")
+    counts = df.verdict.value_counts()
+    decided = [f"{counts.get(v, 0)} {v}" for v in ("reproduced", "contradicted",
+                                                    "inconclusive")]
+    seeds = sorted({s for s in df.seeds if s != MISSING})
+    summary = (f"Of the {len(df)} parts of the eleven claims, tested on "
+               f"{' or '.join(map(str, seeds)) or 'no'} seeds: {', '.join(decided)}; "
+               f"{counts.get(NOT_TESTABLE, 0)} {NOT_TESTABLE}"
+               + (f"; {counts[NOT_STORED]} {NOT_STORED}" if NOT_STORED in counts else "")
+               + ".")
+    return "\n".join(lines) + "\n\n" + "\n\n".join(notes) + "\n\n" + summary
+
+
+__all__ = ["CLAIMS", "PaperClaim", "Part", "Untestable", "claims_overview",
+           "claims_markdown", "NOT_TESTABLE", "NOT_STORED"]

@@ -1,0 +1,145 @@
+"""The page "Claims": all eleven of the paper's claims, each part's verdict the rule's.
+
+The expected parts are written out here, independently of ``dbc_lite.claims``: for each
+testable part, the stored experiment, the metric and the rows of its two sides. The test
+recomputes the rule (``dbc_lite.report.decide``) from those stored rows and fails when a
+claim or a part is missing, or when the page shows another verdict, interval or number of
+seeds than the rule gives.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from dbc_lite import claims, paper, report
+from dbc_lite.results import load_stored
+
+ROOT = Path(__file__).resolve().parent.parent
+TIE = 0.05 * paper.WALKER_EXPERT_RETURN
+
+
+def _side(method, variant=None, prefix=None, task=None):
+    return {"method": method, "variant": variant, "prefix": prefix, "task": task}
+
+
+def _t1(task, other, metric="success_rate", margin=None):
+    return ("benchmark", metric, _side("DBC", task=task), _side(other, task=task), margin)
+
+
+def _gm(a, b, kind):
+    return ("generative_models", "success_rate", _side(a, prefix=kind), _side(b, prefix=kind),
+            None)
+
+
+UNSEEN, SEEN = "unseen", "seen"
+# (claim, part) -> (experiment, metric, side A, side B, margin) for "A > B" (or A ≈ B).
+TESTABLE = {
+    ("C1", "our expert's data"): (
+        "maze", "success_rate", _side("DBC", "ours data, λ=5"), _side("BC", "ours data"), None),
+    ("C1", "the authors' data (maze.pt; Table 1's cell in chapter 8)"): (
+        "maze", "success_rate", _side("DBC", "authors data, λ=5"), _side("BC", "authors data"),
+        None),
+    **{("C2", f"{name}: DBC > {other}"): _t1(task, other)
+       for task, name in (("fetch_pick", "FETCHPICK"), ("fetch_push", "FETCHPUSH"))
+       for other in ("BC", "Implicit BC", "Diffusion Policy")},
+    ("C3", "WALKER: DBC ≈ BC (return)"): _t1("walker", "BC", "return", TIE),
+    ("C4", "WALKER (6-D actions): DBC > Implicit BC (return)"): _t1("walker", "Implicit BC",
+                                                                    "return"),
+    **{("C5", f"{kind}: DM > {g}"): _gm("DM", g, kind)
+       for kind in ("with BC", "without BC") for g in ("EBM", "VAE", "GAN")},
+    **{("C6", f"{g}: with BC > without BC"): (
+        "generative_models", "success_rate", _side(g, prefix="with BC"),
+        _side(g, prefix="without BC"), None) for g in ("EBM", "VAE", "GAN", "DM")},
+    **{("C7", f"λ=5 > λ={lam}"): ("lambda", "success_rate", _side("DBC", "λ=5"),
+                                  _side("DBC", f"λ={lam}"), None) for lam in (1, 2, 10, 20)},
+    ("C8", "DBC with L_DM > DBC with L_agent alone"): (
+        "normalization", "success_rate", _side("DBC"), _side("DBC, unnormalized"), None),
+    ("C9", "π_BC: success on seen goals > on unseen goals"): (
+        "generalization", "success_rate", _side("BC", prefix=SEEN), _side("BC", prefix=UNSEEN),
+        None),
+    ("C9", "unseen goals: π_DM > π_BC"): (
+        "generalization", "success_rate", _side("DM only", prefix=UNSEEN),
+        _side("BC", prefix=UNSEEN), None),
+    ("C10", "distance to the expert's trajectories: π_DM > π_BC (training starts)"): (
+        "spiral", "trajectory_distance", _side("DM only", "training starts"),
+        _side("BC", "training starts"), None),
+}
+NOT_TESTABLE = {
+    ("C4", "HANDROTATE (20-D actions): DBC > Implicit BC"),
+    ("C10", "the diffusion model's action samples miss the four action points"),
+    ("C11", "evaluation episodes per second, DBC / Implicit BC"),
+    ("C11", "evaluation episodes per second, DBC / Diffusion Policy"),
+}
+
+
+def _per_seed(df: pd.DataFrame, metric: str, side: dict) -> pd.Series:
+    rows = df[(df.metric == metric) & (df.method == side["method"])]
+    if side["task"] is not None:
+        rows = rows[rows.task == side["task"]]
+    if side["variant"] is not None:
+        rows = rows[rows.variant == side["variant"]]
+    if side["prefix"] is not None:
+        rows = rows[rows.variant.str.startswith(side["prefix"])]
+    assert not rows.empty, side
+    return rows.groupby("seed")["value"].mean()
+
+
+@pytest.fixture(scope="module")
+def overview() -> pd.DataFrame:
+    return claims.claims_overview()
+
+
+def test_the_page_lists_all_eleven_claims_and_every_part(overview):
+    assert list(dict.fromkeys(overview.claim)) == [f"C{i}" for i in range(1, 12)]
+    parts = set(zip(overview.claim, overview.part))
+    assert parts == set(TESTABLE) | NOT_TESTABLE
+    assert len(parts) == len(overview)  # no part twice
+
+
+@pytest.mark.parametrize("key", sorted(TESTABLE))
+def test_each_verdict_is_the_rules_on_the_stored_rows(key, overview):
+    experiment, metric, a, b, margin = TESTABLE[key]
+    found = load_stored(experiment, claims.STORED_BUDGET)
+    assert found is not None, f"results/{experiment}-book.csv is missing or stale"
+    df = found[0]
+    expected = report.decide(_per_seed(df, metric, a), _per_seed(df, metric, b), margin)
+    row = overview[(overview.claim == key[0]) & (overview.part == key[1])].iloc[0]
+    assert row.verdict == expected.verdict, (key, row["95% interval"])
+    assert row.seeds == expected.n_seeds
+    digits = 3 if metric == "trajectory_distance" else 0 if metric == "return" else 1
+    assert row["95% interval"].startswith(
+        f"[{expected.low:+.{digits}f}, {expected.high:+.{digits}f}]")
+    assert row["mean difference"] == f"{expected.mean_difference:+.{digits}f}"
+    assert row.verdict in report.VERDICTS
+
+
+def test_parts_the_stored_results_cannot_test_say_why_and_get_no_verdict(overview):
+    rows = overview[overview.verdict == claims.NOT_TESTABLE]
+    assert set(zip(rows.claim, rows.part)) == NOT_TESTABLE
+    assert (rows.reason.str.len() > 20).all()
+    assert (rows["95% interval"] == "—").all()
+    speed = rows[rows.claim == "C11"]
+    assert speed.ours.str.contains("one run").all()  # what we measured, without a verdict
+
+
+def test_the_page_markdown_links_every_claim_to_its_chapter(overview):
+    text = claims.claims_markdown()
+    for c in claims.CLAIMS:
+        assert f"**{c.id}** {c.text}" in text
+        assert f"<../notebooks/{c.chapter}>" in text
+    assert text.count("**not testable here** [") == len(NOT_TESTABLE)
+    for verdict in set(overview.verdict):
+        assert f"**{verdict}**" in text
+    assert f"Of the {len(overview)} parts" in text
+
+
+def test_the_page_is_in_the_book_and_linked_from_the_landing_page():
+    import yaml
+
+    toc = yaml.safe_load((ROOT / "_toc.yml").read_text())
+    assert "book/claims" in [ch["file"] for part in toc["parts"] for ch in part["chapters"]]
+    assert "{claims-table}" in (ROOT / "book" / "claims.md").read_text()
+    assert "{doc}`claims`" in (ROOT / "book" / "intro.md").read_text()
