@@ -236,7 +236,7 @@ def claims_markdown() -> str:
         if r["reason"]:
             notes.append(f"[{len(notes) + 1}] {r['claim']}, {r['part']}: {r['reason']}.")
             verdict += f" [{len(notes)}]"
-        link = f"{{doc}}`{c.chapter[:2].lstrip('0')} <../notebooks/{c.chapter}>`"
+        link = f"{{doc}}`chapter {c.chapter[:2].lstrip('0')} <../notebooks/{c.chapter}>`"
         cells = [head, r["part"], *(str(r[k]) for k in ("paper", "ours", "seeds",
                                                          "mean difference", "95% interval")),
                  verdict, link]

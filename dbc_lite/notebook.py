@@ -196,14 +196,16 @@ def live_selection(budget: str | Budget | None = None, progress: bool = False
     return df, "run now"
 
 
-def show_verdict(claims: pd.DataFrame, label: str = "the paper's claim") -> None:
+def show_verdict(claims: pd.DataFrame, label: str = "the paper's claim",
+                 prefix: str | None = None) -> None:
     """Display a claims table (:func:`dbc_lite.report.claims_table`: every claim decided by
     the book's one verdict rule) and, under it, which claims were reproduced, contradicted
-    and left inconclusive (:func:`dbc_lite.report.verdict_text`)."""
+    and left inconclusive (:func:`dbc_lite.report.verdict_text`; ``prefix``: a column
+    written before each claim there, such as ``task``)."""
     from IPython.display import Markdown
 
     _show(table(claims))
-    _show(Markdown(report.verdict_text(claims, label)))
+    _show(Markdown(report.verdict_text(claims, label, prefix)))
 
 
 def maze_table(df: pd.DataFrame) -> pd.DataFrame:

@@ -230,11 +230,15 @@ def claims_table(claims: list[Claim]) -> pd.DataFrame:
     return pd.DataFrame([claim_row(c) for c in claims], columns=CLAIM_COLUMNS)
 
 
-def verdict_text(claims: pd.DataFrame, label: str = "the paper's claim") -> str:
+def verdict_text(claims: pd.DataFrame, label: str = "the paper's claim",
+                 prefix: str | None = None) -> str:
     """Markdown listing the claims of a claims table reproduced, contradicted and
-    inconclusive by the rule, with the number of seeds behind the inconclusive ones."""
+    inconclusive by the rule, with the number of seeds behind the inconclusive ones;
+    ``prefix``: a column (such as ``task``) written before each claim."""
+    names = claims[label] if prefix is None else claims[prefix] + ": " + claims[label]
+
     def listed(verdict):
-        return "; ".join(claims[claims.verdict == verdict][label]) or "none"
+        return "; ".join(names[claims.verdict == verdict]) or "none"
 
     seeds = sorted(set(claims.seeds))
     with_seeds = f" with {' or '.join(map(str, seeds))} seeds" if seeds else ""
