@@ -132,18 +132,20 @@ def test_inference_table_puts_the_paper_ratios_beside_ours():
     assert table.loc["DBC", "episodes/s (ours)"] == 30.0
 
 
-def test_table1_claims_check_the_papers_orderings_on_our_means():
+def test_table1_claims_decide_the_papers_orderings_by_the_rule():
     # MAZE: the paper has DBC 86.99 > BC 79.35 and DBC > Diffusion Policy 73.34.
     values = {"DBC": [90.0, 92.0, 94.0], "BC": [95.0, 96.0, 97.0],
               "Diffusion Policy": [91.0, 92.0, 93.0]}
     rows = [["benchmark", "maze", m, "", seed, "success_rate", v]
             for m, vs in values.items() for seed, v in enumerate(vs, 1)]
     claims = table1.table1_claims(pd.DataFrame(rows, columns=COLUMNS)).set_index(
-        "the paper's ordering")
-    assert claims.loc["DBC > BC", "reproduced"] == "no"  # ours: 92 < 96
-    assert claims.loc["DBC > BC", "clear"]  # |92 - 96| = 4 > std 2
-    assert claims.loc["DBC > Diffusion Policy", "reproduced"] == "tie"
-    assert not claims.loc["DBC > Diffusion Policy", "clear"]
+        "the paper's claim")
+    # DBC − BC is −5, −4, −3 on seeds 1-3: every seed below, the interval below 0.
+    assert claims.loc["DBC > BC", "verdict"] == "contradicted"
+    assert claims.loc["DBC > BC", "95% interval"] == "[-5.0, -3.0]"
+    # DBC − Diffusion Policy is −1, 0, +1: the interval straddles 0.
+    assert claims.loc["DBC > Diffusion Policy", "verdict"] == "inconclusive"
+    assert (claims["seeds"] == 3).all()
     assert "Implicit BC" not in " ".join(claims.index)  # not run, not claimed
 
 
