@@ -11,10 +11,10 @@ own tables build on them, and :mod:`dbc_lite.notebook` shows them in the chapter
   on their seed (in one experiment, a seed fixes the demonstrations, the initialization and
   the evaluation episodes), giving one paired difference A − B per seed;
 * the 95% confidence interval of the mean difference comes from
-  :func:`scipy.stats.bootstrap` with paired resampling (``paired=True``: seeds are resampled
-  with their two values together), the **percentile** method, :data:`N_RESAMPLES`
-  resamples and a fixed generator seed :data:`BOOTSTRAP_SEED`, so the same rows always give
-  the same interval;
+  :func:`scipy.stats.bootstrap` on the per-seed differences, which is paired resampling
+  (each resample draws seeds with replacement, a seed's two values together), with the
+  **percentile** method, :data:`N_RESAMPLES` resamples and a fixed generator seed
+  :data:`BOOTSTRAP_SEED`, so the same rows always give the same interval;
 * the verdict is ``reproduced`` when the whole interval lies above 0, ``contradicted`` when
   it lies below 0, and ``inconclusive`` otherwise;
 * a claimed tie "A ≈ B" (the paper's WALKER) is decided against an equivalence margin fixed
@@ -109,16 +109,15 @@ def paired_differences(a: pd.Series, b: pd.Series) -> pd.Series:
 
 
 def paired_interval(a: pd.Series, b: pd.Series) -> tuple[float, float]:
-    """The 95% interval of the mean of A − B over seeds: :func:`scipy.stats.bootstrap`,
-    paired resampling, percentile method, :data:`N_RESAMPLES` resamples, generator seed
-    :data:`BOOTSTRAP_SEED`. ``(nan, nan)`` with fewer than two seeds."""
-    d = paired_differences(a, b)
+    """The 95% interval of the mean of A − B over seeds: :func:`scipy.stats.bootstrap` on
+    the per-seed differences of :func:`paired_differences` (each resample draws seeds with
+    replacement, a seed's two values together: paired resampling), percentile method,
+    :data:`N_RESAMPLES` resamples, generator seed :data:`BOOTSTRAP_SEED`. ``(nan, nan)``
+    with fewer than two seeds."""
+    d = paired_differences(a, b).to_numpy()
     if len(d) < 2:
         return float("nan"), float("nan")
-    seeds = list(d.index)
-    x, y = a.loc[seeds].to_numpy(float), b.loc[seeds].to_numpy(float)
-    res = stats.bootstrap((x, y), lambda u, v, axis=-1: np.mean(u - v, axis=axis),
-                          paired=True, vectorized=True, n_resamples=N_RESAMPLES,
+    res = stats.bootstrap((d,), np.mean, vectorized=True, n_resamples=N_RESAMPLES,
                           confidence_level=CONFIDENCE, method=BOOTSTRAP_METHOD,
                           rng=np.random.default_rng(BOOTSTRAP_SEED))
     low, high = res.confidence_interval

@@ -65,6 +65,7 @@ def test_the_interval_is_scipys_percentile_bootstrap_and_is_seeded():
 def test_seeds_are_matched_not_positions():
     a = _s([90.0, 80.0, 70.0], [1, 2, 3])
     b = _s([69.0, 79.0, 89.0], [3, 2, 1])  # b's seed 1 is 89: A − B = +1 on every seed
+    assert report.paired_differences(a, b).to_dict() == {1: 1.0, 2: 1.0, 3: 1.0}
     d = decide(a, b)
     assert (d.low, d.high) == pytest.approx((1.0, 1.0)) and d.verdict == REPRODUCED
 
