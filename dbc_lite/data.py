@@ -6,13 +6,17 @@ from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
+import urllib.error
 import urllib.request
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
+
+from dbc_lite.files import atomic_write, staged
+from dbc_lite.validate import InputError
 
 DATA_DIR_ENV = "DBC_LITE_DATA_DIR"
 CACHE_DIR = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "dbc_lite"
@@ -51,26 +55,32 @@ class Demonstrations:
     def __post_init__(self) -> None:
         self.obs = np.asarray(self.obs, dtype=np.float32)
         self.actions = np.asarray(self.actions, dtype=np.float32)
-        self.episode_ends = np.asarray(self.episode_ends, dtype=np.int64)
+        ends = np.asarray(self.episode_ends)
+        if ends.dtype.kind not in "iu" and not (
+                ends.dtype.kind == "f" and np.isfinite(ends).all() and (ends == np.round(ends)).all()):
+            raise InputError(f"episode_ends must be integer indices, got dtype {ends.dtype} "
+                             f"with values {ends.ravel()[:5].tolist()}...: a fraction would be "
+                             "truncated silently")
+        self.episode_ends = ends.astype(np.int64)
         if self.obs.ndim != 2 or self.actions.ndim != 2:
-            raise ValueError(
+            raise InputError(
                 f"obs and actions must be 2-D (N, dim); got shapes {self.obs.shape} "
                 f"and {self.actions.shape}"
             )
         if len(self.obs) != len(self.actions):
-            raise ValueError(
+            raise InputError(
                 f"obs has {len(self.obs)} rows but actions has {len(self.actions)}"
             )
         if len(self.obs) == 0:
-            raise ValueError("demonstrations are empty")
+            raise InputError("demonstrations are empty: obs and actions have 0 rows")
         for name, x in (("obs", self.obs), ("actions", self.actions)):
             if not np.isfinite(x).all():
-                raise ValueError(f"{name} contains NaN or infinite values")
+                raise InputError(f"{name} contains NaN or infinite values")
         ends = self.episode_ends
         if ends.ndim != 1 or len(ends) == 0 or ends[-1] != len(self.obs) or (
             np.diff(ends, prepend=0) <= 0
         ).any():
-            raise ValueError(
+            raise InputError(
                 "episode_ends must be increasing positive indices ending at N="
                 f"{len(self.obs)}; got {ends[:5]}...{ends[-3:]}"
             )
@@ -89,17 +99,37 @@ class Demonstrations:
 
     def save(self, path: str | Path) -> None:
         """Write an ``.npz`` file atomically (a temporary file, then a rename)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".npz", delete=False) as f:
-            np.savez(f, obs=self.obs, actions=self.actions, episode_ends=self.episode_ends)
-        os.replace(f.name, path)
+        atomic_write(path, lambda f: np.savez(f, obs=self.obs, actions=self.actions,
+                                              episode_ends=self.episode_ends))
 
     @classmethod
     def load(cls, path: str | Path) -> "Demonstrations":
-        """Read a file written by :meth:`save`."""
-        with np.load(path) as z:
-            return cls(z["obs"], z["actions"], z["episode_ends"])
+        """Read a file written by :meth:`save`.
+
+        Raises:
+            DatasetError: the file is missing, not an ``.npz`` file, or lacks the arrays
+                ``obs``, ``actions`` and ``episode_ends``; InputError: its arrays are not
+                valid demonstrations.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise DatasetError(f"{path} does not exist (Demonstrations.load needs a file "
+                               "written by Demonstrations.save)")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                if not hasattr(z, "files"):
+                    raise DatasetError(f"{path} holds one array, not demonstrations")
+                missing = sorted({"obs", "actions", "episode_ends"} - set(z.files))
+                if missing:
+                    raise DatasetError(f"{path} is not a demonstrations file: it lacks the "
+                                       f"arrays {missing} (it has {sorted(z.files)})")
+                obs, actions, ends = z["obs"], z["actions"], z["episode_ends"]
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
+            if isinstance(e, DatasetError):
+                raise
+            raise DatasetError(f"{path} is not a demonstrations file written by "
+                               f"Demonstrations.save (an .npz file): {e}") from None
+        return cls(obs, actions, ends)
 
 
 class Normalizer:
@@ -115,9 +145,21 @@ class Normalizer:
     def __init__(self, x: np.ndarray | torch.Tensor):
         x = torch.as_tensor(np.asarray(x), dtype=torch.float32)
         if x.ndim != 2 or len(x) < 2:
-            raise ValueError(f"a Normalizer needs (N >= 2, dim) data, got shape {tuple(x.shape)}")
+            raise InputError(f"a Normalizer needs (N >= 2, dim) data, got shape {tuple(x.shape)}")
         self.mean = x.mean(0)
         self.std = x.std(0)
+
+    @classmethod
+    def from_stats(cls, mean: torch.Tensor, std: torch.Tensor) -> "Normalizer":
+        """A normalizer with a known mean and standard deviation (a saved model's)."""
+        norm = cls.__new__(cls)
+        norm.mean = torch.as_tensor(mean, dtype=torch.float32).clone()
+        norm.std = torch.as_tensor(std, dtype=torch.float32).clone()
+        return norm
+
+    def stats(self) -> dict[str, torch.Tensor]:
+        """``{"mean", "std"}``, what :meth:`from_stats` takes (for checkpoints)."""
+        return {"mean": self.mean.clone(), "std": self.std.clone()}
 
     def normalize(self, x: torch.Tensor) -> torch.Tensor:
         return ((x - self.mean) / (self.std + self.EPS)).clamp(-self.CLAMP, self.CLAMP)
@@ -152,7 +194,10 @@ def official_path(name: str, data_dir: str | Path | None = None) -> Path:
     if data_dir:
         path = Path(data_dir) / f"{name}.pt"
         if not path.exists():
-            raise DatasetError(f"{path} does not exist (set by {DATA_DIR_ENV} or data_dir)")
+            raise DatasetError(
+                f"{path} does not exist (the folder is set by {DATA_DIR_ENV} or data_dir); "
+                f"put the authors' {name}.pt there (from {OFFICIAL_URL.format(name=name)}), "
+                f"or unset {DATA_DIR_ENV} to download it into {CACHE_DIR}")
         actual = sha256_of(path)
         if actual != expected:
             raise DatasetError(
@@ -163,20 +208,47 @@ def official_path(name: str, data_dir: str | Path | None = None) -> Path:
     path = CACHE_DIR / f"{name}.pt"
     if path.exists() and sha256_of(path) == expected:
         return path
-    CACHE_DIR.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile(dir=CACHE_DIR, suffix=".part", delete=False) as f:
-        tmp = Path(f.name)
+    _download(name, path, expected)
+    return path
+
+
+def _download(name: str, path: Path, expected: str) -> None:
+    """Download the authors' ``<name>.pt`` to ``path``, checking its sha256; on any
+    failure nothing is left behind (no partial file, no folder this call created).
+
+    Raises:
+        DatasetError: no network, an HTTP error, or a checksum mismatch, naming the URL,
+            ``DBC_LITE_DATA_DIR`` and where the file can be put by hand.
+    """
+    url = OFFICIAL_URL.format(name=name)
+    created = [d for d in (path.parent, *path.parent.parents) if not d.exists()]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = None
     try:
-        urllib.request.urlretrieve(OFFICIAL_URL.format(name=name), tmp)
+        with urllib.request.urlopen(url, timeout=60) as response:
+            tmp = staged(path, lambda f: _copy(response, f))
         actual = sha256_of(tmp)
         if actual != expected:
-            raise DatasetError(
-                f"downloaded {name}.pt has sha256 {actual}, expected {expected}; not cached"
-            )
+            raise DatasetError(f"downloaded {name}.pt from {url} has sha256 {actual}, "
+                               f"expected {expected}; not cached")
         os.replace(tmp, path)
+    except (urllib.error.URLError, OSError) as e:
+        reason = getattr(e, "reason", None) or e
+        raise DatasetError(
+            f"could not download {name}.pt from {url} ({reason}); without network, put "
+            f"the authors' {name}.pt (from their repository's expert_datasets/) in a folder "
+            f"and set {DATA_DIR_ENV} to it, or copy it to {path}") from None
     finally:
-        tmp.unlink(missing_ok=True)
-    return path
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+        for d in created:  # innermost first: only folders this call made, if still empty
+            if d.is_dir() and not any(d.iterdir()):
+                d.rmdir()
+
+
+def _copy(source, f, chunk: int = 1 << 20) -> None:
+    for block in iter(lambda: source.read(chunk), b""):
+        f.write(block)
 
 
 def load_official(name: str, data_dir: str | Path | None = None) -> Demonstrations:

@@ -15,7 +15,9 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from dbc_lite import validate
 from dbc_lite.nets import StepConditionedMLP, fit_loop
+from dbc_lite.validate import InputError
 
 
 def sigmoid_beta_schedule(
@@ -136,10 +138,10 @@ class DDPM(nn.Module):
         Returns:
             The loss of every step.
         """
+        validate.tensor("data", data)
         if data.ndim != 2 or data.shape[1] != self.dim:
-            raise ValueError(f"data must have shape (N, {self.dim}), got {tuple(data.shape)}")
-        if not torch.isfinite(data).all():
-            raise ValueError("data contains NaN or infinite values")
+            raise InputError(f"data must have shape (N, {self.dim}), got {tuple(data.shape)}")
+        validate.training(steps, lr, batch_size)
         g = torch.Generator().manual_seed(seed)
         # Linear decay to 0, as the authors do for the policy: the last steps refine.
         return fit_loop(self, lambda idx: self.diffusion_loss(data[idx], generator=g),

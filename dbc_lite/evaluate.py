@@ -15,11 +15,25 @@ from typing import Callable
 import numpy as np
 from tqdm.auto import tqdm
 
+from dbc_lite import validate
 from dbc_lite.envs import PointMazeBatch, get_task, make_env, observe
+from dbc_lite.validate import InputError
 
 ActFn = Callable[[np.ndarray], np.ndarray]
 # reset_fn(batch, slot, episode_seed, episode_index) -> flattened observation
 ResetFn = Callable[[PointMazeBatch, int, int, int], np.ndarray]
+
+
+def _check_evaluation(act, task_id: str, n_episodes: int, seed: int, n_envs: int):
+    """The arguments :func:`evaluate` and :func:`evaluate_task` share; returns the task."""
+    if not callable(act):
+        raise InputError(f"act must be a function (B, obs_dim) -> (B, action_dim), such as "
+                         f"policy.act; got {type(act).__name__}")
+    task = get_task(task_id)
+    validate.integer("n_episodes", n_episodes, 1)
+    validate.integer("n_envs", n_envs, 1)
+    validate.integer("seed", seed, None)
+    return task
 
 
 def episode_seed(seed: int, k: int) -> int:
@@ -111,10 +125,14 @@ def evaluate(
         record: keep each episode's observations and actions.
         reset_fn: custom episode start (goal regions of chapter "Generalization").
         maze_map: a custom maze layout.
+
+    Raises:
+        InputError: a bad argument, or an action of another shape than ``(B,
+            action_dim)`` or not finite (naming the episode and step).
     """
-    if n_episodes < 1:
-        raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
-    task = get_task(task_id)
+    task = _check_evaluation(act, task_id, n_episodes, seed, n_envs)
+    if task.maze_map is None:
+        raise InputError(f"task_id {task_id!r} is not a maze task: use evaluate_task()")
     n_envs = min(n_envs, n_episodes)
     batch = PointMazeBatch(task_id, n_envs, maze_map=maze_map)
     reset = reset_fn or (lambda b, i, s, k: b.reset_slot(i, s))
@@ -129,7 +147,8 @@ def evaluate(
     bar = tqdm(total=n_episodes, desc=f"evaluate on {task_id}", disable=not progress)
     while active.any():
         slots = np.flatnonzero(active)
-        actions = act(obs[slots])
+        actions = validate.actions(act(obs[slots]), len(slots), task.action_dim,
+                                   episode_of[slots], steps[slots])
         new_obs, reached = batch.step(slots, actions)
         out.step(episode_of[slots], obs[slots], actions)
         obs[slots] = new_obs
@@ -239,11 +258,9 @@ def evaluate_task(act: ActFn, task_id: str, n_episodes: int, seed: int = 0,
         n_envs: environments stepped together (each Fetch env holds its own MuJoCo
             model: about 50 of them fit comfortably in a laptop's memory).
     """
-    task = get_task(task_id)
+    task = _check_evaluation(act, task_id, n_episodes, seed, n_envs)
     if task.maze_map is not None:
-        raise ValueError(f"{task_id!r} is a maze task: use evaluate() instead")
-    if n_episodes < 1 or n_envs < 1:
-        raise ValueError(f"need n_episodes >= 1 and n_envs >= 1; got {n_episodes}, {n_envs}")
+        raise InputError(f"task_id {task_id!r} is a maze task: use evaluate() instead")
     n_envs = min(n_envs, n_episodes)
     envs = [make_env(task_id) for _ in range(n_envs)]
     success = np.zeros(n_episodes, dtype=bool)
@@ -258,7 +275,10 @@ def evaluate_task(act: ActFn, task_id: str, n_episodes: int, seed: int = 0,
     next_episode = n_envs
     bar = tqdm(total=n_episodes, desc=f"evaluate on {task_id}", disable=not progress)
     while active:
-        actions = np.asarray(act(obs[active]), dtype=np.float32)
+        actions = validate.actions(act(obs[active]), len(active), task.action_dim,
+                                   [episode_of[i] for i in active],
+                                   [lengths[episode_of[i]] for i in active]
+                                   ).astype(np.float32, copy=False)
         still_active = []
         for j, i in enumerate(active):
             o, reward, terminated, truncated, info = envs[i].step(actions[j])

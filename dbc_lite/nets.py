@@ -11,6 +11,8 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
+from dbc_lite import validate
+
 
 def mlp(
     in_dim: int,
@@ -96,14 +98,20 @@ def fit_loop(module: nn.Module, loss_fn, n_data: int, steps: int, lr: float,
 
     Returns:
         The loss of every step. The module is left in eval mode.
+
+    Raises:
+        InputError: steps, lr or batch_size out of range, or a loss that became NaN or
+            infinite (naming the step).
     """
+    validate.training(steps, lr, batch_size)
     opt = adam(module.parameters(), lr)
     sched = linear_decay(opt, steps)
     losses = []
     module.train()
-    for _ in tqdm(range(steps), desc=desc, disable=not progress):
+    for step in tqdm(range(steps), desc=desc, disable=not progress):
         idx = torch.randint(0, n_data, (batch_size,), generator=generator)
         loss = loss_fn(idx)
+        validate.finite_loss(step, loss, f"training of the {desc}")
         gradient_step(loss, opt, module.parameters(), sched)
         losses.append(loss.item())
     module.eval()

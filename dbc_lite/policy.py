@@ -33,9 +33,11 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
+from dbc_lite import checkpoint, validate
 from dbc_lite.data import Demonstrations, Normalizer, normalized_pairs
 from dbc_lite.guides import Guide
 from dbc_lite.nets import adam, gradient_step, linear_decay, mlp
+from dbc_lite.validate import InputError
 
 
 class Policy(nn.Module):
@@ -50,6 +52,7 @@ class Policy(nn.Module):
         super().__init__()
         self.obs_normalizer, self.action_normalizer = obs_normalizer, action_normalizer
         obs_dim, action_dim = len(obs_normalizer.mean), len(action_normalizer.mean)
+        self.width, self.depth = width, depth
         self.net = mlp(obs_dim, action_dim, width, depth, nn.Tanh, orthogonal=True)
 
     def forward(self, states: torch.Tensor) -> torch.Tensor:
@@ -61,22 +64,76 @@ class Policy(nn.Module):
         states = self.obs_normalizer.normalize(torch.as_tensor(obs, dtype=torch.float32))
         return self.action_normalizer.denormalize(self.net(states)).numpy()
 
+    def save(self, path, task: str | None = None):
+        """Save the network, its normalizers and a manifest to ``path`` atomically
+        (:mod:`dbc_lite.checkpoint`); ``task`` is recorded and checked on load."""
+        return checkpoint.save(path, "policy", self.net.state_dict(),
+                               {"width": self.width, "depth": self.depth},
+                               len(self.obs_normalizer.mean), len(self.action_normalizer.mean),
+                               task, {"obs": self.obs_normalizer,
+                                      "action": self.action_normalizer})
+
+    @classmethod
+    def load(cls, path, task: str | None = None) -> "Policy":
+        """A policy saved by :meth:`save`; it acts exactly as the saved one.
+
+        Raises:
+            CheckpointError: not a policy's file, or saved for another task.
+        """
+        c = checkpoint.load(path, "policy", task)
+        policy = checkpoint.build(cls, c["normalizers"]["obs"], c["normalizers"]["action"],
+                                  **c["settings"])
+        policy.net.load_state_dict(c["state_dict"])
+        return policy.eval()
+
 
 def bc_loss(agent_actions: torch.Tensor, expert_actions: torch.Tensor) -> torch.Tensor:
     """``L_BC = d(a, â)``, the mean squared error (Eq. 1)."""
     return (agent_actions - expert_actions).pow(2).mean()
 
 
-def _check_training(lam: float, bc: bool, has_guide: bool, steps: int, lr: float) -> None:
-    """Raise ``ValueError`` for a training with nothing to train on or a bad setting."""
-    if lam < 0:
-        raise ValueError(f"lam (λ) must be >= 0, got {lam}")
+def _check_training(lam: float, bc: bool, has_guide: bool, name: str = "lam") -> None:
+    """Raise :class:`~dbc_lite.validate.InputError` for a λ that is not finite and
+    non-negative, or a training with nothing to train on."""
+    validate.number(name, lam, 0.0)
     if lam > 0 and not has_guide:
-        raise ValueError(f"lam={lam} needs a fitted guide")
+        raise InputError(f"{name}={lam} needs a fitted guide (pass guide=...)")
     if not bc and (lam == 0 or not has_guide):
-        raise ValueError("bc=False needs a guide and lam > 0: there would be no loss")
-    if steps < 1 or lr <= 0:
-        raise ValueError(f"steps must be >= 1 and lr > 0; got steps={steps}, lr={lr}")
+        raise InputError("bc=False needs a guide and lam > 0: there would be no loss")
+
+
+def _check_inputs(demos: Demonstrations, steps: int, lr: float, batch_size: int,
+                  width: int, depth: int, guide: Guide | None) -> None:
+    """The arguments :func:`train_policy` and :func:`train_policies_batched` share."""
+    validate.demonstrations(demos)
+    validate.training(steps, lr, batch_size)
+    validate.integer("width", width, 1)
+    validate.integer("depth", depth, 0)
+    if guide is not None:
+        validate.fitted(guide)
+        dim = getattr(guide, "dim", None)
+        if dim is not None and dim != demos.obs.shape[1] + demos.actions.shape[1]:
+            raise InputError(
+                f"guide models pairs of size {dim}, but the demonstrations' pairs have "
+                f"{demos.obs.shape[1]} + {demos.actions.shape[1]} numbers")
+        _check_normalizers(guide, demos)
+
+
+def _check_normalizers(guide, demos: Demonstrations) -> None:
+    """A guide that knows the normalizers of its data (a loaded checkpoint) must have been
+    fit on data normalized as these demonstrations are."""
+    norms = (getattr(guide, "obs_normalizer", None), getattr(guide, "action_normalizer", None))
+    if None in norms:
+        return
+    for name, norm, x in (("obs", norms[0], demos.obs), ("action", norms[1], demos.actions)):
+        ours = Normalizer(x)
+        if not (torch.allclose(norm.mean, ours.mean, atol=1e-5)
+                and torch.allclose(norm.std, ours.std, atol=1e-5)):
+            raise InputError(
+                f"guide was fit on data with another {name} normalizer (mean "
+                f"{norm.mean.tolist()}) than these demonstrations' ({ours.mean.tolist()}): "
+                "its loss would compare pairs in different units; fit it on these "
+                "demonstrations")
 
 
 def train_policy(
@@ -110,9 +167,13 @@ def train_policy(
         The trained policy and the per-step history of ``bc_loss``, ``dm_loss``, ``total``.
 
     Raises:
-        ValueError: negative λ, a missing guide, or nothing to train on.
+        InputError: (a ``ValueError``) λ negative or not finite, steps, lr or batch_size
+            out of range, a missing or unfitted guide, nothing to train on, or a loss
+            that became NaN or infinite (naming the step and the loss terms).
     """
-    _check_training(lam, bc, guide is not None, steps, lr)
+    _check_inputs(demos, steps, lr, batch_size, width, depth, guide)
+    _check_training(lam, bc, guide is not None)
+    validate.integer("seed", seed, None)
     states, actions, obs_norm, act_norm = normalized_pairs(demos)
     torch.manual_seed(seed)
     policy = Policy(obs_norm, act_norm, width, depth)
@@ -121,13 +182,14 @@ def train_policy(
     sched = linear_decay(opt, steps)
     history: dict[str, list[float]] = {"bc_loss": [], "dm_loss": [], "total": []}
     use_guide = guide is not None and lam > 0
-    for _ in tqdm(range(steps), desc="policy", disable=not progress):
+    for step in tqdm(range(steps), desc="policy", disable=not progress):
         idx = torch.randint(0, len(states), (batch_size,), generator=g)
         s, a = states[idx], actions[idx]
         a_hat = policy(s)
         l_bc = bc_loss(a_hat, a)
         l_dm = guide.loss(s, a_hat, a, generator=g) if use_guide else torch.zeros(())
         total = (l_bc if bc else 0.0) + lam * l_dm
+        validate.finite_loss(step, total, bc_loss=l_bc, dm_loss=l_dm)
         gradient_step(total, opt, policy.parameters(), sched)
         if use_guide and hasattr(guide, "observe"):
             # Optional hook of guides that learn online (the GAN's discriminator step,
@@ -170,7 +232,8 @@ def train_policies_batched(demos: Demonstrations, steps: int, lr: float,
         :func:`train_policy`'s. Raises ``ValueError`` as it does, or for a guide that
         cannot be shared.
     """
-    _check_stackable(members, guide, steps, lr)
+    _check_inputs(demos, steps, lr, batch_size, width, depth, guide)
+    _check_stackable(members, guide)
     states, actions, obs_norm, act_norm = normalized_pairs(demos)
     policies = []
     for m in members:
@@ -184,7 +247,7 @@ def train_policies_batched(demos: Demonstrations, steps: int, lr: float,
     bc_weight = torch.tensor([1.0 if m.bc else 0.0 for m in members])
     n_k = len(members)
     hist_bc, hist_dm, hist_total = [], [], []
-    for _ in tqdm(range(steps), desc=f"{n_k} policies", disable=not progress):
+    for step in tqdm(range(steps), desc=f"{n_k} policies", disable=not progress):
         # One minibatch per random stream, as each member's train_policy would draw it.
         batches = [(key, ks, *_minibatch(states, actions, batch_size, gens[key]))
                    for key, ks in streams.items()]
@@ -195,6 +258,7 @@ def train_policies_batched(demos: Demonstrations, steps: int, lr: float,
         l_dm = torch.cat([guide.stacked_loss(s, a_hat[ks], a, generator=gens[key]) if key[1]
                           else torch.zeros(len(ks)) for key, ks, s, a in batches])[inverse]
         total = bc_weight * l_bc + lam * l_dm
+        validate.finite_loss(step, total, bc_loss=l_bc, dm_loss=l_dm)
         opt.zero_grad()
         total.sum().backward()  # members share no parameters: each gets its own gradient
         _clip_per_member(params)
@@ -211,15 +275,17 @@ def train_policies_batched(demos: Demonstrations, steps: int, lr: float,
     return policies, history
 
 
-def _check_stackable(members: Sequence[Member], guide: Guide | None, steps: int,
-                     lr: float) -> None:
-    if not members:
-        raise ValueError("members is empty: nothing to train")
-    for m in members:
-        _check_training(m.lam, m.bc, guide is not None, steps, lr)
+def _check_stackable(members: Sequence[Member], guide: Guide | None) -> None:
+    if len(members) == 0:
+        raise InputError("members is empty: nothing to train")
+    for k, m in enumerate(members):
+        if not isinstance(m, Member):
+            raise InputError(f"members[{k}] must be a Member, got {type(m).__name__}")
+        _check_training(m.lam, m.bc, guide is not None, f"members[{k}].lam")
+        validate.integer(f"members[{k}].seed", m.seed, None)
     if guide is not None and any(m.lam > 0 for m in members):
         if hasattr(guide, "observe") or not hasattr(guide, "stacked_loss"):
-            raise ValueError(f"{type(guide).__name__} cannot be shared by stacked policies "
+            raise InputError(f"{type(guide).__name__} cannot be shared by stacked policies "
                              "(it learns online or has no stacked_loss); use train_policy")
 
 

@@ -136,7 +136,7 @@ def test_batched_training_rejects_online_guides(maze_demos_20, pairs):
     gan.fit(states, actions)
     with pytest.raises(ValueError, match="learns online"):
         train_policies_batched(maze_demos_20, 2, 1e-3, [Member(1, 1.0)], gan, progress=False)
-    with pytest.raises(ValueError, match="must be >= 0"):
+    with pytest.raises(ValueError, match=r"members\[0\].lam must be a finite number >= 0"):
         train_policies_batched(maze_demos_20, 2, 1e-3, [Member(1, -1.0)], gan, progress=False)
 
 

@@ -161,9 +161,9 @@ def test_no_gradient_when_clamped(ddpm, batch):
 
 def test_dm_loss_rejects_mismatched_shapes(ddpm, batch):
     states, expert, _ = batch
-    with pytest.raises(ValueError, match="differ in shape"):
+    with pytest.raises(ValueError, match=r"agent_actions must have the shape of expert_actions"):
         dm_loss(ddpm, states, expert[:, :1], expert)
-    with pytest.raises(ValueError, match=f"{B - 1} states but {B} actions"):
+    with pytest.raises(ValueError, match=f"expert_actions must have {B - 1} rows"):
         dm_loss(ddpm, states[:-1], expert, expert)
 
 

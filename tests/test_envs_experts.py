@@ -262,7 +262,7 @@ def test_collect_is_reproducible_and_seeded():
 
 
 def test_collect_rejects_zero_episodes():
-    with pytest.raises(ValueError, match="n_episodes must be >= 1"):
+    with pytest.raises(ValueError, match="n_episodes must be an integer >= 1"):
         experts.collect("maze", 0, progress=False)
 
 

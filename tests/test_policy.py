@@ -52,7 +52,7 @@ class _FakeGuide:
 
 
 def test_train_policy_rejects_negative_lambda(maze_demos_20):
-    with pytest.raises(ValueError, match=r"lam \(λ\) must be >= 0, got -1"):
+    with pytest.raises(ValueError, match=r"lam must be a finite number >= 0, got -1"):
         train_policy(maze_demos_20, 5, 1e-3, guide=_FakeGuide(), lam=-1.0, **TINY)
 
 
@@ -69,7 +69,7 @@ def test_train_policy_rejects_no_bc_without_guide_loss(maze_demos_20, guide, lam
 
 @pytest.mark.parametrize("steps, lr", [(0, 1e-3), (5, 0.0), (5, -1e-3)])
 def test_train_policy_rejects_bad_steps_or_lr(maze_demos_20, steps, lr):
-    with pytest.raises(ValueError, match="steps must be >= 1 and lr > 0"):
+    with pytest.raises(ValueError, match=r"(steps must be an integer >= 1|lr must be a finite number > 0), got"):
         train_policy(maze_demos_20, steps, lr, **TINY)
 
 
@@ -167,7 +167,7 @@ def test_evaluate_records_and_ends_episodes_correctly():
             assert (np.linalg.norm(obs[:-1, :2] - obs[:-1, 4:6], axis=1) > 0.45).all()
         else:
             assert r.lengths[k] == max_steps
-    with pytest.raises(ValueError, match="n_episodes must be >= 1"):
+    with pytest.raises(ValueError, match="n_episodes must be an integer >= 1"):
         ev.evaluate(_goal_seeking, "maze", 0)
 
 

@@ -25,6 +25,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from dbc_lite import checkpoint, validate
 from dbc_lite.data import Demonstrations, Normalizer, normalized_pairs
 from dbc_lite.diffusion import ancestral_sample, register_schedule
 from dbc_lite.nets import fit_loop, mlp
@@ -82,7 +83,7 @@ class DiffusionPolicy(nn.Module):
         super().__init__()
         self.obs_normalizer, self.action_normalizer = obs_normalizer, action_normalizer
         self.obs_dim, self.action_dim = len(obs_normalizer.mean), len(action_normalizer.mean)
-        self.n_steps = n_steps
+        self.n_steps, self.width, self.depth = n_steps, width, depth
         self.eps_net = NoisePredictor(self.obs_dim, self.action_dim, width, depth, embed_dim)
         register_schedule(self, linear_beta_schedule(n_steps))
         self.generator = torch.Generator().manual_seed(0)
@@ -109,6 +110,30 @@ class DiffusionPolicy(nn.Module):
         states = self.obs_normalizer.normalize(torch.as_tensor(obs, dtype=torch.float32))
         return self.action_normalizer.denormalize(self.sample(states, self.generator)).numpy()
 
+    def save(self, path, task: str | None = None):
+        """Save the ε-network, its schedule, normalizers and the sampler's random state to
+        ``path`` atomically (:mod:`dbc_lite.checkpoint`)."""
+        settings = {"n_steps": self.n_steps, "width": self.width, "depth": self.depth,
+                    "embed_dim": self.eps_net.embed_dim}
+        return checkpoint.save(path, "diffusion_policy", self.state_dict(), settings,
+                               self.obs_dim, self.action_dim, task,
+                               {"obs": self.obs_normalizer, "action": self.action_normalizer},
+                               {"generator": self.generator.get_state()})
+
+    @classmethod
+    def load(cls, path, task: str | None = None) -> "DiffusionPolicy":
+        """A model saved by :meth:`save`; it acts as the saved one would have next.
+
+        Raises:
+            CheckpointError: not a Diffusion Policy file, or saved for another task.
+        """
+        c = checkpoint.load(path, "diffusion_policy", task)
+        model = checkpoint.build(cls, c["normalizers"]["obs"], c["normalizers"]["action"],
+                                 **c["settings"])
+        model.load_state_dict(c["state_dict"])
+        model.generator.set_state(c["extra"]["generator"])
+        return model.eval()
+
 
 def train_diffusion_policy(demos: Demonstrations, steps: int, lr: float,
                            batch_size: int = 128, width: int = 256, depth: int = 3,
@@ -126,8 +151,11 @@ def train_diffusion_policy(demos: Demonstrations, steps: int, lr: float,
     Returns:
         The model and its per-step loss.
     """
-    if steps < 1 or lr <= 0:
-        raise ValueError(f"need steps >= 1 and lr > 0; got steps={steps}, lr={lr}")
+    validate.demonstrations(demos)
+    validate.training(steps, lr, batch_size)
+    for name, value, low in (("width", width, 1), ("depth", depth, 0),
+                             ("n_steps", n_steps, 1), ("seed", seed, None)):
+        validate.integer(name, value, low)
     states, actions, obs_norm, act_norm = normalized_pairs(demos)
     torch.manual_seed(seed)
     model = DiffusionPolicy(obs_norm, act_norm, n_steps, width, depth)

@@ -22,6 +22,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from dbc_lite import checkpoint, validate
 from dbc_lite.data import Demonstrations, Normalizer, normalized_pairs
 from dbc_lite.nets import fit_loop, flush_denormals, mlp
 
@@ -84,6 +85,7 @@ class ImplicitBC(nn.Module):
         super().__init__()
         self.obs_normalizer, self.action_normalizer = obs_normalizer, action_normalizer
         obs_dim, action_dim = len(obs_normalizer.mean), len(action_normalizer.mean)
+        self.width, self.depth = width, depth
         self.net = mlp(obs_dim + action_dim, 1, width, depth, nn.ReLU)
         self.register_buffer("low", torch.as_tensor(low, dtype=torch.float32))
         self.register_buffer("high", torch.as_tensor(high, dtype=torch.float32))
@@ -102,6 +104,32 @@ class ImplicitBC(nn.Module):
             actions = dfo_argmin(self.energy, states, self.low, self.high, self.n_samples,
                                  self.n_rounds, self.sigma, self.generator)
         return self.action_normalizer.denormalize(actions).numpy()
+
+    def save(self, path, task: str | None = None):
+        """Save the energy network, its action box, normalizers, search settings and the
+        search's random state to ``path`` atomically (:mod:`dbc_lite.checkpoint`)."""
+        settings = {"width": self.width, "depth": self.depth, "n_samples": self.n_samples, "n_rounds": self.n_rounds,
+                    "sigma": self.sigma}
+        return checkpoint.save(path, "implicit_bc", self.state_dict(), settings,
+                               len(self.obs_normalizer.mean), len(self.action_normalizer.mean),
+                               task, {"obs": self.obs_normalizer,
+                                      "action": self.action_normalizer},
+                               {"generator": self.generator.get_state()})
+
+    @classmethod
+    def load(cls, path, task: str | None = None) -> "ImplicitBC":
+        """A model saved by :meth:`save`; it acts as the saved one would have next.
+
+        Raises:
+            CheckpointError: not an Implicit BC file, or saved for another task.
+        """
+        c = checkpoint.load(path, "implicit_bc", task)
+        box = c["state_dict"]["low"], c["state_dict"]["high"]
+        model = checkpoint.build(cls, c["normalizers"]["obs"], c["normalizers"]["action"],
+                                 *box, **c["settings"])
+        model.load_state_dict(c["state_dict"])
+        model.generator.set_state(c["extra"]["generator"])
+        return model.eval()
 
 
 def info_nce_loss(model: ImplicitBC, states: torch.Tensor, actions: torch.Tensor,
@@ -141,9 +169,12 @@ def train_ibc(demos: Demonstrations, steps: int, lr: float, n_counter: int = 256
     Returns:
         The model and its per-step loss.
     """
-    if steps < 1 or lr <= 0 or n_counter < 1:
-        raise ValueError(f"need steps >= 1, lr > 0, n_counter >= 1; got {steps}, {lr}, "
-                         f"{n_counter}")
+    validate.demonstrations(demos)
+    validate.training(steps, lr, batch_size)
+    for name, value, low in (("n_counter", n_counter, 1), ("width", width, 1),
+                             ("depth", depth, 0), ("n_samples", n_samples, 1),
+                             ("seed", seed, None)):
+        validate.integer(name, value, low)
     states, actions, obs_norm, act_norm = normalized_pairs(demos)
     torch.manual_seed(seed)
     low, high = actions.min(0).values, actions.max(0).values

@@ -12,6 +12,9 @@ from typing import Protocol
 import torch
 from torch import nn
 
+from dbc_lite import validate
+from dbc_lite.validate import InputError
+
 
 class Guide(Protocol):
     """What the policy's training loop needs from a generative model."""
@@ -27,16 +30,25 @@ class Guide(Protocol):
 
 
 def check_pairs(states: torch.Tensor, agent_actions: torch.Tensor,
-                expert_actions: torch.Tensor) -> None:
-    """Raise ``ValueError`` unless the agent's ``(B, A)`` or ``(K, B, A)`` actions match
-    the expert's ``(B, A)`` and the ``(B, S)`` states."""
-    if agent_actions.shape[-2:] != expert_actions.shape:
-        raise ValueError(
-            f"agent actions {tuple(agent_actions.shape)} and expert actions "
-            f"{tuple(expert_actions.shape)} differ in shape"
-        )
-    if states.shape[0] != expert_actions.shape[0]:
-        raise ValueError(f"{states.shape[0]} states but {expert_actions.shape[0]} actions")
+                expert_actions: torch.Tensor, dim: int | None = None) -> None:
+    """Raise :class:`~dbc_lite.validate.InputError` unless the agent's ``(B, A)`` or
+    ``(K, B, A)`` actions match the expert's ``(B, A)``, the ``(B, S)`` states have as
+    many rows, states and expert actions are finite, and ``S + A == dim`` (the size of
+    the pairs the guide models). The agent's actions may be non-finite: the training
+    loop stops on the loss they give, naming its step."""
+    validate.tensor("states", states, 2)
+    validate.tensor("expert_actions", expert_actions, 2, rows=len(states))
+    if not isinstance(agent_actions, torch.Tensor) or agent_actions.ndim not in (2, 3) or (
+            agent_actions.shape[-2:] != expert_actions.shape):
+        shape = tuple(getattr(agent_actions, "shape", ()))
+        raise InputError(
+            f"agent_actions must have the shape of expert_actions "
+            f"{tuple(expert_actions.shape)}, or (K, {expert_actions.shape[0]}, "
+            f"{expert_actions.shape[1]}) for K stacked policies; got {shape}")
+    if dim is not None and states.shape[1] + expert_actions.shape[1] != dim:
+        raise InputError(f"the guide models pairs of size {dim}; states {tuple(states.shape)} "
+                         f"and actions {tuple(expert_actions.shape)} make "
+                         f"{states.shape[1] + expert_actions.shape[1]}")
 
 
 def stacked_pairs(states: torch.Tensor, agent_actions: torch.Tensor) -> torch.Tensor:

@@ -8,7 +8,9 @@ import numpy as np
 import torch
 
 from dbc_lite.diffusion import DDPM, antithetic_steps
+from dbc_lite import checkpoint, validate
 from dbc_lite.guides.common import check_pairs
+from dbc_lite.validate import InputError
 
 
 def dm_loss(
@@ -36,7 +38,11 @@ def dm_loss(
             share the minibatch, the steps n and the noise ε, drawn once exactly as for
             one policy; then the ``(K,)`` losses.
     """
-    check_pairs(states, agent_actions, expert_actions)
+    if not isinstance(ddpm, DDPM):
+        raise InputError(f"ddpm must be a fitted dbc_lite.diffusion.DDPM, got "
+                         f"{type(ddpm).__name__}" + (
+                             " (is its guide fitted? call fit first)" if ddpm is None else ""))
+    check_pairs(states, agent_actions, expert_actions, ddpm.dim)
     stacked = agent_actions.ndim == 3
     k, b = (agent_actions.shape[0] if stacked else 1), states.shape[0]
     n = antithetic_steps(b, ddpm.n_steps, generator)
@@ -69,12 +75,29 @@ class DiffusionGuide:
 
     def __init__(self, obs_dim: int, action_dim: int, width: int = 128, depth: int = 4,
                  normalized: bool = True):
+        validate.integer("obs_dim", obs_dim, 1)
+        validate.integer("action_dim", action_dim, 1)
+        self.obs_dim, self.action_dim = obs_dim, action_dim
         self.dim, self.width, self.depth = obs_dim + action_dim, width, depth
         self.normalized = normalized
         self.ddpm: DDPM | None = None
+        # The normalizers of the data it was fit on, when known (a checkpoint records them).
+        self.obs_normalizer = self.action_normalizer = None
+
+    @property
+    def fitted(self) -> bool:
+        return self.ddpm is not None
 
     def fit(self, states, actions, steps, lr, batch_size=128, seed=0, progress=True):
-        """Train a fresh DDPM on expert pairs (initialized from ``seed``), then freeze it."""
+        """Train a fresh DDPM on expert pairs (initialized from ``seed``), then freeze it.
+
+        Raises:
+            InputError: states or actions not ``(N, obs_dim)`` and ``(N, action_dim)``
+                finite tensors, or steps, lr, batch_size out of range.
+        """
+        validate.pairs(states, actions, self.obs_dim, self.action_dim)
+        validate.training(steps, lr, batch_size)
+        validate.integer("seed", seed, None)
         torch.manual_seed(seed)
         self.ddpm = DDPM(self.dim, width=self.width, depth=self.depth)
         losses = self.ddpm.fit(torch.cat([states, actions], 1), steps, lr, batch_size,
@@ -83,6 +106,7 @@ class DiffusionGuide:
         return losses
 
     def loss(self, states, agent_actions, expert_actions, generator=None):
+        validate.fitted(self)
         return dm_loss(self.ddpm, states, agent_actions, expert_actions, self.normalized,
                        generator)
 
@@ -91,8 +115,50 @@ class DiffusionGuide:
         returns the ``(K,)`` losses."""
         return self.loss(states, agent_actions, expert_actions, generator)
 
+    def save(self, path, task: str | None = None, obs_normalizer=None, action_normalizer=None):
+        """Save the fitted DDPM, the normalizers of the data it was fit on (its own, or
+        those given) and a manifest to ``path`` atomically (:mod:`dbc_lite.checkpoint`).
+
+        Raises:
+            InputError: the guide is not fitted, or its normalizers are unknown.
+        """
+        validate.fitted(self)
+        obs_normalizer = obs_normalizer or self.obs_normalizer
+        action_normalizer = action_normalizer or self.action_normalizer
+        if obs_normalizer is None or action_normalizer is None:
+            raise InputError("DiffusionGuide.save needs the normalizers of the data it was "
+                             "fit on: pass obs_normalizer and action_normalizer (from "
+                             "dbc_lite.data.normalized_pairs)")
+        settings = {"obs_dim": self.obs_dim, "action_dim": self.action_dim,
+                    "width": self.width, "depth": self.depth, "normalized": self.normalized,
+                    "n_steps": self.ddpm.n_steps}
+        return checkpoint.save(path, "diffusion_guide", self.ddpm.state_dict(), settings,
+                               self.obs_dim, self.action_dim, task,
+                               {"obs": obs_normalizer, "action": action_normalizer})
+
+    @classmethod
+    def load(cls, path, task: str | None = None) -> "DiffusionGuide":
+        """A fitted, frozen guide saved by :meth:`save`, with the normalizers of its data
+        (training a policy with it checks that they are the demonstrations' own).
+
+        Raises:
+            CheckpointError: not a diffusion guide's file, or saved for another task.
+        """
+        c = checkpoint.load(path, "diffusion_guide", task)
+        s = dict(c["settings"])
+        n_steps = s.pop("n_steps")
+        guide = cls(**s)
+        guide.ddpm = checkpoint.build(DDPM, guide.dim, n_steps, guide.width, guide.depth)
+        guide.ddpm.load_state_dict(c["state_dict"])
+        guide.ddpm.freeze()
+        guide.obs_normalizer = c["normalizers"]["obs"]
+        guide.action_normalizer = c["normalizers"]["action"]
+        return guide
+
     def score(self, states, actions, n_draws: int = 8, generator=None) -> torch.Tensor:
         """Per-pair ``L_diff`` averaged over ``n_draws`` noise draws (lower = more expert-like)."""
+        validate.fitted(self)
+        check_pairs(states, actions, actions, self.dim)
         x = torch.cat([states, actions], 1)
         with torch.no_grad():
             return torch.stack([
@@ -121,6 +187,7 @@ def score_action_grid(
     Returns:
         ``(grid_x, grid_y, values)`` with actions in raw units.
     """
+    validate.fitted(guide)
     axis = np.linspace(low, high, resolution, dtype=np.float32)
     gx, gy = np.meshgrid(axis, axis)
     actions = torch.as_tensor(np.stack([gx.ravel(), gy.ravel()], 1))

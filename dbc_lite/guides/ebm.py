@@ -7,6 +7,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from dbc_lite import validate
 from dbc_lite.guides.common import check_pairs, freeze, stacked_pairs
 from dbc_lite.nets import fit_loop, mlp
 
@@ -40,12 +41,19 @@ class EBMGuide:
         self.width, self.depth, self.n_negatives = width, depth, n_negatives
         self.energy: nn.Module | None = None
 
+    @property
+    def fitted(self) -> bool:
+        return self.energy is not None
+
     def energies(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """``E(s, a)`` per pair, shape ``(B,)``."""
         return self.energy(torch.cat([states, actions], -1)).squeeze(-1)
 
     def fit(self, states, actions, steps, lr, batch_size=128, seed=0, progress=True):
         """InfoNCE against uniform counter-examples (initialized from ``seed``), then freeze."""
+        validate.pairs(states, actions, self.obs_dim, self.action_dim)
+        validate.training(steps, lr, batch_size)
+        validate.integer("n_negatives", self.n_negatives, 1)
         torch.manual_seed(seed)
         self.energy = mlp(self.obs_dim + self.action_dim, 1, self.width, self.depth)
         low, high = actions.min(0).values, actions.max(0).values
@@ -65,14 +73,16 @@ class EBMGuide:
         return losses
 
     def loss(self, states, agent_actions, expert_actions, generator=None):
-        check_pairs(states, agent_actions, expert_actions)
+        validate.fitted(self)
+        check_pairs(states, agent_actions, expert_actions, self.obs_dim + self.action_dim)
         with torch.no_grad():
             e_expert = self.energies(states, expert_actions)
         return (self.energies(states, agent_actions) - e_expert).abs().mean()
 
     def stacked_loss(self, states, agent_actions, expert_actions, generator=None):
         """:meth:`loss` for ``K`` stacked policies (``agent_actions``: ``(K, B, A)``)."""
-        check_pairs(states, agent_actions, expert_actions)
+        validate.fitted(self)
+        check_pairs(states, agent_actions, expert_actions, self.obs_dim + self.action_dim)
         k, b, _ = agent_actions.shape
         with torch.no_grad():
             e_expert = self.energies(states, expert_actions)
@@ -81,5 +91,6 @@ class EBMGuide:
 
     def score(self, states, actions, generator=None) -> torch.Tensor:
         """``E(s, a)`` per pair (lower = more expert-like)."""
+        validate.fitted(self)
         with torch.no_grad():
             return self.energies(states, actions)

@@ -7,6 +7,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from dbc_lite import validate
 from dbc_lite.guides.common import check_pairs
 from dbc_lite.nets import mlp
 
@@ -43,9 +44,17 @@ class GANGuide:
         self.opt: torch.optim.Optimizer | None = None
         self.updates = 0
 
+    @property
+    def fitted(self) -> bool:
+        return self.discriminator is not None
+
     def fit(self, states, actions, steps=0, lr=None, batch_size=128, seed=0, progress=True):
         """A fresh discriminator initialized from ``seed``; it has no policy to train
         against yet, so ``steps`` and ``lr`` are unused (training is online)."""
+        validate.pairs(states, actions)
+        check_pairs(states, actions, actions, self.dim)
+        validate.number("lr (the discriminator's, set at construction)", self.lr, 0.0,
+                        low_open=True)
         torch.manual_seed(seed)
         self.discriminator = mlp(self.dim, 1, self.width, self.depth, nn.LeakyReLU)
         self.opt = torch.optim.Adam(self.discriminator.parameters(), lr=self.lr,
@@ -63,7 +72,8 @@ class GANGuide:
         return self.discriminator(x).squeeze(-1)
 
     def loss(self, states, agent_actions, expert_actions, generator=None):
-        check_pairs(states, agent_actions, expert_actions)
+        validate.fitted(self)
+        check_pairs(states, agent_actions, expert_actions, self.dim)
         return F.softplus(-self.logits(states, agent_actions)).mean()
 
     def observe(self, states: torch.Tensor, agent_actions: torch.Tensor,
@@ -73,6 +83,7 @@ class GANGuide:
         Returns:
             The discriminator's loss.
         """
+        validate.fitted(self)
         d_expert = self.logits(states, expert_actions, detach_params=False)
         d_agent = self.logits(states, agent_actions.detach(), detach_params=False)
         loss = (F.binary_cross_entropy_with_logits(d_expert, torch.ones_like(d_expert))
@@ -87,5 +98,6 @@ class GANGuide:
 
     def score(self, states, actions, generator=None) -> torch.Tensor:
         """``−D(s, a)`` per pair (lower = more expert-like)."""
+        validate.fitted(self)
         with torch.no_grad():
             return -self.logits(states, actions)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from dbc_lite import validate
 from dbc_lite.guides.common import check_pairs, freeze, stacked_pairs
 from dbc_lite.nets import fit_loop, mlp
 
@@ -66,8 +67,15 @@ class VAEGuide:
         self.beta = beta
         self.vae: VAE | None = None
 
+    @property
+    def fitted(self) -> bool:
+        return self.vae is not None
+
     def fit(self, states, actions, steps, lr, batch_size=128, seed=0, progress=True):
         """Maximize the ELBO on expert pairs (initialized from ``seed``), then freeze."""
+        validate.pairs(states, actions)
+        check_pairs(states, actions, actions, self.dim)
+        validate.training(steps, lr, batch_size)
         torch.manual_seed(seed)
         self.vae = VAE(self.dim, self.latent_dim, self.width, self.depth)
         x = torch.cat([states, actions], 1)
@@ -78,7 +86,8 @@ class VAEGuide:
         return losses
 
     def loss(self, states, agent_actions, expert_actions, generator=None):
-        check_pairs(states, agent_actions, expert_actions)
+        validate.fitted(self)
+        check_pairs(states, agent_actions, expert_actions, self.dim)
         l_agent = self.vae.reconstruction(torch.cat([states, agent_actions], 1)).mean()
         with torch.no_grad():
             l_expert = self.vae.reconstruction(torch.cat([states, expert_actions], 1)).mean()
@@ -86,7 +95,8 @@ class VAEGuide:
 
     def stacked_loss(self, states, agent_actions, expert_actions, generator=None):
         """:meth:`loss` for ``K`` stacked policies (``agent_actions``: ``(K, B, A)``)."""
-        check_pairs(states, agent_actions, expert_actions)
+        validate.fitted(self)
+        check_pairs(states, agent_actions, expert_actions, self.dim)
         k, b, _ = agent_actions.shape
         l_agent = self.vae.reconstruction(stacked_pairs(states, agent_actions)).view(k, b)
         with torch.no_grad():
@@ -95,5 +105,6 @@ class VAEGuide:
 
     def score(self, states, actions, generator=None) -> torch.Tensor:
         """``recon(s, a)`` per pair (lower = more expert-like)."""
+        validate.fitted(self)
         with torch.no_grad():
             return self.vae.reconstruction(torch.cat([states, actions], 1))

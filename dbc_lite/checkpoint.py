@@ -1,0 +1,118 @@
+"""Saved models (book chapter "DBC", section on saving a trained policy): one file per
+model, holding its network's weights, the normalizers of the data it was trained on, the
+settings that rebuild it, and a small manifest (kind, task, observation and action sizes,
+library version), so that a loaded model acts exactly as the saved one did, and loading
+it as another kind of model or for another task is a clear error.
+
+The file is a ``torch.save`` of plain tensors and numbers, read back with
+``weights_only=True`` (no code runs on load), and written atomically
+(:func:`dbc_lite.files.atomic_write`). Each model class has ``save(path, task=None)`` and
+``load(path, task=None)``: :class:`dbc_lite.policy.Policy` (BC and DBC),
+:class:`dbc_lite.guides.DiffusionGuide`, :class:`dbc_lite.baselines.ImplicitBC` and
+:class:`dbc_lite.baselines.DiffusionPolicy`.
+"""
+
+from __future__ import annotations
+
+import pickle
+import zipfile
+from pathlib import Path
+
+import torch
+
+import dbc_lite
+from dbc_lite.data import Normalizer
+from dbc_lite.files import atomic_write
+
+FORMAT = 1
+
+
+class CheckpointError(ValueError):
+    """A file that is not a saved model of the kind or task asked for."""
+
+
+def save(path: str | Path, kind: str, state_dict: dict, settings: dict, obs_dim: int,
+         action_dim: int, task: str | None = None,
+         normalizers: dict[str, Normalizer] | None = None, extra: dict | None = None) -> Path:
+    """Write a checkpoint atomically; returns its path.
+
+    Args:
+        kind: the model's kind (``"policy"``, ``"diffusion_guide"``, ...).
+        state_dict: the network's weights and buffers.
+        settings: what the model's constructor needs besides the normalizers.
+        task: the task id it was trained for, checked on load when both name one.
+        normalizers: ``{"obs": ..., "action": ...}`` of its training data.
+        extra: other tensors to restore (a sampler's random state).
+    """
+    if task is not None:
+        from dbc_lite.envs import get_task  # checks the id and the sizes
+
+        _check_sizes(get_task(task), obs_dim, action_dim, path, "save")
+    payload = {
+        "manifest": {"format": FORMAT, "kind": kind, "task": task, "obs_dim": obs_dim,
+                     "action_dim": action_dim, "dbc_lite_version": dbc_lite.__version__},
+        "settings": settings,
+        "normalizers": {k: n.stats() for k, n in (normalizers or {}).items()},
+        "state_dict": {k: v.detach().clone() for k, v in state_dict.items()},
+        "extra": extra or {},
+    }
+    return atomic_write(path, lambda f: torch.save(payload, f))
+
+
+def load(path: str | Path, kind: str, task: str | None = None) -> dict:
+    """Read a checkpoint of ``kind``, for ``task`` when one is given.
+
+    Returns:
+        The payload: ``manifest``, ``settings``, ``normalizers`` (as
+        :class:`~dbc_lite.data.Normalizer`), ``state_dict`` and ``extra``.
+
+    Raises:
+        CheckpointError: a missing file, a file that is not a dbc_lite checkpoint, one of
+            another kind, or one whose task or sizes are not ``task``'s.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path} does not exist (no saved model there)")
+    try:
+        payload = torch.load(path, weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, zipfile.BadZipFile,
+            ValueError, OSError) as e:
+        raise CheckpointError(f"{path} is not a dbc_lite checkpoint (a file written by a "
+                              f"model's save()): {str(e).splitlines()[0]}") from None
+    manifest = payload.get("manifest") if isinstance(payload, dict) else None
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        raise CheckpointError(f"{path} is not a dbc_lite checkpoint of format {FORMAT} "
+                              "(it has no manifest, or another format)")
+    if manifest["kind"] != kind:
+        raise CheckpointError(f"{path} holds a {manifest['kind']!r} model, not a {kind!r}: "
+                              f"load it with {KINDS.get(manifest['kind'], 'its class')}.load")
+    if task is not None:
+        from dbc_lite.envs import get_task
+
+        if manifest["task"] is not None and manifest["task"] != task:
+            raise CheckpointError(f"{path} holds a model for task {manifest['task']!r}, "
+                                  f"not {task!r}")
+        _check_sizes(get_task(task), manifest["obs_dim"], manifest["action_dim"], path, "load")
+    payload["normalizers"] = {k: Normalizer.from_stats(v["mean"], v["std"])
+                              for k, v in payload["normalizers"].items()}
+    return payload
+
+
+def _check_sizes(task, obs_dim: int, action_dim: int, path, verb: str) -> None:
+    if (obs_dim, action_dim) != (task.obs_dim, task.action_dim):
+        raise CheckpointError(
+            f"cannot {verb} {path} for task {task.id!r}: the model maps {obs_dim} "
+            f"observations to {action_dim} actions, the task has {task.obs_dim} and "
+            f"{task.action_dim}")
+
+
+def build(cls, *args, **kwargs):
+    """``cls(*args, **kwargs)`` without drawing from torch's global random stream (its
+    weights are about to be replaced), so that loading a model changes no later number."""
+    with torch.random.fork_rng(devices=[]):
+        return cls(*args, **kwargs)
+
+
+KINDS = {"policy": "dbc_lite.policy.Policy", "diffusion_guide": "dbc_lite.guides.DiffusionGuide",
+         "implicit_bc": "dbc_lite.baselines.ImplicitBC",
+         "diffusion_policy": "dbc_lite.baselines.DiffusionPolicy"}
