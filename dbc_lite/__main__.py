@@ -2,6 +2,10 @@
 ``results/<experiment>-<budget>.csv`` and ``.json``; ``python -m dbc_lite check-results``
 verifies every stored result; ``python -m dbc_lite benchmark evaluation`` prints
 evaluation speed against the bare physics rate.
+
+Every error a user can act on (a bad argument, ``DBC_LITE_BUDGET``, a missing dataset, a
+results folder that cannot be written, a corrupt stored file) is one line on stderr and
+exit status 2, found before any training.
 """
 
 from __future__ import annotations
@@ -10,10 +14,28 @@ import argparse
 import sys
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with errors of one line: ``<prog>: error: <message>``, exit status 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {' '.join(str(message).split())} "
+                     f"(see {self.prog} --help)\n")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
     from dbc_lite.budget import BUDGETS
 
-    parser = argparse.ArgumentParser(prog="python -m dbc_lite")
+    parser = _Parser(prog="python -m dbc_lite")
     sub = parser.add_subparsers(dest="command", required=True)
     rep = sub.add_parser("reproduce", help="run an experiment and store its results")
     rep.add_argument("experiment")
@@ -26,6 +48,9 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--method", action="append", default=None,
                      help="benchmark only: restrict to this method, e.g. bc, ibc, dp, dbc "
                           "(repeatable)")
+    rep.add_argument("--save-models", default=None, metavar="DIR",
+                     help="save the run's trained models into DIR (one .pt file each; "
+                          "load them with Policy.load, DiffusionGuide.load...)")
     check = sub.add_parser("check-results",
                            help="verify every stored result against the code and itself")
     check.add_argument("--results-dir", default=None)
@@ -35,27 +60,36 @@ def _parser() -> argparse.ArgumentParser:
     student.add_argument("dest", nargs="?", default="_build/student")
     bench = sub.add_parser("benchmark", help="print speed figures")
     bench.add_argument("what", choices=["evaluation", "batched-training"])
-    bench.add_argument("--episodes", type=int, default=200)
+    bench.add_argument("--episodes", type=_positive_int, default=200)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    try:
+        return _run(args)
+    except (ValueError, OSError) as e:
+        # Bad input, a missing dataset, a folder that cannot be written, a corrupt stored
+        # file, a full disk: one line naming the problem (a bug still shows a traceback).
+        parser.exit(2, f"{parser.prog}: error: {' '.join(str(e).split())}\n")
+    except KeyboardInterrupt:
+        print(f"{parser.prog}: interrupted; the stored results are as they were before "
+              "this run (a pair is replaced only once both files are written)",
+              file=sys.stderr)
+        return 130
 
+
+def _run(args) -> int:
     if args.command == "reproduce":
         from dbc_lite import results
 
-        try:
-            csv_path, json_path = results.reproduce(
-                args.experiment, args.budget, args.results_dir, progress=not args.quiet,
-                tasks=args.task, methods=args.method)
-        except results.StoredResultError as e:
-            print(f"error: {e}", file=sys.stderr)
-            return 1
-        except ValueError as e:
-            parser.error(str(e))
+        csv_path, json_path = results.reproduce(
+            args.experiment, args.budget, args.results_dir, progress=not args.quiet,
+            tasks=args.task, methods=args.method, save_models=args.save_models)
         print(f"wrote {csv_path} and {json_path}")
+        if args.save_models:
+            print(f"trained models in {args.save_models}")
     elif args.command == "check-results":
         from dbc_lite import results
 
@@ -68,10 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     elif args.command == "student-edition":
         from dbc_lite.student import write_student_edition
 
-        try:
-            written = write_student_edition(args.source, args.dest)
-        except (FileNotFoundError, ValueError) as e:
-            parser.error(str(e))
+        written = write_student_edition(args.source, args.dest)
         print(f"wrote {len(written)} student notebooks to {args.dest}")
     elif args.command == "benchmark" and args.what == "batched-training":
         from dbc_lite.benchmarks import batched_training_benchmark

@@ -16,6 +16,7 @@ import time
 
 import torch
 
+from dbc_lite import validate
 from dbc_lite.envs import flatten_obs, make_env
 from dbc_lite.evaluate import bare_physics_rate, episode_seed, evaluate
 from dbc_lite.experts import collect
@@ -23,7 +24,13 @@ from dbc_lite.policy import train_policy
 
 
 def evaluation_benchmark(n_episodes: int = 200, train_steps: int = 2000) -> dict:
-    """Print and return episodes/s of batched and sequential MAZE evaluation."""
+    """Print and return episodes/s of batched and sequential MAZE evaluation.
+
+    Raises:
+        InputError: ``n_episodes`` or ``train_steps`` below 1 (before any training).
+    """
+    validate.integer("n_episodes (--episodes)", n_episodes, 1)
+    validate.integer("train_steps", train_steps, 1)
     demos = collect("maze", 50, progress=False)
     policy, _ = train_policy(demos, train_steps, 1e-3, seed=1, progress=False)
     batched = evaluate(policy.act, "maze", n_episodes, seed=1, record=True)

@@ -13,6 +13,8 @@ import tempfile
 from pathlib import Path
 from typing import Callable, Iterable
 
+from dbc_lite.validate import InputError
+
 
 def staged(path: str | Path, write: Callable) -> Path:
     """Write a temporary file beside ``path`` with ``write(binary file)`` and return its
@@ -50,3 +52,22 @@ def atomic_write_many(items: Iterable[tuple[str | Path, bytes | Callable]]) -> l
         for tmp in tmps:
             tmp.unlink(missing_ok=True)
     return [p for p, _ in items]
+
+
+def writable_dir(path: str | Path, what: str) -> None:
+    """``path`` is a folder that can be written, or can be made; checked before a long
+    run, so that it does not fail at its end (nothing is created).
+
+    Raises:
+        InputError: ``path`` (or a folder above it) is a file, or it cannot be written.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise InputError(f"{what} {path} is a file, not a folder: give a folder")
+    existing = next(p for p in (path, *path.parents) if p.exists())
+    if not existing.is_dir():
+        raise InputError(f"{what} {path} cannot be made: {existing} is a file")
+    try:  # the one reliable test (permissions, read-only file systems): write a file
+        tempfile.TemporaryFile(dir=existing).close()
+    except OSError as e:
+        raise InputError(f"{what} {path} cannot be written ({e.strerror or e})") from None

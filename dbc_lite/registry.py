@@ -72,6 +72,12 @@ class TaskEntry:
     demonstrations: Callable = field(default=_authors_data, metadata={"config": False})
     evaluator: Callable = field(default=_task_metric, metadata={"config": False})
 
+    @property
+    def official_dataset(self) -> str | None:
+        """The authors' dataset its demonstrations are read from (``maze``, ``walker``),
+        or ``None`` for demonstrations collected here."""
+        return self.id if self.demonstrations is _authors_data else None
+
     def episodes(self, budget: Budget) -> int:
         """Evaluation episodes per seed of this task at ``budget``."""
         return self.eval_episodes.get(budget.name, budget.benchmark.eval_episodes)

@@ -28,7 +28,6 @@ import json
 import os
 import platform
 import subprocess
-import tempfile
 import time
 from pathlib import Path
 
@@ -43,8 +42,11 @@ import torch
 
 import dbc_lite
 from dbc_lite.budget import BUDGETS, Budget, get_budget, machine_name
+from dbc_lite.data import official_path
 from dbc_lite.experiments import EXPERIMENTS, get_experiment
-from dbc_lite.experiments.base import COLUMNS
+from dbc_lite.experiments.base import COLUMNS, saving_models
+from dbc_lite.files import atomic_write_many, writable_dir
+from dbc_lite.validate import InputError
 
 RESULTS_ENV = "DBC_LITE_RESULTS"
 REPO_ROOT = Path(dbc_lite.__file__).resolve().parent.parent
@@ -157,18 +159,12 @@ def run(name: str, budget: str | Budget | None = None, progress: bool = True,
 # ------------------------------------------------------------------ the pair
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile("wb", dir=path.parent, delete=False, suffix=".tmp") as f:
-        f.write(data)
-    os.chmod(f.name, 0o644)  # NamedTemporaryFile creates 0600 files
-    os.replace(f.name, path)
-
-
 def write_pair(name: str, budget_name: str, df: pd.DataFrame, provenance: dict,
                directory: Path | None = None) -> tuple[Path, Path]:
     """Write ``<name>-<budget>.csv`` and ``.json``, the JSON recording the CSV's sha256 and
-    row count, CSV first, each by a rename (see the module's docstring)."""
+    row count: both are written in full to temporary files first, then renamed, CSV
+    first (see the module's docstring), so that a failure while writing (a full disk)
+    leaves the stored pair as it was and no temporary file behind."""
     csv_path, json_path = stored_paths(name, budget_name, directory)
     data = df.to_csv(index=False).encode()
     provenance = {**provenance, "csv_sha256": hashlib.sha256(data).hexdigest(),
@@ -177,9 +173,8 @@ def write_pair(name: str, budget_name: str, df: pd.DataFrame, provenance: dict,
         provenance["smoke_reference"] = reference_hash(name, directory)
     else:
         provenance["numbers_sha256"] = numbers_hash(df)
-    _atomic_write(csv_path, data)
-    _atomic_write(json_path, (json.dumps(provenance, indent=2, ensure_ascii=False)
-                              + "\n").encode())
+    atomic_write_many([(csv_path, data), (json_path, (json.dumps(
+        provenance, indent=2, ensure_ascii=False) + "\n").encode())])
     return csv_path, json_path
 
 
@@ -187,13 +182,13 @@ def read_pair(csv_path: Path, json_path: Path) -> tuple[pd.DataFrame, dict]:
     """A stored pair, verified against itself.
 
     Raises:
-        StoredResultError: a missing file, or a CSV whose sha256 or row count is not the
-            one its JSON records.
+        StoredResultError: a missing file, a JSON that does not parse, or a CSV whose
+            sha256 or row count is not the one its JSON records.
     """
     for path in (csv_path, json_path):
         if not path.is_file():
             raise StoredResultError(f"{path} is missing (its pair is half written)")
-    provenance = json.loads(json_path.read_text())
+    provenance = _read_json(json_path)
     data = csv_path.read_bytes()
     if provenance.get("csv_sha256") != hashlib.sha256(data).hexdigest():
         raise StoredResultError(f"{csv_path}: its sha256 is not the one {json_path.name} "
@@ -205,12 +200,24 @@ def read_pair(csv_path: Path, json_path: Path) -> tuple[pd.DataFrame, dict]:
     return df, provenance
 
 
+def _read_json(path: Path) -> dict:
+    """A stored provenance file, or a :class:`StoredResultError` naming it."""
+    try:
+        provenance = json.loads(path.read_text())
+    except (ValueError, UnicodeDecodeError) as e:
+        raise StoredResultError(f"{path} does not parse as JSON ({e}): it is corrupt or not "
+                                "a stored result") from None
+    if not isinstance(provenance, dict):
+        raise StoredResultError(f"{path} holds no provenance record (a JSON object)")
+    return provenance
+
+
 def reference_hash(name: str, directory: Path | None = None) -> str | None:
     """The numbers hash of the stored smoke reference of ``name``, or ``None``."""
     _, json_path = stored_paths(name, REFERENCE_BUDGET, directory)
     if not json_path.is_file():
         return None
-    return json.loads(json_path.read_text()).get("numbers_sha256")
+    return _read_json(json_path).get("numbers_sha256")
 
 
 def load_stored(name: str, budget: str | Budget, directory: Path | None = None
@@ -260,14 +267,7 @@ def _merge(name: str, budget: Budget, df: pd.DataFrame, provenance: dict,
         return df, provenance
     old_df, old = read_pair(csv_path, json_path)
     done = {tuple(c) for c in provenance["completed"]}
-    if old["config_hash"] != provenance["config_hash"]:
-        stale = sorted({tuple(c) for c in old.get("completed", [])} - done)
-        fix = regenerate_command(name, budget.name)
-        raise StoredResultError(
-            f"{json_path} was made by another configuration (hash {old['config_hash']}, "
-            f"the code's is {provenance['config_hash']}); a restricted run would drop its "
-            f"cells {[list(c) for c in stale]}. Rerun them all ({fix}) or move "
-            f"{csv_path.name} and {json_path.name} aside first.")
+    _check_mergeable(name, budget, old, provenance["config_hash"], done, directory)
     keep = [(t, m) not in done for t, m in zip(old_df.task, old_df.method)]
     merged = {**provenance,
               "completed": sorted(map(list, done | {tuple(c) for c in old["completed"]})),
@@ -277,23 +277,77 @@ def _merge(name: str, budget: Budget, df: pd.DataFrame, provenance: dict,
     return pd.concat([old_df[keep], df], ignore_index=True), merged
 
 
-def reproduce(name: str, budget: str | Budget | None = None, directory: Path | None = None,
-              progress: bool = True, tasks: list[str] | None = None,
-              methods: list[str] | None = None) -> tuple[Path, Path]:
-    """Run an experiment and store it; an experiment of cells (Table 1) may be run for
-    some tasks and methods, whose rows then replace theirs in the stored result."""
+def _check_mergeable(name: str, budget: Budget, old: dict, code_hash: str, done: set,
+                     directory: Path | None) -> None:
+    """A restricted run may merge into a stored result of its own configuration only:
+    otherwise the stored result's other cells would be dropped silently."""
+    if old.get("config_hash") != code_hash:
+        csv_path, json_path = stored_paths(name, budget.name, directory)
+        stale = sorted({tuple(c) for c in old.get("completed", [])} - done)
+        fix = regenerate_command(name, budget.name)
+        raise StoredResultError(
+            f"{json_path} was made by another configuration (hash {old.get('config_hash')}, "
+            f"the code's is {code_hash}); a restricted run would drop its "
+            f"cells {[list(c) for c in stale]}. Rerun them all ({fix}) or move "
+            f"{csv_path.name} and {json_path.name} aside first.")
+
+
+def preflight(name: str, budget: str | Budget | None = None, directory: Path | None = None,
+              tasks: list[str] | None = None, methods: list[str] | None = None,
+              save_models: Path | None = None) -> None:
+    """What :func:`reproduce` checks before its first gradient step: the names, that the
+    results folder (and ``save_models``) can be written, that every dataset of the authors
+    the run reads is present (or downloads it), and that every stored file it will read or
+    merge into verifies.
+
+    Raises:
+        ValueError: an unknown name, a restriction of an experiment without cells.
+        InputError: a folder that is a file or cannot be written.
+        DatasetError: a dataset that is missing, corrupt or cannot be downloaded.
+        StoredResultError: a stored file it needs that is missing, corrupt or made by
+            another configuration.
+    """
     experiment = get_experiment(name)
     budget = get_budget(budget)
     if (tasks or methods) and not experiment.cells:
-        raise ValueError(f"--task and --method apply to experiments of cells "
+        raise InputError(f"--task and --method apply to experiments of cells "
                          f"({[e.name for e in EXPERIMENTS.values() if e.cells]}) only")
-    if experiment.cells:
-        experiment.select(tasks, methods)  # fail on a bad name before any work
+    cells = experiment.select(tasks, methods) if experiment.cells else None
+    writable_dir(directory or results_dir(), "the results folder (--results-dir)")
+    if save_models is not None:
+        writable_dir(save_models, "the models folder (--save-models)")
+    config = experiment.config.from_budget(budget)
+    for dataset in experiment.official_datasets(config, tasks):
+        official_path(dataset)
+    if budget.name != REFERENCE_BUDGET:  # the reference this run is checked against
+        read_pair(*stored_paths(name, REFERENCE_BUDGET, directory))
+    csv_path, json_path = stored_paths(name, budget.name, directory)
+    if cells and (csv_path.exists() or json_path.exists()):
+        _, old = read_pair(csv_path, json_path)
+        _check_mergeable(name, budget, old, config_hash(config),
+                         {(t, m) for t in cells[0] for m in cells[1]}, directory)
+
+
+def reproduce(name: str, budget: str | Budget | None = None, directory: Path | None = None,
+              progress: bool = True, tasks: list[str] | None = None,
+              methods: list[str] | None = None, save_models: Path | None = None
+              ) -> tuple[Path, Path]:
+    """Run an experiment and store it; an experiment of cells (Table 1) may be run for
+    some tasks and methods, whose rows then replace theirs in the stored result.
+
+    Everything that can fail without training is checked first (:func:`preflight`).
+    ``save_models``: a folder where the run's trained models are saved
+    (:meth:`dbc_lite.experiments.base.Recorder.keep`).
+    """
+    preflight(name, budget, directory, tasks, methods, save_models)
+    experiment = get_experiment(name)
+    budget = get_budget(budget)
     if budget.name != REFERENCE_BUDGET:
         # The smoke reference this result will record must be what this code makes.
         check_reference(name, run(name, REFERENCE_BUDGET, False, tasks, methods)[0],
                         directory)
-    df, provenance = run(name, budget, progress, tasks, methods)
+    with saving_models(save_models):
+        df, provenance = run(name, budget, progress, tasks, methods)
     if not experiment.cells:
         return write_pair(name, budget.name, df, provenance, directory)
     # Two cells run at once (two terminals) must not overwrite each other's rows.

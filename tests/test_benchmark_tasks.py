@@ -84,7 +84,7 @@ def test_bc_on_walker_beats_a_random_policy(official_dir):
     (["reproduce", "benchmark", "--task", "cartpole"], "unknown benchmark task 'cartpole'"),
     (["reproduce", "benchmark", "--task", "hand_rotate"], "no expert"),
     (["reproduce", "benchmark", "--method", "gail"], "unknown method 'gail'"),
-    (["reproduce", "maze", "--task", "maze"], "'benchmark' experiment only"),
+    (["reproduce", "maze", "--task", "maze"], "apply to experiments of cells (['benchmark']) only"),
 ])
 def test_cli_rejects_unknown_tasks_and_methods(argv, message, capsys, tmp_path):
     with pytest.raises(SystemExit) as exit_info:
@@ -165,7 +165,7 @@ def test_plot_table1_draws_a_panel_per_task_and_the_papers_values():
     assert list(diamonds) == [paper.TABLE1[(m, "walker")][0] for m in registry.METHODS]
 
 
-def test_cells_finishing_together_keep_each_others_rows(tmp_path, monkeypatch):
+def test_cells_finishing_together_keep_each_others_rows(tmp_path, monkeypatch, official_dir):
     import threading
     import time
 
@@ -184,6 +184,7 @@ def test_cells_finishing_together_keep_each_others_rows(tmp_path, monkeypatch):
         time.sleep(0.3)
         return stored
 
+    monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))  # the pre-flight checks them
     monkeypatch.setattr(results, "run", fake_run)
     monkeypatch.setattr(results, "read_pair", slow_read)
     cells = [("maze", "bc"), ("walker", "dbc"), ("fetch_push", "dp")]

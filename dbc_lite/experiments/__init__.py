@@ -15,6 +15,7 @@ hashed and stored (:mod:`dbc_lite.results`):
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Callable
 
@@ -30,13 +31,29 @@ class Experiment:
 
     ``cells``: the experiment can be run for some tasks and methods
     (``run(config, progress, tasks, methods)``), each run's rows replacing theirs in the
-    stored result; ``select`` checks such a restriction.
+    stored result; ``select`` checks such a restriction. ``datasets(config, tasks)``: the
+    authors' datasets a run reads (checked or downloaded before it starts).
     """
 
     name: str
     config: type
     run: Callable
     cells: bool = False
+    datasets: Callable = None
+
+    def official_datasets(self, config, tasks: list[str] | None = None) -> list[str]:
+        """The authors' datasets a run of ``config`` (restricted to ``tasks``) reads: its
+        own ``datasets``, or those of the registry's task entries in its configuration."""
+        if self.datasets is not None:
+            return list(self.datasets(config, tasks))
+        names = []
+        for f in dataclasses.fields(config):
+            value = getattr(config, f.name)
+            for entry in value if isinstance(value, tuple) else (value,):
+                if isinstance(entry, registry.TaskEntry) and entry.official_dataset and (
+                        tasks is None or entry.id in tasks):
+                    names.append(entry.official_dataset)
+        return list(dict.fromkeys(names))
 
     @staticmethod
     def select(tasks, methods):
@@ -45,7 +62,8 @@ class Experiment:
 
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     # chapters "Behavioral cloning on MAZE" to "DBC"
-    Experiment("maze", maze.MazeConfig, maze.run_maze),
+    Experiment("maze", maze.MazeConfig, maze.run_maze,
+               datasets=lambda config, tasks: ("maze",)),  # the authors' maze.pt
     # Section 5.4, Fig. 4: chapters "Generalization" and "Manifold overfitting"
     Experiment("generalization", section54.GeneralizationConfig, section54.run_generalization),
     Experiment("spiral", section54.SpiralConfig, section54.run_spiral),

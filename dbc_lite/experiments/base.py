@@ -5,13 +5,38 @@ of the results store, ``experiment, task, method, variant, seed, metric, value``
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
+import re
 from dataclasses import dataclass
+from pathlib import Path
 
 import pandas as pd
 
 from dbc_lite.budget import Budget
 
 COLUMNS = ["experiment", "task", "method", "variant", "seed", "metric", "value"]
+# Where :meth:`Recorder.keep` saves the trained models of a run (``reproduce
+# --save-models``); ``None``: they are not kept.
+_MODELS_DIR: contextvars.ContextVar[Path | None] = contextvars.ContextVar("models_dir",
+                                                                         default=None)
+
+
+@contextlib.contextmanager
+def saving_models(directory: str | Path | None):
+    """Inside the block, the experiments save each trained model into ``directory``
+    (nothing when it is ``None``)."""
+    token = _MODELS_DIR.set(Path(directory) if directory is not None else None)
+    try:
+        yield
+    finally:
+        _MODELS_DIR.reset(token)
+
+
+def model_filename(*parts) -> str:
+    """``<experiment>-<task>-<method>-<variant>-seed<seed>.pt`` in plain characters."""
+    text = "-".join(str(p) for p in parts if p not in ("", None)).replace("λ", "lam")
+    return re.sub(r"[^A-Za-z0-9.=-]+", "_", text).strip("_") + ".pt"
 
 
 @dataclass(frozen=True)
@@ -51,6 +76,18 @@ class Recorder:
         """One run's provenance (method, seed, seconds...); seconds to 0.01 s."""
         self.runs.append({k: round(v, 2) if isinstance(v, float) else v
                           for k, v in info.items()})
+
+    def keep(self, model, task: str, method: str, variant: str, seed: int) -> Path | None:
+        """Save a trained model of this run (``model.save(path, task)``) when the run
+        keeps its models (:func:`saving_models`); returns its path, or ``None``."""
+        directory = _MODELS_DIR.get()
+        if directory is None:
+            return None
+        path = directory / model_filename(self.experiment, task, method, variant,
+                                          f"seed{seed}")
+        model.save(path, task=task)
+        self.say(f"saved {path}")
+        return path
 
     def say(self, line: str) -> None:
         if self.progress:

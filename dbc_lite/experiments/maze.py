@@ -71,10 +71,11 @@ def maze_demonstrations(budget: Budget, source: str, progress: bool = False,
 def fit_guide(demos: Demonstrations, budget: Budget, seed: int, progress: bool = False,
               normalized: bool = True, dm: NetSize = MAZE.dm) -> DiffusionGuide:
     """Fit the MAZE diffusion model on the demonstrations (book chapter "A diffusion model")."""
-    states, actions, _, _ = normalized_pairs(demos)
+    states, actions, obs_norm, act_norm = normalized_pairs(demos)
     guide = DiffusionGuide(states.shape[1], actions.shape[1], dm.width, dm.depth,
                            normalized=normalized)
     guide.fit(states, actions, budget.dm_steps, budget.dm_lr, budget.batch_size, seed, progress)
+    guide.obs_normalizer, guide.action_normalizer = obs_norm, act_norm  # for checkpoints
     return guide
 
 
@@ -107,9 +108,11 @@ def run_maze(config: MazeConfig, progress: bool = True) -> tuple[pd.DataFrame, l
             t0 = time.perf_counter()
             guide = fit_guide(demos, budget, seed, progress, dm=config.dm)
             dm_seconds = time.perf_counter() - t0
+            rec.keep(guide, "maze", "DM", f"{source} data", seed)
             for run, policy, train_seconds in train_runs(demos, config, guide, seed, progress):
                 result = evaluate(policy.act, "maze", budget.eval_episodes, seed=seed)
                 variant = f"{source} data" + (f", λ={run.lam:g}" if run.lam else "")
+                rec.keep(policy, "maze", run.method, variant, seed)
                 rec.add("maze", run.method, variant, seed, {
                     "success_rate": result.success_rate,
                     "episodes_per_second": result.episodes_per_second,

@@ -85,6 +85,7 @@ def run_benchmark(config: BenchmarkConfig, progress: bool = True,
                 t0 = time.perf_counter()
                 model = METHODS[method].train(task, demos, budget, seed, progress)
                 train_seconds = time.perf_counter() - t0
+                rec.keep(model, task.id, method, task.data, seed)
                 metrics = evaluate_method(model, task, task.episodes(budget), seed)
                 metrics["train_seconds"] = train_seconds
                 rec.add(task.id, method, task.data, seed, metrics, skip=("eval_seconds",))
@@ -167,6 +168,7 @@ def run_inference(config: InferenceConfig, progress: bool = True
         t0 = time.perf_counter()
         model = METHODS[method].train(task, demos, budget, seed, progress)
         train_seconds = time.perf_counter() - t0
+        rec.keep(model, task.id, method, "", seed)
         # The same episodes twice; the faster pass counts (the first also pays for
         # building the environments, and a shared machine adds noise).
         result, again = (evaluate(model.act, task.id, n_episodes, seed=seed) for _ in range(2))
