@@ -84,7 +84,7 @@ def test_bc_on_walker_beats_a_random_policy(official_dir):
     (["reproduce", "benchmark", "--task", "cartpole"], "unknown benchmark task 'cartpole'"),
     (["reproduce", "benchmark", "--task", "hand_rotate"], "no expert"),
     (["reproduce", "benchmark", "--method", "gail"], "unknown method 'gail'"),
-    (["reproduce", "maze", "--task", "maze"], "apply to experiments of cells (['benchmark']) only"),
+    (["reproduce", "maze", "--task", "maze"], "'benchmark' experiment only"),
 ])
 def test_cli_rejects_unknown_tasks_and_methods(argv, message, capsys, tmp_path):
     with pytest.raises(SystemExit) as exit_info:
