@@ -294,11 +294,12 @@ def _check_mergeable(name: str, budget: Budget, old: dict, code_hash: str, done:
 
 def preflight(name: str, budget: str | Budget | None = None, directory: Path | None = None,
               tasks: list[str] | None = None, methods: list[str] | None = None,
-              save_models: Path | None = None) -> None:
+              save_models: Path | None = None) -> tuple[list[str] | None, list[str] | None]:
     """What :func:`reproduce` checks before its first gradient step: the names, that the
     results folder (and ``save_models``) can be written, that every dataset of the authors
     the run reads is present (or downloads it), and that every stored file it will read or
-    merge into verifies.
+    merge into verifies. Returns the tasks and methods, resolved (method aliases to their
+    names) for an experiment of cells.
 
     Raises:
         ValueError: an unknown name, a restriction of an experiment without cells.
@@ -310,8 +311,8 @@ def preflight(name: str, budget: str | Budget | None = None, directory: Path | N
     experiment = get_experiment(name)
     budget = get_budget(budget)
     if (tasks or methods) and not experiment.cells:
-        raise InputError(f"--task and --method apply to experiments of cells "
-                         f"({[e.name for e in EXPERIMENTS.values() if e.cells]}) only")
+        cells = " and ".join(repr(e.name) for e in EXPERIMENTS.values() if e.cells)
+        raise InputError(f"--task and --method apply to the {cells} experiment only")
     cells = experiment.select(tasks, methods) if experiment.cells else None
     writable_dir(directory or results_dir(), "the results folder (--results-dir)")
     if save_models is not None:
@@ -326,6 +327,7 @@ def preflight(name: str, budget: str | Budget | None = None, directory: Path | N
         _, old = read_pair(csv_path, json_path)
         _check_mergeable(name, budget, old, config_hash(config),
                          {(t, m) for t in cells[0] for m in cells[1]}, directory)
+    return cells if cells else (tasks, methods)
 
 
 def reproduce(name: str, budget: str | Budget | None = None, directory: Path | None = None,
@@ -339,7 +341,7 @@ def reproduce(name: str, budget: str | Budget | None = None, directory: Path | N
     ``save_models``: a folder where the run's trained models are saved
     (:meth:`dbc_lite.experiments.base.Recorder.keep`).
     """
-    preflight(name, budget, directory, tasks, methods, save_models)
+    tasks, methods = preflight(name, budget, directory, tasks, methods, save_models)
     experiment = get_experiment(name)
     budget = get_budget(budget)
     if budget.name != REFERENCE_BUDGET:
@@ -378,8 +380,8 @@ def reference_differences(name: str, df: pd.DataFrame, directory: Path | None = 
     ref, _ = read_pair(csv_path, json_path)
     key = ["task", "method", "variant", "seed", "metric"]
     ours = pd.read_csv(io.StringIO(df.to_csv(index=False)))
-    ours, ref = (d[~d.metric.isin(TIMING_METRICS)].fillna({"variant": ""})
-                 for d in (ours, ref))
+    ours, ref = (d[~d.metric.isin(TIMING_METRICS)].assign(
+        variant=d.variant.astype(object).fillna("").astype(str)) for d in (ours, ref))
     cells = set(zip(ours.task, ours.method))
     ref = ref[[c in cells for c in zip(ref.task, ref.method)]]
     both = ours.merge(ref, on=key, how="outer", suffixes=("", "_ref"), indicator=True)
