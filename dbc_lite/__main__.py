@@ -74,10 +74,9 @@ def main(argv: list[str] | None = None) -> int:
         # file, a full disk: one line naming the problem (a bug still shows a traceback).
         parser.exit(2, f"{parser.prog}: error: {' '.join(str(e).split())}\n")
     except KeyboardInterrupt:
-        print(f"{parser.prog}: interrupted; the stored results are as they were before "
-              "this run (a pair is replaced only once both files are written)",
-              file=sys.stderr)
-        return 130
+        parser.exit(130, f"{parser.prog}: interrupted; the stored results are as they were "
+                         "before this run (a pair is replaced only once both of its files "
+                         "are written)\n")
 
 
 def _run(args) -> int:

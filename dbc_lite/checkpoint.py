@@ -14,8 +14,6 @@ The file is a ``torch.save`` of plain tensors and numbers, read back with
 
 from __future__ import annotations
 
-import pickle
-import zipfile
 from pathlib import Path
 
 import torch
@@ -75,8 +73,7 @@ def load(path: str | Path, kind: str, task: str | None = None) -> dict:
         raise CheckpointError(f"{path} does not exist (no saved model there)")
     try:
         payload = torch.load(path, weights_only=True)
-    except (pickle.UnpicklingError, RuntimeError, EOFError, zipfile.BadZipFile,
-            ValueError, OSError) as e:
+    except Exception as e:  # torch's unpickler raises many kinds on a foreign file
         raise CheckpointError(f"{path} is not a dbc_lite checkpoint (a file written by a "
                               f"model's save()): {str(e).splitlines()[0]}") from None
     manifest = payload.get("manifest") if isinstance(payload, dict) else None
