@@ -14,6 +14,7 @@ import errno
 import io
 import os
 import threading
+import time
 import urllib.error
 from pathlib import Path
 
@@ -445,7 +446,14 @@ def test_a_disk_full_write_in_the_cli_is_one_line(capsys, monkeypatch, stored):
 
 
 def test_two_writers_keep_each_others_cells(monkeypatch, stored):
+    real_read = results.read_pair
+
+    def slow_read(*args):  # widen the read-merge-write window
+        stored_pair = real_read(*args)
+        time.sleep(0.3)
+        return stored_pair
     monkeypatch.setattr(results, "run", _cell("x", "y"))
+    monkeypatch.setattr(results, "read_pair", slow_read)
     threads = [threading.Thread(target=results.reproduce,
                                 args=("benchmark", "smoke", stored, False, ["fetch_push"], [m]))
                for m in ("dp", "ibc")]
@@ -453,7 +461,7 @@ def test_two_writers_keep_each_others_cells(monkeypatch, stored):
         t.start()
     for t in threads:
         t.join()
-    df, meta = results.read_pair(*results.stored_paths("benchmark", "smoke", stored))
+    df, meta = real_read(*results.stored_paths("benchmark", "smoke", stored))
     assert sorted(map(tuple, meta["completed"])) == [
         ("fetch_push", "BC"), ("fetch_push", "Diffusion Policy"), ("fetch_push", "Implicit BC")]
     assert len(df) == 3 and not list(stored.glob("*.tmp")) and not list(stored.glob(".*.tmp"))

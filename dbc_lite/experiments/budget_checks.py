@@ -71,6 +71,7 @@ def run_dp_steps(config: DpStepsConfig, progress: bool = True
             t0 = time.perf_counter()
             model, losses = train_diffusion_policy_for(task.id, demos, budget, seed, steps,
                                                        progress)
+            rec.keep(model, task.id, "Diffusion Policy", f"{steps} steps", seed)
             metrics = evaluate_method(model, task, task.episodes(budget), seed)
             metrics["final_loss"] = float(np.mean(losses[-max(1, steps // 20):]))
             metrics["train_seconds"] = time.perf_counter() - t0
@@ -177,6 +178,7 @@ def run_ibc_search(config: IbcSearchConfig, progress: bool = True
         t0 = time.perf_counter()
         model = METHODS["Implicit BC"].train(task, demos, budget, seed, progress)
         train_seconds = time.perf_counter() - t0
+        rec.keep(model, task.id, "Implicit BC", "", seed)
         rec.add(task.id, "Implicit BC", "training", seed, {"train_seconds": train_seconds})
         eval_seconds = 0.0
         for n_samples in config.samples:

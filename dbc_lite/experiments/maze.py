@@ -153,7 +153,9 @@ def train_bc_stacked(demos: Demonstrations, budget: Budget, policy: NetSize = MA
 def record_maze_eval(rec: Recorder, method: str, variant: str, seed: int, policy: Policy,
                      budget: Budget, train_seconds: float) -> float:
     """Evaluate a MAZE policy on the budget's episodes and record its success rate, mean
-    episode length and training seconds; returns the success rate."""
+    episode length and training seconds (and keeps the policy when the run keeps its
+    models); returns the success rate."""
+    rec.keep(policy, "maze", method, variant, seed)
     result = evaluate(policy.act, "maze", budget.eval_episodes, seed=seed)
     rec.add("maze", method, variant, seed, {
         "success_rate": result.success_rate,

@@ -163,6 +163,8 @@ def run_generalization(config: GeneralizationConfig, progress: bool = True
     rec = Recorder("generalization", progress)
     for seed in budget.seeds:
         _, policies, seconds = section54_policies(demos, config, seed, progress)
+        for method, policy in policies.items():
+            rec.keep(policy, "open_maze", method, "", seed)
         acts = {"Expert": expert.act, **{m: p.act for m, p in policies.items()}}
         for method, act in acts.items():
             for variant, cell in generalization_regions():
