@@ -123,7 +123,7 @@ def stored(tmp_path) -> Path:
 
 @pytest.mark.parametrize("kwargs, names", [
     ({"lam": float("nan")}, ["lam", "nan", ">= 0"]),
-    ({"lam": float("inf")}, ["lam", "inf"]),
+    ({"lam": float("inf")}, ["lam", "inf", "finite number"]),
     ({"lam": -1.0}, ["lam", "-1.0", ">= 0"]),
     ({"lr": float("inf")}, ["lr", "inf", "> 0"]),
     ({"lr": 0.0}, ["lr", "0.0", "> 0"]),
