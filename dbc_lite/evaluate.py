@@ -24,12 +24,17 @@ ActFn = Callable[[np.ndarray], np.ndarray]
 ResetFn = Callable[[PointMazeBatch, int, int, int], np.ndarray]
 
 
-def _check_evaluation(act, task_id: str, n_episodes: int, seed: int, n_envs: int):
-    """The arguments :func:`evaluate` and :func:`evaluate_task` share; returns the task."""
+def _check_evaluation(act, task_id: str, n_episodes: int, seed: int, n_envs: int,
+                      maze: bool):
+    """The arguments of :func:`evaluate` (``maze``) and :func:`evaluate_task`; returns
+    the task."""
     if not callable(act):
         raise InputError(f"act must be a function (B, obs_dim) -> (B, action_dim), such as "
                          f"policy.act; got {type(act).__name__}")
     task = get_task(task_id)
+    if maze != (task.maze_map is not None):
+        raise InputError(f"task_id {task_id!r} is " + (
+            "not a maze task: use evaluate_task()" if maze else "a maze task: use evaluate()"))
     validate.integer("n_episodes", n_episodes, 1)
     validate.integer("n_envs", n_envs, 1)
     validate.integer("seed", seed, None)
@@ -114,7 +119,8 @@ def evaluate(
     maze_map: list[list[int]] | None = None,
     progress: bool = False,
 ) -> EvalResult:
-    """Run ``n_episodes`` episodes of ``act`` and report success, lengths and speed.
+    """Run ``n_episodes`` episodes of ``act`` and report success, lengths and speed; bad
+    arguments or actions (not ``(B, action_dim)``, not finite) raise ``InputError``.
 
     Args:
         act: batched policy, ``(B, obs_dim) -> (B, action_dim)`` in raw units.
@@ -125,14 +131,8 @@ def evaluate(
         record: keep each episode's observations and actions.
         reset_fn: custom episode start (goal regions of chapter "Generalization").
         maze_map: a custom maze layout.
-
-    Raises:
-        InputError: a bad argument, or an action of another shape than ``(B,
-            action_dim)`` or not finite (naming the episode and step).
     """
-    task = _check_evaluation(act, task_id, n_episodes, seed, n_envs)
-    if task.maze_map is None:
-        raise InputError(f"task_id {task_id!r} is not a maze task: use evaluate_task()")
+    task = _check_evaluation(act, task_id, n_episodes, seed, n_envs, maze=True)
     n_envs = min(n_envs, n_episodes)
     batch = PointMazeBatch(task_id, n_envs, maze_map=maze_map)
     reset = reset_fn or (lambda b, i, s, k: b.reset_slot(i, s))
@@ -258,9 +258,7 @@ def evaluate_task(act: ActFn, task_id: str, n_episodes: int, seed: int = 0,
         n_envs: environments stepped together (each Fetch env holds its own MuJoCo
             model: about 50 of them fit comfortably in a laptop's memory).
     """
-    task = _check_evaluation(act, task_id, n_episodes, seed, n_envs)
-    if task.maze_map is not None:
-        raise InputError(f"task_id {task_id!r} is a maze task: use evaluate() instead")
+    task = _check_evaluation(act, task_id, n_episodes, seed, n_envs, maze=False)
     n_envs = min(n_envs, n_episodes)
     envs = [make_env(task_id) for _ in range(n_envs)]
     success = np.zeros(n_episodes, dtype=bool)

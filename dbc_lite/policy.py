@@ -103,8 +103,10 @@ def _check_training(lam: float, bc: bool, has_guide: bool, name: str = "lam") ->
 
 
 def _check_inputs(demos: Demonstrations, steps: int, lr: float, batch_size: int,
-                  width: int, depth: int, guide: Guide | None) -> None:
-    """The arguments :func:`train_policy` and :func:`train_policies_batched` share."""
+                  width: int, depth: int, guide: Guide | None, members: Sequence,
+                  stacked: bool = False) -> None:
+    """The arguments of :func:`train_policy` (one member) and
+    :func:`train_policies_batched` (``stacked``)."""
     validate.demonstrations(demos)
     validate.training(steps, lr, batch_size)
     validate.integer("width", width, 1)
@@ -117,6 +119,11 @@ def _check_inputs(demos: Demonstrations, steps: int, lr: float, batch_size: int,
                 f"guide models pairs of size {dim}, but the demonstrations' pairs have "
                 f"{demos.obs.shape[1]} + {demos.actions.shape[1]} numbers")
         _check_normalizers(guide, demos)
+    if stacked:
+        _check_stackable(members, guide)
+    else:
+        _check_training(members[0].lam, members[0].bc, guide is not None)
+        validate.integer("seed", members[0].seed, None)
 
 
 def _check_normalizers(guide, demos: Demonstrations) -> None:
@@ -166,14 +173,10 @@ def train_policy(
     Returns:
         The trained policy and the per-step history of ``bc_loss``, ``dm_loss``, ``total``.
 
-    Raises:
-        InputError: (a ``ValueError``) λ negative or not finite, steps, lr or batch_size
-            out of range, a missing or unfitted guide, nothing to train on, or a loss
-            that became NaN or infinite (naming the step and the loss terms).
+    Raises ``InputError`` (a ``ValueError``) for a bad argument (a λ that is negative or
+    not finite...) and for a loss that became NaN or infinite (naming the step and terms).
     """
-    _check_inputs(demos, steps, lr, batch_size, width, depth, guide)
-    _check_training(lam, bc, guide is not None)
-    validate.integer("seed", seed, None)
+    _check_inputs(demos, steps, lr, batch_size, width, depth, guide, [Member(seed, lam, bc)])
     states, actions, obs_norm, act_norm = normalized_pairs(demos)
     torch.manual_seed(seed)
     policy = Policy(obs_norm, act_norm, width, depth)
@@ -229,11 +232,10 @@ def train_policies_batched(demos: Demonstrations, steps: int, lr: float,
 
     Returns:
         The policies in the order of ``members``; ``(steps, K)`` histories as
-        :func:`train_policy`'s. Raises ``ValueError`` as it does, or for a guide that
+        :func:`train_policy`'s. Raises ``InputError`` as it does, or for a guide that
         cannot be shared.
     """
-    _check_inputs(demos, steps, lr, batch_size, width, depth, guide)
-    _check_stackable(members, guide)
+    _check_inputs(demos, steps, lr, batch_size, width, depth, guide, members, stacked=True)
     states, actions, obs_norm, act_norm = normalized_pairs(demos)
     policies = []
     for m in members:
@@ -245,9 +247,8 @@ def train_policies_batched(demos: Demonstrations, steps: int, lr: float,
     streams, gens, inverse = _random_streams(members)
     lam = torch.tensor([m.lam for m in members])
     bc_weight = torch.tensor([1.0 if m.bc else 0.0 for m in members])
-    n_k = len(members)
     hist_bc, hist_dm, hist_total = [], [], []
-    for step in tqdm(range(steps), desc=f"{n_k} policies", disable=not progress):
+    for step in tqdm(range(steps), desc=f"{len(members)} policies", disable=not progress):
         # One minibatch per random stream, as each member's train_policy would draw it.
         batches = [(key, ks, *_minibatch(states, actions, batch_size, gens[key]))
                    for key, ks in streams.items()]

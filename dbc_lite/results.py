@@ -42,11 +42,9 @@ import torch
 
 import dbc_lite
 from dbc_lite.budget import BUDGETS, Budget, get_budget, machine_name
-from dbc_lite.data import official_path
 from dbc_lite.experiments import EXPERIMENTS, get_experiment
 from dbc_lite.experiments.base import COLUMNS, saving_models
-from dbc_lite.files import atomic_write_many, writable_dir
-from dbc_lite.validate import InputError
+from dbc_lite.files import atomic_write_many
 
 RESULTS_ENV = "DBC_LITE_RESULTS"
 REPO_ROOT = Path(dbc_lite.__file__).resolve().parent.parent
@@ -161,10 +159,9 @@ def run(name: str, budget: str | Budget | None = None, progress: bool = True,
 
 def write_pair(name: str, budget_name: str, df: pd.DataFrame, provenance: dict,
                directory: Path | None = None) -> tuple[Path, Path]:
-    """Write ``<name>-<budget>.csv`` and ``.json``, the JSON recording the CSV's sha256 and
-    row count: both are written in full to temporary files first, then renamed, CSV
-    first (see the module's docstring), so that a failure while writing (a full disk)
-    leaves the stored pair as it was and no temporary file behind."""
+    """Write ``<name>-<budget>.csv`` and ``.json`` (recording the CSV's sha256 and rows),
+    both in full to temporary files, then renamed, CSV first: a failure while writing (a
+    full disk) leaves the stored pair as it was, and no temporary file."""
     csv_path, json_path = stored_paths(name, budget_name, directory)
     data = df.to_csv(index=False).encode()
     provenance = {**provenance, "csv_sha256": hashlib.sha256(data).hexdigest(),
@@ -204,11 +201,11 @@ def _read_json(path: Path) -> dict:
     """A stored provenance file, or a :class:`StoredResultError` naming it."""
     try:
         provenance = json.loads(path.read_text())
-    except (ValueError, UnicodeDecodeError) as e:
-        raise StoredResultError(f"{path} does not parse as JSON ({e}): it is corrupt or not "
-                                "a stored result") from None
+    except ValueError as e:  # UnicodeDecodeError is one too
+        provenance = e
     if not isinstance(provenance, dict):
-        raise StoredResultError(f"{path} holds no provenance record (a JSON object)")
+        raise StoredResultError(f"{path} does not parse as a provenance record (a JSON "
+                                f"object): {provenance}; it is corrupt or not a stored result")
     return provenance
 
 
@@ -267,7 +264,9 @@ def _merge(name: str, budget: Budget, df: pd.DataFrame, provenance: dict,
         return df, provenance
     old_df, old = read_pair(csv_path, json_path)
     done = {tuple(c) for c in provenance["completed"]}
-    _check_mergeable(name, budget, old, provenance["config_hash"], done, directory)
+    from dbc_lite.preflight import check_mergeable  # the pre-flight's check, again here
+
+    check_mergeable(name, budget, old, provenance["config_hash"], done, directory)
     keep = [(t, m) not in done for t, m in zip(old_df.task, old_df.method)]
     merged = {**provenance,
               "completed": sorted(map(list, done | {tuple(c) for c in old["completed"]})),
@@ -277,59 +276,6 @@ def _merge(name: str, budget: Budget, df: pd.DataFrame, provenance: dict,
     return pd.concat([old_df[keep], df], ignore_index=True), merged
 
 
-def _check_mergeable(name: str, budget: Budget, old: dict, code_hash: str, done: set,
-                     directory: Path | None) -> None:
-    """A restricted run may merge into a stored result of its own configuration only:
-    otherwise the stored result's other cells would be dropped silently."""
-    if old.get("config_hash") != code_hash:
-        csv_path, json_path = stored_paths(name, budget.name, directory)
-        stale = sorted({tuple(c) for c in old.get("completed", [])} - done)
-        fix = regenerate_command(name, budget.name)
-        raise StoredResultError(
-            f"{json_path} was made by another configuration (hash {old.get('config_hash')}, "
-            f"the code's is {code_hash}); a restricted run would drop its "
-            f"cells {[list(c) for c in stale]}. Rerun them all ({fix}) or move "
-            f"{csv_path.name} and {json_path.name} aside first.")
-
-
-def preflight(name: str, budget: str | Budget | None = None, directory: Path | None = None,
-              tasks: list[str] | None = None, methods: list[str] | None = None,
-              save_models: Path | None = None) -> tuple[list[str] | None, list[str] | None]:
-    """What :func:`reproduce` checks before its first gradient step: the names, that the
-    results folder (and ``save_models``) can be written, that every dataset of the authors
-    the run reads is present (or downloads it), and that every stored file it will read or
-    merge into verifies. Returns the tasks and methods, resolved (method aliases to their
-    names) for an experiment of cells.
-
-    Raises:
-        ValueError: an unknown name, a restriction of an experiment without cells.
-        InputError: a folder that is a file or cannot be written.
-        DatasetError: a dataset that is missing, corrupt or cannot be downloaded.
-        StoredResultError: a stored file it needs that is missing, corrupt or made by
-            another configuration.
-    """
-    experiment = get_experiment(name)
-    budget = get_budget(budget)
-    if (tasks or methods) and not experiment.cells:
-        cells = " and ".join(repr(e.name) for e in EXPERIMENTS.values() if e.cells)
-        raise InputError(f"--task and --method apply to the {cells} experiment only")
-    cells = experiment.select(tasks, methods) if experiment.cells else None
-    writable_dir(directory or results_dir(), "the results folder (--results-dir)")
-    if save_models is not None:
-        writable_dir(save_models, "the models folder (--save-models)")
-    config = experiment.config.from_budget(budget)
-    for dataset in experiment.official_datasets(config, tasks):
-        official_path(dataset)
-    if budget.name != REFERENCE_BUDGET:  # the reference this run is checked against
-        read_pair(*stored_paths(name, REFERENCE_BUDGET, directory))
-    csv_path, json_path = stored_paths(name, budget.name, directory)
-    if cells and (csv_path.exists() or json_path.exists()):
-        _, old = read_pair(csv_path, json_path)
-        _check_mergeable(name, budget, old, config_hash(config),
-                         {(t, m) for t in cells[0] for m in cells[1]}, directory)
-    return cells if cells else (tasks, methods)
-
-
 def reproduce(name: str, budget: str | Budget | None = None, directory: Path | None = None,
               progress: bool = True, tasks: list[str] | None = None,
               methods: list[str] | None = None, save_models: Path | None = None
@@ -337,10 +283,13 @@ def reproduce(name: str, budget: str | Budget | None = None, directory: Path | N
     """Run an experiment and store it; an experiment of cells (Table 1) may be run for
     some tasks and methods, whose rows then replace theirs in the stored result.
 
-    Everything that can fail without training is checked first (:func:`preflight`).
+    Everything that can fail without training is checked first
+    (:func:`dbc_lite.preflight.preflight`).
     ``save_models``: a folder where the run's trained models are saved
     (:meth:`dbc_lite.experiments.base.Recorder.keep`).
     """
+    from dbc_lite.preflight import preflight  # it reads the store: imported here
+
     tasks, methods = preflight(name, budget, directory, tasks, methods, save_models)
     experiment = get_experiment(name)
     budget = get_budget(budget)

@@ -1,0 +1,71 @@
+"""What ``python -m dbc_lite reproduce`` checks before its first gradient step (book
+chapter "Introduction", section on stored results), so that a long run does not fail at
+its end: the names, that the folders it writes can be written, that every dataset of the
+authors it reads is present (or is downloaded now), and that every stored file it reads or
+merges into verifies.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from dbc_lite.budget import Budget, get_budget
+from dbc_lite.data import official_path
+from dbc_lite.experiments import EXPERIMENTS, get_experiment
+from dbc_lite.files import writable_dir
+from dbc_lite.results import (REFERENCE_BUDGET, StoredResultError, config_hash, read_pair,
+                              regenerate_command, results_dir, stored_paths)
+from dbc_lite.validate import InputError
+
+
+def check_mergeable(name: str, budget: Budget, old: dict, code_hash: str, done: set,
+                     directory: Path | None) -> None:
+    """A restricted run merges into a result of its own configuration only (else its
+    other cells would be dropped silently)."""
+    if old.get("config_hash") != code_hash:
+        csv_path, json_path = stored_paths(name, budget.name, directory)
+        stale = sorted({tuple(c) for c in old.get("completed", [])} - done)
+        fix = regenerate_command(name, budget.name)
+        raise StoredResultError(
+            f"{json_path} was made by another configuration (hash {old.get('config_hash')}, "
+            f"the code's is {code_hash}); a restricted run would drop its "
+            f"cells {[list(c) for c in stale]}. Rerun them all ({fix}) or move "
+            f"{csv_path.name} and {json_path.name} aside first.")
+
+
+def preflight(name: str, budget: str | Budget | None = None, directory: Path | None = None,
+              tasks: list[str] | None = None, methods: list[str] | None = None,
+              save_models: Path | None = None) -> tuple[list[str] | None, list[str] | None]:
+    """What :func:`reproduce` checks before its first gradient step: the names, that the
+    results folder (and ``save_models``) can be written, that every dataset of the authors
+    the run reads is present (or downloads it), and that every stored file it will read or
+    merge into verifies. Returns the tasks and methods, resolved (method aliases to their
+    names) for an experiment of cells.
+
+    Raises:
+        ValueError: an unknown name, a restriction of an experiment without cells.
+        InputError: a folder that is a file or cannot be written.
+        DatasetError: a dataset that is missing, corrupt or cannot be downloaded.
+        StoredResultError: a stored file it needs that is missing, corrupt or made by
+            another configuration.
+    """
+    experiment = get_experiment(name)
+    budget = get_budget(budget)
+    if (tasks or methods) and not experiment.cells:
+        cells = " and ".join(repr(e.name) for e in EXPERIMENTS.values() if e.cells)
+        raise InputError(f"--task and --method apply to the {cells} experiment only")
+    cells = experiment.select(tasks, methods) if experiment.cells else None
+    writable_dir(directory or results_dir(), "the results folder (--results-dir)")
+    if save_models is not None:
+        writable_dir(save_models, "the models folder (--save-models)")
+    config = experiment.config.from_budget(budget)
+    for dataset in experiment.official_datasets(config, tasks):
+        official_path(dataset)
+    if budget.name != REFERENCE_BUDGET:  # the reference this run is checked against
+        read_pair(*stored_paths(name, REFERENCE_BUDGET, directory))
+    csv_path, json_path = stored_paths(name, budget.name, directory)
+    if cells and (csv_path.exists() or json_path.exists()):
+        _, old = read_pair(csv_path, json_path)
+        check_mergeable(name, budget, old, config_hash(config),
+                         {(t, m) for t in cells[0] for m in cells[1]}, directory)
+    return cells if cells else (tasks, methods)
