@@ -81,8 +81,9 @@ def load(path: str | Path, kind: str, task: str | None = None) -> dict:
         raise CheckpointError(f"{path} is not a dbc_lite checkpoint of format {FORMAT} "
                               "(it has no manifest, or another format)")
     if manifest["kind"] != kind:
-        raise CheckpointError(f"{path} holds a {manifest['kind']!r} model, not a {kind!r}: "
-                              f"load it with {KINDS.get(manifest['kind'], 'its class')}.load")
+        raise CheckpointError(f"{path} holds a model of kind {manifest['kind']!r}, not "
+                              f"{kind!r}: load it with "
+                              f"{KINDS.get(manifest['kind'], 'its class')}.load")
     if task is not None:
         from dbc_lite.envs import get_task
 

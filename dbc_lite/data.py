@@ -128,7 +128,9 @@ class Demonstrations:
             if isinstance(e, DatasetError):
                 raise
             raise DatasetError(f"{path} is not a demonstrations file written by "
-                               f"Demonstrations.save (an .npz file): {e}") from None
+                               "Demonstrations.save (an .npz file of the arrays obs, "
+                               f"actions, episode_ends): numpy cannot read it "
+                               f"({type(e).__name__})") from None
         return cls(obs, actions, ends)
 
 

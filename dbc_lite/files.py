@@ -18,15 +18,19 @@ from dbc_lite.validate import InputError
 
 def staged(path: str | Path, write: Callable) -> Path:
     """Write a temporary file beside ``path`` with ``write(binary file)`` and return its
-    path; on any failure it is removed and the error propagates."""
+    path; on any failure it is removed and the error propagates (an ``OSError``, a full
+    disk, naming ``path``)."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
             write(f)
         os.chmod(tmp, 0o644)  # mkstemp creates 0600 files
-    except BaseException:
+    except BaseException as e:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(e, OSError) and e.errno is not None:
+            raise OSError(e.errno, f"could not write {path} ({e.strerror}); it is as it "
+                                   "was before") from e
         raise
     return Path(tmp)
 

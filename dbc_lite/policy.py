@@ -138,9 +138,9 @@ def _check_normalizers(guide, demos: Demonstrations) -> None:
                 and torch.allclose(norm.std, ours.std, atol=1e-5)):
             raise InputError(
                 f"guide was fit on data with another {name} normalizer (mean "
-                f"{norm.mean.tolist()}) than these demonstrations' ({ours.mean.tolist()}): "
-                "its loss would compare pairs in different units; fit it on these "
-                "demonstrations")
+                f"{[round(x, 3) for x in norm.mean.tolist()]}) than these demonstrations' "
+                f"({[round(x, 3) for x in ours.mean.tolist()]}): its loss would compare "
+                "pairs in different units; fit it on these demonstrations")
 
 
 def train_policy(

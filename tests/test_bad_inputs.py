@@ -435,13 +435,15 @@ def test_a_failed_write_leaves_the_stored_pair_byte_identical(monkeypatch, store
 def test_a_disk_full_write_in_the_cli_is_one_line(capsys, monkeypatch, stored):
     before = snapshot(stored)
 
-    def full(path, write):
-        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
-    monkeypatch.setattr(files, "staged", full)
+    real = files.staged
+
+    def full(f):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    monkeypatch.setattr(files, "staged", lambda path, write: real(path, full))
     monkeypatch.setattr(results, "run", _cell("fetch_push", "BC"))
     cli_fails(capsys, ["reproduce", "benchmark", "--budget", "smoke", "--task", "fetch_push",
                        "--method", "bc", "--results-dir", str(stored)],
-              "No space left on device", "benchmark-smoke")
+              "could not write", "benchmark-smoke.csv", "No space left on device")
     assert snapshot(stored) == before
 
 
@@ -494,7 +496,7 @@ def test_policy_checkpoint_round_trip(demos, tmp_path):
 def test_checkpoint_of_another_kind_or_task(demos, tmp_path):
     policy, _ = train_policy(demos, 2, 1e-3, **TINY)
     path = policy.save(tmp_path / "bc.pt", task="maze")
-    with fails(CheckpointError, "'policy'", "'implicit_bc'", "Policy.load"):
+    with fails(CheckpointError, "kind 'policy'", "'implicit_bc'", "Policy.load"):
         ImplicitBC.load(path)
     with fails(CheckpointError, "task 'maze'", "'open_maze'"):
         Policy.load(path, task="open_maze")
