@@ -185,14 +185,14 @@ def train_policy(
     sched = linear_decay(opt, steps)
     history: dict[str, list[float]] = {"bc_loss": [], "dm_loss": [], "total": []}
     use_guide = guide is not None and lam > 0
-    for step in tqdm(range(steps), desc="policy", disable=not progress):
+    for _ in tqdm(range(steps), desc="policy", disable=not progress):
         idx = torch.randint(0, len(states), (batch_size,), generator=g)
         s, a = states[idx], actions[idx]
         a_hat = policy(s)
         l_bc = bc_loss(a_hat, a)
         l_dm = guide.loss(s, a_hat, a, generator=g) if use_guide else torch.zeros(())
         total = (l_bc if bc else 0.0) + lam * l_dm
-        validate.finite_loss(step, total, bc_loss=l_bc, dm_loss=l_dm)
+        validate.finite_loss(len(history["total"]), total, bc_loss=l_bc, dm_loss=l_dm)
         gradient_step(total, opt, policy.parameters(), sched)
         if use_guide and hasattr(guide, "observe"):
             # Optional hook of guides that learn online (the GAN's discriminator step,
@@ -248,7 +248,7 @@ def train_policies_batched(demos: Demonstrations, steps: int, lr: float,
     lam = torch.tensor([m.lam for m in members])
     bc_weight = torch.tensor([1.0 if m.bc else 0.0 for m in members])
     hist_bc, hist_dm, hist_total = [], [], []
-    for step in tqdm(range(steps), desc=f"{len(members)} policies", disable=not progress):
+    for _ in tqdm(range(steps), desc=f"{len(members)} policies", disable=not progress):
         # One minibatch per random stream, as each member's train_policy would draw it.
         batches = [(key, ks, *_minibatch(states, actions, batch_size, gens[key]))
                    for key, ks in streams.items()]
@@ -259,7 +259,7 @@ def train_policies_batched(demos: Demonstrations, steps: int, lr: float,
         l_dm = torch.cat([guide.stacked_loss(s, a_hat[ks], a, generator=gens[key]) if key[1]
                           else torch.zeros(len(ks)) for key, ks, s, a in batches])[inverse]
         total = bc_weight * l_bc + lam * l_dm
-        validate.finite_loss(step, total, bc_loss=l_bc, dm_loss=l_dm)
+        validate.finite_loss(len(hist_total), total, bc_loss=l_bc, dm_loss=l_dm)
         opt.zero_grad()
         total.sum().backward()  # members share no parameters: each gets its own gradient
         _clip_per_member(params)
