@@ -295,7 +295,8 @@ def test_a_corrupt_or_foreign_dataset_copy_fails_its_checksum(official_dir, tmp_
 
 
 def test_a_missing_dataset_names_the_folder_and_the_url(tmp_path):
-    with fails(DatasetError, "maze.pt does not exist", "DBC_LITE_DATA_DIR", "https://"):
+    with fails(DatasetError, "maze.pt does not exist", "DBC_LITE_DATA_DIR", "https://",
+               "or unset DBC_LITE_DATA_DIR to download it"):
         data.load_official("maze", tmp_path)
 
 
@@ -335,7 +336,8 @@ def test_cli_budget_from_the_environment(capsys, monkeypatch, tmp_path):
 def test_cli_benchmark_with_zero_episodes_fails_before_training(capsys, monkeypatch):
     monkeypatch.setattr("dbc_lite.benchmarks.train_policy",
                         lambda *a, **k: pytest.fail("trained before checking --episodes"))
-    cli_fails(capsys, ["benchmark", "evaluation", "--episodes", "0"], "--episodes", "0")
+    cli_fails(capsys, ["benchmark", "evaluation", "--episodes", "0"], "argument --episodes",
+              "0")
     with fails(InputError, "n_episodes", "--episodes", "0"):
         evaluation_benchmark(0)
 
@@ -345,7 +347,7 @@ def test_cli_results_dir_that_is_a_file(capsys, monkeypatch, tmp_path):
     target = tmp_path / "results.txt"
     target.write_text("keep me")
     cli_fails(capsys, ["reproduce", "maze", "--budget", "smoke", "--results-dir", str(target)],
-              "--results-dir", str(target), "is a file")
+              "--results-dir", str(target), "is a file, not a folder")
     cli_fails(capsys, ["reproduce", "maze", "--budget", "smoke", "--results-dir",
                        str(target / "sub")], "--results-dir", "is a file")
     cli_fails(capsys, ["reproduce", "maze", "--budget", "smoke", "--results-dir",
@@ -389,8 +391,11 @@ def test_cli_interrupted_run_leaves_the_stored_results(capsys, monkeypatch, stor
     monkeypatch.setattr(results, "run", interrupted)
     before = snapshot(stored)
     with pytest.raises(SystemExit) as info:
-        main(["reproduce", "benchmark", "--budget", "smoke", "--task", "fetch_push",
-              "--results-dir", str(stored)])
+        try:
+            main(["reproduce", "benchmark", "--budget", "smoke", "--task", "fetch_push",
+                  "--results-dir", str(stored)])
+        except KeyboardInterrupt:
+            pytest.fail("the interrupt escaped the command line as a traceback")
     err = capsys.readouterr().err
     assert info.value.code == 130 and "interrupted" in err and "Traceback" not in err
     _log(err.strip())

@@ -14,6 +14,7 @@ from collections import deque
 import numpy as np
 from tqdm.auto import tqdm
 
+from dbc_lite import validate
 from dbc_lite.data import Demonstrations
 from dbc_lite.envs import (
     SUCCESS_DISTANCE,
@@ -130,8 +131,7 @@ def collect(
         only_successes: drop episodes in which the expert did not reach the goal.
         progress: show a progress bar.
     """
-    if n_episodes < 1:
-        raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
+    validate.integer("n_episodes", n_episodes, 1)
     task = get_task(task_id)
     expert = expert or MazeExpert(task.maze_map)
     env = make_env(task_id)
