@@ -167,7 +167,7 @@ def test_plot_table1_draws_a_panel_per_task_and_the_papers_values():
     assert list(diamonds) == [paper.TABLE1[(m, "walker")][0] for m in registry.METHODS]
 
 
-def test_cells_finishing_together_keep_each_others_rows(tmp_path, monkeypatch):
+def test_cells_finishing_together_keep_each_others_rows(tmp_path, monkeypatch, official_dir):
     import threading
     import time
 
@@ -186,6 +186,7 @@ def test_cells_finishing_together_keep_each_others_rows(tmp_path, monkeypatch):
         time.sleep(0.3)
         return stored
 
+    monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))  # the pre-flight checks them
     monkeypatch.setattr(results, "run", fake_run)
     monkeypatch.setattr(results, "read_pair", slow_read)
     cells = [("maze", "bc"), ("walker", "dbc"), ("fetch_push", "dp")]
