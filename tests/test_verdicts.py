@@ -18,7 +18,8 @@ from dbc_lite.diffusion import DDPM
 from dbc_lite.experiments import ablations, generative_models, section54
 from dbc_lite.experiments.base import COLUMNS
 from dbc_lite.guides import DiffusionGuide, score_action_grid
-from dbc_lite.report import bootstrap_ci, success_ci, summarize
+from dbc_lite.report import (CONTRADICTED, INCONCLUSIVE, REPRODUCED, bootstrap_ci, success_ci,
+                             summarize)
 
 
 def _rows(experiment, task, values: dict, metric="success_rate"):
@@ -32,7 +33,7 @@ def _df(rows) -> pd.DataFrame:
 
 
 def _claims_by_ordering(claims: pd.DataFrame) -> dict[str, str]:
-    return dict(zip(claims["the paper's ordering"], claims["reproduced"]))
+    return dict(zip(claims["the paper's claim"], claims["verdict"]))
 
 
 # ----------------------------------------------------------------- intervals
@@ -140,28 +141,31 @@ def _table2_df(ours: dict[tuple[str, str], float]) -> pd.DataFrame:
 
 def test_table2_claims_each_way():
     # The paper: every guide with BC > without; EBM, VAE, DM with BC > BC alone and GAN
-    # with BC < BC alone; DM > the best other guide (VAE with BC, GAN without).
+    # with BC < BC alone; DM > every other guide, with and without BC. Each side's two
+    # seeds are at mean ∓ 1, so every paired difference is constant and its sign decides.
     ours = {("BC", "BC alone"): 80.0,
             ("EBM", "with BC (λ=0.03)"): 60.0, ("EBM", "without BC (λ=0.03)"): 70.0,
             ("VAE", "with BC (λ=3)"): 85.0, ("VAE", "without BC (λ=3)"): 40.0,
             ("GAN", "with BC (λ=20)"): 80.0, ("GAN", "without BC (λ=20)"): 50.0,
             ("DM", "with BC (λ=5)"): 90.0, ("DM", "without BC (λ=5)"): 55.0}
     verdicts = _claims_by_ordering(generative_models.table2_claims(_table2_df(ours)))
-    assert verdicts["EBM: with BC > without BC"] == "no"   # 60 < 70
-    assert verdicts["VAE: with BC > without BC"] == "yes"  # 85 > 40
-    assert verdicts["EBM with BC > BC alone"] == "no"      # 60 < 80
-    assert verdicts["VAE with BC > BC alone"] == "yes"     # 85 > 80
-    assert verdicts["GAN with BC < BC alone"] == "tie"     # 80 = 80
-    assert verdicts["DM with BC > BC alone"] == "yes"      # 90 > 80
-    assert verdicts["DM with BC > the best other guide with BC (paper: VAE; ours: VAE)"] == "yes"
-    assert verdicts[("DM without BC > the best other guide without BC (paper: GAN; "
-                     "ours: EBM)")] == "no"                # 55 < 70
-    assert len(verdicts) == 10
+    assert verdicts["EBM: with BC > without BC"] == CONTRADICTED   # 60 < 70
+    assert verdicts["VAE: with BC > without BC"] == REPRODUCED     # 85 > 40
+    assert verdicts["EBM with BC > BC alone"] == CONTRADICTED      # 60 < 80
+    assert verdicts["VAE with BC > BC alone"] == REPRODUCED        # 85 > 80
+    assert verdicts["BC alone > GAN with BC"] == INCONCLUSIVE      # 80 = 80
+    assert verdicts["DM with BC > BC alone"] == REPRODUCED         # 90 > 80
+    for g in ("EBM", "VAE", "GAN"):                                # 90 > 60, 85, 80
+        assert verdicts[f"DM with BC > {g} with BC (DM is the best guide)"] == REPRODUCED
+    assert verdicts["DM without BC > EBM without BC (DM is the best guide)"] == CONTRADICTED
+    assert verdicts["DM without BC > VAE without BC (DM is the best guide)"] == REPRODUCED
+    assert verdicts["DM without BC > GAN without BC (DM is the best guide)"] == REPRODUCED
+    assert len(verdicts) == 14
     # An ordering the paper has the other way round (GAN with BC < BC alone) is
     # reproduced when ours goes that way too.
     ours[("GAN", "with BC (λ=20)")] = 70.0
     verdicts = _claims_by_ordering(generative_models.table2_claims(_table2_df(ours)))
-    assert verdicts["GAN with BC < BC alone"] == "yes"
+    assert verdicts["BC alone > GAN with BC"] == REPRODUCED
 
 
 def _lambda_df(means: dict[float, float], spread: float) -> pd.DataFrame:
@@ -173,24 +177,29 @@ def test_lambda_claims_reproduced():
     df = _lambda_df({0: 80.0, 1: 85.0, 2: 86.0, 5: 88.0, 10: 86.0, 20: 85.0}, spread=4.0)
     claims = ablations.lambda_claims(df)
     verdicts = _claims_by_ordering(claims)
-    assert all(verdicts[f"DBC (λ={lam}) > BC"] == "yes" for lam in (1, 2, 5, 10, 20))
-    assert verdicts["λ=5 is the best λ (ours: λ=5)"] == "yes"
-    # max − min over λ > 0 is 3, below the std 5.7: flat, as the paper's (1.8 < 3.6).
-    flat = claims.iloc[-1]
-    assert flat["reproduced"] == "yes" and flat["ours"] == "3.0 vs 5.7"
+    assert all(verdicts[f"DBC (λ={lam}) > BC"] == REPRODUCED for lam in (1, 2, 5, 10, 20))
+    # "λ = 5 is the best λ": one ordering per other λ, each reproduced.
+    assert all(verdicts[f"λ=5 > λ={lam} (λ=5 is the best λ)"] == REPRODUCED
+               for lam in (1, 2, 10, 20))
+    assert len(verdicts) == 9
+    row = claims[claims["the paper's claim"] == "λ=5 > λ=10 (λ=5 is the best λ)"].iloc[0]
+    assert row["ours"] == "88.0 ± 5.7 vs 86.0 ± 5.7" and row["seeds"] == 2
+    assert row["mean difference"] == "+2.0"
 
 
 def test_lambda_claims_not_reproduced():
     df = _lambda_df({0: 90.0, 1: 60.0, 2: 70.0, 5: 75.0, 10: 95.0, 20: 80.0}, spread=1.0)
-    claims = ablations.lambda_claims(df)
-    verdicts = _claims_by_ordering(claims)
-    assert verdicts["DBC (λ=1) > BC"] == "no" and verdicts["DBC (λ=10) > BC"] == "yes"
-    assert verdicts["λ=5 is the best λ (ours: λ=10)"] == "no"
-    assert claims.iloc[-1]["reproduced"] == "no"  # spread 35 against std 1.4: not flat
+    verdicts = _claims_by_ordering(ablations.lambda_claims(df))
+    assert verdicts["DBC (λ=1) > BC"] == CONTRADICTED and verdicts["DBC (λ=10) > BC"] == REPRODUCED
+    # λ = 10, not 5, is our best: "λ = 5 is the best λ" is contradicted against it.
+    assert verdicts["λ=5 > λ=10 (λ=5 is the best λ)"] == CONTRADICTED
+    assert verdicts["λ=5 > λ=20 (λ=5 is the best λ)"] == CONTRADICTED
+    assert verdicts["λ=5 > λ=1 (λ=5 is the best λ)"] == REPRODUCED
 
 
 @pytest.mark.parametrize("normalized, unnormalized, verdict",
-                         [(85.0, 75.0, "yes"), (70.0, 80.0, "no"), (78.0, 78.0, "tie")])
+                         [(85.0, 75.0, REPRODUCED), (70.0, 80.0, CONTRADICTED),
+                          (78.0, 78.0, INCONCLUSIVE)])
 def test_normalization_claims_each_way(normalized, unnormalized, verdict):
     # The paper: DBC 86.99 with L_DM > 80.20 with L_agent alone.
     values = {("DBC", "L_DM (Eq. 5), λ=5"): [normalized - 2, normalized + 2],
@@ -198,10 +207,11 @@ def test_normalization_claims_each_way(normalized, unnormalized, verdict):
     df = _df(_rows("normalization", "maze", values)
              + _rows("normalization", "maze", {k: [0.1, 0.2] for k in values}, "final_bc_loss"))
     claims = ablations.normalization_claims(df)
-    assert claims["reproduced"].tolist() == [verdict]
+    assert claims["verdict"].tolist() == [verdict]
     assert claims["paper"].tolist() == [f"{paper.TABLE1[('DBC', 'maze')][0]:.2f} vs "
                                         f"{paper.UNNORMALIZED_MAZE:.2f}"]
-    assert claims["ours"].tolist() == [f"{normalized:.1f} vs {unnormalized:.1f}"]
+    assert claims["ours"].tolist() == [f"{normalized:.1f} ± 2.8 vs {unnormalized:.1f} ± 2.8"]
+    assert claims["mean difference"].tolist() == [f"{normalized - unnormalized:+.1f}"]
 
 
 def _generalization_df(unseen: dict[str, tuple[list, list]], seen: dict[str, float]):

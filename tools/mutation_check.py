@@ -243,8 +243,9 @@ MUTATIONS: tuple[Mutation, ...] = (
     # ------------------------------------------- statistics and verdicts of the book
     Mutation(
         "bootstrap_quantiles", "dbc_lite/report.py",
-        (("np.quantile(means, [(1 - level) / 2, (1 + level) / 2])",
-          "np.quantile(means, [1 - level, level])"),),
+        # The old quantiles [1 − level, level]: an interval at 2·level − 1.
+        (("confidence_level=level, method=\"percentile\"",
+          "confidence_level=2 * level - 1, method=\"percentile\""),),
         ("tests/test_verdicts.py",),
         "the bootstrap interval at the wrong quantiles"),
     Mutation(
@@ -273,24 +274,23 @@ MUTATIONS: tuple[Mutation, ...] = (
         ("tests/test_verdicts.py",),
         "the loss landscape scores raw, unnormalized actions"),
     Mutation(
-        "claims_ignore_paper_direction", "dbc_lite/report.py",
-        # Every claims table's verdict is report.reproduced's.
-        (('return "yes" if (ours_a > ours_b) == (paper_a > paper_b) else "no"',
-          'return "yes" if ours_a > ours_b else "no"'),),
+        "claims_ignore_paper_direction", "dbc_lite/experiments/generative_models.py",
+        # Table 2's ordering of a guide with BC against BC alone follows the paper's means.
+        (("        if pa > pb:\n", "        if True:\n"),),
         ("tests/test_verdicts.py",),
-        "an ordering counts as reproduced when ours has A > B, whichever way the paper has it"),
+        "a guide with BC is claimed above BC alone, whichever way the paper has it"),
     Mutation(
         "table2_best_guide_by_paper", "dbc_lite/experiments/generative_models.py",
-        (("best_ours = max(others, key=lambda g: ours[(g, kind)])",
-          "best_ours = max(others, key=lambda g: paper_[(g, kind)])"),),
+        (('ours("DM", kind), ours(g, kind)) for g in GUIDES if g != "DM"]',
+          'ours("DM", kind), ours(g, kind)) for g in GUIDES if g != "DM" and '
+          'theirs(g, kind) == max(theirs(h, kind) for h in GUIDES if h != "DM")]'),),
         ("tests/test_verdicts.py",),
-        "DM is compared with the paper's best other guide, not ours"),
+        "DM is compared with the paper's best other guide only, not with every other guide"),
     Mutation(
         "lambda_best_excludes_nothing", "dbc_lite/experiments/ablations.py",
-        (("ours[[lam for lam in lams if lam != 5.0]].max()))",
-          "ours[lams].max()))"),),
+        (("for lam in lams if lam != 5.0]", "for lam in lams]"),),
         ("tests/test_verdicts.py",),
-        "λ = 5 compared with a maximum that includes itself"),
+        "λ = 5 also compared with itself (\"λ=5 > λ=5\")"),
     Mutation(
         "generalization_seen_unseen_swapped", "dbc_lite/experiments/section54.py",
         (("f\"{success('BC', unseen)} ({success('BC', seen)})\"",

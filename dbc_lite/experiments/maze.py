@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import pandas as pd
 
+from dbc_lite import paper
 from dbc_lite.budget import Budget, NetSize
 from dbc_lite.data import Demonstrations, load_official, normalized_pairs
 from dbc_lite.evaluate import evaluate
@@ -20,6 +21,7 @@ from dbc_lite.experts import collect
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.policy import Member, Policy, train_policies_batched, train_policy
 from dbc_lite.registry import MAZE
+from dbc_lite.report import Claim, claims_table, seed_values
 
 MAZE_DATA_SEED = 0
 _DDPM_CACHE: dict[str, DiffusionGuide] = {}
@@ -69,10 +71,11 @@ def maze_demonstrations(budget: Budget, source: str, progress: bool = False,
 def fit_guide(demos: Demonstrations, budget: Budget, seed: int, progress: bool = False,
               normalized: bool = True, dm: NetSize = MAZE.dm) -> DiffusionGuide:
     """Fit the MAZE diffusion model on the demonstrations (book chapter "A diffusion model")."""
-    states, actions, _, _ = normalized_pairs(demos)
+    states, actions, obs_norm, act_norm = normalized_pairs(demos)
     guide = DiffusionGuide(states.shape[1], actions.shape[1], dm.width, dm.depth,
                            normalized=normalized)
     guide.fit(states, actions, budget.dm_steps, budget.dm_lr, budget.batch_size, seed, progress)
+    guide.obs_normalizer, guide.action_normalizer = obs_norm, act_norm  # for checkpoints
     return guide
 
 
@@ -105,9 +108,11 @@ def run_maze(config: MazeConfig, progress: bool = True) -> tuple[pd.DataFrame, l
             t0 = time.perf_counter()
             guide = fit_guide(demos, budget, seed, progress, dm=config.dm)
             dm_seconds = time.perf_counter() - t0
+            rec.keep(guide, "maze", "DM", f"{source} data", seed)
             for run, policy, train_seconds in train_runs(demos, config, guide, seed, progress):
                 result = evaluate(policy.act, "maze", budget.eval_episodes, seed=seed)
                 variant = f"{source} data" + (f", λ={run.lam:g}" if run.lam else "")
+                rec.keep(policy, "maze", run.method, variant, seed)
                 rec.add("maze", run.method, variant, seed, {
                     "success_rate": result.success_rate,
                     "episodes_per_second": result.episodes_per_second,
@@ -148,7 +153,9 @@ def train_bc_stacked(demos: Demonstrations, budget: Budget, policy: NetSize = MA
 def record_maze_eval(rec: Recorder, method: str, variant: str, seed: int, policy: Policy,
                      budget: Budget, train_seconds: float) -> float:
     """Evaluate a MAZE policy on the budget's episodes and record its success rate, mean
-    episode length and training seconds; returns the success rate."""
+    episode length and training seconds (and keeps the policy when the run keeps its
+    models); returns the success rate."""
+    rec.keep(policy, "maze", method, variant, seed)
     result = evaluate(policy.act, "maze", budget.eval_episodes, seed=seed)
     rec.add("maze", method, variant, seed, {
         "success_rate": result.success_rate,
@@ -159,3 +166,22 @@ def record_maze_eval(rec: Recorder, method: str, variant: str, seed: int, policy
     rec.say(f"{method:>4} {variant:<18} seed {seed}: success {result.success_rate:5.1f}%  "
             f"train {train_seconds:6.1f}s")
     return result.success_rate
+
+
+def maze_claims(df: pd.DataFrame) -> pd.DataFrame:
+    """Table 1's MAZE claim, DBC > BC, on each data source of the experiment (our expert's
+    and the authors'), with λ = 5 (the paper's, Table 3) and λ = 30 (the authors'
+    configuration files), each decided by the book's verdict rule
+    (:func:`dbc_lite.report.decide`)."""
+    theirs = f"{paper.TABLE1[('DBC', 'maze')][0]:.2f} vs {paper.TABLE1[('BC', 'maze')][0]:.2f}"
+    claims = []
+    for source, label in (("ours data", "our expert's data"),
+                          ("authors data", "the authors' data")):
+        bc = seed_values(df, method="BC", variant=source)
+        for lam in (5, 30):
+            variant = f"{source}, λ={lam}"
+            if variant in set(df.variant):
+                claims.append(Claim(f"DBC (λ={lam}) > BC, {label}",
+                                    theirs if lam == 5 else "—",
+                                    seed_values(df, method="DBC", variant=variant), bc))
+    return claims_table(claims)
