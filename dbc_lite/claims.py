@@ -220,28 +220,30 @@ def claims_overview() -> pd.DataFrame:
 
 
 def claims_markdown() -> str:
-    """:func:`claims_overview` as the Markdown of the page "Claims": one table, a row per
-    part, each claim's id and statement on its first row, links to the chapters, and the
-    reason under every part that is not testable here; then the count of verdicts."""
+    """:func:`claims_overview` as the Markdown of the page "Claims": for each claim, its
+    statement with a link to its chapter, then a small table of its parts with the
+    verdict first (narrow enough to read without scrolling), and the reason under every
+    part that is not testable here; then the count of verdicts."""
     df = claims_overview()
-    text = {c.id: c for c in CLAIMS}
-    lines = ["| claim | part | paper | ours | seeds | mean difference | 95% interval | "
-             "verdict | chapter |", "|---|---|---|---|---|---|---|---|---|"]
-    seen, notes = set(), []
-    for r in df.to_dict("records"):
-        c = text[r["claim"]]
-        head = f"**{c.id}** {c.text} ({c.where})" if c.id not in seen else ""
-        seen.add(c.id)
-        verdict = f"**{r['verdict']}**"
-        if r["reason"]:
-            notes.append(f"[{len(notes) + 1}] {r['claim']}, {r['part']}: {r['reason']}.")
-            verdict += f" [{len(notes)}]"
+    lines, notes = [], []
+    for c in CLAIMS:
         link = f"{{doc}}`chapter {c.chapter[:2].lstrip('0')} <../notebooks/{c.chapter}>`"
-        cells = [head, r["part"], *(str(r[k]) for k in ("paper", "ours", "seeds",
-                                                         "mean difference", "95% interval")),
-                 verdict, link]
-        cells = [x.replace(" ± ", "\u00a0±\u00a0").replace("|", "\\|") for x in cells]
-        lines.append("| " + " | ".join(cells) + " |")
+        lines += [f"**{c.id}** {c.text} ({c.where}; {link})", "",
+                  "| part | verdict | difference [95% interval] | ours | paper | seeds |",
+                  "|---|---|---|---|---|---|"]
+        for r in df[df.claim == c.id].to_dict("records"):
+            verdict = f"**{r['verdict']}**"
+            if r["reason"]:
+                notes.append(f"[{len(notes) + 1}] {r['claim']}, {r['part']}: {r['reason']}.")
+                verdict += f" [{len(notes)}]"
+            interval = (MISSING if r["95% interval"] == MISSING
+                        else f"{r['mean difference']} {r['95% interval']}")
+            cells = [r["part"], verdict, interval, str(r["ours"]), str(r["paper"]),
+                     str(r["seeds"])]
+            cells = [x.replace(" ± ", "\u00a0±\u00a0").replace(" vs ", "\u00a0vs ")
+                     .replace("|", "\\|") for x in cells]
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
     counts = df.verdict.value_counts()
     decided = [f"{counts.get(v, 0)} {v}" for v in ("reproduced", "contradicted",
                                                     "inconclusive")]
@@ -251,7 +253,7 @@ def claims_markdown() -> str:
                f"{counts.get(NOT_TESTABLE, 0)} {NOT_TESTABLE}"
                + (f"; {counts[NOT_STORED]} {NOT_STORED}" if NOT_STORED in counts else "")
                + ".")
-    return "\n".join(lines) + "\n\n" + "\n\n".join(notes) + "\n\n" + summary
+    return "\n".join(lines) + "\n" + "\n\n".join(notes) + "\n\n" + summary
 
 
 __all__ = ["CLAIMS", "PaperClaim", "Part", "Untestable", "claims_overview",
