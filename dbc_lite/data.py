@@ -105,22 +105,33 @@ class Demonstrations:
 class Normalizer:
     """``(x - mean) / (std + 1e-8)`` clamped to ±10, as in the authors' code.
 
+    A dimension of (near-)constant data would otherwise map float32 rounding to ±10: with
+    ``min_std`` set, dimensions whose standard deviation is below it are zeroed, as the
+    authors zero those of zero spread (``_norm_state`` in ``rl-toolkit/rlf/algos/il/dbc.py``
+    of NTURobotLearningLab/DBC; :data:`dbc_lite.protocols.MIN_STD` states our threshold).
+
     Args:
         x: ``(N, dim)`` data to take the mean and standard deviation from.
+        min_std: the threshold (``None``: no dimension is zeroed, the book's normalization
+            before issue #14).
     """
 
     CLAMP = 10.0
     EPS = 1e-8
 
-    def __init__(self, x: np.ndarray | torch.Tensor):
+    def __init__(self, x: np.ndarray | torch.Tensor, min_std: float | None = None):
         x = torch.as_tensor(np.asarray(x), dtype=torch.float32)
         if x.ndim != 2 or len(x) < 2:
             raise ValueError(f"a Normalizer needs (N >= 2, dim) data, got shape {tuple(x.shape)}")
         self.mean = x.mean(0)
         self.std = x.std(0)
+        # Float64 statistics for the test of spread: float32 rounding is what it guards against.
+        std64 = torch.as_tensor(np.asarray(x, dtype=np.float64)).std(0)
+        self.keep = None if min_std is None else (std64 >= min_std).to(torch.float32)
 
     def normalize(self, x: torch.Tensor) -> torch.Tensor:
-        return ((x - self.mean) / (self.std + self.EPS)).clamp(-self.CLAMP, self.CLAMP)
+        z = ((x - self.mean) / (self.std + self.EPS)).clamp(-self.CLAMP, self.CLAMP)
+        return z if self.keep is None else z * self.keep
 
     def denormalize(self, x: torch.Tensor) -> torch.Tensor:
         return x * (self.std + self.EPS) + self.mean
@@ -179,11 +190,13 @@ def official_path(name: str, data_dir: str | Path | None = None) -> Path:
     return path
 
 
-def load_official(name: str, data_dir: str | Path | None = None) -> Demonstrations:
+def load_official(name: str, data_dir: str | Path | None = None,
+                  d4rl_offset: float = 0.0) -> Demonstrations:
     """Load one of the authors' datasets as :class:`Demonstrations`.
 
     ``maze`` is converted from D4RL's maze2d frame to PointMaze's
-    (:func:`dbc_lite.envs.d4rl_to_pointmaze`), so that it can be used in our MAZE.
+    (:func:`dbc_lite.envs.d4rl_to_pointmaze`, with the particle's ``d4rl_offset``), so
+    that it can be used in our MAZE.
     """
     from dbc_lite.envs import d4rl_to_pointmaze  # data does not otherwise need envs
 
@@ -196,18 +209,19 @@ def load_official(name: str, data_dir: str | Path | None = None) -> Demonstratio
     if len(ends) == 0 or ends[-1] != len(obs):
         ends = np.append(ends, len(obs))
     if name == "maze":
-        obs, actions = d4rl_to_pointmaze(obs, actions)
+        obs, actions = d4rl_to_pointmaze(obs, actions, offset=d4rl_offset)
     return Demonstrations(obs, actions, ends)
 
 
 def normalized_pairs(
-    demos: Demonstrations,
+    demos: Demonstrations, min_std: float | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, Normalizer, Normalizer]:
     """Normalized ``(states, actions)`` of the demonstrations and their two normalizers.
 
-    The guide and the policy both call this, so they see the same normalization.
+    The guide and the policy both call this, so they see the same normalization;
+    ``min_std`` zeroes the states' near-constant dimensions (:class:`Normalizer`).
     """
-    obs_norm, act_norm = Normalizer(demos.obs), Normalizer(demos.actions)
+    obs_norm, act_norm = Normalizer(demos.obs, min_std), Normalizer(demos.actions)
     states = obs_norm.normalize(torch.as_tensor(demos.obs))
     actions = act_norm.normalize(torch.as_tensor(demos.actions))
     return states, actions, obs_norm, act_norm

@@ -67,6 +67,31 @@ def ancestral_sample(eps_fn, shape: tuple[int, int], schedule: nn.Module,
     return x
 
 
+ARCHITECTURES = (None, "authors")
+
+
+def embedded_layers(depth: int, architecture: str | None = None) -> int:
+    """Hidden layers with a step embedding of an ε-network of ``depth``.
+
+    ``None``, the book's own convention: ``depth`` hidden layers, each with its embedding.
+    ``"authors"``: their ``MLPDiffusion(depth=d)`` (``dbc/ddpm.py`` in
+    NTURobotLearningLab/DBC) builds ``d`` hidden linear layers and ``d − 1`` embeddings,
+    and its forward pass uses the first ``d − 1`` layers with their embeddings only (the
+    ``d``-th is never called): ``d − 1`` step-conditioned hidden layers, then the output
+    layer, which is :class:`~dbc_lite.nets.StepConditionedMLP` of depth ``d − 1``.
+
+    Raises:
+        ValueError: an unknown architecture, or fewer than one embedded layer.
+    """
+    if architecture not in ARCHITECTURES:
+        raise ValueError(f"unknown ε-network architecture {architecture!r}; "
+                         f"choose from {ARCHITECTURES}")
+    layers = depth - 1 if architecture == "authors" else depth
+    if layers < 1:
+        raise ValueError(f"depth {depth} under {architecture!r} leaves no hidden layer")
+    return layers
+
+
 class DDPM(nn.Module):
     """A DDPM over vectors of size ``dim``.
 

@@ -123,7 +123,8 @@ def maze_xy_to_cell(maze_map: list[list[int]], xy: np.ndarray) -> tuple[int, int
 
 
 def d4rl_to_pointmaze(
-    obs: np.ndarray, actions: np.ndarray, maze_map: list[list[int]] = MEDIUM_MAZE
+    obs: np.ndarray, actions: np.ndarray, maze_map: list[list[int]] = MEDIUM_MAZE,
+    offset: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Map D4RL maze2d observations ``[x, y, vx, vy, gx, gy]`` and actions to PointMaze.
 
@@ -131,9 +132,19 @@ def d4rl_to_pointmaze(
     the map, with x along columns and y pointing up. For an n x m map:
     ``x_gym = y_d4rl - (m - 1) / 2`` and ``y_gym = (n - 1) / 2 - x_d4rl``; velocities,
     goals and actions rotate the same way.
+
+    ``offset``: D4RL's particle body sits at ``pos=[1.2, 1.2, 0]`` of its joint while wall
+    (i, j) is centred at ``(i + 1, j + 1)``, so the ball is at ``qpos + 0.2`` in the walls'
+    frame, and its goals (compared with qpos) likewise; ``offset=0.2`` adds this to
+    positions and goals on both axes before the mapping (D4RL's
+    ``d4rl/d4rl/pointmaze/maze_model.py`` in NTURobotLearningLab/DBC). ``0`` maps as the
+    book did before issue #14.
     """
     n_rows, n_cols = len(maze_map), len(maze_map[0])
     obs = np.asarray(obs, dtype=np.float32)
+    if offset:
+        obs = obs.copy()
+        obs[:, [0, 1, 4, 5]] += np.float32(offset)
     actions = np.asarray(actions, dtype=np.float32)
     out = np.empty_like(obs)
     out[:, 0] = obs[:, 1] - (n_cols - 1) / 2
@@ -160,7 +171,8 @@ class PointMazeBatch:
         maze_map: a custom maze layout.
     """
 
-    def __init__(self, task_id: str, n: int, maze_map: list[list[int]] | None = None):
+    def __init__(self, task_id: str, n: int, maze_map: list[list[int]] | None = None,
+                 success_distance: float = SUCCESS_DISTANCE):
         if n < 1:
             raise ValueError(f"PointMazeBatch needs n >= 1 slots, got {n}")
         self.task = get_task(task_id)
@@ -169,6 +181,7 @@ class PointMazeBatch:
         self.data = [mujoco.MjData(self.model) for _ in range(n)]
         self.n = n
         self.goals = np.zeros((n, 2))
+        self.success_distance = success_distance
 
     def reset_slot(self, i: int, seed: int, options: dict | None = None) -> np.ndarray:
         """Reset slot ``i`` exactly as ``env.reset(seed=seed, options=options)``."""
@@ -187,11 +200,12 @@ class PointMazeBatch:
         self.goals[i] = np.asarray(goal, dtype=np.float64)
         return self.observe(i)
 
-    def set_position(self, i: int, xy: np.ndarray) -> np.ndarray:
-        """Place slot ``i``'s point mass at ``xy`` at rest."""
+    def set_position(self, i: int, xy: np.ndarray, velocity: np.ndarray | None = None
+                     ) -> np.ndarray:
+        """Place slot ``i``'s point mass at ``xy``, at rest or with ``velocity``."""
         data = self.data[i]
         data.qpos[:2] = xy
-        data.qvel[:] = 0.0
+        data.qvel[:] = 0.0 if velocity is None else velocity
         mujoco.mj_forward(self.model, data)
         return self.observe(i)
 
@@ -205,7 +219,8 @@ class PointMazeBatch:
 
         Returns:
             ``(obs, success)`` for those slots: flattened observations and whether each
-            is within :data:`SUCCESS_DISTANCE` of its goal.
+            is within ``success_distance`` (:data:`SUCCESS_DISTANCE` unless given) of its
+            goal.
         """
         actions = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
         obs = np.empty((len(slots), self.task.obs_dim), dtype=np.float32)
@@ -221,7 +236,8 @@ class PointMazeBatch:
             obs[k, :2] = data.qpos
             obs[k, 2:4] = data.qvel
             obs[k, 4:] = self.goals[i]
-        success = np.linalg.norm(obs[:, :2] - self.goals[slots], axis=1) <= SUCCESS_DISTANCE
+        success = (np.linalg.norm(obs[:, :2] - self.goals[slots], axis=1)
+                   <= self.success_distance)
         return obs, success
 
     def close(self) -> None:

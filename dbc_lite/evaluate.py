@@ -12,6 +12,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable
 
+import gymnasium as gym
 import numpy as np
 from tqdm.auto import tqdm
 
@@ -37,6 +38,7 @@ class EvalResult:
         final_distance: distance to the goal at each episode's end.
         seconds: wall time of the whole evaluation, policy calls included.
         trajectories: per episode, ``(obs, actions)`` arrays, when recorded.
+        min_distance: the smallest distance to the goal in each episode.
     """
 
     success: np.ndarray
@@ -44,6 +46,7 @@ class EvalResult:
     final_distance: np.ndarray
     seconds: float
     trajectories: list[tuple[np.ndarray, np.ndarray]] | None = field(default=None, repr=False)
+    min_distance: np.ndarray | None = None
 
     @property
     def success_rate(self) -> float:
@@ -67,10 +70,13 @@ class _Outcomes:
         self.success = np.zeros(n_episodes, dtype=bool)
         self.lengths = np.zeros(n_episodes, dtype=np.int64)
         self.final_distance = np.zeros(n_episodes)
+        self.min_distance = np.full(n_episodes, np.inf)
         self.logs = [([], []) for _ in range(n_episodes)] if record else None
 
     def step(self, episodes, obs: np.ndarray, actions: np.ndarray) -> None:
         """The state each episode acted in, and its action."""
+        distance = np.linalg.norm(obs[:, :2] - obs[:, 4:6], axis=1)
+        np.minimum.at(self.min_distance, episodes, distance)
         if self.logs is not None:
             for k, o, a in zip(episodes, obs, actions):
                 self.logs[k][0].append(o.copy())
@@ -79,6 +85,7 @@ class _Outcomes:
     def end(self, k: int, reached: bool, length: int, last_obs: np.ndarray) -> None:
         self.success[k], self.lengths[k] = reached, length
         self.final_distance[k] = float(np.linalg.norm(last_obs[:2] - last_obs[4:6]))
+        self.min_distance[k] = min(self.min_distance[k], self.final_distance[k])
         if self.logs is not None:
             self.logs[k][0].append(last_obs.copy())  # the last state, for plotting
 
@@ -86,7 +93,7 @@ class _Outcomes:
         trajectories = ([(np.array(o), np.array(a)) for o, a in self.logs]
                         if self.logs is not None else None)
         return EvalResult(self.success, self.lengths, self.final_distance, seconds,
-                          trajectories)
+                          trajectories, self.min_distance)
 
 
 def evaluate(
@@ -99,6 +106,7 @@ def evaluate(
     reset_fn: ResetFn | None = None,
     maze_map: list[list[int]] | None = None,
     progress: bool = False,
+    rules=None,
 ) -> EvalResult:
     """Run ``n_episodes`` episodes of ``act`` and report success, lengths and speed.
 
@@ -111,12 +119,20 @@ def evaluate(
         record: keep each episode's observations and actions.
         reset_fn: custom episode start (goal regions of chapter "Generalization").
         maze_map: a custom maze layout.
+        rules: a :class:`dbc_lite.protocols.MazeProtocol` (its step limit, success
+            distance and resets); ``None``: the task's own.
     """
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
     task = get_task(task_id)
     n_envs = min(n_envs, n_episodes)
-    batch = PointMazeBatch(task_id, n_envs, maze_map=maze_map)
+    max_steps = rules.max_steps if rules is not None else task.max_steps
+    batch = PointMazeBatch(task_id, n_envs, maze_map=maze_map,
+                           **({"success_distance": rules.success_distance} if rules else {}))
+    if rules is not None and reset_fn is None:
+        from dbc_lite.protocols import maze_reset
+
+        reset_fn = maze_reset(rules, maze_map or task.maze_map)
     reset = reset_fn or (lambda b, i, s, k: b.reset_slot(i, s))
     out = _Outcomes(n_episodes, record)
 
@@ -134,7 +150,7 @@ def evaluate(
         out.step(episode_of[slots], obs[slots], actions)
         obs[slots] = new_obs
         steps[slots] += 1
-        finished = reached | (steps[slots] >= task.max_steps)
+        finished = reached | (steps[slots] >= max_steps)
         for j in np.flatnonzero(finished):
             i = slots[j]
             out.end(episode_of[i], reached[j], steps[i], new_obs[j])
@@ -193,8 +209,12 @@ class TaskEvalResult:
         metric: the task's metric, ``"success_rate"`` or ``"return"``.
         success: success at each episode's last step (``False`` for tasks without one).
         returns: each episode's undiscounted return.
-        lengths: steps taken in each episode.
+        lengths: steps taken in each episode (the step limit, or WALKER's fall).
         seconds: wall time of the whole evaluation, policy calls included.
+        found: whether the goal was reached at any step (goal tasks).
+        first_success: the first step at which it was (0 when never).
+        min_distance: the smallest distance from the object to the goal (goal tasks).
+        rule: which success the metric counts, ``"final"`` or ``"any"``.
     """
 
     metric: str
@@ -202,11 +222,34 @@ class TaskEvalResult:
     returns: np.ndarray
     lengths: np.ndarray
     seconds: float
+    found: np.ndarray | None = None
+    first_success: np.ndarray | None = None
+    min_distance: np.ndarray | None = None
+    rule: str = "final"
 
     @property
     def success_rate(self) -> float:
+        """Percentage of episodes that succeeded under ``rule``."""
+        scored = self.found if self.rule == "any" else self.success
+        return 100.0 * float(scored.mean())
+
+    @property
+    def final_success_rate(self) -> float:
         """Percentage of episodes that ended at the goal."""
         return 100.0 * float(self.success.mean())
+
+    @property
+    def any_success_rate(self) -> float:
+        """Percentage of episodes that reached the goal at some step."""
+        return 100.0 * float(self.found.mean())
+
+    @property
+    def scored_lengths(self) -> np.ndarray:
+        """Episode lengths under ``rule``: under ``"any"`` an episode ends at its first
+        success, as the authors' evaluation ends it."""
+        if self.rule == "any" and self.first_success is not None:
+            return np.where(self.found, self.first_success, self.lengths)
+        return self.lengths
 
     @property
     def mean_return(self) -> float:
@@ -222,14 +265,29 @@ class TaskEvalResult:
         return len(self.returns) / self.seconds
 
 
+def _task_envs(task_id: str, n_envs: int, evaluation):
+    """``n_envs`` environments of a task, Fetch ones with the evaluation's reset hook and
+    a :class:`dbc_lite.protocols.GoalCheck` (which never ends an episode here, so that
+    both success rules are scored from the same full episodes)."""
+    from dbc_lite.protocols import wrap_fetch
+
+    envs = [make_env(task_id) for _ in range(n_envs)]
+    if isinstance(envs[0].observation_space, gym.spaces.Dict):
+        reset = evaluation.reset if evaluation is not None else None
+        envs = [wrap_fetch(env, reset, end_on_success=False) for env in envs]
+    return envs
+
+
 def evaluate_task(act: ActFn, task_id: str, n_episodes: int, seed: int = 0,
-                  n_envs: int = 25, progress: bool = False) -> TaskEvalResult:
+                  n_envs: int = 25, progress: bool = False, evaluation=None,
+                  view: Callable[[np.ndarray], np.ndarray] | None = None) -> TaskEvalResult:
     """Run ``n_episodes`` of ``act`` on a gymnasium task, ``n_envs`` environments at once.
 
     Episode ``k`` is reset with :func:`episode_seed` ``(seed, k)``, so two policies
     evaluated with the same seed face the same episodes. An episode ends when its
     environment terminates (WALKER falls) or truncates (the task's step limit); success
-    is ``info["is_success"]`` at its last step (the Fetch tasks' definition).
+    is ``info["is_success"]`` at its last step (the Fetch tasks' definition) or, under an
+    evaluation whose rule is ``"any"``, at any step.
 
     Args:
         act: batched policy, ``(B, obs_dim) -> (B, action_dim)`` in raw units.
@@ -238,6 +296,9 @@ def evaluate_task(act: ActFn, task_id: str, n_episodes: int, seed: int = 0,
         seed: evaluation seed.
         n_envs: environments stepped together (each Fetch env holds its own MuJoCo
             model: about 50 of them fit comfortably in a laptop's memory).
+        evaluation: a :class:`dbc_lite.protocols.FetchEvaluation` (its resets and success
+            rule); ``None``: gymnasium's resets, success at the last step.
+        view: what the policy sees of the flattened observation (``None``: all of it).
     """
     task = get_task(task_id)
     if task.maze_map is not None:
@@ -245,14 +306,18 @@ def evaluate_task(act: ActFn, task_id: str, n_episodes: int, seed: int = 0,
     if n_episodes < 1 or n_envs < 1:
         raise ValueError(f"need n_episodes >= 1 and n_envs >= 1; got {n_episodes}, {n_envs}")
     n_envs = min(n_envs, n_episodes)
-    envs = [make_env(task_id) for _ in range(n_envs)]
+    envs = _task_envs(task_id, n_envs, evaluation)
+    view = view or (lambda x: x)
     success = np.zeros(n_episodes, dtype=bool)
+    found = np.zeros(n_episodes, dtype=bool)
+    first = np.zeros(n_episodes, dtype=np.int64)
+    min_distance = np.full(n_episodes, np.nan)
     returns = np.zeros(n_episodes)
     lengths = np.zeros(n_episodes, dtype=np.int64)
 
     start = time.perf_counter()
     episode_of = list(range(n_envs))  # which episode each env runs
-    obs = np.stack([observe(env.reset(seed=episode_seed(seed, k))[0])
+    obs = np.stack([view(observe(env.reset(seed=episode_seed(seed, k))[0]))
                     for k, env in zip(episode_of, envs)])
     active = list(range(n_envs))
     next_episode = n_envs
@@ -265,15 +330,18 @@ def evaluate_task(act: ActFn, task_id: str, n_episodes: int, seed: int = 0,
             k = episode_of[i]
             returns[k] += reward
             lengths[k] += 1
-            obs[i] = observe(o)
+            obs[i] = view(observe(o))
             if not (terminated or truncated):
                 still_active.append(i)
                 continue
             success[k] = bool(info.get("is_success", False))
+            found[k] = bool(info.get("found_goal", False))
+            first[k] = info.get("first_success", 0)
+            min_distance[k] = info.get("min_distance", np.nan)
             bar.update()
             if next_episode < n_episodes:  # the env takes the next episode
                 episode_of[i] = next_episode
-                obs[i] = observe(envs[i].reset(seed=episode_seed(seed, next_episode))[0])
+                obs[i] = view(observe(envs[i].reset(seed=episode_seed(seed, next_episode))[0]))
                 next_episode += 1
                 still_active.append(i)
         active = still_active
@@ -281,4 +349,6 @@ def evaluate_task(act: ActFn, task_id: str, n_episodes: int, seed: int = 0,
     seconds = time.perf_counter() - start
     for env in envs:
         env.close()
-    return TaskEvalResult(task.metric, success, returns, lengths, seconds)
+    rule = evaluation.success if evaluation is not None else "final"
+    return TaskEvalResult(task.metric, success, returns, lengths, seconds, found, first,
+                          min_distance, rule)

@@ -91,6 +91,7 @@ def train_policy(
     depth: int = 3,
     seed: int = 0,
     progress: bool = True,
+    min_std: float | None = None,
 ) -> tuple[Policy, dict[str, list[float]]]:
     """Train a policy with ``L_BC + λ · guide.loss`` (Eq. 6).
 
@@ -102,6 +103,7 @@ def train_policy(
         lam: λ, the weight of the guide's loss; 0 is BC.
         bc: include L_BC; ``False`` trains on the guide's loss alone.
         seed: seeds the initialization, the minibatches and the diffusion noise.
+        min_std: zero the states' dimensions of smaller spread (:class:`Normalizer`).
 
     A guide with an ``observe(states, agent_actions, expert_actions)`` method (the GAN
     of Table 2) is shown each step's detached pairs after the policy's update.
@@ -113,7 +115,7 @@ def train_policy(
         ValueError: negative λ, a missing guide, or nothing to train on.
     """
     _check_training(lam, bc, guide is not None, steps, lr)
-    states, actions, obs_norm, act_norm = normalized_pairs(demos)
+    states, actions, obs_norm, act_norm = normalized_pairs(demos, min_std)
     torch.manual_seed(seed)
     policy = Policy(obs_norm, act_norm, width, depth)
     g = torch.Generator().manual_seed(seed)

@@ -17,31 +17,45 @@ from typing import Callable, Mapping
 from dbc_lite.baselines import train_diffusion_policy, train_ibc
 from dbc_lite.budget import Budget, NetSize
 from dbc_lite.data import Demonstrations, load_official, normalized_pairs
+from dbc_lite.diffusion import embedded_layers
 from dbc_lite.envs import get_task
 from dbc_lite.evaluate import evaluate, evaluate_task
 from dbc_lite.experts import collect_fetch
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.policy import train_policy
+from dbc_lite.protocols import LEGACY, FetchProtocol, MazeProtocol, get_protocol
 
 FETCH_DATA_SEED = 0
 
 
-def _authors_data(task_id: str, budget: Budget, progress: bool) -> Demonstrations:
-    return load_official(task_id)
+def _authors_data(task: "TaskEntry", budget: Budget, progress: bool) -> Demonstrations:
+    offset = task.rules.d4rl_offset if isinstance(task.rules, MazeProtocol) else 0.0
+    return load_official(task.id, d4rl_offset=offset)
 
 
-def _fetch_data(task_id: str, budget: Budget, progress: bool) -> Demonstrations:
-    return collect_fetch(task_id, budget.benchmark.fetch_transitions, seed=FETCH_DATA_SEED,
-                         progress=progress)
+def _fetch_data(task: "TaskEntry", budget: Budget, progress: bool) -> Demonstrations:
+    rules = task.rules
+    demos = collect_fetch(task.id, budget.benchmark.fetch_transitions, seed=FETCH_DATA_SEED,
+                          progress=progress, data=rules.data)
+    if rules.observation.view == "full":
+        return demos
+    return Demonstrations(rules.observation.project(demos.obs), demos.actions,
+                          demos.episode_ends)
 
 
-def _success_rate(act, task_id: str, n_episodes: int, seed: int):
-    result = evaluate(act, task_id, n_episodes, seed=seed)
+def _success_rate(act, task: "TaskEntry", n_episodes: int, seed: int):
+    rules = None if task.protocol is None else task.rules
+    result = evaluate(act, task.id, n_episodes, seed=seed, rules=rules)
     return result.success_rate, result
 
 
-def _task_metric(act, task_id: str, n_episodes: int, seed: int):
-    result = evaluate_task(act, task_id, n_episodes, seed=seed)
+def _task_metric(act, task: "TaskEntry", n_episodes: int, seed: int):
+    rules = task.rules
+    if rules is None:  # WALKER
+        result = evaluate_task(act, task.id, n_episodes, seed=seed)
+    else:
+        result = evaluate_task(act, task.id, n_episodes, seed=seed,
+                               evaluation=rules.evaluation, view=rules.observation.project)
     return result.value, result
 
 
@@ -58,8 +72,15 @@ class TaskEntry:
         n_counter: Implicit BC's counter-examples per expert pair.
         eval_episodes: evaluation episodes per budget name where they differ from the
             budget's ``benchmark.eval_episodes``.
-        demonstrations: ``(task_id, budget, progress) -> Demonstrations``.
-        evaluator: ``(act, task_id, n_episodes, seed) -> (metric value, result)``.
+        protocol: the task's protocol (:mod:`dbc_lite.protocols`); ``None`` is
+            ``"dbc-lite-v1"``, what the book ran before issue #14, and is left out of
+            configurations so that their hashes stay those of the stored results.
+        dm_architecture: ``None`` (the book's ε-network: ``dm.depth`` hidden layers, each
+            with a step embedding) or ``"authors"`` (their ``MLPDiffusion(depth=dm.depth)``:
+            step embeddings after ``dm.depth − 1`` hidden layers,
+            :func:`dbc_lite.diffusion.embedded_layers`).
+        demonstrations: ``(entry, budget, progress) -> Demonstrations``.
+        evaluator: ``(act, entry, n_episodes, seed) -> (metric value, result)``.
     """
 
     id: str
@@ -69,12 +90,37 @@ class TaskEntry:
     lam: float
     n_counter: int
     eval_episodes: Mapping[str, int] = field(default_factory=dict)
+    protocol: FetchProtocol | MazeProtocol | None = field(
+        default=None, metadata={"omit_default": True})
+    dm_architecture: str | None = field(default=None, metadata={"omit_default": True})
     demonstrations: Callable = field(default=_authors_data, metadata={"config": False})
     evaluator: Callable = field(default=_task_metric, metadata={"config": False})
 
     def episodes(self, budget: Budget) -> int:
         """Evaluation episodes per seed of this task at ``budget``."""
         return self.eval_episodes.get(budget.name, budget.benchmark.eval_episodes)
+
+    @property
+    def rules(self):
+        """The protocol in force: :attr:`protocol`, or the task's ``"dbc-lite-v1"``."""
+        return self.protocol if self.protocol is not None else get_protocol(self.id, LEGACY)
+
+    @property
+    def min_std(self) -> float | None:
+        """The normalizer's threshold of the protocol's observation (Fetch tasks)."""
+        rules = self.rules
+        return rules.observation.min_std if isinstance(rules, FetchProtocol) else None
+
+    def load_demonstrations(self, budget: Budget, progress: bool = False) -> Demonstrations:
+        """The task's demonstrations under its protocol."""
+        return self.demonstrations(self, budget, progress)
+
+    def under(self, protocol: str | FetchProtocol | MazeProtocol) -> "TaskEntry":
+        """This entry under another protocol (a name of :data:`dbc_lite.protocols.PROTOCOLS`
+        or a protocol); ``"dbc-lite-v1"`` gives the entry as stored results hash it."""
+        if isinstance(protocol, str):
+            protocol = None if protocol == LEGACY else get_protocol(self.id, protocol)
+        return dataclasses.replace(self, protocol=protocol)
 
     def settings(self) -> dict:
         """The entry's numbers, without its functions (for configurations)."""
@@ -102,19 +148,21 @@ def _train_bc(task: TaskEntry, demos: Demonstrations, budget: Budget, seed: int,
     size = budget.benchmark
     return train_policy(demos, size.steps, size.lr, width=task.policy.width,
                         depth=task.policy.depth, batch_size=budget.batch_size, seed=seed,
-                        progress=progress)[0]
+                        progress=progress, min_std=task.min_std)[0]
 
 
 def _train_dbc(task: TaskEntry, demos: Demonstrations, budget: Budget, seed: int,
                progress: bool):
     size = budget.benchmark
-    states, actions, _, _ = normalized_pairs(demos)
+    states, actions, _, _ = normalized_pairs(demos, task.min_std)
     guide = DiffusionGuide(states.shape[1], actions.shape[1],
-                           min(task.dm.width, size.dm_width_cap), depth=task.dm.depth)
+                           min(task.dm.width, size.dm_width_cap),
+                           depth=embedded_layers(task.dm.depth, task.dm_architecture))
     guide.fit(states, actions, size.dm_steps, size.lr, budget.batch_size, seed, progress)
     return train_policy(demos, size.steps, size.lr, guide=guide, lam=task.lam,
                         width=task.policy.width, depth=task.policy.depth,
-                        batch_size=budget.batch_size, seed=seed, progress=progress)[0]
+                        batch_size=budget.batch_size, seed=seed, progress=progress,
+                        min_std=task.min_std)[0]
 
 
 def _train_ibc(task: TaskEntry, demos: Demonstrations, budget: Budget, seed: int,
@@ -200,10 +248,11 @@ def evaluate_method(model, task: TaskEntry | str, n_episodes: int, seed: int
     """Evaluate a trained model by its task's evaluator: the task's metric, episodes per
     second, mean episode length and the evaluation's seconds."""
     task = TASKS[task] if isinstance(task, str) else task
-    value, result = task.evaluator(model.act, task.id, n_episodes, seed)
+    value, result = task.evaluator(model.act, task, n_episodes, seed)
     return {get_task(task.id).metric: value,
             "episodes_per_second": result.episodes_per_second,
-            "mean_episode_length": float(result.lengths.mean()),
+            "mean_episode_length": float(getattr(result, "scored_lengths",
+                                                 result.lengths).mean()),
             "eval_seconds": result.seconds}
 
 
@@ -212,4 +261,4 @@ def demonstrations(task_id: str, budget: Budget, progress: bool = False) -> Demo
     scripted Fetch experts (``budget.benchmark.fetch_transitions`` pairs)."""
     if task_id not in TASKS:
         raise ValueError(f"no demonstrations for {task_id!r}; Table 1 tasks: {list(TASKS)}")
-    return TASKS[task_id].demonstrations(task_id, budget, progress)
+    return TASKS[task_id].load_demonstrations(budget, progress)

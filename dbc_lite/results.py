@@ -67,12 +67,22 @@ def results_dir() -> Path:
     return Path(os.environ.get(RESULTS_ENV, REPO_ROOT / "results"))
 
 
+def _hashed(config, f: dataclasses.Field) -> bool:
+    """Whether a field enters a configuration: not one marked ``{"config": False}``
+    (functions of a registry entry), nor one marked ``{"omit_default": True}`` that holds
+    its default (an opt-in variant added after results were stored: at its default, the
+    configuration and its hash are those of the stored results)."""
+    if not f.metadata.get("config", True):
+        return False
+    return not (f.metadata.get("omit_default") and getattr(config, f.name) == f.default)
+
+
 def config_dict(config) -> dict:
-    """A configuration dataclass as plain JSON data; fields marked
-    ``metadata={"config": False}`` (functions of a registry entry) are left out."""
-    if dataclasses.is_dataclass(config):
+    """A configuration dataclass as plain JSON data, its fields as :func:`_hashed` selects
+    them."""
+    if dataclasses.is_dataclass(config) and not isinstance(config, type):
         return {f.name: config_dict(getattr(config, f.name))
-                for f in dataclasses.fields(config) if f.metadata.get("config", True)}
+                for f in dataclasses.fields(config) if _hashed(config, f)}
     if isinstance(config, dict):
         return {str(k): config_dict(v) for k, v in config.items()}
     if isinstance(config, (list, tuple)):

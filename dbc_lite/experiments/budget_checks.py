@@ -66,7 +66,7 @@ def run_dp_steps(config: DpStepsConfig, progress: bool = True
     budget, rec = config.budget, Recorder("dp_steps", progress)
     steps = config.factor * budget.benchmark.steps
     for task in config.tasks:
-        demos = task.demonstrations(task.id, budget, progress)
+        demos = task.load_demonstrations(budget, progress)
         for seed in budget.seeds:
             t0 = time.perf_counter()
             model, losses = train_diffusion_policy_for(task.id, demos, budget, seed, steps,
@@ -172,7 +172,7 @@ def run_ibc_search(config: IbcSearchConfig, progress: bool = True
     """
     budget, task, rec = config.budget, config.task, Recorder("ibc_search", progress)
     metric = get_task(task.id).metric
-    demos = task.demonstrations(task.id, budget, progress)
+    demos = task.load_demonstrations(budget, progress)
     for seed in budget.seeds:
         t0 = time.perf_counter()
         model = METHODS["Implicit BC"].train(task, demos, budget, seed, progress)

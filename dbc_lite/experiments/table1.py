@@ -79,7 +79,7 @@ def run_benchmark(config: BenchmarkConfig, progress: bool = True,
     for task in config.tasks:
         if tasks is not None and task.id not in tasks:
             continue
-        demos = task.demonstrations(task.id, budget, progress)
+        demos = task.load_demonstrations(budget, progress)
         for method in [m for m in config.methods if methods is None or m in methods]:
             for seed in budget.seeds:
                 t0 = time.perf_counter()
@@ -161,7 +161,7 @@ def run_inference(config: InferenceConfig, progress: bool = True
     """
 
     budget, task, rec = config.budget, config.task, Recorder("inference", progress)
-    demos = task.demonstrations(task.id, budget, progress)
+    demos = task.load_demonstrations(budget, progress)
     n_episodes, seed, speed = task.episodes(budget), budget.seeds[0], {}
     for method in config.methods:
         t0 = time.perf_counter()

@@ -129,12 +129,59 @@ class FetchPickExpert:
         return np.r_[move, fingers].astype(np.float32)
 
 
+class AuthorsPickController:
+    """FETCHPICK's scripted controller with the phases, gains, gripper commands and episode
+    ends of the authors' demonstration script (``dbc/envs/fetch/fetch_pickplace_dems.py``
+    in NTURobotLearningLab/DBC, itself after OpenAI baselines' Fetch data generation);
+    written here, not copied. With ``rel = object − grip`` (``obs[6:9]``):
+
+    0. *approach above*: ``6 (rel + (0, 0, 0.03))``, fingers ``+0.05`` (open), until that
+       vector is shorter than 5 mm;
+    1. *descend*: ``6 rel``, fingers ``−0.005`` (closing), until ``|rel| < 5 mm``;
+    2. *carry*: ``6 (goal − object)``, fingers ``−0.005``, until ``|goal − object| < 1 cm``;
+    3. *hold*: no motion, fingers ``−0.005``.
+
+    Actions are not clipped (the environment clips them to ±1, as theirs did); a phase
+    whose condition already holds passes to the next in the same step, as their
+    successive loops do. Episodes end at the first success (:func:`collect_fetch`).
+    """
+
+    GAIN, ABOVE, OPEN, CLOSE = 6.0, 0.03, 0.05, -0.005
+    NEAR, AT_GOAL = 0.005, 0.01
+
+    def __init__(self):
+        self.phase = 0
+
+    def reset(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> None:
+        self.phase = 0
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        rel, obj, goal = obs[6:9], obs[FETCH_OBJECT], obs[FETCH_GOAL]
+        above = rel + [0.0, 0.0, self.ABOVE]
+        if self.phase == 0 and np.linalg.norm(above) < self.NEAR:
+            self.phase = 1
+        if self.phase == 1 and np.linalg.norm(rel) < self.NEAR:
+            self.phase = 2
+        if self.phase == 2 and np.linalg.norm(goal - obj) < self.AT_GOAL:
+            self.phase = 3
+        move = {0: above, 1: rel, 2: goal - obj, 3: np.zeros(3)}[self.phase]
+        fingers = self.OPEN if self.phase == 0 else self.CLOSE
+        return np.r_[self.GAIN * move, fingers].astype(np.float32)
+
+
 FETCH_EXPERTS = {"fetch_push": FetchPushExpert, "fetch_pick": FetchPickExpert}
+# The experts of a protocol's data (:class:`dbc_lite.protocols.FetchData`): ours, and the
+# authors'-style FETCHPICK controller.
+PROTOCOL_EXPERTS = {("fetch_push", "dbc-lite-v1"): FetchPushExpert,
+                    ("fetch_pick", "dbc-lite-v1"): FetchPickExpert,
+                    ("fetch_pick", "authors"): AuthorsPickController}
 
 
 def fetch_episode(env, expert, seed: int, max_steps: int
                   ) -> tuple[list[np.ndarray], list[np.ndarray], bool]:
-    """One scripted Fetch episode: observations, actions, success at its last step."""
+    """One scripted Fetch episode: observations, actions, success at its last step (the
+    episode ends early when the environment terminates it: at the first success under a
+    :class:`dbc_lite.protocols.GoalCheck` that ends episodes)."""
     o, _ = env.reset(seed=seed)
     obs = flatten_obs(o)
     expert.reset(obs)
@@ -152,34 +199,47 @@ def fetch_episode(env, expert, seed: int, max_steps: int
 
 
 def collect_fetch(task_id: str, n_transitions: int, seed: int = 0,
-                  only_successes: bool = True, progress: bool = True) -> Demonstrations:
-    """Demonstrations of the scripted Fetch expert, whole 50-step episodes, until at least
+                  only_successes: bool = True, progress: bool = True,
+                  data=None) -> Demonstrations:
+    """Demonstrations of a scripted Fetch expert, whole episodes, until at least
     ``n_transitions`` pairs are kept (Table 1; chapter "The benchmark").
 
     Episode ``k`` is reset with seed ``seed * 100_003 + k`` (disjoint from evaluation).
-    The authors stopped each episode at success (10k pairs were 303 FETCHPICK and 185
-    FETCHPUSH episodes); we keep whole episodes, because our metric is success at the
-    episode's end, and the policy must learn to hold the object at the goal.
+    With ``data=None`` (protocol ``"dbc-lite-v1"``): our P-controller, whole 50-step
+    successful episodes, because that protocol's metric is success at the episode's end,
+    and the policy must learn to hold the object at the goal. With a
+    :class:`dbc_lite.protocols.FetchData`: its expert and its object and goal sampler;
+    under the ``"authors"`` expert every episode ends at its first success and all are
+    kept, as the authors' trajectory saver keeps them (10k pairs were 303 FETCHPICK
+    episodes in their data).
 
     Raises:
-        ValueError: an unknown Fetch task or ``n_transitions < 1``.
+        ValueError: an unknown Fetch task or expert, or ``n_transitions < 1``.
     """
-    if task_id not in FETCH_EXPERTS:
-        raise ValueError(f"no scripted expert for {task_id!r}; known: {sorted(FETCH_EXPERTS)}")
+    from dbc_lite.protocols import LEGACY, wrap_fetch
+
+    expert_name = data.expert if data is not None else LEGACY
+    if (task_id, expert_name) not in PROTOCOL_EXPERTS:
+        raise ValueError(f"no scripted expert {expert_name!r} for {task_id!r}; known: "
+                         f"{sorted(PROTOCOL_EXPERTS)}")
     if n_transitions < 1:
         raise ValueError(f"n_transitions must be >= 1, got {n_transitions}")
     task = get_task(task_id)
-    expert = FETCH_EXPERTS[task_id]()
+    expert = PROTOCOL_EXPERTS[(task_id, expert_name)]()
     env = make_env(task_id)
+    authors = expert_name == "authors"
+    if data is not None:
+        env = wrap_fetch(env, data.reset, end_on_success=authors)
+    keep_failures = authors or not only_successes
     obs_list, act_list, ends, k = [], [], [], 0
     with tqdm(total=n_transitions, desc=f"expert on {task_id}", disable=not progress) as bar:
         while len(obs_list) < n_transitions:
-            if k > 10 + 2 * n_transitions // task.max_steps:
+            if k > 10 + 2 * n_transitions // task.max_steps + (n_transitions if authors else 0):
                 raise RuntimeError(f"the expert succeeded in only {len(ends)} of {k} episodes")
             ep_obs, ep_act, success = fetch_episode(env, expert, seed * 100_003 + k,
                                                     task.max_steps)
             k += 1
-            if success or not only_successes:
+            if success or keep_failures:
                 obs_list += ep_obs
                 act_list += ep_act
                 ends.append(len(obs_list))
