@@ -14,10 +14,12 @@ The budget is read from the ``DBC_LITE_BUDGET`` environment variable.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import platform
 from pathlib import Path
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Mapping
 
 import torch
 
@@ -30,6 +32,46 @@ class NetSize:
 
     width: int
     depth: int
+
+
+@dataclass(frozen=True)
+class TaskSizes:
+    """One task's training and evaluation as the authors' configuration sets them, for a
+    budget that follows them per task (``paper``).
+
+    Their policy loader drops the last incomplete batch (``drop_last=True`` in
+    ``rl-toolkit/rlf/algos/il/base_il.py``), their DDPM's does not (``dbc/ddpm.py``), so an
+    epoch is ``pairs // 128`` policy steps and ``ceil(pairs / 128)`` DDPM steps.
+
+    Attributes:
+        pairs: the demonstrations' state-action pairs (what an epoch runs over).
+        policy_epochs, lr: BC and DBC's epochs and initial learning rate.
+        dm_epochs, dm_lr, dm_width: the DDPM's epochs, learning rate and width.
+        policy: the policy's width and depth.
+        lam: DBC's λ (``coeff``).
+        eval_episodes: evaluation episodes per seed.
+    """
+
+    pairs: int
+    policy_epochs: int
+    lr: float
+    dm_epochs: int
+    dm_lr: float
+    dm_width: int
+    policy: NetSize
+    lam: float
+    eval_episodes: int
+    batch_size: int = 128
+
+    @property
+    def steps(self) -> int:
+        """Policy gradient steps: epochs of ``pairs // batch`` steps."""
+        return self.policy_epochs * (self.pairs // self.batch_size)
+
+    @property
+    def dm_steps(self) -> int:
+        """DDPM gradient steps: epochs of ``ceil(pairs / batch)`` steps."""
+        return self.dm_epochs * math.ceil(self.pairs / self.batch_size)
 
 
 @dataclass(frozen=True)
@@ -51,6 +93,9 @@ class BenchmarkSizes:
             scores 1 + K candidates per pair (K = 256 outside MAZE).
         ibc_samples: samples of Implicit BC's search per action (each action scores 4 x
             this; 1,000 in a PyTorch port of the original, 16,384 in the original).
+        tasks: per task id, BC's and DBC's settings where they follow the authors'
+            configuration per task (:class:`TaskSizes`; the ``paper`` budget); ``None``
+            elsewhere, and then left out of configurations.
     """
 
     steps: int
@@ -62,6 +107,12 @@ class BenchmarkSizes:
     baseline: NetSize
     ibc: NetSize
     ibc_samples: int
+    tasks: Mapping[str, TaskSizes] | None = field(default=None,
+                                                   metadata={"omit_default": True})
+
+    def for_task(self, task_id: str) -> TaskSizes | None:
+        """The task's own settings at this budget, or ``None`` (the sizes above apply)."""
+        return (self.tasks or {}).get(task_id)
 
 
 @dataclass(frozen=True)
@@ -99,6 +150,37 @@ class Budget:
         return d
 
 
+# Table 1's BC and DBC at the `paper` budget, from the authors' files in
+# NTURobotLearningLab/DBC (their README gives each DDPM's pretraining command); 100
+# evaluation episodes everywhere (rl-toolkit/rlf/args.py: --num-eval 10 per process,
+# --eval-num-processes 10).
+_PICK = TaskSizes(
+    pairs=10_000,  # the paper: 10k FETCHPICK transitions
+    policy_epochs=5000, lr=5e-6,  # configs/fetchPick/bc.yaml, dbc.yaml: bc-num-epochs, lr
+    dm_epochs=10_000, dm_lr=1e-3, dm_width=1024,  # README: ddpm.py on pick.pt
+    policy=NetSize(750, 2),  # configs/fetchPick/bc.yaml: hidden-dim 750, depth 2
+    lam=0.5,  # configs/fetchPick/dbc.yaml: coeff
+    eval_episodes=100)
+PAPER_TASKS: dict[str, TaskSizes] = {
+    "maze": TaskSizes(
+        pairs=18_525,  # maze.pt
+        policy_epochs=2000, lr=5e-5,  # configs/maze/bc.yaml, dbc.yaml
+        dm_epochs=8000, dm_lr=1e-4, dm_width=128,  # README: ddpm.py on maze.pt
+        policy=NetSize(256, 3),  # configs/maze/bc.yaml: hidden-dim 256, depth 3
+        lam=30.0,  # configs/maze/dbc.yaml: coeff (the paper's Table 3 finds 5 best)
+        eval_episodes=100),
+    "fetch_pick": _PICK,
+    # FETCHPUSH: no configuration is published; FETCHPICK's (10k pairs in the paper too).
+    "fetch_push": _PICK,
+    "walker": TaskSizes(
+        pairs=5_000,  # walker.pt: 5 episodes
+        policy_epochs=1000, lr=1e-4,  # configs/walker/bc.yaml, dbc.yaml
+        dm_epochs=8000, dm_lr=2e-4, dm_width=1024,  # README: ddpm.py on walker.pt
+        policy=NetSize(1024, 2),  # configs/walker/bc.yaml: hidden-dim 1024, depth 2
+        lam=0.2,  # configs/walker/dbc.yaml: coeff
+        eval_episodes=100),
+}
+
 BUDGETS: dict[str, Budget] = {
     "smoke": Budget("smoke", seeds=(1,), eval_episodes=10, demo_episodes=20, dm_steps=300,
                     dm_lr=1e-3, policy_steps=300, policy_lr=1e-3, benchmark=BenchmarkSizes(
@@ -107,12 +189,15 @@ BUDGETS: dict[str, Budget] = {
                         ibc=NetSize(64, 2), ibc_samples=64)),
     "book": Budget("book", (1, 2, 3), 100, 100, 10_000, 1e-3, 10_000, 1e-3, BenchmarkSizes(
         10_000, 10_000, 1e-3, 10_000, 100, 256, NetSize(256, 3), NetSize(128, 2), 512)),
-    # The authors' MAZE settings: 8000 DM epochs at lr 1e-4 and 2000 policy epochs at
-    # lr 5e-5 over 18,525 pairs with batch 128 (145 steps per epoch); Table 1's steps
-    # and learning rate from their configurations.
-    "paper": Budget("paper", (1, 2, 3), 100, 100, 8000 * 145, 1e-4, 2000 * 145, 5e-5,
+    # The authors' MAZE settings (chapters 1-7): 8000 DM epochs at lr 1e-4 over 18,525
+    # pairs, ceil(18525 / 128) = 145 steps each (README's `dbc/ddpm.py --num-epoch 8000
+    # --lr 0.0001`), and 2000 policy epochs at lr 5e-5 of 18525 // 128 = 144 steps
+    # (configs/maze/bc.yaml; their policy loader drops the last batch). Table 1's BC and
+    # DBC per task: PAPER_TASKS; its baselines, which the authors publish no
+    # configuration for, at the sizes of BenchmarkSizes.
+    "paper": Budget("paper", (1, 2, 3), 100, 100, 8000 * 145, 1e-4, 2000 * 144, 5e-5,
                     BenchmarkSizes(100_000, 200_000, 1e-4, 10_000, 100, 2048, NetSize(512, 3),
-                                   NetSize(512, 3), 1000)),
+                                   NetSize(512, 3), 1000, tasks=PAPER_TASKS)),
 }
 
 

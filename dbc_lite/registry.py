@@ -98,6 +98,9 @@ class TaskEntry:
 
     def episodes(self, budget: Budget) -> int:
         """Evaluation episodes per seed of this task at ``budget``."""
+        own = budget.benchmark.for_task(self.id)
+        if own is not None:
+            return own.eval_episodes
         return self.eval_episodes.get(budget.name, budget.benchmark.eval_episodes)
 
     @property
@@ -143,24 +146,47 @@ TASKS: dict[str, TaskEntry] = {
 MAZE = TASKS["maze"]
 
 
+@dataclass(frozen=True)
+class _Training:
+    """BC's and DBC's settings on one task at one budget: the budget's common sizes with
+    the task entry's networks and λ, or the task's own (:meth:`BenchmarkSizes.for_task`,
+    the authors' configuration per task at the ``paper`` budget)."""
+
+    steps: int
+    lr: float
+    dm_steps: int
+    dm_lr: float
+    dm_width: int
+    policy: NetSize
+    lam: float
+
+    @classmethod
+    def of(cls, task: "TaskEntry", budget: Budget) -> "_Training":
+        size, own = budget.benchmark, budget.benchmark.for_task(task.id)
+        if own is None:
+            return cls(size.steps, size.lr, size.dm_steps, size.lr,
+                       min(task.dm.width, size.dm_width_cap), task.policy, task.lam)
+        return cls(own.steps, own.lr, own.dm_steps, own.dm_lr,
+                   min(own.dm_width, size.dm_width_cap), own.policy, own.lam)
+
+
 def _train_bc(task: TaskEntry, demos: Demonstrations, budget: Budget, seed: int,
               progress: bool):
-    size = budget.benchmark
-    return train_policy(demos, size.steps, size.lr, width=task.policy.width,
-                        depth=task.policy.depth, batch_size=budget.batch_size, seed=seed,
-                        progress=progress, min_std=task.min_std)[0]
+    t = _Training.of(task, budget)
+    return train_policy(demos, t.steps, t.lr, width=t.policy.width, depth=t.policy.depth,
+                        batch_size=budget.batch_size, seed=seed, progress=progress,
+                        min_std=task.min_std)[0]
 
 
 def _train_dbc(task: TaskEntry, demos: Demonstrations, budget: Budget, seed: int,
                progress: bool):
-    size = budget.benchmark
+    t = _Training.of(task, budget)
     states, actions, _, _ = normalized_pairs(demos, task.min_std)
-    guide = DiffusionGuide(states.shape[1], actions.shape[1],
-                           min(task.dm.width, size.dm_width_cap),
+    guide = DiffusionGuide(states.shape[1], actions.shape[1], t.dm_width,
                            depth=embedded_layers(task.dm.depth, task.dm_architecture))
-    guide.fit(states, actions, size.dm_steps, size.lr, budget.batch_size, seed, progress)
-    return train_policy(demos, size.steps, size.lr, guide=guide, lam=task.lam,
-                        width=task.policy.width, depth=task.policy.depth,
+    guide.fit(states, actions, t.dm_steps, t.dm_lr, budget.batch_size, seed, progress)
+    return train_policy(demos, t.steps, t.lr, guide=guide, lam=t.lam,
+                        width=t.policy.width, depth=t.policy.depth,
                         batch_size=budget.batch_size, seed=seed, progress=progress,
                         min_std=task.min_std)[0]
 
@@ -170,7 +196,8 @@ def _train_ibc(task: TaskEntry, demos: Demonstrations, budget: Budget, seed: int
     size = budget.benchmark
     return train_ibc(demos, size.steps, size.lr, n_counter=task.n_counter,
                      n_samples=size.ibc_samples, width=size.ibc.width, depth=size.ibc.depth,
-                     batch_size=budget.batch_size, seed=seed, progress=progress)[0]
+                     batch_size=budget.batch_size, seed=seed, progress=progress,
+                     min_std=task.min_std)[0]
 
 
 def _train_dp(task: TaskEntry, demos: Demonstrations, budget: Budget, seed: int,
@@ -178,7 +205,8 @@ def _train_dp(task: TaskEntry, demos: Demonstrations, budget: Budget, seed: int,
     size = budget.benchmark
     return train_diffusion_policy(demos, steps or size.steps, size.lr,
                                   width=size.baseline.width, depth=size.baseline.depth,
-                                  batch_size=budget.batch_size, seed=seed, progress=progress)
+                                  batch_size=budget.batch_size, seed=seed, progress=progress,
+                                  min_std=task.min_std)
 
 
 def _train_dp_model(task: TaskEntry, demos: Demonstrations, budget: Budget, seed: int,

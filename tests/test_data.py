@@ -217,7 +217,8 @@ def test_get_budget_unknown(monkeypatch):
 
 
 def test_paper_budget_matches_the_authors_settings():
-    """REFERENCE §3: MAZE DM 8000 epochs at 1e-4, policy 2000 epochs at 5e-5, 145 steps."""
+    """The authors' MAZE settings: DM 8000 epochs of 145 steps at 1e-4, policy 2000 epochs of
+    144 steps (their policy loader drops the last incomplete batch) at 5e-5."""
     p = budget.BUDGETS["paper"]
-    assert p.dm_steps == 8000 * 145 and p.policy_steps == 2000 * 145
+    assert p.dm_steps == 8000 * 145 and p.policy_steps == 2000 * 144
     assert (p.dm_lr, p.policy_lr, p.batch_size, p.seeds) == (1e-4, 5e-5, 128, (1, 2, 3))

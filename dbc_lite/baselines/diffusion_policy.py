@@ -112,7 +112,8 @@ class DiffusionPolicy(nn.Module):
 
 def train_diffusion_policy(demos: Demonstrations, steps: int, lr: float,
                            batch_size: int = 128, width: int = 256, depth: int = 3,
-                           n_steps: int = 50, seed: int = 0, progress: bool = True
+                           n_steps: int = 50, seed: int = 0, progress: bool = True,
+                           min_std: float | None = None
                            ) -> tuple[DiffusionPolicy, list[float]]:
     """Fit Diffusion Policy on expert demonstrations (Adam, linear decay, clip 0.5).
 
@@ -122,13 +123,14 @@ def train_diffusion_policy(demos: Demonstrations, steps: int, lr: float,
         lr: initial learning rate, decayed linearly to 0.
         n_steps: T, the number of diffusion steps.
         seed: seeds the initialization, minibatches, noise, and the sampler at inference.
+        min_std: zero the states' dimensions of smaller spread (``Normalizer``).
 
     Returns:
         The model and its per-step loss.
     """
     if steps < 1 or lr <= 0:
         raise ValueError(f"need steps >= 1 and lr > 0; got steps={steps}, lr={lr}")
-    states, actions, obs_norm, act_norm = normalized_pairs(demos)
+    states, actions, obs_norm, act_norm = normalized_pairs(demos, min_std)
     torch.manual_seed(seed)
     model = DiffusionPolicy(obs_norm, act_norm, n_steps, width, depth)
     model.generator.manual_seed(seed)

@@ -126,7 +126,7 @@ def info_nce_loss(model: ImplicitBC, states: torch.Tensor, actions: torch.Tensor
 
 def train_ibc(demos: Demonstrations, steps: int, lr: float, n_counter: int = 256,
               batch_size: int = 128, width: int = 256, depth: int = 3, seed: int = 0,
-              n_samples: int = 1000, progress: bool = True
+              n_samples: int = 1000, progress: bool = True, min_std: float | None = None
               ) -> tuple[ImplicitBC, list[float]]:
     """Fit Implicit BC on expert demonstrations with InfoNCE (Adam, linear decay, clip 0.5).
 
@@ -137,6 +137,7 @@ def train_ibc(demos: Demonstrations, steps: int, lr: float, n_counter: int = 256
         n_counter: counter-examples per expert pair (64 for MAZE, 256 elsewhere).
         seed: seeds the initialization, the minibatches, the counter-examples and the
             DFO sampler used at inference.
+        min_std: zero the states' dimensions of smaller spread (``Normalizer``).
 
     Returns:
         The model and its per-step loss.
@@ -144,7 +145,7 @@ def train_ibc(demos: Demonstrations, steps: int, lr: float, n_counter: int = 256
     if steps < 1 or lr <= 0 or n_counter < 1:
         raise ValueError(f"need steps >= 1, lr > 0, n_counter >= 1; got {steps}, {lr}, "
                          f"{n_counter}")
-    states, actions, obs_norm, act_norm = normalized_pairs(demos)
+    states, actions, obs_norm, act_norm = normalized_pairs(demos, min_std)
     torch.manual_seed(seed)
     low, high = actions.min(0).values, actions.max(0).values
     model = ImplicitBC(obs_norm, act_norm, low, high, width, depth, n_samples)

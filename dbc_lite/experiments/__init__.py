@@ -8,7 +8,9 @@ hashed and stored (:mod:`dbc_lite.results`):
 * :mod:`~dbc_lite.experiments.generative_models`: Table 2 (chapter 6);
 * :mod:`~dbc_lite.experiments.ablations`: Table 3 and Section 5.6.2 (chapter 7);
 * :mod:`~dbc_lite.experiments.table1` and :mod:`~dbc_lite.experiments.budget_checks`:
-  Table 1, inference speed, and two checks of its baselines (chapter 8).
+  Table 1, inference speed, and two checks of its baselines (chapter 8);
+* :mod:`~dbc_lite.experiments.protocol_study`: BC under the authors' evaluation protocols,
+  one deviation at a time (chapter 8).
 
 :data:`EXPERIMENTS` is the registry of experiments by name, imported here in code.
 """
@@ -20,7 +22,7 @@ from typing import Callable
 
 from dbc_lite import registry
 from dbc_lite.experiments import (ablations, budget_checks, generative_models, maze,
-                                  section54, table1)
+                                  protocol_study, section54, table1)
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,9 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     # Table 1's baselines at longer training or a wider search: the same chapter
     Experiment("dp_steps", budget_checks.DpStepsConfig, budget_checks.run_dp_steps),
     Experiment("ibc_search", budget_checks.IbcSearchConfig, budget_checks.run_ibc_search),
+    # BC under the authors' protocols, one deviation at a time (issue #14): the same chapter
+    Experiment("protocol_study", protocol_study.ProtocolStudyConfig,
+               protocol_study.run_protocol_study),
 )}
 
 
