@@ -285,6 +285,7 @@ def test_protocols_are_opt_in_and_leave_stored_hashes_alone():
     for task_id in ("maze", "fetch_pick", "fetch_push"):
         entry = registry.TASKS[task_id]
         assert entry.protocol is None and entry.rules.name == "dbc-lite-v1"
+        assert "protocol" not in config_dict(entry)  # as the stored results hashed it
         assert config_dict(entry.under("dbc-lite-v1")) == config_dict(entry)
         authors = entry.under("authors")
         assert authors.rules.name == "authors"
@@ -304,6 +305,7 @@ def test_paper_budget_takes_the_authors_settings_per_task():
     assert tasks["fetch_push"] == pick
     assert all(t.eval_episodes == 100 for t in tasks.values())
     assert BUDGETS["book"].benchmark.tasks is None  # the book budget: common sizes
+    assert "tasks" not in config_dict(BUDGETS["book"].benchmark)
     t = registry._Training.of(registry.TASKS["fetch_pick"], BUDGETS["paper"])
     assert (t.steps, t.lr, t.dm_lr, t.policy, t.lam) == (390_000, 5e-6, 1e-3, NetSize(750, 2),
                                                         0.5)
