@@ -65,6 +65,7 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     # BC under the authors' protocols, one deviation at a time (issue #14): the same chapter
     Experiment("protocol_study", protocol_study.ProtocolStudyConfig,
                protocol_study.run_protocol_study),
+    Experiment("dm_depth", protocol_study.DmDepthConfig, protocol_study.run_dm_depth),
 )}
 
 

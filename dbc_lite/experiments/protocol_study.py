@@ -29,10 +29,14 @@ policy starts from the same initialization, and two conditions with the same eva
 face the same evaluation episodes. Every evaluation records both success rules (at the
 last step, at any step), so (a) is also scored at any step; the per-episode outcomes
 (success at the end, first success, minimum distance) are in the provenance's runs.
+
+A second experiment, ``dm_depth``, checks on MAZE whether the ε-network's depth (the
+book's 4 step-conditioned hidden layers or the authors' 3) changes DBC.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -171,3 +175,41 @@ def protocol_table(df: pd.DataFrame) -> pd.DataFrame:
                 row[f"at {rule}"] = mean_std(values, 1) if len(values) else ""
             rows.append(row)
     return pd.DataFrame(rows)
+
+
+# ------------------------------------------------------- the ε-network's depth on MAZE
+
+DM_ARCHITECTURES: tuple[str | None, ...] = (None, "authors")
+
+
+@dataclass(frozen=True)
+class DmDepthConfig(ExperimentConfig):
+    """DBC on MAZE (Table 1's MAZE entry, its ``dbc-lite-v1`` protocol) with the book's
+    ε-network (4 hidden layers, each with a step embedding) and the authors'
+    (``MLPDiffusion(depth=4)``: 3); everything else as Table 1 trains DBC."""
+
+    task: TaskEntry = TASKS["maze"]
+    architectures: tuple[str | None, ...] = DM_ARCHITECTURES
+
+
+def run_dm_depth(config: DmDepthConfig, progress: bool = True
+                 ) -> tuple[pd.DataFrame, list[dict]]:
+    """DBC under each architecture, for each seed of the budget, paired by seed (the same
+    demonstrations, initial policy, minibatches and evaluation episodes)."""
+    budget, rec = config.budget, Recorder("dm_depth", progress)
+    demos = config.task.load_demonstrations(budget, progress)
+    for architecture in config.architectures:
+        task = dataclasses.replace(config.task, dm_architecture=architecture)
+        variant = f"ε-network: {architecture or 'dbc-lite-v1'}"
+        for seed in budget.seeds:
+            t0 = time.perf_counter()
+            model = METHODS["DBC"].train(task, demos, budget, seed, progress)
+            train_seconds = time.perf_counter() - t0
+            _, result = task.evaluator(model.act, task, task.episodes(budget), seed)
+            rec.add(task.id, "DBC", variant, seed, {**_metrics(result),
+                                                    "train_seconds": train_seconds})
+            rec.run(task=task.id, variant=variant, seed=seed, train_seconds=train_seconds,
+                    eval_seconds=result.seconds, episodes=_outcomes(result))
+            rec.say(f"DBC {variant:<28} seed {seed}: success {result.success_rate:5.1f}%  "
+                    f"train {train_seconds:6.1f}s")
+    return rec.result()
