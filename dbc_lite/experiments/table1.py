@@ -20,7 +20,7 @@ are in its registry entry (the authors' policy sizes and λ).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -30,20 +30,33 @@ from dbc_lite.budget import machine_name
 from dbc_lite.envs import get_task
 from dbc_lite.evaluate import evaluate
 from dbc_lite.experiments.base import ExperimentConfig, Recorder
+from dbc_lite.protocols import LEGACY
 from dbc_lite.registry import FETCH_DATA_SEED, MAZE, METHODS, TASKS, TaskEntry, evaluate_method
 from dbc_lite.report import format_mean_std, mean_std, reproduced
+
+
+# Table 1's protocol and seeds. The stored Table 1 was run under "dbc-lite-v1" with the
+# budget's seeds; its rerun under the authors' protocols (issue #14) sets "authors" and
+# (1, 2, 3, 4, 5), which changes its configuration's hash, so check-results then asks
+# for every cell to be rerun.
+TABLE1_PROTOCOL = LEGACY
+TABLE1_SEEDS: tuple[int, ...] | None = None
 
 
 @dataclass(frozen=True)
 class BenchmarkConfig(ExperimentConfig):
     """Everything that determines the numbers of Table 1: the budget (its ``benchmark``
-    sizes), the tasks' registry entries (their settings; their functions are not hashed)
-    and the methods. What runs, and what is hashed and stored."""
+    sizes), the tasks' registry entries (their settings and protocols; their functions
+    are not hashed), the methods and the seeds (``None``: the budget's). What runs, and
+    what is hashed and stored."""
 
-    tasks: tuple[TaskEntry, ...] = tuple(TASKS.values())
+    tasks: tuple[TaskEntry, ...] = tuple(t.under(TABLE1_PROTOCOL) if t.rules is not None
+                                         else t for t in TASKS.values())
     methods: tuple[str, ...] = tuple(METHODS)
     fetch_data_seed: int = FETCH_DATA_SEED
     protocol: int = 1
+    seeds: tuple[int, ...] | None = field(default=TABLE1_SEEDS,
+                                          metadata={"omit_default": True})
 
 
 @dataclass(frozen=True)
@@ -80,16 +93,19 @@ def run_benchmark(config: BenchmarkConfig, progress: bool = True,
         if tasks is not None and task.id not in tasks:
             continue
         demos = task.load_demonstrations(budget, progress)
+        # The rows' variant: the data source, and the protocol where it is not the v1.
+        variant = task.data if task.protocol is None else f"{task.data}, {task.rules.name}"
         for method in [m for m in config.methods if methods is None or m in methods]:
-            for seed in budget.seeds:
+            for seed in config.seeds or budget.seeds:
                 t0 = time.perf_counter()
                 model = METHODS[method].train(task, demos, budget, seed, progress)
                 train_seconds = time.perf_counter() - t0
                 metrics = evaluate_method(model, task, task.episodes(budget), seed)
                 metrics["train_seconds"] = train_seconds
-                rec.add(task.id, method, task.data, seed, metrics, skip=("eval_seconds",))
+                rec.add(task.id, method, variant, seed, metrics, skip=("eval_seconds",))
                 rec.run(task=task.id, method=method, seed=seed, train_seconds=train_seconds,
-                        eval_seconds=metrics["eval_seconds"])
+                        eval_seconds=metrics["eval_seconds"],
+                        protocol=task.rules.name if task.rules is not None else LEGACY)
                 metric = get_task(task.id).metric
                 rec.say(f"{task.id:>10} {method:>16} seed {seed}: {metric} "
                         f"{metrics[metric]:8.2f}  train {train_seconds:6.1f}s  "
