@@ -147,6 +147,8 @@ class Budget:
         """The budget as a plain dict (for provenance files and configuration hashes)."""
         d = dataclasses.asdict(self)
         d["seeds"] = list(self.seeds)
+        if self.benchmark.tasks is None:  # as configurations leave it out (opt-in field)
+            del d["benchmark"]["tasks"]
         return d
 
 
