@@ -28,7 +28,6 @@ import json
 import os
 import platform
 import subprocess
-import tempfile
 import time
 from pathlib import Path
 
@@ -44,7 +43,8 @@ import torch
 import dbc_lite
 from dbc_lite.budget import BUDGETS, Budget, get_budget, machine_name
 from dbc_lite.experiments import EXPERIMENTS, get_experiment
-from dbc_lite.experiments.base import COLUMNS
+from dbc_lite.experiments.base import COLUMNS, saving_models
+from dbc_lite.files import atomic_write_many
 
 RESULTS_ENV = "DBC_LITE_RESULTS"
 REPO_ROOT = Path(dbc_lite.__file__).resolve().parent.parent
@@ -167,18 +167,11 @@ def run(name: str, budget: str | Budget | None = None, progress: bool = True,
 # ------------------------------------------------------------------ the pair
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile("wb", dir=path.parent, delete=False, suffix=".tmp") as f:
-        f.write(data)
-    os.chmod(f.name, 0o644)  # NamedTemporaryFile creates 0600 files
-    os.replace(f.name, path)
-
-
 def write_pair(name: str, budget_name: str, df: pd.DataFrame, provenance: dict,
                directory: Path | None = None) -> tuple[Path, Path]:
-    """Write ``<name>-<budget>.csv`` and ``.json``, the JSON recording the CSV's sha256 and
-    row count, CSV first, each by a rename (see the module's docstring)."""
+    """Write ``<name>-<budget>.csv`` and ``.json`` (recording the CSV's sha256 and rows),
+    both in full to temporary files, then renamed, CSV first: a failure while writing (a
+    full disk) leaves the stored pair as it was, and no temporary file."""
     csv_path, json_path = stored_paths(name, budget_name, directory)
     data = df.to_csv(index=False).encode()
     provenance = {**provenance, "csv_sha256": hashlib.sha256(data).hexdigest(),
@@ -187,9 +180,8 @@ def write_pair(name: str, budget_name: str, df: pd.DataFrame, provenance: dict,
         provenance["smoke_reference"] = reference_hash(name, directory)
     else:
         provenance["numbers_sha256"] = numbers_hash(df)
-    _atomic_write(csv_path, data)
-    _atomic_write(json_path, (json.dumps(provenance, indent=2, ensure_ascii=False)
-                              + "\n").encode())
+    atomic_write_many([(csv_path, data), (json_path, (json.dumps(
+        provenance, indent=2, ensure_ascii=False) + "\n").encode())])
     return csv_path, json_path
 
 
@@ -197,13 +189,13 @@ def read_pair(csv_path: Path, json_path: Path) -> tuple[pd.DataFrame, dict]:
     """A stored pair, verified against itself.
 
     Raises:
-        StoredResultError: a missing file, or a CSV whose sha256 or row count is not the
-            one its JSON records.
+        StoredResultError: a missing file, a JSON that does not parse, or a CSV whose
+            sha256 or row count is not the one its JSON records.
     """
     for path in (csv_path, json_path):
         if not path.is_file():
             raise StoredResultError(f"{path} is missing (its pair is half written)")
-    provenance = json.loads(json_path.read_text())
+    provenance = _read_json(json_path)
     data = csv_path.read_bytes()
     if provenance.get("csv_sha256") != hashlib.sha256(data).hexdigest():
         raise StoredResultError(f"{csv_path}: its sha256 is not the one {json_path.name} "
@@ -215,12 +207,24 @@ def read_pair(csv_path: Path, json_path: Path) -> tuple[pd.DataFrame, dict]:
     return df, provenance
 
 
+def _read_json(path: Path) -> dict:
+    """A stored provenance file, or a :class:`StoredResultError` naming it."""
+    try:
+        provenance = json.loads(path.read_text())
+    except ValueError as e:  # UnicodeDecodeError is one too
+        provenance = e
+    if not isinstance(provenance, dict):
+        raise StoredResultError(f"{path} does not parse as a provenance record (a JSON "
+                                f"object): {provenance}; it is corrupt or not a stored result")
+    return provenance
+
+
 def reference_hash(name: str, directory: Path | None = None) -> str | None:
     """The numbers hash of the stored smoke reference of ``name``, or ``None``."""
     _, json_path = stored_paths(name, REFERENCE_BUDGET, directory)
     if not json_path.is_file():
         return None
-    return json.loads(json_path.read_text()).get("numbers_sha256")
+    return _read_json(json_path).get("numbers_sha256")
 
 
 def load_stored(name: str, budget: str | Budget, directory: Path | None = None
@@ -270,14 +274,9 @@ def _merge(name: str, budget: Budget, df: pd.DataFrame, provenance: dict,
         return df, provenance
     old_df, old = read_pair(csv_path, json_path)
     done = {tuple(c) for c in provenance["completed"]}
-    if old["config_hash"] != provenance["config_hash"]:
-        stale = sorted({tuple(c) for c in old.get("completed", [])} - done)
-        fix = regenerate_command(name, budget.name)
-        raise StoredResultError(
-            f"{json_path} was made by another configuration (hash {old['config_hash']}, "
-            f"the code's is {provenance['config_hash']}); a restricted run would drop its "
-            f"cells {[list(c) for c in stale]}. Rerun them all ({fix}) or move "
-            f"{csv_path.name} and {json_path.name} aside first.")
+    from dbc_lite.preflight import check_mergeable  # the pre-flight's check, again here
+
+    check_mergeable(name, budget, old, provenance["config_hash"], done, directory)
     keep = [(t, m) not in done for t, m in zip(old_df.task, old_df.method)]
     merged = {**provenance,
               "completed": sorted(map(list, done | {tuple(c) for c in old["completed"]})),
@@ -289,21 +288,27 @@ def _merge(name: str, budget: Budget, df: pd.DataFrame, provenance: dict,
 
 def reproduce(name: str, budget: str | Budget | None = None, directory: Path | None = None,
               progress: bool = True, tasks: list[str] | None = None,
-              methods: list[str] | None = None) -> tuple[Path, Path]:
+              methods: list[str] | None = None, save_models: Path | None = None
+              ) -> tuple[Path, Path]:
     """Run an experiment and store it; an experiment of cells (Table 1) may be run for
-    some tasks and methods, whose rows then replace theirs in the stored result."""
+    some tasks and methods, whose rows then replace theirs in the stored result.
+
+    Everything that can fail without training is checked first
+    (:func:`dbc_lite.preflight.preflight`).
+    ``save_models``: a folder where the run's trained models are saved
+    (:meth:`dbc_lite.experiments.base.Recorder.keep`).
+    """
+    from dbc_lite.preflight import preflight  # it reads the store: imported here
+
+    tasks, methods = preflight(name, budget, directory, tasks, methods, save_models)
     experiment = get_experiment(name)
     budget = get_budget(budget)
-    if (tasks or methods) and not experiment.cells:
-        cells = " and ".join(repr(e.name) for e in EXPERIMENTS.values() if e.cells)
-        raise ValueError(f"--task and --method apply to the {cells} experiment only")
-    if experiment.cells:
-        tasks, methods = experiment.select(tasks, methods)  # fail before any work
     if budget.name != REFERENCE_BUDGET:
         # The smoke reference this result will record must be what this code makes.
         check_reference(name, run(name, REFERENCE_BUDGET, False, tasks, methods)[0],
                         directory)
-    df, provenance = run(name, budget, progress, tasks, methods)
+    with saving_models(save_models):
+        df, provenance = run(name, budget, progress, tasks, methods)
     if not experiment.cells:
         return write_pair(name, budget.name, df, provenance, directory)
     # Two cells run at once (two terminals) must not overwrite each other's rows.

@@ -311,3 +311,13 @@ def test_paper_budget_takes_the_authors_settings_per_task():
                                                         0.5)
     b = registry._Training.of(registry.TASKS["fetch_pick"], BUDGETS["book"])
     assert (b.steps, b.lr, b.dm_width) == (10_000, 1e-3, 256)
+
+
+def test_normalizer_mask_survives_its_stats():
+    x = np.random.default_rng(0).normal(size=(50, 3)).astype(np.float32)
+    x[:, 1] = 0.5
+    n = Normalizer(x, protocols.MIN_STD)
+    again = Normalizer.from_stats(**n.stats())
+    z = torch.as_tensor(x)
+    assert torch.equal(again.normalize(z), n.normalize(z)) and (n.normalize(z)[:, 1] == 0).all()
+    assert Normalizer.from_stats(**Normalizer(x).stats()).keep is None
