@@ -64,7 +64,7 @@ class BenchmarkConfig(ExperimentConfig):
 class InferenceConfig(ExperimentConfig):
     """Everything that determines the numbers of the inference-efficiency comparison."""
 
-    task: TaskEntry = MAZE
+    task: TaskEntry = MAZE.under(TABLE1_PROTOCOL)
     methods: tuple[str, ...] = tuple(METHODS)
     protocol: int = 1
 
@@ -199,7 +199,9 @@ def run_inference(config: InferenceConfig, progress: bool = True
         rec.keep(model, task.id, method, "", seed)
         # The same episodes twice; the faster pass counts (the first also pays for
         # building the environments, and a shared machine adds noise).
-        result, again = (evaluate(model.act, task.id, n_episodes, seed=seed) for _ in range(2))
+        rules = None if task.protocol is None else task.rules
+        result, again = (evaluate(model.act, task.id, n_episodes, seed=seed, rules=rules)
+                         for _ in range(2))
         seconds = min(result.seconds, again.seconds)
         speed[method] = n_episodes / seconds
         metrics = {"episodes_per_second": speed[method],
