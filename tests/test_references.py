@@ -27,6 +27,8 @@ CHECKED_BY = {
     "ibc_search": "tests/test_budget_checks.py",
     "benchmark": "here",
     "inference": "here",
+    "protocol_study": "here",
+    "dm_depth": "here",
 }
 
 
