@@ -91,7 +91,7 @@ def load(path: str | Path, kind: str, task: str | None = None) -> dict:
             raise CheckpointError(f"{path} holds a model for task {manifest['task']!r}, "
                                   f"not {task!r}")
         _check_sizes(get_task(task), manifest["obs_dim"], manifest["action_dim"], path, "load")
-    payload["normalizers"] = {k: Normalizer.from_stats(v["mean"], v["std"])
+    payload["normalizers"] = {k: Normalizer.from_stats(v["mean"], v["std"], v.get("keep"))
                               for k, v in payload["normalizers"].items()}
     return payload
 
