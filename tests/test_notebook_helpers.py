@@ -56,3 +56,14 @@ def test_results_at_a_glance_reads_every_stored_experiment():
     markdown = notebook.glance_markdown()
     assert "{doc}`8 <../notebooks/08_benchmark>`" in markdown
     assert markdown.count("\n") == len(df) + 1
+
+
+def test_a_verdict_is_shown_right_after_its_claim():
+    claims = pd.DataFrame({"task": ["maze"], "the paper's claim": ["DBC > BC"],
+                           "paper": ["86.99 vs 79.35"], "ours": ["94.3 vs 94.0"], "seeds": [3],
+                           "mean difference": ["+0.3"], "95% interval": ["[-1.0, +3.0]"],
+                           "verdict": ["inconclusive"]})
+    view = notebook.verdict_view(claims, prefix="task")
+    assert list(view.columns)[:4] == ["task", "the paper's claim", "verdict",
+                                      "difference [95% interval]"]
+    assert view["difference [95% interval]"].item() == "+0.3 [-1.0, +3.0]"
