@@ -114,3 +114,25 @@ def build(cls, *args, **kwargs):
 KINDS = {"policy": "dbc_lite.policy.Policy", "diffusion_guide": "dbc_lite.guides.DiffusionGuide",
          "implicit_bc": "dbc_lite.baselines.ImplicitBC",
          "diffusion_policy": "dbc_lite.baselines.DiffusionPolicy"}
+
+
+def save_sampler(model, path: str | Path, kind: str, settings: dict, obs_dim: int,
+                 action_dim: int, task: str | None = None) -> Path:
+    """:func:`save` for a model that acts by sampling (Implicit BC, Diffusion Policy):
+    its normalizers and its generator's state go with the network, so that the loaded
+    model draws what the saved one would have drawn next."""
+    return save(path, kind, model.state_dict(), settings, obs_dim, action_dim, task,
+                {"obs": model.obs_normalizer, "action": model.action_normalizer},
+                {"generator": model.generator.get_state()})
+
+
+def load_sampler(cls, path: str | Path, kind: str, task: str | None = None,
+                 positional=lambda c: ()):
+    """The model :func:`save_sampler` wrote, in eval mode; ``positional(c)`` gives the
+    constructor's arguments after the normalizers, read from the checkpoint ``c``."""
+    c = load(path, kind, task)
+    model = build(cls, c["normalizers"]["obs"], c["normalizers"]["action"], *positional(c),
+                  **c["settings"])
+    model.load_state_dict(c["state_dict"])
+    model.generator.set_state(c["extra"]["generator"])
+    return model.eval()

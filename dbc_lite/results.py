@@ -26,8 +26,6 @@ import hashlib
 import io
 import json
 import os
-import platform
-import subprocess
 import time
 from pathlib import Path
 
@@ -38,13 +36,13 @@ except ImportError:  # Windows: cells run one at a time there
 
 import numpy as np
 import pandas as pd
-import torch
 
 import dbc_lite
-from dbc_lite.budget import BUDGETS, Budget, get_budget, machine_name
+from dbc_lite.budget import BUDGETS, Budget, get_budget
 from dbc_lite.experiments import EXPERIMENTS, get_experiment
 from dbc_lite.experiments.base import COLUMNS, saving_models
 from dbc_lite.files import atomic_write_many
+from dbc_lite.provenance import git_commit, machine
 
 RESULTS_ENV = "DBC_LITE_RESULTS"
 REPO_ROOT = Path(dbc_lite.__file__).resolve().parent.parent
@@ -113,29 +111,6 @@ def numbers_hash(df: pd.DataFrame) -> str:
     text = "\n".join(",".join(map(str, r[:-1])) + f",{r[-1]:.6g}"
                      for r in rows[COLUMNS].itertuples(index=False))
     return hashlib.sha256(text.encode()).hexdigest()
-
-
-# ----------------------------------------------------------------- provenance
-
-
-def git_commit() -> str | None:
-    """HEAD's commit, with ``+dirty`` when the library differs from it."""
-    try:
-        def git(*args):
-            return subprocess.run(["git", *args], cwd=REPO_ROOT, capture_output=True,
-                                  text=True, check=True).stdout.strip()
-        dirty = git("status", "--porcelain", "--", "dbc_lite")
-        return git("rev-parse", "HEAD") + ("+dirty" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return None
-
-
-def machine() -> dict:
-    return {"platform": platform.platform(), "processor": platform.processor() or
-            platform.machine(), "cpu_count": os.cpu_count(),
-            "torch_threads": torch.get_num_threads(), "torch": torch.__version__,
-            "gpu": torch.cuda.get_device_name(0) if torch.cuda.is_available() else None,
-            "name": machine_name()}
 
 
 def run(name: str, budget: str | Budget | None = None, progress: bool = True,

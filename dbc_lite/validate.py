@@ -56,6 +56,15 @@ def training(steps, lr, batch_size) -> None:
     integer("batch_size", batch_size, 1)
 
 
+def baseline(demos, steps, lr, batch_size, **integers: tuple) -> None:
+    """A baseline's training arguments (chapter 8): the demonstrations, the shared
+    :func:`training` settings, and each ``name=(value, low)`` an :func:`integer`."""
+    demonstrations(demos)
+    training(steps, lr, batch_size)
+    for name, (value, low) in integers.items():
+        integer(name, value, low)
+
+
 def demonstrations(demos) -> None:
     """``demos`` is a :class:`dbc_lite.data.Demonstrations` (which checks its own arrays)."""
     from dbc_lite.data import Demonstrations  # data imports this module

@@ -115,10 +115,8 @@ class DiffusionPolicy(nn.Module):
         ``path`` atomically (:mod:`dbc_lite.checkpoint`)."""
         settings = {"n_steps": self.n_steps, "width": self.width, "depth": self.depth,
                     "embed_dim": self.eps_net.embed_dim}
-        return checkpoint.save(path, "diffusion_policy", self.state_dict(), settings,
-                               self.obs_dim, self.action_dim, task,
-                               {"obs": self.obs_normalizer, "action": self.action_normalizer},
-                               {"generator": self.generator.get_state()})
+        return checkpoint.save_sampler(self, path, "diffusion_policy", settings, self.obs_dim,
+                                       self.action_dim, task)
 
     @classmethod
     def load(cls, path, task: str | None = None) -> "DiffusionPolicy":
@@ -127,12 +125,7 @@ class DiffusionPolicy(nn.Module):
         Raises:
             CheckpointError: not a Diffusion Policy file, or saved for another task.
         """
-        c = checkpoint.load(path, "diffusion_policy", task)
-        model = checkpoint.build(cls, c["normalizers"]["obs"], c["normalizers"]["action"],
-                                 **c["settings"])
-        model.load_state_dict(c["state_dict"])
-        model.generator.set_state(c["extra"]["generator"])
-        return model.eval()
+        return checkpoint.load_sampler(cls, path, "diffusion_policy", task)
 
 
 def train_diffusion_policy(demos: Demonstrations, steps: int, lr: float,
@@ -153,11 +146,8 @@ def train_diffusion_policy(demos: Demonstrations, steps: int, lr: float,
     Returns:
         The model and its per-step loss.
     """
-    validate.demonstrations(demos)
-    validate.training(steps, lr, batch_size)
-    for name, value, low in (("width", width, 1), ("depth", depth, 0),
-                             ("n_steps", n_steps, 1), ("seed", seed, None)):
-        validate.integer(name, value, low)
+    validate.baseline(demos, steps, lr, batch_size, width=(width, 1), depth=(depth, 0),
+                      n_steps=(n_steps, 1), seed=(seed, None))
     states, actions, obs_norm, act_norm = normalized_pairs(demos, min_std)
     torch.manual_seed(seed)
     model = DiffusionPolicy(obs_norm, act_norm, n_steps, width, depth)

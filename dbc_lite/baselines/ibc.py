@@ -108,13 +108,11 @@ class ImplicitBC(nn.Module):
     def save(self, path, task: str | None = None):
         """Save the energy network, its action box, normalizers, search settings and the
         search's random state to ``path`` atomically (:mod:`dbc_lite.checkpoint`)."""
-        settings = {"width": self.width, "depth": self.depth, "n_samples": self.n_samples, "n_rounds": self.n_rounds,
-                    "sigma": self.sigma}
-        return checkpoint.save(path, "implicit_bc", self.state_dict(), settings,
-                               len(self.obs_normalizer.mean), len(self.action_normalizer.mean),
-                               task, {"obs": self.obs_normalizer,
-                                      "action": self.action_normalizer},
-                               {"generator": self.generator.get_state()})
+        settings = {"width": self.width, "depth": self.depth, "n_samples": self.n_samples,
+                    "n_rounds": self.n_rounds, "sigma": self.sigma}
+        return checkpoint.save_sampler(self, path, "implicit_bc", settings,
+                                       len(self.obs_normalizer.mean),
+                                       len(self.action_normalizer.mean), task)
 
     @classmethod
     def load(cls, path, task: str | None = None) -> "ImplicitBC":
@@ -123,13 +121,9 @@ class ImplicitBC(nn.Module):
         Raises:
             CheckpointError: not an Implicit BC file, or saved for another task.
         """
-        c = checkpoint.load(path, "implicit_bc", task)
-        box = c["state_dict"]["low"], c["state_dict"]["high"]
-        model = checkpoint.build(cls, c["normalizers"]["obs"], c["normalizers"]["action"],
-                                 *box, **c["settings"])
-        model.load_state_dict(c["state_dict"])
-        model.generator.set_state(c["extra"]["generator"])
-        return model.eval()
+        return checkpoint.load_sampler(
+            cls, path, "implicit_bc", task,
+            positional=lambda c: (c["state_dict"]["low"], c["state_dict"]["high"]))
 
 
 def info_nce_loss(model: ImplicitBC, states: torch.Tensor, actions: torch.Tensor,
@@ -170,12 +164,9 @@ def train_ibc(demos: Demonstrations, steps: int, lr: float, n_counter: int = 256
     Returns:
         The model and its per-step loss.
     """
-    validate.demonstrations(demos)
-    validate.training(steps, lr, batch_size)
-    for name, value, low in (("n_counter", n_counter, 1), ("width", width, 1),
-                             ("depth", depth, 0), ("n_samples", n_samples, 1),
-                             ("seed", seed, None)):
-        validate.integer(name, value, low)
+    validate.baseline(demos, steps, lr, batch_size, n_counter=(n_counter, 1),
+                      width=(width, 1), depth=(depth, 0), n_samples=(n_samples, 1),
+                      seed=(seed, None))
     states, actions, obs_norm, act_norm = normalized_pairs(demos, min_std)
     torch.manual_seed(seed)
     low, high = actions.min(0).values, actions.max(0).values

@@ -1,0 +1,39 @@
+"""Where and from what code a stored result was made (chapter 3 onwards: every stored
+table's provenance line): the git commit and the machine, recorded by
+:func:`dbc_lite.results.run`."""
+
+from __future__ import annotations
+
+import os
+import platform
+import subprocess
+from pathlib import Path
+
+import torch
+
+import dbc_lite
+from dbc_lite.budget import machine_name
+
+REPO_ROOT = Path(dbc_lite.__file__).resolve().parent.parent
+
+
+def git_commit() -> str | None:
+    """HEAD's commit, with ``+dirty`` when the library differs from it; ``None`` outside a
+    git checkout."""
+    try:
+        def git(*args):
+            return subprocess.run(["git", *args], cwd=REPO_ROOT, capture_output=True,
+                                  text=True, check=True).stdout.strip()
+        dirty = git("status", "--porcelain", "--", "dbc_lite")
+        return git("rev-parse", "HEAD") + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return None
+
+
+def machine() -> dict:
+    """The platform, CPU, torch threads and version, and GPU (if any) of this process."""
+    return {"platform": platform.platform(), "processor": platform.processor() or
+            platform.machine(), "cpu_count": os.cpu_count(),
+            "torch_threads": torch.get_num_threads(), "torch": torch.__version__,
+            "gpu": torch.cuda.get_device_name(0) if torch.cuda.is_available() else None,
+            "name": machine_name()}
