@@ -36,8 +36,7 @@ latex:
 sphinx:
   local_extensions:
     local_mathjax: book/_ext
-    results_glance: book/_ext
-    claims_page: book/_ext
+    stored_tables: book/_ext
   config:
     bibtex_reference_style: author_year
     suppress_warnings: ["mystnb.unknown_mime_type"]

@@ -1,0 +1,48 @@
+"""Pages whose tables are built from the stored results at every build.
+
+Two directives, each replaced by Markdown that a library function renders from
+``results/``, so the tables need no notebook execution and are the same whatever budget
+executes the chapters; more seeds in ``results/`` change them with no change to a page:
+
+- ``{results-at-a-glance}`` (the landing page): ``dbc_lite.notebook.glance_markdown``,
+  each experiment's headline numbers beside the paper's, with links to the chapters;
+- ``{claims-table}`` (the page "Claims"): ``dbc_lite.claims.claims_markdown``, every part
+  of the paper's claims C1-C11 decided by the book's one verdict rule.
+"""
+
+from docutils import nodes
+from docutils.parsers.rst import Directive
+from docutils.statemachine import StringList
+
+
+def _glance() -> str:
+    from dbc_lite.notebook import glance_markdown
+
+    return glance_markdown()
+
+
+def _claims() -> str:
+    from dbc_lite.claims import claims_markdown
+
+    return claims_markdown()
+
+
+def _directive(render, css_class: str) -> type[Directive]:
+    """A directive without content that parses ``render()``'s Markdown in its place."""
+
+    class StoredTable(Directive):
+        has_content = False
+
+        def run(self):
+            container = nodes.container(classes=[css_class])
+            self.state.nested_parse(StringList(render().splitlines()),
+                                    self.content_offset, container)
+            return [container]
+
+    return StoredTable
+
+
+def setup(app):
+    app.add_directive("results-at-a-glance", _directive(_glance, "results-at-a-glance"))
+    app.add_directive("claims-table", _directive(_claims, "claims-table"))
+    return {"parallel_read_safe": True, "parallel_write_safe": True}
