@@ -363,25 +363,27 @@ def test_cli_missing_dataset_fails_before_training(capsys, monkeypatch, tmp_path
     assert not (tmp_path / "results").exists()
 
 
-def test_cli_corrupt_stored_json_fails_before_training(capsys, monkeypatch, stored):
-    no_training(monkeypatch)
-    json_path = stored / "benchmark-smoke.json"
-    json_path.write_text(json_path.read_text()[:40])  # truncated
-    before = snapshot(stored)
-    cli_fails(capsys, ["reproduce", "benchmark", "--budget", "smoke", "--task", "fetch_push",
-                       "--method", "bc", "--results-dir", str(stored)],
-              "benchmark-smoke.json", "does not parse")
-    assert snapshot(stored) == before
+def _truncate_json(folder):
+    path = folder / "benchmark-smoke.json"
+    path.write_text(path.read_text()[:40])
 
 
-def test_cli_edited_stored_csv_fails_before_training(capsys, monkeypatch, stored):
+def _edit_csv(folder):
+    path = folder / "benchmark-smoke.csv"
+    path.write_text(path.read_text().replace("50.0", "99.0"))
+
+
+@pytest.mark.parametrize("corrupt,file,problem", [
+    (_truncate_json, "benchmark-smoke.json", "does not parse"),
+    (_edit_csv, "benchmark-smoke.csv", "sha256"),
+], ids=["corrupt-json", "edited-csv"])
+def test_cli_damaged_stored_file_fails_before_training(capsys, monkeypatch, stored, corrupt,
+                                                       file, problem):
     no_training(monkeypatch)
-    csv_path = stored / "benchmark-smoke.csv"
-    csv_path.write_text(csv_path.read_text().replace("50.0", "99.0"))
+    corrupt(stored)
     before = snapshot(stored)
     cli_fails(capsys, ["reproduce", "benchmark", "--budget", "smoke", "--task", "fetch_push",
-                       "--method", "bc", "--results-dir", str(stored)],
-              "benchmark-smoke.csv", "sha256")
+                       "--method", "bc", "--results-dir", str(stored)], file, problem)
     assert snapshot(stored) == before
 
 
