@@ -64,7 +64,8 @@ def preflight(name: str, budget: str | Budget | None = None, directory: Path | N
     if budget.name != REFERENCE_BUDGET:  # the reference this run is checked against
         read_pair(*stored_paths(name, REFERENCE_BUDGET, directory))
     csv_path, json_path = stored_paths(name, budget.name, directory)
-    if cells and (csv_path.exists() or json_path.exists()):
+    # A full run replaces the stored result; a restricted one merges into it.
+    if (tasks or methods) and cells and (csv_path.exists() or json_path.exists()):
         _, old = read_pair(csv_path, json_path)
         check_mergeable(name, budget, old, config_hash(config),
                          {(t, m) for t in cells[0] for m in cells[1]}, directory)

@@ -126,7 +126,8 @@ def run(name: str, budget: str | Budget | None = None, progress: bool = True,
     df, runs = (experiment.run(config, progress, *cells) if cells else
                 experiment.run(config, progress))
     provenance = {
-        "experiment": name, "budget": budget.name, "seeds": list(budget.seeds),
+        "experiment": name, "budget": budget.name,
+        "seeds": list(getattr(config, "seeds", None) or budget.seeds),
         "config": config_dict(config), "config_hash": config_hash(config),
         "dbc_lite_version": dbc_lite.__version__, "git_commit": commit,
         "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
@@ -275,6 +276,7 @@ def reproduce(name: str, budget: str | Budget | None = None, directory: Path | N
     """
     from dbc_lite.preflight import preflight  # it reads the store: imported here
 
+    restricted = bool(tasks or methods)
     tasks, methods = preflight(name, budget, directory, tasks, methods, save_models)
     experiment = get_experiment(name)
     budget = get_budget(budget)
@@ -284,7 +286,7 @@ def reproduce(name: str, budget: str | Budget | None = None, directory: Path | N
                         directory)
     with saving_models(save_models):
         df, provenance = run(name, budget, progress, tasks, methods)
-    if not experiment.cells:
+    if not (experiment.cells and restricted):  # a full run replaces the stored result
         return write_pair(name, budget.name, df, provenance, directory)
     # Two cells run at once (two terminals) must not overwrite each other's rows.
     with _merge_lock(directory, name):

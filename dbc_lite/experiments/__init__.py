@@ -76,6 +76,8 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("normalization", ablations.NormalizationConfig, ablations.run_normalization),
     # Table 1 and inference efficiency: chapter "The benchmark"
     Experiment("benchmark", table1.BenchmarkConfig, table1.run_benchmark, cells=True),
+    # Table 1 as first run, under our protocol "dbc-lite-v1" (3 seeds): the same chapter
+    Experiment("benchmark_v1", table1.BenchmarkV1Config, table1.run_benchmark, cells=True),
     Experiment("inference", table1.InferenceConfig, table1.run_inference),
     # Table 1's baselines at longer training or a wider search: the same chapter
     Experiment("dp_steps", budget_checks.DpStepsConfig, budget_checks.run_dp_steps),

@@ -36,12 +36,18 @@ from dbc_lite.report import (WALKER_TIE_MARGIN, Claim, claims_table, format_mean
                              seed_values)
 
 
-# Table 1's protocol and seeds. The stored Table 1 was run under "dbc-lite-v1" with the
-# budget's seeds; its rerun under the authors' protocols (issue #14) sets "authors" and
-# (1, 2, 3, 4, 5), which changes its configuration's hash, so check-results then asks
-# for every cell to be rerun.
-TABLE1_PROTOCOL = LEGACY
-TABLE1_SEEDS: tuple[int, ...] | None = None
+# Table 1's protocol and seeds (issue #14): the authors' evaluation protocols, 5 seeds at
+# the book and paper budgets (the smoke budget keeps its one seed). The first Table 1 was
+# run under "dbc-lite-v1" with the budget's 3 seeds; it stays stored as the experiment
+# "benchmark_v1" (:class:`BenchmarkV1Config`), so that the chapter can set the protocols'
+# numbers side by side.
+TABLE1_PROTOCOL = "authors"
+TABLE1_SEEDS: dict[str, tuple[int, ...]] = {"book": (1, 2, 3, 4, 5), "paper": (1, 2, 3, 4, 5)}
+
+
+def _under(protocol: str) -> tuple[TaskEntry, ...]:
+    """Every task's registry entry under ``protocol`` (WALKER has one protocol only)."""
+    return tuple(t.under(protocol) if t.rules is not None else t for t in TASKS.values())
 
 
 @dataclass(frozen=True)
@@ -51,13 +57,27 @@ class BenchmarkConfig(ExperimentConfig):
     are not hashed), the methods and the seeds (``None``: the budget's). What runs, and
     what is hashed and stored."""
 
-    tasks: tuple[TaskEntry, ...] = tuple(t.under(TABLE1_PROTOCOL) if t.rules is not None
-                                         else t for t in TASKS.values())
+    tasks: tuple[TaskEntry, ...] = _under(TABLE1_PROTOCOL)
     methods: tuple[str, ...] = tuple(METHODS)
     fetch_data_seed: int = FETCH_DATA_SEED
     protocol: int = 1
-    seeds: tuple[int, ...] | None = field(default=TABLE1_SEEDS,
-                                          metadata={"omit_default": True})
+    seeds: tuple[int, ...] | None = field(default=None, metadata={"omit_default": True})
+
+    @classmethod
+    def from_budget(cls, budget):
+        return cls(budget, seeds=TABLE1_SEEDS.get(budget.name))
+
+
+@dataclass(frozen=True)
+class BenchmarkV1Config(BenchmarkConfig):
+    """Table 1 as first run: every task under the protocol "dbc-lite-v1" (our data,
+    observations and evaluation), with the budget's seeds."""
+
+    tasks: tuple[TaskEntry, ...] = _under(LEGACY)
+
+    @classmethod
+    def from_budget(cls, budget):
+        return cls(budget)
 
 
 @dataclass(frozen=True)
