@@ -173,6 +173,21 @@ CLAIMS: tuple[PaperClaim, ...] = (
 )
 
 
+def _missing_cells(part: Part, found: tuple[pd.DataFrame, dict] | None) -> str:
+    """Why the stored results cannot decide ``part`` yet ("" when they can): no valid
+    stored result, or (Table 1, stored cell by cell) a cell it compares not run yet."""
+    if found is None:
+        return f"no valid results/{part.experiment}-{STORED_BUDGET}.csv"
+    if part.task is None:
+        return ""
+    methods = ["DBC", part.row.replace("DBC", "", 1).strip(" >≈")]  # "DBC > BC": DBC, BC
+    completed = {tuple(c) for c in found[1].get("completed", [])}
+    absent = [m for m in methods if (part.task, m) not in completed]
+    return (f"results/{part.experiment}-{STORED_BUDGET}.csv has no "
+            f"{' or '.join(absent)} on {part.task} yet (Table 1 is stored cell by cell)"
+            if absent else "")
+
+
 def claims_overview() -> pd.DataFrame:
     """Every part of C1-C11 (:data:`CLAIMS`) with the paper's numbers, ours (mean ± std
     over seeds of each side), the seeds, the mean paired difference, its 95% interval and
@@ -192,16 +207,15 @@ def claims_overview() -> pd.DataFrame:
                              "verdict": NOT_TESTABLE, "reason": part.reason})
                 continue
             if part.experiment not in stored:
-                found = load_stored(part.experiment, STORED_BUDGET)
-                stored[part.experiment] = None if found is None else found[0]
-            df = stored[part.experiment]
-            if df is None:
+                stored[part.experiment] = load_stored(part.experiment, STORED_BUDGET)
+            found = stored[part.experiment]
+            missing = _missing_cells(part, found)
+            if missing:
                 rows.append({**base, "paper": MISSING, "ours": MISSING, "seeds": MISSING,
                              "mean difference": MISSING, "95% interval": MISSING,
-                             "verdict": NOT_STORED,
-                             "reason": f"no valid results/{part.experiment}-"
-                                       f"{STORED_BUDGET}.csv"})
+                             "verdict": NOT_STORED, "reason": missing})
                 continue
+            df = found[0]
             key = (part.experiment, part.table)
             if key not in tables:
                 tables[key] = part.table(df)

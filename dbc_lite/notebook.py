@@ -330,7 +330,7 @@ def _glance_chapter_8(add) -> None:
             ours = (_ours(_values(bench[0], metric, task=task, method=method), digits)
                     if bench else MISSING)
             mean, std = paper.TABLE1[(method, task)]
-            add("8", f"Table 1, {label}, {method}", ours,
+            add("8", f"Table 1 (the authors' protocols), {label}, {method}", ours,
                 format_mean_std(mean, std, 2 * digits))
 
     inference = load_stored("inference", STORED_BUDGET)

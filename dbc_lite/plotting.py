@@ -309,3 +309,31 @@ def plot_table1(df: pd.DataFrame, paper_table: dict, methods: list[str], tasks: 
     axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
     fig.tight_layout()
     return fig
+
+
+def plot_protocols(first: pd.DataFrame, rerun: pd.DataFrame, paper_table: dict,
+                   tasks: list[str], methods: tuple[str, ...] = ("BC", "DBC"),
+                   labels: tuple[str, str] = ("dbc-lite-v1", "authors'")):
+    """BC and DBC under two protocols of Table 1, one panel per task: per method, the mean
+    ± std over seeds of each run (bars; none where a cell has not run) and the paper's
+    value (diamonds); chapter "The benchmark". Success rate on every task of ``tasks``."""
+    fig, axes = plt.subplots(1, len(tasks), figsize=(3.2 * len(tasks), 3.4), squeeze=False,
+                             sharey=True)
+    x, width = np.arange(len(methods)), 0.38
+    for ax, task_id in zip(axes[0], tasks):
+        for k, (label, df) in enumerate(zip(labels, (first, rerun))):
+            sub = df[(df.task == task_id) & (df.metric == "success_rate")]
+            per_seed = sub.groupby(["method", "seed"])["value"].mean()
+            stats = per_seed.groupby(level=0).agg(["mean", "std"]).reindex(list(methods))
+            ax.bar(x + (k - 0.5) * width, stats["mean"], width, yerr=stats["std"].fillna(0),
+                   capsize=3, color=f"C{k}", alpha=0.85,
+                   label=f"{label} ({df.seed.nunique()} seeds)")
+        ax.plot(x, [paper_table[(m, task_id)][0] for m in methods], "kD", ms=5,
+                label="paper")
+        ax.set_xticks(x, methods)
+        ax.set_title(task_id)
+        ax.set_ylim(0, 105)
+    axes[0][0].set_ylabel("success rate (%)")
+    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
+    fig.tight_layout()
+    return fig

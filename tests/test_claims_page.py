@@ -104,9 +104,16 @@ def test_each_verdict_is_the_rules_on_the_stored_rows(key, overview):
     experiment, metric, a, b, margin = TESTABLE[key]
     found = load_stored(experiment, claims.STORED_BUDGET)
     assert found is not None, f"results/{experiment}-book.csv is missing or stale"
-    df = found[0]
-    expected = report.decide(_per_seed(df, metric, a), _per_seed(df, metric, b), margin)
+    df, provenance = found
     row = overview[(overview.claim == key[0]) & (overview.part == key[1])].iloc[0]
+    if "completed" in provenance:  # Table 1, stored cell by cell: a cell may not be run yet
+        done = {tuple(c) for c in provenance["completed"]}
+        absent = [s["method"] for s in (a, b) if (s["task"], s["method"]) not in done]
+        if absent:
+            assert row.verdict == claims.NOT_STORED, (key, row.verdict)
+            assert all(m in row.reason for m in absent), row.reason
+            return
+    expected = report.decide(_per_seed(df, metric, a), _per_seed(df, metric, b), margin)
     assert row.verdict == expected.verdict, (key, row["95% interval"])
     assert row.seeds == expected.n_seeds
     digits = 3 if metric == "trajectory_distance" else 0 if metric == "return" else 1

@@ -151,6 +151,28 @@ def table1(df: pd.DataFrame, digits: int = 1) -> pd.DataFrame:
     return table
 
 
+def protocols_table(first: pd.DataFrame, rerun: pd.DataFrame,
+                    methods: tuple[str, ...] = ("BC", "DBC")) -> pd.DataFrame:
+    """Each task's ``methods`` under our first protocol ("dbc-lite-v1", ``first``: the
+    stored ``benchmark_v1``) and under the authors' (``rerun``: ``benchmark``), mean ± std
+    over each run's seeds, beside the paper's. The runs differ in protocol and seeds, so
+    the columns are set side by side, not paired; a cell not run yet is left empty."""
+    runs = {f"{label} ({df.seed.nunique()} seeds)": df
+            for label, df in (("dbc-lite-v1", first), ("authors'", rerun))}
+    rows = []
+    for task_id in TASKS:
+        d, metric = (0 if task_id == "walker" else 1), get_task(task_id).metric
+        for method in methods:
+            row = {"task": task_id, "method": method}
+            for column, df in runs.items():
+                cell = df[(df.task == task_id) & (df.method == method)]
+                row[column] = (mean_std(seed_values(cell, metric), d)
+                               if (cell.metric == metric).any() else None)
+            row["paper"] = format_mean_std(*paper.TABLE1[(method, task_id)], 2 * d)
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
 # The paper's claimed ties, with their equivalence margins: DBC "performs competitively"
 # with BC on WALKER (Section 5.3); every other Table 1 cell is an ordering.
 PAPER_TIES: dict[tuple[str, str], float] = {("walker", "BC"): WALKER_TIE_MARGIN}
