@@ -21,6 +21,7 @@ import pandas as pd
 
 from dbc_lite import paper, report, results
 from dbc_lite.budget import Budget, get_budget
+from dbc_lite.experiments import get_experiment
 from dbc_lite.experiments.table1 import LIVE_SELECTION, BenchmarkConfig, run_benchmark
 from dbc_lite.registry import resolve
 from dbc_lite.report import format_mean_std, summarize
@@ -124,11 +125,15 @@ def live_notice(budget: Budget, what: str = "The numbers below") -> None:
                      f"seeds.", kind="note"))
 
 
-def provenance(meta: dict) -> str:
-    """One line: budget, seeds, episodes, wall time, date, machine and commit of a run."""
+def provenance(meta: dict, protocols: list[str] | None = None) -> str:
+    """One line: budget, seeds, episodes, wall time, date, machine and commit of a run, and
+    the protocols (:mod:`dbc_lite.protocols`) its episodes ran under, when given."""
     episodes = meta.get("config", {}).get("budget", {}).get("eval_episodes")
     cores = meta.get("machine", {}).get("cpu_count")
     parts = [f"budget {meta['budget']}", f"seeds {meta['seeds']}"]
+    if protocols:
+        parts.append(f"protocol{'s' if len(protocols) > 1 else ''} "
+                     + " and ".join(f"'{p}'" for p in protocols))
     if episodes:
         parts.append(f"{episodes} episodes per seed")
     if meta.get("wall_seconds") is not None:
@@ -152,7 +157,9 @@ def stored(name: str, budget: str = STORED_BUDGET, quiet: bool = False
                      f"them; until then this section has no results to show."))
         return None
     if not quiet:
-        _show(Provenance(provenance(found[1])))
+        experiment = get_experiment(name)
+        config = experiment.config.from_budget(get_budget(budget))
+        _show(Provenance(provenance(found[1], experiment.protocol_names(config))))
     return found
 
 

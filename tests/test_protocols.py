@@ -321,3 +321,21 @@ def test_normalizer_mask_survives_its_stats():
     z = torch.as_tensor(x)
     assert torch.equal(again.normalize(z), n.normalize(z)) and (n.normalize(z)[:, 1] == 0).all()
     assert Normalizer.from_stats(**Normalizer(x).stats()).keep is None
+
+
+def test_each_stored_table_says_which_protocol_produced_it():
+    """Until the chapters' MAZE experiments are rerun under the authors' rules, their
+    provenance line names 'dbc-lite-v1'; Table 1's names the authors'."""
+    from dbc_lite import notebook
+    from dbc_lite.budget import get_budget
+    from dbc_lite.experiments import get_experiment
+
+    def names(name):
+        experiment = get_experiment(name)
+        return experiment.protocol_names(experiment.config.from_budget(get_budget("book")))
+
+    assert names("maze") == names("lambda") == names("benchmark_v1") == ["dbc-lite-v1"]
+    assert names("benchmark") == names("inference") == ["authors"]
+    assert names("generalization") == names("spiral") == []  # their own arenas
+    line = notebook.provenance({"budget": "book", "seeds": [1]}, names("benchmark"))
+    assert "protocol 'authors'" in line

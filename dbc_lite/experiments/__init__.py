@@ -57,6 +57,19 @@ class Experiment:
                     names.append(entry.official_dataset)
         return list(dict.fromkeys(names))
 
+    def protocol_names(self, config) -> list[str]:
+        """The protocols (:mod:`dbc_lite.protocols`) a run of ``config`` evaluates under: its
+        task entries' (WALKER has none), or, for the experiments on MAZE alone, the
+        configuration's ``MAZE_RULES``; ``[]`` where neither applies (Section 5.4)."""
+        names = []
+        for f in dataclasses.fields(config):
+            value = getattr(config, f.name)
+            for entry in value if isinstance(value, tuple) else (value,):
+                if isinstance(entry, registry.TaskEntry) and entry.rules is not None:
+                    names.append(entry.rules.name)
+        names.extend([config.MAZE_RULES] if getattr(config, "MAZE_RULES", None) else [])
+        return list(dict.fromkeys(names))
+
     @staticmethod
     def select(tasks, methods):
         return registry.resolve(tasks, methods)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import dataclass
+from typing import ClassVar
 
 import pandas as pd
 
@@ -19,6 +20,7 @@ from dbc_lite.evaluate import evaluate
 from dbc_lite.experiments.base import ExperimentConfig, Recorder
 from dbc_lite.experts import collect
 from dbc_lite.guides import DiffusionGuide
+from dbc_lite.protocols import LEGACY
 from dbc_lite.policy import Member, Policy, train_policies_batched, train_policy
 from dbc_lite.registry import MAZE
 from dbc_lite.report import Claim, claims_table, seed_values
@@ -45,6 +47,9 @@ class PointMassConfig(ExperimentConfig):
     policy: NetSize = MAZE.policy
     dm: NetSize = MAZE.dm
     protocol: int = 1
+    # The MAZE rules its episodes run under (not hashed: a class constant). The chapters'
+    # MAZE experiments were run under PointMaze's own rules, "dbc-lite-v1".
+    MAZE_RULES: ClassVar[str | None] = LEGACY
 
 
 @dataclass(frozen=True)

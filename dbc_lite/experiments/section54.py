@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import pandas as pd
@@ -62,6 +63,8 @@ class GeneralizationConfig(PointMassConfig):
     """Everything that determines the numbers of the generalization experiment (Fig. 4a):
     what runs, and what is hashed and stored. The expert's gains are read by the run."""
 
+    MAZE_RULES: ClassVar[str | None] = None  # its own arena and goals, not MAZE's
+
     runs: tuple[PolicyRun, ...] = SECTION54_RUNS
     maze: str = "open 5x5 (OPEN_MAZE)"
     start_cell: tuple[int, int] = OPEN_MAZE_START_CELL
@@ -82,6 +85,8 @@ class GeneralizationConfig(PointMassConfig):
 class SpiralConfig(PointMassConfig):
     """Everything that determines the numbers of the manifold-overfitting experiment
     (Fig. 4b-c)."""
+
+    MAZE_RULES: ClassVar[str | None] = None  # its own arena and goals, not MAZE's
 
     runs: tuple[PolicyRun, ...] = SECTION54_RUNS
     script_actions: tuple[tuple[float, float], ...] = tuple(map(tuple, SPIRAL_ACTIONS.tolist()))
