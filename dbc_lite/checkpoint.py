@@ -51,7 +51,8 @@ def save(path: str | Path, kind: str, state_dict: dict, settings: dict, obs_dim:
                      "action_dim": action_dim, "dbc_lite_version": dbc_lite.__version__},
         "settings": settings,
         "normalizers": {k: n.stats() for k, n in (normalizers or {}).items()},
-        "state_dict": {k: v.detach().clone() for k, v in state_dict.items()},
+        # On the CPU, so that a model saved on a GPU loads anywhere.
+        "state_dict": {k: v.detach().cpu().clone() for k, v in state_dict.items()},
         "extra": extra or {},
     }
     return atomic_write(path, lambda f: torch.save(payload, f))
@@ -72,7 +73,7 @@ def load(path: str | Path, kind: str, task: str | None = None) -> dict:
     if not path.is_file():
         raise CheckpointError(f"{path} does not exist (no saved model there)")
     try:
-        payload = torch.load(path, weights_only=True)
+        payload = torch.load(path, weights_only=True, map_location="cpu")
     except Exception as e:  # torch's unpickler raises many kinds on a foreign file
         raise CheckpointError(f"{path} is not a dbc_lite checkpoint (a file written by a "
                               f"model's save()): {str(e).splitlines()[0]}") from None
@@ -123,7 +124,8 @@ def save_sampler(model, path: str | Path, kind: str, settings: dict, obs_dim: in
     model draws what the saved one would have drawn next."""
     return save(path, kind, model.state_dict(), settings, obs_dim, action_dim, task,
                 {"obs": model.obs_normalizer, "action": model.action_normalizer},
-                {"generator": model.generator.get_state()})
+                {"generator": model.generator.get_state(),
+                 "generator_device": model.generator.device.type})
 
 
 def load_sampler(cls, path: str | Path, kind: str, task: str | None = None,
@@ -134,5 +136,11 @@ def load_sampler(cls, path: str | Path, kind: str, task: str | None = None,
     model = build(cls, c["normalizers"]["obs"], c["normalizers"]["action"], *positional(c),
                   **c["settings"])
     model.load_state_dict(c["state_dict"])
+    # A CPU generator's state and a CUDA one's are different things: one cannot be the other.
+    saved_on = c["extra"].get("generator_device", "cpu")
+    if saved_on != model.generator.device.type:
+        raise CheckpointError(f"{path} holds the random state of a {saved_on} sampler; load "
+                              f"it on a {saved_on} device (dbc_lite.device.using("
+                              f"{saved_on!r}) or DBC_LITE_DEVICE={saved_on})")
     model.generator.set_state(c["extra"]["generator"])
     return model.eval()

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from dbc_lite import device
 from dbc_lite.files import atomic_write, staged
 from dbc_lite.validate import InputError
 
@@ -300,9 +301,12 @@ def normalized_pairs(
     """Normalized ``(states, actions)`` of the demonstrations and their two normalizers.
 
     The guide and the policy both call this, so they see the same normalization;
-    ``min_std`` zeroes the states' near-constant dimensions (:class:`Normalizer`).
+    ``min_std`` zeroes the states' near-constant dimensions (:class:`Normalizer`). The
+    normalizers stay on the CPU, at the boundary with NumPy; the pairs are normalized there
+    and then placed on the current device (:mod:`dbc_lite.device`).
     """
     obs_norm, act_norm = Normalizer(demos.obs, min_std), Normalizer(demos.actions)
     states = obs_norm.normalize(torch.as_tensor(demos.obs))
     actions = act_norm.normalize(torch.as_tensor(demos.actions))
-    return states, actions, obs_norm, act_norm
+    on = device.current()
+    return states.to(on), actions.to(on), obs_norm, act_norm

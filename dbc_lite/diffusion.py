@@ -15,7 +15,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from dbc_lite import validate
+from dbc_lite import device, validate
 from dbc_lite.nets import StepConditionedMLP, fit_loop
 from dbc_lite.validate import InputError
 
@@ -30,12 +30,15 @@ def sigmoid_beta_schedule(
     return (s * (beta_end - beta_start) + beta_start).float()
 
 
-def antithetic_steps(batch: int, n_steps: int, generator: torch.Generator | None = None):
+def antithetic_steps(batch: int, n_steps: int, generator: torch.Generator | None = None,
+                     device: torch.device | None = None):
     """Diffusion steps for a batch: half drawn from U{0..T−1}, the other half ``T−1−n``.
 
     Antithetic pairs lower the variance of the batch-mean loss (the authors' choice).
+    ``device``: where the steps are drawn (default: the generator's, else the CPU).
     """
-    half = torch.randint(0, n_steps, ((batch + 1) // 2,), generator=generator)
+    device = device or (generator.device if generator is not None else None)
+    half = torch.randint(0, n_steps, ((batch + 1) // 2,), generator=generator, device=device)
     return torch.cat([half, n_steps - 1 - half])[:batch]
 
 
@@ -59,13 +62,14 @@ def ancestral_sample(eps_fn, shape: tuple[int, int], schedule: nn.Module,
         shape: ``(B, dim)`` of the samples.
         schedule: a module with the buffers of :func:`register_schedule`.
     """
-    x = torch.randn(shape, generator=generator)
+    on = schedule.betas.device  # the noise is drawn where the model is
+    x = torch.randn(shape, generator=generator, device=on)
     for n in reversed(range(len(schedule.betas))):
-        eps_hat = eps_fn(x, torch.full((shape[0],), n, dtype=torch.long))
+        eps_hat = eps_fn(x, torch.full((shape[0],), n, dtype=torch.long, device=on))
         a, ab, b = schedule.alphas[n], schedule.alpha_bars[n], schedule.betas[n]
         x = (x - b / (1.0 - ab).sqrt() * eps_hat) / a.sqrt()
         if n > 0:
-            x = x + b.sqrt() * torch.randn(x.shape, generator=generator)
+            x = x + b.sqrt() * torch.randn(x.shape, generator=generator, device=on)
     return x
 
 
@@ -135,9 +139,9 @@ class DDPM(nn.Module):
         if x0.ndim != 2 or x0.shape[1] != self.dim:
             raise ValueError(f"x0 must have shape (B, {self.dim}), got {tuple(x0.shape)}")
         if n is None:
-            n = antithetic_steps(len(x0), self.n_steps, generator)
+            n = antithetic_steps(len(x0), self.n_steps, generator, x0.device)
         if eps is None:
-            eps = torch.randn(x0.shape, generator=generator)
+            eps = torch.randn(x0.shape, generator=generator, device=x0.device)
         per_sample = (self.eps_net(self.q_sample(x0, n, eps), n) - eps).pow(2).mean(-1)
         if reduction == "none":
             return per_sample
@@ -167,7 +171,8 @@ class DDPM(nn.Module):
         if data.ndim != 2 or data.shape[1] != self.dim:
             raise InputError(f"data must have shape (N, {self.dim}), got {tuple(data.shape)}")
         validate.training(steps, lr, batch_size)
-        g = torch.Generator().manual_seed(seed)
+        data = data.to(self.betas.device)  # the pairs go where the model is
+        g = device.generator(seed, self.betas.device)
         # Linear decay to 0, as the authors do for the policy: the last steps refine.
         return fit_loop(self, lambda idx: self.diffusion_loss(data[idx], generator=g),
                         len(data), steps, lr, batch_size, g, "diffusion model", progress)

@@ -109,7 +109,8 @@ def fit_loop(module: nn.Module, loss_fn, n_data: int, steps: int, lr: float,
     losses = []
     module.train()
     for step in tqdm(range(steps), desc=desc, disable=not progress):
-        idx = torch.randint(0, n_data, (batch_size,), generator=generator)
+        idx = torch.randint(0, n_data, (batch_size,), generator=generator,
+                            device=generator.device)
         loss = loss_fn(idx)
         validate.finite_loss(step, loss, f"training of the {desc}")
         gradient_step(loss, opt, module.parameters(), sched)

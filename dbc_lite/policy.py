@@ -33,7 +33,7 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
-from dbc_lite import checkpoint, validate
+from dbc_lite import checkpoint, device, validate
 from dbc_lite.data import Demonstrations, Normalizer, normalized_pairs
 from dbc_lite.guides import Guide
 from dbc_lite.nets import adam, gradient_step, linear_decay, mlp
@@ -44,7 +44,8 @@ class Policy(nn.Module):
     """An MLP with Tanh hidden layers, orthogonal init and a linear output (the authors' policy).
 
     It maps normalized observations to normalized actions; :meth:`act` wraps it with the
-    normalizers for use in an environment.
+    normalizers for use in an environment. Its weights are drawn on the CPU and then placed
+    on the current device (:mod:`dbc_lite.device`), the same weights on every device.
     """
 
     def __init__(self, obs_normalizer: Normalizer, action_normalizer: Normalizer,
@@ -54,6 +55,7 @@ class Policy(nn.Module):
         obs_dim, action_dim = len(obs_normalizer.mean), len(action_normalizer.mean)
         self.width, self.depth = width, depth
         self.net = mlp(obs_dim, action_dim, width, depth, nn.Tanh, orthogonal=True)
+        self.to(device.current())
 
     def forward(self, states: torch.Tensor) -> torch.Tensor:
         return self.net(states)
@@ -62,7 +64,8 @@ class Policy(nn.Module):
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Actions for a batch of raw observations ``(B, obs_dim)``."""
         states = self.obs_normalizer.normalize(torch.as_tensor(obs, dtype=torch.float32))
-        return self.action_normalizer.denormalize(self.net(states)).numpy()
+        on = self.net[0].weight.device  # NumPy and the normalizers are on the CPU
+        return self.action_normalizer.denormalize(self.net(states.to(on)).cpu()).numpy()
 
     def save(self, path, task: str | None = None):
         """Save the network, its normalizers and a manifest to ``path`` atomically
@@ -182,17 +185,18 @@ def train_policy(
     states, actions, obs_norm, act_norm = normalized_pairs(demos, min_std)
     torch.manual_seed(seed)
     policy = Policy(obs_norm, act_norm, width, depth)
-    g = torch.Generator().manual_seed(seed)
+    g = device.generator(seed, states.device)
     opt = adam(policy.parameters(), lr)
     sched = linear_decay(opt, steps)
     history: dict[str, list[float]] = {"bc_loss": [], "dm_loss": [], "total": []}
     use_guide = guide is not None and lam > 0
     for _ in tqdm(range(steps), desc="policy", disable=not progress):
-        idx = torch.randint(0, len(states), (batch_size,), generator=g)
+        idx = torch.randint(0, len(states), (batch_size,), generator=g, device=g.device)
         s, a = states[idx], actions[idx]
         a_hat = policy(s)
         l_bc = bc_loss(a_hat, a)
-        l_dm = guide.loss(s, a_hat, a, generator=g) if use_guide else torch.zeros(())
+        l_dm = (guide.loss(s, a_hat, a, generator=g) if use_guide
+                else torch.zeros((), device=s.device))
         total = (l_bc if bc else 0.0) + lam * l_dm
         validate.finite_loss(len(history["total"]), total, bc_loss=l_bc, dm_loss=l_dm)
         gradient_step(total, opt, policy.parameters(), sched)
@@ -246,9 +250,10 @@ def train_policies_batched(demos: Demonstrations, steps: int, lr: float,
     params, buffers, stacked_forward = _stack(policies)
     opt = adam(list(params.values()), lr)
     sched = linear_decay(opt, steps)
-    streams, gens, inverse = _random_streams(members)
-    lam = torch.tensor([m.lam for m in members])
-    bc_weight = torch.tensor([1.0 if m.bc else 0.0 for m in members])
+    on = states.device
+    streams, gens, inverse = _random_streams(members, on)
+    lam = torch.tensor([m.lam for m in members], device=on)
+    bc_weight = torch.tensor([1.0 if m.bc else 0.0 for m in members], device=on)
     hist_bc, hist_dm, hist_total = [], [], []
     for _ in tqdm(range(steps), desc=f"{len(members)} policies", disable=not progress):
         # One minibatch per random stream, as each member's train_policy would draw it.
@@ -259,7 +264,8 @@ def train_policies_batched(demos: Demonstrations, steps: int, lr: float,
         a_hat = stacked_forward(params, buffers, s_all)
         l_bc = (a_hat - a_all).pow(2).mean((1, 2))
         l_dm = torch.cat([guide.stacked_loss(s, a_hat[ks], a, generator=gens[key]) if key[1]
-                          else torch.zeros(len(ks)) for key, ks, s, a in batches])[inverse]
+                          else torch.zeros(len(ks), device=on)
+                          for key, ks, s, a in batches])[inverse]
         total = bc_weight * l_bc + lam * l_dm
         validate.finite_loss(len(hist_total), total, bc_loss=l_bc, dm_loss=l_dm)
         opt.zero_grad()
@@ -273,8 +279,8 @@ def train_policies_batched(demos: Demonstrations, steps: int, lr: float,
     for k, pol in enumerate(policies):
         pol.net.load_state_dict({name: p[k].detach().clone() for name, p in params.items()})
         pol.eval()
-    history = {"bc_loss": torch.stack(hist_bc).numpy(), "dm_loss": torch.stack(hist_dm).numpy(),
-               "total": torch.stack(hist_total).numpy()}
+    history = {name: torch.stack(h).cpu().numpy() for name, h in
+               (("bc_loss", hist_bc), ("dm_loss", hist_dm), ("total", hist_total))}
     return policies, history
 
 
@@ -294,7 +300,8 @@ def _check_stackable(members: Sequence[Member], guide: Guide | None) -> None:
 
 def _minibatch(states: torch.Tensor, actions: torch.Tensor, batch_size: int,
                generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
-    idx = torch.randint(0, len(states), (batch_size,), generator=generator)
+    idx = torch.randint(0, len(states), (batch_size,), generator=generator,
+                        device=generator.device)
     return states[idx], actions[idx]
 
 
@@ -310,16 +317,17 @@ def _stack(policies: list[Policy]):
     return params, buffers, torch.vmap(forward)
 
 
-def _random_streams(members: Sequence[Member]):
+def _random_streams(members: Sequence[Member], on: torch.device):
     """One random stream per (seed, uses the guide), in the order of first appearance:
-    the members of each stream, its generator, and the permutation back to members."""
+    the members of each stream, its generator (on the device ``on``), and the permutation
+    back to members."""
     streams: dict[tuple[int, bool], list[int]] = {}
     for k, m in enumerate(members):
         streams.setdefault((m.seed, m.lam > 0), []).append(k)
-    gens = {key: torch.Generator().manual_seed(key[0]) for key in streams}
-    order = torch.tensor([k for ks in streams.values() for k in ks])
+    gens = {key: device.generator(key[0], on) for key in streams}
+    order = torch.tensor([k for ks in streams.values() for k in ks], device=on)
     inverse = torch.empty_like(order)
-    inverse[order] = torch.arange(len(order))
+    inverse[order] = torch.arange(len(order), device=on)
     return streams, gens, inverse
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 import torch
 
 import dbc_lite
+from dbc_lite import device
 from dbc_lite.budget import machine_name
 
 REPO_ROOT = Path(dbc_lite.__file__).resolve().parent.parent
@@ -30,10 +31,12 @@ def git_commit() -> str | None:
         return None
 
 
-def machine() -> dict:
-    """The platform, CPU, torch threads and version, and GPU (if any) of this process."""
+def machine(on: torch.device | None = None) -> dict:
+    """The platform, CPU, torch threads and version, GPU (if any) of this process, and
+    the device the run trained on (``on``, default :func:`dbc_lite.device.current`); the
+    device is provenance, not configuration: a run on the CPU hashes as it always did."""
     return {"platform": platform.platform(), "processor": platform.processor() or
             platform.machine(), "cpu_count": os.cpu_count(),
             "torch_threads": torch.get_num_threads(), "torch": torch.__version__,
             "gpu": torch.cuda.get_device_name(0) if torch.cuda.is_available() else None,
-            "name": machine_name()}
+            "device": device.describe(on or device.current()), "name": machine_name()}

@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from dbc_lite import checkpoint, validate
+from dbc_lite import checkpoint, device, validate
 from dbc_lite.data import Demonstrations, Normalizer, normalized_pairs
 from dbc_lite.diffusion import ancestral_sample, register_schedule
 from dbc_lite.nets import fit_loop, mlp
@@ -86,13 +86,15 @@ class DiffusionPolicy(nn.Module):
         self.n_steps, self.width, self.depth = n_steps, width, depth
         self.eps_net = NoisePredictor(self.obs_dim, self.action_dim, width, depth, embed_dim)
         register_schedule(self, linear_beta_schedule(n_steps))
-        self.generator = torch.Generator().manual_seed(0)
+        self.to(device.current())  # weights drawn on the CPU, the same on every device
+        self.generator = device.generator(0)
 
     def loss(self, states: torch.Tensor, actions: torch.Tensor,
              generator: torch.Generator | None = None) -> torch.Tensor:
         """The ε-prediction loss on a batch of normalized pairs, n ~ U{0..T−1}."""
-        n = torch.randint(0, self.n_steps, (len(actions),), generator=generator)
-        eps = torch.randn(actions.shape, generator=generator)
+        n = torch.randint(0, self.n_steps, (len(actions),), generator=generator,
+                          device=actions.device)
+        eps = torch.randn(actions.shape, generator=generator, device=actions.device)
         ab = self.alpha_bars[n].unsqueeze(-1)
         noisy = ab.sqrt() * actions + (1.0 - ab).sqrt() * eps
         return (self.eps_net(noisy, n, states) - eps).pow(2).mean()
@@ -108,7 +110,8 @@ class DiffusionPolicy(nn.Module):
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Actions for a batch of raw observations ``(B, obs_dim)``, one sample each."""
         states = self.obs_normalizer.normalize(torch.as_tensor(obs, dtype=torch.float32))
-        return self.action_normalizer.denormalize(self.sample(states, self.generator)).numpy()
+        actions = self.sample(states.to(self.betas.device), self.generator)
+        return self.action_normalizer.denormalize(actions.cpu()).numpy()
 
     def save(self, path, task: str | None = None):
         """Save the ε-network, its schedule, normalizers and the sampler's random state to
@@ -152,7 +155,7 @@ def train_diffusion_policy(demos: Demonstrations, steps: int, lr: float,
     torch.manual_seed(seed)
     model = DiffusionPolicy(obs_norm, act_norm, n_steps, width, depth)
     model.generator.manual_seed(seed)
-    g = torch.Generator().manual_seed(seed)
+    g = device.generator(seed, states.device)
     losses = fit_loop(model, lambda idx: model.loss(states[idx], actions[idx], g),
                       len(states), steps, lr, batch_size, g, "diffusion policy", progress)
     return model, losses

@@ -22,7 +22,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from dbc_lite import checkpoint, validate
+from dbc_lite import checkpoint, device, validate
 from dbc_lite.data import Demonstrations, Normalizer, normalized_pairs
 from dbc_lite.nets import fit_loop, flush_denormals, mlp
 
@@ -32,7 +32,7 @@ EnergyFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 def uniform_in_box(shape: tuple[int, ...], low: torch.Tensor, high: torch.Tensor,
                    generator: torch.Generator | None = None) -> torch.Tensor:
     """Samples uniform in the box ``[low, high]`` (the last dimension of ``shape``)."""
-    return low + (high - low) * torch.rand(shape, generator=generator)
+    return low + (high - low) * torch.rand(shape, generator=generator, device=low.device)
 
 
 def dfo_argmin(energy: EnergyFn, states: torch.Tensor, low: torch.Tensor, high: torch.Tensor,
@@ -60,11 +60,12 @@ def dfo_argmin(energy: EnergyFn, states: torch.Tensor, low: torch.Tensor, high: 
         probs = torch.softmax(-energy(s, actions), dim=1)
         idx = torch.multinomial(probs, n_samples, replacement=True, generator=generator)
         actions = torch.gather(actions, 1, idx.unsqueeze(-1).expand(-1, -1, action_dim))
-        actions = actions + sigma * torch.randn(actions.shape, generator=generator)
+        actions = actions + sigma * torch.randn(actions.shape, generator=generator,
+                                                device=actions.device)
         actions = torch.maximum(torch.minimum(actions, high), low)
         sigma *= 0.5
     best = energy(s, actions).argmin(dim=1)
-    return actions[torch.arange(batch), best]
+    return actions[torch.arange(batch, device=best.device), best]
 
 
 class ImplicitBC(nn.Module):
@@ -90,7 +91,8 @@ class ImplicitBC(nn.Module):
         self.register_buffer("low", torch.as_tensor(low, dtype=torch.float32))
         self.register_buffer("high", torch.as_tensor(high, dtype=torch.float32))
         self.n_samples, self.n_rounds, self.sigma = n_samples, n_rounds, sigma
-        self.generator = torch.Generator().manual_seed(0)
+        self.to(device.current())  # weights drawn on the CPU, the same on every device
+        self.generator = device.generator(0)
 
     def energy(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """``E(s, a)`` for states ``(..., obs_dim)`` and actions ``(..., action_dim)``."""
@@ -101,9 +103,10 @@ class ImplicitBC(nn.Module):
         """Actions for a batch of raw observations ``(B, obs_dim)``, by :func:`dfo_argmin`."""
         states = self.obs_normalizer.normalize(torch.as_tensor(obs, dtype=torch.float32))
         with flush_denormals():  # softmax(−E) over the samples underflows, as in training
-            actions = dfo_argmin(self.energy, states, self.low, self.high, self.n_samples,
-                                 self.n_rounds, self.sigma, self.generator)
-        return self.action_normalizer.denormalize(actions).numpy()
+            actions = dfo_argmin(self.energy, states.to(self.low.device), self.low,
+                                 self.high, self.n_samples, self.n_rounds, self.sigma,
+                                 self.generator)
+        return self.action_normalizer.denormalize(actions.cpu()).numpy()
 
     def save(self, path, task: str | None = None):
         """Save the energy network, its action box, normalizers, search settings and the
@@ -143,7 +146,8 @@ def info_nce_loss(model: ImplicitBC, states: torch.Tensor, actions: torch.Tensor
     candidates = torch.cat([actions.unsqueeze(1), negatives], dim=1)  # (B, 1 + K, A)
     s = states.unsqueeze(1).expand(batch, 1 + n_counter, states.shape[-1])
     logits = -model.energy(s, candidates)
-    return nn.functional.cross_entropy(logits, torch.zeros(batch, dtype=torch.long))
+    return nn.functional.cross_entropy(logits, torch.zeros(batch, dtype=torch.long,
+                                                           device=logits.device))
 
 
 def train_ibc(demos: Demonstrations, steps: int, lr: float, n_counter: int = 256,
@@ -172,7 +176,7 @@ def train_ibc(demos: Demonstrations, steps: int, lr: float, n_counter: int = 256
     low, high = actions.min(0).values, actions.max(0).values
     model = ImplicitBC(obs_norm, act_norm, low, high, width, depth, n_samples)
     model.generator.manual_seed(seed)
-    g = torch.Generator().manual_seed(seed)
+    g = device.generator(seed, states.device)
     with flush_denormals():  # InfoNCE's tiny probabilities are subnormal: see the helper
         losses = fit_loop(model, lambda idx: info_nce_loss(model, states[idx], actions[idx],
                                                       n_counter, g),

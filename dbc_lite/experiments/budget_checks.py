@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from dbc_lite import paper
+from dbc_lite import device, paper
 from dbc_lite.baselines.ibc import ImplicitBC, dfo_argmin
 from dbc_lite.budget import Budget
 from dbc_lite.data import Demonstrations, normalized_pairs
@@ -148,8 +148,8 @@ def search_missed(model: ImplicitBC, demos: Demonstrations, n_samples: int, n_pa
     model's evaluation generator is left as it was.
     """
     states, actions, _, _ = normalized_pairs(demos)
-    g = torch.Generator().manual_seed(seed)
-    idx = torch.randperm(len(states), generator=g)[:n_pairs]
+    g = device.generator(seed, states.device)
+    idx = torch.randperm(len(states), generator=g, device=states.device)[:n_pairs]
     s, a = states[idx], actions[idx]
     with flush_denormals():
         a_hat = dfo_argmin(model.energy, s, model.low, model.high, n_samples, model.n_rounds,

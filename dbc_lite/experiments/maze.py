@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import pandas as pd
 
-from dbc_lite import paper
+from dbc_lite import device, paper
 from dbc_lite.budget import Budget, NetSize
 from dbc_lite.data import Demonstrations, load_official, normalized_pairs
 from dbc_lite.evaluate import evaluate
@@ -130,8 +130,9 @@ def maze_ddpm(demos: Demonstrations, budget: Budget, seed: int, progress: bool =
               ) -> DiffusionGuide:
     """The frozen MAZE DDPM of ``seed`` (:func:`fit_guide`), fit once per process and
     budget and shared by Table 2, Table 3 and Section 5.6.2 (chapters "Which generative
-    model?" and "Ablations")."""
-    key = json.dumps([budget.to_dict(), seed, len(demos), float(demos.actions.sum())])
+    model?" and "Ablations"); one per device, which it lives on."""
+    key = json.dumps([budget.to_dict(), seed, len(demos), float(demos.actions.sum()),
+                      str(device.current())])
     if key not in _DDPM_CACHE:
         _DDPM_CACHE[key] = fit_guide(demos, budget, seed, progress)
     return _DDPM_CACHE[key]

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from dbc_lite import paper
+from dbc_lite import device, paper
 from dbc_lite.budget import Budget
 from dbc_lite.data import Demonstrations, normalized_pairs
 from dbc_lite.envs import (
@@ -225,9 +225,9 @@ def action_manifold_stats(actions: np.ndarray, points: np.ndarray = SPIRAL_ACTIO
 def dm_action_samples(guide: DiffusionGuide, demos: Demonstrations, n: int, seed: int = 0
                       ) -> np.ndarray:
     """Actions of ``n`` joint samples ``(s, a)`` of the diffusion model, in raw units."""
-    x = guide.ddpm.sample(n, generator=torch.Generator().manual_seed(seed))
+    x = guide.ddpm.sample(n, generator=device.generator(seed, guide.ddpm.betas.device))
     _, _, _, act_norm = normalized_pairs(demos)
-    return act_norm.denormalize(x[:, demos.obs.shape[1]:]).numpy()
+    return act_norm.denormalize(x[:, demos.obs.shape[1]:].cpu()).numpy()
 
 
 def run_spiral(config: SpiralConfig, progress: bool = True

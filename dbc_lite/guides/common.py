@@ -12,7 +12,7 @@ from typing import Protocol
 import torch
 from torch import nn
 
-from dbc_lite import validate
+from dbc_lite import device, validate
 from dbc_lite.validate import InputError
 
 
@@ -79,15 +79,16 @@ def expert_preference(guide, states: torch.Tensor, actions: torch.Tensor, negati
     the expert's (Eq. 3-4). Returns the share of states where ``score(s, a) <
     score(s, a')`` (ties count half): 0.5 is chance, 1 is a perfect preference.
     """
-    g = torch.Generator().manual_seed(seed)
-    idx = torch.randperm(len(states), generator=g)[:n_pairs]
+    on = states.device
+    g = device.generator(seed, on)
+    idx = torch.randperm(len(states), generator=g, device=on)[:n_pairs]
     s, a = states[idx], actions[idx]
     if negatives == "shuffled":
-        a_neg = a[torch.randperm(len(a), generator=g)]
+        a_neg = a[torch.randperm(len(a), generator=g, device=on)]
     elif negatives == "perturbed":
-        a_neg = a + 0.5 * torch.randn(a.shape, generator=g)
+        a_neg = a + 0.5 * torch.randn(a.shape, generator=g, device=on)
     else:
         raise ValueError(f"negatives must be 'shuffled' or 'perturbed', got {negatives!r}")
-    pos = guide.score(s, a, generator=torch.Generator().manual_seed(seed + 1))
-    neg = guide.score(s, a_neg, generator=torch.Generator().manual_seed(seed + 1))
+    pos = guide.score(s, a, generator=device.generator(seed + 1, on))
+    neg = guide.score(s, a_neg, generator=device.generator(seed + 1, on))
     return float((pos < neg).double().mean() + 0.5 * (pos == neg).double().mean())

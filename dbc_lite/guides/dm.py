@@ -8,7 +8,7 @@ import numpy as np
 import torch
 
 from dbc_lite.diffusion import DDPM, antithetic_steps
-from dbc_lite import checkpoint, validate
+from dbc_lite import checkpoint, device, validate
 from dbc_lite.guides.common import check_pairs
 from dbc_lite.validate import InputError
 
@@ -45,8 +45,8 @@ def dm_loss(
     check_pairs(states, agent_actions, expert_actions, ddpm.dim)
     stacked = agent_actions.ndim == 3
     k, b = (agent_actions.shape[0] if stacked else 1), states.shape[0]
-    n = antithetic_steps(b, ddpm.n_steps, generator)
-    eps = torch.randn((b, ddpm.dim), generator=generator)
+    n = antithetic_steps(b, ddpm.n_steps, generator, states.device)
+    eps = torch.randn((b, ddpm.dim), generator=generator, device=states.device)
     if stacked:
         x_agent = torch.cat([states.expand(k, -1, -1), agent_actions], -1).reshape(k * b, -1)
         l_agent = ddpm.diffusion_loss(x_agent, n.repeat(k), eps.repeat(k, 1),
@@ -99,7 +99,8 @@ class DiffusionGuide:
         validate.training(steps, lr, batch_size)
         validate.integer("seed", seed, None)
         torch.manual_seed(seed)
-        self.ddpm = DDPM(self.dim, width=self.width, depth=self.depth)
+        # Drawn on the CPU, then placed with the data: the same weights on every device.
+        self.ddpm = DDPM(self.dim, width=self.width, depth=self.depth).to(states.device)
         losses = self.ddpm.fit(torch.cat([states, actions], 1), steps, lr, batch_size,
                                seed, progress)
         self.ddpm.freeze()
@@ -150,7 +151,7 @@ class DiffusionGuide:
         guide = cls(**s)
         guide.ddpm = checkpoint.build(DDPM, guide.dim, n_steps, guide.width, guide.depth)
         guide.ddpm.load_state_dict(c["state_dict"])
-        guide.ddpm.freeze()
+        guide.ddpm.to(device.current()).freeze()
         guide.obs_normalizer = c["normalizers"]["obs"]
         guide.action_normalizer = c["normalizers"]["action"]
         return guide
@@ -193,12 +194,13 @@ def score_action_grid(
     actions = torch.as_tensor(np.stack([gx.ravel(), gy.ravel()], 1))
     states = obs_normalizer.normalize(torch.as_tensor(obs, dtype=torch.float32)).expand(
         len(actions), -1)
-    x = torch.cat([states, action_normalizer.normalize(actions)], 1)
-    g = torch.Generator().manual_seed(seed)
-    total = torch.zeros(len(x))
+    on = guide.ddpm.betas.device
+    x = torch.cat([states, action_normalizer.normalize(actions)], 1).to(on)
+    g = device.generator(seed, on)
+    total = torch.zeros(len(x), device=on)
     with torch.no_grad():
         for _ in range(n_draws):
-            n = torch.randint(0, guide.ddpm.n_steps, (1,), generator=g).expand(len(x))
-            eps = torch.randn((1, x.shape[1]), generator=g).expand(len(x), -1)
+            n = torch.randint(0, guide.ddpm.n_steps, (1,), generator=g, device=on).expand(len(x))
+            eps = torch.randn((1, x.shape[1]), generator=g, device=on).expand(len(x), -1)
             total += guide.ddpm.diffusion_loss(x, n, eps, reduction="none")
-    return gx, gy, (total / n_draws).reshape(gx.shape).numpy()
+    return gx, gy, (total / n_draws).reshape(gx.shape).cpu().numpy()

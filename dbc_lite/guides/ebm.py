@@ -7,7 +7,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from dbc_lite import validate
+from dbc_lite import device, validate
 from dbc_lite.guides.common import check_pairs, freeze, stacked_pairs
 from dbc_lite.nets import fit_loop, mlp
 
@@ -55,17 +55,19 @@ class EBMGuide:
         validate.training(steps, lr, batch_size)
         validate.integer("n_negatives", self.n_negatives, 1)
         torch.manual_seed(seed)
-        self.energy = mlp(self.obs_dim + self.action_dim, 1, self.width, self.depth)
+        self.energy = mlp(self.obs_dim + self.action_dim, 1, self.width,
+                          self.depth).to(states.device)  # drawn on the CPU, then moved
         low, high = actions.min(0).values, actions.max(0).values
-        g = torch.Generator().manual_seed(seed)
+        g = device.generator(seed, states.device)
 
         def info_nce(idx):
             s, a = states[idx], actions[idx]
             neg = low + (high - low) * torch.rand(
-                (len(idx), self.n_negatives, self.action_dim), generator=g)
+                (len(idx), self.n_negatives, self.action_dim), generator=g, device=g.device)
             cand = torch.cat([a[:, None], neg], 1)  # the expert's action is candidate 0
             e = self.energies(s[:, None].expand(-1, cand.shape[1], -1), cand)
-            return F.cross_entropy(-e, torch.zeros(len(idx), dtype=torch.long))
+            return F.cross_entropy(-e, torch.zeros(len(idx), dtype=torch.long,
+                                                   device=e.device))
 
         losses = fit_loop(self.energy, info_nce, len(states), steps, lr, batch_size, g,
                            "energy model", progress)

@@ -56,7 +56,8 @@ class GANGuide:
         validate.number("lr (the discriminator's, set at construction)", self.lr, 0.0,
                         low_open=True)
         torch.manual_seed(seed)
-        self.discriminator = mlp(self.dim, 1, self.width, self.depth, nn.LeakyReLU)
+        self.discriminator = mlp(self.dim, 1, self.width, self.depth,
+                                 nn.LeakyReLU).to(states.device)  # drawn on the CPU
         self.opt = torch.optim.Adam(self.discriminator.parameters(), lr=self.lr,
                                     betas=(0.5, 0.999))
         self.updates = 0

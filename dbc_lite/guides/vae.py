@@ -6,7 +6,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from dbc_lite import validate
+from dbc_lite import device, validate
 from dbc_lite.guides.common import check_pairs, freeze, stacked_pairs
 from dbc_lite.nets import fit_loop, mlp
 
@@ -34,7 +34,8 @@ class VAE(nn.Module):
                   beta: float = 1.0) -> torch.Tensor:
         """Negative ELBO per dimension: reconstruction of a reparameterized sample + β·KL."""
         mu, log_var = self.encode(x)
-        z = mu + (0.5 * log_var).exp() * torch.randn(mu.shape, generator=generator)
+        z = mu + (0.5 * log_var).exp() * torch.randn(mu.shape, generator=generator,
+                                                     device=mu.device)
         recon = (self.decoder(z) - x).pow(2).sum(-1)
         kl = 0.5 * (mu.pow(2) + log_var.exp() - 1.0 - log_var).sum(-1)
         return (recon + beta * kl).mean() / x.shape[1]
@@ -77,9 +78,10 @@ class VAEGuide:
         check_pairs(states, actions, actions, self.dim)
         validate.training(steps, lr, batch_size)
         torch.manual_seed(seed)
-        self.vae = VAE(self.dim, self.latent_dim, self.width, self.depth)
+        self.vae = VAE(self.dim, self.latent_dim, self.width,
+                       self.depth).to(states.device)  # drawn on the CPU, then moved
         x = torch.cat([states, actions], 1)
-        g = torch.Generator().manual_seed(seed)
+        g = device.generator(seed, states.device)
         losses = fit_loop(self.vae, lambda idx: self.vae.elbo_loss(x[idx], g, self.beta),
                            len(x), steps, lr, batch_size, g, "VAE", progress)
         freeze(self.vae)
