@@ -1,7 +1,9 @@
 """Command line: ``python -m dbc_lite reproduce <experiment> --budget book`` writes
-``results/<experiment>-<budget>.csv`` and ``.json``; ``python -m dbc_lite check-results``
-verifies every stored result; ``python -m dbc_lite benchmark evaluation`` prints
-evaluation speed against the bare physics rate.
+``results/<experiment>-<budget>.csv`` and ``.json`` (``--device`` picks where it trains,
+``--jobs N`` runs its pieces as N parallel Ray tasks); ``python -m dbc_lite
+check-results`` verifies every stored result; ``python -m dbc_lite benchmark evaluation``
+prints evaluation speed against the bare physics rate, ``benchmark jobs`` the wall time of
+a run with one job and with ``--jobs N``.
 
 Every error a user can act on (a bad argument, ``DBC_LITE_BUDGET``, a missing dataset, a
 results folder that cannot be written, a corrupt stored file) is one line on stderr and
@@ -51,6 +53,16 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--save-models", default=None, metavar="DIR",
                      help="save the run's trained models into DIR (one .pt file each; "
                           "load them with Policy.load, DiffusionGuide.load...)")
+    rep.add_argument("--device", default=None,
+                     help="cpu, cuda or cuda:<index>; default: $DBC_LITE_DEVICE, else "
+                          "cuda at the paper budget where there is a GPU, else cpu")
+    rep.add_argument("--jobs", type=_positive_int, default=1, metavar="N",
+                     help="run the experiment's independent pieces (seeds, cells) as N "
+                          "parallel Ray tasks on a local Ray (needs the extra: "
+                          'pip install -e ".[cluster]"); the same rows as one job')
+    rep.add_argument("--ray-address", default=None, metavar="ADDRESS",
+                     help="run the pieces on the existing Ray cluster at ADDRESS "
+                          "(e.g. auto, or ray://host:10001) instead of a local Ray")
     check = sub.add_parser("check-results",
                            help="verify every stored result against the code and itself")
     check.add_argument("--results-dir", default=None)
@@ -59,8 +71,14 @@ def _parser() -> argparse.ArgumentParser:
     student.add_argument("source", nargs="?", default="notebooks")
     student.add_argument("dest", nargs="?", default="_build/student")
     bench = sub.add_parser("benchmark", help="print speed figures")
-    bench.add_argument("what", choices=["evaluation", "batched-training"])
+    bench.add_argument("what", choices=["evaluation", "batched-training", "jobs"])
     bench.add_argument("--episodes", type=_positive_int, default=200)
+    bench.add_argument("--experiment", default="maze",
+                       help="jobs only: the experiment timed (default: maze)")
+    bench.add_argument("--budget", default="smoke", choices=sorted(BUDGETS),
+                       help="jobs only: its budget (default: smoke)")
+    bench.add_argument("--jobs", type=_positive_int, default=2, metavar="N",
+                       help="jobs only: the parallel jobs timed against one (default: 2)")
     return parser
 
 
@@ -85,7 +103,8 @@ def _run(args) -> int:
 
         csv_path, json_path = results.reproduce(
             args.experiment, args.budget, args.results_dir, progress=not args.quiet,
-            tasks=args.task, methods=args.method, save_models=args.save_models)
+            tasks=args.task, methods=args.method, save_models=args.save_models,
+            device=args.device, jobs=args.jobs, ray_address=args.ray_address)
         print(f"wrote {csv_path} and {json_path}")
         if args.save_models:
             print(f"trained models in {args.save_models}")
@@ -103,6 +122,10 @@ def _run(args) -> int:
 
         written = write_student_edition(args.source, args.dest)
         print(f"wrote {len(written)} student notebooks to {args.dest}")
+    elif args.command == "benchmark" and args.what == "jobs":
+        from dbc_lite.benchmarks import jobs_benchmark
+
+        jobs_benchmark(args.experiment, args.budget, args.jobs)
     elif args.command == "benchmark" and args.what == "batched-training":
         from dbc_lite.benchmarks import batched_training_benchmark
 

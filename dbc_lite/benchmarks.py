@@ -8,10 +8,15 @@ and the plain one-env-at-a-time gymnasium loop for comparison.
 ``python -m dbc_lite benchmark batched-training`` times the stacked training of many
 policies (:func:`dbc_lite.policy.train_policies_batched`, chapters "Which generative
 model?" and "Ablations") against training them one by one, in the same run.
+
+``python -m dbc_lite benchmark jobs --experiment maze --budget smoke --jobs 2`` times one
+run of an experiment with one job and with ``--jobs N`` (Ray, :mod:`dbc_lite.fanout`),
+one after the other, and checks that both wrote the same rows.
 """
 
 from __future__ import annotations
 
+import os
 import time
 
 import torch
@@ -117,4 +122,42 @@ def batched_training_benchmark(steps: int = 300, n_lambdas: int = 5, n_seeds: in
                           "speedup": one_by_one / batched}
         print(f"  {label:<28} one by one {one_by_one:6.1f} s   batched {batched:6.1f} s   "
               f"speed-up {one_by_one / batched:4.1f}x")
+    return figures
+
+
+def jobs_benchmark(experiment: str = "maze", budget: str = "smoke", jobs: int = 2) -> dict:
+    """Print and return the wall seconds of a run of ``experiment`` at ``budget`` with one
+    job and with ``jobs`` Ray tasks (Ray's start included: a user pays it), their ratio,
+    whether their rows agree (timing metrics aside), and the machine's load before each,
+    which a shared machine makes part of the figure.
+
+    Raises:
+        InputError: ray is not installed, or ``jobs`` below 2.
+    """
+    from dbc_lite import results
+    from dbc_lite.fanout import require_ray
+
+    validate.integer("jobs (--jobs)", jobs, 2)
+    require_ray(jobs)
+    figures: dict = {"experiment": experiment, "budget": budget, "jobs": jobs,
+                     "cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads()}
+    runs = {}
+    for label, n in (("one job", 1), (f"{jobs} jobs", jobs)):
+        load = os.getloadavg()[0]
+        start = time.perf_counter()
+        df, provenance = results.run(experiment, budget, progress=False, jobs=n)
+        runs[label] = df
+        figures[label] = {"seconds": time.perf_counter() - start, "load_before": load,
+                          "pieces": provenance.get("fanout", {}).get("pieces", 1)}
+    one, many = runs.values()
+    figures["same_rows"] = results.same_rows(one, many)
+    figures["ratio"] = figures["one job"]["seconds"] / figures[f"{jobs} jobs"]["seconds"]
+    print(f"{experiment} at the {budget} budget, {os.cpu_count()} CPUs, torch threads "
+          f"{figures['torch_threads']} (1 per Ray task)")
+    for label in ("one job", f"{jobs} jobs"):
+        f = figures[label]
+        print(f"  {label:<8} {f['seconds']:7.1f} s  ({f['pieces']} pieces; load average "
+              f"{f['load_before']:.1f} before)")
+    print(f"  one job / {jobs} jobs: {figures['ratio']:.2f}x; the same rows (timing metrics "
+          f"aside): {'yes' if figures['same_rows'] else 'NO'}")
     return figures

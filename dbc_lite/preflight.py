@@ -15,6 +15,9 @@ from dbc_lite.experiments import EXPERIMENTS, get_experiment
 from dbc_lite.files import writable_dir
 from dbc_lite.results import (REFERENCE_BUDGET, StoredResultError, config_hash, read_pair,
                               regenerate_command, results_dir, stored_paths)
+from dbc_lite import validate
+from dbc_lite.device import resolve as resolve_device
+from dbc_lite.fanout import require_ray
 from dbc_lite.validate import InputError
 
 
@@ -35,12 +38,16 @@ def check_mergeable(name: str, budget: Budget, old: dict, code_hash: str, done: 
 
 def preflight(name: str, budget: str | Budget | None = None, directory: Path | None = None,
               tasks: list[str] | None = None, methods: list[str] | None = None,
-              save_models: Path | None = None) -> tuple[list[str] | None, list[str] | None]:
-    """What :func:`reproduce` checks before its first gradient step: the names, that the
-    results folder (and ``save_models``) can be written, that every dataset of the authors
-    the run reads is present (or downloads it), and that every stored file it will read or
-    merge into verifies. Returns the tasks and methods, resolved (method aliases to their
-    names) for an experiment of cells.
+              save_models: Path | None = None, device: str | None = None, jobs: int = 1,
+              ray_address: str | None = None
+              ) -> tuple[list[str] | None, list[str] | None]:
+    """What :func:`reproduce` checks before its first gradient step: the names, the
+    device (CUDA asked for where there is none), that Ray is installed where the run fans
+    out (``jobs > 1`` or ``ray_address``), that the results folder (and ``save_models``)
+    can be written, that every dataset of the authors the run reads is present (or
+    downloads it), and that every stored file it will read or merge into verifies.
+    Returns the tasks and methods, resolved (method aliases to their names) for an
+    experiment of cells.
 
     Raises:
         ValueError: an unknown name, a restriction of an experiment without cells.
@@ -51,6 +58,13 @@ def preflight(name: str, budget: str | Budget | None = None, directory: Path | N
     """
     experiment = get_experiment(name)
     budget = get_budget(budget)
+    resolve_device(device, budget.name)
+    validate.integer("jobs", jobs, 1)
+    if jobs > 1 or ray_address:
+        require_ray(jobs if jobs > 1 else None)
+        if save_models is not None:
+            raise InputError("--save-models keeps the models of a run in this process: run "
+                             "without --jobs and --ray-address to keep them")
     if (tasks or methods) and not experiment.cells:
         cells = " and ".join(repr(e.name) for e in EXPERIMENTS.values() if e.cells)
         raise InputError(f"--task and --method apply to the {cells} experiment only")

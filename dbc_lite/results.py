@@ -39,6 +39,7 @@ import pandas as pd
 
 import dbc_lite
 from dbc_lite.budget import BUDGETS, Budget, get_budget
+from dbc_lite.device import resolve as resolve_device, using as using_device
 from dbc_lite.experiments import EXPERIMENTS, get_experiment
 from dbc_lite.experiments.base import COLUMNS, saving_models
 from dbc_lite.files import atomic_write_many
@@ -113,27 +114,55 @@ def numbers_hash(df: pd.DataFrame) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def same_rows(a: pd.DataFrame, b: pd.DataFrame) -> bool:
+    """Whether two results are the same CSV apart from their timing metrics: the same
+    rows, in the same order, to the last digit."""
+    def text(df):
+        return df[~df.metric.isin(TIMING_METRICS)].to_csv(index=False)
+    return text(a) == text(b)
+
+
 def run(name: str, budget: str | Budget | None = None, progress: bool = True,
-        tasks: list[str] | None = None, methods: list[str] | None = None
+        tasks: list[str] | None = None, methods: list[str] | None = None,
+        device: str | None = None, jobs: int = 1, ray_address: str | None = None
         ) -> tuple[pd.DataFrame, dict]:
-    """Run an experiment (or some of its cells); returns its results and provenance."""
+    """Run an experiment (or some of its cells); returns its results and provenance.
+
+    Args:
+        device: where it trains (:func:`dbc_lite.device.resolve`: ``None`` is
+            ``$DBC_LITE_DEVICE`` or the budget's default); recorded in the provenance's
+            machine, not in the configuration.
+        jobs, ray_address: more than one job, or an address, runs the experiment's pieces
+            as Ray tasks (:mod:`dbc_lite.fanout`) with the same rows as one job.
+    """
     experiment = get_experiment(name)
     budget = get_budget(budget)
     config = experiment.config.from_budget(budget)
+    on = resolve_device(device, budget.name)
     commit = git_commit()  # before the run: the code this process imported
     start = time.perf_counter()
     cells = experiment.select(tasks, methods) if experiment.cells else None
-    df, runs = (experiment.run(config, progress, *cells) if cells else
-                experiment.run(config, progress))
+    if jobs > 1 or ray_address:
+        from dbc_lite.fanout import run_fanned_out  # ray is an optional extra
+
+        df, runs = run_fanned_out(name, config, experiment.split(config, cells), jobs, on,
+                                  ray_address, progress)
+    else:
+        with using_device(on):
+            df, runs = (experiment.run(config, progress, *cells) if cells else
+                        experiment.run(config, progress))
     provenance = {
         "experiment": name, "budget": budget.name,
         "seeds": list(getattr(config, "seeds", None) or budget.seeds),
         "config": config_dict(config), "config_hash": config_hash(config),
         "dbc_lite_version": dbc_lite.__version__, "git_commit": commit,
         "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
-        "machine": machine(), "wall_seconds": round(time.perf_counter() - start, 1),
+        "machine": machine(on), "wall_seconds": round(time.perf_counter() - start, 1),
         "runs": runs,
     }
+    if jobs > 1 or ray_address:
+        provenance["fanout"] = {"jobs": jobs, "ray_address": ray_address or "local",
+                                "pieces": len(experiment.split(config, cells))}
     if cells:
         provenance["completed"] = sorted([t, m] for t in cells[0] for m in cells[1])
         provenance["runs"] = [{**r, "git_commit": commit} for r in runs]
@@ -264,7 +293,8 @@ def _merge(name: str, budget: Budget, df: pd.DataFrame, provenance: dict,
 
 def reproduce(name: str, budget: str | Budget | None = None, directory: Path | None = None,
               progress: bool = True, tasks: list[str] | None = None,
-              methods: list[str] | None = None, save_models: Path | None = None
+              methods: list[str] | None = None, save_models: Path | None = None,
+              device: str | None = None, jobs: int = 1, ray_address: str | None = None
               ) -> tuple[Path, Path]:
     """Run an experiment and store it; an experiment of cells (Table 1) may be run for
     some tasks and methods, whose rows then replace theirs in the stored result.
@@ -272,20 +302,24 @@ def reproduce(name: str, budget: str | Budget | None = None, directory: Path | N
     Everything that can fail without training is checked first
     (:func:`dbc_lite.preflight.preflight`).
     ``save_models``: a folder where the run's trained models are saved
-    (:meth:`dbc_lite.experiments.base.Recorder.keep`).
+    (:meth:`dbc_lite.experiments.base.Recorder.keep`); ``device``, ``jobs`` and
+    ``ray_address`` as :func:`run` takes them.
     """
     from dbc_lite.preflight import preflight  # it reads the store: imported here
 
     restricted = bool(tasks or methods)
-    tasks, methods = preflight(name, budget, directory, tasks, methods, save_models)
+    tasks, methods = preflight(name, budget, directory, tasks, methods, save_models,
+                               device, jobs, ray_address)
     experiment = get_experiment(name)
     budget = get_budget(budget)
     if budget.name != REFERENCE_BUDGET:
-        # The smoke reference this result will record must be what this code makes.
-        check_reference(name, run(name, REFERENCE_BUDGET, False, tasks, methods)[0],
-                        directory)
+        # The smoke reference this result will record must be what this code makes; it
+        # was made on a CPU, so it is checked on one, whatever device the run uses.
+        check_reference(name, run(name, REFERENCE_BUDGET, False, tasks, methods,
+                                  device="cpu")[0], directory)
     with saving_models(save_models):
-        df, provenance = run(name, budget, progress, tasks, methods)
+        df, provenance = run(name, budget, progress, tasks, methods, device, jobs,
+                             ray_address)
     if not (experiment.cells and restricted):  # a full run replaces the stored result
         return write_pair(name, budget.name, df, provenance, directory)
     # Two cells run at once (two terminals) must not overwrite each other's rows.

@@ -41,6 +41,8 @@ INSTALL_HINTS = (
     (".pt", DATASETS_HINT),
     ("stored results", "run `.venv/bin/python -m dbc_lite reproduce <experiment> --budget "
                        "book` or restore results/ from git"),
+    ("cluster extra", "install the cluster extra: `.venv/bin/pip install -e '.[cluster]'` "
+                      "(.ci/run does)"),
 )
 
 
@@ -114,10 +116,11 @@ def walker_dir(official_dir) -> Path:
 
 @pytest.fixture(autouse=True)
 def _no_ambient_data_dir(monkeypatch):
-    """Tests choose their data directory and budget explicitly: no test may fall back
-    to a download or to the caller's budget."""
+    """Tests choose their data directory, budget and device explicitly: no test may fall
+    back to a download or to the caller's budget or device."""
     monkeypatch.delenv("DBC_LITE_DATA_DIR", raising=False)
     monkeypatch.delenv("DBC_LITE_BUDGET", raising=False)
+    monkeypatch.delenv("DBC_LITE_DEVICE", raising=False)
 
 
 @pytest.fixture(scope="session")
@@ -134,3 +137,25 @@ def maze_demos_50():
     from dbc_lite import experts
 
     return experts.collect("maze", 50, progress=False)
+
+
+@pytest.fixture
+def refused(monkeypatch, tmp_path, capsys):
+    """``refused(*args)`` runs ``python -m dbc_lite reproduce maze --budget smoke *args``,
+    which must stop before any run: exit status 2, one line on stderr (returned), nothing
+    written."""
+    from dbc_lite import results
+    from dbc_lite.__main__ import main
+
+    monkeypatch.setattr(results, "run", lambda *a, **k: pytest.fail("a run started"))
+
+    def reproduce(*args: str) -> str:
+        with pytest.raises(SystemExit) as exc:
+            main(["reproduce", "maze", "--budget", "smoke", "--results-dir", str(tmp_path),
+                  *args])
+        err = capsys.readouterr().err
+        assert exc.value.code == 2 and len(err.splitlines()) == 1, err
+        assert list(tmp_path.iterdir()) == []
+        return err
+
+    return reproduce

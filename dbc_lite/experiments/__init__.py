@@ -24,6 +24,7 @@ from typing import Callable
 from dbc_lite import registry
 from dbc_lite.experiments import (ablations, budget_checks, generative_models, maze,
                                   protocol_study, section54, table1)
+from dbc_lite.experiments.base import seed_pieces
 
 
 @dataclass(frozen=True)
@@ -31,17 +32,27 @@ class Experiment:
     """One experiment: its name (of ``results/<name>-<budget>.*``), its configuration type
     (``config.from_budget(budget)``), and ``run(config, progress) -> (rows, runs)``.
 
+    ``pieces(config)`` lists the run's independent pieces in its order and
+    ``run_piece(config, piece, rec)`` runs one into a recorder; ``run`` is those pieces
+    one after another (:func:`dbc_lite.experiments.base.run_pieces`), and
+    :mod:`dbc_lite.fanout` runs them as parallel tasks. ``rows_as``: the first column of
+    the rows, where it is not ``name``.
+
     ``cells``: the experiment can be run for some tasks and methods
-    (``run(config, progress, tasks, methods)``), each run's rows replacing theirs in the
-    stored result; ``select`` checks such a restriction. ``datasets(config, tasks)``: the
-    authors' datasets a run reads (checked or downloaded before it starts).
+    (``run(config, progress, tasks, methods)``, ``pieces(config, tasks, methods)``), each
+    run's rows replacing theirs in the stored result; ``select`` checks such a
+    restriction. ``datasets(config, tasks)``: the authors' datasets a run reads (checked
+    or downloaded before it starts).
     """
 
     name: str
     config: type
     run: Callable
+    pieces: Callable
+    run_piece: Callable
     cells: bool = False
     datasets: Callable = None
+    rows_as: str | None = None
 
     def official_datasets(self, config, tasks: list[str] | None = None) -> list[str]:
         """The authors' datasets a run of ``config`` (restricted to ``tasks``) reads: its
@@ -61,31 +72,49 @@ class Experiment:
     def select(tasks, methods):
         return registry.resolve(tasks, methods)
 
+    def split(self, config, cells: tuple[list[str], list[str]] | None = None) -> list:
+        """The pieces of a run of ``config`` (restricted to ``cells``, the tasks and
+        methods of an experiment of cells), in the order the run takes them."""
+        return list(self.pieces(config, *cells) if cells else self.pieces(config))
+
 
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     # chapters "Behavioral cloning on MAZE" to "DBC"
-    Experiment("maze", maze.MazeConfig, maze.run_maze,
+    Experiment("maze", maze.MazeConfig, maze.run_maze, maze.maze_pieces, maze.run_maze_piece,
                datasets=lambda config, tasks: ("maze",)),  # the authors' maze.pt
     # Section 5.4, Fig. 4: chapters "Generalization" and "Manifold overfitting"
-    Experiment("generalization", section54.GeneralizationConfig, section54.run_generalization),
-    Experiment("spiral", section54.SpiralConfig, section54.run_spiral),
+    Experiment("generalization", section54.GeneralizationConfig, section54.run_generalization,
+               seed_pieces, section54.run_generalization_piece),
+    Experiment("spiral", section54.SpiralConfig, section54.run_spiral, seed_pieces,
+               section54.run_spiral_piece),
     # Table 2, Table 3, Section 5.6.2: chapters "Which generative model?" and "Ablations"
     Experiment("generative_models", generative_models.GenerativeModelsConfig,
-               generative_models.run_generative_models),
-    Experiment("lambda", ablations.LambdaConfig, ablations.run_lambda),
-    Experiment("normalization", ablations.NormalizationConfig, ablations.run_normalization),
+               generative_models.run_generative_models, maze.stacked_bc_pieces,
+               generative_models.run_generative_models_piece),
+    Experiment("lambda", ablations.LambdaConfig, ablations.run_lambda,
+               maze.stacked_bc_pieces, ablations.run_lambda_piece),
+    Experiment("normalization", ablations.NormalizationConfig, ablations.run_normalization,
+               seed_pieces, ablations.run_normalization_piece),
     # Table 1 and inference efficiency: chapter "The benchmark"
-    Experiment("benchmark", table1.BenchmarkConfig, table1.run_benchmark, cells=True),
+    Experiment("benchmark", table1.BenchmarkConfig, table1.run_benchmark,
+               table1.benchmark_pieces, table1.run_benchmark_piece, cells=True),
     # Table 1 as first run, under our protocol "dbc-lite-v1" (3 seeds): the same chapter
-    Experiment("benchmark_v1", table1.BenchmarkV1Config, table1.run_benchmark, cells=True),
-    Experiment("inference", table1.InferenceConfig, table1.run_inference),
+    Experiment("benchmark_v1", table1.BenchmarkV1Config, table1.run_benchmark,
+               table1.benchmark_pieces, table1.run_benchmark_piece, cells=True,
+               rows_as="benchmark"),
+    Experiment("inference", table1.InferenceConfig, table1.run_inference,
+               lambda config: table1.INFERENCE_PIECES, table1.run_inference_piece),
     # Table 1's baselines at longer training or a wider search: the same chapter
-    Experiment("dp_steps", budget_checks.DpStepsConfig, budget_checks.run_dp_steps),
-    Experiment("ibc_search", budget_checks.IbcSearchConfig, budget_checks.run_ibc_search),
+    Experiment("dp_steps", budget_checks.DpStepsConfig, budget_checks.run_dp_steps,
+               budget_checks.dp_steps_pieces, budget_checks.run_dp_steps_piece),
+    Experiment("ibc_search", budget_checks.IbcSearchConfig, budget_checks.run_ibc_search,
+               seed_pieces, budget_checks.run_ibc_search_piece),
     # BC under the authors' protocols, one deviation at a time (issue #14): the same chapter
     Experiment("protocol_study", protocol_study.ProtocolStudyConfig,
-               protocol_study.run_protocol_study),
-    Experiment("dm_depth", protocol_study.DmDepthConfig, protocol_study.run_dm_depth),
+               protocol_study.run_protocol_study, protocol_study.protocol_study_pieces,
+               protocol_study.run_protocol_study_piece),
+    Experiment("dm_depth", protocol_study.DmDepthConfig, protocol_study.run_dm_depth,
+               protocol_study.dm_depth_pieces, protocol_study.run_dm_depth_piece),
 )}
 
 

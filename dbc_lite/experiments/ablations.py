@@ -17,10 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from dbc_lite.experiments.maze import (MAZE_DATA_SEED, PointMassConfig, maze_ddpm,
-                                       maze_demonstrations, record_maze_eval,
-                                       train_bc_stacked)
-from dbc_lite.experiments.base import Recorder
+from dbc_lite.experiments.maze import (MAZE_DATA_SEED, STACKED_BC, PointMassConfig,
+                                       maze_ddpm, ours_shared, record_maze_eval,
+                                       record_stacked_bc, stacked_bc_pieces)
+from dbc_lite.experiments.base import Recorder, run_pieces, seed_pieces
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.paper import TABLE1, TABLE3, UNNORMALIZED_MAZE
 from dbc_lite.policy import Member, train_policies_batched, train_policy
@@ -58,24 +58,27 @@ def run_lambda(config: LambdaConfig, progress: bool = True) -> tuple[pd.DataFram
     (stacked, same seed: same initialization, minibatches and noise); BC for all seeds is
     trained together too.
     """
-    budget, rec = config.budget, Recorder("lambda", progress)
-    demos = maze_demonstrations(budget, "ours", progress, config.data_seed)
-    for seed, (pol, sec) in train_bc_stacked(demos, budget, config.policy, progress).items():
-        record_maze_eval(rec, "BC", "λ=0", seed, pol, budget, sec)
-    for seed in budget.seeds:
-        t0 = time.perf_counter()
-        guide = maze_ddpm(demos, budget, seed, progress)
-        rec.run(method="DM", seed=seed, fit_seconds=time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        pols, _ = train_policies_batched(
-            demos, budget.policy_steps, budget.policy_lr,
-            [Member(seed, lam) for lam in config.lambdas], guide=guide,
-            batch_size=budget.batch_size, progress=progress, width=config.policy.width,
-            depth=config.policy.depth)
-        sec = (time.perf_counter() - t0) / len(pols)
-        for lam, pol in zip(config.lambdas, pols):
-            record_maze_eval(rec, "DBC", f"λ={lam:g}", seed, pol, budget, sec)
-    return rec.result()
+    return run_pieces("lambda", run_lambda_piece, config, stacked_bc_pieces(config),
+                      progress)
+
+
+def run_lambda_piece(config: LambdaConfig, piece: str | int, rec: Recorder) -> None:
+    """One piece of :func:`run_lambda`: BC of every seed (stacked), or one seed's λ grid."""
+    if piece == STACKED_BC:
+        return record_stacked_bc(config, rec, "λ=0")
+    budget, progress, demos, seed = config.budget, rec.progress, ours_shared(config, rec), piece
+    t0 = time.perf_counter()
+    guide = maze_ddpm(demos, budget, seed, progress)
+    rec.run(method="DM", seed=seed, fit_seconds=time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    pols, _ = train_policies_batched(
+        demos, budget.policy_steps, budget.policy_lr,
+        [Member(seed, lam) for lam in config.lambdas], guide=guide,
+        batch_size=budget.batch_size, progress=progress, width=config.policy.width,
+        depth=config.policy.depth)
+    sec = (time.perf_counter() - t0) / len(pols)
+    for lam, pol in zip(config.lambdas, pols):
+        record_maze_eval(rec, "DBC", f"λ={lam:g}", seed, pol, budget, sec)
 
 
 def run_normalization(config: NormalizationConfig, progress: bool = True
@@ -85,27 +88,30 @@ def run_normalization(config: NormalizationConfig, progress: bool = True
     Per seed, both losses use the same frozen DDPM, the same initialization and the same
     minibatches and noise (one-by-one :func:`train_policy`: the two losses are two guides).
     """
-    budget, rec = config.budget, Recorder("normalization", progress)
-    demos = maze_demonstrations(budget, "ours", progress, config.data_seed)
-    for seed in budget.seeds:
-        normalized = maze_ddpm(demos, budget, seed, progress)
-        unnormalized = DiffusionGuide(normalized.dim - demos.actions.shape[1],
-                                      demos.actions.shape[1], normalized.width,
-                                      normalized.depth, normalized=False)
-        unnormalized.ddpm = normalized.ddpm  # same frozen model, only the loss differs
-        for (method, guide), loss in zip((("DBC", normalized),
-                                          ("DBC, unnormalized", unnormalized)), config.losses):
-            t0 = time.perf_counter()
-            pol, history = train_policy(
-                demos, budget.policy_steps, budget.policy_lr, guide=guide, lam=config.lam,
-                batch_size=budget.batch_size, seed=seed, progress=progress,
-                width=config.policy.width, depth=config.policy.depth)
-            variant = f"{loss}, λ={config.lam:g}"
-            record_maze_eval(rec, method, variant, seed, pol, budget, time.perf_counter() - t0)
-            tail = max(1, len(history["bc_loss"]) // 20)
-            rec.add("maze", method, variant, seed,
-                    {"final_bc_loss": float(np.mean(history["bc_loss"][-tail:]))})
-    return rec.result()
+    return run_pieces("normalization", run_normalization_piece, config, seed_pieces(config),
+                      progress)
+
+
+def run_normalization_piece(config: NormalizationConfig, seed: int, rec: Recorder) -> None:
+    """One seed of :func:`run_normalization`."""
+    budget, progress, demos = config.budget, rec.progress, ours_shared(config, rec)
+    normalized = maze_ddpm(demos, budget, seed, progress)
+    unnormalized = DiffusionGuide(normalized.dim - demos.actions.shape[1],
+                                  demos.actions.shape[1], normalized.width,
+                                  normalized.depth, normalized=False)
+    unnormalized.ddpm = normalized.ddpm  # same frozen model, only the loss differs
+    for (method, guide), loss in zip((("DBC", normalized),
+                                      ("DBC, unnormalized", unnormalized)), config.losses):
+        t0 = time.perf_counter()
+        pol, history = train_policy(
+            demos, budget.policy_steps, budget.policy_lr, guide=guide, lam=config.lam,
+            batch_size=budget.batch_size, seed=seed, progress=progress,
+            width=config.policy.width, depth=config.policy.depth)
+        variant = f"{loss}, λ={config.lam:g}"
+        record_maze_eval(rec, method, variant, seed, pol, budget, time.perf_counter() - t0)
+        tail = max(1, len(history["bc_loss"]) // 20)
+        rec.add("maze", method, variant, seed,
+                {"final_bc_loss": float(np.mean(history["bc_loss"][-tail:]))})
 
 
 def table(df: pd.DataFrame, metric: str = "success_rate", digits: int = 1) -> pd.DataFrame:

@@ -1,6 +1,15 @@
 """What every experiment shares (book chapter "Introduction", section on stored results):
-the base of its configuration, and the one recorder of its rows and runs, in the columns
-of the results store, ``experiment, task, method, variant, seed, metric, value``.
+the base of its configuration, the one recorder of its rows and runs, in the columns of
+the results store, ``experiment, task, method, variant, seed, metric, value``, and the
+run of an experiment as a sequence of independent pieces (:func:`run_pieces`).
+
+A *piece* is the part of a run that needs nothing from the others: a seed, a (task,
+method, seed) cell, or the stacked training of every seed's BC. An experiment lists its
+pieces in the order it runs them (``<experiment>_pieces(config)``) and runs one piece
+into a recorder (``run_<experiment>_piece(config, piece, rec)``); its whole run is the
+pieces one after another, into one recorder. Run one by one, in any order or in other
+processes (:mod:`dbc_lite.fanout`), the pieces give the same rows, because everything a
+piece draws is seeded inside it; joined in the listed order they are the sequential run.
 """
 
 from __future__ import annotations
@@ -10,6 +19,7 @@ import contextvars
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable, Hashable, Sequence
 
 import pandas as pd
 
@@ -65,6 +75,20 @@ class Recorder:
         self.experiment, self.progress = experiment, progress
         self.rows: list[list] = []
         self.runs: list[dict] = []
+        self._shared: dict = {}
+
+    def shared(self, key: Hashable, make: Callable):
+        """``make()``, computed once per recorder for ``key``: what the pieces of one run
+        share and each piece run alone recomputes (deterministic data, the demonstrations
+        of a task), so that it must not depend on which pieces ran before."""
+        if key not in self._shared:
+            self._shared[key] = make()
+        return self._shared[key]
+
+    def extend(self, rows: list[list], runs: list[dict]) -> None:
+        """Append the rows and runs of a piece recorded elsewhere (another process)."""
+        self.rows.extend(rows)
+        self.runs.extend(runs)
 
     def add(self, task: str, method: str, variant: str, seed: int, metrics: dict,
             skip: tuple[str, ...] = ()) -> None:
@@ -96,3 +120,18 @@ class Recorder:
     def result(self) -> tuple[pd.DataFrame, list[dict]]:
         """The rows as a DataFrame, and the runs."""
         return pd.DataFrame(self.rows, columns=COLUMNS), self.runs
+
+
+def run_pieces(experiment: str, run_piece: Callable, config, pieces: Sequence,
+               progress: bool = True) -> tuple[pd.DataFrame, list[dict]]:
+    """An experiment's run: ``run_piece(config, piece, rec)`` for each piece in order,
+    into one :class:`Recorder`; its rows and runs."""
+    rec = Recorder(experiment, progress)
+    for piece in pieces:
+        run_piece(config, piece, rec)
+    return rec.result()
+
+
+def seed_pieces(config) -> list[int]:
+    """The pieces of an experiment that runs one seed after another: its budget's seeds."""
+    return list(config.budget.seeds)

@@ -27,7 +27,7 @@ from dbc_lite.baselines.ibc import ImplicitBC, dfo_argmin
 from dbc_lite.budget import Budget
 from dbc_lite.data import Demonstrations, normalized_pairs
 from dbc_lite.envs import get_task
-from dbc_lite.experiments.base import ExperimentConfig, Recorder
+from dbc_lite.experiments.base import ExperimentConfig, Recorder, run_pieces, seed_pieces
 from dbc_lite.nets import flush_denormals
 from dbc_lite.registry import (FETCH_DATA_SEED, METHODS, TASKS, TaskEntry, evaluate_method,
                                train_diffusion_policy_for)
@@ -63,26 +63,35 @@ def run_dp_steps(config: DpStepsConfig, progress: bool = True
         Rows with variant ``"<steps> steps"``: the task's metric, ``final_loss`` (the mean
         training loss over the last 5% of steps) and ``train_seconds``; and the runs' times.
     """
-    budget, rec = config.budget, Recorder("dp_steps", progress)
+    return run_pieces("dp_steps", run_dp_steps_piece, config, dp_steps_pieces(config),
+                      progress)
+
+
+def dp_steps_pieces(config: DpStepsConfig) -> list[tuple[str, int]]:
+    """The independent pieces of :func:`run_dp_steps`, in its order: (task id, seed)."""
+    return [(task.id, seed) for task in config.tasks for seed in config.budget.seeds]
+
+
+def run_dp_steps_piece(config: DpStepsConfig, piece: tuple[str, int], rec: Recorder) -> None:
+    """One task and seed of :func:`run_dp_steps`."""
+    (task_id, seed), budget, progress = piece, config.budget, rec.progress
+    task = next(t for t in config.tasks if t.id == task_id)
     steps = config.factor * budget.benchmark.steps
-    for task in config.tasks:
-        demos = task.load_demonstrations(budget, progress)
-        for seed in budget.seeds:
-            t0 = time.perf_counter()
-            model, losses = train_diffusion_policy_for(task.id, demos, budget, seed, steps,
-                                                       progress)
-            rec.keep(model, task.id, "Diffusion Policy", f"{steps} steps", seed)
-            metrics = evaluate_method(model, task, task.episodes(budget), seed)
-            metrics["final_loss"] = float(np.mean(losses[-max(1, steps // 20):]))
-            metrics["train_seconds"] = time.perf_counter() - t0
-            rec.add(task.id, "Diffusion Policy", f"{steps} steps", seed, metrics,
-                    skip=("eval_seconds",))
-            rec.run(task=task.id, seed=seed, train_seconds=metrics["train_seconds"],
-                    eval_seconds=metrics["eval_seconds"])
-            metric = get_task(task.id).metric
-            rec.say(f"{task.id:>10} Diffusion Policy, {steps} steps, seed {seed}: {metric} "
-                    f"{metrics[metric]:8.2f}  final loss {metrics['final_loss']:.4f}")
-    return rec.result()
+    demos = rec.shared(("demonstrations", task_id),
+                       lambda: task.load_demonstrations(budget, progress))
+    t0 = time.perf_counter()
+    model, losses = train_diffusion_policy_for(task.id, demos, budget, seed, steps, progress)
+    rec.keep(model, task.id, "Diffusion Policy", f"{steps} steps", seed)
+    metrics = evaluate_method(model, task, task.episodes(budget), seed)
+    metrics["final_loss"] = float(np.mean(losses[-max(1, steps // 20):]))
+    metrics["train_seconds"] = time.perf_counter() - t0
+    rec.add(task.id, "Diffusion Policy", f"{steps} steps", seed, metrics,
+            skip=("eval_seconds",))
+    rec.run(task=task.id, seed=seed, train_seconds=metrics["train_seconds"],
+            eval_seconds=metrics["eval_seconds"])
+    metric = get_task(task.id).metric
+    rec.say(f"{task.id:>10} Diffusion Policy, {steps} steps, seed {seed}: {metric} "
+            f"{metrics[metric]:8.2f}  final loss {metrics['final_loss']:.4f}")
 
 
 def dp_steps_table(benchmark_df: pd.DataFrame, dp_steps_df: pd.DataFrame) -> pd.DataFrame:
@@ -171,31 +180,34 @@ def run_ibc_search(config: IbcSearchConfig, progress: bool = True
         :func:`search_missed` on :data:`IBC_PROBE_PAIRS` demonstration pairs) and
         ``"training"`` (``train_seconds``); and the runs' times.
     """
-    budget, task, rec = config.budget, config.task, Recorder("ibc_search", progress)
+    return run_pieces("ibc_search", run_ibc_search_piece, config, seed_pieces(config),
+                      progress)
+
+
+def run_ibc_search_piece(config: IbcSearchConfig, seed: int, rec: Recorder) -> None:
+    """One seed of :func:`run_ibc_search`: its model, evaluated with every search size."""
+    budget, task, progress = config.budget, config.task, rec.progress
     metric = get_task(task.id).metric
-    demos = task.load_demonstrations(budget, progress)
-    for seed in budget.seeds:
-        t0 = time.perf_counter()
-        model = METHODS["Implicit BC"].train(task, demos, budget, seed, progress)
-        train_seconds = time.perf_counter() - t0
-        rec.keep(model, task.id, "Implicit BC", "", seed)
-        rec.add(task.id, "Implicit BC", "training", seed, {"train_seconds": train_seconds})
-        eval_seconds = 0.0
-        for n_samples in config.samples:
-            model.n_samples = n_samples
-            model.generator.manual_seed(seed)
-            metrics = evaluate_method(model, task, task.episodes(budget), seed)
-            eval_seconds += metrics["eval_seconds"]
-            metrics["search_missed"] = search_missed(model, demos, n_samples,
-                                                     config.probe_pairs, seed)
-            rec.add(task.id, "Implicit BC", f"{n_samples} samples", seed,
-                    {m: metrics[m] for m in (metric, "episodes_per_second", "search_missed")})
-            rec.say(f"{task.id:>10} Implicit BC seed {seed}, {n_samples:5d} search samples: "
-                    f"{metric} {metrics[metric]:6.2f}, search missed "
-                    f"{metrics['search_missed']:5.1f}% of demonstration states")
-        rec.run(task=task.id, seed=seed, train_seconds=train_seconds,
-                eval_seconds=eval_seconds)
-    return rec.result()
+    demos = rec.shared("demonstrations", lambda: task.load_demonstrations(budget, progress))
+    t0 = time.perf_counter()
+    model = METHODS["Implicit BC"].train(task, demos, budget, seed, progress)
+    train_seconds = time.perf_counter() - t0
+    rec.keep(model, task.id, "Implicit BC", "", seed)
+    rec.add(task.id, "Implicit BC", "training", seed, {"train_seconds": train_seconds})
+    eval_seconds = 0.0
+    for n_samples in config.samples:
+        model.n_samples = n_samples
+        model.generator.manual_seed(seed)
+        metrics = evaluate_method(model, task, task.episodes(budget), seed)
+        eval_seconds += metrics["eval_seconds"]
+        metrics["search_missed"] = search_missed(model, demos, n_samples,
+                                                 config.probe_pairs, seed)
+        rec.add(task.id, "Implicit BC", f"{n_samples} samples", seed,
+                {m: metrics[m] for m in (metric, "episodes_per_second", "search_missed")})
+        rec.say(f"{task.id:>10} Implicit BC seed {seed}, {n_samples:5d} search samples: "
+                f"{metric} {metrics[metric]:6.2f}, search missed "
+                f"{metrics['search_missed']:5.1f}% of demonstration states")
+    rec.run(task=task.id, seed=seed, train_seconds=train_seconds, eval_seconds=eval_seconds)
 
 
 def ibc_search_table(ibc_search_df: pd.DataFrame) -> pd.DataFrame:

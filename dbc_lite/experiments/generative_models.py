@@ -20,10 +20,10 @@ import pandas as pd
 
 from dbc_lite.budget import Budget
 from dbc_lite.data import Demonstrations, normalized_pairs
-from dbc_lite.experiments.maze import (MAZE_DATA_SEED, PointMassConfig, maze_ddpm,
-                                       maze_demonstrations, record_maze_eval,
-                                       train_bc_stacked)
-from dbc_lite.experiments.base import Recorder
+from dbc_lite.experiments.maze import (MAZE_DATA_SEED, STACKED_BC, PointMassConfig,
+                                       maze_ddpm, ours_shared, record_maze_eval,
+                                       record_stacked_bc, stacked_bc_pieces)
+from dbc_lite.experiments.base import Recorder, run_pieces
 from dbc_lite.guides import GUIDES as GUIDE_TYPES, expert_preference
 from dbc_lite.paper import TABLE2
 from dbc_lite.policy import Member, train_policies_batched, train_policy
@@ -118,26 +118,31 @@ def run_generative_models(config: GenerativeModelsConfig, progress: bool = True
     from perturbed pairs (:func:`expert_preference`; for the GAN, its discriminator at
     the end of the "with BC" training).
     """
-    budget, rec = config.budget, Recorder("generative_models", progress)
-    demos = maze_demonstrations(budget, "ours", progress, config.data_seed)
+    return run_pieces("generative_models", run_generative_models_piece, config,
+                      stacked_bc_pieces(config), progress)
+
+
+def run_generative_models_piece(config: GenerativeModelsConfig, piece: str | int,
+                                rec: Recorder) -> None:
+    """One piece of :func:`run_generative_models`: BC of every seed (stacked), or one
+    seed's guides."""
+    if piece == STACKED_BC:
+        return record_stacked_bc(config, rec, "BC alone")
+    budget, progress, demos, seed = config.budget, rec.progress, ours_shared(config, rec), piece
     states, actions, _, _ = normalized_pairs(demos)
-    for seed, (pol, sec) in train_bc_stacked(demos, budget, config.policy, progress).items():
-        record_maze_eval(rec, "BC", "BC alone", seed, pol, budget, sec)
-    for seed in budget.seeds:
-        for name in config.guides:
-            lam = config.lam[name]
-            trained, scorer, fit_seconds = _train_with_guide(name, lam, demos, config, seed,
-                                                             progress)
-            for variant, (pol, sec) in zip((f"with BC (λ={lam:g})", f"without BC (λ={lam:g})"),
-                                           trained):
-                record_maze_eval(rec, name, variant, seed, pol, budget, sec)
-            for negatives in config.negatives:
-                pref = expert_preference(scorer, states, actions, negatives,
-                                         min(config.separation_pairs, len(states)), seed)
-                rec.add("maze", name, f"expert vs {negatives}", seed,
-                        {"expert_preference": pref})
-            rec.run(method=name, seed=seed, fit_seconds=fit_seconds)
-    return rec.result()
+    for name in config.guides:
+        lam = config.lam[name]
+        trained, scorer, fit_seconds = _train_with_guide(name, lam, demos, config, seed,
+                                                         progress)
+        for variant, (pol, sec) in zip((f"with BC (λ={lam:g})", f"without BC (λ={lam:g})"),
+                                       trained):
+            record_maze_eval(rec, name, variant, seed, pol, budget, sec)
+        for negatives in config.negatives:
+            pref = expert_preference(scorer, states, actions, negatives,
+                                     min(config.separation_pairs, len(states)), seed)
+            rec.add("maze", name, f"expert vs {negatives}", seed,
+                    {"expert_preference": pref})
+        rec.run(method=name, seed=seed, fit_seconds=fit_seconds)
 
 
 # ------------------------------------------------------------------------ reporting

@@ -16,7 +16,7 @@ from dbc_lite import device, paper
 from dbc_lite.budget import Budget, NetSize
 from dbc_lite.data import Demonstrations, load_official, normalized_pairs
 from dbc_lite.evaluate import evaluate
-from dbc_lite.experiments.base import ExperimentConfig, Recorder
+from dbc_lite.experiments.base import ExperimentConfig, Recorder, run_pieces
 from dbc_lite.experts import collect
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.policy import Member, Policy, train_policies_batched, train_policy
@@ -95,35 +95,48 @@ def train_runs(demos: Demonstrations, config, guide: DiffusionGuide, seed: int,
     return out
 
 
+MAZE_SOURCES = ("ours", "authors")
+
+
+def maze_pieces(config: MazeConfig) -> list[tuple[str, int]]:
+    """The independent pieces of :func:`run_maze`, in its order: (data source, seed)."""
+    return [(source, seed) for source in MAZE_SOURCES for seed in config.budget.seeds]
+
+
+def run_maze_piece(config: MazeConfig, piece: tuple[str, int], rec: Recorder) -> None:
+    """One data source and seed of :func:`run_maze`: its diffusion model, then BC and both
+    DBC policies trained on it from the seed, evaluated on the seed's episodes."""
+    (source, seed), budget, progress = piece, config.budget, rec.progress
+    demos = rec.shared(("demonstrations", source), lambda: maze_demonstrations(
+        budget, source, progress, config.data_seed))
+    t0 = time.perf_counter()
+    guide = fit_guide(demos, budget, seed, progress, dm=config.dm)
+    dm_seconds = time.perf_counter() - t0
+    rec.keep(guide, "maze", "DM", f"{source} data", seed)
+    for run, policy, train_seconds in train_runs(demos, config, guide, seed, progress):
+        result = evaluate(policy.act, "maze", budget.eval_episodes, seed=seed)
+        variant = f"{source} data" + (f", λ={run.lam:g}" if run.lam else "")
+        rec.keep(policy, "maze", run.method, variant, seed)
+        rec.add("maze", run.method, variant, seed, {
+            "success_rate": result.success_rate,
+            "episodes_per_second": result.episodes_per_second,
+            "mean_episode_length": float(result.lengths.mean()),
+            "train_seconds": train_seconds})
+        rec.run(method=run.method, variant=variant, seed=seed, dm_seconds=dm_seconds,
+                train_seconds=train_seconds, eval_seconds=result.seconds)
+        rec.say(f"{run.method:>4} {variant:<22} seed {seed}: success "
+                f"{result.success_rate:5.1f}%  train {train_seconds:6.1f}s  "
+                f"eval {result.seconds:5.2f}s")
+
+
 def run_maze(config: MazeConfig, progress: bool = True) -> tuple[pd.DataFrame, list[dict]]:
     """BC and DBC (λ = 5, 30) on our and the authors' MAZE demonstrations.
 
     For each data source and seed, one diffusion model is fit and frozen, then BC and
-    both DBC policies are trained from the same seed and evaluated on the same episodes.
+    both DBC policies are trained from the same seed and evaluated on the same episodes
+    (:func:`run_maze_piece`).
     """
-    budget, rec = config.budget, Recorder("maze", progress)
-    for source in ("ours", "authors"):
-        demos = maze_demonstrations(budget, source, progress, config.data_seed)
-        for seed in budget.seeds:
-            t0 = time.perf_counter()
-            guide = fit_guide(demos, budget, seed, progress, dm=config.dm)
-            dm_seconds = time.perf_counter() - t0
-            rec.keep(guide, "maze", "DM", f"{source} data", seed)
-            for run, policy, train_seconds in train_runs(demos, config, guide, seed, progress):
-                result = evaluate(policy.act, "maze", budget.eval_episodes, seed=seed)
-                variant = f"{source} data" + (f", λ={run.lam:g}" if run.lam else "")
-                rec.keep(policy, "maze", run.method, variant, seed)
-                rec.add("maze", run.method, variant, seed, {
-                    "success_rate": result.success_rate,
-                    "episodes_per_second": result.episodes_per_second,
-                    "mean_episode_length": float(result.lengths.mean()),
-                    "train_seconds": train_seconds})
-                rec.run(method=run.method, variant=variant, seed=seed, dm_seconds=dm_seconds,
-                        train_seconds=train_seconds, eval_seconds=result.seconds)
-                rec.say(f"{run.method:>4} {variant:<22} seed {seed}: success "
-                        f"{result.success_rate:5.1f}%  train {train_seconds:6.1f}s  "
-                        f"eval {result.seconds:5.2f}s")
-    return rec.result()
+    return run_pieces("maze", run_maze_piece, config, maze_pieces(config), progress)
 
 
 def maze_ddpm(demos: Demonstrations, budget: Budget, seed: int, progress: bool = False
@@ -138,6 +151,18 @@ def maze_ddpm(demos: Demonstrations, budget: Budget, seed: int, progress: bool =
     return _DDPM_CACHE[key]
 
 
+# The piece of Table 2 and Table 3 that trains every seed's BC in one stacked call: it
+# stays one piece, since one policy trained alone rounds differently from the same policy
+# trained stacked with others (dbc_lite.policy), and the stored numbers are the stacked ones.
+STACKED_BC = "BC, every seed stacked"
+
+
+def stacked_bc_pieces(config) -> list[str | int]:
+    """The pieces of an experiment that trains BC of every seed stacked, then seed by
+    seed: :data:`STACKED_BC`, then the seeds."""
+    return [STACKED_BC, *config.budget.seeds]
+
+
 def train_bc_stacked(demos: Demonstrations, budget: Budget, policy: NetSize = MAZE.policy,
                      progress: bool = False) -> dict[int, tuple[Policy, float]]:
     """BC (λ = 0: no guide) for every seed of the budget, stacked; each seed's policy and
@@ -149,6 +174,22 @@ def train_bc_stacked(demos: Demonstrations, budget: Budget, policy: NetSize = MA
         depth=policy.depth)
     seconds = (time.perf_counter() - t0) / len(budget.seeds)  # per policy
     return {seed: (pol, seconds) for seed, pol in zip(budget.seeds, policies)}
+
+
+def ours_shared(config, rec: Recorder) -> Demonstrations:
+    """Our expert's MAZE demonstrations (``config.data_seed``), once per recorder: what
+    the pieces of Table 2, Table 3 and Section 5.6.2 train on."""
+    return rec.shared("demonstrations", lambda: maze_demonstrations(
+        config.budget, "ours", rec.progress, config.data_seed))
+
+
+def record_stacked_bc(config, rec: Recorder, variant: str) -> None:
+    """The piece :data:`STACKED_BC`: BC of every seed, trained stacked on our expert's
+    demonstrations, each evaluated and recorded as ``variant``."""
+    stacked = train_bc_stacked(ours_shared(config, rec), config.budget, config.policy,
+                               rec.progress)
+    for seed, (pol, sec) in stacked.items():
+        record_maze_eval(rec, "BC", variant, seed, pol, config.budget, sec)
 
 
 def record_maze_eval(rec: Recorder, method: str, variant: str, seed: int, policy: Policy,

@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from dbc_lite.experiments.base import ExperimentConfig, Recorder
+from dbc_lite.experiments.base import ExperimentConfig, Recorder, run_pieces
 from dbc_lite.protocols import LEGACY, Observation, get_protocol
 from dbc_lite.registry import FETCH_DATA_SEED, METHODS, TASKS, TaskEntry
 from dbc_lite.report import mean_std
@@ -130,29 +130,36 @@ def run_protocol_study(config: ProtocolStudyConfig, progress: bool = True
         Rows ``experiment, task, method, variant (the condition), seed, metric, value``
         and per run its seconds and per-episode outcomes.
     """
-    budget, rec = config.budget, Recorder("protocol_study", progress)
+    return run_pieces("protocol_study", run_protocol_study_piece, config,
+                      protocol_study_pieces(config), progress)
+
+
+def protocol_study_pieces(config: ProtocolStudyConfig) -> list[tuple[str, int]]:
+    """The independent pieces of :func:`run_protocol_study`, in its order: (condition
+    label, seed)."""
+    return [(cond.label, seed) for cond in config.conditions for seed in config.budget.seeds]
+
+
+def run_protocol_study_piece(config: ProtocolStudyConfig, piece: tuple[str, int],
+                             rec: Recorder) -> None:
+    """BC under one condition, from one seed."""
+    (label, seed), budget, progress = piece, config.budget, rec.progress
     method = METHODS[config.method]
-    cache: dict = {}
-    for cond in config.conditions:
-        task = cond.task
-        key = _data_key(task)
-        if key not in cache:
-            cache[key] = task.load_demonstrations(budget, progress)
-        demos = cache[key]
-        for seed in budget.seeds:
-            t0 = time.perf_counter()
-            model = method.train(task, demos, budget, seed, progress)
-            train_seconds = time.perf_counter() - t0
-            _, result = task.evaluator(model.act, task, task.episodes(budget), seed)
-            metrics = {**_metrics(result), "train_seconds": train_seconds}
-            rec.add(task.id, method.name, cond.label, seed, metrics)
-            rec.run(task=task.id, variant=cond.label, seed=seed, protocol=task.rules.name,
-                    demonstrations=len(demos), demo_episodes=demos.n_episodes,
-                    train_seconds=train_seconds, eval_seconds=result.seconds,
-                    episodes=_outcomes(result))
-            rec.say(f"{task.id:>10} {cond.label:<58} seed {seed}: success "
-                    f"{metrics['success_rate']:5.1f}%  train {train_seconds:6.1f}s")
-    return rec.result()
+    task = next(c.task for c in config.conditions if c.label == label)
+    # Conditions with the same data share one collection.
+    demos = rec.shared(_data_key(task), lambda: task.load_demonstrations(budget, progress))
+    t0 = time.perf_counter()
+    model = method.train(task, demos, budget, seed, progress)
+    train_seconds = time.perf_counter() - t0
+    _, result = task.evaluator(model.act, task, task.episodes(budget), seed)
+    metrics = {**_metrics(result), "train_seconds": train_seconds}
+    rec.add(task.id, method.name, label, seed, metrics)
+    rec.run(task=task.id, variant=label, seed=seed, protocol=task.rules.name,
+            demonstrations=len(demos), demo_episodes=demos.n_episodes,
+            train_seconds=train_seconds, eval_seconds=result.seconds,
+            episodes=_outcomes(result))
+    rec.say(f"{task.id:>10} {label:<58} seed {seed}: success "
+            f"{metrics['success_rate']:5.1f}%  train {train_seconds:6.1f}s")
 
 
 def protocol_table(df: pd.DataFrame) -> pd.DataFrame:
@@ -196,20 +203,31 @@ def run_dm_depth(config: DmDepthConfig, progress: bool = True
                  ) -> tuple[pd.DataFrame, list[dict]]:
     """DBC under each architecture, for each seed of the budget, paired by seed (the same
     demonstrations, initial policy, minibatches and evaluation episodes)."""
-    budget, rec = config.budget, Recorder("dm_depth", progress)
-    demos = config.task.load_demonstrations(budget, progress)
-    for architecture in config.architectures:
-        task = dataclasses.replace(config.task, dm_architecture=architecture)
-        variant = f"ε-network: {architecture or 'dbc-lite-v1'}"
-        for seed in budget.seeds:
-            t0 = time.perf_counter()
-            model = METHODS["DBC"].train(task, demos, budget, seed, progress)
-            train_seconds = time.perf_counter() - t0
-            _, result = task.evaluator(model.act, task, task.episodes(budget), seed)
-            rec.add(task.id, "DBC", variant, seed, {**_metrics(result),
-                                                    "train_seconds": train_seconds})
-            rec.run(task=task.id, variant=variant, seed=seed, train_seconds=train_seconds,
-                    eval_seconds=result.seconds, episodes=_outcomes(result))
-            rec.say(f"DBC {variant:<28} seed {seed}: success {result.success_rate:5.1f}%  "
-                    f"train {train_seconds:6.1f}s")
-    return rec.result()
+    return run_pieces("dm_depth", run_dm_depth_piece, config, dm_depth_pieces(config),
+                      progress)
+
+
+def dm_depth_pieces(config: DmDepthConfig) -> list[tuple[str | None, int]]:
+    """The independent pieces of :func:`run_dm_depth`, in its order: (architecture,
+    seed)."""
+    return [(arch, seed) for arch in config.architectures for seed in config.budget.seeds]
+
+
+def run_dm_depth_piece(config: DmDepthConfig, piece: tuple[str | None, int],
+                       rec: Recorder) -> None:
+    """DBC under one ε-network architecture, from one seed."""
+    (architecture, seed), budget, progress = piece, config.budget, rec.progress
+    demos = rec.shared("demonstrations",
+                       lambda: config.task.load_demonstrations(budget, progress))
+    task = dataclasses.replace(config.task, dm_architecture=architecture)
+    variant = f"ε-network: {architecture or 'dbc-lite-v1'}"
+    t0 = time.perf_counter()
+    model = METHODS["DBC"].train(task, demos, budget, seed, progress)
+    train_seconds = time.perf_counter() - t0
+    _, result = task.evaluator(model.act, task, task.episodes(budget), seed)
+    rec.add(task.id, "DBC", variant, seed, {**_metrics(result),
+                                            "train_seconds": train_seconds})
+    rec.run(task=task.id, variant=variant, seed=seed, train_seconds=train_seconds,
+            eval_seconds=result.seconds, episodes=_outcomes(result))
+    rec.say(f"DBC {variant:<28} seed {seed}: success {result.success_rate:5.1f}%  "
+            f"train {train_seconds:6.1f}s")

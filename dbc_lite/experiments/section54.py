@@ -27,7 +27,7 @@ from dbc_lite.envs import (
     START_SPREAD, goal_region_options, goal_region_reset, rollout_from_starts)
 from dbc_lite.evaluate import EvalResult, evaluate
 from dbc_lite.experiments.maze import PointMassConfig, PolicyRun, fit_guide, train_runs
-from dbc_lite.experiments.base import Recorder
+from dbc_lite.experiments.base import Recorder, run_pieces, seed_pieces
 from dbc_lite.experts import (
     MAZE_KD, MAZE_KP, SPIRAL_ACTIONS, SPIRAL_PHASE_STEPS, OpenMazeExpert, collect,
     collect_spiral, spiral_expert_act)
@@ -157,30 +157,33 @@ def run_generalization(config: GeneralizationConfig, progress: bool = True
     Metrics: success rate (%), final distance to the goal, and the action error against
     the expert in the visited states (:func:`expert_action_error`).
     """
-    budget, expert = config.budget, config.expert()
-    demos = generalization_demonstrations(budget, progress, config.goal_spread, expert,
-                                          config.data_seed)
-    rec = Recorder("generalization", progress)
-    for seed in budget.seeds:
-        _, policies, seconds = section54_policies(demos, config, seed, progress)
-        for method, policy in policies.items():
-            rec.keep(policy, "open_maze", method, "", seed)
-        acts = {"Expert": expert.act, **{m: p.act for m, p in policies.items()}}
-        for method, act in acts.items():
-            for variant, cell in generalization_regions():
-                result = evaluate_goal_region(act, cell, budget.eval_episodes, seed,
-                                              record=True, goal_spread=config.goal_spread)
-                rec.add("open_maze", method, variant, seed, {
-                    "success_rate": result.success_rate,
-                    "final_distance": float(result.final_distance.mean()),
-                    "action_error": expert_action_error(result, expert)})
-                rec.run(method=method, variant=variant, seed=seed,
-                        train_seconds=seconds.get(method, 0.0), eval_seconds=result.seconds)
-                rec.say(f"{method:>7} {variant:<14} seed {seed}: success "
-                        f"{result.success_rate:5.1f}%  final distance "
-                        f"{result.final_distance.mean():.2f}")
-        rec.run(method="diffusion model", seed=seed, dm_seconds=seconds["dm"])
-    return rec.result()
+    return run_pieces("generalization", run_generalization_piece, config,
+                      seed_pieces(config), progress)
+
+
+def run_generalization_piece(config: GeneralizationConfig, seed: int, rec: Recorder) -> None:
+    """One seed of :func:`run_generalization`."""
+    budget, expert, progress = config.budget, config.expert(), rec.progress
+    demos = rec.shared("demonstrations", lambda: generalization_demonstrations(
+        budget, progress, config.goal_spread, expert, config.data_seed))
+    _, policies, seconds = section54_policies(demos, config, seed, progress)
+    for method, policy in policies.items():
+        rec.keep(policy, "open_maze", method, "", seed)
+    acts = {"Expert": expert.act, **{m: p.act for m, p in policies.items()}}
+    for method, act in acts.items():
+        for variant, cell in generalization_regions():
+            result = evaluate_goal_region(act, cell, budget.eval_episodes, seed,
+                                          record=True, goal_spread=config.goal_spread)
+            rec.add("open_maze", method, variant, seed, {
+                "success_rate": result.success_rate,
+                "final_distance": float(result.final_distance.mean()),
+                "action_error": expert_action_error(result, expert)})
+            rec.run(method=method, variant=variant, seed=seed,
+                    train_seconds=seconds.get(method, 0.0), eval_seconds=result.seconds)
+            rec.say(f"{method:>7} {variant:<14} seed {seed}: success "
+                    f"{result.success_rate:5.1f}%  final distance "
+                    f"{result.final_distance.mean():.2f}")
+    rec.run(method="diffusion model", seed=seed, dm_seconds=seconds["dm"])
 
 
 def spiral_starts(which: str = "training", n: int = SPIRAL_N_STARTS) -> np.ndarray:
@@ -236,35 +239,43 @@ def run_spiral(config: SpiralConfig, progress: bool = True
 
     Per seed: the diffusion model's action samples against the four action points; each
     policy's actions on the expert's states; each policy's trajectories from the
-    training starts and from new starts against the expert's.
+    training starts and from new starts against the expert's (one seed:
+    :func:`run_spiral_piece`).
     """
-    demos = spiral_demonstrations()
+    return run_pieces("spiral", run_spiral_piece, config, seed_pieces(config), progress)
+
+
+def _spiral_data() -> tuple[Demonstrations, dict, dict]:
+    """The spiral's demonstrations, start sets and the expert's states from each set."""
     start_sets = {variant: spiral_starts(which) for variant, which in
                   (("training starts", "training"), ("new starts", "new"))}
     expert_states = {variant: rollout_from_starts(spiral_expert_act, starts, SPIRAL_STEPS)[0]
                      for variant, starts in start_sets.items()}
-    rec = Recorder("spiral", progress)
-    for seed in config.budget.seeds:
-        guide, policies, seconds = section54_policies(demos, config, seed, progress)
-        t0 = time.perf_counter()
-        samples = dm_action_samples(guide, demos, config.dm_samples, seed)
-        rec.add("spiral", "diffusion model", "action samples", seed,
-                action_manifold_stats(samples, near=config.near))
-        rec.run(method="diffusion model", seed=seed, dm_seconds=seconds["dm"],
-                sample_seconds=time.perf_counter() - t0)
-        for method, policy in policies.items():
-            actions = policy.act(demos.obs)
-            rec.add("spiral", method, "actions on expert states", seed, {
-                **action_manifold_stats(actions, near=config.near),
-                "action_error": float(np.linalg.norm(actions - demos.actions, axis=1).mean())})
-            for variant, starts in start_sets.items():
-                distance = trajectory_distance(spiral_rollouts(policy, starts),
-                                               expert_states[variant])
-                rec.add("spiral", method, variant, seed, {"trajectory_distance": distance})
-                rec.say(f"{method:>7} {variant:<16} seed {seed}: trajectory distance "
-                        f"{distance:.3f}")
-            rec.run(method=method, seed=seed, train_seconds=seconds[method])
-    return rec.result()
+    return spiral_demonstrations(), start_sets, expert_states
+
+
+def run_spiral_piece(config: SpiralConfig, seed: int, rec: Recorder) -> None:
+    """One seed of :func:`run_spiral`."""
+    demos, start_sets, expert_states = rec.shared("spiral data", _spiral_data)
+    guide, policies, seconds = section54_policies(demos, config, seed, rec.progress)
+    t0 = time.perf_counter()
+    samples = dm_action_samples(guide, demos, config.dm_samples, seed)
+    rec.add("spiral", "diffusion model", "action samples", seed,
+            action_manifold_stats(samples, near=config.near))
+    rec.run(method="diffusion model", seed=seed, dm_seconds=seconds["dm"],
+            sample_seconds=time.perf_counter() - t0)
+    for method, policy in policies.items():
+        actions = policy.act(demos.obs)
+        rec.add("spiral", method, "actions on expert states", seed, {
+            **action_manifold_stats(actions, near=config.near),
+            "action_error": float(np.linalg.norm(actions - demos.actions, axis=1).mean())})
+        for variant, starts in start_sets.items():
+            distance = trajectory_distance(spiral_rollouts(policy, starts),
+                                           expert_states[variant])
+            rec.add("spiral", method, variant, seed, {"trajectory_distance": distance})
+            rec.say(f"{method:>7} {variant:<16} seed {seed}: trajectory distance "
+                    f"{distance:.3f}")
+        rec.run(method=method, seed=seed, train_seconds=seconds[method])
 
 
 def generalization_trajectories(act, cells, n_per_cell: int, seed: int

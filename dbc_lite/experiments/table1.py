@@ -29,7 +29,7 @@ from dbc_lite import paper
 from dbc_lite.budget import machine_name
 from dbc_lite.envs import get_task
 from dbc_lite.evaluate import evaluate
-from dbc_lite.experiments.base import ExperimentConfig, Recorder
+from dbc_lite.experiments.base import ExperimentConfig, Recorder, run_pieces
 from dbc_lite.protocols import LEGACY
 from dbc_lite.registry import FETCH_DATA_SEED, MAZE, METHODS, TASKS, TaskEntry, evaluate_method
 from dbc_lite.report import (WALKER_TIE_MARGIN, Claim, claims_table, format_mean_std, mean_std,
@@ -109,30 +109,43 @@ def run_benchmark(config: BenchmarkConfig, progress: bool = True,
         Rows ``experiment, task, method, variant, seed, metric, value`` (variant: the
         data source) and the wall seconds of each run.
     """
-    budget, rec = config.budget, Recorder("benchmark", progress)
-    for task in config.tasks:
-        if tasks is not None and task.id not in tasks:
-            continue
-        demos = task.load_demonstrations(budget, progress)
-        # The rows' variant: the data source, and the protocol where it is not the v1.
-        variant = task.data if task.protocol is None else f"{task.data}, {task.rules.name}"
-        for method in [m for m in config.methods if methods is None or m in methods]:
-            for seed in config.seeds or budget.seeds:
-                t0 = time.perf_counter()
-                model = METHODS[method].train(task, demos, budget, seed, progress)
-                train_seconds = time.perf_counter() - t0
-                rec.keep(model, task.id, method, task.data, seed)
-                metrics = evaluate_method(model, task, task.episodes(budget), seed)
-                metrics["train_seconds"] = train_seconds
-                rec.add(task.id, method, variant, seed, metrics, skip=("eval_seconds",))
-                rec.run(task=task.id, method=method, seed=seed, train_seconds=train_seconds,
-                        eval_seconds=metrics["eval_seconds"],
-                        protocol=task.rules.name if task.rules is not None else LEGACY)
-                metric = get_task(task.id).metric
-                rec.say(f"{task.id:>10} {method:>16} seed {seed}: {metric} "
-                        f"{metrics[metric]:8.2f}  train {train_seconds:6.1f}s  "
-                        f"eval {metrics['eval_seconds']:5.1f}s")
-    return rec.result()
+    return run_pieces("benchmark", run_benchmark_piece, config,
+                      benchmark_pieces(config, tasks, methods), progress)
+
+
+def benchmark_pieces(config: BenchmarkConfig, tasks: list[str] | None = None,
+                     methods: list[str] | None = None) -> list[tuple[str, str, int]]:
+    """The independent pieces of :func:`run_benchmark`, in its order: (task id, method,
+    seed) of the selected cells."""
+    return [(task.id, method, seed) for task in config.tasks
+            if tasks is None or task.id in tasks
+            for method in config.methods if methods is None or method in methods
+            for seed in config.seeds or config.budget.seeds]
+
+
+def run_benchmark_piece(config: BenchmarkConfig, piece: tuple[str, str, int],
+                        rec: Recorder) -> None:
+    """One method and seed on one task of Table 1: train, evaluate, record."""
+    (task_id, method, seed), budget, progress = piece, config.budget, rec.progress
+    task = next(t for t in config.tasks if t.id == task_id)
+    demos = rec.shared(("demonstrations", task_id),
+                       lambda: task.load_demonstrations(budget, progress))
+    # The rows' variant: the data source, and the protocol where it is not the v1.
+    variant = task.data if task.protocol is None else f"{task.data}, {task.rules.name}"
+    t0 = time.perf_counter()
+    model = METHODS[method].train(task, demos, budget, seed, progress)
+    train_seconds = time.perf_counter() - t0
+    rec.keep(model, task.id, method, task.data, seed)
+    metrics = evaluate_method(model, task, task.episodes(budget), seed)
+    metrics["train_seconds"] = train_seconds
+    rec.add(task.id, method, variant, seed, metrics, skip=("eval_seconds",))
+    rec.run(task=task.id, method=method, seed=seed, train_seconds=train_seconds,
+            eval_seconds=metrics["eval_seconds"],
+            protocol=task.rules.name if task.rules is not None else LEGACY)
+    metric = get_task(task.id).metric
+    rec.say(f"{task.id:>10} {method:>16} seed {seed}: {metric} "
+            f"{metrics[metric]:8.2f}  train {train_seconds:6.1f}s  "
+            f"eval {metrics['eval_seconds']:5.1f}s")
 
 
 def table1(df: pd.DataFrame, digits: int = 1) -> pd.DataFrame:
@@ -209,7 +222,17 @@ def run_inference(config: InferenceConfig, progress: bool = True
     rows of their own (method ``"DBC / Implicit BC"``, metric ``episodes_per_second_ratio``).
     """
 
-    budget, task, rec = config.budget, config.task, Recorder("inference", progress)
+    return run_pieces("inference", run_inference_piece, config, INFERENCE_PIECES, progress)
+
+
+# One piece: the experiment measures the methods' speeds against one another on one
+# machine, which runs beside each other would distort, and its ratio rows need them all.
+INFERENCE_PIECES = ("every method, one after another",)
+
+
+def run_inference_piece(config: InferenceConfig, piece: str, rec: Recorder) -> None:
+    """The whole of :func:`run_inference` (its one piece)."""
+    budget, task, progress = config.budget, config.task, rec.progress
     demos = task.load_demonstrations(budget, progress)
     n_episodes, seed, speed = task.episodes(budget), budget.seeds[0], {}
     for method in config.methods:
@@ -237,7 +260,6 @@ def run_inference(config: InferenceConfig, progress: bool = True
     for other in ("Implicit BC", "Diffusion Policy"):
         rec.add(task.id, f"DBC / {other}", "", seed,
                 {"episodes_per_second_ratio": speed["DBC"] / speed[other]})
-    return rec.result()
 
 
 def inference_table(df: pd.DataFrame) -> pd.DataFrame:

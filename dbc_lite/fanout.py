@@ -1,0 +1,110 @@
+"""An experiment's independent pieces as parallel Ray tasks (book chapter "Introduction",
+section on running the experiments): ``python -m dbc_lite reproduce <experiment> --jobs N``
+starts a local Ray with ``N`` CPUs and runs the pieces there, ``--ray-address ADDRESS``
+runs them on an existing cluster. Ray is an optional extra, ``pip install -e
+".[cluster]"``.
+
+Each task is :func:`run_piece_task`: a pure function from (experiment, configuration,
+piece, device) to the piece's rows and runs, everything it draws seeded inside it
+(:mod:`dbc_lite.experiments.base`). The rows come back in the order of the pieces, not of
+their completion, and are joined as the sequential run joins them, so the result is the
+sequential run's, row for row and bit for bit, apart from its timing metrics (and provided
+every task uses as many torch threads as the sequential run: one, see
+:data:`TASK_THREADS`).
+
+Where the run's device is a GPU, each task asks Ray for ``1 / N`` of one, so that ``N``
+tasks share a GPU.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+
+import pandas as pd
+import torch
+from tqdm.auto import tqdm
+
+from dbc_lite.device import using
+from dbc_lite.experiments import get_experiment
+from dbc_lite.experiments.base import Recorder
+from dbc_lite.validate import InputError
+
+INSTALL = 'pip install -e ".[cluster]"'
+# One torch thread per task: a task has one CPU of Ray's, and the numbers of a run are
+# those of its thread count (the stored results were made with one thread).
+TASK_THREADS = 1
+# Local Ray's shared-memory store: the tasks pass back rows, not tensors, so a small one
+# does (Ray's default takes 30% of the memory).
+OBJECT_STORE_BYTES = 256 * 1024 ** 2
+# The environment a task needs from the command's (where the datasets and results are).
+FORWARDED_ENV = ("DBC_LITE_DATA_DIR", "DBC_LITE_RESULTS", "DBC_LITE_BUDGET")
+
+
+def require_ray(jobs: int | None = None):
+    """The ``ray`` module.
+
+    Raises:
+        InputError: ray is not installed, saying how to install the extra.
+    """
+    try:
+        import ray
+    except ImportError:
+        asked = f"--jobs {jobs}" if jobs else "--ray-address"
+        raise InputError(f"{asked} runs the experiment's pieces as Ray tasks, and ray is "
+                         f"not installed: install the extra with `{INSTALL}` (or run "
+                         "without --jobs)") from None
+    return ray
+
+
+def run_piece_task(name: str, config, piece, device: str) -> tuple[list[list], list[dict]]:
+    """One Ray task: ``piece`` of the experiment ``name`` under ``config`` on ``device``,
+    its rows and runs, as the sequential run records them."""
+    torch.set_num_threads(TASK_THREADS)
+    experiment = get_experiment(name)
+    rec = Recorder(experiment.rows_as or name, progress=False)
+    with using(device):
+        experiment.run_piece(config, piece, rec)
+    return rec.rows, rec.runs
+
+
+def run_fanned_out(name: str, config, pieces: list, jobs: int, on: torch.device,
+                   address: str | None = None, progress: bool = True
+                   ) -> tuple[pd.DataFrame, list[dict]]:
+    """The pieces of a run of ``config`` as Ray tasks, on a local Ray of ``jobs`` CPUs
+    (started and stopped here) or on the cluster at ``address``; the rows and runs
+    joined in the order of ``pieces``, as :func:`dbc_lite.experiments.base.run_pieces`
+    joins them.
+
+    Raises:
+        InputError: ray is not installed.
+    """
+    ray = require_ray(jobs)
+    started = not ray.is_initialized()
+    if started:
+        env = {k: os.environ[k] for k in FORWARDED_ENV if k in os.environ}
+        common = dict(include_dashboard=False, logging_level=logging.ERROR,
+                      runtime_env={"env_vars": env})
+        if address:
+            ray.init(address=address, **common)
+        else:
+            ray.init(num_cpus=jobs, num_gpus=torch.cuda.device_count(),
+                     object_store_memory=OBJECT_STORE_BYTES, **common)
+    try:
+        gpus = 1.0 / jobs if on.type == "cuda" else 0
+        task = ray.remote(run_piece_task).options(num_cpus=1, num_gpus=gpus, max_retries=0)
+        shared_config = ray.put(config)
+        refs = [task.remote(name, shared_config, piece, on.type) for piece in pieces]
+        with tqdm(total=len(refs), desc=f"{name}: pieces", disable=not progress) as bar:
+            waiting = list(refs)
+            while waiting:
+                done, waiting = ray.wait(waiting, num_returns=1)
+                bar.update(len(done))
+        outputs = ray.get(refs)  # in the order of the pieces, whatever finished first
+    finally:
+        if started:
+            ray.shutdown()
+    rec = Recorder(get_experiment(name).rows_as or name)
+    for rows, runs in outputs:
+        rec.extend(rows, runs)
+    return rec.result()

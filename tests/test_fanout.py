@@ -1,0 +1,103 @@
+"""An experiment's run as independent pieces (dbc_lite.experiments.base.run_pieces) and
+those pieces as Ray tasks (dbc_lite.fanout, ``reproduce --jobs N``): each piece gives the
+same rows whatever ran before it, joined in order they are the sequential run, and
+``--jobs 2`` writes the rows of one job. Without ray, ``--jobs`` says how to install it."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import replace
+
+import pytest
+
+from dbc_lite import results
+from dbc_lite.budget import get_budget
+from dbc_lite.experiments import EXPERIMENTS, get_experiment
+from dbc_lite.experiments.base import Recorder
+
+SMOKE = get_budget("smoke")
+# Every experiment in seconds: a few steps and episodes, the smoke budget's shapes.
+TINY = replace(SMOKE, eval_episodes=2, demo_episodes=4, dm_steps=5, policy_steps=10,
+               batch_size=16, benchmark=replace(SMOKE.benchmark, steps=5, dm_steps=5,
+                                                fetch_transitions=100, eval_episodes=1,
+                                                ibc_samples=8))
+# The cells of the experiments of cells run here (WALKER's episodes are the slow ones).
+CELLS = (["maze", "fetch_push"], None)
+
+
+def _cells(experiment):
+    return experiment.select(*CELLS) if experiment.cells else None
+
+
+def _without_seconds(runs: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if not k.endswith("seconds")} for r in runs]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(EXPERIMENTS))
+def test_pieces_run_alone_in_reverse_order_give_the_sequential_run(name, official_dir,
+                                                                   monkeypatch):
+    """Each piece run into its own recorder, the last first (as a Ray worker may run them,
+    after any other piece), then joined in order: the sequential run's rows, exactly."""
+    monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
+    experiment = get_experiment(name)
+    config = experiment.config.from_budget(TINY)
+    cells = _cells(experiment)
+    sequential, seq_runs = (experiment.run(config, False, *cells) if cells
+                            else experiment.run(config, False))
+    pieces = experiment.split(config, cells)
+    alone = {}
+    for piece in reversed(pieces):
+        alone[piece] = Recorder(experiment.rows_as or name)
+        experiment.run_piece(config, piece, alone[piece])
+    joined = Recorder(experiment.rows_as or name)
+    for piece in pieces:
+        joined.extend(alone[piece].rows, alone[piece].runs)
+    df, runs = joined.result()
+    assert len(df) == len(sequential) > 0
+    assert results.same_rows(df, sequential)
+    assert _without_seconds(runs) == _without_seconds(seq_runs)
+
+
+def test_the_pieces_of_cells_follow_the_sequential_order():
+    experiment = get_experiment("benchmark")
+    config = experiment.config.from_budget(SMOKE)
+    pieces = experiment.split(config, experiment.select(["fetch_push", "maze"], ["dbc", "bc"]))
+    # The configuration's order of tasks and methods, whatever order they were asked in.
+    assert pieces == [("maze", "BC", 1), ("maze", "DBC", 1), ("fetch_push", "BC", 1),
+                      ("fetch_push", "DBC", 1)]
+    assert get_experiment("lambda").split(get_experiment("lambda").config.from_budget(
+        get_budget("book")))[1:] == [1, 2, 3]  # after the stacked BC of every seed
+
+
+def test_jobs_without_ray_fails_at_once_saying_how_to_install_it(monkeypatch, refused):
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError
+    err = refused("--jobs", "2")
+    assert "ray is not installed" in err and 'pip install -e ".[cluster]"' in err
+    assert "ray is not installed" in refused("--ray-address", "auto")
+
+
+def test_models_are_not_saved_from_ray_tasks(tmp_path):
+    pytest.importorskip("ray", reason="ray is not installed (the cluster extra)")
+    from dbc_lite.preflight import preflight
+
+    with pytest.raises(ValueError, match="--save-models keeps the models"):
+        preflight("maze", "smoke", tmp_path, save_models=tmp_path / "models", jobs=2)
+
+
+@pytest.mark.slow
+def test_jobs_2_writes_the_rows_of_one_job(official_dir, monkeypatch):
+    """The maze experiment's smoke run (2 pieces: our data and the authors') with one
+    job and as two Ray tasks on a local Ray: the same CSV apart from timing metrics,
+    and the same runs in the same order."""
+    pytest.importorskip("ray", reason="ray is not installed (the cluster extra)")
+    monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
+    one, one_provenance = results.run("maze", "smoke", progress=False)
+    two, two_provenance = results.run("maze", "smoke", progress=False, jobs=2)
+    assert len(one) == len(two) == 24
+    assert results.same_rows(one, two)
+    assert not results.same_rows(one, two.assign(value=two.value + 1e-9))  # it can fail
+    assert _without_seconds(one_provenance["runs"]) == _without_seconds(
+        two_provenance["runs"])
+    assert two_provenance["fanout"] == {"jobs": 2, "ray_address": "local", "pieces": 2}
+    assert two_provenance["config_hash"] == one_provenance["config_hash"]
