@@ -24,4 +24,5 @@ dependencies:
       - pyyaml>=6
       - selenium>=4.15
       - minari[hdf5]>=0.5.4,<0.6
+      - ray>=2.9,<3
       - -e .

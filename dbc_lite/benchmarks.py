@@ -139,24 +139,25 @@ def jobs_benchmark(experiment: str = "maze", budget: str = "smoke", jobs: int = 
 
     validate.integer("jobs (--jobs)", jobs, 2)
     require_ray(jobs)
+    entry = results.get_experiment(experiment)
+    pieces = len(entry.split(entry.config.from_budget(results.get_budget(budget))))
     figures: dict = {"experiment": experiment, "budget": budget, "jobs": jobs,
                      "cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads()}
     runs = {}
     for label, n in (("one job", 1), (f"{jobs} jobs", jobs)):
         load = os.getloadavg()[0]
         start = time.perf_counter()
-        df, provenance = results.run(experiment, budget, progress=False, jobs=n)
+        df, _ = results.run(experiment, budget, progress=False, jobs=n)
         runs[label] = df
-        figures[label] = {"seconds": time.perf_counter() - start, "load_before": load,
-                          "pieces": provenance.get("fanout", {}).get("pieces", 1)}
+        figures[label] = {"seconds": time.perf_counter() - start, "load_before": load}
     one, many = runs.values()
     figures["same_rows"] = results.same_rows(one, many)
     figures["ratio"] = figures["one job"]["seconds"] / figures[f"{jobs} jobs"]["seconds"]
     print(f"{experiment} at the {budget} budget, {os.cpu_count()} CPUs, torch threads "
           f"{figures['torch_threads']} (1 per Ray task)")
-    for label in ("one job", f"{jobs} jobs"):
+    for label, how in (("one job", "one after another"), (f"{jobs} jobs", "as Ray tasks")):
         f = figures[label]
-        print(f"  {label:<8} {f['seconds']:7.1f} s  ({f['pieces']} pieces; load average "
+        print(f"  {label:<8} {f['seconds']:7.1f} s  ({pieces} pieces {how}; load average "
               f"{f['load_before']:.1f} before)")
     print(f"  one job / {jobs} jobs: {figures['ratio']:.2f}x; the same rows (timing metrics "
           f"aside): {'yes' if figures['same_rows'] else 'NO'}")

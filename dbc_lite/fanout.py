@@ -39,6 +39,13 @@ TASK_THREADS = 1
 OBJECT_STORE_BYTES = 256 * 1024 ** 2
 # The environment a task needs from the command's (where the datasets and results are).
 FORWARDED_ENV = ("DBC_LITE_DATA_DIR", "DBC_LITE_RESULTS", "DBC_LITE_BUDGET")
+# Ray runs its workers up to 15 nice levels below the command that started it. On a
+# machine shared with other work that starves them: on our 2 busy cores, under `nice -n
+# 10`, the two tasks of a maze smoke run (at nice 19) got 1.5% of a core each, where
+# processes at nice 10 got 6-9%, and had not finished after 16 minutes. A local Ray's
+# tasks run at the command's own priority instead, so that `nice -n 10 ... --jobs 2` is
+# as nice as the run without --jobs (191.6 s against its 197.4 s).
+LOCAL_WORKER_NICENESS = "0"
 
 
 def require_ray(jobs: int | None = None):
@@ -88,6 +95,7 @@ def run_fanned_out(name: str, config, pieces: list, jobs: int, on: torch.device,
         if address:
             ray.init(address=address, **common)
         else:
+            os.environ.setdefault("RAY_worker_niceness", LOCAL_WORKER_NICENESS)
             ray.init(num_cpus=jobs, num_gpus=torch.cuda.device_count(),
                      object_store_memory=OBJECT_STORE_BYTES, **common)
     try:

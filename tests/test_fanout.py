@@ -16,13 +16,18 @@ from dbc_lite.experiments import EXPERIMENTS, get_experiment
 from dbc_lite.experiments.base import Recorder
 
 SMOKE = get_budget("smoke")
-# Every experiment in seconds: a few steps and episodes, the smoke budget's shapes.
-TINY = replace(SMOKE, eval_episodes=2, demo_episodes=4, dm_steps=5, policy_steps=10,
-               batch_size=16, benchmark=replace(SMOKE.benchmark, steps=5, dm_steps=5,
-                                                fetch_transitions=100, eval_episodes=1,
-                                                ibc_samples=8))
-# The cells of the experiments of cells run here (WALKER's episodes are the slow ones).
-CELLS = (["maze", "fetch_push"], None)
+# Every experiment in seconds: a few steps and episodes, the smoke budget's shapes, and
+# two seeds, so that an experiment of seeds has two pieces.
+TINY = replace(SMOKE, seeds=(1, 2), eval_episodes=2, demo_episodes=4, dm_steps=5,
+               policy_steps=10, batch_size=16,
+               benchmark=replace(SMOKE.benchmark, steps=5, dm_steps=5, fetch_transitions=100,
+                                 eval_episodes=1, ibc_samples=8))
+# The cells of the experiments of cells run here (WALKER's episodes are the slow ones;
+# Implicit BC's and Diffusion Policy's pieces are those of ibc_search and dp_steps).
+CELLS = (["maze", "fetch_push"], ["BC", "DBC"])
+# Experiments of one piece: nothing to reorder (inference times its methods one after
+# another, in one piece).
+ONE_PIECE = ("inference",)
 
 
 def _cells(experiment):
@@ -34,7 +39,7 @@ def _without_seconds(runs: list[dict]) -> list[dict]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(EXPERIMENTS))
+@pytest.mark.parametrize("name", sorted(set(EXPERIMENTS) - set(ONE_PIECE)))
 def test_pieces_run_alone_in_reverse_order_give_the_sequential_run(name, official_dir,
                                                                    monkeypatch):
     """Each piece run into its own recorder, the last first (as a Ray worker may run them,
@@ -46,6 +51,7 @@ def test_pieces_run_alone_in_reverse_order_give_the_sequential_run(name, officia
     sequential, seq_runs = (experiment.run(config, False, *cells) if cells
                             else experiment.run(config, False))
     pieces = experiment.split(config, cells)
+    assert len(pieces) >= 2
     alone = {}
     for piece in reversed(pieces):
         alone[piece] = Recorder(experiment.rows_as or name)
@@ -57,6 +63,12 @@ def test_pieces_run_alone_in_reverse_order_give_the_sequential_run(name, officia
     assert len(df) == len(sequential) > 0
     assert results.same_rows(df, sequential)
     assert _without_seconds(runs) == _without_seconds(seq_runs)
+
+
+def test_an_experiment_of_one_piece_is_run_whole():
+    for name in ONE_PIECE:
+        experiment = get_experiment(name)
+        assert len(experiment.split(experiment.config.from_budget(get_budget("book")))) == 1
 
 
 def test_the_pieces_of_cells_follow_the_sequential_order():
