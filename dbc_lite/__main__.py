@@ -48,6 +48,9 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--method", action="append", default=None,
                      help="benchmark only: restrict to this method, e.g. bc, ibc, dp, dbc "
                           "(repeatable)")
+    rep.add_argument("--point", action="append", default=None,
+                     help="budget_study and data_size only: run this point, e.g. 2x or "
+                          "maze:10 (repeatable)")
     rep.add_argument("--save-models", default=None, metavar="DIR",
                      help="save the run's trained models into DIR (one .pt file each; "
                           "load them with Policy.load, DiffusionGuide.load...)")
@@ -85,7 +88,8 @@ def _run(args) -> int:
 
         csv_path, json_path = results.reproduce(
             args.experiment, args.budget, args.results_dir, progress=not args.quiet,
-            tasks=args.task, methods=args.method, save_models=args.save_models)
+            tasks=args.task, methods=args.method, save_models=args.save_models,
+            points=args.point)
         print(f"wrote {csv_path} and {json_path}")
         if args.save_models:
             print(f"trained models in {args.save_models}")

@@ -97,6 +97,22 @@ class Demonstrations:
         starts = np.concatenate([[0], self.episode_ends[:-1]])
         return [(self.obs[s:e], self.actions[s:e]) for s, e in zip(starts, self.episode_ends)]
 
+    def first(self, n_episodes: int) -> "Demonstrations":
+        """The first ``n_episodes`` whole episodes (book chapter "Where DBC helps": the
+        smaller data sets are prefixes of one collection, so each contains the next
+        smaller one).
+
+        Raises:
+            InputError: ``n_episodes`` is not an integer from 1 to :attr:`n_episodes`.
+        """
+        if isinstance(n_episodes, bool) or not isinstance(n_episodes, (int, np.integer)) or \
+                not 1 <= n_episodes <= self.n_episodes:
+            raise InputError(f"n_episodes must be an integer from 1 to {self.n_episodes} (the "
+                             f"episodes these demonstrations hold), got {n_episodes!r}")
+        end = int(self.episode_ends[n_episodes - 1])
+        return Demonstrations(self.obs[:end], self.actions[:end],
+                              self.episode_ends[:n_episodes])
+
     def save(self, path: str | Path) -> None:
         """Write an ``.npz`` file atomically (a temporary file, then a rename)."""
         atomic_write(path, lambda f: np.savez(f, obs=self.obs, actions=self.actions,

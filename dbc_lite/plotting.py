@@ -309,3 +309,42 @@ def plot_table1(df: pd.DataFrame, paper_table: dict, methods: list[str], tasks: 
     axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
     fig.tight_layout()
     return fig
+
+
+def plot_paired_differences(curve: pd.DataFrame, ax=None, xlabel: str = "",
+                            title: str | None = None, log_x: bool = True):
+    """DBC − BC against a study's axis (training steps, demonstrations): the mean paired
+    difference over seeds with its 95% interval from the book's rule, a dashed line at
+    zero, and each point's verdict and seeds under it; chapters "DBC" and "Where DBC
+    helps". A point with one seed has no interval (only its mean is drawn).
+
+    Args:
+        curve: :func:`dbc_lite.experiments.power.difference_curve` (columns ``x``,
+            ``difference``, ``low``, ``high``, ``seeds``, ``verdict``), one task.
+    """
+    ax = _axes(ax, figsize=(6, 3.8))
+    x = curve["x"].to_numpy(dtype=float)
+    mean = curve["difference"].to_numpy(dtype=float)
+    low = np.where(np.isnan(curve["low"]), mean, curve["low"])
+    high = np.where(np.isnan(curve["high"]), mean, curve["high"])
+    ax.errorbar(x, mean, yerr=[mean - low, high - mean], fmt="o-", capsize=5,
+                label="DBC − BC, mean over seeds, 95% interval")
+    ax.axhline(0.0, color="k", ls="--", lw=1)
+    for xi, hi, verdict, seeds in zip(x, high, curve["verdict"], curve["seeds"]):
+        ax.annotate(f"{verdict}\n{seeds} seed{'s' if seeds != 1 else ''}", (xi, hi),
+                    textcoords="offset points", xytext=(0, 6), ha="center", va="bottom",
+                    fontsize=7)
+    if log_x:
+        ax.set_xscale("log")
+        ax.set_xlim(x.min() / 1.4, x.max() * 1.4)
+    ax.set_xticks(x, [f"{v:,.0f}" for v in x])
+    ax.minorticks_off()
+    top, bottom = np.nanmax(np.r_[high, 0.0]), np.nanmin(np.r_[low, 0.0])
+    pad = max(top - bottom, 2.0)
+    ax.set_ylim(bottom - 0.15 * pad, top + 0.45 * pad)  # room for the verdicts above
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("DBC − BC, success rate (points)")
+    if title:
+        ax.set_title(title)
+    ax.legend(loc="upper left", fontsize=8)
+    return ax

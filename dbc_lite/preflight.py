@@ -35,15 +35,18 @@ def check_mergeable(name: str, budget: Budget, old: dict, code_hash: str, done: 
 
 def preflight(name: str, budget: str | Budget | None = None, directory: Path | None = None,
               tasks: list[str] | None = None, methods: list[str] | None = None,
-              save_models: Path | None = None) -> tuple[list[str] | None, list[str] | None]:
+              save_models: Path | None = None, points: list[str] | None = None
+              ) -> tuple[list[str] | None, list[str] | None]:
     """What :func:`reproduce` checks before its first gradient step: the names, that the
     results folder (and ``save_models``) can be written, that every dataset of the authors
     the run reads is present (or downloads it), and that every stored file it will read or
     merge into verifies. Returns the tasks and methods, resolved (method aliases to their
-    names) for an experiment of cells.
+    names) for an experiment of cells. ``points``: the points of an experiment of points
+    (``--point``).
 
     Raises:
-        ValueError: an unknown name, a restriction of an experiment without cells.
+        ValueError: an unknown name or point, a restriction of an experiment without
+            cells or points.
         InputError: a folder that is a file or cannot be written.
         DatasetError: a dataset that is missing, corrupt or cannot be downloaded.
         StoredResultError: a stored file it needs that is missing, corrupt or made by
@@ -54,19 +57,24 @@ def preflight(name: str, budget: str | Budget | None = None, directory: Path | N
     if (tasks or methods) and not experiment.cells:
         cells = " and ".join(repr(e.name) for e in EXPERIMENTS.values() if e.cells)
         raise InputError(f"--task and --method apply to the {cells} experiment only")
+    if points and experiment.points is None:
+        names = " and ".join(repr(e.name) for e in EXPERIMENTS.values() if e.points)
+        raise InputError(f"--point applies to the {names} experiments only")
     cells = experiment.select(tasks, methods) if experiment.cells else None
     writable_dir(directory or results_dir(), "the results folder (--results-dir)")
     if save_models is not None:
         writable_dir(save_models, "the models folder (--save-models)")
     config = experiment.config.from_budget(budget)
+    chosen = experiment.select_points(config, points) if points else None
     for dataset in experiment.official_datasets(config, tasks):
         official_path(dataset)
     if budget.name != REFERENCE_BUDGET:  # the reference this run is checked against
         read_pair(*stored_paths(name, REFERENCE_BUDGET, directory))
     csv_path, json_path = stored_paths(name, budget.name, directory)
     # A full run replaces the stored result; a restricted one merges into it.
-    if (tasks or methods) and cells and (csv_path.exists() or json_path.exists()):
+    if (tasks or methods or points) and (csv_path.exists() or json_path.exists()):
         _, old = read_pair(csv_path, json_path)
-        check_mergeable(name, budget, old, config_hash(config),
-                         {(t, m) for t in cells[0] for m in cells[1]}, directory)
+        done = ({(t, m) for t in cells[0] for m in cells[1]} if cells
+                else {experiment.points(config)[p] for p in chosen})
+        check_mergeable(name, budget, old, config_hash(config), done, directory)
     return cells if cells else (tasks, methods)

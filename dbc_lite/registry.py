@@ -11,6 +11,7 @@ these entries, so that each setting has one home (MAZE's policy size and λ = 5 
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
@@ -288,6 +289,20 @@ def evaluate_method(model, task: TaskEntry | str, n_episodes: int, seed: int
             "mean_episode_length": float(getattr(result, "scored_lengths",
                                                  result.lengths).mean()),
             "eval_seconds": result.seconds}
+
+
+def train_and_evaluate(method: str, task: TaskEntry, demos: Demonstrations, budget: Budget,
+                       seed: int, progress: bool = False):
+    """One run of a Table 1 cell: the method trained from ``seed`` on the demonstrations,
+    then evaluated on the task's episodes of ``seed`` (:func:`evaluate_method`); returns
+    the model and its metrics, with the training's seconds (``train_seconds``). The
+    experiments that compare with Table 1 (chapter "DBC", "Where DBC helps") train
+    through this, so their rows are the benchmark's."""
+    t0 = time.perf_counter()
+    model = METHODS[method].train(task, demos, budget, seed, progress)
+    train_seconds = time.perf_counter() - t0
+    metrics = evaluate_method(model, task, task.episodes(budget), seed)
+    return model, {**metrics, "train_seconds": train_seconds}
 
 
 def demonstrations(task_id: str, budget: Budget, progress: bool = False) -> Demonstrations:

@@ -114,17 +114,23 @@ def numbers_hash(df: pd.DataFrame) -> str:
 
 
 def run(name: str, budget: str | Budget | None = None, progress: bool = True,
-        tasks: list[str] | None = None, methods: list[str] | None = None
-        ) -> tuple[pd.DataFrame, dict]:
-    """Run an experiment (or some of its cells); returns its results and provenance."""
+        tasks: list[str] | None = None, methods: list[str] | None = None,
+        points: list[str] | None = None) -> tuple[pd.DataFrame, dict]:
+    """Run an experiment (or some of its cells, or of its points); returns its results
+    and provenance."""
     experiment = get_experiment(name)
     budget = get_budget(budget)
     config = experiment.config.from_budget(budget)
     commit = git_commit()  # before the run: the code this process imported
     start = time.perf_counter()
     cells = experiment.select(tasks, methods) if experiment.cells else None
-    df, runs = (experiment.run(config, progress, *cells) if cells else
-                experiment.run(config, progress))
+    chosen = experiment.select_points(config, points) if experiment.points else None
+    if cells:
+        df, runs = experiment.run(config, progress, *cells)
+    elif chosen:
+        df, runs = experiment.run(config, progress, chosen)
+    else:
+        df, runs = experiment.run(config, progress)
     provenance = {
         "experiment": name, "budget": budget.name,
         "seeds": list(getattr(config, "seeds", None) or budget.seeds),
@@ -134,8 +140,10 @@ def run(name: str, budget: str | Budget | None = None, progress: bool = True,
         "machine": machine(), "wall_seconds": round(time.perf_counter() - start, 1),
         "runs": runs,
     }
-    if cells:
-        provenance["completed"] = sorted([t, m] for t in cells[0] for m in cells[1])
+    if cells or chosen:
+        provenance["completed"] = (
+            sorted([t, m] for t in cells[0] for m in cells[1]) if cells
+            else sorted(list(experiment.points(config)[p]) for p in chosen))
         provenance["runs"] = [{**r, "git_commit": commit} for r in runs]
     return df, provenance
 
@@ -253,21 +261,23 @@ def _merge(name: str, budget: Budget, df: pd.DataFrame, provenance: dict,
     from dbc_lite.preflight import check_mergeable  # the pre-flight's check, again here
 
     check_mergeable(name, budget, old, provenance["config_hash"], done, directory)
-    keep = [(t, m) not in done for t, m in zip(old_df.task, old_df.method)]
+    columns = get_experiment(name).cell_columns  # (task, method), or (task, variant)
+    keep = [c not in done for c in zip(*(old_df[k].astype(str) for k in columns))]
     merged = {**provenance,
               "completed": sorted(map(list, done | {tuple(c) for c in old["completed"]})),
               "wall_seconds": provenance["wall_seconds"] + old.get("wall_seconds", 0.0),
-              "runs": [r for r in old["runs"] if (r["task"], r["method"]) not in done]
+              "runs": [r for r in old["runs"] if tuple(r[k] for k in columns) not in done]
               + provenance["runs"]}
     return pd.concat([old_df[keep], df], ignore_index=True), merged
 
 
 def reproduce(name: str, budget: str | Budget | None = None, directory: Path | None = None,
               progress: bool = True, tasks: list[str] | None = None,
-              methods: list[str] | None = None, save_models: Path | None = None
-              ) -> tuple[Path, Path]:
+              methods: list[str] | None = None, save_models: Path | None = None,
+              points: list[str] | None = None) -> tuple[Path, Path]:
     """Run an experiment and store it; an experiment of cells (Table 1) may be run for
-    some tasks and methods, whose rows then replace theirs in the stored result.
+    some tasks and methods, one of points (the budget and data-size studies) for some
+    points, whose rows then replace theirs in the stored result.
 
     Everything that can fail without training is checked first
     (:func:`dbc_lite.preflight.preflight`).
@@ -276,17 +286,17 @@ def reproduce(name: str, budget: str | Budget | None = None, directory: Path | N
     """
     from dbc_lite.preflight import preflight  # it reads the store: imported here
 
-    restricted = bool(tasks or methods)
-    tasks, methods = preflight(name, budget, directory, tasks, methods, save_models)
+    restricted = bool(tasks or methods or points)
+    tasks, methods = preflight(name, budget, directory, tasks, methods, save_models, points)
     experiment = get_experiment(name)
     budget = get_budget(budget)
     if budget.name != REFERENCE_BUDGET:
         # The smoke reference this result will record must be what this code makes.
-        check_reference(name, run(name, REFERENCE_BUDGET, False, tasks, methods)[0],
+        check_reference(name, run(name, REFERENCE_BUDGET, False, tasks, methods, points)[0],
                         directory)
     with saving_models(save_models):
-        df, provenance = run(name, budget, progress, tasks, methods)
-    if not (experiment.cells and restricted):  # a full run replaces the stored result
+        df, provenance = run(name, budget, progress, tasks, methods, points)
+    if not restricted:  # a full run replaces the stored result
         return write_pair(name, budget.name, df, provenance, directory)
     # Two cells run at once (two terminals) must not overwrite each other's rows.
     with _merge_lock(directory, name):
@@ -318,8 +328,9 @@ def reference_differences(name: str, df: pd.DataFrame, directory: Path | None = 
     ours = pd.read_csv(io.StringIO(df.to_csv(index=False)))
     ours, ref = (d[~d.metric.isin(TIMING_METRICS)].assign(
         variant=d.variant.astype(object).fillna("").astype(str)) for d in (ours, ref))
-    cells = set(zip(ours.task, ours.method))
-    ref = ref[[c in cells for c in zip(ref.task, ref.method)]]
+    columns = get_experiment(name).cell_columns  # the cells, or points, that ran
+    cells = set(zip(*(ours[k] for k in columns)))
+    ref = ref[[c in cells for c in zip(*(ref[k] for k in columns))]]
     both = ours.merge(ref, on=key, how="outer", suffixes=("", "_ref"), indicator=True)
     out = [f"{'missing from' if r._merge == 'right_only' else 'not in'} the reference: "
            f"{dict(zip(key, (getattr(r, k) for k in key)))}"

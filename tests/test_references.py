@@ -29,6 +29,9 @@ CHECKED_BY = {
     "inference": "here",
     "protocol_study": "here",
     "dm_depth": "here",
+    "maze_power": "here",
+    "budget_study": "notebooks/03_dbc.ipynb",
+    "data_size": "notebooks/09_where_dbc_helps.ipynb",
 }
 
 

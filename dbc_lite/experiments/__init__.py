@@ -10,7 +10,9 @@ hashed and stored (:mod:`dbc_lite.results`):
 * :mod:`~dbc_lite.experiments.table1` and :mod:`~dbc_lite.experiments.budget_checks`:
   Table 1, inference speed, and two checks of its baselines (chapter 8);
 * :mod:`~dbc_lite.experiments.protocol_study`: BC under the authors' evaluation protocols,
-  one deviation at a time (chapter 8).
+  one deviation at a time (chapter 8);
+* :mod:`~dbc_lite.experiments.power`: DBC against BC with 10 seeds, against training
+  length and against the number of demonstrations (chapters 3 and 9).
 
 :data:`EXPERIMENTS` is the registry of experiments by name, imported here in code.
 """
@@ -23,7 +25,7 @@ from typing import Callable
 
 from dbc_lite import registry
 from dbc_lite.experiments import (ablations, budget_checks, generative_models, maze,
-                                  protocol_study, section54, table1)
+                                  power, protocol_study, section54, table1)
 
 
 @dataclass(frozen=True)
@@ -35,6 +37,10 @@ class Experiment:
     (``run(config, progress, tasks, methods)``), each run's rows replacing theirs in the
     stored result; ``select`` checks such a restriction. ``datasets(config, tasks)``: the
     authors' datasets a run reads (checked or downloaded before it starts).
+
+    ``points(config) -> {name: (task, variant)}``: the experiment can be run one point at a
+    time (``run(config, progress, points)``, ``reproduce ... --point NAME``), each point's
+    rows (those of its task and variant) replacing theirs in the stored result.
     """
 
     name: str
@@ -42,6 +48,29 @@ class Experiment:
     run: Callable
     cells: bool = False
     datasets: Callable = None
+    points: Callable = None
+
+    @property
+    def cell_columns(self) -> tuple[str, str]:
+        """The columns of the rows that name the part of a run they belong to: (task,
+        method) for an experiment of cells, (task, variant) for one of points."""
+        return ("task", "variant") if self.points is not None else ("task", "method")
+
+    def select_points(self, config, names: list[str] | None) -> list[str]:
+        """Check a ``--point`` restriction; ``None`` means every point, in order.
+
+        Raises:
+            ValueError: an experiment without points, or an unknown point, naming the
+                known ones.
+        """
+        if self.points is None:
+            raise ValueError(f"the experiment {self.name!r} has no points (--point)")
+        known = list(self.points(config))
+        for name in names or ():
+            if name not in known:
+                raise ValueError(f"unknown point {name!r} of {self.name!r}; choose from "
+                                 f"{known}")
+        return [p for p in known if names is None or p in names]
 
     def official_datasets(self, config, tasks: list[str] | None = None) -> list[str]:
         """The authors' datasets a run of ``config`` (restricted to ``tasks``) reads: its
@@ -86,6 +115,13 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("protocol_study", protocol_study.ProtocolStudyConfig,
                protocol_study.run_protocol_study),
     Experiment("dm_depth", protocol_study.DmDepthConfig, protocol_study.run_dm_depth),
+    # DBC against BC: 10 seeds on MAZE (chapter "DBC", the page "Claims"), training length
+    # (chapter "DBC") and the number of demonstrations (chapter "Where DBC helps")
+    Experiment("maze_power", power.MazePowerConfig, power.run_maze_power),
+    Experiment("budget_study", power.BudgetStudyConfig, power.run_budget_study,
+               points=power.budget_points),
+    Experiment("data_size", power.DataSizeConfig, power.run_data_size,
+               points=power.data_size_points),
 )}
 
 

@@ -1,0 +1,389 @@
+"""Can we tell DBC from BC? Three experiments that pair the two seed by seed (book chapters
+"DBC" and "Where DBC helps", and the page "Claims"; issue "Can we tell?"):
+
+* ``maze_power``: BC against DBC on MAZE, the authors' ``maze.pt`` under the authors'
+  MAZE protocol, trained and evaluated exactly as Table 1's MAZE cell (the registry's
+  train functions at the budget's benchmark sizes, :func:`dbc_lite.registry.evaluate_method`),
+  with 10 seeds at the book and paper budgets: its rows for seeds 1-5 are those of the
+  ``benchmark`` experiment's MAZE cell.
+* ``budget_study``: the same pair at 1, 2 and 4 times the benchmark sizes' policy and
+  diffusion-model steps (:func:`scaled_budget`), 5 seeds per point: is the book budget's
+  null result a property of the method or of the budget?
+* ``data_size``: the same pair trained on the first 10, 25, 50 and 100 episodes of
+  ``maze.pt`` (10 seeds), and on FETCHPICK under the authors' protocol with the whole
+  episodes within a quarter, half and all of the benchmark's transitions (5 seeds). Each
+  DBC's diffusion model is fit on the reduced data its policy sees (the registry's DBC
+  fits it on the demonstrations it is given).
+
+Why FETCHPICK and not FETCHPUSH: the authors published FETCHPICK's protocol (their
+demonstration script, observation and holdout evaluation), FETCHPUSH's we chose
+ourselves; and under that protocol BC on FETCHPICK is below the ceiling at the book budget
+(chapter "The benchmark", the protocol study), so a gain of DBC has room to show.
+
+**Pairing.** At each point and seed, BC and DBC see the same demonstrations, start from
+the same initialization with the same minibatches (``train_policy`` seeds both from the
+seed), and are evaluated on the same episodes (the evaluation is seeded by the seed);
+DBC's diffusion model is fit once per point and seed. Each point's claim DBC > BC is
+decided by the book's rule (:func:`dbc_lite.report.decide`).
+
+**Cost at the book budget**, from the stored timings of the first Table 1 (one core:
+MAZE BC about 0.4 min per seed, DBC about 1.4 min with its diffusion model; FETCHPICK BC
+about 1 min, DBC about 4.5 min): ``maze_power`` about 18 core-minutes; ``budget_study``
+about 63 (9, 18 and 36 for the points ``1x``, ``2x``, ``4x``, training time growing with
+the steps); ``data_size`` about 154 (18 per MAZE size, 27 per FETCHPICK size: the steps,
+not the data, set the cost). The last two run one point at a time
+(``python -m dbc_lite reproduce data_size --budget book --point maze:10``), each point's
+rows replacing theirs in the stored result.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import pandas as pd
+
+from dbc_lite import paper
+from dbc_lite.budget import Budget
+from dbc_lite.data import Demonstrations
+from dbc_lite.experiments.base import ExperimentConfig, Recorder
+from dbc_lite.registry import (FETCH_DATA_SEED, MAZE, TASKS, TaskEntry, _Training,
+                               train_and_evaluate)
+from dbc_lite.report import Claim, claims_table, decide, seed_values
+from dbc_lite.validate import InputError
+
+PROTOCOL = "authors"
+PAIR = ("BC", "DBC")
+# 10 seeds where the MAZE question is decided, 5 per point of the budget study and of
+# FETCHPICK's data sizes (issue "Can we tell?"); the smoke budget keeps its own seeds.
+POWER_SEEDS: dict[str, tuple[int, ...]] = {"book": tuple(range(1, 11)),
+                                           "paper": tuple(range(1, 11))}
+STUDY_SEEDS: dict[str, tuple[int, ...]] = {"book": (1, 2, 3, 4, 5), "paper": (1, 2, 3, 4, 5)}
+TASK_NAMES = {"maze": "MAZE", "fetch_pick": "FETCHPICK", "fetch_push": "FETCHPUSH"}
+_DEMOS: dict[str, Demonstrations] = {}  # a task's demonstrations, loaded once per process
+
+
+def _integers(name: str, values, low: int, distinct: bool = False) -> None:
+    """``values`` is a non-empty tuple of integers >= ``low`` (``distinct``: no repeats)."""
+    if not values or any(isinstance(v, bool) or not isinstance(v, int) or v < low
+                         for v in values) or (distinct and len(set(values)) != len(values)):
+        raise InputError(f"{name} must be {'distinct ' if distinct else ''}integers >= {low}, "
+                         f"at least one, got {values!r}")
+
+
+def _seeds(seeds: tuple[int, ...] | None, name: str) -> None:
+    if seeds is not None:  # None: the budget's
+        _integers(name, seeds, 0, distinct=True)
+
+
+@dataclass(frozen=True)
+class MazePowerConfig(ExperimentConfig):
+    """Table 1's MAZE cell, BC and DBC, with more seeds (``None``: the budget's)."""
+
+    task: TaskEntry = MAZE.under(PROTOCOL)
+    seeds: tuple[int, ...] | None = None
+    protocol: int = 1
+
+    def __post_init__(self):
+        _seeds(self.seeds, "seeds")
+
+    @classmethod
+    def from_budget(cls, budget: Budget):
+        return cls(budget, seeds=POWER_SEEDS.get(budget.name))
+
+
+@dataclass(frozen=True)
+class BudgetStudyConfig(ExperimentConfig):
+    """The MAZE pair at ``factors`` times the budget's policy and diffusion-model steps."""
+
+    task: TaskEntry = MAZE.under(PROTOCOL)
+    factors: tuple[int, ...] = (1, 2, 4)
+    seeds: tuple[int, ...] | None = None
+    protocol: int = 1
+
+    def __post_init__(self):
+        _seeds(self.seeds, "seeds")
+        _integers("factors (multiples of the budget's steps)", self.factors, 1, distinct=True)
+
+    @classmethod
+    def from_budget(cls, budget: Budget):
+        return cls(budget, seeds=STUDY_SEEDS.get(budget.name))
+
+
+@dataclass(frozen=True)
+class DataSizeConfig(ExperimentConfig):
+    """The pair on the first ``maze_episodes`` episodes of ``maze.pt``, and on the whole
+    episodes within ``fetch_shares`` of the benchmark's Fetch transitions."""
+
+    maze: TaskEntry = MAZE.under(PROTOCOL)
+    maze_episodes: tuple[int, ...] = (10, 25, 50, 100)
+    maze_seeds: tuple[int, ...] | None = None
+    fetch: TaskEntry = TASKS["fetch_pick"].under(PROTOCOL)
+    fetch_shares: tuple[float, ...] = (0.25, 0.5, 1.0)
+    fetch_seeds: tuple[int, ...] | None = None
+    fetch_data_seed: int = FETCH_DATA_SEED
+    protocol: int = 1
+
+    def __post_init__(self):
+        _seeds(self.maze_seeds, "maze_seeds")
+        _seeds(self.fetch_seeds, "fetch_seeds")
+        _integers("maze_episodes", self.maze_episodes, 1, distinct=True)
+        if not self.fetch_shares or len(set(self.fetch_shares)) != len(self.fetch_shares) or \
+                any(not 0 < s <= 1 for s in self.fetch_shares):
+            raise InputError(f"fetch_shares must be distinct shares of the transitions in "
+                             f"(0, 1], at least one, got {self.fetch_shares!r}")
+
+    @property
+    def seeds(self) -> tuple[int, ...]:
+        """Every seed the study runs (MAZE's and FETCHPICK's), for the provenance."""
+        return tuple(sorted(set(self.maze_seeds or self.budget.seeds)
+                            | set(self.fetch_seeds or self.budget.seeds)))
+
+    @classmethod
+    def from_budget(cls, budget: Budget):
+        return cls(budget, maze_seeds=POWER_SEEDS.get(budget.name),
+                   fetch_seeds=STUDY_SEEDS.get(budget.name))
+
+
+# ------------------------------------------------------------------- the points
+
+
+@dataclass(frozen=True)
+class Point:
+    """One point of a study: its name (``--point``), the task entry, the rows' variant,
+    the seeds, the budget it trains at, and which demonstrations: all, the first
+    ``episodes``, or the whole episodes within ``share`` of the transitions."""
+
+    name: str
+    task: TaskEntry
+    variant: str
+    seeds: tuple[int, ...]
+    budget: Budget
+    episodes: int | None = None
+    share: float | None = None
+    extra: dict = field(default_factory=dict)  # metrics recorded beside the evaluation's
+
+    @property
+    def sized(self) -> bool:
+        """Whether the point trains on part of the demonstrations (its rows then record
+        their episodes and pairs)."""
+        return self.episodes is not None or self.share is not None
+
+
+def scaled_budget(budget: Budget, task_id: str, factor: int) -> Budget:
+    """``budget`` with the policy and diffusion-model steps of ``task_id``'s BC and DBC
+    times ``factor``: the benchmark sizes' ``steps`` and ``dm_steps``, or, at a budget that
+    follows the authors per task (``paper``), that task's epochs. Learning rates, batch
+    size and evaluation stay; the learning rate decays to 0 over the longer run.
+
+    Raises:
+        InputError: ``factor`` is not an integer >= 1.
+    """
+    _integers("factor", (factor,), 1)
+    size, own = budget.benchmark, budget.benchmark.for_task(task_id)
+    if own is not None:
+        own = dataclasses.replace(own, policy_epochs=own.policy_epochs * factor,
+                                  dm_epochs=own.dm_epochs * factor)
+        return dataclasses.replace(budget, benchmark=dataclasses.replace(
+            size, tasks={**size.tasks, task_id: own}))
+    return dataclasses.replace(budget, benchmark=dataclasses.replace(
+        size, steps=size.steps * factor, dm_steps=size.dm_steps * factor))
+
+
+def _budget_points(config: BudgetStudyConfig) -> list[Point]:
+    points = []
+    for k in config.factors:
+        budget = scaled_budget(config.budget, config.task.id, k)
+        t = _Training.of(config.task, budget)  # what the registry's BC and DBC will run
+        points.append(Point(f"{k}x", config.task, f"{k}x steps",
+                            config.seeds or config.budget.seeds, budget,
+                            extra={"policy_steps": t.steps, "dm_steps": t.dm_steps}))
+    return points
+
+
+def _data_size_points(config: DataSizeConfig) -> list[Point]:
+    b = config.budget
+    return ([Point(f"maze:{n}", config.maze, f"{n} episodes", config.maze_seeds or b.seeds, b,
+                   episodes=n) for n in config.maze_episodes]
+            + [Point(f"{config.fetch.id}:{s:.0%}", config.fetch, f"{s:.0%} of the transitions",
+                     config.fetch_seeds or b.seeds, b, share=s) for s in config.fetch_shares])
+
+
+def budget_points(config: BudgetStudyConfig) -> dict[str, tuple[str, str]]:
+    """The budget study's points: name -> (task, variant) of their rows."""
+    return {p.name: (p.task.id, p.variant) for p in _budget_points(config)}
+
+
+def data_size_points(config: DataSizeConfig) -> dict[str, tuple[str, str]]:
+    """The data-size study's points: name -> (task, variant) of their rows."""
+    return {p.name: (p.task.id, p.variant) for p in _data_size_points(config)}
+
+
+def _demonstrations(task: TaskEntry, budget: Budget, progress: bool) -> Demonstrations:
+    """The task's demonstrations under its protocol, loaded (or collected) once per
+    process: the Fetch experts' 10k transitions take a while, and every point reuses them."""
+    key = repr((task.settings(), budget.benchmark.fetch_transitions))
+    if key not in _DEMOS:
+        _DEMOS[key] = task.load_demonstrations(budget, progress)
+    return _DEMOS[key]
+
+
+def point_demonstrations(point: Point, progress: bool = False) -> Demonstrations:
+    """The demonstrations of a point: the task's, or the first of their whole episodes."""
+    demos = _demonstrations(point.task, point.budget, progress)
+    if point.episodes is not None:
+        return demos.first(point.episodes)
+    if point.share is not None:
+        within = int((demos.episode_ends <= point.share * len(demos)).sum())
+        return demos.first(max(1, within))
+    return demos
+
+
+# ------------------------------------------------------------------- the runs
+
+
+def _variant(task: TaskEntry) -> str:
+    """The rows' variant of Table 1 (:func:`dbc_lite.experiments.table1.run_benchmark`)."""
+    return task.data if task.protocol is None else f"{task.data}, {task.rules.name}"
+
+
+def train_pair(rec: Recorder, point: Point, seed: int, demos: Demonstrations,
+               progress: bool = False) -> None:
+    """BC and DBC of one point and seed, as Table 1 trains and evaluates them, recorded
+    into ``rec`` (with the point's demonstrations' size and its ``extra`` metrics)."""
+    task, budget = point.task, point.budget
+    extra = dict(point.extra)
+    if point.sized:
+        extra.update(demo_episodes=demos.n_episodes, demo_pairs=len(demos))
+    for method in PAIR:
+        model, metrics = train_and_evaluate(method, task, demos, budget, seed, progress)
+        train_seconds = metrics["train_seconds"]
+        rec.keep(model, task.id, method, point.variant, seed)
+        # BC fits no diffusion model: its rows carry no DDPM steps.
+        own = {k: v for k, v in extra.items() if method == "DBC" or k != "dm_steps"}
+        rec.add(task.id, method, point.variant, seed, {**metrics, **own},
+                skip=("eval_seconds",))
+        rec.run(task=task.id, method=method, variant=point.variant, seed=seed,
+                demo_episodes=demos.n_episodes, train_seconds=train_seconds,
+                eval_seconds=metrics["eval_seconds"])
+        rec.say(f"{task.id:>10} {method:>4} {point.variant:<24} seed {seed}: success "
+                f"{metrics['success_rate']:5.1f}%  train {train_seconds:6.1f}s")
+
+
+def pieces(points: list[Point]) -> list[tuple[Point, int]]:
+    """The independent pieces of a run: (point, seed), in the run's order."""
+    return [(p, seed) for p in points for seed in p.seeds]
+
+
+def _run(name: str, points: list[Point], progress: bool) -> tuple[pd.DataFrame, list[dict]]:
+    rec = Recorder(name, progress)
+    # Every point's demonstrations first: a size the data cannot give fails before any
+    # training.
+    demos = {p.name: point_demonstrations(p, progress) for p in points}
+    for point, seed in pieces(points):
+        train_pair(rec, point, seed, demos[point.name], progress)
+    return rec.result()
+
+
+def run_maze_power(config: MazePowerConfig, progress: bool = True
+                   ) -> tuple[pd.DataFrame, list[dict]]:
+    """BC and DBC on MAZE (Table 1's cell) for each seed of the configuration."""
+    point = Point("all", config.task, _variant(config.task),
+                  config.seeds or config.budget.seeds, config.budget)
+    return _run("maze_power", [point], progress)
+
+
+def _chosen(points: list[Point], names: list[str] | None) -> list[Point]:
+    return [p for p in points if names is None or p.name in names]
+
+
+def run_budget_study(config: BudgetStudyConfig, progress: bool = True,
+                     points: list[str] | None = None) -> tuple[pd.DataFrame, list[dict]]:
+    """BC and DBC at each step multiple (``points``: their names; ``None``: all)."""
+    return _run("budget_study", _chosen(_budget_points(config), points), progress)
+
+
+def run_data_size(config: DataSizeConfig, progress: bool = True,
+                  points: list[str] | None = None) -> tuple[pd.DataFrame, list[dict]]:
+    """BC and DBC at each data size (``points``: their names; ``None``: all)."""
+    return _run("data_size", _chosen(_data_size_points(config), points), progress)
+
+
+# ------------------------------------------------------- differences and claims
+
+
+def _points_of(df: pd.DataFrame) -> list[tuple[str, str]]:
+    return list(dict.fromkeys(zip(df.task, df.variant)))
+
+
+def _x(df: pd.DataFrame, task: str, variant: str, x: str) -> float:
+    rows = df[(df.task == task) & (df.variant == variant) & (df.method == "DBC")
+              & (df.metric == x)]
+    return float(rows.value.iloc[0]) if not rows.empty else float("nan")
+
+
+def difference_curve(df: pd.DataFrame, x: str | None = None,
+                     metric: str = "success_rate") -> pd.DataFrame:
+    """DBC − BC per point of a study, by the book's rule (:func:`dbc_lite.report.decide`):
+    one row per (task, variant) in the rows' order with ``x`` (the value of metric ``x``
+    on its DBC rows, such as ``policy_steps`` or ``demo_episodes``), the seeds, the mean
+    paired difference, its 95% interval and the verdict (chapters "DBC" and "Where DBC
+    helps" plot it)."""
+    out = []
+    for task, variant in _points_of(df):
+        where = {"task": task, "variant": variant}
+        d = decide(seed_values(df, metric, method="DBC", **where),
+                   seed_values(df, metric, method="BC", **where))
+        out.append({"task": task, "variant": variant,
+                    "x": _x(df, task, variant, x) if x else float("nan"),
+                    "seeds": d.n_seeds, "difference": d.mean_difference, "low": d.low,
+                    "high": d.high, "verdict": d.verdict})
+    return pd.DataFrame(out)
+
+
+def _claims(df: pd.DataFrame, text, theirs) -> pd.DataFrame:
+    claims, where = [], []
+    for task, variant in _points_of(df):
+        rows = {"task": task, "variant": variant}
+        claims.append(Claim(text(task, variant), theirs(task, variant),
+                            seed_values(df, method="DBC", **rows),
+                            seed_values(df, method="BC", **rows)))
+        where.append((task, variant))
+    table = claims_table(claims)
+    table.insert(0, "point", [v for _, v in where])
+    table.insert(0, "task", [t for t, _ in where])
+    return table
+
+
+def _table1(task: str) -> str:
+    return f"{paper.TABLE1[('DBC', task)][0]:.2f} vs {paper.TABLE1[('BC', task)][0]:.2f}"
+
+
+# The points with all of the data (maze.pt's 100 episodes, the benchmark's transitions).
+ALL_DATA = ("100 episodes", "100% of the transitions")
+MAZE_POWER_CLAIM = "DBC > BC, the authors' data, the authors' protocol"
+
+
+def maze_power_claims(df: pd.DataFrame) -> pd.DataFrame:
+    """Table 1's MAZE claim DBC > BC on the 10 seeds of ``maze_power``, by the rule."""
+    return _claims(df, lambda t, v: MAZE_POWER_CLAIM, lambda t, v: _table1(t))
+
+
+def budget_claims(df: pd.DataFrame) -> pd.DataFrame:
+    """DBC > BC at each training length of ``budget_study``, by the rule (the paper
+    trains at its own budget only: no paper column)."""
+    def text(task, variant):
+        steps = (_x(df, task, variant, "policy_steps"), _x(df, task, variant, "dm_steps"))
+        return (f"DBC > BC at {variant.split()[0]} the steps ({steps[0]:,.0f} policy, "
+                f"{steps[1]:,.0f} diffusion-model)")
+    return _claims(df, text, lambda t, v: "—")
+
+
+def data_size_claims(df: pd.DataFrame) -> pd.DataFrame:
+    """DBC > BC at each data size of ``data_size``, by the rule; the paper's Table 1
+    beside the points with all of the data (it has no smaller ones)."""
+    def text(task, variant):
+        return (f"DBC > BC, {TASK_NAMES.get(task, task)}, {variant} "
+                f"({_x(df, task, variant, 'demo_pairs'):,.0f} pairs)")
+
+    return _claims(df, text, lambda t, v: _table1(t) if v in ALL_DATA else "—")
