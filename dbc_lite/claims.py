@@ -17,7 +17,8 @@ from typing import Callable
 import pandas as pd
 
 from dbc_lite import paper
-from dbc_lite.experiments import ablations, generative_models, maze, section54, table1
+from dbc_lite.experiments import (ablations, generative_models, maze, power, section54,
+                                  table1)
 from dbc_lite.report import format_mean_std
 from dbc_lite.results import load_stored
 
@@ -104,6 +105,9 @@ CLAIMS: tuple[PaperClaim, ...] = (
              "DBC (λ=5) > BC, our expert's data"),
         Part("the authors' data (maze.pt; Table 1's cell in chapter 8)", "maze",
              maze.maze_claims, "DBC (λ=5) > BC, the authors' data"),
+        # Table 1's cell with 10 seeds, where 3 or 5 cannot decide a gap of a few points
+        Part("the authors' data, the authors' protocol, 10 seeds", "maze_power",
+             power.maze_power_claims, power.MAZE_POWER_CLAIM),
     )),
     PaperClaim("C2", "DBC > BC, Implicit BC and Diffusion Policy on FETCHPICK and FETCHPUSH",
                "Table 1", "08_benchmark", tuple(

@@ -42,6 +42,9 @@ TESTABLE = {
     ("C1", "the authors' data (maze.pt; Table 1's cell in chapter 8)"): (
         "maze", "success_rate", _side("DBC", "authors data, λ=5"), _side("BC", "authors data"),
         None),
+    ("C1", "the authors' data, the authors' protocol, 10 seeds"): (
+        "maze_power", "success_rate", _side("DBC", "authors' maze.pt, authors"),
+        _side("BC", "authors' maze.pt, authors"), None),
     **{("C2", f"{name}: DBC > {other}"): _t1(task, other)
        for task, name in (("fetch_pick", "FETCHPICK"), ("fetch_push", "FETCHPUSH"))
        for other in ("BC", "Implicit BC", "Diffusion Policy")},
@@ -67,6 +70,10 @@ TESTABLE = {
         "spiral", "trajectory_distance", _side("DM only", "training starts"),
         _side("BC", "training starts"), None),
 }
+# Experiments whose book results have not been run yet: until they are stored, the page
+# must say "not stored yet" for their parts (and give no verdict); once stored, their
+# parts are checked against the rule like every other.
+NOT_RUN_YET = {"maze_power"}
 NOT_TESTABLE = {
     ("C4", "HANDROTATE (20-D actions): DBC > Implicit BC"),
     ("C10", "the diffusion model's action samples miss the four action points"),
@@ -103,10 +110,15 @@ def test_the_page_lists_all_eleven_claims_and_every_part(overview):
 def test_each_verdict_is_the_rules_on_the_stored_rows(key, overview):
     experiment, metric, a, b, margin = TESTABLE[key]
     found = load_stored(experiment, claims.STORED_BUDGET)
+    row = overview[(overview.claim == key[0]) & (overview.part == key[1])].iloc[0]
+    if found is None and experiment in NOT_RUN_YET:
+        assert row.verdict == claims.NOT_STORED, row.verdict
+        assert f"results/{experiment}-{claims.STORED_BUDGET}.csv" in row.reason
+        assert row["95% interval"] == claims.MISSING
+        return
     assert found is not None, f"results/{experiment}-book.csv is missing or stale"
     df = found[0]
     expected = report.decide(_per_seed(df, metric, a), _per_seed(df, metric, b), margin)
-    row = overview[(overview.claim == key[0]) & (overview.part == key[1])].iloc[0]
     assert row.verdict == expected.verdict, (key, row["95% interval"])
     assert row.seeds == expected.n_seeds
     digits = 3 if metric == "trajectory_distance" else 0 if metric == "return" else 1
