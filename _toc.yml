@@ -20,6 +20,9 @@ parts:
   - caption: Table 1
     chapters:
       - file: notebooks/08_benchmark
+  - caption: Beyond the paper
+    chapters:
+      - file: notebooks/09_where_dbc_helps
   - caption: The verdicts
     chapters:
       - file: book/claims

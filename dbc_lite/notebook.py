@@ -174,6 +174,20 @@ def live(name: str, budget: str | Budget | None = None, progress: bool = False
     return (*results.run(name, budget, progress), "run now")
 
 
+def smoke_or_stored(name: str, budget: str | Budget | None = None, progress: bool = False
+                    ) -> tuple[pd.DataFrame, dict, str] | None:
+    """For an experiment too long to run from a notebook at the book budget (chapters
+    "DBC" and "Where DBC helps"): at the smoke budget it runs now (:func:`live`, checked
+    against its reference); at another budget its stored results are read, or ``None``
+    with a notice naming the command (:func:`stored`): the notebook never starts an hour
+    of training by itself."""
+    budget = get_budget(budget)
+    if budget.name == results.REFERENCE_BUDGET:
+        return live(name, budget, progress)
+    found = stored(name, budget.name, quiet=True)
+    return None if found is None else (*found, "read from results/")
+
+
 def live_selection(budget: str | Budget | None = None, progress: bool = False
                    ) -> tuple[pd.DataFrame, str]:
     """The Table 1 cells of :data:`~dbc_lite.experiments.table1.LIVE_SELECTION` for this
@@ -378,5 +392,5 @@ def glance_markdown() -> str:
 
 
 __all__ = ["table", "Table", "Notice", "budget_banner", "live_notice", "provenance",
-           "stored", "live", "live_selection", "show_verdict", "maze_table", "show_source",
-           "results_at_a_glance", "glance_markdown"]
+           "stored", "live", "smoke_or_stored", "live_selection", "show_verdict",
+           "maze_table", "show_source", "results_at_a_glance", "glance_markdown"]

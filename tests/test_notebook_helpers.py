@@ -67,3 +67,17 @@ def test_a_verdict_is_shown_right_after_its_claim():
     assert list(view.columns)[:4] == ["task", "the paper's claim", "verdict",
                                       "difference [95% interval]"]
     assert view["difference [95% interval]"].item() == "+0.3 [-1.0, +3.0]"
+
+
+def test_smoke_or_stored_never_trains_outside_the_smoke_budget(monkeypatch, tmp_path):
+    """At the book budget an experiment of an hour is read from results/ or not at all: a
+    notice names the command (chapters "DBC" and "Where DBC helps")."""
+    from dbc_lite import results
+
+    shown = []
+    monkeypatch.setattr(notebook, "_show", shown.append)
+    monkeypatch.setenv(results.RESULTS_ENV, str(tmp_path))  # nothing stored there
+    monkeypatch.setattr(results, "run", lambda *a, **k: (_ for _ in ()).throw(
+        AssertionError("it trained")))
+    assert notebook.smoke_or_stored("budget_study", get_budget("book")) is None
+    assert "reproduce budget_study --budget book" in shown[0].text

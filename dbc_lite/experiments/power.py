@@ -190,7 +190,8 @@ def scaled_budget(budget: Budget, task_id: str, factor: int) -> Budget:
         size, steps=size.steps * factor, dm_steps=size.dm_steps * factor))
 
 
-def _budget_points(config: BudgetStudyConfig) -> list[Point]:
+def budget_study_points(config: BudgetStudyConfig) -> list[Point]:
+    """The budget study's points, one per step multiple, in the order they run."""
     points = []
     for k in config.factors:
         budget = scaled_budget(config.budget, config.task.id, k)
@@ -201,7 +202,9 @@ def _budget_points(config: BudgetStudyConfig) -> list[Point]:
     return points
 
 
-def _data_size_points(config: DataSizeConfig) -> list[Point]:
+def data_size_study_points(config: DataSizeConfig) -> list[Point]:
+    """The data-size study's points, MAZE's sizes then FETCHPICK's, in the order they run
+    (chapter "Where DBC helps" lists their data)."""
     b = config.budget
     return ([Point(f"maze:{n}", config.maze, f"{n} episodes", config.maze_seeds or b.seeds, b,
                    episodes=n) for n in config.maze_episodes]
@@ -211,12 +214,12 @@ def _data_size_points(config: DataSizeConfig) -> list[Point]:
 
 def budget_points(config: BudgetStudyConfig) -> dict[str, tuple[str, str]]:
     """The budget study's points: name -> (task, variant) of their rows."""
-    return {p.name: (p.task.id, p.variant) for p in _budget_points(config)}
+    return {p.name: (p.task.id, p.variant) for p in budget_study_points(config)}
 
 
 def data_size_points(config: DataSizeConfig) -> dict[str, tuple[str, str]]:
     """The data-size study's points: name -> (task, variant) of their rows."""
-    return {p.name: (p.task.id, p.variant) for p in _data_size_points(config)}
+    return {p.name: (p.task.id, p.variant) for p in data_size_study_points(config)}
 
 
 def _demonstrations(task: TaskEntry, budget: Budget, progress: bool) -> Demonstrations:
@@ -300,13 +303,13 @@ def _chosen(points: list[Point], names: list[str] | None) -> list[Point]:
 def run_budget_study(config: BudgetStudyConfig, progress: bool = True,
                      points: list[str] | None = None) -> tuple[pd.DataFrame, list[dict]]:
     """BC and DBC at each step multiple (``points``: their names; ``None``: all)."""
-    return _run("budget_study", _chosen(_budget_points(config), points), progress)
+    return _run("budget_study", _chosen(budget_study_points(config), points), progress)
 
 
 def run_data_size(config: DataSizeConfig, progress: bool = True,
                   points: list[str] | None = None) -> tuple[pd.DataFrame, list[dict]]:
     """BC and DBC at each data size (``points``: their names; ``None``: all)."""
-    return _run("data_size", _chosen(_data_size_points(config), points), progress)
+    return _run("data_size", _chosen(data_size_study_points(config), points), progress)
 
 
 # ------------------------------------------------------- differences and claims
