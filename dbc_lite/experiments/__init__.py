@@ -132,9 +132,9 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     # (chapter "DBC") and the number of demonstrations (chapter "Where DBC helps")
     Experiment("maze_power", power.MazePowerConfig, power.run_maze_power),
     Experiment("budget_study", power.BudgetStudyConfig, power.run_budget_study,
-               points=power.budget_points),
+               points=power.point_keys),
     Experiment("data_size", power.DataSizeConfig, power.run_data_size,
-               points=power.data_size_points),
+               points=power.point_keys),
 )}
 
 

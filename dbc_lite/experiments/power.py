@@ -24,7 +24,8 @@ ourselves; and under that protocol BC on FETCHPICK is below the ceiling at the b
 the same initialization with the same minibatches (``train_policy`` seeds both from the
 seed), and are evaluated on the same episodes (the evaluation is seeded by the seed);
 DBC's diffusion model is fit once per point and seed. Each point's claim DBC > BC is
-decided by the book's rule (:func:`dbc_lite.report.decide`).
+decided by the book's rule (:func:`dbc_lite.report.decide`). A run is a sequence of
+independent pieces, one point and seed each (:func:`study_pieces`, :func:`run_study_piece`).
 
 **Cost at the book budget**, from the stored timings of the first Table 1 (one core:
 MAZE BC about 0.4 min per seed, DBC about 1.4 min with its diffusion model; FETCHPICK BC
@@ -87,6 +88,10 @@ class MazePowerConfig(ExperimentConfig):
     def __post_init__(self):
         _seeds(self.seeds, "seeds")
 
+    def points(self) -> list["Point"]:
+        """The points of the run, in order (:func:`maze_power_points`)."""
+        return maze_power_points(self)
+
     @classmethod
     def from_budget(cls, budget: Budget):
         return cls(budget, seeds=POWER_SEEDS.get(budget.name))
@@ -104,6 +109,10 @@ class BudgetStudyConfig(ExperimentConfig):
     def __post_init__(self):
         _seeds(self.seeds, "seeds")
         _integers("factors (multiples of the budget's steps)", self.factors, 1, distinct=True)
+
+    def points(self) -> list["Point"]:
+        """The points of the run, in order (:func:`budget_study_points`)."""
+        return budget_study_points(self)
 
     @classmethod
     def from_budget(cls, budget: Budget):
@@ -138,6 +147,10 @@ class DataSizeConfig(ExperimentConfig):
         """Every seed the study runs (MAZE's and FETCHPICK's), for the provenance."""
         return tuple(sorted(set(self.maze_seeds or self.budget.seeds)
                             | set(self.fetch_seeds or self.budget.seeds)))
+
+    def points(self) -> list["Point"]:
+        """The points of the run, in order (:func:`data_size_study_points`)."""
+        return data_size_study_points(self)
 
     @classmethod
     def from_budget(cls, budget: Budget):
@@ -190,6 +203,12 @@ def scaled_budget(budget: Budget, task_id: str, factor: int) -> Budget:
         size, steps=size.steps * factor, dm_steps=size.dm_steps * factor))
 
 
+def maze_power_points(config: MazePowerConfig) -> list[Point]:
+    """The 10-seed comparison's one point: Table 1's MAZE cell, all of ``maze.pt``."""
+    return [Point("all", config.task, _variant(config.task),
+                  config.seeds or config.budget.seeds, config.budget)]
+
+
 def budget_study_points(config: BudgetStudyConfig) -> list[Point]:
     """The budget study's points, one per step multiple, in the order they run."""
     points = []
@@ -212,14 +231,9 @@ def data_size_study_points(config: DataSizeConfig) -> list[Point]:
                      config.fetch_seeds or b.seeds, b, share=s) for s in config.fetch_shares])
 
 
-def budget_points(config: BudgetStudyConfig) -> dict[str, tuple[str, str]]:
-    """The budget study's points: name -> (task, variant) of their rows."""
-    return {p.name: (p.task.id, p.variant) for p in budget_study_points(config)}
-
-
-def data_size_points(config: DataSizeConfig) -> dict[str, tuple[str, str]]:
-    """The data-size study's points: name -> (task, variant) of their rows."""
-    return {p.name: (p.task.id, p.variant) for p in data_size_study_points(config)}
+def point_keys(config) -> dict[str, tuple[str, str]]:
+    """A study's points (``--point``): name -> (task, variant) of their rows."""
+    return {p.name: (p.task.id, p.variant) for p in config.points()}
 
 
 def _demonstrations(task: TaskEntry, budget: Budget, progress: bool) -> Demonstrations:
@@ -273,43 +287,49 @@ def train_pair(rec: Recorder, point: Point, seed: int, demos: Demonstrations,
                 f"{metrics['success_rate']:5.1f}%  train {train_seconds:6.1f}s")
 
 
-def pieces(points: list[Point]) -> list[tuple[Point, int]]:
-    """The independent pieces of a run: (point, seed), in the run's order."""
-    return [(p, seed) for p in points for seed in p.seeds]
+def study_pieces(config, points: list[str] | None = None) -> list[tuple[str, int]]:
+    """The independent pieces of a run of ``config`` (restricted to the named ``points``):
+    (point name, seed), in the run's order; each needs nothing from the others."""
+    return [(p.name, seed) for p in config.points() if points is None or p.name in points
+            for seed in p.seeds]
 
 
-def _run(name: str, points: list[Point], progress: bool) -> tuple[pd.DataFrame, list[dict]]:
+def run_study_piece(config, piece: tuple[str, int], rec: Recorder) -> None:
+    """One piece of :func:`study_pieces` (the pair of one point and seed) into ``rec``."""
+    name, seed = piece
+    point = next(p for p in config.points() if p.name == name)
+    train_pair(rec, point, seed, point_demonstrations(point, rec.progress), rec.progress)
+
+
+def _run(name: str, config, progress: bool, points: list[str] | None = None
+         ) -> tuple[pd.DataFrame, list[dict]]:
     rec = Recorder(name, progress)
     # Every point's demonstrations first: a size the data cannot give fails before any
     # training.
-    demos = {p.name: point_demonstrations(p, progress) for p in points}
-    for point, seed in pieces(points):
-        train_pair(rec, point, seed, demos[point.name], progress)
+    for point in config.points():
+        if points is None or point.name in points:
+            point_demonstrations(point, progress)
+    for piece in study_pieces(config, points):
+        run_study_piece(config, piece, rec)
     return rec.result()
 
 
 def run_maze_power(config: MazePowerConfig, progress: bool = True
                    ) -> tuple[pd.DataFrame, list[dict]]:
     """BC and DBC on MAZE (Table 1's cell) for each seed of the configuration."""
-    point = Point("all", config.task, _variant(config.task),
-                  config.seeds or config.budget.seeds, config.budget)
-    return _run("maze_power", [point], progress)
-
-
-def _chosen(points: list[Point], names: list[str] | None) -> list[Point]:
-    return [p for p in points if names is None or p.name in names]
+    return _run("maze_power", config, progress)
 
 
 def run_budget_study(config: BudgetStudyConfig, progress: bool = True,
                      points: list[str] | None = None) -> tuple[pd.DataFrame, list[dict]]:
     """BC and DBC at each step multiple (``points``: their names; ``None``: all)."""
-    return _run("budget_study", _chosen(budget_study_points(config), points), progress)
+    return _run("budget_study", config, progress, points)
 
 
 def run_data_size(config: DataSizeConfig, progress: bool = True,
                   points: list[str] | None = None) -> tuple[pd.DataFrame, list[dict]]:
     """BC and DBC at each data size (``points``: their names; ``None``: all)."""
-    return _run("data_size", _chosen(data_size_study_points(config), points), progress)
+    return _run("data_size", config, progress, points)
 
 
 # ------------------------------------------------------- differences and claims
