@@ -58,6 +58,18 @@ def test_the_studies_table1_point_repeats_maze_power(name, variant):
                                   _numbers(_reference("maze_power")))
 
 
+def test_stored_book_runs_agree_with_table1s_cell_on_their_common_seeds():
+    """Once both are stored at the book budget, maze_power's seeds 1-5 are Table 1's MAZE
+    runs again, number for number (until then there is nothing to compare)."""
+    ours, bench = (results.load_stored(n, "book") for n in ("maze_power", "benchmark"))
+    if ours is None or bench is None or not {("maze", "BC"), ("maze", "DBC")} <= {
+            tuple(c) for c in bench[1].get("completed", [])}:
+        return
+    table1 = bench[0][bench[0].task == "maze"]
+    common = ours[0][ours[0].seed.isin(set(table1.seed))]
+    pd.testing.assert_frame_equal(_numbers(common), _numbers(table1))
+
+
 def test_seeds_per_budget():
     book = get_budget("book")
     assert power.MazePowerConfig.from_budget(book).seeds == tuple(range(1, 11))
