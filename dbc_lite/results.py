@@ -124,9 +124,10 @@ def same_rows(a: pd.DataFrame, b: pd.DataFrame) -> bool:
 
 def run(name: str, budget: str | Budget | None = None, progress: bool = True,
         tasks: list[str] | None = None, methods: list[str] | None = None,
-        device: str | None = None, jobs: int = 1, ray_address: str | None = None
-        ) -> tuple[pd.DataFrame, dict]:
-    """Run an experiment (or some of its cells); returns its results and provenance.
+        device: str | None = None, jobs: int = 1, ray_address: str | None = None,
+        points: list[str] | None = None) -> tuple[pd.DataFrame, dict]:
+    """Run an experiment (or some of its cells, or of its points); returns its results
+    and provenance.
 
     Args:
         device: where it trains (:func:`dbc_lite.device.resolve`: ``None`` is
@@ -134,6 +135,7 @@ def run(name: str, budget: str | Budget | None = None, progress: bool = True,
             machine, not in the configuration.
         jobs, ray_address: more than one job, or an address, runs the experiment's pieces
             as Ray tasks (:mod:`dbc_lite.fanout`) with the same rows as one job.
+        points: the points of an experiment of points (``--point``; ``None``: all).
     """
     experiment = get_experiment(name)
     budget = get_budget(budget)
@@ -142,15 +144,20 @@ def run(name: str, budget: str | Budget | None = None, progress: bool = True,
     commit = git_commit()  # before the run: the code this process imported
     start = time.perf_counter()
     cells = experiment.select(tasks, methods) if experiment.cells else None
+    chosen = experiment.select_points(config, points) if experiment.points else None
     if jobs > 1 or ray_address:
         from dbc_lite.fanout import run_fanned_out  # ray is an optional extra
 
-        df, runs = run_fanned_out(name, config, experiment.split(config, cells), jobs, on,
-                                  ray_address, progress)
+        df, runs = run_fanned_out(name, config, experiment.split(config, cells, chosen), jobs,
+                                  on, ray_address, progress)
     else:
         with using_device(on):
-            df, runs = (experiment.run(config, progress, *cells) if cells else
-                        experiment.run(config, progress))
+            if cells:
+                df, runs = experiment.run(config, progress, *cells)
+            elif chosen:
+                df, runs = experiment.run(config, progress, chosen)
+            else:
+                df, runs = experiment.run(config, progress)
     provenance = {
         "experiment": name, "budget": budget.name,
         "seeds": list(getattr(config, "seeds", None) or budget.seeds),
@@ -162,9 +169,11 @@ def run(name: str, budget: str | Budget | None = None, progress: bool = True,
     }
     if jobs > 1 or ray_address:
         provenance["fanout"] = {"jobs": jobs, "ray_address": ray_address or "local",
-                                "pieces": len(experiment.split(config, cells))}
-    if cells:
-        provenance["completed"] = sorted([t, m] for t in cells[0] for m in cells[1])
+                                "pieces": len(experiment.split(config, cells, chosen))}
+    if cells or chosen:
+        provenance["completed"] = (
+            sorted([t, m] for t in cells[0] for m in cells[1]) if cells
+            else sorted(list(experiment.points(config)[p]) for p in chosen))
         provenance["runs"] = [{**r, "git_commit": commit} for r in runs]
     return df, provenance
 
@@ -282,11 +291,12 @@ def _merge(name: str, budget: Budget, df: pd.DataFrame, provenance: dict,
     from dbc_lite.preflight import check_mergeable  # the pre-flight's check, again here
 
     check_mergeable(name, budget, old, provenance["config_hash"], done, directory)
-    keep = [(t, m) not in done for t, m in zip(old_df.task, old_df.method)]
+    columns = get_experiment(name).cell_columns  # (task, method), or (task, variant)
+    keep = [c not in done for c in zip(*(old_df[k].astype(str) for k in columns))]
     merged = {**provenance,
               "completed": sorted(map(list, done | {tuple(c) for c in old["completed"]})),
               "wall_seconds": provenance["wall_seconds"] + old.get("wall_seconds", 0.0),
-              "runs": [r for r in old["runs"] if (r["task"], r["method"]) not in done]
+              "runs": [r for r in old["runs"] if tuple(r[k] for k in columns) not in done]
               + provenance["runs"]}
     return pd.concat([old_df[keep], df], ignore_index=True), merged
 
@@ -294,10 +304,11 @@ def _merge(name: str, budget: Budget, df: pd.DataFrame, provenance: dict,
 def reproduce(name: str, budget: str | Budget | None = None, directory: Path | None = None,
               progress: bool = True, tasks: list[str] | None = None,
               methods: list[str] | None = None, save_models: Path | None = None,
-              device: str | None = None, jobs: int = 1, ray_address: str | None = None
-              ) -> tuple[Path, Path]:
+              device: str | None = None, jobs: int = 1, ray_address: str | None = None,
+              points: list[str] | None = None) -> tuple[Path, Path]:
     """Run an experiment and store it; an experiment of cells (Table 1) may be run for
-    some tasks and methods, whose rows then replace theirs in the stored result.
+    some tasks and methods, one of points (the budget and data-size studies) for some
+    points, whose rows then replace theirs in the stored result.
 
     Everything that can fail without training is checked first
     (:func:`dbc_lite.preflight.preflight`).
@@ -307,20 +318,20 @@ def reproduce(name: str, budget: str | Budget | None = None, directory: Path | N
     """
     from dbc_lite.preflight import preflight  # it reads the store: imported here
 
-    restricted = bool(tasks or methods)
+    restricted = bool(tasks or methods or points)
     tasks, methods = preflight(name, budget, directory, tasks, methods, save_models,
-                               device, jobs, ray_address)
+                               device, jobs, ray_address, points)
     experiment = get_experiment(name)
     budget = get_budget(budget)
     if budget.name != REFERENCE_BUDGET:
         # The smoke reference this result will record must be what this code makes; it
         # was made on a CPU, so it is checked on one, whatever device the run uses.
         check_reference(name, run(name, REFERENCE_BUDGET, False, tasks, methods,
-                                  device="cpu")[0], directory)
+                                  device="cpu", points=points)[0], directory)
     with saving_models(save_models):
         df, provenance = run(name, budget, progress, tasks, methods, device, jobs,
-                             ray_address)
-    if not (experiment.cells and restricted):  # a full run replaces the stored result
+                             ray_address, points)
+    if not restricted:  # a full run replaces the stored result
         return write_pair(name, budget.name, df, provenance, directory)
     # Two cells run at once (two terminals) must not overwrite each other's rows.
     with _merge_lock(directory, name):
@@ -352,8 +363,9 @@ def reference_differences(name: str, df: pd.DataFrame, directory: Path | None = 
     ours = pd.read_csv(io.StringIO(df.to_csv(index=False)))
     ours, ref = (d[~d.metric.isin(TIMING_METRICS)].assign(
         variant=d.variant.astype(object).fillna("").astype(str)) for d in (ours, ref))
-    cells = set(zip(ours.task, ours.method))
-    ref = ref[[c in cells for c in zip(ref.task, ref.method)]]
+    columns = get_experiment(name).cell_columns  # the cells, or points, that ran
+    cells = set(zip(*(ours[k] for k in columns)))
+    ref = ref[[c in cells for c in zip(*(ref[k] for k in columns))]]
     both = ours.merge(ref, on=key, how="outer", suffixes=("", "_ref"), indicator=True)
     out = [f"{'missing from' if r._merge == 'right_only' else 'not in'} the reference: "
            f"{dict(zip(key, (getattr(r, k) for k in key)))}"
