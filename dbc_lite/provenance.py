@@ -40,3 +40,17 @@ def machine(on: torch.device | None = None) -> dict:
             "torch_threads": torch.get_num_threads(), "torch": torch.__version__,
             "gpu": torch.cuda.get_device_name(0) if torch.cuda.is_available() else None,
             "device": device.describe(on or device.current()), "name": machine_name()}
+
+
+def cpu_kind() -> str:
+    """The CPU's vendor and the vector instructions torch uses on it (``AuthenticAMD-AVX2``,
+    ``GenuineIntel-AVX512``): float rounding, and so a smoke run's last digits, can differ
+    between kinds, not within one."""
+    vendor = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            vendor = next((line.split(":", 1)[1].strip() for line in f
+                           if line.startswith("vendor_id")), vendor)
+    except OSError:
+        pass
+    return f"{vendor}-{torch.backends.cpu.get_cpu_capability()}".replace(" ", "_")

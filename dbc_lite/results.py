@@ -43,7 +43,7 @@ from dbc_lite.device import resolve as resolve_device, using as using_device
 from dbc_lite.experiments import EXPERIMENTS, get_experiment
 from dbc_lite.experiments.base import COLUMNS, saving_models
 from dbc_lite.files import atomic_write_many
-from dbc_lite.provenance import git_commit, machine
+from dbc_lite.provenance import cpu_kind, git_commit, machine
 
 RESULTS_ENV = "DBC_LITE_RESULTS"
 REPO_ROOT = Path(dbc_lite.__file__).resolve().parent.parent
@@ -349,21 +349,19 @@ def load_or_run(name: str, budget: str | Budget | None = None, progress: bool = 
 # ------------------------------------------------------------------- checks
 
 
-def reference_differences(name: str, df: pd.DataFrame, directory: Path | None = None
-                          ) -> list[str]:
-    """How ``df``, a fresh smoke run of ``name`` (or some of its cells), differs from the
-    stored reference, row by row, timing metrics left out; ``[]`` when it agrees.
+def cpu_reference_paths(name: str, directory: Path | None = None) -> tuple[Path, Path]:
+    """Where the smoke reference of ``name`` for this machine's kind of CPU
+    (:func:`dbc_lite.provenance.cpu_kind`) lies: ``results/cpu/<kind>/<name>-smoke.*``."""
+    return stored_paths(name, REFERENCE_BUDGET,
+                        Path(directory or results_dir()) / "cpu" / cpu_kind())
 
-    Raises:
-        StoredResultError: there is no reference, or it does not verify.
-    """
-    csv_path, json_path = stored_paths(name, REFERENCE_BUDGET, directory)
+
+def _differences(df: pd.DataFrame, csv_path: Path, json_path: Path, columns) -> list[str]:
     ref, _ = read_pair(csv_path, json_path)
     key = ["task", "method", "variant", "seed", "metric"]
     ours = pd.read_csv(io.StringIO(df.to_csv(index=False)))
     ours, ref = (d[~d.metric.isin(TIMING_METRICS)].assign(
         variant=d.variant.astype(object).fillna("").astype(str)) for d in (ours, ref))
-    columns = get_experiment(name).cell_columns  # the cells, or points, that ran
     cells = set(zip(*(ours[k] for k in columns)))
     ref = ref[[c in cells for c in zip(*(ref[k] for k in columns))]]
     both = ours.merge(ref, on=key, how="outer", suffixes=("", "_ref"), indicator=True)
@@ -377,14 +375,41 @@ def reference_differences(name: str, df: pd.DataFrame, directory: Path | None = 
     return out
 
 
+def reference_differences(name: str, df: pd.DataFrame, directory: Path | None = None
+                          ) -> list[str]:
+    """How ``df``, a fresh smoke run of ``name`` (or some of its cells), differs from the
+    stored reference, row by row, timing metrics left out; ``[]`` when it agrees.
+
+    A reference is made on one kind of CPU, and another kind rounds floats differently
+    (training amplifies the last digits). So a run that differs from it is compared with
+    the reference of this machine's kind (:func:`cpu_reference_paths`, made by
+    ``tools/cpu_references.py``) where there is one, and agrees if it matches that.
+
+    Raises:
+        StoredResultError: there is no reference, or it does not verify.
+    """
+    columns = get_experiment(name).cell_columns  # the cells, or points, that ran
+    out = _differences(df, *stored_paths(name, REFERENCE_BUDGET, directory), columns)
+    if out and cpu_reference_paths(name, directory)[1].is_file():
+        out = _differences(df, *cpu_reference_paths(name, directory), columns)
+    return out
+
+
 def check_reference(name: str, df: pd.DataFrame, directory: Path | None = None) -> None:
     """Raise ``AssertionError`` naming the rows where a fresh smoke run of ``name``
     differs from its stored reference, and the command that regenerates it."""
     diff = reference_differences(name, df, directory)
     if diff:
+        made_on = _read_json(stored_paths(name, REFERENCE_BUDGET, directory)[1]).get(
+            "machine", {}).get("name", "?")
+        alt = cpu_reference_paths(name, directory)[1]
+        cpu = (f"results/{alt.parent.name}'s reference for this CPU" if alt.is_file() else
+               f"no reference for this kind of CPU ({cpu_kind()}; the reference was made on "
+               f"{made_on}): if the code is unchanged, make one with "
+               f"`python tools/cpu_references.py {name}`")
         raise AssertionError(
-            f"the smoke run of {name!r} differs from results/{name}-smoke.csv in "
-            f"{len(diff)} rows: the code changed its numbers. If that is intended, "
+            f"the smoke run of {name!r} differs from results/{name}-smoke.csv and {cpu}, "
+            f"in {len(diff)} rows: the code changed its numbers. If that is intended, "
             f"regenerate the reference ({regenerate_command(name, REFERENCE_BUDGET)}) and "
             f"then its other budgets' results. First rows:\n" + "\n".join(diff[:10]))
 
@@ -415,6 +440,12 @@ def check_results(directory: Path | None = None) -> list[str]:
     file and the command that regenerates it; ``[]`` when all verify."""
     directory = Path(directory or results_dir())
     problems = [p for j in sorted(directory.glob("*.json")) if (p := _check_one(j, directory))]
+    for json_path in sorted(directory.glob(f"cpu/*/*-{REFERENCE_BUDGET}.json")):  # per CPU
+        try:
+            read_pair(json_path.with_suffix(".csv"), json_path)
+        except StoredResultError as e:
+            problems.append(f"{e}; remake it: python tools/cpu_references.py "
+                            f"{json_path.stem.rpartition('-')[0]}")
     problems += [f"{c}: no {c.with_suffix('.json').name} beside it; regenerate it: "
                  f"{regenerate_command(*c.stem.rsplit('-', 1))}"
                  for c in sorted(directory.glob("*.csv")) if not c.with_suffix(".json").exists()]

@@ -279,3 +279,24 @@ def test_cli_as_a_module(tmp_path):
     assert proc.returncode != 0
     assert f"unknown experiment 'nope'; known: {KNOWN}" in proc.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_run_may_match_the_reference_of_its_own_kind_of_cpu(tmp_path):
+    """Another kind of CPU rounds differently: a smoke run that differs from the stored
+    reference agrees if it matches this CPU kind's reference, and fails otherwise, naming
+    that reference."""
+    def rows(value):
+        return pd.DataFrame([["maze", "maze", "BC", "ours data", 1, "success_rate", value]],
+                            columns=results.COLUMNS)
+
+    results.write_pair("maze", "smoke", rows(50.0), {"machine": {"name": "CPU A"}}, tmp_path)
+    with pytest.raises(AssertionError, match=r"no reference for this kind of CPU .*CPU A"):
+        results.check_reference("maze", rows(60.0), tmp_path)
+    cpu_csv, _ = results.cpu_reference_paths("maze", tmp_path)
+    results.write_pair("maze", "smoke", rows(60.0), {}, cpu_csv.parent)
+    results.check_reference("maze", rows(60.0), tmp_path)  # this CPU's reference
+    results.check_reference("maze", rows(50.0), tmp_path)  # the stored one
+    with pytest.raises(AssertionError, match="reference for this CPU"):
+        results.check_reference("maze", rows(70.0), tmp_path)
+    assert results.check_results(tmp_path) == [] or all(
+        "cpu/" not in p for p in results.check_results(tmp_path))
