@@ -101,10 +101,12 @@ def _ratio(baseline: str) -> str:
 _T = "the paper's claim"
 CLAIMS: tuple[PaperClaim, ...] = (
     PaperClaim("C1", "DBC > BC on MAZE", "Table 1", "03_dbc", (
-        Part("our expert's data", "maze", maze.maze_claims,
+        Part("our expert's data, our MAZE rules", "maze", maze.maze_claims,
              "DBC (λ=5) > BC, our expert's data"),
-        Part("the authors' data (maze.pt; Table 1's cell in chapter 8)", "maze",
+        Part("the authors' data (maze.pt), our MAZE rules", "maze",
              maze.maze_claims, "DBC (λ=5) > BC, the authors' data"),
+        _t1("the authors' data, the authors' protocol (Table 1, chapter 8)", "maze",
+            "DBC > BC"),
         # Table 1's cell with 10 seeds, where 3 or 5 cannot decide a gap of a few points
         Part("the authors' data, the authors' protocol, 10 seeds", "maze_power",
              power.maze_power_claims, power.MAZE_POWER_CLAIM),

@@ -69,7 +69,8 @@ def preflight(name: str, budget: str | Budget | None = None, directory: Path | N
                              "without --jobs and --ray-address to keep them")
     if (tasks or methods) and not experiment.cells:
         cells = " and ".join(repr(e.name) for e in EXPERIMENTS.values() if e.cells)
-        raise InputError(f"--task and --method apply to the {cells} experiment only")
+        raise InputError(f"--task and --method apply to the {cells} experiment"
+                         f"{'s' if ' and ' in cells else ''} only")
     if points and experiment.points is None:
         names = " and ".join(repr(e.name) for e in EXPERIMENTS.values() if e.points)
         raise InputError(f"--point applies to the {names} experiments only")

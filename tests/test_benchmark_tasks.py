@@ -102,7 +102,7 @@ def test_bc_on_walker_beats_a_random_policy(walker_dir):
     (["reproduce", "benchmark", "--task", "cartpole"], "unknown benchmark task 'cartpole'"),
     (["reproduce", "benchmark", "--task", "hand_rotate"], "no expert"),
     (["reproduce", "benchmark", "--method", "gail"], "unknown method 'gail'"),
-    (["reproduce", "maze", "--task", "maze"], "'benchmark' experiment only"),
+    (["reproduce", "maze", "--task", "maze"], "'benchmark' and 'benchmark_v1' experiments only"),
 ])
 def test_cli_rejects_unknown_tasks_and_methods(argv, message, capsys, tmp_path):
     with pytest.raises(SystemExit) as exit_info:

@@ -37,11 +37,12 @@ def _gm(a, b, kind):
 UNSEEN, SEEN = "unseen", "seen"
 # (claim, part) -> (experiment, metric, side A, side B, margin) for "A > B" (or A ≈ B).
 TESTABLE = {
-    ("C1", "our expert's data"): (
+    ("C1", "our expert's data, our MAZE rules"): (
         "maze", "success_rate", _side("DBC", "ours data, λ=5"), _side("BC", "ours data"), None),
-    ("C1", "the authors' data (maze.pt; Table 1's cell in chapter 8)"): (
+    ("C1", "the authors' data (maze.pt), our MAZE rules"): (
         "maze", "success_rate", _side("DBC", "authors data, λ=5"), _side("BC", "authors data"),
         None),
+    ("C1", "the authors' data, the authors' protocol (Table 1, chapter 8)"): _t1("maze", "BC"),
     ("C1", "the authors' data, the authors' protocol, 10 seeds"): (
         "maze_power", "success_rate", _side("DBC", "authors' maze.pt, authors"),
         _side("BC", "authors' maze.pt, authors"), None),

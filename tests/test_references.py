@@ -26,6 +26,7 @@ CHECKED_BY = {
     "dp_steps": "tests/test_budget_checks.py",
     "ibc_search": "tests/test_budget_checks.py",
     "benchmark": "here",
+    "benchmark_v1": "here",
     "inference": "here",
     "protocol_study": "here",
     "dm_depth": "here",
