@@ -391,7 +391,9 @@ def reference_differences(name: str, df: pd.DataFrame, directory: Path | None = 
     columns = get_experiment(name).cell_columns  # the cells, or points, that ran
     out = _differences(df, *stored_paths(name, REFERENCE_BUDGET, directory), columns)
     if out and cpu_reference_paths(name, directory)[1].is_file():
-        out = _differences(df, *cpu_reference_paths(name, directory), columns)
+        # Agrees if it matches either; else the rows that differ from the nearer one.
+        out = min(out, _differences(df, *cpu_reference_paths(name, directory), columns),
+                  key=len)
     return out
 
 

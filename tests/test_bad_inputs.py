@@ -408,7 +408,7 @@ def test_cli_interrupted_run_leaves_the_stored_results(capsys, monkeypatch, stor
 
 
 def _cell(task: str, method: str, value: float = 60.0):
-    def fake_run(name, budget, progress, tasks, methods, points=None):  # no training
+    def fake_run(name, budget, progress, tasks, methods, *args, **kwargs):  # no training
         config = results.get_experiment(name).config.from_budget(results.get_budget(budget))
         rows = [["benchmark", t, m, "", 1, "success_rate", value] for t in tasks for m in methods]
         return pd.DataFrame(rows, columns=COLUMNS), {

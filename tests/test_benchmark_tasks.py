@@ -189,7 +189,7 @@ def test_cells_finishing_together_keep_each_others_rows(tmp_path, monkeypatch, o
 
     real_read = results.read_pair
 
-    def fake_run(name, budget, progress, tasks, methods, points=None):  # no training
+    def fake_run(name, budget, progress, tasks, methods, *args, **kwargs):  # no training
         rows = [["benchmark", t, m, "", 1, "success_rate", 50.0] for t in tasks for m in methods]
         config = results.get_experiment(name).config.from_budget(budget)
         provenance = {"config_hash": results.config_hash(config), "wall_seconds": 0.0,

@@ -78,7 +78,7 @@ def test_ibc_search_repeats_table1s_cell_at_the_budgets_own_search_size(monkeypa
     assert set(df.variant) == {f"{n} samples" for n in samples} | {"training"}
     missed = df[df.metric == "search_missed"].value
     assert len(missed) == len(samples) and missed.between(0, 100).all()
-    cell, _ = table1.run_benchmark(table1.BenchmarkConfig.from_budget(budget), progress=False,
+    cell, _ = table1.run_benchmark(table1.BenchmarkV1Config.from_budget(budget), progress=False,
                                    tasks=["fetch_pick"], methods=["Implicit BC"])
     ours = df[(df.variant == f"{own} samples") & (df.metric == "success_rate")]
     theirs = cell[cell.metric == "success_rate"]
