@@ -141,6 +141,11 @@ def jobs_benchmark(experiment: str = "maze", budget: str = "smoke", jobs: int = 
     require_ray(jobs)
     entry = results.get_experiment(experiment)
     pieces = len(entry.split(entry.config.from_budget(results.get_budget(budget))))
+    # The one-job run uses the Ray tasks' thread count: threads change float rounding,
+    # and so the rows (fanout's module docstring).
+    from dbc_lite.fanout import TASK_THREADS
+
+    torch.set_num_threads(TASK_THREADS)
     figures: dict = {"experiment": experiment, "budget": budget, "jobs": jobs,
                      "cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads()}
     runs = {}
