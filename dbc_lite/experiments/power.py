@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import pandas as pd
 
@@ -78,8 +79,11 @@ def _seeds(seeds: tuple[int, ...] | None, name: str) -> None:
 
 
 @dataclass(frozen=True)
-class MazePowerConfig(ExperimentConfig):
-    """Table 1's MAZE cell, BC and DBC, with more seeds (``None``: the budget's)."""
+class _MazePairConfig(ExperimentConfig):
+    """What the MAZE studies of BC against DBC share: the task under the authors' protocol,
+    the seeds (``None``: the budget's; at book and paper, ``SEEDS``'s) and the version."""
+
+    SEEDS: ClassVar[dict[str, tuple[int, ...]]] = STUDY_SEEDS
 
     task: TaskEntry = MAZE.under(PROTOCOL)
     seeds: tuple[int, ...] | None = None
@@ -87,36 +91,36 @@ class MazePowerConfig(ExperimentConfig):
 
     def __post_init__(self):
         _seeds(self.seeds, "seeds")
+
+    @classmethod
+    def from_budget(cls, budget: Budget):
+        return cls(budget, seeds=cls.SEEDS.get(budget.name))
+
+
+@dataclass(frozen=True)
+class MazePowerConfig(_MazePairConfig):
+    """Table 1's MAZE cell, BC and DBC, with more seeds (``None``: the budget's)."""
+
+    SEEDS: ClassVar[dict[str, tuple[int, ...]]] = POWER_SEEDS
 
     def points(self) -> list["Point"]:
         """The points of the run, in order (:func:`maze_power_points`)."""
         return maze_power_points(self)
 
-    @classmethod
-    def from_budget(cls, budget: Budget):
-        return cls(budget, seeds=POWER_SEEDS.get(budget.name))
-
 
 @dataclass(frozen=True)
-class BudgetStudyConfig(ExperimentConfig):
+class BudgetStudyConfig(_MazePairConfig):
     """The MAZE pair at ``factors`` times the budget's policy and diffusion-model steps."""
 
-    task: TaskEntry = MAZE.under(PROTOCOL)
     factors: tuple[int, ...] = (1, 2, 4)
-    seeds: tuple[int, ...] | None = None
-    protocol: int = 1
 
     def __post_init__(self):
-        _seeds(self.seeds, "seeds")
+        super().__post_init__()
         _integers("factors (multiples of the budget's steps)", self.factors, 1, distinct=True)
 
     def points(self) -> list["Point"]:
         """The points of the run, in order (:func:`budget_study_points`)."""
         return budget_study_points(self)
-
-    @classmethod
-    def from_budget(cls, budget: Budget):
-        return cls(budget, seeds=STUDY_SEEDS.get(budget.name))
 
 
 @dataclass(frozen=True)
