@@ -156,6 +156,13 @@ CLAIMS: tuple[PaperClaim, ...] = (
                    Part("unseen goals: π_DM > π_BC", "generalization",
                         section54.generalization_verdicts,
                         "π_DM > π_BC on the unseen goals (π_DM extrapolates)"),
+                   # the stricter test: stopping at the nearest seen goal scores 0 there
+                   Part("stricter test: π_BC, seen goals > unseen goals",
+                        "generalization_strict", section54.generalization_verdicts,
+                        "π_BC: seen goals > unseen goals (π_BC fails on the unseen goals)"),
+                   Part("stricter test: unseen goals, π_DM > π_BC", "generalization_strict",
+                        section54.generalization_verdicts,
+                        "π_DM > π_BC on the unseen goals (π_DM extrapolates)"),
                )),
     PaperClaim("C10", "the diffusion model struggles on the spiral, while π_BC follows it",
                "Section 5.4, Fig. 4b-c", "05_manifold_overfitting", (

@@ -67,6 +67,12 @@ TESTABLE = {
     ("C9", "unseen goals: π_DM > π_BC"): (
         "generalization", "success_rate", _side("DM only", prefix=UNSEEN),
         _side("BC", prefix=UNSEEN), None),
+    ("C9", "stricter test: π_BC, seen goals > unseen goals"): (
+        "generalization_strict", "success_rate", _side("BC", prefix=SEEN),
+        _side("BC", prefix=UNSEEN), None),
+    ("C9", "stricter test: unseen goals, π_DM > π_BC"): (
+        "generalization_strict", "success_rate", _side("DM only", prefix=UNSEEN),
+        _side("BC", prefix=UNSEEN), None),
     ("C10", "distance to the expert's trajectories: π_DM > π_BC (training starts)"): (
         "spiral", "trajectory_distance", _side("DM only", "training starts"),
         _side("BC", "training starts"), None),
@@ -74,7 +80,7 @@ TESTABLE = {
 # Experiments whose book results have not been run yet: until they are stored, the page
 # must say "not stored yet" for their parts (and give no verdict); once stored, their
 # parts are checked against the rule like every other.
-NOT_RUN_YET = {"maze_power"}
+NOT_RUN_YET = {"maze_power", "generalization_strict"}
 NOT_TESTABLE = {
     ("C4", "HANDROTATE (20-D actions): DBC > Implicit BC"),
     ("C10", "the diffusion model's action samples miss the four action points"),

@@ -19,6 +19,7 @@ CHECKED_BY = {
     "maze": "tests/test_results.py::test_reproduce_smoke_writes_results_with_provenance "
             "and notebooks/03_dbc.ipynb",
     "generalization": "notebooks/04_generalization.ipynb",
+    "generalization_strict": "notebooks/04_generalization.ipynb",
     "spiral": "notebooks/05_manifold_overfitting.ipynb",
     "generative_models": "notebooks/06_generative_models.ipynb",
     "lambda": "notebooks/07_ablations.ipynb",

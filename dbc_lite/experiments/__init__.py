@@ -132,7 +132,11 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
                datasets=lambda config, tasks: ("maze",)),  # the authors' maze.pt
     # Section 5.4, Fig. 4: chapters "Generalization" and "Manifold overfitting"
     Experiment("generalization", section54.GeneralizationConfig, section54.run_generalization,
-               seed_pieces, section54.run_generalization_piece),
+               section54.generalization_pieces, section54.run_generalization_piece),
+    # the stricter generalization test of the same chapter (issue "Can we tell?", item 5)
+    Experiment("generalization_strict", section54.StrictGeneralizationConfig,
+               section54.run_generalization_strict, section54.generalization_pieces,
+               section54.run_generalization_piece),
     Experiment("spiral", section54.SpiralConfig, section54.run_spiral, seed_pieces,
                section54.run_spiral_piece),
     # Table 2, Table 3, Section 5.6.2: chapters "Which generative model?" and "Ablations"

@@ -6,6 +6,8 @@ joint (s, a): π_BC (L_BC only), π_DM (L_DM only, Eq. 5) and DBC (L_BC + λ L_D
 
 * ``generalization`` (Fig. 4a): an open maze, demonstrations toward two goal regions,
   evaluation toward those and three unseen ones.
+* ``generalization_strict`` (our addition): the same question where merely stopping at the
+  nearest seen goal scores nothing and the expert's path bends (:class:`RowFirstExpert`).
 * ``spiral`` (Fig. 4b-c): a scripted expert with four distinct actions; do the diffusion
   model's samples and the policies' actions stay on those four points?
 """
@@ -25,13 +27,14 @@ from dbc_lite.budget import Budget
 from dbc_lite.data import Demonstrations, normalized_pairs
 from dbc_lite.envs import (
     OPEN_MAZE, OPEN_MAZE_START_CELL, OPEN_MAZE_TRAIN_GOAL_CELLS, OPEN_MAZE_UNSEEN_GOAL_CELLS,
-    START_SPREAD, goal_region_options, goal_region_reset, rollout_from_starts)
+    START_SPREAD, goal_region_options, goal_region_reset, maze_cell_to_xy, rollout_from_starts)
 from dbc_lite.evaluate import EvalResult, evaluate
 from dbc_lite.experiments.maze import PointMassConfig, PolicyRun, fit_guide, train_runs
 from dbc_lite.experiments.base import Recorder, run_pieces, seed_pieces
+from dbc_lite.experiments.power import STUDY_SEEDS
 from dbc_lite.experts import (
-    MAZE_KD, MAZE_KP, SPIRAL_ACTIONS, SPIRAL_PHASE_STEPS, OpenMazeExpert, collect,
-    collect_spiral, spiral_expert_act)
+    MAZE_KD, MAZE_KP, SPIRAL_ACTIONS, SPIRAL_PHASE_STEPS, OpenMazeExpert, RowFirstExpert,
+    collect, collect_spiral, spiral_expert_act)
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.policy import Policy
 from dbc_lite.registry import MAZE
@@ -49,13 +52,40 @@ SPIRAL_START_BOX = ((-1.5, 0.0), (-2.0, -0.5))  # x range, y range of the start 
 SPIRAL_N_STARTS = 16
 SPIRAL_DM_SAMPLES = 2000
 SPIRAL_NEAR = 0.1  # an action "on the manifold" is within 0.1 of one of the four points
+# The stricter test: the seen regions are the top corners and the unseen ones two cells
+# below them, two cells from any seen region, so a policy that stops at the nearest seen
+# goal never comes within the success distance; the expert turns at the goal's row.
+STRICT_TRAIN_GOAL_CELLS: tuple[tuple[int, int], ...] = ((1, 1), (1, 5))
+STRICT_UNSEEN_GOAL_CELLS: tuple[tuple[int, int], ...] = ((3, 1), (3, 5))
+ROW_TOLERANCE = 0.3  # the row-first expert turns when the goal's row is this close
+NEAREST_SEEN_GOAL = "Nearest seen goal"
 
 
-def generalization_regions() -> list[tuple[str, tuple[int, int]]]:
-    """``(variant label, cell)`` of each evaluation goal region, e.g. ``"unseen (1, 3)"``."""
-    cells = [("seen", c) for c in OPEN_MAZE_TRAIN_GOAL_CELLS]
-    cells += [("unseen", c) for c in OPEN_MAZE_UNSEEN_GOAL_CELLS]
+def generalization_regions(train_cells=OPEN_MAZE_TRAIN_GOAL_CELLS,
+                           unseen_cells=OPEN_MAZE_UNSEEN_GOAL_CELLS
+                           ) -> list[tuple[str, tuple[int, int]]]:
+    """``(variant label, cell)`` of each evaluation goal region, e.g. ``"unseen (1, 3)"``
+    (by default the paper's regions of Fig. 4a)."""
+    cells = [("seen", c) for c in train_cells] + [("unseen", c) for c in unseen_cells]
     return [(f"{kind} {cell}", cell) for kind, cell in sorted(cells, key=lambda kc: kc[1])]
+
+
+def nearest_seen_goal_act(expert, train_cells, goal_spread: float):
+    """A reference policy that cannot generalize: ``expert`` aimed at the point of the seen
+    goal regions (squares of half-width ``goal_spread`` around ``train_cells``) nearest to
+    the goal, so it stops at the edge of the nearest seen region. On a seen goal it is the
+    expert."""
+    centres = np.stack([maze_cell_to_xy(OPEN_MAZE, *c) for c in train_cells])
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        obs = np.array(obs, dtype=np.float32)
+        goal = obs[..., 4:6]
+        inside = np.clip(goal[..., None, :], centres - goal_spread, centres + goal_spread)
+        nearest = np.linalg.norm(inside - goal[..., None, :], axis=-1).argmin(-1)
+        obs[..., 4:6] = np.take_along_axis(inside, nearest[..., None, None], -2)[..., 0, :]
+        return expert.act(obs)
+
+    return act
 
 
 @dataclass(frozen=True)
@@ -79,6 +109,55 @@ class GeneralizationConfig(PointMassConfig):
 
     def expert(self) -> OpenMazeExpert:
         return OpenMazeExpert(OPEN_MAZE, kp=self.expert_kp, kd=self.expert_kd)
+
+    def unseen_cells(self) -> tuple[tuple[int, int], ...]:
+        return OPEN_MAZE_UNSEEN_GOAL_CELLS
+
+    def regions(self) -> list[tuple[str, tuple[int, int]]]:
+        """``(variant label, cell)`` of each evaluation goal region."""
+        return generalization_regions(self.train_goal_cells, self.unseen_cells())
+
+    def references(self) -> dict:
+        """The policies evaluated beside the trained ones, by method name."""
+        return {"Expert": self.expert().act}
+
+    def seed_list(self) -> list[int]:
+        return list(self.budget.seeds)
+
+
+@dataclass(frozen=True)
+class StrictGeneralizationConfig(GeneralizationConfig):
+    """The stricter generalization test (our addition to Fig. 4a): seen goals in the top
+    corners, unseen goals two cells below them, the row-first expert, the nearest-seen-goal
+    reference, and at book and paper 5 seeds (``None``: the budget's)."""
+
+    train_goal_cells: tuple[tuple[int, int], ...] = STRICT_TRAIN_GOAL_CELLS
+    unseen_goal_cells: tuple[tuple[int, int], ...] = STRICT_UNSEEN_GOAL_CELLS
+    eval_regions: tuple[str, ...] = tuple(label for label, _ in generalization_regions(
+        STRICT_TRAIN_GOAL_CELLS, STRICT_UNSEEN_GOAL_CELLS))
+    expert_path: str = "row first, then column (RowFirstExpert)"
+    row_tolerance: float = ROW_TOLERANCE
+    reference: str = f"{NEAREST_SEEN_GOAL}: the expert stopping in the nearest seen region"
+    seeds: tuple[int, ...] | None = None
+
+    @classmethod
+    def from_budget(cls, budget: Budget):
+        return cls(budget, seeds=STUDY_SEEDS.get(budget.name))
+
+    def expert(self) -> RowFirstExpert:
+        return RowFirstExpert(OPEN_MAZE, kp=self.expert_kp, kd=self.expert_kd,
+                              row_tolerance=self.row_tolerance)
+
+    def unseen_cells(self) -> tuple[tuple[int, int], ...]:
+        return self.unseen_goal_cells
+
+    def references(self) -> dict:
+        expert = self.expert()
+        return {"Expert": expert.act, NEAREST_SEEN_GOAL: nearest_seen_goal_act(
+            expert, self.train_goal_cells, self.goal_spread)}
+
+    def seed_list(self) -> list[int]:
+        return list(self.seeds or self.budget.seeds)
 
 
 @dataclass(frozen=True)
@@ -126,12 +205,14 @@ def section54_policies(demos: Demonstrations, config, seed: int, progress: bool 
 def generalization_demonstrations(budget: Budget, progress: bool = False,
                                   goal_spread: float = GENERALIZATION_GOAL_SPREAD,
                                   expert: OpenMazeExpert | None = None,
-                                  seed: int = GENERALIZATION_DATA_SEED) -> Demonstrations:
-    """Expert episodes from around cell (5, 3) to goals around (1, 2) and (1, 4), by
-    ``expert`` (the configuration's; by default the gains of :mod:`dbc_lite.experts`)."""
+                                  seed: int = GENERALIZATION_DATA_SEED,
+                                  train_cells=OPEN_MAZE_TRAIN_GOAL_CELLS) -> Demonstrations:
+    """Expert episodes from around cell (5, 3) to goals around ``train_cells`` (by default
+    (1, 2) and (1, 4)), by ``expert`` (the configuration's; by default the gains of
+    :mod:`dbc_lite.experts`)."""
     return collect("open_maze", budget.demo_episodes, seed=seed,
                    expert=expert or GeneralizationConfig(budget).expert(),
-                   reset_options=goal_region_options(OPEN_MAZE_TRAIN_GOAL_CELLS, goal_spread),
+                   reset_options=goal_region_options(train_cells, goal_spread),
                    progress=progress)
 
 
@@ -163,20 +244,34 @@ def run_generalization(config: GeneralizationConfig, progress: bool = True
     the expert in the visited states (:func:`expert_action_error`).
     """
     return run_pieces("generalization", run_generalization_piece, config,
-                      seed_pieces(config), progress)
+                      generalization_pieces(config), progress)
+
+
+def run_generalization_strict(config: StrictGeneralizationConfig, progress: bool = True
+                              ) -> tuple[pd.DataFrame, list[dict]]:
+    """:func:`run_generalization` on the stricter test (:class:`StrictGeneralizationConfig`),
+    with the nearest-seen-goal reference evaluated beside the expert."""
+    return run_pieces("generalization_strict", run_generalization_piece, config,
+                      generalization_pieces(config), progress)
+
+
+def generalization_pieces(config: GeneralizationConfig) -> list[int]:
+    """The seeds of a generalization run, one piece each."""
+    return config.seed_list()
 
 
 def run_generalization_piece(config: GeneralizationConfig, seed: int, rec: Recorder) -> None:
-    """One seed of :func:`run_generalization`."""
+    """One seed of :func:`run_generalization` (or of :func:`run_generalization_strict`)."""
     budget, expert, progress = config.budget, config.expert(), rec.progress
     demos = rec.shared("demonstrations", lambda: generalization_demonstrations(
-        budget, progress, config.goal_spread, expert, config.data_seed))
+        budget, progress, config.goal_spread, expert, config.data_seed,
+        config.train_goal_cells))
     _, policies, seconds = section54_policies(demos, config, seed, progress)
     for method, policy in policies.items():
         rec.keep(policy, "open_maze", method, "", seed)
-    acts = {"Expert": expert.act, **{m: p.act for m, p in policies.items()}}
+    acts = {**config.references(), **{m: p.act for m, p in policies.items()}}
     for method, act in acts.items():
-        for variant, cell in generalization_regions():
+        for variant, cell in config.regions():
             result = evaluate_goal_region(act, cell, budget.eval_episodes, seed,
                                           record=True, goal_spread=config.goal_spread)
             rec.add("open_maze", method, variant, seed, {
@@ -185,7 +280,7 @@ def run_generalization_piece(config: GeneralizationConfig, seed: int, rec: Recor
                 "action_error": expert_action_error(result, expert)})
             rec.run(method=method, variant=variant, seed=seed,
                     train_seconds=seconds.get(method, 0.0), eval_seconds=result.seconds)
-            rec.say(f"{method:>7} {variant:<14} seed {seed}: success "
+            rec.say(f"{method:>17} {variant:<14} seed {seed}: success "
                     f"{result.success_rate:5.1f}%  final distance "
                     f"{result.final_distance.mean():.2f}")
     rec.run(method="diffusion model", seed=seed, dm_seconds=seconds["dm"])
@@ -315,12 +410,18 @@ def _seed_means(df: pd.DataFrame, method: str, metric: str, variants) -> pd.Seri
     return sub.groupby("seed")["value"].mean()
 
 
+def _seen_unseen(df: pd.DataFrame) -> tuple[list[str], list[str]]:
+    """The seen and the unseen goal regions' labels among the rows' variants."""
+    labels = list(dict.fromkeys(df.variant))
+    return ([v for v in labels if v.startswith("seen")],
+            [v for v in labels if v.startswith("unseen")])
+
+
 def generalization_claims(df: pd.DataFrame) -> pd.DataFrame:
     """The paper's claims about Fig. 4a beside the measured numbers (success rate in %,
-    averaged over the regions of a kind per seed, then mean ± std over seeds)."""
-    labels = [label for label, _ in generalization_regions()]
-    seen = [v for v in labels if v.startswith("seen")]
-    unseen = [v for v in labels if v.startswith("unseen")]
+    averaged over the regions of a kind per seed, then mean ± std over seeds), for either
+    generalization experiment."""
+    seen, unseen = _seen_unseen(df)
     claims = paper.SECTION54_CLAIMS["generalization"]
 
     def success(method, variants):
@@ -336,6 +437,16 @@ def generalization_claims(df: pd.DataFrame) -> pd.DataFrame:
         ("(reference)", "expert success, unseen goals (seen goals)",
          f"{success('Expert', unseen)} ({success('Expert', seen)})"),
     ]
+    if NEAREST_SEEN_GOAL in set(df.method):
+        rows.append(("(reference)", "success of the expert stopping at the nearest seen "
+                     "goal, unseen goals (seen goals)",
+                     f"{success(NEAREST_SEEN_GOAL, unseen)} "
+                     f"({success(NEAREST_SEEN_GOAL, seen)})"))
+    for method, name in (("BC", "π_BC"), ("DM only", "π_DM"), ("DBC", "DBC")):
+        dist = [mean_std(_seed_means(df, method, "final_distance", v), 2)
+                for v in (unseen, seen)]
+        rows.append(("(our addition)", f"{name}: final distance to the goal, unseen goals "
+                     "(seen goals)", f"{dist[0]} ({dist[1]})"))
     for method, name in (("BC", "π_BC"), ("DM only", "π_DM"), ("DBC", "DBC")):
         err = [mean_std(_seed_means(df, method, "action_error", v), 3) for v in (unseen, seen)]
         rows.append(("(our addition)", f"{name}: action error against the expert in the states "
@@ -380,20 +491,26 @@ def generalization_verdicts(df: pd.DataFrame) -> pd.DataFrame:
     (:func:`dbc_lite.report.decide`) on the success rate (%), averaged per seed over the
     regions of a kind: π_BC fails on the unseen goals (its success on the seen goals >
     on the unseen ones), and π_DM extrapolates where π_BC fails (π_DM > π_BC on the
-    unseen goals). The paper shows a figure, not numbers."""
-    labels = [label for label, _ in generalization_regions()]
-    seen = [v for v in labels if v.startswith("seen")]
-    unseen = [v for v in labels if v.startswith("unseen")]
+    unseen goals). The paper shows a figure, not numbers. Where the rows hold the
+    nearest-seen-goal reference (the stricter test), two more: does each policy do better
+    on the unseen goals than stopping at the nearest seen goal?"""
+    seen, unseen = _seen_unseen(df)
 
     def success(method, variants):
         return seed_values(df, method=method, variant=variants)
 
-    return claims_table([
+    claims = [
         Claim("π_BC: seen goals > unseen goals (π_BC fails on the unseen goals)",
               "figure only (Fig. 4a)", success("BC", seen), success("BC", unseen)),
         Claim("π_DM > π_BC on the unseen goals (π_DM extrapolates)",
               "figure only (Fig. 4a)", success("DM only", unseen), success("BC", unseen)),
-    ])
+    ]
+    if NEAREST_SEEN_GOAL in set(df.method):
+        claims += [Claim(f"{name} > stopping at the nearest seen goal, unseen goals "
+                         "(our addition)", "—", success(method, unseen),
+                         success(NEAREST_SEEN_GOAL, unseen))
+                   for method, name in (("BC", "π_BC"), ("DM only", "π_DM"))]
+    return claims_table(claims)
 
 
 def spiral_verdicts(df: pd.DataFrame) -> pd.DataFrame:

@@ -224,3 +224,28 @@ class OpenMazeExpert(MazeExpert):
         """Actions for one observation ``(6,)`` or a batch ``(B, 6)``."""
         pos, vel, goal = obs[..., :2], obs[..., 2:4], obs[..., 4:6]
         return np.clip(self.kp * (goal - pos) - self.kd * vel, -1.0, 1.0).astype(np.float32)
+
+
+class RowFirstExpert(OpenMazeExpert):
+    """An open-maze expert that bends: it first reaches the goal's row, then its column
+    (book chapter "Generalization", the stricter test).
+
+    While the goal's row is more than ``row_tolerance`` away in PointMaze's ``y``, the PD
+    law aims at ``(x, goal_y)``, straight up or down from where the mass is; then it aims
+    at the goal. Where the path turns depends on the goal, so a policy that learned it for
+    goals in the top row has to move that turn to reach a goal in another row: harder to
+    extrapolate than :class:`OpenMazeExpert`'s straight line, whose action is a linear
+    function of ``goal - pos`` until it saturates.
+    """
+
+    def __init__(self, maze_map: list[list[int]], kp: float = MAZE_KP, kd: float = MAZE_KD,
+                 row_tolerance: float = 0.3):
+        super().__init__(maze_map, kp=kp, kd=kd)
+        self.row_tolerance = row_tolerance
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Actions for one observation ``(6,)`` or a batch ``(B, 6)``."""
+        pos, vel, goal = obs[..., :2], obs[..., 2:4], obs[..., 4:6]
+        off_row = np.abs(goal[..., 1] - pos[..., 1]) > self.row_tolerance
+        target = np.where(off_row[..., None], np.stack([pos[..., 0], goal[..., 1]], -1), goal)
+        return np.clip(self.kp * (target - pos) - self.kd * vel, -1.0, 1.0).astype(np.float32)
