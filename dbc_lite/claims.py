@@ -37,7 +37,9 @@ class Part:
 
     ``experiment``: the stored results it reads; ``table``: the chapter's claims function
     (rows -> claims table); ``row``: the text of the row in that table's column "the
-    paper's claim" (and, for Table 1, its task); ``label``: how the page names the part.
+    paper's claim" (and, for Table 1, its task); ``label``: how the page names the part;
+    ``methods``: for Table 1, stored cell by cell, the two methods it compares (their
+    cells must both be stored).
     """
 
     label: str
@@ -45,6 +47,7 @@ class Part:
     table: Callable[[pd.DataFrame], pd.DataFrame]
     row: str
     task: str | None = None
+    methods: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -69,8 +72,10 @@ class PaperClaim:
     parts: tuple = field(default_factory=tuple)
 
 
-def _t1(label: str, task: str, row: str) -> Part:
-    return Part(label, "benchmark", table1.table1_claims, row, task)
+def _t1(label: str, task: str, other: str, tie: bool = False) -> Part:
+    """Table 1's row "DBC > other" (or "DBC ≈ other") on ``task``."""
+    row = f"DBC {'≈' if tie else '>'} {other}"
+    return Part(label, "benchmark", table1.table1_claims, row, task, ("DBC", other))
 
 
 def _inference_ratio(baseline: str) -> str:
@@ -105,19 +110,18 @@ CLAIMS: tuple[PaperClaim, ...] = (
              "DBC (λ=5) > BC, our expert's data"),
         Part("the authors' data (maze.pt), our MAZE rules", "maze",
              maze.maze_claims, "DBC (λ=5) > BC, the authors' data"),
-        _t1("the authors' data, the authors' protocol (Table 1, chapter 8)", "maze",
-            "DBC > BC"),
+        _t1("the authors' data, the authors' protocol (Table 1, chapter 8)", "maze", "BC"),
         # Table 1's cell with 10 seeds, where 3 or 5 cannot decide a gap of a few points
         Part("the authors' data, the authors' protocol, 10 seeds", "maze_power",
              power.maze_power_claims, power.MAZE_POWER_CLAIM),
     )),
     PaperClaim("C2", "DBC > BC, Implicit BC and Diffusion Policy on FETCHPICK and FETCHPUSH",
                "Table 1", "08_benchmark", tuple(
-                   _t1(f"{name}: DBC > {other}", task, f"DBC > {other}")
+                   _t1(f"{name}: DBC > {other}", task, other)
                    for task, name in (("fetch_pick", "FETCHPICK"), ("fetch_push", "FETCHPUSH"))
                    for other in ("BC", "Implicit BC", "Diffusion Policy"))),
     PaperClaim("C3", "DBC ≈ BC on WALKER (DBC performs competitively)", "Table 1, Section 5.3",
-               "08_benchmark", (_t1("WALKER: DBC ≈ BC (return)", "walker", "DBC ≈ BC"),)),
+               "08_benchmark", (_t1("WALKER: DBC ≈ BC (return)", "walker", "BC", tie=True),)),
     PaperClaim("C4", "Implicit BC collapses on high-dimensional actions (HANDROTATE, 20-D; "
                "WALKER, 6-D), where DBC does not", "Section 5.3", "08_benchmark", (
                    Untestable("HANDROTATE (20-D actions): DBC > Implicit BC",
@@ -128,7 +132,7 @@ CLAIMS: tuple[PaperClaim, ...] = (
                               paper=f"{paper.TABLE1[('DBC', 'hand_rotate')][0]:.2f} vs "
                                     f"{paper.TABLE1[('Implicit BC', 'hand_rotate')][0]:.2f}"),
                    _t1("WALKER (6-D actions): DBC > Implicit BC (return)", "walker",
-                       "DBC > Implicit BC"),
+                       "Implicit BC"),
                )),
     PaperClaim("C5", "the diffusion model is the best guide, with and without BC", "Table 2",
                "06_generative_models", tuple(
@@ -191,11 +195,10 @@ def _missing_cells(part: Part, found: tuple[pd.DataFrame, dict] | None) -> str:
     stored result, or (Table 1, stored cell by cell) a cell it compares not run yet."""
     if found is None:
         return f"no valid results/{part.experiment}-{STORED_BUDGET}.csv"
-    if part.task is None:
+    if not part.methods:
         return ""
-    methods = ["DBC", part.row.replace("DBC", "", 1).strip(" >≈")]  # "DBC > BC": DBC, BC
     completed = {tuple(c) for c in found[1].get("completed", [])}
-    absent = [m for m in methods if (part.task, m) not in completed]
+    absent = [m for m in part.methods if (part.task, m) not in completed]
     return (f"results/{part.experiment}-{STORED_BUDGET}.csv has no "
             f"{' or '.join(absent)} on {part.task} yet (Table 1 is stored cell by cell)"
             if absent else "")
