@@ -7,7 +7,7 @@ results, whatever budget executes the notebook. The **live** ones are computed w
 notebook runs; at the ``smoke`` budget (what ``make book`` and the tests use) they only
 show that the code runs, and :func:`live_notice` says so above them. At that budget
 :func:`live` also checks that the live run still makes the numbers of the experiment's
-stored smoke reference (:func:`dbc_lite.results.check_reference`): the notebooks' runs
+stored smoke reference (:func:`dbc_lite.references.check_reference`): the notebooks' runs
 in CI are also the test that the code still makes the stored numbers.
 """
 
@@ -19,7 +19,7 @@ import textwrap
 
 import pandas as pd
 
-from dbc_lite import paper, report, results
+from dbc_lite import paper, references, report, results
 from dbc_lite.budget import Budget, get_budget
 from dbc_lite.experiments import get_experiment
 from dbc_lite.experiments.table1 import LIVE_SELECTION, BenchmarkConfig, run_benchmark
@@ -173,7 +173,7 @@ def live(name: str, budget: str | Budget | None = None, progress: bool = False
     budget = get_budget(budget)
     if budget.name == results.REFERENCE_BUDGET:
         df, meta = results.run(name, budget, progress)
-        results.check_reference(name, df)
+        references.check_reference(name, df)
         return df, meta, f"run now; it matches results/{name}-{budget.name}.csv"
     found = load_stored(name, budget)
     if found is not None:
@@ -212,7 +212,7 @@ def live_selection(budget: str | Budget | None = None, progress: bool = False
             return rows, f"read from results/benchmark-{budget.name}.csv"
     df, _ = run_benchmark(BenchmarkConfig.from_budget(budget), progress, tasks, methods)
     if budget.name == results.REFERENCE_BUDGET:
-        results.check_reference("benchmark", df)
+        references.check_reference("benchmark", df)
         return df, "run now; it matches those cells of results/benchmark-smoke.csv"
     return df, "run now"
 

@@ -10,7 +10,7 @@ CSV first, then JSON, each through a temporary file and a rename: a crash betwee
 leaves a CSV whose hash its JSON does not record, which the store refuses to read.
 
 Each experiment also stores a run at the smoke budget, its *reference*: the tests recompute
-it and compare row by row (:func:`reference_differences`), so a code change that changes
+it and compare row by row (:mod:`dbc_lite.references`), so a code change that changes
 an experiment's numbers fails a test until the reference is regenerated; and each result
 at another budget records the hash of the reference's numbers that the same code made,
 so that regenerating the reference makes the results it no longer matches fail
@@ -34,7 +34,6 @@ try:
 except ImportError:  # Windows: cells run one at a time there
     fcntl = None
 
-import numpy as np
 import pandas as pd
 
 import dbc_lite
@@ -43,7 +42,7 @@ from dbc_lite.device import resolve as resolve_device, using as using_device
 from dbc_lite.experiments import EXPERIMENTS, get_experiment
 from dbc_lite.experiments.base import COLUMNS, saving_models
 from dbc_lite.files import atomic_write_many
-from dbc_lite.provenance import cpu_kind, git_commit, machine
+from dbc_lite.provenance import git_commit, machine
 
 RESULTS_ENV = "DBC_LITE_RESULTS"
 REPO_ROOT = Path(dbc_lite.__file__).resolve().parent.parent
@@ -51,10 +50,6 @@ REFERENCE_BUDGET = "smoke"
 # Metrics that measure the machine, not the method: left out of reference comparisons.
 TIMING_METRICS = frozenset({"train_seconds", "episodes_per_second", "steps_per_second",
                             "episodes_per_second_ratio"})
-# Reference rows agree when |ours - stored| <= ATOL + RTOL * |stored|: the same code on the
-# same kind of machine gives the same bits; this allows for rounding elsewhere, not for a
-# change of method (a success rate moves by whole episodes, 10% at the smoke budget).
-RTOL, ATOL = 1e-4, 1e-6
 
 
 class StoredResultError(ValueError):
@@ -209,7 +204,7 @@ def read_pair(csv_path: Path, json_path: Path) -> tuple[pd.DataFrame, dict]:
     for path in (csv_path, json_path):
         if not path.is_file():
             raise StoredResultError(f"{path} is missing (its pair is half written)")
-    provenance = _read_json(json_path)
+    provenance = read_json(json_path)
     data = csv_path.read_bytes()
     if provenance.get("csv_sha256") != hashlib.sha256(data).hexdigest():
         raise StoredResultError(f"{csv_path}: its sha256 is not the one {json_path.name} "
@@ -221,7 +216,7 @@ def read_pair(csv_path: Path, json_path: Path) -> tuple[pd.DataFrame, dict]:
     return df, provenance
 
 
-def _read_json(path: Path) -> dict:
+def read_json(path: Path) -> dict:
     """A stored provenance file, or a :class:`StoredResultError` naming it."""
     try:
         provenance = json.loads(path.read_text())
@@ -238,7 +233,7 @@ def reference_hash(name: str, directory: Path | None = None) -> str | None:
     _, json_path = stored_paths(name, REFERENCE_BUDGET, directory)
     if not json_path.is_file():
         return None
-    return _read_json(json_path).get("numbers_sha256")
+    return read_json(json_path).get("numbers_sha256")
 
 
 def load_stored(name: str, budget: str | Budget, directory: Path | None = None
@@ -316,7 +311,8 @@ def reproduce(name: str, budget: str | Budget | None = None, directory: Path | N
     (:meth:`dbc_lite.experiments.base.Recorder.keep`); ``device``, ``jobs`` and
     ``ray_address`` as :func:`run` takes them.
     """
-    from dbc_lite.preflight import preflight  # it reads the store: imported here
+    from dbc_lite.preflight import preflight  # they read the store: imported here
+    from dbc_lite.references import check_reference
 
     restricted = bool(tasks or methods or points)
     tasks, methods = preflight(name, budget, directory, tasks, methods, save_models,
@@ -347,73 +343,6 @@ def load_or_run(name: str, budget: str | Budget | None = None, progress: bool = 
 
 
 # ------------------------------------------------------------------- checks
-
-
-def cpu_reference_paths(name: str, directory: Path | None = None) -> tuple[Path, Path]:
-    """Where the smoke reference of ``name`` for this machine's kind of CPU
-    (:func:`dbc_lite.provenance.cpu_kind`) lies: ``results/cpu/<kind>/<name>-smoke.*``."""
-    return stored_paths(name, REFERENCE_BUDGET,
-                        Path(directory or results_dir()) / "cpu" / cpu_kind())
-
-
-def _differences(df: pd.DataFrame, csv_path: Path, json_path: Path, columns) -> list[str]:
-    ref, _ = read_pair(csv_path, json_path)
-    key = ["task", "method", "variant", "seed", "metric"]
-    ours = pd.read_csv(io.StringIO(df.to_csv(index=False)))
-    ours, ref = (d[~d.metric.isin(TIMING_METRICS)].assign(
-        variant=d.variant.astype(object).fillna("").astype(str)) for d in (ours, ref))
-    cells = set(zip(*(ours[k] for k in columns)))
-    ref = ref[[c in cells for c in zip(*(ref[k] for k in columns))]]
-    both = ours.merge(ref, on=key, how="outer", suffixes=("", "_ref"), indicator=True)
-    out = [f"{'missing from' if r._merge == 'right_only' else 'not in'} the reference: "
-           f"{dict(zip(key, (getattr(r, k) for k in key)))}"
-           for r in both[both._merge != "both"].itertuples()]
-    same = both[both._merge == "both"]
-    close = np.isclose(same.value, same.value_ref, rtol=RTOL, atol=ATOL, equal_nan=True)
-    out += [f"{dict(zip(key, (getattr(r, k) for k in key)))}: {r.value!r}, the reference "
-            f"{r.value_ref!r}" for r in same[~close].itertuples()]
-    return out
-
-
-def reference_differences(name: str, df: pd.DataFrame, directory: Path | None = None
-                          ) -> list[str]:
-    """How ``df``, a fresh smoke run of ``name`` (or some of its cells), differs from the
-    stored reference, row by row, timing metrics left out; ``[]`` when it agrees.
-
-    A reference is made on one kind of CPU, and another kind rounds floats differently
-    (training amplifies the last digits). So a run that differs from it is compared with
-    the reference of this machine's kind (:func:`cpu_reference_paths`, made by
-    ``tools/cpu_references.py``) where there is one, and agrees if it matches that.
-
-    Raises:
-        StoredResultError: there is no reference, or it does not verify.
-    """
-    columns = get_experiment(name).cell_columns  # the cells, or points, that ran
-    out = _differences(df, *stored_paths(name, REFERENCE_BUDGET, directory), columns)
-    if out and cpu_reference_paths(name, directory)[1].is_file():
-        # Agrees if it matches either; else the rows that differ from the nearer one.
-        out = min(out, _differences(df, *cpu_reference_paths(name, directory), columns),
-                  key=len)
-    return out
-
-
-def check_reference(name: str, df: pd.DataFrame, directory: Path | None = None) -> None:
-    """Raise ``AssertionError`` naming the rows where a fresh smoke run of ``name``
-    differs from its stored reference, and the command that regenerates it."""
-    diff = reference_differences(name, df, directory)
-    if diff:
-        made_on = _read_json(stored_paths(name, REFERENCE_BUDGET, directory)[1]).get(
-            "machine", {}).get("name", "?")
-        alt = cpu_reference_paths(name, directory)[1]
-        cpu = (f"results/{alt.parent.name}'s reference for this CPU" if alt.is_file() else
-               f"no reference for this kind of CPU ({cpu_kind()}; the reference was made on "
-               f"{made_on}): if the code is unchanged, make one with "
-               f"`python tools/cpu_references.py {name}`")
-        raise AssertionError(
-            f"the smoke run of {name!r} differs from results/{name}-smoke.csv and {cpu}, "
-            f"in {len(diff)} rows: the code changed its numbers. If that is intended, "
-            f"regenerate the reference ({regenerate_command(name, REFERENCE_BUDGET)}) and "
-            f"then its other budgets' results. First rows:\n" + "\n".join(diff[:10]))
 
 
 def _check_one(json_path: Path, directory: Path) -> str | None:

@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from dbc_lite import __main__ as cli
-from dbc_lite import data, envs, evaluate, experts, registry, results
+from dbc_lite import data, envs, evaluate, experts, references, registry, results
 from dbc_lite.experiments import table1
 from dbc_lite.experiments.base import COLUMNS
 from dbc_lite.policy import train_policy
@@ -125,7 +125,7 @@ def test_benchmark_cells_run_alone_and_merge(walker_dir, tmp_path, monkeypatch):
     csv_path, json_path = results.reproduce("benchmark", "smoke", tmp_path, progress=False,
                                             tasks=["walker"], methods=["dp"])
     df, meta = results.load_stored("benchmark", "smoke", tmp_path)
-    results.check_reference("benchmark", df)  # these cells still make the stored numbers
+    references.check_reference("benchmark", df)  # these cells still make the stored numbers
     assert sorted(meta["completed"]) == [["walker", "BC"], ["walker", "Diffusion Policy"]]
     assert set(df.method) == {"BC", "Diffusion Policy"}
     assert np.isfinite(df[df.metric == "return"].value).all()

@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dbc_lite import registry, report, results
+from dbc_lite import references, registry, report, results
 from dbc_lite.__main__ import main
 from dbc_lite.budget import get_budget
 from dbc_lite.experiments import power
@@ -260,10 +260,10 @@ def test_a_point_does_not_merge_into_another_configurations_result(tmp_path, mon
 def test_a_points_smoke_run_is_compared_with_that_points_reference_rows():
     ref = _reference("budget_study")
     point = ref[ref.variant == "2x steps"]
-    assert results.reference_differences("budget_study", point) == []
+    assert references.reference_differences("budget_study", point) == []
     changed = point.copy()
     changed.loc[changed.metric == "success_rate", "value"] += 10.0
-    assert len(results.reference_differences("budget_study", changed)) == 2
+    assert len(references.reference_differences("budget_study", changed)) == 2
 
 
 # ------------------------------------------------- differences and claims

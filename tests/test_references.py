@@ -1,5 +1,5 @@
 """The smoke references: every experiment's stored smoke-budget run is recomputed by some
-test and compared row by row (:func:`dbc_lite.results.check_reference`), so that a code
+test and compared row by row (:func:`dbc_lite.references.check_reference`), so that a code
 change that changes an experiment's numbers fails until its reference is regenerated.
 
 Most of them are recomputed by runs the suite does anyway: the notebooks, executed at the
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import pytest
 
-from dbc_lite import results
+from dbc_lite import references, results
 
 # Experiment -> where its smoke run is compared with its reference.
 CHECKED_BY = {
@@ -48,4 +48,4 @@ def test_every_experiment_has_a_reference_and_a_check():
 def test_smoke_run_reproduces_the_stored_reference(name, official_dir, monkeypatch):
     monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
     df, _ = results.run(name, results.REFERENCE_BUDGET, progress=False)
-    results.check_reference(name, df)
+    references.check_reference(name, df)

@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 import dbc_lite
-from dbc_lite import results
+from dbc_lite import references, results
 from dbc_lite.__main__ import main
 from dbc_lite.budget import BUDGETS, get_budget
 from dbc_lite.experiments import maze
@@ -181,15 +181,15 @@ def test_regenerated_smoke_reference_makes_its_book_result_fail(tmp_path, capsys
 
 def test_reference_differences_name_the_rows_that_changed():
     df, _ = results.read_pair(*results.stored_paths("lambda", "smoke"))
-    assert results.reference_differences("lambda", df) == []
+    assert references.reference_differences("lambda", df) == []
     timing = df.assign(value=df.value.where(df.metric != "train_seconds", 1e6))
-    assert results.reference_differences("lambda", timing) == []  # timings are not compared
+    assert references.reference_differences("lambda", timing) == []  # timings are not compared
     changed = df.copy()
     changed.loc[changed.index[0], "value"] += 10.0
-    diff = results.reference_differences("lambda", changed)
+    diff = references.reference_differences("lambda", changed)
     assert len(diff) == 1 and "'metric': 'success_rate'" in diff[0]
     with pytest.raises(AssertionError, match="reproduce lambda --budget smoke"):
-        results.check_reference("lambda", changed)
+        references.check_reference("lambda", changed)
 
 
 # ------------------------------------------------------------------ restricted runs
@@ -250,7 +250,7 @@ def test_reproduce_smoke_writes_results_with_provenance(tmp_path, monkeypatch, o
     assert stored is not None
     pd.testing.assert_frame_equal(stored[0], df)
     # And the code still makes the numbers of the stored smoke reference.
-    results.check_reference("maze", df)
+    references.check_reference("maze", df)
 
 
 # -------------------------------------------------------------------------- CLI
@@ -291,12 +291,12 @@ def test_a_run_may_match_the_reference_of_its_own_kind_of_cpu(tmp_path):
 
     results.write_pair("maze", "smoke", rows(50.0), {"machine": {"name": "CPU A"}}, tmp_path)
     with pytest.raises(AssertionError, match=r"no reference for this kind of CPU .*CPU A"):
-        results.check_reference("maze", rows(60.0), tmp_path)
-    cpu_csv, _ = results.cpu_reference_paths("maze", tmp_path)
+        references.check_reference("maze", rows(60.0), tmp_path)
+    cpu_csv, _ = references.cpu_reference_paths("maze", tmp_path)
     results.write_pair("maze", "smoke", rows(60.0), {}, cpu_csv.parent)
-    results.check_reference("maze", rows(60.0), tmp_path)  # this CPU's reference
-    results.check_reference("maze", rows(50.0), tmp_path)  # the stored one
+    references.check_reference("maze", rows(60.0), tmp_path)  # this CPU's reference
+    references.check_reference("maze", rows(50.0), tmp_path)  # the stored one
     with pytest.raises(AssertionError, match="reference for this CPU"):
-        results.check_reference("maze", rows(70.0), tmp_path)
+        references.check_reference("maze", rows(70.0), tmp_path)
     assert results.check_results(tmp_path) == [] or all(
         "cpu/" not in p for p in results.check_results(tmp_path))
