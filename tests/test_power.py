@@ -299,6 +299,14 @@ def test_difference_curve_and_claims_decide_each_point_by_the_rule():
         "DBC > BC at 2x the steps (200 policy, 200 diffusion-model)"
 
 
+def test_points_stored_out_of_order_read_from_the_shortest_to_the_longest():
+    # points are stored one at a time, in the order they were run (here 4x before 1x)
+    diffs = {"4x steps": [3.0, 4.0, 5.0], "1x steps": [-1.0, 0.0, 1.0], "2x steps": [1.0] * 3}
+    df = _study(diffs, {"4x steps": 400, "1x steps": 100, "2x steps": 200})
+    assert list(power.difference_curve(df, "policy_steps").x) == [100, 200, 400]
+    assert list(power.budget_claims(df).point) == ["1x steps", "2x steps", "4x steps"]
+
+
 def test_plot_paired_differences_draws_each_interval_and_the_zero_line():
     import matplotlib
 

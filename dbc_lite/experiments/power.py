@@ -339,8 +339,20 @@ def run_data_size(config: DataSizeConfig, progress: bool = True,
 # ------------------------------------------------------- differences and claims
 
 
+# What orders a task's points: training length, then data. Points are stored one at a
+# time, in whatever order they were run, so the rows' order is not the study's.
+_SIZE_METRICS = ("policy_steps", "demo_pairs")
+
+
 def _points_of(df: pd.DataFrame) -> list[tuple[str, str]]:
-    return list(dict.fromkeys(zip(df.task, df.variant)))
+    """The (task, variant) points of a study's rows: tasks in the rows' order, each task's
+    points from the smallest to the largest (steps, then demonstrations)."""
+    points = list(dict.fromkeys(zip(df.task, df.variant)))
+    tasks = list(dict.fromkeys(t for t, _ in points))
+    def size(point):
+        return tuple(_x(df, *point, m) for m in _SIZE_METRICS
+                     if (df.metric == m).any())
+    return sorted(points, key=lambda p: (tasks.index(p[0]), size(p)))
 
 
 def _x(df: pd.DataFrame, task: str, variant: str, x: str) -> float:
