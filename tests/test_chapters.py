@@ -21,6 +21,11 @@ def _text(cell) -> str:
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
 def test_chapter_conventions(path):
     cells = json.loads(path.read_text())["cells"]
+    ids = [cell.get("id") for cell in cells]
+    # nbformat 4.5 requires an id on every cell (a missing one is a warning now, an error
+    # in later nbformat versions)
+    assert None not in ids and len(set(ids)) == len(ids), \
+        f"{path.name}: a cell id is missing or repeated"
     for cell in cells:
         if cell["cell_type"] == "code":
             assert not cell["outputs"] and cell["execution_count"] is None, \
