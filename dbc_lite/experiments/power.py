@@ -349,10 +349,9 @@ def _points_of(df: pd.DataFrame) -> list[tuple[str, str]]:
     points from the smallest to the largest (steps, then demonstrations)."""
     points = list(dict.fromkeys(zip(df.task, df.variant)))
     tasks = list(dict.fromkeys(t for t, _ in points))
-    def size(point):
-        return tuple(_x(df, *point, m) for m in _SIZE_METRICS
-                     if (df.metric == m).any())
-    return sorted(points, key=lambda p: (tasks.index(p[0]), size(p)))
+    recorded = [m for m in _SIZE_METRICS if (df.metric == m).any()]
+    return sorted(points, key=lambda p: (tasks.index(p[0]),
+                                         tuple(_x(df, *p, m) for m in recorded)))
 
 
 def _x(df: pd.DataFrame, task: str, variant: str, x: str) -> float:
