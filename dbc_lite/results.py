@@ -155,7 +155,7 @@ def run(name: str, budget: str | Budget | None = None, progress: bool = True,
                 df, runs = experiment.run(config, progress)
     provenance = {
         "experiment": name, "budget": budget.name,
-        "seeds": list(getattr(config, "seeds", None) or budget.seeds),
+        "seeds": list(getattr(config, "seeds", None) or config.budget.seeds),
         "config": config_dict(config), "config_hash": config_hash(config),
         "dbc_lite_version": dbc_lite.__version__, "git_commit": commit,
         "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),

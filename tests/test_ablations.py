@@ -200,3 +200,18 @@ def test_ablation_experiments_are_registered():
         assert config.budget.name == "smoke"
         assert results.config_hash(config) != results.config_hash(
             config_type.from_budget(get_budget("book")))
+
+
+@pytest.mark.parametrize("name", ["lambda", "normalization", "spiral"])
+def test_ablations_run_five_seeds_at_book_and_keep_the_smoke_seeds(name):
+    # Issue "Can we tell?": every ablation with at least 5 paired seeds at the book
+    # budget, while the smoke budget's stored references keep their one seed.
+    from dbc_lite.budget import get_budget
+
+    experiment = results.get_experiment(name)
+    book = experiment.config.from_budget(get_budget("book"))
+    assert book.budget.seeds == (1, 2, 3, 4, 5)
+    # the run's pieces: one per seed (after the stacked BC of every seed, for λ)
+    assert [p for p in experiment.pieces(book) if isinstance(p, int)] == [1, 2, 3, 4, 5]
+    smoke = experiment.config.from_budget(get_budget("smoke"))
+    assert smoke.budget == get_budget("smoke")

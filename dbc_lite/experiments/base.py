@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import re
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Hashable, Sequence
@@ -47,6 +48,19 @@ def model_filename(*parts) -> str:
     """``<experiment>-<task>-<method>-<variant>-seed<seed>.pt`` in plain characters."""
     text = "-".join(str(p) for p in parts if p not in ("", None)).replace("λ", "lam")
     return re.sub(r"[^A-Za-z0-9.=-]+", "_", text).strip("_") + ".pt"
+
+
+# The seeds of a study that decides one of the paper's claims (issue "Can we tell?"): 5 at
+# the book and paper budgets, whose own 3 seeds cannot tell a gain of a few points from
+# zero; the smoke budget keeps its own seeds (its stored references).
+STUDY_SEEDS: dict[str, tuple[int, ...]] = {"book": (1, 2, 3, 4, 5), "paper": (1, 2, 3, 4, 5)}
+
+
+def with_study_seeds(budget: Budget) -> Budget:
+    """``budget`` with :data:`STUDY_SEEDS`' seeds for its name (else as it is): what an
+    ablation's ``from_budget`` runs on, so that every seed loop of the run sees them."""
+    seeds = STUDY_SEEDS.get(budget.name)
+    return budget if seeds is None else dataclasses.replace(budget, seeds=seeds)
 
 
 @dataclass(frozen=True)

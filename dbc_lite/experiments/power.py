@@ -48,7 +48,7 @@ import pandas as pd
 from dbc_lite import paper
 from dbc_lite.budget import Budget
 from dbc_lite.data import Demonstrations
-from dbc_lite.experiments.base import ExperimentConfig, Recorder
+from dbc_lite.experiments.base import STUDY_SEEDS, ExperimentConfig, Recorder
 from dbc_lite.registry import (FETCH_DATA_SEED, MAZE, TASKS, TaskEntry, _Training,
                                train_and_evaluate)
 from dbc_lite.report import Claim, claims_table, decide, seed_values
@@ -60,7 +60,6 @@ PAIR = ("BC", "DBC")
 # FETCHPICK's data sizes (issue "Can we tell?"); the smoke budget keeps its own seeds.
 POWER_SEEDS: dict[str, tuple[int, ...]] = {"book": tuple(range(1, 11)),
                                            "paper": tuple(range(1, 11))}
-STUDY_SEEDS: dict[str, tuple[int, ...]] = {"book": (1, 2, 3, 4, 5), "paper": (1, 2, 3, 4, 5)}
 TASK_NAMES = {"maze": "MAZE", "fetch_pick": "FETCHPICK", "fetch_push": "FETCHPUSH"}
 _DEMOS: dict[str, Demonstrations] = {}  # a task's demonstrations, loaded once per process
 

@@ -30,8 +30,8 @@ from dbc_lite.envs import (
     START_SPREAD, goal_region_options, goal_region_reset, maze_cell_to_xy, rollout_from_starts)
 from dbc_lite.evaluate import EvalResult, evaluate
 from dbc_lite.experiments.maze import PointMassConfig, PolicyRun, fit_guide, train_runs
-from dbc_lite.experiments.base import Recorder, run_pieces, seed_pieces
-from dbc_lite.experiments.power import STUDY_SEEDS
+from dbc_lite.experiments.base import (STUDY_SEEDS, Recorder, run_pieces, seed_pieces,
+                                      with_study_seeds)
 from dbc_lite.experts import (
     MAZE_KD, MAZE_KP, SPIRAL_ACTIONS, SPIRAL_PHASE_STEPS, OpenMazeExpert, RowFirstExpert,
     collect, collect_spiral, spiral_expert_act)
@@ -177,6 +177,10 @@ class SpiralConfig(PointMassConfig):
     start_seeds: tuple[int, int] = (0, 1)
     dm_samples: int = SPIRAL_DM_SAMPLES
     near: float = SPIRAL_NEAR
+
+    @classmethod
+    def from_budget(cls, budget: Budget):
+        return cls(with_study_seeds(budget))  # 5 seeds at book and paper
 
 
 def section54_policies(demos: Demonstrations, config, seed: int, progress: bool = False
