@@ -107,6 +107,10 @@ class GeneralizationConfig(PointMassConfig):
     expert_kd: float = MAZE_KD
     data_seed: int = GENERALIZATION_DATA_SEED
 
+    @classmethod
+    def from_budget(cls, budget: Budget):
+        return cls(with_study_seeds(budget))  # 5 seeds at book and paper
+
     def expert(self) -> OpenMazeExpert:
         return OpenMazeExpert(OPEN_MAZE, kp=self.expert_kp, kd=self.expert_kd)
 
