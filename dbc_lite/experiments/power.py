@@ -27,12 +27,11 @@ DBC's diffusion model is fit once per point and seed. Each point's claim DBC > B
 decided by the book's rule (:func:`dbc_lite.report.decide`). A run is a sequence of
 independent pieces, one point and seed each (:func:`study_pieces`, :func:`run_study_piece`).
 
-**Cost at the book budget**, from the stored timings of the first Table 1 (one core:
-MAZE BC about 0.4 min per seed, DBC about 1.4 min with its diffusion model; FETCHPICK BC
-about 1 min, DBC about 4.5 min): ``maze_power`` about 18 core-minutes; ``budget_study``
-about 63 (9, 18 and 36 for the points ``1x``, ``2x``, ``4x``, training time growing with
-the steps); ``data_size`` about 154 (18 per MAZE size, 27 per FETCHPICK size: the steps,
-not the data, set the cost). The last two run one point at a time
+**Cost at the book budget**, as measured (one torch thread, two runs side by side on 2
+cores): ``maze_power`` 20 minutes; ``budget_study`` 60 (8.6, 17 and 34 for the points
+``1x``, ``2x``, ``4x``, training time growing with the steps); ``data_size`` 141 (17 to 18
+per MAZE size, 23 to 25 per FETCHPICK size: the steps, not the data, set the cost). The
+last two run one point at a time
 (``python -m dbc_lite reproduce data_size --budget book --point maze:10``), each point's
 rows replacing theirs in the stored result.
 """
