@@ -14,6 +14,7 @@ from dbc_lite import results
 from dbc_lite.budget import get_budget
 from dbc_lite.experiments import EXPERIMENTS, get_experiment
 from dbc_lite.experiments.base import Recorder
+from dbc_lite.experiments.maze import STACKED_BC
 
 SMOKE = get_budget("smoke")
 # Every experiment in seconds: a few steps and episodes, the smoke budget's shapes, and
@@ -78,8 +79,9 @@ def test_the_pieces_of_cells_follow_the_sequential_order():
     # The configuration's order of tasks and methods, whatever order they were asked in.
     assert pieces == [("maze", "BC", 1), ("maze", "DBC", 1), ("fetch_push", "BC", 1),
                       ("fetch_push", "DBC", 1)]
-    assert get_experiment("lambda").split(get_experiment("lambda").config.from_budget(
-        get_budget("book")))[1:] == [1, 2, 3]  # after the stacked BC of every seed
+    lam = get_experiment("lambda").config.from_budget(get_budget("book"))
+    # the stacked BC of every seed, then the seeds in order (at book, the study's 5)
+    assert get_experiment("lambda").split(lam) == [STACKED_BC, 1, 2, 3, 4, 5]
 
 
 def test_jobs_without_ray_fails_at_once_saying_how_to_install_it(monkeypatch, refused):
