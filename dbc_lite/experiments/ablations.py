@@ -4,7 +4,7 @@ loss (paper Table 3), and the normalization of the diffusion loss by the expert'
 
 Both use our scripted expert's MAZE demonstrations, the MAZE policy (256 × 3), the
 budget's steps and evaluation episodes, 5 seeds at the book and paper budgets
-(:func:`dbc_lite.experiments.base.with_study_seeds`), and per seed the one frozen DDPM that
+(:class:`dbc_lite.experiments.base.StudySeeds`), and per seed the one frozen DDPM that
 Table 2's DM rows use too (:func:`dbc_lite.experiments.maze.maze_ddpm`). The λ grid of a
 seed, and BC across seeds, are trained together by
 :func:`dbc_lite.policy.train_policies_batched`.
@@ -18,11 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from dbc_lite.budget import Budget
 from dbc_lite.experiments.maze import (MAZE_DATA_SEED, STACKED_BC, PointMassConfig,
                                        maze_ddpm, ours_shared, record_maze_eval,
                                        record_stacked_bc, stacked_bc_pieces)
-from dbc_lite.experiments.base import Recorder, run_pieces, seed_pieces, with_study_seeds
+from dbc_lite.experiments.base import Recorder, run_pieces, seed_pieces, StudySeeds
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.paper import TABLE1, TABLE3, UNNORMALIZED_MAZE
 from dbc_lite.policy import Member, train_policies_batched, train_policy
@@ -33,7 +32,7 @@ LAMBDAS = (1.0, 2.0, 5.0, 10.0, 20.0)  # Table 3
 
 
 @dataclass(frozen=True)
-class LambdaConfig(PointMassConfig):
+class LambdaConfig(StudySeeds, PointMassConfig):
     """Everything that determines the numbers of Table 3: what runs, and what is hashed
     and stored. λ = 0 is BC."""
 
@@ -41,13 +40,9 @@ class LambdaConfig(PointMassConfig):
     data_seed: int = MAZE_DATA_SEED
     trainer: str = "train_policies_batched"
 
-    @classmethod
-    def from_budget(cls, budget: Budget):
-        return cls(with_study_seeds(budget))  # 5 seeds at book and paper
-
 
 @dataclass(frozen=True)
-class NormalizationConfig(PointMassConfig):
+class NormalizationConfig(StudySeeds, PointMassConfig):
     """Everything that determines the numbers of Section 5.6.2: L_DM (Eq. 5) against
     L_agent alone, at the paper's best λ (Table 3)."""
 
@@ -55,10 +50,6 @@ class NormalizationConfig(PointMassConfig):
     losses: tuple[str, ...] = ("L_DM (Eq. 5)", "L_agent alone")
     data_seed: int = MAZE_DATA_SEED
     trainer: str = "train_policy"
-
-    @classmethod
-    def from_budget(cls, budget: Budget):
-        return cls(with_study_seeds(budget))  # 5 seeds at book and paper
 
 
 def run_lambda(config: LambdaConfig, progress: bool = True) -> tuple[pd.DataFrame, list[dict]]:

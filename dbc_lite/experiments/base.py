@@ -63,6 +63,15 @@ def with_study_seeds(budget: Budget) -> Budget:
     return budget if seeds is None else dataclasses.replace(budget, seeds=seeds)
 
 
+class StudySeeds:
+    """A configuration mixin: ``from_budget`` runs on :func:`with_study_seeds`' budget
+    (the ablations and Section 5.4's studies, 5 seeds at book and paper)."""
+
+    @classmethod
+    def from_budget(cls, budget: Budget):
+        return cls(with_study_seeds(budget))
+
+
 @dataclass(frozen=True)
 class ExperimentConfig:
     """The base of every experiment's configuration: a frozen dataclass built from the

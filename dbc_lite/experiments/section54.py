@@ -31,7 +31,7 @@ from dbc_lite.envs import (
 from dbc_lite.evaluate import EvalResult, evaluate
 from dbc_lite.experiments.maze import PointMassConfig, PolicyRun, fit_guide, train_runs
 from dbc_lite.experiments.base import (STUDY_SEEDS, Recorder, run_pieces, seed_pieces,
-                                      with_study_seeds)
+                                      StudySeeds)
 from dbc_lite.experts import (
     MAZE_KD, MAZE_KP, SPIRAL_ACTIONS, SPIRAL_PHASE_STEPS, OpenMazeExpert, RowFirstExpert,
     collect, collect_spiral, spiral_expert_act)
@@ -89,7 +89,7 @@ def nearest_seen_goal_act(expert, train_cells, goal_spread: float):
 
 
 @dataclass(frozen=True)
-class GeneralizationConfig(PointMassConfig):
+class GeneralizationConfig(StudySeeds, PointMassConfig):
     """Everything that determines the numbers of the generalization experiment (Fig. 4a):
     what runs, and what is hashed and stored. The expert's gains are read by the run."""
 
@@ -106,10 +106,6 @@ class GeneralizationConfig(PointMassConfig):
     expert_kp: float = MAZE_KP
     expert_kd: float = MAZE_KD
     data_seed: int = GENERALIZATION_DATA_SEED
-
-    @classmethod
-    def from_budget(cls, budget: Budget):
-        return cls(with_study_seeds(budget))  # 5 seeds at book and paper
 
     def expert(self) -> OpenMazeExpert:
         return OpenMazeExpert(OPEN_MAZE, kp=self.expert_kp, kd=self.expert_kd)
@@ -165,7 +161,7 @@ class StrictGeneralizationConfig(GeneralizationConfig):
 
 
 @dataclass(frozen=True)
-class SpiralConfig(PointMassConfig):
+class SpiralConfig(StudySeeds, PointMassConfig):
     """Everything that determines the numbers of the manifold-overfitting experiment
     (Fig. 4b-c)."""
 
@@ -181,10 +177,6 @@ class SpiralConfig(PointMassConfig):
     start_seeds: tuple[int, int] = (0, 1)
     dm_samples: int = SPIRAL_DM_SAMPLES
     near: float = SPIRAL_NEAR
-
-    @classmethod
-    def from_budget(cls, budget: Budget):
-        return cls(with_study_seeds(budget))  # 5 seeds at book and paper
 
 
 def section54_policies(demos: Demonstrations, config, seed: int, progress: bool = False
