@@ -13,27 +13,39 @@ from dbc_lite.budget import Budget, get_budget
 from dbc_lite.data import official_path
 from dbc_lite.experiments import EXPERIMENTS, get_experiment
 from dbc_lite.files import writable_dir
-from dbc_lite.results import (REFERENCE_BUDGET, StoredResultError, config_hash, read_pair,
-                              regenerate_command, results_dir, stored_paths)
+from dbc_lite.results import (REFERENCE_BUDGET, StoredResultError, config_hash, point_hashes,
+                              read_pair, regenerate_command, results_dir, stored_paths)
 from dbc_lite import validate
 from dbc_lite.device import resolve as resolve_device
 from dbc_lite.fanout import require_ray
 from dbc_lite.validate import InputError
 
 
-def check_mergeable(name: str, budget: Budget, old: dict, code_hash: str, done: set,
+def check_mergeable(name: str, budget: Budget, old: dict, config, done: set,
                      directory: Path | None) -> None:
     """A restricted run merges into a result of its own configuration only (else its
-    other cells would be dropped silently)."""
-    if old.get("config_hash") != code_hash:
-        csv_path, json_path = stored_paths(name, budget.name, directory)
-        stale = sorted({tuple(c) for c in old.get("completed", [])} - done)
-        fix = regenerate_command(name, budget.name)
-        raise StoredResultError(
-            f"{json_path} was made by another configuration (hash {old.get('config_hash')}, "
-            f"the code's is {code_hash}); a restricted run would drop its "
-            f"cells {[list(c) for c in stale]}. Rerun them all ({fix}) or move "
-            f"{csv_path.name} and {json_path.name} aside first.")
+    other cells would be dropped silently), or, for an experiment of points, into one
+    whose every point it keeps has the point hash of ``config``
+    (:func:`dbc_lite.results.point_hashes`: those rows are what ``config`` would make)."""
+    if old.get("config_hash") == config_hash(config):
+        return
+    stale = sorted({tuple(c) for c in old.get("completed", [])} - done)
+    experiment = get_experiment(name)
+    if experiment.points is not None and "point_hashes" in old:
+        names = {key: point for point, key in experiment.points(config).items()}
+        ours = point_hashes(config)
+        changed = [list(key) for key in stale
+                   if key not in names or old["point_hashes"].get(names[key]) != ours[names[key]]]
+        if not changed:
+            return
+        stale = changed
+    csv_path, json_path = stored_paths(name, budget.name, directory)
+    fix = regenerate_command(name, budget.name)
+    raise StoredResultError(
+        f"{json_path} was made by another configuration (hash {old.get('config_hash')}, "
+        f"the code's is {config_hash(config)}); a restricted run would drop its "
+        f"cells {[list(c) for c in stale]}, whose settings changed. Rerun them all ({fix}) "
+        f"or move {csv_path.name} and {json_path.name} aside first.")
 
 
 def preflight(name: str, budget: str | Budget | None = None, directory: Path | None = None,
@@ -90,5 +102,5 @@ def preflight(name: str, budget: str | Budget | None = None, directory: Path | N
         _, old = read_pair(csv_path, json_path)
         done = ({(t, m) for t in cells[0] for m in cells[1]} if cells
                 else {experiment.points(config)[p] for p in chosen})
-        check_mergeable(name, budget, old, config_hash(config), done, directory)
+        check_mergeable(name, budget, old, config, done, directory)
     return cells if cells else (tasks, methods)

@@ -90,6 +90,16 @@ def config_hash(config) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def point_hashes(config) -> dict[str, str]:
+    """Per point of an experiment of points (the budget and data-size studies), the hash of
+    what makes its rows: the point (its task, variant, seeds, budget and data) and the
+    configuration's version. A run of some points may merge into a stored result of
+    another configuration when every point it keeps has the same hash there
+    (:func:`dbc_lite.preflight.check_mergeable`): a point given more seeds reruns alone."""
+    version = getattr(config, "protocol", None)
+    return {p.name: config_hash({"point": p, "protocol": version}) for p in config.points()}
+
+
 def stored_paths(name: str, budget_name: str, directory: Path | None = None):
     directory = Path(directory or results_dir())
     return directory / f"{name}-{budget_name}.csv", directory / f"{name}-{budget_name}.json"
@@ -162,6 +172,8 @@ def run(name: str, budget: str | Budget | None = None, progress: bool = True,
         "machine": machine(on), "wall_seconds": round(time.perf_counter() - start, 1),
         "runs": runs,
     }
+    if experiment.points is not None:
+        provenance["point_hashes"] = point_hashes(config)
     if jobs > 1 or ray_address:
         provenance["fanout"] = {"jobs": jobs, "ray_address": ray_address or "local",
                                 "pieces": len(experiment.split(config, cells, chosen))}
@@ -285,7 +297,8 @@ def _merge(name: str, budget: Budget, df: pd.DataFrame, provenance: dict,
     done = {tuple(c) for c in provenance["completed"]}
     from dbc_lite.preflight import check_mergeable  # the pre-flight's check, again here
 
-    check_mergeable(name, budget, old, provenance["config_hash"], done, directory)
+    check_mergeable(name, budget, old, get_experiment(name).config.from_budget(budget), done,
+                    directory)
     columns = get_experiment(name).cell_columns  # (task, method), or (task, variant)
     keep = [c not in done for c in zip(*(old_df[k].astype(str) for k in columns))]
     merged = {**provenance,
@@ -358,6 +371,10 @@ def _check_one(json_path: Path, directory: Path) -> str | None:
     if provenance.get("config_hash") != config_hash(config):
         return (f"{json_path}: made by configuration {provenance.get('config_hash')}, the "
                 f"code's is {config_hash(config)}; regenerate it: {fix}")
+    if EXPERIMENTS[name].points is not None and (provenance.get("point_hashes")
+                                                 != point_hashes(config)):
+        return (f"{json_path}: its point hashes {provenance.get('point_hashes')} are not the "
+                f"code's {point_hashes(config)}; regenerate it: {fix}")
     if budget_name != REFERENCE_BUDGET and (provenance.get("smoke_reference")
                                             != reference_hash(name, directory)):
         return (f"{json_path}: made by code whose smoke reference had numbers "

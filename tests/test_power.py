@@ -247,14 +247,45 @@ def test_points_run_alone_merge_into_one_stored_result(tmp_path, monkeypatch):
     assert len(df) == 3 * 2 * len(SMOKE.seeds)
 
 
-def test_a_point_does_not_merge_into_another_configurations_result(tmp_path, monkeypatch):
+@pytest.mark.parametrize("how", ["its point hash", "no point hashes"])
+def test_a_point_does_not_merge_where_a_kept_points_settings_changed(how, tmp_path,
+                                                                     monkeypatch):
+    """Another configuration's result takes a point's rows only where every point it keeps
+    has the code's point hash: else those rows would stand beside rows of other settings."""
     monkeypatch.setattr(power, "train_pair", _fake_pair)
     results.reproduce("budget_study", "smoke", tmp_path, progress=False, points=["4x"])
     json_path = results.stored_paths("budget_study", "smoke", tmp_path)[1]
     meta = json.loads(json_path.read_text())
-    json_path.write_text(json.dumps({**meta, "config_hash": "0" * 16}))
+    meta["config_hash"] = "0" * 16
+    if how == "its point hash":
+        meta["point_hashes"]["4x"] = "0" * 16
+    else:
+        del meta["point_hashes"]
+    json_path.write_text(json.dumps(meta))
     with pytest.raises(results.StoredResultError, match="4x steps"):
         results.reproduce("budget_study", "smoke", tmp_path, progress=False, points=["1x"])
+
+
+def test_a_point_whose_settings_changed_reruns_alone_beside_the_kept_points(tmp_path,
+                                                                           monkeypatch):
+    """A new point (here 8x) changes the configuration's hash but not the kept points':
+    it runs alone, the stored 1x and 4x rows stay, and the result is the new
+    configuration's, as check-results sees it."""
+    monkeypatch.setattr(power, "train_pair", _fake_pair)
+    for point in ("1x", "4x"):
+        results.reproduce("budget_study", "smoke", tmp_path, progress=False, points=[point])
+    before, old = results.load_stored("budget_study", "smoke", tmp_path)
+    wider = power.BudgetStudyConfig(SMOKE, factors=(1, 2, 4, 8))
+    monkeypatch.setattr(power.BudgetStudyConfig, "from_budget", classmethod(lambda c, b: wider))
+    assert results.config_hash(wider) != old["config_hash"]
+    results.reproduce("budget_study", "smoke", tmp_path, progress=False, points=["8x"])
+    df, meta = results.load_stored("budget_study", "smoke", tmp_path)
+    assert sorted(meta["completed"]) == [["maze", f"{k}x steps"] for k in (1, 4, 8)]
+    kept = df[df.variant != "8x steps"].reset_index(drop=True)
+    pd.testing.assert_frame_equal(kept, before.reset_index(drop=True))
+    assert meta["config_hash"] == results.config_hash(wider)
+    assert meta["point_hashes"] == results.point_hashes(wider)
+    assert [p for p in results.check_results(tmp_path) if "budget_study" in p] == []
 
 
 def test_a_points_smoke_run_is_compared_with_that_points_reference_rows():

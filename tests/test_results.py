@@ -166,6 +166,20 @@ def test_check_results_fails_naming_the_file_and_the_fix(tmp_path, capsys, how):
     assert len(err.strip().splitlines()) == 1  # only the corrupted result
 
 
+def test_check_results_fails_where_a_points_hash_is_not_the_codes(tmp_path, capsys):
+    """The per-point hashes a study's result records (what lets a point rerun alone with
+    new settings) must be the code's, as its configuration hash must."""
+    shutil.copytree(results.results_dir(), tmp_path / "results")
+    json_path = results.stored_paths("budget_study", "book", tmp_path / "results")[1]
+    meta = json.loads(json_path.read_text())
+    meta["point_hashes"]["2x"] = "0" * 16
+    json_path.write_text(json.dumps(meta))
+    assert main(["check-results", "--results-dir", str(tmp_path / "results")]) == 1
+    err = capsys.readouterr().err
+    assert "budget_study-book.json" in err and "point hashes" in err
+    assert len(err.strip().splitlines()) == 1
+
+
 def test_regenerated_smoke_reference_makes_its_book_result_fail(tmp_path, capsys):
     """A smoke reference regenerated after a numbers-changing code edit no longer matches
     the numbers hash its book result recorded: that result must be rerun too."""
