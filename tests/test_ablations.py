@@ -202,7 +202,8 @@ def test_ablation_experiments_are_registered():
             config_type.from_budget(get_budget("book")))
 
 
-@pytest.mark.parametrize("name", ["lambda", "normalization", "spiral", "generalization"])
+@pytest.mark.parametrize("name", ["generative_models", "lambda", "normalization", "spiral",
+                                  "generalization"])
 def test_ablations_and_section54_run_five_seeds_at_book_and_keep_the_smoke_seeds(name):
     # Issue "Can we tell?": every ablation with at least 5 paired seeds at the book
     # budget, while the smoke budget's stored references keep their one seed.

@@ -23,7 +23,7 @@ from dbc_lite.data import Demonstrations, normalized_pairs
 from dbc_lite.experiments.maze import (MAZE_DATA_SEED, STACKED_BC, PointMassConfig,
                                        maze_ddpm, ours_shared, record_maze_eval,
                                        record_stacked_bc, stacked_bc_pieces)
-from dbc_lite.experiments.base import Recorder, run_pieces
+from dbc_lite.experiments.base import Recorder, StudySeeds, run_pieces
 from dbc_lite.guides import GUIDES as GUIDE_TYPES, expert_preference
 from dbc_lite.paper import TABLE2
 from dbc_lite.policy import Member, train_policies_batched, train_policy
@@ -44,7 +44,7 @@ GUIDES = tuple(GUIDE_TYPES)  # EBM, VAE, GAN, DM: the order of Table 2
 
 
 @dataclass(frozen=True)
-class GenerativeModelsConfig(PointMassConfig):
+class GenerativeModelsConfig(StudySeeds, PointMassConfig):
     """Everything that determines the numbers of Table 2: what runs, and what is hashed
     and stored. The models other than DM are built from ``guide_sizes`` and fit for the
     budget's ``dm_steps`` at ``dm_lr``, as the DDPM is."""
