@@ -14,6 +14,7 @@ in CI are also the test that the code still makes the stored numbers.
 from __future__ import annotations
 
 import html
+import re
 import inspect
 import textwrap
 
@@ -28,9 +29,11 @@ from dbc_lite.report import format_mean_std, summarize
 from dbc_lite.results import load_stored
 
 MISSING = "—"
-# Cells padded apart and text left-aligned, in Jupyter and in the built book alike.
+# Cells padded apart and text left-aligned, in Jupyter and in the built book alike; the
+# first column (a claim, a method) keeps a readable width beside wide number columns.
 _TABLE_STYLE = ("<style>.dbc-table td, .dbc-table th {padding: 0.2em 0.8em; "
-                "text-align: left;}</style>")
+                "text-align: left;} .dbc-table td:first-child {min-width: 9em;}</style>")
+_INTERVAL = re.compile(r"\[([^\]<>]*?), ([^\]<>]*?)\]")  # "[low, high]" in a cell
 STORED_BUDGET = "book"
 
 
@@ -53,6 +56,7 @@ class Table:
                                    classes="dataframe dbc-table", escape=True)
         for joined in (" ± ", " vs "):  # a number pair is read as one: never wrap it
             body = body.replace(joined, joined.replace(" ", "\u00a0"))
+        body = _INTERVAL.sub("[\\1,\u00a0\\2]", body)  # nor an interval
         body = body.replace('<tr style="text-align: left;">', "<tr>")
         body = _TABLE_STYLE + body
         if self.note:

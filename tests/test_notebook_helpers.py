@@ -18,6 +18,14 @@ def test_table_drops_a_plain_index_and_shows_missing_values_as_a_dash():
     assert "94.0\u00a0±\u00a01.0" in html, "mean ± std must not wrap"
 
 
+def test_table_keeps_an_interval_on_one_line_and_the_claim_column_readable():
+    df = pd.DataFrame({"the paper's claim": ["EBM: with BC > without BC"],
+                       "difference [95% interval]": ["+91.0 [+88.8, +92.8]"]})
+    html = notebook.table(df)._repr_html_()
+    assert "[+88.8,\u00a0+92.8]" in html, "an interval must not wrap"
+    assert "td:first-child {min-width" in html
+
+
 def test_table_keeps_row_labels_as_a_named_column():
     df = pd.DataFrame({"success": [1.0, 2.0]}, index=pd.Index(["BC", "DBC"], name="method"))
     shown = notebook.table(df).df
