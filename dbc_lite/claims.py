@@ -268,6 +268,7 @@ def claims_markdown() -> str:
                 verdict += f" [{len(notes)}]"
             interval = (MISSING if r["95% interval"] == MISSING
                         else f"{r['mean difference']} {r['95% interval']}")
+            interval = interval.replace(", ", ",\u00a0")  # never wrapped inside
             cells = [r["part"], verdict, interval, str(r["ours"]), str(r["paper"]),
                      str(r["seeds"])]
             cells = [x.replace(" ± ", "\u00a0±\u00a0").replace(" vs ", "\u00a0vs ")

@@ -160,6 +160,8 @@ def test_the_page_markdown_links_every_claim_to_its_chapter(overview):
     for verdict in set(overview.verdict):
         assert f"**{verdict}**" in text
     assert f"Of the {len(overview)} parts" in text
+    decided = overview[overview["95% interval"] != claims.MISSING].iloc[0]
+    assert decided["95% interval"].replace(", ", ",\u00a0") in text  # one line in a cell
 
 
 def test_the_page_is_in_the_book_and_linked_from_the_landing_page():
