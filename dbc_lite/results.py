@@ -165,7 +165,9 @@ def run(name: str, budget: str | Budget | None = None, progress: bool = True,
                 df, runs = experiment.run(config, progress)
     provenance = {
         "experiment": name, "budget": budget.name,
-        "seeds": list(getattr(config, "seeds", None) or config.budget.seeds),
+        "seeds": (sorted({s for p in config.points() for s in p.seeds})
+                  if experiment.points is not None  # each point may have its own
+                  else list(getattr(config, "seeds", None) or config.budget.seeds)),
         "config": config_dict(config), "config_hash": config_hash(config),
         "dbc_lite_version": dbc_lite.__version__, "git_commit": commit,
         "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),

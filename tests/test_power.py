@@ -74,6 +74,11 @@ def test_seeds_per_budget():
     book = get_budget("book")
     assert power.MazePowerConfig.from_budget(book).seeds == tuple(range(1, 11))
     assert power.BudgetStudyConfig.from_budget(book).seeds == (1, 2, 3, 4, 5)
+    # 10 seeds at the budget study's points whose 5-seed interval straddled 0
+    assert {p.name: p.seeds for p in power.BudgetStudyConfig.from_budget(book).points()} == {
+        "1x": (1, 2, 3, 4, 5), "2x": tuple(range(1, 11)), "4x": tuple(range(1, 11))}
+    assert {p.seeds for p in power.BudgetStudyConfig.from_budget(SMOKE).points()} == {
+        SMOKE.seeds}
     sizes = power.DataSizeConfig.from_budget(book)
     assert sizes.maze_seeds == tuple(range(1, 11)) and sizes.fetch_seeds == (1, 2, 3, 4, 5)
     assert sizes.fetch.id == "fetch_pick" and sizes.fetch.rules.name == "authors"
@@ -185,6 +190,8 @@ def test_first_episodes():
     (lambda: power.BudgetStudyConfig(SMOKE, factors=(0, 2)), "factors"),
     (lambda: power.BudgetStudyConfig(SMOKE, factors=(2, 2)), "factors"),
     (lambda: power.BudgetStudyConfig(SMOKE, factors=(1.5,)), "factors"),
+    (lambda: power.BudgetStudyConfig(SMOKE, factor_seeds={3: (1, 2)}), "factor_seeds"),
+    (lambda: power.BudgetStudyConfig(SMOKE, factor_seeds={2: (1, 1)}), "factor_seeds"),
     (lambda: power.MazePowerConfig(SMOKE, seeds=()), "seeds"),
     (lambda: power.MazePowerConfig(SMOKE, seeds=(1, 1)), "seeds"),
     (lambda: power.DataSizeConfig(SMOKE, maze_episodes=(0,)), "maze_episodes"),

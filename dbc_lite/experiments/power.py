@@ -7,8 +7,9 @@
   with 10 seeds at the book and paper budgets: its rows for seeds 1-5 are those of the
   ``benchmark`` experiment's MAZE cell.
 * ``budget_study``: the same pair at 1, 2 and 4 times the benchmark sizes' policy and
-  diffusion-model steps (:func:`scaled_budget`), 5 seeds per point: is the book budget's
-  null result a property of the method or of the budget?
+  diffusion-model steps (:func:`scaled_budget`), 5 seeds at 1x and 10 at 2x and 4x, where
+  5 left the interval straddling 0: is the book budget's null result a property of the
+  method or of the budget?
 * ``data_size``: the same pair trained on the first 10, 25, 50 and 100 episodes of
   ``maze.pt`` (10 seeds), and on FETCHPICK under the authors' protocol with the whole
   episodes within a quarter, half and all of the benchmark's transitions (5 seeds). Each
@@ -55,8 +56,8 @@ from dbc_lite.validate import InputError
 
 PROTOCOL = "authors"
 PAIR = ("BC", "DBC")
-# 10 seeds where the MAZE question is decided, 5 per point of the budget study and of
-# FETCHPICK's data sizes (issue "Can we tell?"); the smoke budget keeps its own seeds.
+# 10 seeds where the MAZE question is decided (and at the budget study's 2x and 4x), 5 at
+# its 1x and at FETCHPICK's data sizes (issue "Can we tell?"); smoke keeps its own seeds.
 POWER_SEEDS: dict[str, tuple[int, ...]] = {"book": tuple(range(1, 11)),
                                            "paper": tuple(range(1, 11))}
 TASK_NAMES = {"maze": "MAZE", "fetch_pick": "FETCHPICK", "fetch_push": "FETCHPUSH"}
@@ -108,13 +109,28 @@ class MazePowerConfig(_MazePairConfig):
 
 @dataclass(frozen=True)
 class BudgetStudyConfig(_MazePairConfig):
-    """The MAZE pair at ``factors`` times the budget's policy and diffusion-model steps."""
+    """The MAZE pair at ``factors`` times the budget's policy and diffusion-model steps,
+    with ``factor_seeds``' seeds at the factors it names (the others: ``seeds``)."""
 
     factors: tuple[int, ...] = (1, 2, 4)
+    # 10 seeds where 5 left the interval straddling 0 (the 5-seed run: at 2x and 4x; issue
+    # "Can we tell?"). At its default (smoke) it is not hashed: the stored hashes stay.
+    factor_seeds: dict | None = field(default=None, metadata={"omit_default": True})
 
     def __post_init__(self):
         super().__post_init__()
         _integers("factors (multiples of the budget's steps)", self.factors, 1, distinct=True)
+        for k, seeds in (self.factor_seeds or {}).items():
+            if k not in self.factors:
+                raise InputError(f"factor_seeds names factor {k!r}, which is not one of the "
+                                 f"factors {self.factors}")
+            _integers(f"factor_seeds[{k}]", seeds, 0, distinct=True)
+
+    @classmethod
+    def from_budget(cls, budget: Budget):
+        more = POWER_SEEDS.get(budget.name)
+        return cls(budget, seeds=cls.SEEDS.get(budget.name),
+                   factor_seeds=None if more is None else {2: more, 4: more})
 
     def points(self) -> list["Point"]:
         """The points of the run, in order (:func:`budget_study_points`)."""
@@ -217,8 +233,8 @@ def budget_study_points(config: BudgetStudyConfig) -> list[Point]:
     for k in config.factors:
         budget = scaled_budget(config.budget, config.task.id, k)
         t = _Training.of(config.task, budget)  # what the registry's BC and DBC will run
-        points.append(Point(f"{k}x", config.task, f"{k}x steps",
-                            config.seeds or config.budget.seeds, budget,
+        seeds = (config.factor_seeds or {}).get(k) or config.seeds or config.budget.seeds
+        points.append(Point(f"{k}x", config.task, f"{k}x steps", seeds, budget,
                             extra={"policy_steps": t.steps, "dm_steps": t.dm_steps}))
     return points
 
