@@ -361,7 +361,8 @@ def plot_paired_differences(curve: pd.DataFrame, ax=None, xlabel: str = "",
     for xi, hi, verdict, seeds in zip(x, high, curve["verdict"], curve["seeds"]):
         ax.annotate(f"{verdict}\n{seeds} seed{'s' if seeds != 1 else ''}", (xi, hi),
                     textcoords="offset points", xytext=(0, 6), ha="center", va="bottom",
-                    fontsize=7)
+                    fontsize=7, bbox={"fc": "white", "ec": "none", "alpha": 0.85,
+                                      "pad": 1.0})  # legible over the line at zero
     if log_x:
         ax.set_xscale("log")
         ax.set_xlim(x.min() / 1.4, x.max() * 1.4)
