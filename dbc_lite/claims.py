@@ -19,7 +19,7 @@ import pandas as pd
 from dbc_lite import paper
 from dbc_lite.experiments import (ablations, generative_models, maze, power, section54,
                                   table1)
-from dbc_lite.report import format_mean_std
+from dbc_lite.report import format_mean_std, interval_on_one_line
 from dbc_lite.results import load_stored
 
 STORED_BUDGET = "book"
@@ -268,9 +268,8 @@ def claims_markdown() -> str:
                 verdict += f" [{len(notes)}]"
             interval = (MISSING if r["95% interval"] == MISSING
                         else f"{r['mean difference']} {r['95% interval']}")
-            interval = interval.replace(", ", ",\u00a0")  # never wrapped inside
-            cells = [r["part"], verdict, interval, str(r["ours"]), str(r["paper"]),
-                     str(r["seeds"])]
+            cells = [r["part"], verdict, interval_on_one_line(interval), str(r["ours"]),
+                     str(r["paper"]), str(r["seeds"])]
             cells = [x.replace(" ± ", "\u00a0±\u00a0").replace(" vs ", "\u00a0vs ")
                      .replace("|", "\\|") for x in cells]
             lines.append("| " + " | ".join(cells) + " |")

@@ -14,7 +14,6 @@ in CI are also the test that the code still makes the stored numbers.
 from __future__ import annotations
 
 import html
-import re
 import inspect
 import textwrap
 
@@ -33,7 +32,6 @@ MISSING = "—"
 # first column (a claim, a method) keeps a readable width beside wide number columns.
 _TABLE_STYLE = ("<style>.dbc-table td, .dbc-table th {padding: 0.2em 0.8em; "
                 "text-align: left;} .dbc-table td:first-child {min-width: 9em;}</style>")
-_INTERVAL = re.compile(r"\[([^\]<>]*?), ([^\]<>]*?)\]")  # "[low, high]" in a cell
 STORED_BUDGET = "book"
 
 
@@ -56,7 +54,7 @@ class Table:
                                    classes="dataframe dbc-table", escape=True)
         for joined in (" ± ", " vs "):  # a number pair is read as one: never wrap it
             body = body.replace(joined, joined.replace(" ", "\u00a0"))
-        body = _INTERVAL.sub("[\\1,\u00a0\\2]", body)  # nor an interval
+        body = report.interval_on_one_line(body)  # nor an interval
         body = body.replace('<tr style="text-align: left;">', "<tr>")
         body = _TABLE_STYLE + body
         if self.note:

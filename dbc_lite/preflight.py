@@ -27,7 +27,8 @@ def check_mergeable(name: str, budget: Budget, old: dict, config, done: set,
     other cells would be dropped silently), or, for an experiment of points, into one
     whose every point it keeps has the point hash of ``config``
     (:func:`dbc_lite.results.point_hashes`: those rows are what ``config`` would make)."""
-    if old.get("config_hash") == config_hash(config):
+    code_hash = config_hash(config)
+    if old.get("config_hash") == code_hash:
         return
     stale = sorted({tuple(c) for c in old.get("completed", [])} - done)
     experiment = get_experiment(name)
@@ -43,7 +44,7 @@ def check_mergeable(name: str, budget: Budget, old: dict, config, done: set,
     fix = regenerate_command(name, budget.name)
     raise StoredResultError(
         f"{json_path} was made by another configuration (hash {old.get('config_hash')}, "
-        f"the code's is {config_hash(config)}); a restricted run would drop its "
+        f"the code's is {code_hash}); a restricted run would drop its "
         f"cells {[list(c) for c in stale]}, whose settings changed. Rerun them all ({fix}) "
         f"or move {csv_path.name} and {json_path.name} aside first.")
 

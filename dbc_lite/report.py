@@ -37,6 +37,7 @@ verdict is ``inconclusive``.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -260,6 +261,15 @@ def bootstrap_ci(values: np.ndarray, n_boot: int = 10_000, level: float = 0.95,
                           confidence_level=level, method="percentile",
                           rng=np.random.default_rng(seed))
     return float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+_INTERVAL = re.compile(r"\[([^\]<>]*?), ([^\]<>]*?)\]")  # "[low, high]", in text or HTML
+
+
+def interval_on_one_line(text: str) -> str:
+    """``text`` with the space inside every ``[low, high]`` non-breaking, so that a table
+    cell never wraps an interval (the chapters' tables and the page "Claims")."""
+    return _INTERVAL.sub("[\\1,\u00a0\\2]", text)
 
 
 def format_mean_std(mean: float, std: float, digits: int = 1) -> str:

@@ -373,10 +373,10 @@ def _check_one(json_path: Path, directory: Path) -> str | None:
     if provenance.get("config_hash") != config_hash(config):
         return (f"{json_path}: made by configuration {provenance.get('config_hash')}, the "
                 f"code's is {config_hash(config)}; regenerate it: {fix}")
-    if EXPERIMENTS[name].points is not None and (provenance.get("point_hashes")
-                                                 != point_hashes(config)):
+    ours = point_hashes(config) if EXPERIMENTS[name].points is not None else None
+    if ours is not None and provenance.get("point_hashes") != ours:
         return (f"{json_path}: its point hashes {provenance.get('point_hashes')} are not the "
-                f"code's {point_hashes(config)}; regenerate it: {fix}")
+                f"code's {ours}; regenerate it: {fix}")
     if budget_name != REFERENCE_BUDGET and (provenance.get("smoke_reference")
                                             != reference_hash(name, directory)):
         return (f"{json_path}: made by code whose smoke reference had numbers "
