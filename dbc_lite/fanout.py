@@ -25,6 +25,7 @@ import pandas as pd
 import torch
 from tqdm.auto import tqdm
 
+from dbc_lite import loss_traces
 from dbc_lite.device import using
 from dbc_lite.experiments import get_experiment
 from dbc_lite.experiments.base import Recorder
@@ -64,15 +65,17 @@ def require_ray(jobs: int | None = None):
     return ray
 
 
-def run_piece_task(name: str, config, piece, device: str) -> tuple[list[list], list[dict]]:
+def run_piece_task(name: str, config, piece, device: str
+                   ) -> tuple[list[list], list[dict], list[tuple[str, list[float]]]]:
     """One Ray task: ``piece`` of the experiment ``name`` under ``config`` on ``device``,
-    its rows and runs, as the sequential run records them."""
+    its rows, runs and training losses (:mod:`dbc_lite.loss_traces`), as the sequential
+    run records them."""
     torch.set_num_threads(TASK_THREADS)
     experiment = get_experiment(name)
     rec = Recorder(experiment.rows_as or name, progress=False)
-    with using(device):
+    with using(device), loss_traces.recording() as traces:
         experiment.run_piece(config, piece, rec)
-    return rec.rows, rec.runs
+    return rec.rows, rec.runs, traces
 
 
 def run_fanned_out(name: str, config, pieces: list, jobs: int, on: torch.device,
@@ -113,6 +116,8 @@ def run_fanned_out(name: str, config, pieces: list, jobs: int, on: torch.device,
         if started:
             ray.shutdown()
     rec = Recorder(get_experiment(name).rows_as or name)
-    for rows, runs in outputs:
+    for rows, runs, traces in outputs:
         rec.extend(rows, runs)
+        for label, losses in traces:  # into the caller's recording, in the pieces' order
+            loss_traces.record(label, losses)
     return rec.result()

@@ -11,7 +11,7 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
-from dbc_lite import validate
+from dbc_lite import loss_traces, validate
 
 
 def mlp(
@@ -116,6 +116,7 @@ def fit_loop(module: nn.Module, loss_fn, n_data: int, steps: int, lr: float,
         gradient_step(loss, opt, module.parameters(), sched)
         losses.append(loss.item())
     module.eval()
+    loss_traces.record(desc, losses)
     return losses
 
 

@@ -22,7 +22,7 @@ import pandas as pd
 from dbc_lite import paper, references, report, results
 from dbc_lite.budget import Budget, get_budget
 from dbc_lite.experiments import get_experiment
-from dbc_lite.experiments.table1 import LIVE_SELECTION, BenchmarkConfig, run_benchmark
+from dbc_lite.experiments.table1 import LIVE_SELECTION
 from dbc_lite.registry import resolve
 from dbc_lite.report import format_mean_std, summarize
 from dbc_lite.results import load_stored
@@ -175,8 +175,7 @@ def live(name: str, budget: str | Budget | None = None, progress: bool = False
     budget = get_budget(budget)
     if budget.name == results.REFERENCE_BUDGET:
         df, meta = results.run(name, budget, progress)
-        references.check_reference(name, df)
-        return df, meta, f"run now; it matches results/{name}-{budget.name}.csv"
+        return df, meta, _checked(name, df, meta, f"results/{name}-{budget.name}.csv")
     found = load_stored(name, budget)
     if found is not None:
         return (*found, "read from results/")
@@ -212,11 +211,21 @@ def live_selection(budget: str | Budget | None = None, progress: bool = False
         if all((t, m) in completed for t in tasks for m in methods):
             rows = df[df.task.isin(tasks) & df.method.isin(methods)].reset_index(drop=True)
             return rows, f"read from results/benchmark-{budget.name}.csv"
-    df, _ = run_benchmark(BenchmarkConfig.from_budget(budget), progress, tasks, methods)
+    df, meta = results.run("benchmark", budget, progress, tasks, methods)
     if budget.name == results.REFERENCE_BUDGET:
-        references.check_reference("benchmark", df)
-        return df, "run now; it matches those cells of results/benchmark-smoke.csv"
+        return df, _checked("benchmark", df, meta, "those cells of results/benchmark-smoke.csv")
     return df, "run now"
+
+
+def _checked(name: str, df: pd.DataFrame, meta: dict, reference: str) -> str:
+    """Check a smoke run against its reference (:func:`dbc_lite.references.check_reference`:
+    it raises where the code changed its numbers), show a one-line notice where this CPU
+    rounds differently, and say where the numbers came from."""
+    checked = references.check_reference(name, df, meta["loss_traces"])
+    if checked.notice():
+        _show(Notice("Checked within rounding", checked.notice(), kind="note"))
+        return f"run now; it agrees with {reference} within rounding"
+    return f"run now; it matches {reference}"
 
 
 def show_verdict(claims: pd.DataFrame, label: str = "the paper's claim",

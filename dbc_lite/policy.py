@@ -33,7 +33,7 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
-from dbc_lite import checkpoint, device, validate
+from dbc_lite import checkpoint, device, loss_traces, validate
 from dbc_lite.data import Demonstrations, Normalizer, normalized_pairs
 from dbc_lite.guides import Guide
 from dbc_lite.nets import adam, gradient_step, linear_decay, mlp
@@ -208,6 +208,7 @@ def train_policy(
         history["dm_loss"].append(l_dm.item())
         history["total"].append(total.item())
     policy.eval()
+    loss_traces.record("policy", history["total"])
     return policy, history
 
 
@@ -281,6 +282,8 @@ def train_policies_batched(demos: Demonstrations, steps: int, lr: float,
         pol.eval()
     history = {name: torch.stack(h).cpu().numpy() for name, h in
                (("bc_loss", hist_bc), ("dm_loss", hist_dm), ("total", hist_total))}
+    for k in range(len(members)):  # as each member's train_policy records it
+        loss_traces.record("policy", history["total"][:, k])
     return policies, history
 
 

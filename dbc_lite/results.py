@@ -26,6 +26,7 @@ import hashlib
 import io
 import json
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -37,6 +38,7 @@ except ImportError:  # Windows: cells run one at a time there
 import pandas as pd
 
 import dbc_lite
+from dbc_lite import loss_traces
 from dbc_lite.budget import BUDGETS, Budget, get_budget
 from dbc_lite.device import resolve as resolve_device, using as using_device
 from dbc_lite.experiments import EXPERIMENTS, get_experiment
@@ -150,19 +152,20 @@ def run(name: str, budget: str | Budget | None = None, progress: bool = True,
     start = time.perf_counter()
     cells = experiment.select(tasks, methods) if experiment.cells else None
     chosen = experiment.select_points(config, points) if experiment.points else None
-    if jobs > 1 or ray_address:
-        from dbc_lite.fanout import run_fanned_out  # ray is an optional extra
+    with loss_traces.recording() as traces:
+        if jobs > 1 or ray_address:
+            from dbc_lite.fanout import run_fanned_out  # ray is an optional extra
 
-        df, runs = run_fanned_out(name, config, experiment.split(config, cells, chosen), jobs,
-                                  on, ray_address, progress)
-    else:
-        with using_device(on):
-            if cells:
-                df, runs = experiment.run(config, progress, *cells)
-            elif chosen:
-                df, runs = experiment.run(config, progress, chosen)
-            else:
-                df, runs = experiment.run(config, progress)
+            df, runs = run_fanned_out(name, config, experiment.split(config, cells, chosen),
+                                      jobs, on, ray_address, progress)
+        else:
+            with using_device(on):
+                if cells:
+                    df, runs = experiment.run(config, progress, *cells)
+                elif chosen:
+                    df, runs = experiment.run(config, progress, chosen)
+                else:
+                    df, runs = experiment.run(config, progress)
     provenance = {
         "experiment": name, "budget": budget.name,
         "seeds": (sorted({s for p in config.points() for s in p.seeds})
@@ -176,6 +179,8 @@ def run(name: str, budget: str | Budget | None = None, progress: bool = True,
     }
     if experiment.points is not None:
         provenance["point_hashes"] = point_hashes(config)
+    if budget.name == REFERENCE_BUDGET:  # what the reference check compares on another CPU
+        provenance["loss_traces"] = loss_traces.stored(traces)
     if jobs > 1 or ray_address:
         provenance["fanout"] = {"jobs": jobs, "ray_address": ray_address or "local",
                                 "pieces": len(experiment.split(config, cells, chosen))}
@@ -308,6 +313,8 @@ def _merge(name: str, budget: Budget, df: pd.DataFrame, provenance: dict,
               "wall_seconds": provenance["wall_seconds"] + old.get("wall_seconds", 0.0),
               "runs": [r for r in old["runs"] if tuple(r[k] for k in columns) not in done]
               + provenance["runs"]}
+    if "loss_traces" in provenance:  # a smoke reference made cell by cell keeps them all
+        merged["loss_traces"] = old.get("loss_traces", []) + provenance["loss_traces"]
     return pd.concat([old_df[keep], df], ignore_index=True), merged
 
 
@@ -334,14 +341,20 @@ def reproduce(name: str, budget: str | Budget | None = None, directory: Path | N
                                device, jobs, ray_address, points)
     experiment = get_experiment(name)
     budget = get_budget(budget)
+    checked = None
     if budget.name != REFERENCE_BUDGET:
         # The smoke reference this result will record must be what this code makes; it
         # was made on a CPU, so it is checked on one, whatever device the run uses.
-        check_reference(name, run(name, REFERENCE_BUDGET, False, tasks, methods,
-                                  device="cpu", points=points)[0], directory)
+        smoke, meta = run(name, REFERENCE_BUDGET, False, tasks, methods, device="cpu",
+                          points=points)
+        checked = check_reference(name, smoke, meta["loss_traces"], directory)
+        if checked.notice():
+            print(checked.notice(), file=sys.stderr)
     with saving_models(save_models):
         df, provenance = run(name, budget, progress, tasks, methods, device, jobs,
                              ray_address, points)
+    if checked is not None:
+        provenance["smoke_reference_check"] = checked.as_provenance()
     if not restricted:  # a full run replaces the stored result
         return write_pair(name, budget.name, df, provenance, directory)
     # Two cells run at once (two terminals) must not overwrite each other's rows.
@@ -390,12 +403,6 @@ def check_results(directory: Path | None = None) -> list[str]:
     file and the command that regenerates it; ``[]`` when all verify."""
     directory = Path(directory or results_dir())
     problems = [p for j in sorted(directory.glob("*.json")) if (p := _check_one(j, directory))]
-    for json_path in sorted(directory.glob(f"cpu/*/*-{REFERENCE_BUDGET}.json")):  # per CPU
-        try:
-            read_pair(json_path.with_suffix(".csv"), json_path)
-        except StoredResultError as e:
-            problems.append(f"{e}; remake it: python tools/cpu_references.py "
-                            f"{json_path.stem.rpartition('-')[0]}")
     problems += [f"{c}: no {c.with_suffix('.json').name} beside it; regenerate it: "
                  f"{regenerate_command(*c.stem.rsplit('-', 1))}"
                  for c in sorted(directory.glob("*.csv")) if not c.with_suffix(".json").exists()]

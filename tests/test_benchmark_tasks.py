@@ -125,7 +125,8 @@ def test_benchmark_cells_run_alone_and_merge(walker_dir, tmp_path, monkeypatch):
     csv_path, json_path = results.reproduce("benchmark", "smoke", tmp_path, progress=False,
                                             tasks=["walker"], methods=["dp"])
     df, meta = results.load_stored("benchmark", "smoke", tmp_path)
-    references.check_reference("benchmark", df)  # these cells still make the stored numbers
+    # these cells still make the stored numbers
+    references.check_reference("benchmark", df, meta["loss_traces"])
     assert sorted(meta["completed"]) == [["walker", "BC"], ["walker", "Diffusion Policy"]]
     assert set(df.method) == {"BC", "Diffusion Policy"}
     assert np.isfinite(df[df.metric == "return"].value).all()

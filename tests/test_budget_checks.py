@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from dbc_lite import data, references, registry, results
+from dbc_lite import data, loss_traces, references, registry, results
 from dbc_lite.experiments import budget_checks, table1
 from dbc_lite.baselines import ibc, train_diffusion_policy
 from dbc_lite.budget import get_budget
@@ -15,9 +15,11 @@ from dbc_lite.experiments.base import COLUMNS
 
 def test_dp_steps_trains_the_benchmarks_diffusion_policy_longer():
     budget = get_budget("smoke")
-    df, runs = budget_checks.run_dp_steps(budget_checks.DpStepsConfig.from_budget(budget),
-                                          progress=False)
-    references.check_reference("dp_steps", df)  # the code still makes the stored numbers
+    with loss_traces.recording() as traces:
+        df, runs = budget_checks.run_dp_steps(budget_checks.DpStepsConfig.from_budget(budget),
+                                              progress=False)
+    # the code still makes the stored numbers
+    references.check_reference("dp_steps", df, loss_traces.stored(traces))
     steps = budget_checks.DP_STEPS_FACTOR * budget.benchmark.steps
     assert set(df.task) == set(budget_checks.DP_STEPS_TASKS) and len(runs) == 2
     assert set(df.variant) == {f"{steps} steps"}
@@ -69,9 +71,11 @@ def test_ibc_search_repeats_table1s_cell_at_the_budgets_own_search_size(monkeypa
     searched, benchmarked = [], []
     monkeypatch.setattr(budget_checks, "evaluate_method", _recording_evaluate_method(searched))
     monkeypatch.setattr(table1, "evaluate_method", _recording_evaluate_method(benchmarked))
-    df, runs = budget_checks.run_ibc_search(
-        budget_checks.IbcSearchConfig.from_budget(budget), progress=False)
-    references.check_reference("ibc_search", df)  # the code still makes the stored numbers
+    with loss_traces.recording() as traces:
+        df, runs = budget_checks.run_ibc_search(
+            budget_checks.IbcSearchConfig.from_budget(budget), progress=False)
+    # the code still makes the stored numbers
+    references.check_reference("ibc_search", df, loss_traces.stored(traces))
     samples = budget_checks.ibc_search_samples(budget)
     own = budget.benchmark.ibc_samples
     assert own in samples and samples == sorted(samples) and len(runs) == 1

@@ -47,5 +47,5 @@ def test_every_experiment_has_a_reference_and_a_check():
 @pytest.mark.parametrize("name", [n for n, where in CHECKED_BY.items() if where == "here"])
 def test_smoke_run_reproduces_the_stored_reference(name, official_dir, monkeypatch):
     monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
-    df, _ = results.run(name, results.REFERENCE_BUDGET, progress=False)
-    references.check_reference(name, df)
+    df, meta = results.run(name, results.REFERENCE_BUDGET, progress=False)
+    references.check_reference(name, df, meta["loss_traces"])

@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 import dbc_lite
-from dbc_lite import references, results
+from dbc_lite import loss_traces, references, results
 from dbc_lite.__main__ import main
 from dbc_lite.budget import BUDGETS, get_budget
 from dbc_lite.experiments import maze
@@ -202,8 +202,8 @@ def test_reference_differences_name_the_rows_that_changed():
     changed.loc[changed.index[0], "value"] += 10.0
     diff = references.reference_differences("lambda", changed)
     assert len(diff) == 1 and "'metric': 'success_rate'" in diff[0]
-    with pytest.raises(AssertionError, match="reproduce lambda --budget smoke"):
-        references.check_reference("lambda", changed)
+    with pytest.raises(references.ReferenceMismatch, match="reproduce lambda --budget smoke"):
+        references.check_reference("lambda", changed, [])  # no losses to tell rounding by
 
 
 # ------------------------------------------------------------------ restricted runs
@@ -263,8 +263,9 @@ def test_reproduce_smoke_writes_results_with_provenance(tmp_path, monkeypatch, o
     stored = results.load_stored("maze", "smoke", directory=tmp_path)
     assert stored is not None
     pd.testing.assert_frame_equal(stored[0], df)
+    assert [t["trained"] for t in provenance["loss_traces"]].count("policy") == 6
     # And the code still makes the numbers of the stored smoke reference.
-    references.check_reference("maze", df)
+    references.check_reference("maze", df, provenance["loss_traces"])
 
 
 # -------------------------------------------------------------------------- CLI
@@ -295,22 +296,73 @@ def test_cli_as_a_module(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_a_run_may_match_the_reference_of_its_own_kind_of_cpu(tmp_path):
-    """Another kind of CPU rounds differently: a smoke run that differs from the stored
-    reference agrees if it matches this CPU kind's reference, and fails otherwise, naming
-    that reference."""
-    def rows(value):
-        return pd.DataFrame([["maze", "maze", "BC", "ours data", 1, "success_rate", value]],
-                            columns=results.COLUMNS)
+def _reference(tmp_path, value, traces):
+    rows = pd.DataFrame([["maze", "maze", "BC", "ours data", 1, "success_rate", value]],
+                        columns=results.COLUMNS)
+    results.write_pair("maze", "smoke", rows, {"machine": {"name": "CPU A"},
+                                               "loss_traces": traces}, tmp_path)
+    return rows
 
-    results.write_pair("maze", "smoke", rows(50.0), {"machine": {"name": "CPU A"}}, tmp_path)
-    with pytest.raises(AssertionError, match=r"no reference for this kind of CPU .*CPU A"):
-        references.check_reference("maze", rows(60.0), tmp_path)
-    cpu_csv, _ = references.cpu_reference_paths("maze", tmp_path)
-    results.write_pair("maze", "smoke", rows(60.0), {}, cpu_csv.parent)
-    references.check_reference("maze", rows(60.0), tmp_path)  # this CPU's reference
-    references.check_reference("maze", rows(50.0), tmp_path)  # the stored one
-    with pytest.raises(AssertionError, match="reference for this CPU"):
-        references.check_reference("maze", rows(70.0), tmp_path)
-    assert results.check_results(tmp_path) == [] or all(
-        "cpu/" not in p for p in results.check_results(tmp_path))
+
+def _trace(*losses, trained="policy"):
+    return {"trained": trained, "steps": len(losses), "losses": list(losses)}
+
+
+def test_a_run_that_differs_only_by_rounding_agrees_within_rounding(tmp_path):
+    """Another kind of CPU: outcome rows differ, the training losses agree to rounding
+    (1e-6 of their size): the check passes, says so in one line, and records it."""
+    stored = [_trace(1.0, 0.5, 0.25), _trace(2.0, 1.0, 0.0)]
+    rows = _reference(tmp_path, 50.0, stored)
+    same = references.check_reference("maze", rows, stored, tmp_path)
+    assert same.outcome == references.IDENTICAL and same.notice() is None
+    rounded = [_trace(1.000001, 0.5000004, 0.2500002), _trace(2.000001, 1.0, 1e-9)]
+    check = references.check_reference("maze", rows.assign(value=60.0), rounded, tmp_path)
+    assert check.outcome == references.WITHIN_ROUNDING
+    assert (check.rows_differing, check.rows, check.trainings) == (1, 1, 2)
+    assert "CPU A" in check.notice() and "\n" not in check.notice()
+    assert check.as_provenance()["outcome"] == "within rounding"
+    # A restricted run trains a subset of the reference's models: it agrees too.
+    assert references.check_reference("maze", rows.assign(value=60.0), rounded[1:],
+                                      tmp_path).outcome == references.WITHIN_ROUNDING
+
+
+def test_a_run_whose_losses_changed_fails_naming_the_training(tmp_path):
+    stored = [_trace(1.0, 0.5, 0.25), _trace(1.0, 0.6, 0.3)]
+    rows = _reference(tmp_path, 50.0, stored)
+    changed = [_trace(1.0, 0.5, 0.25), _trace(1.0, 0.61, 0.3)]  # 2% at its second step
+    with pytest.raises(references.ReferenceMismatch,
+                       match=r"training 2 \(policy, 3 steps\)"):
+        references.check_reference("maze", rows.assign(value=60.0), changed, tmp_path)
+    # Each stored training is matched once: two copies of the first (DBC trained as BC,
+    # the BC of the same seed) do not both match it.
+    with pytest.raises(references.ReferenceMismatch, match="reproduce maze --budget smoke"):
+        references.check_reference("maze", rows.assign(value=60.0), stored[:1] * 2, tmp_path)
+    # Another kind or length of training is no match either.
+    with pytest.raises(references.ReferenceMismatch, match="trains nothing of that kind"):
+        references.check_reference("maze", rows.assign(value=60.0),
+                                   [_trace(1.0, 0.5, 0.25, trained="diffusion model")],
+                                   tmp_path)
+    # Identical rows need no losses; differing rows with no losses to compare fail.
+    references.check_reference("maze", rows, [], tmp_path)
+    with pytest.raises(references.ReferenceMismatch, match="recorded no training losses"):
+        references.check_reference("maze", rows.assign(value=60.0), [], tmp_path)
+
+
+def test_every_smoke_reference_records_the_losses_of_its_trainings():
+    for name in results.EXPERIMENTS:
+        meta = results.read_json(results.stored_paths(name, "smoke")[1])
+        traces = meta.get("loss_traces")
+        assert traces, f"results/{name}-smoke.json records no loss_traces"
+        assert all(len(t["losses"]) >= min(t["steps"], 10) for t in traces)
+
+
+def test_stored_traces_keep_the_first_steps_every_tenth_and_the_last():
+    (trace,) = loss_traces.stored([("policy", [float(i) for i in range(35)])])
+    assert trace == {"trained": "policy", "steps": 35,
+                     "losses": [*map(float, range(10)), 10.0, 20.0, 30.0, 34.0]}
+    with loss_traces.recording() as outer:
+        loss_traces.record("a", [1.0])
+        with loss_traces.recording() as inner:
+            loss_traces.record("b", [2.0])
+    loss_traces.record("c", [3.0])  # outside any recording: kept nowhere
+    assert outer == [("a", [1.0])] and inner == [("b", [2.0])]
