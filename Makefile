@@ -55,16 +55,26 @@ student: $(STAMP)
 
 # The notebooks run once, under nbmake at the smoke budget, two at a time (one torch
 # thread each), in a staged copy of the book (_stage/book; nbmake skips any path under a
-# _build folder) that keeps their outputs, and
-# so does the student edition. Then the unit tests run, tests/test_book.py builds the
-# staged book with execution off and warnings as errors, and tests/test_browser.py opens
-# every page of it in headless Chromium.
+# _build folder) that keeps their outputs. The student edition is written beside them
+# and checked, not run: `student-edition` refuses a notebook whose remaining cells need a
+# name only a solution defines. Then the unit tests run on both cores. Both phases run on
+# a simulated other kind of CPU (ATen's portable kernels, MKL's compatible code path), so
+# that the smoke reference checks compare as they do on a reader's machine: by the
+# training losses where rounding moved the rows (README, "Reproducing a result");
+# tests/test_book.py builds the staged book with execution off and warnings as errors,
+# and tests/test_browser.py opens every page of it in headless Chromium.
 test: $(STAMP) browser-deps
 	$(BIN)/python tests/stage_book.py _stage/book
 	$(BIN)/python -m dbc_lite student-edition notebooks _stage/book/student
-	DBC_LITE_BUDGET=smoke OMP_NUM_THREADS=1 $(BIN)/python -m pytest -p no:cacheprovider \
-		-n 2 --nbmake --nbmake-timeout=900 --overwrite _stage/book/notebooks _stage/book/student
-	DBC_LITE_BUDGET=smoke $(BIN)/python -m pytest -p no:cacheprovider tests
+	@date +%s > _stage/.t0
+	ATEN_CPU_CAPABILITY=$${ATEN_CPU_CAPABILITY:-default} DBC_LITE_BUDGET=smoke OMP_NUM_THREADS=1 \
+		$(BIN)/python -m pytest -p no:cacheprovider -n 2 --nbmake --nbmake-timeout=900 \
+		--overwrite _stage/book/notebooks
+	@date +%s > _stage/.t1
+	MKL_CBWR=$${MKL_CBWR:-COMPATIBLE} DBC_LITE_BUDGET=smoke OMP_NUM_THREADS=1 \
+		$(BIN)/python -m pytest -p no:cacheprovider -n 2 --dist loadgroup tests
+	@echo "notebooks $$(( $$(cat _stage/.t1) - $$(cat _stage/.t0) )) s, unit tests" \
+	  "$$(( $$(date +%s) - $$(cat _stage/.t1) )) s"
 
 clean:
 	rm -rf _build _stage

@@ -38,8 +38,10 @@ TASK_THREADS = 1
 # Local Ray's shared-memory store: the tasks pass back rows, not tensors, so a small one
 # does (Ray's default takes 30% of the memory).
 OBJECT_STORE_BYTES = 256 * 1024 ** 2
-# The environment a task needs from the command's (where the datasets and results are).
-FORWARDED_ENV = ("DBC_LITE_DATA_DIR", "DBC_LITE_RESULTS", "DBC_LITE_BUDGET")
+# The environment a task needs from the command's: where the datasets and results are,
+# and the kernels torch and MKL round with (the same rows need the same rounding).
+FORWARDED_ENV = ("DBC_LITE_DATA_DIR", "DBC_LITE_RESULTS", "DBC_LITE_BUDGET",
+                 "ATEN_CPU_CAPABILITY", "MKL_CBWR")
 # Ray runs its workers up to 15 nice levels below the command that started it. On a
 # machine shared with other work that starves them: on our 2 busy cores, under `nice -n
 # 10`, the two tasks of a maze smoke run (at nice 19) got 1.5% of a core each, where
@@ -73,7 +75,7 @@ def run_piece_task(name: str, config, piece, device: str
     torch.set_num_threads(TASK_THREADS)
     experiment = get_experiment(name)
     rec = Recorder(experiment.rows_as or name, progress=False)
-    with using(device), loss_traces.recording() as traces:
+    with using(device), loss_traces.recording() as traces, loss_traces.piece(piece):
         experiment.run_piece(config, piece, rec)
     return rec.rows, rec.runs, traces
 
@@ -118,6 +120,6 @@ def run_fanned_out(name: str, config, pieces: list, jobs: int, on: torch.device,
     rec = Recorder(get_experiment(name).rows_as or name)
     for rows, runs, traces in outputs:
         rec.extend(rows, runs)
-        for label, losses in traces:  # into the caller's recording, in the pieces' order
-            loss_traces.record(label, losses)
+        for key, label, losses in traces:  # into the caller's recording, in pieces' order
+            loss_traces.record(label, losses, of_piece=key)
     return rec.result()

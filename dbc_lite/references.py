@@ -11,12 +11,13 @@ changed but the machine. The comparison therefore has two steps:
 
 1. the rows, to the last digits (:data:`RTOL`): where they agree, the run is *identical*;
 2. where they do not, the training losses of every model the run trained
-   (:mod:`dbc_lite.loss_traces`), which the reference records too. Rounding moves them by
-   about 1e-6 of their size over the smoke budget's steps, a change of method by percents
-   from the second step on (removing the hinge of Eq. 5, training DBC as BC: both seen at
-   1e-2 and more), so they are compared at :data:`TRACE_RTOL`. Where they agree, the run
-   agrees *within rounding*; where one does not, the code changed its numbers
-   (:class:`ReferenceMismatch`).
+   (:mod:`dbc_lite.loss_traces`), which the reference records too, piece by piece.
+   Rounding moves them by about 1e-6 of their size over the smoke budget's steps (now
+   and then a training drifts further, after its first steps: :func:`compare_traces`);
+   a change of method moves them by percents from the first steps on (removing the hinge
+   of Eq. 5: 5% at the first step; training DBC as BC: 8% at the second). Where they
+   agree, the run agrees *within rounding*; where one does not, the code changed its
+   numbers (:class:`ReferenceMismatch`).
 """
 
 from __future__ import annotations
@@ -36,11 +37,16 @@ from dbc_lite.results import (REFERENCE_BUDGET, TIMING_METRICS, read_json, read_
 # Reference rows agree when |ours - stored| <= ATOL + RTOL * |stored|: the same code on the
 # same kind of machine gives the same bits.
 RTOL, ATOL = 1e-4, 1e-6
-# Loss traces agree when every stored loss is within TRACE_RTOL of its size (and of
-# TRACE_FLOOR times the trace's largest loss, for losses near 0): 1,000 times the rounding
-# measured between two kinds of CPU (AVX2 and ATen's default kernels: at most 5e-6), 10 to
-# 100 times below what a change of method moves.
-TRACE_RTOL, TRACE_FLOOR = 1e-3, 1e-4
+# Loss traces agree when their first TRACE_FIRST_STEPS losses are each within TRACE_RTOL
+# of the stored loss's size (and of TRACE_FLOOR times the trace's largest loss, for losses
+# near 0), and the rest within DRIFT_RTOL (see compare_traces). Measured between three
+# kinds of rounding here (AVX2, ATen's default kernels, MKL's compatible mode): the first
+# steps within 1e-4, most whole trainings within 1e-5, a few drifting to 7e-3 later on; a
+# change of method moves the first steps by 5e-2 and more.
+TRACE_RTOL, TRACE_FLOOR, TRACE_FIRST_STEPS, DRIFT_RTOL = 1e-3, 1e-4, 10, 5e-2
+# A training that moved by more than this leaves what is trained after it in its piece
+# compared for kind and length only.
+EXACT_RTOL = 1e-5
 
 IDENTICAL, WITHIN_ROUNDING = "identical", "within rounding"
 
@@ -60,6 +66,8 @@ class ReferenceCheck:
         rows_differing: the outcome rows that differ beyond :data:`RTOL`.
         rows: the rows compared.
         trainings: the trainings whose losses were compared (0 when identical).
+        loosely: the trainings compared for their kind and length only (trained after
+            one that rounding made diverge: :func:`compare_traces`).
         made_on: the machine that made the reference.
     """
 
@@ -67,22 +75,26 @@ class ReferenceCheck:
     rows_differing: int
     rows: int
     trainings: int
+    loosely: int
     made_on: str
 
     def notice(self) -> str | None:
         """One line for a reader, or ``None`` when the run is identical."""
         if self.outcome == IDENTICAL:
             return None
+        also = (f" ({self.loosely} more, trained after one that rounding made drift, "
+                f"were compared for their kind and length)" if self.loosely else "")
         return (f"This computer rounds floating-point numbers differently from the one that "
-                f"made the stored check ({self.made_on}): the training losses of all "
-                f"{self.trainings} trainings agree with it, and {self.rows_differing} of "
-                f"its {self.rows} outcome rows differ, by what rounding does to a few "
+                f"made the stored check ({self.made_on}): the training losses of "
+                f"{self.trainings} trainings agree with it{also}, and {self.rows_differing} "
+                f"of its {self.rows} outcome rows differ, as rounding moves a few "
                 f"evaluation episodes.")
 
     def as_provenance(self) -> dict:
         """What a stored result records of the check made before its run."""
         return {"outcome": self.outcome, "rows_differing": self.rows_differing,
                 "rows": self.rows, "trainings_compared": self.trainings,
+                "trainings_compared_loosely": self.loosely,
                 "cpu_kind": cpu_kind(), "reference_made_on": self.made_on}
 
 
@@ -124,32 +136,59 @@ def reference_differences(name: str, df: pd.DataFrame, directory: Path | None = 
 # ------------------------------------------------------------------ loss traces
 
 
-def _agree(ours: dict, ref: dict) -> bool:
-    if (ours["trained"], ours["steps"]) != (ref["trained"], ref["steps"]):
-        return False
-    a, b = np.asarray(ours["losses"]), np.asarray(ref["losses"])
+def _close(ours: list[float], ref: list[float], rtol: float) -> bool:
+    a, b = np.asarray(ours), np.asarray(ref)
     floor = TRACE_FLOOR * np.nanmax(np.abs(b), initial=0.0)
-    return bool(np.all(np.abs(a - b) <= TRACE_RTOL * np.abs(b) + floor))
+    return bool(np.all(np.abs(a - b) <= rtol * np.abs(b) + floor))
 
 
-def unmatched_traces(ours: list[dict], ref: list[dict]) -> list[str]:
-    """The trainings of a fresh run whose losses match no training of the reference, each
-    reference training matched at most once (a restricted run trains a subset; a model
-    that a cache shared between experiments was not refit is absent). ``[]``: all agree."""
-    free = list(range(len(ref)))
-    out = []
-    for k, trace in enumerate(ours):
-        j = next((j for j in free if _agree(trace, ref[j])), None)
-        if j is None:
-            same = [ref[j] for j in free if (ref[j]["trained"], ref[j]["steps"])
-                    == (trace["trained"], trace["steps"])]
-            near = (f"; the nearest stored one starts {same[0]['losses'][:3]}" if same
-                    else "; the reference trains nothing of that kind and length")
-            out.append(f"training {k + 1} ({trace['trained']}, {trace['steps']} steps): "
-                       f"losses {trace['losses'][:3]}...{near}")
-        else:
-            free.remove(j)
+def _by_piece(traces: list[dict]) -> dict[str | None, list[dict]]:
+    out: dict[str | None, list[dict]] = {}
+    for t in traces:
+        out.setdefault(t.get("piece"), []).append(t)
     return out
+
+
+def compare_traces(ours: list[dict], ref: list[dict]) -> tuple[list[str], int]:
+    """The trainings of a fresh run whose losses rounding does not explain (``[]``: none),
+    and how many trainings were compared only for their kind and length.
+
+    Each piece's trainings are matched in order with the reference's trainings of that
+    piece, kind and length. A training agrees when its first :data:`TRACE_FIRST_STEPS`
+    losses are within :data:`TRACE_RTOL` of the stored ones (a change of method shows
+    there) and the rest within :data:`DRIFT_RTOL`: rounding can make a training drift
+    later on, since Adam divides a gradient by its own size, so a gradient that is almost
+    zero on one CPU and exactly zero on another turns one ulp into a step of its own. A
+    guide's loss is a small difference of two large ones (Eq. 5), so a policy guided by a
+    model that moved by 1e-4 moves by 1e-2: once a training of a piece moved by more than
+    :data:`EXACT_RTOL`, or a stored training is absent from the run (a model that a cache
+    shared between experiments was not refit), what the piece trains after it is compared
+    for its kind and length only.
+    """
+    problems, loose = [], 0
+    stored_by_piece = _by_piece(ref)
+    for key, trainings in _by_piece(ours).items():
+        left, moved = list(stored_by_piece.get(key, [])), False
+        for k, trace in enumerate(trainings):
+            what = f"piece {key}, training {k + 1} ({trace['trained']}, {trace['steps']} steps)"
+            j = next((j for j, r in enumerate(left) if (r["trained"], r["steps"])
+                      == (trace["trained"], trace["steps"])), None)
+            if j is None:
+                problems.append(f"{what}: the reference trains nothing of that kind and "
+                                "length there")
+                continue
+            stored, left = left[j], left[j + 1:]
+            moved = moved or j > 0  # a model it may use came from a cache, unchecked here
+            first = TRACE_FIRST_STEPS
+            if moved:
+                loose += 1
+            elif (_close(trace["losses"][:first], stored["losses"][:first], TRACE_RTOL)
+                  and _close(trace["losses"], stored["losses"], DRIFT_RTOL)):
+                moved = not _close(trace["losses"], stored["losses"], EXACT_RTOL)
+            else:
+                problems.append(f"{what}: losses {trace['losses'][:3]}..., the reference's "
+                                f"{stored['losses'][:3]}...")
+    return problems, loose
 
 
 # ------------------------------------------------------------------- the check
@@ -173,14 +212,14 @@ def check_reference(name: str, df: pd.DataFrame, traces: list[dict] | None,
     stored = read_json(json_path)
     made_on = stored.get("machine", {}).get("name", "?")
     if not diff:
-        return ReferenceCheck(IDENTICAL, 0, compared, 0, made_on)
-    ours, ref = traces or [], stored.get("loss_traces")
+        return ReferenceCheck(IDENTICAL, 0, compared, 0, 0, made_on)
+    ours, ref, loose = traces or [], stored.get("loss_traces"), 0
     if ref is None:
         unmatched = [f"results/{json_path.name} records no training losses to compare"]
     elif not ours:
         unmatched = ["this run recorded no training losses to compare"]
     else:
-        unmatched = unmatched_traces(ours, ref)
+        unmatched, loose = compare_traces(ours, ref)
     if unmatched:
         raise ReferenceMismatch(
             f"the smoke run of {name!r} differs from results/{csv_path.name} in "
@@ -189,9 +228,11 @@ def check_reference(name: str, df: pd.DataFrame, traces: list[dict] | None,
             f"intended, regenerate the reference ({regenerate_command(name, REFERENCE_BUDGET)})"
             f" and then its other budgets' results. Trainings: {'; '.join(unmatched[:3])}. "
             f"Rows: {'; '.join(diff[:5])}")
-    return ReferenceCheck(WITHIN_ROUNDING, len(diff), compared, len(ours), made_on)
+    return ReferenceCheck(WITHIN_ROUNDING, len(diff), compared, len(ours) - loose, loose,
+                          made_on)
 
 
-__all__ = ["ATOL", "RTOL", "TRACE_RTOL", "TRACE_FLOOR", "IDENTICAL", "WITHIN_ROUNDING",
+__all__ = ["ATOL", "RTOL", "TRACE_RTOL", "TRACE_FLOOR", "TRACE_FIRST_STEPS", "DRIFT_RTOL",
+           "EXACT_RTOL", "IDENTICAL", "WITHIN_ROUNDING",
            "ReferenceCheck", "ReferenceMismatch", "check_reference", "reference_differences",
-           "row_differences", "unmatched_traces"]
+           "compare_traces", "row_differences"]

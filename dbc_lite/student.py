@@ -3,11 +3,15 @@ page "For instructors").
 
 Solution cells carry the cell tag ``solution``. ``python -m dbc_lite student-edition
 notebooks _build/student`` writes every notebook of ``notebooks/`` into
-``_build/student/`` with those cells and all outputs removed; the exercises stay.
+``_build/student/`` with those cells and all outputs removed; the exercises stay. It
+refuses a notebook where a cell that stays uses a name only a solution defines
+(:func:`names_only_solutions_define`): the edition would stop there.
 """
 
 from __future__ import annotations
 
+import ast
+import builtins
 import json
 import os
 import tempfile
@@ -20,7 +24,7 @@ def strip_solutions(notebook: dict) -> dict:
     """A copy of a notebook (as parsed JSON) without solution cells and without outputs."""
     cells = []
     for cell in notebook["cells"]:
-        if SOLUTION_TAG in cell.get("metadata", {}).get("tags", []):
+        if _is_solution(cell):
             continue
         cell = dict(cell)
         if cell["cell_type"] == "code":
@@ -29,13 +33,55 @@ def strip_solutions(notebook: dict) -> dict:
     return {**notebook, "cells": cells}
 
 
+def _is_solution(cell: dict) -> bool:
+    return SOLUTION_TAG in cell.get("metadata", {}).get("tags", [])
+
+
+def _names(source: str) -> tuple[set[str], set[str]]:
+    """The names a cell's code binds and the names it reads (IPython's ``%`` and ``!``
+    lines left out)."""
+    code = "\n".join(line for line in source.splitlines()
+                     if not line.lstrip().startswith(("%", "!")))
+    bound, read = set(), set()
+    for node in ast.walk(ast.parse(code)):
+        if isinstance(node, ast.Name):
+            (read if isinstance(node.ctx, ast.Load) else bound).add(node.id)
+        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            bound.add(node.name)
+        elif isinstance(node, ast.alias):
+            bound.add((node.asname or node.name).split(".")[0])
+        elif isinstance(node, ast.arg):
+            bound.add(node.arg)
+        elif isinstance(node, ast.ExceptHandler) and node.name:
+            bound.add(node.name)
+    return bound, read
+
+
+def names_only_solutions_define(notebook: dict) -> list[str]:
+    """The names that a cell of the student edition reads and that, before it, only a
+    solution cell binds, as ``"cell <k>: <name>"`` (``k`` counts the notebook's cells
+    from 1); ``[]`` when the edition runs without its solutions."""
+    ours, theirs, found = set(dir(builtins)), set(), []
+    for k, cell in enumerate(notebook["cells"], 1):
+        if cell["cell_type"] != "code":
+            continue
+        bound, read = _names("".join(cell["source"]))
+        if _is_solution(cell):
+            theirs |= bound
+            continue
+        found += [f"cell {k}: {name}" for name in sorted((read & theirs) - ours - bound)]
+        ours |= bound
+    return found
+
+
 def write_student_edition(source: str | Path, dest: str | Path) -> list[Path]:
     """Write the student edition of every ``*.ipynb`` in ``source`` into ``dest``.
 
     Raises:
         FileNotFoundError: if ``source`` holds no notebook.
         ValueError: if a notebook has no solution cell (its exercises would be lost
-            silently otherwise) or ``dest`` is ``source``.
+            silently otherwise), a cell that stays needs a name only a solution defines,
+            or ``dest`` is ``source``.
     """
     source, dest = Path(source), Path(dest)
     notebooks = sorted(source.glob("*.ipynb"))
@@ -49,6 +95,11 @@ def write_student_edition(source: str | Path, dest: str | Path) -> list[Path]:
         student = strip_solutions(notebook)
         if len(student["cells"]) == len(notebook["cells"]):
             raise ValueError(f"{path.name} has no cell tagged {SOLUTION_TAG!r}")
+        needs = names_only_solutions_define(notebook)
+        if needs:
+            raise ValueError(f"{path.name}: without its solutions a cell reads a name only a "
+                             f"solution cell defines ({', '.join(needs)}); define it in a "
+                             "cell that stays")
         editions.append((path.name, student))
     dest.mkdir(parents=True, exist_ok=True)
     written = []

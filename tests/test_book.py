@@ -18,6 +18,7 @@ STAGE = ROOT / "_stage" / "book"
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("book")  # test_browser reads this build, in the same worker
 def test_book_builds_without_warnings():
     if not (STAGE / "_toc.yml").exists():
         stage(STAGE)

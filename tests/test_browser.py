@@ -42,6 +42,7 @@ CHROMEDRIVER = shutil.which("chromedriver")
 
 pytestmark = [
     pytest.mark.slow,
+    pytest.mark.xdist_group("book"),  # after test_book's build, in the same worker
     pytest.mark.skipif(not (CHROMIUM and CHROMEDRIVER),
                        reason="chromium and chromedriver are not installed "
                               "(make browser-deps installs them)"),

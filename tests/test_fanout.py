@@ -48,6 +48,8 @@ def test_pieces_run_alone_in_reverse_order_give_the_sequential_run(name, officia
     monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
     experiment = get_experiment(name)
     config = experiment.config.from_budget(TINY)
+    if hasattr(config, "dm_samples"):  # the spiral's 1,000-step DDPM sampling, shortened
+        config = replace(config, dm_samples=16)
     cells = _cells(experiment)
     sequential, seq_runs = (experiment.run(config, False, *cells) if cells
                             else experiment.run(config, False))
@@ -100,18 +102,22 @@ def test_models_are_not_saved_from_ray_tasks(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("ray")  # one local Ray at a time
 def test_jobs_2_writes_the_rows_of_one_job(official_dir, monkeypatch):
-    """The maze experiment's smoke run (2 pieces: our data and the authors') with one
-    job and as two Ray tasks on a local Ray: the same CSV apart from timing metrics,
-    and the same runs in the same order."""
+    """The maze experiment (4 pieces: our data and the authors', 2 seeds; TINY's steps)
+    with one job and as two Ray tasks on a local Ray: the same CSV apart from timing
+    metrics, the same runs in the same order, and the same training losses (what a smoke
+    reference records) piece by piece."""
     pytest.importorskip("ray", reason="ray is not installed (the cluster extra)")
     monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
-    one, one_provenance = results.run("maze", "smoke", progress=False)
-    two, two_provenance = results.run("maze", "smoke", progress=False, jobs=2)
-    assert len(one) == len(two) == 24
+    one, one_provenance = results.run("maze", TINY, progress=False)
+    two, two_provenance = results.run("maze", TINY, progress=False, jobs=2)
+    assert len(one) == len(two) == 48
     assert results.same_rows(one, two)
     assert not results.same_rows(one, two.assign(value=two.value + 1e-9))  # it can fail
     assert _without_seconds(one_provenance["runs"]) == _without_seconds(
         two_provenance["runs"])
-    assert two_provenance["fanout"] == {"jobs": 2, "ray_address": "local", "pieces": 2}
+    assert two_provenance["loss_traces"] == one_provenance["loss_traces"]
+    assert len(one_provenance["loss_traces"]) == 4 * 4  # a DDPM and 3 policies per piece
+    assert two_provenance["fanout"] == {"jobs": 2, "ray_address": "local", "pieces": 4}
     assert two_provenance["config_hash"] == one_provenance["config_hash"]

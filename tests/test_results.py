@@ -304,48 +304,68 @@ def _reference(tmp_path, value, traces):
     return rows
 
 
-def _trace(*losses, trained="policy"):
-    return {"trained": trained, "steps": len(losses), "losses": list(losses)}
+def _trace(losses, trained="policy", piece="('ours', 1)"):
+    return {"piece": piece, "trained": trained, "steps": len(losses), "losses": list(losses)}
+
+
+DECAY = [1.0 / (1 + i) for i in range(20)]  # 20 losses of a training
 
 
 def test_a_run_that_differs_only_by_rounding_agrees_within_rounding(tmp_path):
     """Another kind of CPU: outcome rows differ, the training losses agree to rounding
     (1e-6 of their size): the check passes, says so in one line, and records it."""
-    stored = [_trace(1.0, 0.5, 0.25), _trace(2.0, 1.0, 0.0)]
+    stored = [_trace(DECAY, "diffusion model"), _trace(DECAY), _trace(DECAY, piece="2")]
     rows = _reference(tmp_path, 50.0, stored)
     same = references.check_reference("maze", rows, stored, tmp_path)
     assert same.outcome == references.IDENTICAL and same.notice() is None
-    rounded = [_trace(1.000001, 0.5000004, 0.2500002), _trace(2.000001, 1.0, 1e-9)]
+    rounded = [{**t, "losses": [x * (1 + 1e-6) for x in t["losses"]]} for t in stored]
     check = references.check_reference("maze", rows.assign(value=60.0), rounded, tmp_path)
     assert check.outcome == references.WITHIN_ROUNDING
-    assert (check.rows_differing, check.rows, check.trainings) == (1, 1, 2)
+    assert (check.rows_differing, check.rows, check.trainings, check.loosely) == (1, 1, 3, 0)
     assert "CPU A" in check.notice() and "\n" not in check.notice()
     assert check.as_provenance()["outcome"] == "within rounding"
-    # A restricted run trains a subset of the reference's models: it agrees too.
-    assert references.check_reference("maze", rows.assign(value=60.0), rounded[1:],
-                                      tmp_path).outcome == references.WITHIN_ROUNDING
+    # A restricted run trains some pieces of the reference: it agrees too.
+    alone = references.check_reference("maze", rows.assign(value=60.0), rounded[2:], tmp_path)
+    assert (alone.outcome, alone.trainings) == (references.WITHIN_ROUNDING, 1)
+
+
+def test_a_training_that_drifts_after_its_first_steps_is_rounding(tmp_path):
+    """A diffusion model that drifts by 1% after its first 10 steps (Adam turning one ulp
+    into a step) is rounding; the policy it guides is then compared for kind and length
+    only, since its guided loss moves far more."""
+    stored = [_trace(DECAY, "diffusion model"), _trace(DECAY)]
+    rows = _reference(tmp_path, 50.0, stored).assign(value=60.0)
+    drifted = [_trace(DECAY[:10] + [x * 1.01 for x in DECAY[10:]], "diffusion model"),
+               _trace([x * 1.5 for x in DECAY])]
+    check = references.check_reference("maze", rows, drifted, tmp_path)
+    assert (check.outcome, check.trainings, check.loosely) == (references.WITHIN_ROUNDING, 1, 1)
+    assert "compared for their kind and length" in check.notice()
+    # A drift in the first steps is a change, not rounding; and so is one beyond 5%.
+    for bad in ([x * 1.01 for x in DECAY], DECAY[:10] + [x * 1.1 for x in DECAY[10:]]):
+        with pytest.raises(references.ReferenceMismatch, match="diffusion model"):
+            references.check_reference("maze", rows, [_trace(bad, "diffusion model")],
+                                       tmp_path)
 
 
 def test_a_run_whose_losses_changed_fails_naming_the_training(tmp_path):
-    stored = [_trace(1.0, 0.5, 0.25), _trace(1.0, 0.6, 0.3)]
-    rows = _reference(tmp_path, 50.0, stored)
-    changed = [_trace(1.0, 0.5, 0.25), _trace(1.0, 0.61, 0.3)]  # 2% at its second step
+    bc, dbc = DECAY, [x + 0.05 for x in DECAY]  # the guide's term on top of L_BC
+    stored = [_trace(bc), _trace(dbc)]
+    rows = _reference(tmp_path, 50.0, stored).assign(value=60.0)
+    changed = [_trace(bc), _trace([dbc[0], dbc[1] * 1.02, *dbc[2:]])]  # 2% at step 2
     with pytest.raises(references.ReferenceMismatch,
-                       match=r"training 2 \(policy, 3 steps\)"):
-        references.check_reference("maze", rows.assign(value=60.0), changed, tmp_path)
-    # Each stored training is matched once: two copies of the first (DBC trained as BC,
-    # the BC of the same seed) do not both match it.
-    with pytest.raises(references.ReferenceMismatch, match="reproduce maze --budget smoke"):
-        references.check_reference("maze", rows.assign(value=60.0), stored[:1] * 2, tmp_path)
-    # Another kind or length of training is no match either.
-    with pytest.raises(references.ReferenceMismatch, match="trains nothing of that kind"):
-        references.check_reference("maze", rows.assign(value=60.0),
-                                   [_trace(1.0, 0.5, 0.25, trained="diffusion model")],
-                                   tmp_path)
+                       match=r"reproduce maze --budget smoke.*training 2 \(policy, 20 steps\)"):
+        references.check_reference("maze", rows, changed, tmp_path)
+    # DBC trained as BC: its losses are BC's, which do not match the stored DBC's.
+    with pytest.raises(references.ReferenceMismatch, match="training 2"):
+        references.check_reference("maze", rows, [_trace(bc), _trace(bc)], tmp_path)
+    # Another kind of training, or a piece the reference does not have, is no match.
+    for other in (_trace(bc, "diffusion model"), _trace(bc, piece="('ours', 9)")):
+        with pytest.raises(references.ReferenceMismatch, match="trains nothing of that kind"):
+            references.check_reference("maze", rows, [other], tmp_path)
     # Identical rows need no losses; differing rows with no losses to compare fail.
-    references.check_reference("maze", rows, [], tmp_path)
+    references.check_reference("maze", rows.assign(value=50.0), [], tmp_path)
     with pytest.raises(references.ReferenceMismatch, match="recorded no training losses"):
-        references.check_reference("maze", rows.assign(value=60.0), [], tmp_path)
+        references.check_reference("maze", rows, [], tmp_path)
 
 
 def test_every_smoke_reference_records_the_losses_of_its_trainings():
@@ -353,16 +373,16 @@ def test_every_smoke_reference_records_the_losses_of_its_trainings():
         meta = results.read_json(results.stored_paths(name, "smoke")[1])
         traces = meta.get("loss_traces")
         assert traces, f"results/{name}-smoke.json records no loss_traces"
-        assert all(len(t["losses"]) >= min(t["steps"], 10) for t in traces)
+        assert all(len(t["losses"]) >= min(t["steps"], 10) and t["piece"] for t in traces)
 
 
 def test_stored_traces_keep_the_first_steps_every_tenth_and_the_last():
-    (trace,) = loss_traces.stored([("policy", [float(i) for i in range(35)])])
-    assert trace == {"trained": "policy", "steps": 35,
+    (trace,) = loss_traces.stored([("1", "policy", [float(i) for i in range(35)])])
+    assert trace == {"piece": "1", "trained": "policy", "steps": 35,
                      "losses": [*map(float, range(10)), 10.0, 20.0, 30.0, 34.0]}
     with loss_traces.recording() as outer:
         loss_traces.record("a", [1.0])
-        with loss_traces.recording() as inner:
+        with loss_traces.recording() as inner, loss_traces.piece(("ours", 1)):
             loss_traces.record("b", [2.0])
     loss_traces.record("c", [3.0])  # outside any recording: kept nowhere
-    assert outer == [("a", [1.0])] and inner == [("b", [2.0])]
+    assert outer == [(None, "a", [1.0])] and inner == [("('ours', 1)", "b", [2.0])]

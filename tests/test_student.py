@@ -5,7 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from dbc_lite.student import SOLUTION_TAG, strip_solutions, write_student_edition
+from dbc_lite.student import (SOLUTION_TAG, names_only_solutions_define, strip_solutions,
+                              write_student_edition)
 
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 
@@ -47,3 +48,26 @@ def test_bad_input(tmp_path):
     with pytest.raises(ValueError, match="no cell tagged"):
         write_student_edition(tmp_path, tmp_path / "out")
     assert not (tmp_path / "out").exists()  # nothing half-written
+
+
+def test_a_cell_that_needs_what_only_a_solution_defines_is_refused(tmp_path):
+    """The student edition is not executed: what would stop it, a cell that reads a name
+    only a removed solution cell bound, is found in the code instead."""
+    nb = {"cells": [_cell("code", "import numpy as np\nx = np.ones(2)"),
+                    _cell("code", "answer = x.sum()\ndef helper(): pass", [SOLUTION_TAG]),
+                    _cell("code", "print(answer, x)"),
+                    _cell("code", "%matplotlib inline\nhelper()"),
+                    _cell("code", "for k in range(2):\n    print(k, [y for y in x])")],
+          "metadata": {}, "nbformat": 4, "nbformat_minor": 5}
+    assert names_only_solutions_define(nb) == ["cell 3: answer", "cell 4: helper"]
+    (tmp_path / "nb.ipynb").write_text(json.dumps(nb))
+    with pytest.raises(ValueError, match=r"nb.ipynb: .*\(cell 3: answer, cell 4: helper\)"):
+        write_student_edition(tmp_path, tmp_path / "out")
+    assert not (tmp_path / "out").exists()  # nothing half-written
+    nb["cells"].insert(0, _cell("code", "answer = 0\nfrom x import helper"))  # now it stays
+    assert names_only_solutions_define(nb) == []
+
+
+def test_every_chapters_student_edition_runs_without_its_solutions():
+    for path in sorted(NOTEBOOKS.glob("*.ipynb")):
+        assert names_only_solutions_define(json.loads(path.read_text())) == [], path.name

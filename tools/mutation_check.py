@@ -43,6 +43,7 @@ class Mutation:
         edits: ``(old, new)`` text replacements; each ``old`` must occur exactly once.
         tests: pytest node ids or files (relative to the root) that should fail.
         what: the behaviour that breaks, in words.
+        env: environment variables the tests run with (a simulated other kind of CPU).
     """
 
     name: str
@@ -50,6 +51,13 @@ class Mutation:
     edits: tuple[tuple[str, str], ...]
     tests: tuple[str, ...]
     what: str
+    env: tuple[tuple[str, str], ...] = ()
+
+
+# ATen's portable kernels instead of this CPU's vector ones: float rounding of a reader's
+# machine of another kind, where the smoke references cannot match row by row.
+FOREIGN_CPU = (("ATEN_CPU_CAPABILITY", "default"),)
+MAZE_REFERENCE = "tests/test_results.py::test_reproduce_smoke_writes_results_with_provenance"
 
 
 MUTATIONS: tuple[Mutation, ...] = (
@@ -117,6 +125,21 @@ MUTATIONS: tuple[Mutation, ...] = (
         ("tests/test_section54.py::test_section54_figures_draw_without_a_display",
          "tests/test_section54.py::test_generalization_figure_draws_each_outcome_in_its_colour"),
         "Fig. 4a draws reached episodes as failed (and drops trajectories)"),
+    # -------------- a change of method fails the reference check on another kind of CPU
+    Mutation(
+        "foreign_cpu_dm_loss_no_hinge", "dbc_lite/guides/dm.py",
+        (("    return torch.clamp(l_agent - l_expert, min=0.0)\n\n\nclass DiffusionGuide",
+          "    return l_agent - l_expert\n\n\nclass DiffusionGuide"),),
+        (MAZE_REFERENCE,),
+        "Eq. 5 without max(·, 0), where the rows cannot match the reference (another CPU)",
+        FOREIGN_CPU),
+    Mutation(
+        "foreign_cpu_dbc_trained_as_bc", "dbc_lite/experiments/maze.py",
+        (("guide=guide if run.lam > 0 else None, lam=run.lam, bc=run.bc,",
+          "guide=None, lam=0.0, bc=run.bc,"),),
+        (MAZE_REFERENCE,),
+        "the MAZE experiment's DBC rows trained as BC, where the rows cannot match the "
+        "reference (another CPU)", FOREIGN_CPU),
     # ------------------------------------------------------------------ and more
     Mutation(
         "eq5_sign", "dbc_lite/guides/dm.py",
@@ -347,12 +370,13 @@ def test_env(tree: Path) -> dict[str, str]:
     return env
 
 
-def run_tests(tree: Path, tests: tuple[str, ...], timeout: float) -> tuple[int, str]:
+def run_tests(tree: Path, tests: tuple[str, ...], timeout: float,
+              env: tuple[tuple[str, str], ...] = ()) -> tuple[int, str]:
     cmd = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", "--tb=line",
            "-rfE", *tests]
     try:
-        proc = subprocess.run(cmd, cwd=tree, env=test_env(tree), capture_output=True,
-                              text=True, timeout=timeout)
+        proc = subprocess.run(cmd, cwd=tree, env={**test_env(tree), **dict(env)},
+                              capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return -1, "timeout"
     return proc.returncode, proc.stdout + proc.stderr
@@ -396,6 +420,10 @@ def main(argv: list[str] | None = None) -> int:
         if not args.no_baseline:
             tests = tuple(dict.fromkeys(t for m in selected for t in m.tests))
             code, output = run_tests(tree, tests, args.timeout)
+            for env in sorted({m.env for m in selected if m.env}):  # and on the other CPUs
+                if code == 0:
+                    code, output = run_tests(tree, tuple(dict.fromkeys(
+                        t for m in selected if m.env == env for t in m.tests)), args.timeout, env)
             if code != 0:
                 print(f"the unmutated tests do not pass ({first_failure(output)}):\n{output[-3000:]}")
                 return 2
@@ -410,7 +438,7 @@ def main(argv: list[str] | None = None) -> int:
                 status = 2
                 continue
             try:
-                code, output = run_tests(tree, m.tests, args.timeout)
+                code, output = run_tests(tree, m.tests, args.timeout, m.env)
             finally:
                 (tree / m.path).write_text(original)
             seconds = time.perf_counter() - start

@@ -24,6 +24,7 @@ from typing import Callable, Hashable, Sequence
 
 import pandas as pd
 
+from dbc_lite import loss_traces
 from dbc_lite.budget import Budget
 
 COLUMNS = ["experiment", "task", "method", "variant", "seed", "metric", "value"]
@@ -151,7 +152,8 @@ def run_pieces(experiment: str, run_piece: Callable, config, pieces: Sequence,
     into one :class:`Recorder`; its rows and runs."""
     rec = Recorder(experiment, progress)
     for piece in pieces:
-        run_piece(config, piece, rec)
+        with loss_traces.piece(piece):  # what it trains, for the smoke reference check
+            run_piece(config, piece, rec)
     return rec.result()
 
 

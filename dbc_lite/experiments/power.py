@@ -45,7 +45,7 @@ from typing import ClassVar
 
 import pandas as pd
 
-from dbc_lite import paper
+from dbc_lite import loss_traces, paper
 from dbc_lite.budget import Budget
 from dbc_lite.data import Demonstrations
 from dbc_lite.experiments.base import STUDY_SEEDS, ExperimentConfig, Recorder
@@ -328,7 +328,8 @@ def _run(name: str, config, progress: bool, points: list[str] | None = None
         if points is None or point.name in points:
             point_demonstrations(point, progress)
     for piece in study_pieces(config, points):
-        run_study_piece(config, piece, rec)
+        with loss_traces.piece(piece):  # what it trains, for the smoke reference check
+            run_study_piece(config, piece, rec)
     return rec.result()
 
 
