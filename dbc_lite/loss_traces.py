@@ -18,6 +18,10 @@ import contextvars
 from typing import Hashable, Iterator, Sequence
 
 Trace = tuple[str | None, str, list[float]]  # (piece, what was trained, losses)
+# What the policy's training loops record as trained: a policy without a guide (BC) or
+# with one (DBC, π_DM); every other label is a model (a guide, a baseline), which the
+# guided policies trained after it in a piece may use.
+POLICY, GUIDED_POLICY = "policy", "policy with a guide"
 _ACTIVE: contextvars.ContextVar[list | None] = contextvars.ContextVar("loss_traces",
                                                                       default=None)
 _PIECE: contextvars.ContextVar[str | None] = contextvars.ContextVar("piece", default=None)

@@ -208,7 +208,8 @@ def train_policy(
         history["dm_loss"].append(l_dm.item())
         history["total"].append(total.item())
     policy.eval()
-    loss_traces.record("policy", history["total"])
+    loss_traces.record(loss_traces.GUIDED_POLICY if use_guide else loss_traces.POLICY,
+                       history["total"])
     return policy, history
 
 
@@ -282,8 +283,10 @@ def train_policies_batched(demos: Demonstrations, steps: int, lr: float,
         pol.eval()
     history = {name: torch.stack(h).cpu().numpy() for name, h in
                (("bc_loss", hist_bc), ("dm_loss", hist_dm), ("total", hist_total))}
-    for k in range(len(members)):  # as each member's train_policy records it
-        loss_traces.record("policy", history["total"][:, k])
+    for k, m in enumerate(members):  # as each member's train_policy records it
+        guided = guide is not None and m.lam > 0
+        loss_traces.record(loss_traces.GUIDED_POLICY if guided else loss_traces.POLICY,
+                           history["total"][:, k])
     return policies, history
 
 

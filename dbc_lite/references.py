@@ -30,6 +30,7 @@ import numpy as np
 import pandas as pd
 
 from dbc_lite.experiments import get_experiment
+from dbc_lite.loss_traces import GUIDED_POLICY, POLICY
 from dbc_lite.provenance import cpu_kind
 from dbc_lite.results import (REFERENCE_BUDGET, TIMING_METRICS, read_json, read_pair,
                               regenerate_command, stored_paths)
@@ -39,10 +40,12 @@ from dbc_lite.results import (REFERENCE_BUDGET, TIMING_METRICS, read_json, read_
 RTOL, ATOL = 1e-4, 1e-6
 # Loss traces agree when their first TRACE_FIRST_STEPS losses are each within TRACE_RTOL
 # of the stored loss's size (and of TRACE_FLOOR times the trace's largest loss, for losses
-# near 0), and the rest within DRIFT_RTOL (see compare_traces). Measured between three
-# kinds of rounding here (AVX2, ATen's default kernels, MKL's compatible mode): the first
-# steps within 1e-4, most whole trainings within 1e-5, a few drifting to 7e-3 later on; a
-# change of method moves the first steps by 5e-2 and more.
+# near 0), and the rest within DRIFT_RTOL of the trace's largest loss (see compare_traces).
+# Measured between three kinds of rounding here (AVX2, ATen's default kernels, MKL's
+# compatible mode): the first steps within 1e-4, most whole trainings within 1e-5, a few
+# drifting later on (a diffusion model by 7e-3; Table 1's FETCHPUSH BC, whose loss jumps
+# from 1.3 to 8.4 in its first steps, by 1e-1 of a late loss of 0.1, 1e-3 of its largest);
+# a change of method moves the first steps by 5e-2 and more.
 TRACE_RTOL, TRACE_FLOOR, TRACE_FIRST_STEPS, DRIFT_RTOL = 1e-3, 1e-4, 10, 5e-2
 # A training that moved by more than this leaves what is trained after it in its piece
 # compared for kind and length only.
@@ -142,6 +145,12 @@ def _close(ours: list[float], ref: list[float], rtol: float) -> bool:
     return bool(np.all(np.abs(a - b) <= rtol * np.abs(b) + floor))
 
 
+def _within_scale(ours: list[float], ref: list[float], rtol: float) -> bool:
+    """Each loss within ``rtol`` of the reference trace's largest loss."""
+    a, b = np.asarray(ours), np.asarray(ref)
+    return bool(np.all(np.abs(a - b) <= rtol * np.nanmax(np.abs(b), initial=0.0)))
+
+
 def _by_piece(traces: list[dict]) -> dict[str | None, list[dict]]:
     out: dict[str | None, list[dict]] = {}
     for t in traces:
@@ -156,19 +165,20 @@ def compare_traces(ours: list[dict], ref: list[dict]) -> tuple[list[str], int]:
     Each piece's trainings are matched in order with the reference's trainings of that
     piece, kind and length. A training agrees when its first :data:`TRACE_FIRST_STEPS`
     losses are within :data:`TRACE_RTOL` of the stored ones (a change of method shows
-    there) and the rest within :data:`DRIFT_RTOL`: rounding can make a training drift
+    there) and the rest within :data:`DRIFT_RTOL` of the trace's largest loss: rounding
+    can make a training drift
     later on, since Adam divides a gradient by its own size, so a gradient that is almost
     zero on one CPU and exactly zero on another turns one ulp into a step of its own. A
     guide's loss is a small difference of two large ones (Eq. 5), so a policy guided by a
-    model that moved by 1e-4 moves by 1e-2: once a training of a piece moved by more than
-    :data:`EXACT_RTOL`, or a stored training is absent from the run (a model that a cache
-    shared between experiments was not refit), what the piece trains after it is compared
-    for its kind and length only.
+    model that moved by 1e-4 moves by 1e-2: the guided policies a piece trains after a
+    model (a diffusion model, another guide) that moved by more than :data:`EXACT_RTOL`,
+    or after a stored model absent from the run (one that a cache shared between
+    experiments did not refit), are compared for their kind (guided) and length only.
     """
     problems, loose = [], 0
     stored_by_piece = _by_piece(ref)
     for key, trainings in _by_piece(ours).items():
-        left, moved = list(stored_by_piece.get(key, [])), False
+        left, guide_moved = list(stored_by_piece.get(key, [])), False
         for k, trace in enumerate(trainings):
             what = f"piece {key}, training {k + 1} ({trace['trained']}, {trace['steps']} steps)"
             j = next((j for j, r in enumerate(left) if (r["trained"], r["steps"])
@@ -177,14 +187,18 @@ def compare_traces(ours: list[dict], ref: list[dict]) -> tuple[list[str], int]:
                 problems.append(f"{what}: the reference trains nothing of that kind and "
                                 "length there")
                 continue
-            stored, left = left[j], left[j + 1:]
-            moved = moved or j > 0  # a model it may use came from a cache, unchecked here
+            skipped, stored, left = left[:j], left[j], left[j + 1:]
+            model = trace["trained"] not in (POLICY, GUIDED_POLICY)
+            # a model the policies after it may use came from a cache, unchecked here
+            guide_moved = guide_moved or any(r["trained"] not in (POLICY, GUIDED_POLICY)
+                                             for r in skipped)
             first = TRACE_FIRST_STEPS
-            if moved:
+            if trace["trained"] == GUIDED_POLICY and guide_moved:
                 loose += 1
             elif (_close(trace["losses"][:first], stored["losses"][:first], TRACE_RTOL)
-                  and _close(trace["losses"], stored["losses"], DRIFT_RTOL)):
-                moved = not _close(trace["losses"], stored["losses"], EXACT_RTOL)
+                  and _within_scale(trace["losses"], stored["losses"], DRIFT_RTOL)):
+                if model:  # a new model: the policies after it are guided by it
+                    guide_moved = not _close(trace["losses"], stored["losses"], EXACT_RTOL)
             else:
                 problems.append(f"{what}: losses {trace['losses'][:3]}..., the reference's "
                                 f"{stored['losses'][:3]}...")

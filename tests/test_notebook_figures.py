@@ -11,7 +11,8 @@ copies in ``_build/jupyter_execute``. For each executed chapter this checks that
   (``"dbc_lite": {"figures": N}``), and every chapter declares at least one.
 
 The declared counts are the teacher edition's; the student edition drops the solution
-cells, so only the per-cell rule applies to it.
+cells, so only the per-cell rule applies to it where it was executed (``make test``
+checks it without running it: :func:`dbc_lite.student.names_only_solutions_define`).
 """
 
 from __future__ import annotations

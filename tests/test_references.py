@@ -1,6 +1,9 @@
 """The smoke references: every experiment's stored smoke-budget run is recomputed by some
-test and compared row by row (:func:`dbc_lite.references.check_reference`), so that a code
-change that changes an experiment's numbers fails until its reference is regenerated.
+test and compared (:func:`dbc_lite.references.check_reference`: the rows, else the
+training losses), so that a code change that changes an experiment's numbers fails until
+its reference is regenerated. ``make test`` runs the notebooks and the unit tests on
+simulated other kinds of CPU (``ATEN_CPU_CAPABILITY=default``, ``MKL_CBWR=COMPATIBLE``),
+where the rows may differ by rounding and the training losses decide.
 
 Most of them are recomputed by runs the suite does anyway: the notebooks, executed at the
 smoke budget under nbmake, run their experiments through :func:`dbc_lite.notebook.live`,

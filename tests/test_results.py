@@ -263,7 +263,8 @@ def test_reproduce_smoke_writes_results_with_provenance(tmp_path, monkeypatch, o
     stored = results.load_stored("maze", "smoke", directory=tmp_path)
     assert stored is not None
     pd.testing.assert_frame_equal(stored[0], df)
-    assert [t["trained"] for t in provenance["loss_traces"]].count("policy") == 6
+    trained = [t["trained"] for t in provenance["loss_traces"]]
+    assert (trained.count("policy"), trained.count("policy with a guide")) == (2, 4)
     # And the code still makes the numbers of the stored smoke reference.
     references.check_reference("maze", df, provenance["loss_traces"])
 
@@ -309,6 +310,7 @@ def _trace(losses, trained="policy", piece="('ours', 1)"):
 
 
 DECAY = [1.0 / (1 + i) for i in range(20)]  # 20 losses of a training
+GUIDED = loss_traces.GUIDED_POLICY
 
 
 def test_a_run_that_differs_only_by_rounding_agrees_within_rounding(tmp_path):
@@ -333,15 +335,29 @@ def test_a_training_that_drifts_after_its_first_steps_is_rounding(tmp_path):
     """A diffusion model that drifts by 1% after its first 10 steps (Adam turning one ulp
     into a step) is rounding; the policy it guides is then compared for kind and length
     only, since its guided loss moves far more."""
-    stored = [_trace(DECAY, "diffusion model"), _trace(DECAY)]
+    stored = [_trace(DECAY, "diffusion model"), _trace(DECAY, GUIDED)]
     rows = _reference(tmp_path, 50.0, stored).assign(value=60.0)
     drifted = [_trace(DECAY[:10] + [x * 1.01 for x in DECAY[10:]], "diffusion model"),
-               _trace([x * 1.5 for x in DECAY])]
+               _trace([x * 1.5 for x in DECAY], GUIDED)]
     check = references.check_reference("maze", rows, drifted, tmp_path)
     assert (check.outcome, check.trainings, check.loosely) == (references.WITHIN_ROUNDING, 1, 1)
     assert "compared for their kind and length" in check.notice()
-    # A drift in the first steps is a change, not rounding; and so is one beyond 5%.
-    for bad in ([x * 1.01 for x in DECAY], DECAY[:10] + [x * 1.1 for x in DECAY[10:]]):
+    # A policy guided by the next model, which did not move, is compared again in full.
+    stored += [_trace(DECAY, "energy model"), _trace(DECAY, GUIDED)]
+    rows = _reference(tmp_path, 50.0, stored).assign(value=60.0)
+    off = [DECAY[0], DECAY[1] * 1.02, *DECAY[2:]]
+    with pytest.raises(references.ReferenceMismatch, match="training 4 \\(policy"):
+        references.check_reference("maze", rows, drifted + [stored[2], _trace(off, GUIDED)],
+                                   tmp_path)
+    # A model a cache kept from an earlier run (absent here) guides unchecked: loosely too.
+    cached = references.check_reference("maze", rows,
+                                        [_trace([x * 1.5 for x in DECAY], GUIDED)], tmp_path)
+    assert (cached.trainings, cached.loosely) == (0, 1)
+    # A drift in the first steps is a change, not rounding; and so is one beyond 5% of the
+    # training's largest loss (a late loss that doubles; 10% of a late loss is rounding).
+    late = _trace(DECAY[:10] + [x * 1.1 for x in DECAY[10:]], "diffusion model")
+    assert references.check_reference("maze", rows, [late, drifted[1]], tmp_path).loosely == 1
+    for bad in ([x * 1.01 for x in DECAY], DECAY[:10] + [x * 2 for x in DECAY[10:]]):
         with pytest.raises(references.ReferenceMismatch, match="diffusion model"):
             references.check_reference("maze", rows, [_trace(bad, "diffusion model")],
                                        tmp_path)
@@ -349,13 +365,13 @@ def test_a_training_that_drifts_after_its_first_steps_is_rounding(tmp_path):
 
 def test_a_run_whose_losses_changed_fails_naming_the_training(tmp_path):
     bc, dbc = DECAY, [x + 0.05 for x in DECAY]  # the guide's term on top of L_BC
-    stored = [_trace(bc), _trace(dbc)]
+    stored = [_trace(bc), _trace(dbc, GUIDED)]
     rows = _reference(tmp_path, 50.0, stored).assign(value=60.0)
-    changed = [_trace(bc), _trace([dbc[0], dbc[1] * 1.02, *dbc[2:]])]  # 2% at step 2
-    with pytest.raises(references.ReferenceMismatch,
-                       match=r"reproduce maze --budget smoke.*training 2 \(policy, 20 steps\)"):
+    changed = [_trace(bc), _trace([dbc[0], dbc[1] * 1.02, *dbc[2:]], GUIDED)]  # 2% at step 2
+    with pytest.raises(references.ReferenceMismatch, match=r"reproduce maze --budget smoke.*"
+                       r"training 2 \(policy with a guide, 20 steps\)"):
         references.check_reference("maze", rows, changed, tmp_path)
-    # DBC trained as BC: its losses are BC's, which do not match the stored DBC's.
+    # DBC trained as BC: no guided policy where the reference has one.
     with pytest.raises(references.ReferenceMismatch, match="training 2"):
         references.check_reference("maze", rows, [_trace(bc), _trace(bc)], tmp_path)
     # Another kind of training, or a piece the reference does not have, is no match.
