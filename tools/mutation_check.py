@@ -97,15 +97,15 @@ MUTATIONS: tuple[Mutation, ...] = (
         "evaluate_task runs the same episodes whatever its seed"),
     Mutation(
         "ibc_search_other_search", "dbc_lite/experiments/budget_checks.py",
-        (("model.n_samples = n_samples\n            model.generator.manual_seed(seed)",
-          "model.n_samples = 1\n            model.generator.manual_seed(seed + 1)"),),
+        (("model.n_samples = n_samples\n        model.generator.manual_seed(seed)",
+          "model.n_samples = 1\n        model.generator.manual_seed(seed + 1)"),),
         ("tests/test_budget_checks.py::"
          "test_ibc_search_repeats_table1s_cell_at_the_budgets_own_search_size",),
         "ibc_search evaluates with 1 search sample and another generator seed"),
     Mutation(
         "ibc_search_other_generator_seed", "dbc_lite/experiments/budget_checks.py",
-        (("model.n_samples = n_samples\n            model.generator.manual_seed(seed)",
-          "model.n_samples = n_samples\n            model.generator.manual_seed(seed + 1)"),),
+        (("model.n_samples = n_samples\n        model.generator.manual_seed(seed)",
+          "model.n_samples = n_samples\n        model.generator.manual_seed(seed + 1)"),),
         ("tests/test_budget_checks.py::"
          "test_ibc_search_repeats_table1s_cell_at_the_budgets_own_search_size",),
         "ibc_search's search draws differ from Table 1's (same search size)"),
@@ -173,8 +173,8 @@ MUTATIONS: tuple[Mutation, ...] = (
         "L_diff summed over dimensions instead of averaged"),
     Mutation(
         "sample_noise_beta", "dbc_lite/diffusion.py",
-        (("x = x + b.sqrt() * torch.randn(x.shape, generator=generator)",
-          "x = x + b * torch.randn(x.shape, generator=generator)"),),
+        (("x = x + b.sqrt() * torch.randn(x.shape, generator=generator, device=on)",
+          "x = x + b * torch.randn(x.shape, generator=generator, device=on)"),),
         ("tests/test_diffusion.py",),
         "sampling noise of standard deviation β_n instead of sqrt(β_n)"),
     Mutation(
@@ -197,14 +197,14 @@ MUTATIONS: tuple[Mutation, ...] = (
         "training steps without the gradient clip at 0.5"),
     Mutation(
         "normalizer_std_ignored", "dbc_lite/data.py",
-        (("return ((x - self.mean) / (self.std + self.EPS)).clamp(-self.CLAMP, self.CLAMP)",
-          "return (x - self.mean).clamp(-self.CLAMP, self.CLAMP)"),),
+        (("z = ((x - self.mean) / (self.std + self.EPS)).clamp(-self.CLAMP, self.CLAMP)",
+          "z = (x - self.mean).clamp(-self.CLAMP, self.CLAMP)"),),
         ("tests/test_data.py", "tests/test_policy.py::test_policy_act_denormalizes"),
         "the normalizer subtracts the mean but does not divide by the std"),
     Mutation(
         "normalizer_clamp_removed", "dbc_lite/data.py",
-        (("return ((x - self.mean) / (self.std + self.EPS)).clamp(-self.CLAMP, self.CLAMP)",
-          "return (x - self.mean) / (self.std + self.EPS)"),),
+        (("z = ((x - self.mean) / (self.std + self.EPS)).clamp(-self.CLAMP, self.CLAMP)",
+          "z = (x - self.mean) / (self.std + self.EPS)"),),
         ("tests/test_data.py",),
         "normalized values are no longer clamped to ±10"),
     Mutation(
@@ -239,8 +239,8 @@ MUTATIONS: tuple[Mutation, ...] = (
         "Implicit BC's search resamples toward high energy"),
     Mutation(
         "info_nce_wrong_label", "dbc_lite/baselines/ibc.py",
-        (("return nn.functional.cross_entropy(logits, torch.zeros(batch, dtype=torch.long))",
-          "return nn.functional.cross_entropy(logits, torch.ones(batch, dtype=torch.long))"),),
+        (("return nn.functional.cross_entropy(logits, torch.zeros(batch, dtype=torch.long,",
+          "return nn.functional.cross_entropy(logits, torch.ones(batch, dtype=torch.long,"),),
         ("tests/test_baselines.py",),
         "InfoNCE's label points at a counter-example"),
     Mutation(
@@ -286,8 +286,8 @@ MUTATIONS: tuple[Mutation, ...] = (
         "summarize reports the variance as the std"),
     Mutation(
         "score_grid_steps_per_point", "dbc_lite/guides/dm.py",
-        (("n = torch.randint(0, guide.ddpm.n_steps, (1,), generator=g).expand(len(x))",
-          "n = torch.randint(0, guide.ddpm.n_steps, (len(x),), generator=g)"),),
+        (("n = torch.randint(0, guide.ddpm.n_steps, (1,), generator=g, device=on).expand(len(x))",
+          "n = torch.randint(0, guide.ddpm.n_steps, (len(x),), generator=g, device=on)"),),
         ("tests/test_verdicts.py",),
         "the loss landscape draws other steps at each grid point"),
     Mutation(
