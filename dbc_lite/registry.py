@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
 from dbc_lite.baselines import train_diffusion_policy, train_ibc
-from dbc_lite.budget import Budget, NetSize
+from dbc_lite.budget import PAPER_TASKS, Budget, NetSize
 from dbc_lite.data import Demonstrations, load_official, normalized_pairs
 from dbc_lite.diffusion import embedded_layers
 from dbc_lite.envs import get_task
@@ -69,17 +69,21 @@ class TaskEntry:
         data: where its demonstrations come from, in words (the ``variant`` of its rows).
         policy: the authors' policy size for it (BC and DBC).
         dm: the DBC guide's ε-network (its width capped by the budget on a CPU).
-        lam: the authors' λ for it (FETCHPUSH takes FETCHPICK's).
+        lam: the book's λ for it: what the ``smoke`` and ``book`` budgets train DBC with
+            (:func:`lam_in_force`). MAZE's 5 is the book's choice, the paper's best in
+            Table 3, not the authors' configuration (30, :attr:`authors_lam`); elsewhere
+            it equals the authors' (FETCHPUSH takes FETCHPICK's).
         n_counter: Implicit BC's counter-examples per expert pair.
         eval_episodes: evaluation episodes per budget name where they differ from the
             budget's ``benchmark.eval_episodes``.
         protocol: the task's protocol (:mod:`dbc_lite.protocols`); ``None`` is
             ``"dbc-lite-v1"``, what the book ran before issue #14, and is left out of
             configurations so that their hashes stay those of the stored results.
-        dm_architecture: ``None`` (the book's ε-network: ``dm.depth`` hidden layers, each
-            with a step embedding) or ``"authors"`` (their ``MLPDiffusion(depth=dm.depth)``:
-            step embeddings after ``dm.depth − 1`` hidden layers,
-            :func:`dbc_lite.diffusion.embedded_layers`).
+        dm_architecture: the ε-network this entry trains: ``None``, the book's own (``dm.depth``
+            hidden layers, each with a step embedding), or ``"authors"`` (their
+            ``MLPDiffusion(depth=dm.depth)``: step embeddings after ``dm.depth − 1`` hidden
+            layers, :func:`dbc_lite.diffusion.embedded_layers`), the authors' choice
+            (:data:`AUTHORS_DM_ARCHITECTURE`).
         demonstrations: ``(entry, budget, progress) -> Demonstrations``.
         evaluator: ``(act, entry, n_episodes, seed) -> (metric value, result)``.
     """
@@ -96,6 +100,21 @@ class TaskEntry:
     dm_architecture: str | None = field(default=None, metadata={"omit_default": True})
     demonstrations: Callable = field(default=_authors_data, metadata={"config": False})
     evaluator: Callable = field(default=_task_metric, metadata={"config": False})
+
+    @property
+    def authors_lam(self) -> float:
+        """The authors' λ for this task: ``coeff`` of their ``configs/<task>/dbc.yaml``
+        (NTURobotLearningLab/DBC), read from the one table of their per-task settings,
+        :data:`dbc_lite.budget.PAPER_TASKS` (MAZE: 30; the book's :attr:`lam` is 5)."""
+        return PAPER_TASKS[self.id].lam
+
+    def with_authors_settings(self) -> "TaskEntry":
+        """This entry with the authors' λ (:attr:`authors_lam`) and their DDPM
+        architecture (:data:`AUTHORS_DM_ARCHITECTURE`) in place of the book's (chapter
+        "DBC": does DBC beat BC with the authors' own settings?). Its configuration hashes
+        differently from the book's entry."""
+        return dataclasses.replace(self, lam=self.authors_lam,
+                                   dm_architecture=AUTHORS_DM_ARCHITECTURE)
 
     @property
     def official_dataset(self) -> str | None:
@@ -149,8 +168,33 @@ TASKS: dict[str, TaskEntry] = {
                         lam=0.2, n_counter=256, eval_episodes={"smoke": 2, "book": 20}),
 }
 # MAZE's settings are also those of every MAZE experiment of the book (chapters 1-7):
-# its policy (256 x 3), its DDPM (width 128) and λ = 5, the paper's best (Table 3).
+# its policy (256 x 3), its DDPM (width 128, the book's architecture) and the book's
+# λ = 5, the paper's best (Table 3). The authors' own λ (30, configs/maze/dbc.yaml) and
+# DDPM architecture are named apart: MAZE.authors_lam, AUTHORS_DM_ARCHITECTURE, and
+# MAZE.with_authors_settings() gives the entry with both.
 MAZE = TASKS["maze"]
+# The authors' ε-network, their dbc/ddpm.py MLPDiffusion (dbc_lite.diffusion.embedded_layers);
+# the book's is None (TaskEntry.dm_architecture's default, left out of stored hashes).
+AUTHORS_DM_ARCHITECTURE = "authors"
+
+LAM_SOURCES = {"book": "the book's λ (TaskEntry.lam)",
+               "authors": "the authors' λ (their configs/<task>/dbc.yaml coeff)"}
+
+
+def lam_in_force(task: "TaskEntry", budget: Budget) -> tuple[float, str]:
+    """The λ that the registry's DBC trains ``task`` with at ``budget``, and whose it is:
+    ``"book"`` (the entry's :attr:`TaskEntry.lam`, at the budgets of common sizes, smoke
+    and book) or ``"authors"`` (their per-task configuration, at a budget that follows
+    them per task, ``paper``; :data:`LAM_SOURCES` says each in words). MAZE's Table 1 cell
+    thus trains with λ = 5 at ``book`` and λ = 30 at ``paper``: a stored table says which."""
+    own = budget.benchmark.for_task(task.id)
+    return (task.lam, "book") if own is None else (own.lam, "authors")
+
+
+def dm_architecture_name(architecture: str | None) -> str:
+    """An ε-network architecture in words, for tables (``None`` is the book's)."""
+    return "the authors' (MLPDiffusion)" if architecture == AUTHORS_DM_ARCHITECTURE \
+        else "the book's"
 
 
 @dataclass(frozen=True)
@@ -170,11 +214,12 @@ class _Training:
     @classmethod
     def of(cls, task: "TaskEntry", budget: Budget) -> "_Training":
         size, own = budget.benchmark, budget.benchmark.for_task(task.id)
+        lam = lam_in_force(task, budget)[0]  # the one place that says whose λ applies
         if own is None:
             return cls(size.steps, size.lr, size.dm_steps, size.lr,
-                       min(task.dm.width, size.dm_width_cap), task.policy, task.lam)
+                       min(task.dm.width, size.dm_width_cap), task.policy, lam)
         return cls(own.steps, own.lr, own.dm_steps, own.dm_lr,
-                   min(own.dm_width, size.dm_width_cap), own.policy, own.lam)
+                   min(own.dm_width, size.dm_width_cap), own.policy, lam)
 
 
 def _train_bc(task: TaskEntry, demos: Demonstrations, budget: Budget, seed: int,

@@ -278,6 +278,25 @@ def test_dm_architecture_is_selectable_in_the_task_entry():
     assert config_dict(authors)["dm_architecture"] == "authors"
 
 
+def test_the_books_and_the_authors_lambda_and_architecture_have_one_home_each():
+    maze = registry.MAZE
+    assert (maze.lam, maze.authors_lam) == (5.0, 30.0)  # configs/maze/dbc.yaml: coeff 30
+    assert maze.authors_lam == BUDGETS["paper"].benchmark.tasks["maze"].lam
+    assert registry.lam_in_force(maze, BUDGETS["book"]) == (5.0, "book")
+    assert registry.lam_in_force(maze, BUDGETS["paper"]) == (30.0, "authors")
+    assert registry._Training.of(maze, BUDGETS["book"]).lam == 5.0
+    assert registry._Training.of(maze, BUDGETS["paper"]).lam == 30.0
+    theirs = maze.with_authors_settings()
+    assert (theirs.lam, theirs.dm_architecture) == (30.0, registry.AUTHORS_DM_ARCHITECTURE)
+    assert registry._Training.of(theirs, BUDGETS["book"]).lam == 30.0
+    assert config_hash(theirs) != config_hash(maze)
+    # The named fields added no hashed setting: the entry hashes as the stored results do.
+    assert "authors_lam" not in config_dict(maze) and config_dict(maze)["lam"] == 5.0
+    assert registry.dm_architecture_name(None) == "the book's"
+    for task in registry.TASKS.values():  # outside MAZE the book takes the authors' λ
+        assert task.lam == task.authors_lam or task.id == "maze"
+
+
 # ------------------------------------------------------------ configurations, budget
 
 
