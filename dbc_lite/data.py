@@ -31,7 +31,20 @@ OFFICIAL_SHA256 = {
     "maze": "12d5ea4cf12cde783302b8e581cee259c1e20eb2a9b5d1d5c7f01289947ac6ca",
     "walker": "2da47af2407ecf8ea02cd5869e66823273fe2fccb77006b339d7e7026a0a9be5",
     "halfcheetah": "749db866cbb6778e4ce83b49441297f7f6a05e779c6fd6558b2558dd8bdc9ff0",
+    # Not demonstrations: the authors' trained MAZE diffusion model, a state_dict of their
+    # MLPDiffusion (dbc_lite.guides.authors_dm reads it), from data/dm/trained_models/.
+    "maze_ddpm": "8a220c8ec85ca3e96174f7d9a3f65fee943a106936c433354fc5c28aba0af3fb",
 }
+# The files published outside expert_datasets/, by their folder in the same commit.
+OFFICIAL_FOLDERS = {"maze_ddpm": "data/dm/trained_models"}
+
+
+def official_url(name: str) -> str:
+    """Where the authors' ``<name>.pt`` is published (their repository, commit 72fd19c)."""
+    folder = OFFICIAL_FOLDERS.get(name)
+    if folder is None:
+        return OFFICIAL_URL.format(name=name)
+    return OFFICIAL_URL.replace("expert_datasets", folder).format(name=name)
 
 
 class DatasetError(ValueError):
@@ -233,7 +246,7 @@ def official_path(name: str, data_dir: str | Path | None = None) -> Path:
         if not path.exists():
             raise DatasetError(
                 f"{path} does not exist (the folder is set by {DATA_DIR_ENV} or data_dir); "
-                f"put the authors' {name}.pt there (from {OFFICIAL_URL.format(name=name)}), "
+                f"put the authors' {name}.pt there (from {official_url(name)}), "
                 f"or unset {DATA_DIR_ENV} to download it into {CACHE_DIR}")
         actual = sha256_of(path)
         if actual != expected:
@@ -257,7 +270,7 @@ def _download(name: str, path: Path, expected: str) -> None:
         DatasetError: no network, an HTTP error, or a checksum mismatch, naming the URL,
             ``DBC_LITE_DATA_DIR`` and where the file can be put by hand.
     """
-    url = OFFICIAL_URL.format(name=name)
+    url = official_url(name)
     created = [d for d in (path.parent, *path.parent.parents) if not d.exists()]
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = None
@@ -273,7 +286,7 @@ def _download(name: str, path: Path, expected: str) -> None:
         reason = getattr(e, "reason", None) or e
         raise DatasetError(
             f"could not download {name}.pt from {url} ({reason}); without network, put "
-            f"the authors' {name}.pt (from their repository's expert_datasets/) in a folder "
+            f"the authors' {name}.pt (from {url}) in a folder "
             f"and set {DATA_DIR_ENV} to it, or copy it to {path}") from None
     finally:
         if tmp is not None:

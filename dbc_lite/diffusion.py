@@ -21,10 +21,20 @@ from dbc_lite.validate import InputError
 
 
 def sigmoid_beta_schedule(
-    n_steps: int = 1000, beta_start: float = 1e-4, beta_end: float = 0.02
+    n_steps: int = 1000, beta_start: float = 1e-4, beta_end: float = 0.02,
+    rescaled: bool = True,
 ) -> torch.Tensor:
-    """β_n = sigmoid(linspace(−6, 6, T)) rescaled to [beta_start, beta_end] (the authors'
-    code)."""
+    """β_n = sigmoid(linspace(−6, 6, T)) mapped onto [beta_start, beta_end].
+
+    ``rescaled`` (the book's DDPM): the sigmoid is first stretched to [0, 1], so that β
+    runs from exactly ``beta_start`` to ``beta_end``. ``rescaled=False``: the authors'
+    ``dbc/ddpm.py``, ``sigmoid(·) · (beta_end − beta_start) + beta_start`` in float32, whose
+    β runs from about 1.49e-4 to 0.01995 (sigmoid(±6) is not 0 or 1); their trained
+    ``maze_ddpm.pt`` is scored with it (:mod:`dbc_lite.guides.authors_dm`).
+    """
+    if not rescaled:
+        s = torch.sigmoid(torch.linspace(-6.0, 6.0, n_steps))
+        return (s * (beta_end - beta_start) + beta_start).clamp(1e-4, 0.9999)
     s = torch.sigmoid(torch.linspace(-6.0, 6.0, n_steps, dtype=torch.float64))
     s = (s - s.min()) / (s.max() - s.min())
     return (s * (beta_end - beta_start) + beta_start).float()

@@ -183,7 +183,7 @@ def test_missing_file_raises_dataset_error(tmp_path):
 
 def test_unknown_dataset_name():
     with pytest.raises(ValueError, match=r"unknown official dataset 'nope'; known: "
-                                         r"\['halfcheetah', 'maze', 'walker'\]"):
+                                         r"\['halfcheetah', 'maze', 'maze_ddpm', 'walker'\]"):
         data.load_official("nope", data_dir="/nonexistent")
 
 
