@@ -34,6 +34,7 @@ CHECKED_BY = {
     "maze_power": "here",
     "budget_study": "notebooks/03_dbc.ipynb",
     "data_size": "notebooks/09_where_dbc_helps.ipynb",
+    "authors_settings": "here",
 }
 
 

@@ -12,7 +12,9 @@ hashed and stored (:mod:`dbc_lite.results`):
 * :mod:`~dbc_lite.experiments.protocol_study`: BC under the authors' evaluation protocols,
   one deviation at a time (chapter 8);
 * :mod:`~dbc_lite.experiments.power`: DBC against BC with 10 seeds, against training
-  length and against the number of demonstrations (chapters 3 and 9).
+  length and against the number of demonstrations (chapters 3 and 9);
+* :mod:`~dbc_lite.experiments.authors_settings`: DBC against BC with the authors' λ, DDPM
+  and training length (chapter 3).
 
 :data:`EXPERIMENTS` is the registry of experiments by name, imported here in code.
 """
@@ -24,8 +26,9 @@ from dataclasses import dataclass
 from typing import Callable
 
 from dbc_lite import registry
-from dbc_lite.experiments import (ablations, budget_checks, generative_models, maze,
-                                  power, protocol_study, section54, table1)
+from dbc_lite.experiments import (ablations, authors_settings, budget_checks,
+                                  generative_models, maze, power, protocol_study, section54,
+                                  table1)
 from dbc_lite.experiments.base import seed_pieces
 
 
@@ -175,6 +178,11 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
                power.study_pieces, power.run_study_piece, points=power.point_keys),
     Experiment("data_size", power.DataSizeConfig, power.run_data_size, power.study_pieces,
                power.run_study_piece, points=power.point_keys),
+    # DBC against BC with the authors' λ, DDPM and training length (chapter "DBC", issue 26)
+    Experiment("authors_settings", authors_settings.AuthorsSettingsConfig,
+               authors_settings.run_authors_settings, authors_settings.pieces,
+               authors_settings.run_piece, points=authors_settings.point_keys,
+               datasets=lambda config, tasks: ("maze", "maze_ddpm")),
 )}
 
 

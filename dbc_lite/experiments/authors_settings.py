@@ -1,0 +1,212 @@
+"""Does DBC beat BC under the authors' own settings? (book chapter "DBC", section "With the
+authors' own settings"; the page "Claims", C1; issue 26.)
+
+The book decides DBC > BC on MAZE (``maze_power``) with its own λ (5, the paper's best in
+Table 3) and its own ε-network, at its own training length. The authors ran their MAZE
+with λ = 30 (``coeff`` of ``configs/maze/dbc.yaml`` in NTURobotLearningLab/DBC), their
+``MLPDiffusion`` (three step-embedded layers), one diffusion model trained once
+(``maze_ddpm.pt``, 8,000 epochs at lr 1e-4) and loaded for every seed, and 2,000 policy
+epochs at lr 5e-5. This experiment puts those pieces back one group at a time, always on
+the authors' ``maze.pt`` under the authors' MAZE protocol, BC against DBC paired by seed
+(:mod:`dbc_lite.experiments.power`'s pairing: the same demonstrations, initialization,
+minibatches and evaluation episodes):
+
+* ``a`` (smoke and book budgets): λ = 30 and the authors' DDPM architecture
+  (:meth:`dbc_lite.registry.TaskEntry.with_authors_settings`), the DDPM trained here at
+  the budget's steps, one per seed, as Table 1's DBC does;
+* ``b`` (smoke and book): λ = 30, DBC guided by the authors' own trained ``maze_ddpm.pt``
+  (:mod:`dbc_lite.guides.authors_dm`), at the budget's policy training: set beside ``a``
+  it separates our DDPM's training from the rest;
+* ``c`` (paper budget): ``b`` at the authors' training length, their MAZE settings of the
+  ``paper`` budget (:data:`dbc_lite.budget.PAPER_TASKS`: 288,000 policy steps at lr 5e-5
+  decayed linearly to 0, batch 128, 256 × 3, λ = 30), guided by ``maze_ddpm.pt`` as their
+  own runs were;
+* ``c2`` (paper): ``a`` at the same length, our own DDPM trained once per seed at their
+  settings (1,160,000 steps at lr 1e-4).
+
+``maze_ddpm.pt`` is fed actions standardized as it was trained on them
+(``guide_actions="standardized"``); the authors' DBC feeds it raw actions (the module
+:mod:`dbc_lite.guides.authors_dm` says why we do not copy that).
+
+**Cost**, measured here (one torch thread, 2 cores): at the book budget about 3.5 minutes
+per seed for ``a`` (BC, a DDPM, DBC, two evaluations) and 2.5 for ``b``; at the paper
+budget about 72 core-minutes per seed for ``c`` (29 BC, 43 DBC) and 111 more for
+``c2``'s DDPM. Each point runs alone (``reproduce authors_settings --budget book --point
+a``), its rows replacing theirs in the stored result; ``--jobs 2`` fans its seeds out.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import pandas as pd
+
+from dbc_lite import paper
+from dbc_lite.budget import Budget
+from dbc_lite.experiments.base import ExperimentConfig, Recorder
+from dbc_lite.experiments.power import (PROTOCOL, _claims, _demonstrations, _seeds,
+                                        difference_curve)
+from dbc_lite.guides.authors_dm import ACTION_INPUTS, authors_maze_guide
+from dbc_lite.policy import train_policy
+from dbc_lite.registry import (MAZE, TaskEntry, _Training, dm_architecture_name,
+                               evaluate_method, lam_in_force, train_and_evaluate)
+from dbc_lite.validate import InputError
+
+NAME = "authors_settings"
+# 10 seeds where the book decides (a, b); 5 at the paper budget's 72 core-minutes a seed
+# (c, c2: the issue asks for 10 where 5 leave the interval straddling 0).
+SEEDS: dict[str, tuple[int, ...]] = {"book": tuple(range(1, 11)), "paper": (1, 2, 3, 4, 5)}
+# The points of each budget: our DDPM or the authors' maze_ddpm.pt guides DBC.
+PARTS: dict[str, tuple[tuple[str, str], ...]] = {
+    "smoke": (("a", "ours"), ("b", "theirs")), "book": (("a", "ours"), ("b", "theirs")),
+    "paper": (("c", "theirs"), ("c2", "ours"))}
+GUIDES = {"ours": "the authors' DDPM architecture, trained here",
+          "theirs": "the authors' maze_ddpm.pt"}
+CLAIM = "DBC > BC, the authors' λ and DDPM"
+
+
+@dataclass(frozen=True)
+class AuthorsSettingsConfig(ExperimentConfig):
+    """BC against DBC on MAZE with the authors' λ and DDPM (module docstring).
+
+    Attributes:
+        task: MAZE under the authors' protocol with their λ (30) and DDPM architecture.
+        seeds: ``None``, the budget's (at book and paper, :data:`SEEDS`'s).
+        guide_actions: how ``maze_ddpm.pt`` is fed actions (``"standardized"`` or ``"raw"``).
+    """
+
+    SEEDS: ClassVar[dict[str, tuple[int, ...]]] = SEEDS
+
+    task: TaskEntry = MAZE.under(PROTOCOL).with_authors_settings()
+    seeds: tuple[int, ...] | None = None
+    guide_actions: str = "standardized"
+    protocol: int = 1
+
+    def __post_init__(self):
+        _seeds(self.seeds, "seeds")
+        if self.guide_actions not in ACTION_INPUTS:
+            raise InputError(f"guide_actions must be one of {ACTION_INPUTS}, got "
+                             f"{self.guide_actions!r}")
+        if self.budget.name not in PARTS:
+            raise InputError(f"{NAME} has no parts for the budget {self.budget.name!r}; "
+                             f"it runs at {sorted(PARTS)}")
+
+    @classmethod
+    def from_budget(cls, budget: Budget):
+        return cls(budget, seeds=cls.SEEDS.get(budget.name))
+
+    def points(self) -> list["Part"]:
+        """The parts the budget runs, in order (:data:`PARTS`)."""
+        return [Part(name, self.task, part_variant(self.task, self.budget, guide), guide,
+                     self.seeds or self.budget.seeds, self.budget)
+                for name, guide in PARTS[self.budget.name]]
+
+
+@dataclass(frozen=True)
+class Part:
+    """One part: its name (``--point``), the task entry, the rows' variant (which λ, which
+    DDPM, which budget), whose DDPM guides DBC (``"ours"``, ``"theirs"``), the seeds and
+    the budget it trains at."""
+
+    name: str
+    task: TaskEntry
+    variant: str
+    guide: str
+    seeds: tuple[int, ...]
+    budget: Budget
+    extra: dict = field(default_factory=dict)
+
+
+def part_variant(task: TaskEntry, budget: Budget, guide: str) -> str:
+    """The rows' variant: whose λ, which DDPM and which training length, in words."""
+    lam, whose = lam_in_force(task, budget)
+    length = "the authors' training length" if whose == "authors" else \
+        f"the {budget.name} budget's training"
+    return f"λ = {lam:g} (the authors'), {GUIDES[guide]}, {length}"
+
+
+def point_keys(config: AuthorsSettingsConfig) -> dict[str, tuple[str, str]]:
+    """The parts (``--point``): name -> (task, variant) of their rows."""
+    return {p.name: (p.task.id, p.variant) for p in config.points()}
+
+
+def pieces(config: AuthorsSettingsConfig, points: list[str] | None = None
+           ) -> list[tuple[str, int]]:
+    """The independent pieces of a run: (part, seed), in the run's order."""
+    return [(p.name, seed) for p in config.points() if points is None or p.name in points
+            for seed in p.seeds]
+
+
+def _train_dbc_theirs(part: Part, demos, seed: int, guide_actions: str, progress: bool):
+    """DBC (Eq. 6) guided by ``maze_ddpm.pt``, at the part's budget: the registry's DBC
+    settings (:class:`dbc_lite.registry._Training`), the authors' model in place of a
+    fitted one; then Table 1's evaluation. Returns the policy and its metrics."""
+    task, budget = part.task, part.budget
+    t = _Training.of(task, budget)
+    t0 = time.perf_counter()
+    guide = authors_maze_guide(demos, task.rules.d4rl_offset, guide_actions)
+    policy = train_policy(demos, t.steps, t.lr, guide=guide, lam=t.lam,
+                          width=t.policy.width, depth=t.policy.depth,
+                          batch_size=budget.batch_size, seed=seed, progress=progress,
+                          min_std=task.min_std)[0]
+    train_seconds = time.perf_counter() - t0
+    metrics = evaluate_method(policy, task, task.episodes(budget), seed)
+    return policy, {**metrics, "train_seconds": train_seconds}
+
+
+def run_piece(config: AuthorsSettingsConfig, piece: tuple[str, int], rec: Recorder) -> None:
+    """One piece of :func:`pieces`: BC and DBC of one part and seed, recorded into ``rec``
+    with the λ, the policy steps and (ours) the DDPM steps they trained with."""
+    name, seed = piece
+    part = next(p for p in config.points() if p.name == name)
+    task, budget = part.task, part.budget
+    demos = _demonstrations(task, budget, rec.progress)
+    t = _Training.of(task, budget)
+    for method in ("BC", "DBC"):
+        if method == "DBC" and part.guide == "theirs":
+            model, metrics = _train_dbc_theirs(part, demos, seed, config.guide_actions,
+                                               rec.progress)
+        else:
+            model, metrics = train_and_evaluate(method, task, demos, budget, seed,
+                                                rec.progress)
+        own = {"policy_steps": t.steps}
+        if method == "DBC":
+            own["lam"] = t.lam
+            if part.guide == "ours":
+                own["dm_steps"] = t.dm_steps
+        rec.keep(model, task.id, method, part.variant, seed)
+        rec.add(task.id, method, part.variant, seed, {**metrics, **own},
+                skip=("eval_seconds",))
+        rec.run(task=task.id, method=method, variant=part.variant, seed=seed,
+                train_seconds=metrics["train_seconds"], eval_seconds=metrics["eval_seconds"])
+        rec.say(f"{NAME} {part.name:>2} {method:>4} seed {seed}: success "
+                f"{metrics['success_rate']:5.1f}%  train {metrics['train_seconds']:7.1f}s")
+
+
+def run_authors_settings(config: AuthorsSettingsConfig, progress: bool = True,
+                         points: list[str] | None = None) -> tuple[pd.DataFrame, list[dict]]:
+    """BC and DBC at each part (``points``: their names; ``None``: all)."""
+    rec = Recorder(NAME, progress)
+    for piece in pieces(config, points):
+        run_piece(config, piece, rec)
+    return rec.result()
+
+
+def differences(df: pd.DataFrame) -> pd.DataFrame:
+    """DBC − BC per part by the book's rule (:func:`dbc_lite.report.decide`), as
+    :func:`dbc_lite.experiments.power.difference_curve` gives it."""
+    return difference_curve(df, "policy_steps")
+
+
+def claims(df: pd.DataFrame) -> pd.DataFrame:
+    """Table 1's MAZE claim DBC > BC at each part, by the rule, the paper's numbers
+    beside it (which the authors measured at their settings, 3 seeds)."""
+    theirs = f"{paper.TABLE1[('DBC', 'maze')][0]:.2f} vs {paper.TABLE1[('BC', 'maze')][0]:.2f}"
+    return _claims(df, lambda task, variant: f"{CLAIM}: {variant}", lambda t, v: theirs)
+
+
+def architecture_of(config: AuthorsSettingsConfig) -> str:
+    """The DDPM architecture of the parts trained here, in words (for tables)."""
+    return dm_architecture_name(config.task.dm_architecture)
