@@ -17,8 +17,8 @@ from typing import Callable
 import pandas as pd
 
 from dbc_lite import paper
-from dbc_lite.experiments import (ablations, generative_models, maze, power, section54,
-                                  table1)
+from dbc_lite.experiments import (ablations, authors_settings, generative_models, maze,
+                                  power, section54, table1)
 from dbc_lite.report import format_mean_std, interval_on_one_line
 from dbc_lite.results import load_stored
 
@@ -39,7 +39,8 @@ class Part:
     (rows -> claims table); ``row``: the text of the row in that table's column "the
     paper's claim" (and, for Table 1, its task); ``label``: how the page names the part;
     ``methods``: for Table 1, stored cell by cell, the two methods it compares (their
-    cells must both be stored).
+    cells must both be stored); ``budget``: the stored budget it reads (``book``, or
+    ``paper`` for a part run at the authors' training length).
     """
 
     label: str
@@ -48,6 +49,7 @@ class Part:
     row: str
     task: str | None = None
     methods: tuple[str, ...] = ()
+    budget: str = STORED_BUDGET
 
 
 @dataclass(frozen=True)
@@ -114,6 +116,15 @@ CLAIMS: tuple[PaperClaim, ...] = (
         # Table 1's cell with 10 seeds, where 3 or 5 cannot decide a gap of a few points
         Part("the authors' data, the authors' protocol, 10 seeds", "maze_power",
              power.maze_power_claims, power.MAZE_POWER_CLAIM),
+        # The same with the authors' own pieces, one group at a time (chapter 3, issue 26)
+        Part("(a) the authors' λ = 30 and DDPM architecture, book budget", "authors_settings",
+             authors_settings.claims, authors_settings.claim_text("book", "a")),
+        Part("(b) the authors' λ = 30 and trained maze_ddpm.pt, book budget",
+             "authors_settings", authors_settings.claims,
+             authors_settings.claim_text("book", "b")),
+        Part("(c) the authors' λ, maze_ddpm.pt and training length (paper budget)",
+             "authors_settings", authors_settings.claims,
+             authors_settings.claim_text("paper", "c"), budget="paper"),
     )),
     PaperClaim("C2", "DBC > BC, Implicit BC and Diffusion Policy on FETCHPICK and FETCHPUSH",
                "Table 1", "08_benchmark", tuple(
@@ -194,7 +205,12 @@ def _missing_cells(part: Part, found: tuple[pd.DataFrame, dict] | None) -> str:
     """Why the stored results cannot decide ``part`` yet ("" when they can): no valid
     stored result, or (Table 1, stored cell by cell) a cell it compares not run yet."""
     if found is None:
-        return f"no valid results/{part.experiment}-{STORED_BUDGET}.csv"
+        return f"no valid results/{part.experiment}-{part.budget}.csv"
+    if "point_hashes" in found[1]:  # stored point by point: is this part's point there?
+        points = {tuple(c) for c in found[1].get("completed", [])}
+        if points and not any(part.row.endswith(variant) for _, variant in points):
+            return (f"results/{part.experiment}-{part.budget}.csv does not hold this part "
+                    "yet (it is stored point by point)")
     if not part.methods:
         return ""
     completed = {tuple(c) for c in found[1].get("completed", [])}
@@ -210,8 +226,8 @@ def claims_overview() -> pd.DataFrame:
     the verdict of the rule, read from the stored ``book`` results; "not testable here"
     with the reason for a part they cannot test; "not stored yet" where an experiment's
     results are missing."""
-    stored: dict[str, pd.DataFrame | None] = {}
-    tables: dict[tuple[str, Callable], pd.DataFrame] = {}
+    stored: dict[tuple[str, str], tuple | None] = {}
+    tables: dict[tuple[str, str, Callable], pd.DataFrame] = {}
     rows = []
     for claim in CLAIMS:
         for part in claim.parts:
@@ -222,9 +238,10 @@ def claims_overview() -> pd.DataFrame:
                              "mean difference": MISSING, "95% interval": MISSING,
                              "verdict": NOT_TESTABLE, "reason": part.reason})
                 continue
-            if part.experiment not in stored:
-                stored[part.experiment] = load_stored(part.experiment, STORED_BUDGET)
-            found = stored[part.experiment]
+            where = (part.experiment, part.budget)
+            if where not in stored:
+                stored[where] = load_stored(part.experiment, part.budget)
+            found = stored[where]
             missing = _missing_cells(part, found)
             if missing:
                 rows.append({**base, "paper": MISSING, "ours": MISSING, "seeds": MISSING,
@@ -232,7 +249,7 @@ def claims_overview() -> pd.DataFrame:
                              "verdict": NOT_STORED, "reason": missing})
                 continue
             df = found[0]
-            key = (part.experiment, part.table)
+            key = (part.experiment, part.budget, part.table)
             if key not in tables:
                 tables[key] = part.table(df)
             t = tables[key]

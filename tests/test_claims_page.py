@@ -35,6 +35,18 @@ def _gm(a, b, kind):
 
 
 UNSEEN, SEEN = "unseen", "seen"
+# C1 with the authors' own λ, DDPM and training length (chapter 3, issue 26): the parts of
+# ``authors_settings`` by their rows' variant; part (c) is stored at the paper budget.
+AUTHORS_PARTS = {
+    "(a) the authors' λ = 30 and DDPM architecture, book budget":
+        "λ = 30 (the authors'), the authors' DDPM architecture, trained here, the book "
+        "budget's training",
+    "(b) the authors' λ = 30 and trained maze_ddpm.pt, book budget":
+        "λ = 30 (the authors'), the authors' maze_ddpm.pt, the book budget's training",
+    "(c) the authors' λ, maze_ddpm.pt and training length (paper budget)":
+        "λ = 30 (the authors'), the authors' maze_ddpm.pt, the authors' training length",
+}
+PAPER_BUDGET = {("C1", "(c) the authors' λ, maze_ddpm.pt and training length (paper budget)")}
 # (claim, part) -> (experiment, metric, side A, side B, margin) for "A > B" (or A ≈ B).
 TESTABLE = {
     ("C1", "our expert's data, our MAZE rules"): (
@@ -46,6 +58,8 @@ TESTABLE = {
     ("C1", "the authors' data, the authors' protocol, 10 seeds"): (
         "maze_power", "success_rate", _side("DBC", "authors' maze.pt, authors"),
         _side("BC", "authors' maze.pt, authors"), None),
+    **{("C1", label): ("authors_settings", "success_rate", _side("DBC", variant),
+                       _side("BC", variant), None) for label, variant in AUTHORS_PARTS.items()},
     **{("C2", f"{name}: DBC > {other}"): _t1(task, other)
        for task, name in (("fetch_pick", "FETCHPICK"), ("fetch_push", "FETCHPUSH"))
        for other in ("BC", "Implicit BC", "Diffusion Policy")},
@@ -80,7 +94,7 @@ TESTABLE = {
 # Experiments whose book results have not been run yet: until they are stored, the page
 # must say "not stored yet" for their parts (and give no verdict); once stored, their
 # parts are checked against the rule like every other.
-NOT_RUN_YET = {"maze_power", "generalization_strict"}
+NOT_RUN_YET = {"maze_power", "generalization_strict", "authors_settings"}
 NOT_TESTABLE = {
     ("C4", "HANDROTATE (20-D actions): DBC > Implicit BC"),
     ("C10", "the diffusion model's action samples miss the four action points"),
@@ -116,16 +130,21 @@ def test_the_page_lists_all_eleven_claims_and_every_part(overview):
 @pytest.mark.parametrize("key", sorted(TESTABLE))
 def test_each_verdict_is_the_rules_on_the_stored_rows(key, overview):
     experiment, metric, a, b, margin = TESTABLE[key]
-    found = load_stored(experiment, claims.STORED_BUDGET)
+    budget = "paper" if key in PAPER_BUDGET else claims.STORED_BUDGET
+    found = load_stored(experiment, budget)
     row = overview[(overview.claim == key[0]) & (overview.part == key[1])].iloc[0]
     if found is None and experiment in NOT_RUN_YET:
         assert row.verdict == claims.NOT_STORED, row.verdict
-        assert f"results/{experiment}-{claims.STORED_BUDGET}.csv" in row.reason
+        assert f"results/{experiment}-{budget}.csv" in row.reason
         assert row["95% interval"] == claims.MISSING
         return
-    assert found is not None, f"results/{experiment}-book.csv is missing or stale"
+    assert found is not None, f"results/{experiment}-{budget}.csv is missing or stale"
     df, provenance = found
-    if "completed" in provenance:  # Table 1, stored cell by cell: a cell may not be run yet
+    if "point_hashes" in provenance:  # stored point by point: a point may not be run yet
+        if a["variant"] not in {v for _, v in provenance.get("completed", [])}:
+            assert row.verdict == claims.NOT_STORED, (key, row.verdict)
+            return
+    elif "completed" in provenance:  # Table 1, stored cell by cell: a cell may not be run yet
         done = {tuple(c) for c in provenance["completed"]}
         absent = [s["method"] for s in (a, b) if (s["task"], s["method"]) not in done]
         if absent:

@@ -207,6 +207,16 @@ def claims(df: pd.DataFrame) -> pd.DataFrame:
     return _claims(df, lambda task, variant: f"{CLAIM}: {variant}", lambda t, v: theirs)
 
 
+def claim_text(budget_name: str, part: str) -> str:
+    """The text of part ``part``'s row in :func:`claims` at the budget ``budget_name``
+    (the page "Claims" finds its rows by it)."""
+    from dbc_lite.budget import get_budget  # budgets are data: no cost at import
+
+    config = AuthorsSettingsConfig.from_budget(get_budget(budget_name))
+    variant = next(p.variant for p in config.points() if p.name == part)
+    return f"{CLAIM}: {variant}"
+
+
 def architecture_of(config: AuthorsSettingsConfig) -> str:
     """The DDPM architecture of the parts trained here, in words (for tables)."""
     return dm_architecture_name(config.task.dm_architecture)

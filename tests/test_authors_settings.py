@@ -1,0 +1,75 @@
+"""The experiment ``authors_settings`` (chapter "DBC", issue 26): its parts train what they
+say (the authors' λ, their DDPM architecture or their trained model, their training
+length), and the page "Claims" reads each part where it is stored."""
+
+from __future__ import annotations
+
+import pytest
+
+from dbc_lite import claims, registry, results
+from dbc_lite.budget import BUDGETS, NetSize
+from dbc_lite.experiments import authors_settings as au
+from dbc_lite.experiments import get_experiment
+from dbc_lite.validate import InputError
+
+
+def _config(budget: str) -> au.AuthorsSettingsConfig:
+    return au.AuthorsSettingsConfig.from_budget(BUDGETS[budget])
+
+
+def test_its_parts_train_with_the_authors_lambda_architecture_and_length():
+    book, paper = _config("book"), _config("paper")
+    assert [p.name for p in book.points()] == ["a", "b"]
+    assert [p.name for p in paper.points()] == ["c", "c2"]
+    assert book.task.rules.name == "authors" and book.task.official_dataset == "maze"
+    assert (book.task.lam, book.task.dm_architecture) == (30.0, "authors")
+    assert all(p.seeds == tuple(range(1, 11)) for p in book.points())
+    assert all(p.seeds == (1, 2, 3, 4, 5) for p in paper.points())
+    t = registry._Training.of(book.task, book.budget)
+    assert (t.steps, t.lr, t.lam, t.policy) == (10_000, 1e-3, 30.0, NetSize(256, 3))
+    c = registry._Training.of(paper.task, paper.budget)  # the authors' MAZE configuration
+    assert (c.steps, c.lr, c.lam, c.policy, c.dm_steps) == (288_000, 5e-5, 30.0,
+                                                            NetSize(256, 3), 1_160_000)
+    assert paper.budget.batch_size == 128
+    variants = {p.name: p.variant for p in book.points() + paper.points()}
+    assert "λ = 30" in variants["a"] and "architecture" in variants["a"]
+    assert "maze_ddpm.pt" in variants["b"] and "maze_ddpm.pt" in variants["c"]
+    assert "the authors' training length" in variants["c"]
+    assert len(set(variants.values())) == 4
+
+
+def test_the_smoke_reference_records_the_lambda_and_steps_of_each_part():
+    df, meta = results.read_pair(*results.stored_paths("authors_settings", "smoke"))
+    dbc = df[df.method == "DBC"]
+    assert set(dbc[dbc.metric == "lam"].value) == {30.0}
+    # Only the part that trains a DDPM records its steps.
+    steps = dbc[dbc.metric == "dm_steps"]
+    assert list(steps.variant.str.contains("architecture")) == [True]
+    assert meta["config"]["task"]["lam"] == 30.0
+    assert meta["config"]["task"]["dm_architecture"] == "authors"
+    assert get_experiment("authors_settings").official_datasets(_config("smoke")) == [
+        "maze", "maze_ddpm"]
+
+
+def test_bad_settings_are_refused():
+    with pytest.raises(InputError, match="guide_actions must be one of"):
+        au.AuthorsSettingsConfig(BUDGETS["book"], guide_actions="normalized")
+    with pytest.raises(InputError, match="seeds must be distinct"):
+        au.AuthorsSettingsConfig(BUDGETS["book"], seeds=(1, 1))
+
+
+def test_the_claims_page_reads_a_part_only_where_it_is_stored(monkeypatch):
+    smoke = [claims.Part(f"smoke {name}", "authors_settings", au.claims,
+                         au.claim_text("smoke", name), budget="smoke") for name in ("a", "b")]
+    monkeypatch.setattr(claims, "CLAIMS", (claims.PaperClaim("C1", "DBC > BC on MAZE",
+                                                            "Table 1", "03_dbc", tuple(smoke)),))
+    overview = claims.claims_overview()
+    # One seed at smoke: a verdict needs more, but each row is found and read.
+    assert list(overview.part) == ["smoke a", "smoke b"]
+    assert (overview.seeds == 1).all()
+    found = results.read_pair(*results.stored_paths("authors_settings", "smoke"))
+    only_a = (found[0], {**found[1], "completed": [found[1]["completed"][0]]})
+    monkeypatch.setattr(claims, "load_stored", lambda name, budget: only_a)
+    overview = claims.claims_overview()
+    assert overview.verdict.tolist()[1] == claims.NOT_STORED
+    assert "does not hold this part yet" in overview.reason.tolist()[1]
