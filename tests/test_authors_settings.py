@@ -73,3 +73,17 @@ def test_the_claims_page_reads_a_part_only_where_it_is_stored(monkeypatch):
     overview = claims.claims_overview()
     assert overview.verdict.tolist()[1] == claims.NOT_STORED
     assert "does not hold this part yet" in overview.reason.tolist()[1]
+
+
+def test_the_lambda_study_under_the_authors_protocol_runs_tables_3_grid_and_their_lambda():
+    config = au.LambdaAuthorsConfig.from_budget(BUDGETS["book"])
+    assert config.lambdas == (1.0, 2.0, 5.0, 10.0, 20.0, 30.0)
+    assert config.task.rules.name == "authors" and config.task.dm_architecture is None
+    assert au.lambda_pieces(config) == [1, 2, 3, 4, 5]
+    df, _ = results.read_pair(*results.stored_paths("lambda_authors_protocol", "smoke"))
+    rates = df[df.metric == "success_rate"]
+    assert sorted(rates.variant) == sorted(["λ=0", *(f"λ={v:g}" for v in config.lambdas)])
+    assert set(rates[rates.variant == "λ=0"].method) == {"BC"}
+    for bad in ((), (0.0,), (-1.0,), (True,)):
+        with pytest.raises(InputError, match="lambdas must be"):
+            au.LambdaAuthorsConfig(BUDGETS["book"], lambdas=bad)

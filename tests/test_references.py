@@ -35,6 +35,7 @@ CHECKED_BY = {
     "budget_study": "notebooks/03_dbc.ipynb",
     "data_size": "notebooks/09_where_dbc_helps.ipynb",
     "authors_settings": "here",
+    "lambda_authors_protocol": "here",
 }
 
 

@@ -28,6 +28,12 @@ minibatches and evaluation episodes):
 (``guide_actions="standardized"``); the authors' DBC feeds it raw actions (the module
 :mod:`dbc_lite.guides.authors_dm` says why we do not copy that).
 
+A second experiment of this module, ``lambda_authors_protocol``, reruns chapter
+"Ablations"' λ study (Table 3) under the authors' MAZE protocol on ``maze.pt``, whose
+only decided gains of DBC (at λ = 10 and 20) were measured under our own MAZE rules: the
+paper's grid plus the authors' λ = 30, with BC, 5 seeds, the book's DDPM trained once per
+seed and the policies of a seed trained stacked (:func:`run_lambda_piece`).
+
 **Cost**, measured here (one torch thread, 2 cores): at the book budget about 3.5 minutes
 per seed for ``a`` (BC, a DDPM, DBC, two evaluations) and 2.5 for ``b``; at the paper
 budget about 72 core-minutes per seed for ``c`` (29 BC, 43 DBC) and 111 more for
@@ -45,11 +51,15 @@ import pandas as pd
 
 from dbc_lite import paper
 from dbc_lite.budget import Budget
-from dbc_lite.experiments.base import ExperimentConfig, Recorder
+from dbc_lite.data import normalized_pairs
+from dbc_lite.diffusion import embedded_layers
+from dbc_lite.experiments.ablations import LAMBDAS
+from dbc_lite.experiments.base import STUDY_SEEDS, ExperimentConfig, Recorder
+from dbc_lite.guides import DiffusionGuide
 from dbc_lite.experiments.power import (PROTOCOL, _claims, _demonstrations, _seeds,
                                         difference_curve)
 from dbc_lite.guides.authors_dm import ACTION_INPUTS, authors_maze_guide
-from dbc_lite.policy import train_policy
+from dbc_lite.policy import Member, train_policies_batched, train_policy
 from dbc_lite.registry import (MAZE, TaskEntry, _Training, dm_architecture_name,
                                evaluate_method, lam_in_force, train_and_evaluate)
 from dbc_lite.validate import InputError
@@ -220,3 +230,79 @@ def claim_text(budget_name: str, part: str) -> str:
 def architecture_of(config: AuthorsSettingsConfig) -> str:
     """The DDPM architecture of the parts trained here, in words (for tables)."""
     return dm_architecture_name(config.task.dm_architecture)
+
+
+# ------------------------------------------- Table 3 under the authors' MAZE protocol
+
+
+@dataclass(frozen=True)
+class LambdaAuthorsConfig(ExperimentConfig):
+    """Chapter "Ablations"' λ study on ``maze.pt`` under the authors' MAZE protocol: BC
+    (λ = 0) and DBC at each of ``lambdas`` (Table 3's grid and the authors' 30), the
+    book's DDPM and training (Table 1's MAZE cell at the budget), 5 seeds at book and
+    paper (``None``: the budget's)."""
+
+    SEEDS: ClassVar[dict[str, tuple[int, ...]]] = STUDY_SEEDS
+
+    task: TaskEntry = MAZE.under(PROTOCOL)
+    lambdas: tuple[float, ...] = (*LAMBDAS, MAZE.authors_lam)
+    seeds: tuple[int, ...] | None = None
+    trainer: str = "train_policies_batched"
+    protocol: int = 1
+
+    def __post_init__(self):
+        _seeds(self.seeds, "seeds")
+        if not self.lambdas or any(isinstance(v, bool) or not isinstance(v, (int, float))
+                                   or not v > 0 for v in self.lambdas):
+            raise InputError(f"lambdas must be λ values > 0 (λ = 0 is BC, always run), "
+                             f"got {self.lambdas!r}")
+
+    @classmethod
+    def from_budget(cls, budget: Budget):
+        return cls(budget, seeds=cls.SEEDS.get(budget.name))
+
+
+def lambda_pieces(config: LambdaAuthorsConfig) -> list[int]:
+    """The pieces of ``lambda_authors_protocol``: its seeds."""
+    return list(config.seeds or config.budget.seeds)
+
+
+def run_lambda_piece(config: LambdaAuthorsConfig, seed: int, rec: Recorder) -> None:
+    """One seed: the book's DDPM fit from the seed as Table 1's DBC fits it, then BC and
+    DBC at every λ trained stacked (:func:`dbc_lite.policy.train_policies_batched`: the
+    same initialization, minibatches and noise), each evaluated on the seed's episodes.
+    Rows: BC as ``λ=0``, DBC as ``λ=<value>`` (the rows of chapter "Ablations")."""
+    task, budget = config.task, config.budget
+    demos = _demonstrations(task, budget, rec.progress)
+    t = _Training.of(task, budget)
+    states, actions, _, _ = normalized_pairs(demos, task.min_std)
+    t0 = time.perf_counter()
+    guide = DiffusionGuide(states.shape[1], actions.shape[1], t.dm_width,
+                           depth=embedded_layers(task.dm.depth, task.dm_architecture))
+    guide.fit(states, actions, t.dm_steps, t.dm_lr, budget.batch_size, seed, rec.progress)
+    rec.run(method="DM", seed=seed, fit_seconds=time.perf_counter() - t0)
+    members = [Member(seed, 0.0), *(Member(seed, float(lam)) for lam in config.lambdas)]
+    t0 = time.perf_counter()
+    policies, _ = train_policies_batched(demos, t.steps, t.lr, members, guide=guide,
+                                         batch_size=budget.batch_size, width=t.policy.width,
+                                         depth=t.policy.depth, progress=rec.progress)
+    seconds = (time.perf_counter() - t0) / len(policies)
+    for m, policy in zip(members, policies):
+        method, variant = ("BC" if m.lam == 0 else "DBC"), f"λ={m.lam:g}"
+        metrics = evaluate_method(policy, task, task.episodes(budget), seed)
+        rec.keep(policy, task.id, method, variant, seed)
+        rec.add(task.id, method, variant, seed, {**metrics, "train_seconds": seconds},
+                skip=("eval_seconds",))
+        rec.run(task=task.id, method=method, variant=variant, seed=seed,
+                train_seconds=seconds, eval_seconds=metrics["eval_seconds"])
+        rec.say(f"lambda_authors_protocol {variant:>6} seed {seed}: success "
+                f"{metrics['success_rate']:5.1f}%")
+
+
+def run_lambda_authors(config: LambdaAuthorsConfig, progress: bool = True
+                       ) -> tuple[pd.DataFrame, list[dict]]:
+    """Every seed of :func:`run_lambda_piece`, one after another."""
+    rec = Recorder("lambda_authors_protocol", progress)
+    for seed in lambda_pieces(config):
+        run_lambda_piece(config, seed, rec)
+    return rec.result()
