@@ -127,9 +127,12 @@ def live_notice(budget: Budget, what: str = "The numbers below") -> None:
                      f"seeds.", kind="note"))
 
 
-def provenance(meta: dict, protocols: list[str] | None = None) -> str:
+def provenance(meta: dict, protocols: list[str] | None = None,
+               settings: list[str] | None = None) -> str:
     """One line: budget, seeds, episodes, wall time, date, machine and commit of a run, and
-    the protocols (:mod:`dbc_lite.protocols`) its episodes ran under, when given."""
+    the protocols (:mod:`dbc_lite.protocols`) its episodes ran under and what its DBC
+    trained with (``settings``: :meth:`dbc_lite.experiments.Experiment.dbc_settings`),
+    when given."""
     episodes = meta.get("config", {}).get("budget", {}).get("eval_episodes")
     cores = meta.get("machine", {}).get("cpu_count")
     parts = [f"budget {meta['budget']}", f"seeds {meta['seeds']}"]
@@ -141,6 +144,7 @@ def provenance(meta: dict, protocols: list[str] | None = None) -> str:
     if meta.get("wall_seconds") is not None:
         parts.append(f"{meta['wall_seconds'] / 60:.0f} min"
                      + (f" on {cores} CPU cores" if cores else ""))
+    parts.extend(settings or [])
     parts.append(str(meta.get("date", ""))[:10])
     if meta.get("git_commit"):
         parts.append(f"commit {str(meta['git_commit'])[:7]}")
@@ -161,7 +165,8 @@ def stored(name: str, budget: str = STORED_BUDGET, quiet: bool = False
     if not quiet:
         experiment = get_experiment(name)
         config = experiment.config.from_budget(get_budget(budget))
-        _show(Provenance(provenance(found[1], experiment.protocol_names(config))))
+        _show(Provenance(provenance(found[1], experiment.protocol_names(config),
+                                    experiment.dbc_settings(config))))
     return found
 
 

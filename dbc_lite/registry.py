@@ -182,19 +182,24 @@ LAM_SOURCES = {"book": "the book's λ (TaskEntry.lam)",
 
 
 def lam_in_force(task: "TaskEntry", budget: Budget) -> tuple[float, str]:
-    """The λ that the registry's DBC trains ``task`` with at ``budget``, and whose it is:
-    ``"book"`` (the entry's :attr:`TaskEntry.lam`, at the budgets of common sizes, smoke
-    and book) or ``"authors"`` (their per-task configuration, at a budget that follows
-    them per task, ``paper``; :data:`LAM_SOURCES` says each in words). MAZE's Table 1 cell
-    thus trains with λ = 5 at ``book`` and λ = 30 at ``paper``: a stored table says which."""
+    """The λ that the registry's DBC trains ``task`` with at ``budget``, and whose it is.
+
+    At the budgets of common sizes (smoke, book) it is the entry's :attr:`TaskEntry.lam`;
+    at a budget that follows the authors per task (``paper``) their configuration's. It is
+    ``"authors"`` where it equals the authors' value (:attr:`TaskEntry.authors_lam`: always
+    at ``paper``, and at book outside MAZE or in :meth:`TaskEntry.with_authors_settings`),
+    else ``"book"`` (:data:`LAM_SOURCES` says each in words). MAZE's Table 1 cell thus
+    trains with the book's λ = 5 at ``book`` and the authors' 30 at ``paper``: a stored
+    table says which (:meth:`dbc_lite.experiments.Experiment.dbc_settings`)."""
     own = budget.benchmark.for_task(task.id)
-    return (task.lam, "book") if own is None else (own.lam, "authors")
+    lam = task.lam if own is None else own.lam
+    return lam, ("authors" if lam == task.authors_lam else "book")
 
 
 def dm_architecture_name(architecture: str | None) -> str:
     """An ε-network architecture in words, for tables (``None`` is the book's)."""
-    return "the authors' (MLPDiffusion)" if architecture == AUTHORS_DM_ARCHITECTURE \
-        else "the book's"
+    return "the authors' ε-network (MLPDiffusion)" if architecture == AUTHORS_DM_ARCHITECTURE \
+        else "the book's ε-network"
 
 
 @dataclass(frozen=True)

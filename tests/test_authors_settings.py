@@ -87,3 +87,23 @@ def test_the_lambda_study_under_the_authors_protocol_runs_tables_3_grid_and_thei
     for bad in ((), (0.0,), (-1.0,), (True,)):
         with pytest.raises(InputError, match="lambdas must be"):
             au.LambdaAuthorsConfig(BUDGETS["book"], lambdas=bad)
+
+
+def test_every_stored_table_says_which_lambda_and_ddpm_its_dbc_trained_with():
+    from dbc_lite import notebook
+
+    def said(name, budget):
+        e = get_experiment(name)
+        return e.dbc_settings(e.config.from_budget(BUDGETS[budget]))
+
+    assert said("maze_power", "book") == ["maze: DBC's λ = 5 (the book's), the book's ε-network"]
+    assert said("maze_power", "paper") == [
+        "maze: DBC's λ = 30 (the authors'), the book's ε-network"]
+    assert said("authors_settings", "book") == [
+        "maze: DBC's λ = 30 (the authors'), the authors' ε-network (MLPDiffusion)"]
+    assert "fetch_pick: DBC's λ = 0.5 (the authors'), the book's ε-network" in said(
+        "benchmark", "book")
+    assert said("lambda_authors_protocol", "book") == []  # its rows name each λ
+    line = notebook.provenance({"budget": "book", "seeds": [1]}, ["authors"],
+                               said("maze_power", "book"))
+    assert "protocol 'authors'" in line and "λ = 5 (the book's)" in line

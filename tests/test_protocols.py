@@ -289,10 +289,13 @@ def test_the_books_and_the_authors_lambda_and_architecture_have_one_home_each():
     theirs = maze.with_authors_settings()
     assert (theirs.lam, theirs.dm_architecture) == (30.0, registry.AUTHORS_DM_ARCHITECTURE)
     assert registry._Training.of(theirs, BUDGETS["book"]).lam == 30.0
+    assert registry.lam_in_force(theirs, BUDGETS["book"]) == (30.0, "authors")
+    assert registry.lam_in_force(registry.TASKS["fetch_pick"], BUDGETS["book"]) == (
+        0.5, "authors")  # the book takes the authors' λ outside MAZE
     assert config_hash(theirs) != config_hash(maze)
     # The named fields added no hashed setting: the entry hashes as the stored results do.
     assert "authors_lam" not in config_dict(maze) and config_dict(maze)["lam"] == 5.0
-    assert registry.dm_architecture_name(None) == "the book's"
+    assert registry.dm_architecture_name(None) == "the book's ε-network"
     for task in registry.TASKS.values():  # outside MAZE the book takes the authors' λ
         assert task.lam == task.authors_lam or task.id == "maze"
 

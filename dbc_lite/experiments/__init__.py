@@ -115,6 +115,25 @@ class Experiment:
         names.extend([config.MAZE_RULES] if getattr(config, "MAZE_RULES", None) else [])
         return list(dict.fromkeys(names))
 
+    def dbc_settings(self, config) -> list[str]:
+        """What DBC trains with in a run of ``config``, in words, per task entry of its
+        configuration: the λ in force and whose it is
+        (:func:`dbc_lite.registry.lam_in_force`), and the DDPM architecture; ``[]`` for
+        the experiments on MAZE alone, whose rows name their λ (chapters 1-7), and for a
+        task entry marked ``{"dbc_settings": False}`` (a λ grid: its rows name each λ)."""
+        out = []
+        for f in dataclasses.fields(config):
+            if not f.metadata.get("dbc_settings", True):
+                continue
+            value = getattr(config, f.name)
+            for entry in value if isinstance(value, tuple) else (value,):
+                if isinstance(entry, registry.TaskEntry):
+                    lam, whose = registry.lam_in_force(entry, config.budget)
+                    whose = {"book": "the book's", "authors": "the authors'"}[whose]
+                    out.append(f"{entry.id}: DBC's λ = {lam:g} ({whose}), "
+                               f"{registry.dm_architecture_name(entry.dm_architecture)}")
+        return list(dict.fromkeys(out))
+
     @staticmethod
     def select(tasks, methods):
         return registry.resolve(tasks, methods)

@@ -131,9 +131,9 @@ class Part:
 
 def part_variant(task: TaskEntry, budget: Budget, guide: str) -> str:
     """The rows' variant: whose λ, which DDPM and which training length, in words."""
-    lam, whose = lam_in_force(task, budget)
-    length = "the authors' training length" if whose == "authors" else \
-        f"the {budget.name} budget's training"
+    lam = lam_in_force(task, budget)[0]
+    length = ("the authors' training length" if budget.benchmark.for_task(task.id) is not None
+              else f"the {budget.name} budget's training")
     return f"λ = {lam:g} (the authors'), {GUIDES[guide]}, {length}"
 
 
@@ -244,7 +244,8 @@ class LambdaAuthorsConfig(ExperimentConfig):
 
     SEEDS: ClassVar[dict[str, tuple[int, ...]]] = STUDY_SEEDS
 
-    task: TaskEntry = MAZE.under(PROTOCOL)
+    # Its λ is the grid's, each row names its own (not the entry's λ).
+    task: TaskEntry = field(default=MAZE.under(PROTOCOL), metadata={"dbc_settings": False})
     lambdas: tuple[float, ...] = (*LAMBDAS, MAZE.authors_lam)
     seeds: tuple[int, ...] | None = None
     trainer: str = "train_policies_batched"
