@@ -107,3 +107,11 @@ def test_every_stored_table_says_which_lambda_and_ddpm_its_dbc_trained_with():
     line = notebook.provenance({"budget": "book", "seeds": [1]}, ["authors"],
                                said("maze_power", "book"))
     assert "protocol 'authors'" in line and "λ = 5 (the book's)" in line
+
+
+def test_the_two_guides_are_compared_seed_by_seed_where_both_are_stored():
+    df, _ = results.read_pair(*results.stored_paths("authors_settings", "smoke"))
+    table = au.guide_comparison(df)
+    assert len(table) == 1 and table.seeds.tolist() == [1]
+    assert table["the paper's claim"][0].endswith("the smoke budget's training")
+    assert au.guide_comparison(df[~df.variant.str.contains("maze_ddpm")]).empty

@@ -217,6 +217,23 @@ def claims(df: pd.DataFrame) -> pd.DataFrame:
     return _claims(df, lambda task, variant: f"{CLAIM}: {variant}", lambda t, v: theirs)
 
 
+def guide_comparison(df: pd.DataFrame) -> pd.DataFrame:
+    """DBC guided by the authors' ``maze_ddpm.pt`` against DBC guided by the DDPM trained
+    here, seed by seed, where both parts of a budget are stored ((b) against (a), (c)
+    against (c2)), by the rule: how much of DBC − BC is our DDPM's training. No paper
+    column: the paper runs their model only."""
+    from dbc_lite.report import Claim, claims_table, seed_values
+
+    theirs = [v for v in dict.fromkeys(df.variant) if GUIDES["theirs"] in v]
+    ours = [v for v in dict.fromkeys(df.variant) if GUIDES["ours"] in v]
+    pairs = [(t, o) for t in theirs for o in ours
+             if t.split(GUIDES["theirs"])[1] == o.split(GUIDES["ours"])[1]]
+    return claims_table([
+        Claim(f"DBC with maze_ddpm.pt > DBC with our DDPM{t.split(GUIDES['theirs'])[1]}", "—",
+              seed_values(df, method="DBC", variant=t),
+              seed_values(df, method="DBC", variant=o)) for t, o in pairs])
+
+
 def claim_text(budget_name: str, part: str) -> str:
     """The text of part ``part``'s row in :func:`claims` at the budget ``budget_name``
     (the page "Claims" finds its rows by it)."""
