@@ -12,7 +12,9 @@ hashed and stored (:mod:`dbc_lite.results`):
 * :mod:`~dbc_lite.experiments.protocol_study`: BC under the authors' evaluation protocols,
   one deviation at a time (chapter 8);
 * :mod:`~dbc_lite.experiments.power`: DBC against BC with 10 seeds, against training
-  length and against the number of demonstrations (chapters 3 and 9).
+  length and against the number of demonstrations (chapters 3 and 9);
+* :mod:`~dbc_lite.experiments.authors_settings`: DBC against BC with the authors' λ, DDPM
+  and training length (chapter 3).
 
 :data:`EXPERIMENTS` is the registry of experiments by name, imported here in code.
 """
@@ -24,8 +26,9 @@ from dataclasses import dataclass
 from typing import Callable
 
 from dbc_lite import registry
-from dbc_lite.experiments import (ablations, budget_checks, generative_models, maze,
-                                  power, protocol_study, section54, table1)
+from dbc_lite.experiments import (ablations, authors_settings, budget_checks,
+                                  generative_models, maze, power, protocol_study, section54,
+                                  table1)
 from dbc_lite.experiments.base import seed_pieces
 
 
@@ -112,6 +115,25 @@ class Experiment:
         names.extend([config.MAZE_RULES] if getattr(config, "MAZE_RULES", None) else [])
         return list(dict.fromkeys(names))
 
+    def dbc_settings(self, config) -> list[str]:
+        """What DBC trains with in a run of ``config``, in words, per task entry of its
+        configuration: the λ in force and whose it is
+        (:func:`dbc_lite.registry.lam_in_force`), and the DDPM architecture; ``[]`` for
+        the experiments on MAZE alone, whose rows name their λ (chapters 1-7), and for a
+        task entry marked ``{"dbc_settings": False}`` (a λ grid: its rows name each λ)."""
+        out = []
+        for f in dataclasses.fields(config):
+            if not f.metadata.get("dbc_settings", True):
+                continue
+            value = getattr(config, f.name)
+            for entry in value if isinstance(value, tuple) else (value,):
+                if isinstance(entry, registry.TaskEntry):
+                    lam, whose = registry.lam_in_force(entry, config.budget)
+                    whose = {"book": "the book's", "authors": "the authors'"}[whose]
+                    out.append(f"{entry.id}: DBC's λ = {lam:g} ({whose}), "
+                               f"{registry.dm_architecture_name(entry.dm_architecture)}")
+        return list(dict.fromkeys(out))
+
     @staticmethod
     def select(tasks, methods):
         return registry.resolve(tasks, methods)
@@ -175,6 +197,15 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
                power.study_pieces, power.run_study_piece, points=power.point_keys),
     Experiment("data_size", power.DataSizeConfig, power.run_data_size, power.study_pieces,
                power.run_study_piece, points=power.point_keys),
+    # DBC against BC with the authors' λ, DDPM and training length (chapter "DBC", issue 26)
+    Experiment("authors_settings", authors_settings.AuthorsSettingsConfig,
+               authors_settings.run_authors_settings, authors_settings.pieces,
+               authors_settings.run_piece, points=authors_settings.point_keys,
+               datasets=lambda config, tasks: ("maze", "maze_ddpm")),
+    # Table 3 under the authors' MAZE protocol, with their λ = 30 (chapter "DBC", issue 26)
+    Experiment("lambda_authors_protocol", authors_settings.LambdaAuthorsConfig,
+               authors_settings.run_lambda_authors, authors_settings.lambda_pieces,
+               authors_settings.run_lambda_piece),
 )}
 
 

@@ -1,0 +1,117 @@
+"""The experiment ``authors_settings`` (chapter "DBC", issue 26): its parts train what they
+say (the authors' λ, their DDPM architecture or their trained model, their training
+length), and the page "Claims" reads each part where it is stored."""
+
+from __future__ import annotations
+
+import pytest
+
+from dbc_lite import claims, registry, results
+from dbc_lite.budget import BUDGETS, NetSize
+from dbc_lite.experiments import authors_settings as au
+from dbc_lite.experiments import get_experiment
+from dbc_lite.validate import InputError
+
+
+def _config(budget: str) -> au.AuthorsSettingsConfig:
+    return au.AuthorsSettingsConfig.from_budget(BUDGETS[budget])
+
+
+def test_its_parts_train_with_the_authors_lambda_architecture_and_length():
+    book, paper = _config("book"), _config("paper")
+    assert [p.name for p in book.points()] == ["a", "b"]
+    assert [p.name for p in paper.points()] == ["c", "c2"]
+    assert book.task.rules.name == "authors" and book.task.official_dataset == "maze"
+    assert (book.task.lam, book.task.dm_architecture) == (30.0, "authors")
+    assert all(p.seeds == tuple(range(1, 11)) for p in book.points())
+    assert all(p.seeds == (1, 2, 3, 4, 5) for p in paper.points())
+    t = registry._Training.of(book.task, book.budget)
+    assert (t.steps, t.lr, t.lam, t.policy) == (10_000, 1e-3, 30.0, NetSize(256, 3))
+    c = registry._Training.of(paper.task, paper.budget)  # the authors' MAZE configuration
+    assert (c.steps, c.lr, c.lam, c.policy, c.dm_steps) == (288_000, 5e-5, 30.0,
+                                                            NetSize(256, 3), 1_160_000)
+    assert paper.budget.batch_size == 128
+    variants = {p.name: p.variant for p in book.points() + paper.points()}
+    assert "λ = 30" in variants["a"] and "architecture" in variants["a"]
+    assert "maze_ddpm.pt" in variants["b"] and "maze_ddpm.pt" in variants["c"]
+    assert "the authors' training length" in variants["c"]
+    assert len(set(variants.values())) == 4
+
+
+def test_the_smoke_reference_records_the_lambda_and_steps_of_each_part():
+    df, meta = results.read_pair(*results.stored_paths("authors_settings", "smoke"))
+    dbc = df[df.method == "DBC"]
+    assert set(dbc[dbc.metric == "lam"].value) == {30.0}
+    # Only the part that trains a DDPM records its steps.
+    steps = dbc[dbc.metric == "dm_steps"]
+    assert list(steps.variant.str.contains("architecture")) == [True]
+    assert meta["config"]["task"]["lam"] == 30.0
+    assert meta["config"]["task"]["dm_architecture"] == "authors"
+    assert get_experiment("authors_settings").official_datasets(_config("smoke")) == [
+        "maze", "maze_ddpm"]
+
+
+def test_bad_settings_are_refused():
+    with pytest.raises(InputError, match="guide_actions must be one of"):
+        au.AuthorsSettingsConfig(BUDGETS["book"], guide_actions="normalized")
+    with pytest.raises(InputError, match="seeds must be distinct"):
+        au.AuthorsSettingsConfig(BUDGETS["book"], seeds=(1, 1))
+
+
+def test_the_claims_page_reads_a_part_only_where_it_is_stored(monkeypatch):
+    smoke = [claims.Part(f"smoke {name}", "authors_settings", au.claims,
+                         au.claim_text("smoke", name), budget="smoke") for name in ("a", "b")]
+    monkeypatch.setattr(claims, "CLAIMS", (claims.PaperClaim("C1", "DBC > BC on MAZE",
+                                                            "Table 1", "03_dbc", tuple(smoke)),))
+    overview = claims.claims_overview()
+    # One seed at smoke: a verdict needs more, but each row is found and read.
+    assert list(overview.part) == ["smoke a", "smoke b"]
+    assert (overview.seeds == 1).all()
+    found = results.read_pair(*results.stored_paths("authors_settings", "smoke"))
+    only_a = (found[0], {**found[1], "completed": [found[1]["completed"][0]]})
+    monkeypatch.setattr(claims, "load_stored", lambda name, budget: only_a)
+    overview = claims.claims_overview()
+    assert overview.verdict.tolist()[1] == claims.NOT_STORED
+    assert "does not hold this part yet" in overview.reason.tolist()[1]
+
+
+def test_the_lambda_study_under_the_authors_protocol_runs_tables_3_grid_and_their_lambda():
+    config = au.LambdaAuthorsConfig.from_budget(BUDGETS["book"])
+    assert config.lambdas == (1.0, 2.0, 5.0, 10.0, 20.0, 30.0)
+    assert config.task.rules.name == "authors" and config.task.dm_architecture is None
+    assert au.lambda_pieces(config) == [1, 2, 3, 4, 5]
+    df, _ = results.read_pair(*results.stored_paths("lambda_authors_protocol", "smoke"))
+    rates = df[df.metric == "success_rate"]
+    assert sorted(rates.variant) == sorted(["λ=0", *(f"λ={v:g}" for v in config.lambdas)])
+    assert set(rates[rates.variant == "λ=0"].method) == {"BC"}
+    for bad in ((), (0.0,), (-1.0,), (True,)):
+        with pytest.raises(InputError, match="lambdas must be"):
+            au.LambdaAuthorsConfig(BUDGETS["book"], lambdas=bad)
+
+
+def test_every_stored_table_says_which_lambda_and_ddpm_its_dbc_trained_with():
+    from dbc_lite import notebook
+
+    def said(name, budget):
+        e = get_experiment(name)
+        return e.dbc_settings(e.config.from_budget(BUDGETS[budget]))
+
+    assert said("maze_power", "book") == ["maze: DBC's λ = 5 (the book's), the book's ε-network"]
+    assert said("maze_power", "paper") == [
+        "maze: DBC's λ = 30 (the authors'), the book's ε-network"]
+    assert said("authors_settings", "book") == [
+        "maze: DBC's λ = 30 (the authors'), the authors' ε-network (MLPDiffusion)"]
+    assert "fetch_pick: DBC's λ = 0.5 (the authors'), the book's ε-network" in said(
+        "benchmark", "book")
+    assert said("lambda_authors_protocol", "book") == []  # its rows name each λ
+    line = notebook.provenance({"budget": "book", "seeds": [1]}, ["authors"],
+                               said("maze_power", "book"))
+    assert "protocol 'authors'" in line and "λ = 5 (the book's)" in line
+
+
+def test_the_two_guides_are_compared_seed_by_seed_where_both_are_stored():
+    df, _ = results.read_pair(*results.stored_paths("authors_settings", "smoke"))
+    table = au.guide_comparison(df)
+    assert len(table) == 1 and table.seeds.tolist() == [1]
+    assert table["the paper's claim"][0].endswith("the smoke budget's training")
+    assert au.guide_comparison(df[~df.variant.str.contains("maze_ddpm")]).empty
