@@ -1,7 +1,8 @@
 """Command line: ``python -m dbc_lite reproduce <experiment> --budget book`` writes
 ``results/<experiment>-<budget>.csv`` and ``.json`` (``--device`` picks where it trains,
 ``--jobs N`` runs its pieces as N parallel Ray tasks); ``python -m dbc_lite
-check-results`` verifies every stored result; ``python -m dbc_lite benchmark evaluation``
+check-results`` verifies every stored result (and the stored teaching models);
+``python -m dbc_lite teaching-models`` trains and stores the models the chapters draw; ``python -m dbc_lite benchmark evaluation``
 prints evaluation speed against the bare physics rate, ``benchmark jobs`` the wall time of
 a run with one job and with ``--jobs N``.
 
@@ -66,6 +67,14 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--ray-address", default=None, metavar="ADDRESS",
                      help="run the pieces on the existing Ray cluster at ADDRESS "
                           "(e.g. auto, or ray://host:10001) instead of a local Ray")
+    teach = sub.add_parser("teaching-models",
+                           help="train and store the models the chapters' figures draw")
+    teach.add_argument("--set", action="append", default=None, dest="sets",
+                       help="maze, generalization or spiral (repeatable; default: all)")
+    teach.add_argument("--budget", default="book", choices=sorted(BUDGETS),
+                       help="default: book, what the chapters' prose describes")
+    teach.add_argument("--results-dir", default=None)
+    teach.add_argument("--quiet", action="store_true", help="no progress bars")
     check = sub.add_parser("check-results",
                            help="verify every stored result against the code and itself")
     check.add_argument("--results-dir", default=None)
@@ -112,6 +121,17 @@ def _run(args) -> int:
         print(f"wrote {csv_path} and {json_path}")
         if args.save_models:
             print(f"trained models in {args.save_models}")
+    elif args.command == "teaching-models":
+        from dbc_lite import teaching
+
+        for name in args.sets or list(teaching.SETS):
+            if name not in teaching.SETS:  # before any training
+                raise ValueError(f"unknown teaching-model set {name!r}; known: "
+                                 f"{sorted(teaching.SETS)}")
+        for name in args.sets or list(teaching.SETS):
+            path = teaching.train_and_store(name, args.budget, args.results_dir,
+                                            progress=not args.quiet)
+            print(f"wrote {path} and its models")
     elif args.command == "check-results":
         from dbc_lite import results
 

@@ -410,4 +410,7 @@ def check_results(directory: Path | None = None) -> list[str]:
                  f"create it: {regenerate_command(e.name, REFERENCE_BUDGET)}"
                  for e in EXPERIMENTS.values()
                  if not stored_paths(e.name, REFERENCE_BUDGET, directory)[1].exists()]
+    from dbc_lite.teaching import check_models  # the chapters' stored models, results/models
+
+    problems += check_models(directory)
     return problems

@@ -79,7 +79,9 @@ def fit_guide(demos: Demonstrations, budget: Budget, seed: int, progress: bool =
     states, actions, obs_norm, act_norm = normalized_pairs(demos)
     guide = DiffusionGuide(states.shape[1], actions.shape[1], dm.width, dm.depth,
                            normalized=normalized)
-    guide.fit(states, actions, budget.dm_steps, budget.dm_lr, budget.batch_size, seed, progress)
+    # The per-step losses stay with the guide: chapter 2 plots those of its stored model.
+    guide.fit_losses = guide.fit(states, actions, budget.dm_steps, budget.dm_lr,
+                                 budget.batch_size, seed, progress)
     guide.obs_normalizer, guide.action_normalizer = obs_norm, act_norm  # for checkpoints
     return guide
 
