@@ -165,6 +165,46 @@ def stored(name: str, budget: str = STORED_BUDGET, quiet: bool = False
     return found
 
 
+def teaching_models(name: str) -> dict:
+    """The stored book-budget models of set ``name`` that a chapter's figures draw
+    (:func:`dbc_lite.teaching.load_set`: checked, each carrying ``.teaching``)."""
+    from dbc_lite import teaching
+
+    return teaching.load_set(name)
+
+
+class DrawnFrom(str):
+    """The line under a teaching figure naming the stored models it draws."""
+
+    def _repr_html_(self) -> str:
+        return (f'<p class="dbc-drawn-from" data-teaching-budget="book"><em>'
+                f'{html.escape(self)}</em></p>')
+
+
+def drawn_from(*models) -> None:
+    """Under a teaching figure (chapters 1-5): say which stored models it draws, after
+    checking that every one was trained at the book budget.
+
+    Raises:
+        dbc_lite.teaching.TeachingModelError: a model trained in this notebook (it has no
+            stored provenance) or one stored at another budget: a teaching figure shows
+            what its prose describes, never a quick-check model.
+    """
+    from dbc_lite.teaching import TEACHING_BUDGET, TeachingModelError
+
+    described = []
+    for model in models:
+        info = getattr(model, "teaching", None)
+        if info is None or info.budget != TEACHING_BUDGET:
+            raise TeachingModelError(
+                f"a teaching figure draws a {type(model).__name__} that is not a stored "
+                f"{TEACHING_BUDGET}-budget model ({'trained here' if info is None else info.budget}); "
+                f"load it with notebook.teaching_models(...)")
+        described.append(info.describe())
+    _show(DrawnFrom("Drawn from the stored model" + ("s " if len(described) > 1 else " ")
+                    + "; ".join(described) + "."))
+
+
 def live(name: str, budget: str | Budget | None = None, progress: bool = False
          ) -> tuple[pd.DataFrame, dict, str]:
     """The results of ``name`` at this notebook's budget and where they came from.
@@ -307,54 +347,110 @@ def _paper(entry) -> str:
     return format_mean_std(*entry, digits=2) if entry else MISSING
 
 
-def _glance_chapters_3_to_5(add) -> None:
+def _decided(found, claims_fn, row: str, task: str | None = None) -> tuple[str, str]:
+    """(DBC − BC with its 95% interval, verdict) of the row ``row`` of a chapter's claims
+    table, decided by the book's rule from the stored runs; dashes where not stored."""
+    if found is None:
+        return MISSING, MISSING
+    t = claims_fn(found[0])
+    match = t["the paper's claim"] == row
+    if task is not None:
+        match &= t["task"] == task
+    if match.sum() != 1:
+        return MISSING, MISSING
+    r = t[match].iloc[0]
+    return f"{r['mean difference']} {r['95% interval']}", r["verdict"]
+
+
+def _part(overview: pd.DataFrame, label: str) -> tuple[str, str]:
+    """(difference with its interval, verdict) of a part of the page "Claims"."""
+    r = overview[overview.part == label]
+    if r.empty or r["95% interval"].iloc[0] == MISSING:
+        return MISSING, MISSING if r.empty else r.verdict.iloc[0]
+    r = r.iloc[0]
+    verdict = r["verdict"]
+    if r["superseded by"]:
+        verdict = f"superseded by the 10-seed run (alone: {r['rule verdict']})"
+    return f"{r['mean difference']} {r['95% interval']}", verdict
+
+
+def _glance_chapters_3_to_5(add, overview) -> None:
+    from dbc_lite.experiments import maze as maze_experiment, power
+
     maze = load_stored("maze", STORED_BUDGET)
     for method, variant, data in [("BC", "ours data", "our expert's data"),
                                   ("DBC", "ours data, λ=5", "our expert's data"),
                                   ("BC", "authors data", "the authors' data"),
                                   ("DBC", "authors data, λ=5", "the authors' data")]:
         ours = _ours(_values(maze[0], method=method, variant=variant)) if maze else MISSING
+        diff, verdict = (_decided(maze, maze_experiment.maze_claims,
+                                  f"DBC (λ=5) > BC, {data}") if method == "DBC"
+                         else (MISSING, MISSING))
         add("3", f"MAZE success (%), {method}, {data}", ours,
-            _paper(paper.TABLE1[(method, "maze")]))
+            _paper(paper.TABLE1[(method, "maze")]), diff, verdict)
+    mp = load_stored("maze_power", STORED_BUDGET)
+    for method in ("BC", "DBC"):
+        ours = _ours(_values(mp[0], method=method)) if mp else MISSING
+        diff, verdict = (_decided(mp, power.maze_power_claims, power.MAZE_POWER_CLAIM)
+                         if method == "DBC" else (MISSING, MISSING))
+        add("3", f"MAZE success (%), {method}, the authors' data and protocol, 10 seeds",
+            ours, _paper(paper.TABLE1[(method, "maze")]), diff, verdict)
 
     gen = load_stored("generalization", STORED_BUDGET)
-    for method, claim in [("BC", "fails (Fig. 4a)"), ("DM only", "extrapolates somewhat")]:
+    for method, claim, part in [
+            ("BC", "fails (Fig. 4a)", "π_BC: success on seen goals > on unseen goals"),
+            ("DM only", "extrapolates somewhat", "unseen goals: π_DM > π_BC")]:
         ours = MISSING
         if gen:
             d = gen[0][(gen[0].method == method) & gen[0].variant.str.startswith("unseen")]
             ours = _ours(_values(d))
-        add("4", f"open maze, unseen goals, success (%), π_{method.split()[0]}", ours, claim)
+        add("4", f"open maze, unseen goals, success (%), π_{method.split()[0]}", ours, claim,
+            MISSING, _part(overview, part)[1])
 
     spiral = load_stored("spiral", STORED_BUDGET)
     for method, claim in [("BC", "follows closely (Fig. 4c)"), ("DM only", "deviates")]:
         ours = (_ours(_values(spiral[0], "trajectory_distance", method=method,
                               variant="training starts"), 3) if spiral else MISSING)
-        add("5", f"spiral, distance to the expert's trajectory, π_{method.split()[0]}",
-            ours, claim)
+        verdict = (_part(overview, "distance to the expert's trajectories: π_DM > π_BC "
+                                   "(training starts)")[1] if method == "DM only" else MISSING)
+        add("5", f"spiral, distance to the expert's trajectory (length units), "
+                 f"π_{method.split()[0]}", ours, claim, MISSING, verdict)
 
 
-def _glance_chapters_6_and_7(add) -> None:
+def _glance_chapters_6_and_7(add, overview) -> None:
+    from dbc_lite.experiments import ablations
+
     gm = load_stored("generative_models", STORED_BUDGET)
     for guide in ("EBM", "VAE", "GAN", "DM"):
         ours = MISSING
         if gm:
             d = gm[0][(gm[0].method == guide) & gm[0].variant.str.startswith("with BC")]
             ours = _ours(_values(d))
+        verdict = (_part(overview, f"with BC: DM > {guide}")[1] if guide != "DM"
+                   else MISSING)
         add("6", f"MAZE success (%), {guide} guide with BC", ours,
-            _paper(paper.TABLE2[(guide, "with BC")]))
+            _paper(paper.TABLE2[(guide, "with BC")]), MISSING,
+            verdict if guide == "DM" or verdict == MISSING else f"DM > {guide}: {verdict}")
 
     lam = load_stored("lambda", STORED_BUDGET)
-    for value in (1, 5, 20):
+    for value in (1, 5, 10, 20):
         ours = _ours(_values(lam[0], variant=f"λ={value}")) if lam else MISSING
-        add("7", f"MAZE success (%), DBC with λ = {value}", ours, _paper(paper.TABLE3[value]))
+        diff, verdict = _decided(lam, ablations.lambda_claims, f"DBC (λ={value}) > BC")
+        add("7", f"MAZE success (%), DBC with λ = {value}", ours, _paper(paper.TABLE3[value]),
+            diff, verdict)
     norm = load_stored("normalization", STORED_BUDGET)
     ours = _ours(_values(norm[0], method="DBC, unnormalized")) if norm else MISSING
     add("7", "MAZE success (%), DBC with L_agent alone (no normalization)", ours,
-        f"{paper.UNNORMALIZED_MAZE:.2f}")
+        f"{paper.UNNORMALIZED_MAZE:.2f}", MISSING,
+        f"normalized > unnormalized: "
+        f"{_part(overview, 'DBC with L_DM > DBC with L_agent alone')[1]}")
 
 
-def _glance_chapter_8(add) -> None:
+def _glance_chapter_8(add, overview) -> None:
     bench = load_stored("benchmark", STORED_BUDGET)
+    parts = {"maze": "the authors' data, the authors' protocol (Table 1, chapter 8)",
+             "fetch_pick": "FETCHPICK: DBC > BC", "fetch_push": "FETCHPUSH: DBC > BC",
+             "walker": "WALKER: DBC ≈ BC (return)"}
     for task, label in [("maze", "MAZE"), ("fetch_pick", "FETCHPICK"),
                         ("fetch_push", "FETCHPUSH"), ("walker", "WALKER (return)")]:
         for method in ("BC", "DBC"):
@@ -362,8 +458,10 @@ def _glance_chapter_8(add) -> None:
             ours = (_ours(_values(bench[0], metric, task=task, method=method), digits)
                     if bench else MISSING)
             mean, std = paper.TABLE1[(method, task)]
+            diff, verdict = (_part(overview, parts[task]) if method == "DBC"
+                             else (MISSING, MISSING))
             add("8", f"Table 1 (the authors' protocols), {label}, {method}", ours,
-                format_mean_std(mean, std, 2 * digits))
+                format_mean_std(mean, std, 2 * digits), diff, verdict)
 
     inference = load_stored("inference", STORED_BUDGET)
     for baseline in ("Implicit BC", "Diffusion Policy"):
@@ -374,23 +472,34 @@ def _glance_chapter_8(add) -> None:
             ratio = f"{v.mean():.1f}× (one run)" if not v.empty else MISSING
         theirs = (paper.INFERENCE_EPISODES_PER_SECOND["DBC"]
                   / paper.INFERENCE_EPISODES_PER_SECOND[baseline])
-        add("8", f"evaluation speed, DBC / {baseline}", ratio, f"{theirs:.1f}×")
+        add("8", f"evaluation speed, DBC / {baseline}", ratio, f"{theirs:.1f}×", MISSING,
+            "not testable here (one timing run)")
+
+
+GLANCE_COLUMNS = ["chapter", "result", "ours (mean ± std)", "paper",
+                  "DBC − BC [95% interval]", "verdict"]
 
 
 def results_at_a_glance() -> Table:
     """Each experiment's headline numbers from the stored ``book`` results beside the
-    paper's (the landing page). Experiments without stored results show "—"."""
-    rows: list[tuple[str, str, str, str]] = []
+    paper's (the landing page), with DBC − BC and the verdict of the claim the row tests
+    (the book's rule, the page "Claims"). Experiments without stored results show "—"."""
+    from dbc_lite.claims import claims_overview
 
-    def add(chapter: str, what: str, ours: str, theirs: str) -> None:
-        rows.append((chapter, what, ours, theirs))
+    overview = claims_overview()
+    rows: list[tuple] = []
+
+    def add(chapter, what, ours, theirs, diff=MISSING, verdict=MISSING) -> None:
+        rows.append((chapter, what, ours, theirs, diff, verdict))
 
     for chapters in (_glance_chapters_3_to_5, _glance_chapters_6_and_7, _glance_chapter_8):
-        chapters(add)
-    df = pd.DataFrame(rows, columns=["chapter", "result", "ours (mean ± std)", "paper"])
+        chapters(add, overview)
+    df = pd.DataFrame(rows, columns=GLANCE_COLUMNS)
     return Table(df, note=f"Ours: the stored {STORED_BUDGET}-budget runs in results/, mean ± "
-                          "standard deviation over seeds. The paper's Section 5.4 results are "
-                          "figures, so its column states the claim. — : not stored yet.")
+                          "standard deviation over seeds. DBC − BC: the mean paired "
+                          "difference over seeds (percentage points, or return) with its 95% "
+                          "interval; verdict: the book's rule. The paper's Section 5.4 "
+                          "results are figures, so its column states the claim. — : none.")
 
 
 def glance_markdown() -> str:
@@ -400,15 +509,17 @@ def glance_markdown() -> str:
         "01_bc_maze", "02_diffusion_model", "03_dbc", "04_generalization",
         "05_manifold_overfitting", "06_generative_models", "07_ablations", "08_benchmark")}
     df = results_at_a_glance().df
-    lines = ["| chapter | result | ours (mean ± std) | paper |", "|---|---|---|---|"]
-    for chapter, what, ours, theirs in df.itertuples(index=False):
+    lines = ["| chapter | result | ours (mean ± std) | paper | DBC − BC [95% interval] "
+             "| verdict |", "|---|---|---|---|---|---|"]
+    for chapter, what, ours, theirs, diff, verdict in df.itertuples(index=False):
         link = f"{{doc}}`{chapter} <../notebooks/{chapters[chapter]}>`"
         cells = [link, what, ours.replace(" ± ", "\u00a0±\u00a0"),
-                 theirs.replace(" ± ", "\u00a0±\u00a0")]
+                 theirs.replace(" ± ", "\u00a0±\u00a0"), report.interval_on_one_line(diff),
+                 f"**{verdict}**" if verdict in ("reproduced", "contradicted") else verdict]
         lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     return "\n".join(lines)
 
 
 __all__ = ["table", "Table", "Notice", "budget_banner", "live_notice", "provenance",
-           "stored", "live", "smoke_or_stored", "live_selection", "show_verdict",
+           "stored", "teaching_models", "drawn_from", "live", "smoke_or_stored", "live_selection", "show_verdict",
            "maze_table", "show_source", "results_at_a_glance", "glance_markdown"]

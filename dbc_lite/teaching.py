@@ -312,7 +312,8 @@ def _verify(name: str, budget_name: str, folder: Path) -> dict:
     return meta
 
 
-def check_models(directory: Path | None = None) -> list[str]:
+def check_models(directory: Path | None = None, budget_name: str = TEACHING_BUDGET
+                 ) -> list[str]:
     """Every problem of the stored teaching models (``check-results``): a set that is
     missing, or whose files or configuration hash do not verify; ``[]`` when all do.
     A results folder without a ``models`` folder (a scratch folder of the tests) has
@@ -323,7 +324,7 @@ def check_models(directory: Path | None = None) -> list[str]:
     problems = []
     for name in SETS:
         try:
-            _verify(name, TEACHING_BUDGET, folder)
+            _verify(name, budget_name, folder)
         except TeachingModelError as e:
             problems.append(str(e))
     return problems

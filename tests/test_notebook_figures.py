@@ -113,3 +113,26 @@ def test_chapter_renders_its_declared_figures(label, path):
     count = sum(images(c) for c in nb["cells"] if c["cell_type"] == "code")
     assert count >= declared_figures(path.name), \
         f"{label} {path.name}: {count} images, the chapter declares {declared_figures(path.name)}"
+
+
+TEACHING_MARK = 'data-teaching-budget="book"'
+
+
+@pytest.mark.parametrize("label,path", executed_notebooks(),
+                         ids=lambda v: v if isinstance(v, str) else v.name)
+def test_teaching_cells_draw_book_budget_models(label, path):
+    """A cell tagged ``teaching`` (a figure or number that shows what a trained model does)
+    must say, through ``notebook.drawn_from``, that it drew stored book-budget models:
+    ``drawn_from`` raises on any other, so a figure drawn from a model trained at the
+    notebook's quick-check budget leaves no mark here and fails this test."""
+    nb = json.loads(path.read_text())
+    unmarked = []
+    for i, cell in enumerate(nb["cells"]):
+        if cell["cell_type"] != "code" or "teaching" not in cell["metadata"].get("tags", []):
+            continue
+        html_out = "".join("".join(out.get("data", {}).get("text/html", ""))
+                           for out in cell.get("outputs", []))
+        if TEACHING_MARK not in html_out:
+            unmarked.append(f"cell {i}: {''.join(cell['source']).strip().splitlines()[0][:60]!r}")
+    assert not unmarked, (f"{label} {path.name}: teaching cells not drawn from stored "
+                          f"book-budget models: {unmarked}")
