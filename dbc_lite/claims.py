@@ -29,6 +29,21 @@ MISSING = "—"
 
 OVERVIEW_COLUMNS = ["claim", "part", "paper", "ours", "seeds", "mean difference",
                     "95% interval", "verdict", "chapter"]
+SUPERSEDED_VERDICT = "superseded"
+FAMILY_LEVEL = 0.05
+
+# The evidence rule, the same on this page and in every chapter: where two stored runs
+# test the same part of a claim and the larger one repeats the smaller one's seeds number
+# for number and adds more, the larger run decides; the smaller one is shown, marked
+# superseded, and not counted. (Part label -> the label of the part that supersedes it.)
+SUPERSEDED = {
+    "the authors' data, the authors' protocol (Table 1, chapter 8)":
+        "the authors' data, the authors' protocol, 10 seeds",
+}
+EVIDENCE_RULE = ("Where two stored runs test the same part of a claim and the larger one "
+                 "repeats the smaller one's seeds number for number and adds more, the "
+                 "larger run decides; the smaller one is shown as superseded and not "
+                 "counted.")
 
 
 @dataclass(frozen=True)
@@ -243,48 +258,202 @@ def claims_overview() -> pd.DataFrame:
                 raise ValueError(f"{claim.id}: the claims table of {part.experiment!r} has "
                                  f"{match.sum()} rows {part.row!r} (task {part.task})")
             r = t[match].iloc[0]
+            p_values = t.attrs.get("p_values")
+            p = (p_values[list(t.index).index(r.name)]
+                 if p_values is not None and len(p_values) == len(t) else float("nan"))
             rows.append({**base, **{c: r[c] for c in ("paper", "ours", "seeds",
                                                       "mean difference", "95% interval",
-                                                      "verdict")}, "reason": ""})
-    return pd.DataFrame(rows, columns=[*OVERVIEW_COLUMNS, "reason"])
+                                                      "verdict")}, "reason": "", "p": p})
+    df = pd.DataFrame(rows, columns=[*OVERVIEW_COLUMNS, "reason", "p"])
+    return _family_wise(_supersede(df))
+
+
+def _supersede(df: pd.DataFrame) -> pd.DataFrame:
+    """Apply :data:`SUPERSEDED` (the evidence rule): the superseded part keeps its numbers,
+    its verdict becomes "superseded", and ``rule verdict`` keeps what the rule said."""
+    df = df.copy()
+    df["rule verdict"] = df["verdict"]
+    df["superseded by"] = ""
+    for old, new in SUPERSEDED.items():
+        rows, by = df.part == old, df[df.part == new]
+        if rows.any() and not by.empty and by.verdict.iloc[0] in DECIDED:
+            df.loc[rows, "verdict"] = SUPERSEDED_VERDICT
+            df.loc[rows, "superseded by"] = new
+    return df
+
+
+DECIDED = ("reproduced", "contradicted", "inconclusive")
+
+
+def _family_wise(df: pd.DataFrame) -> pd.DataFrame:
+    """Holm-adjusted p-values (:func:`dbc_lite.report.holm`) over every counted, decided
+    part, and the verdict they give at the 5% family-wise level: the direction of the
+    mean difference where the adjusted p-value is below 0.05 (for the tie C3, reproduced),
+    inconclusive otherwise."""
+    from dbc_lite.report import holm
+
+    df = df.copy()
+    df["Holm p"] = float("nan")
+    df["family-wise verdict"] = MISSING
+    counted = df.verdict.isin(DECIDED) & df.p.notna()
+    if counted.any():
+        df.loc[counted, "Holm p"] = holm(df.loc[counted, "p"])
+        for i in df.index[counted]:
+            tie = "≈" in df.at[i, "part"]
+            below = df.at[i, "Holm p"] < FAMILY_LEVEL
+            diff = float(str(df.at[i, "mean difference"]).replace("−", "-"))
+            df.at[i, "family-wise verdict"] = (
+                "inconclusive" if not below else "reproduced" if tie or diff > 0
+                else "contradicted")
+    return df
+
+
+def _dp_steps_caveat() -> str:
+    """C2's caveat (chapter 8): what our Diffusion Policy reaches with 4x Table 1's steps."""
+    from dbc_lite.experiments import budget_checks
+
+    bench, longer = load_stored("benchmark", STORED_BUDGET), load_stored("dp_steps", STORED_BUDGET)
+    if bench is None or longer is None:
+        return ""
+    t = budget_checks.dp_steps_table(bench[0], longer[0])
+    names = {"fetch_pick": "FETCHPICK", "fetch_push": "FETCHPUSH"}
+    steps = [c for c in t.columns if c.endswith(" steps") and c != "Table 1's steps"][0]
+    before = "Table 1's steps"
+    moves = "; on ".join(f"{names.get(task, task)} from {r[before]} to {r[steps]}"
+                         for task, r in t.iterrows())
+    return (f"Our Diffusion Policy is a baseline trained at one budget: with {steps} "
+            f"instead of Table 1's it goes, on {moves} (success rate, %; chapter 8). The "
+            f"verdicts against it hold for Table 1's steps only.")
+
+
+CAVEATS: dict[str, Callable[[], str]] = {"C2": _dp_steps_caveat}
+
+
+def family_wise_sentence(df: pd.DataFrame) -> str:
+    """One sentence on what the Holm-adjusted verdicts mean for a reader."""
+    counted = df[df["family-wise verdict"] != MISSING]
+    fw = counted["family-wise verdict"].value_counts()
+    return (f"Each part above is decided at 95% on its own; with {len(counted)} parts "
+            f"tested, a few verdicts could be chance. The column *family-wise* asks more: "
+            f"paired t-tests over seeds (SciPy), Holm-adjusted over all {len(counted)} "
+            f"parts, so that all its verdicts together are wrong with a chance of at most "
+            f"5%. By it, {fw.get('reproduced', 0)} parts are reproduced and "
+            f"{fw.get('contradicted', 0)} contradicted; a part reproduced by the rule but "
+            f"inconclusive here is a weaker result than one reproduced by both.")
 
 
 def claims_markdown() -> str:
     """:func:`claims_overview` as the Markdown of the page "Claims": for each claim, its
     statement with a link to its chapter, then a small table of its parts with the
-    verdict first (narrow enough to read without scrolling), and the reason under every
-    part that is not testable here; then the count of verdicts."""
+    verdict first (narrow enough to read without scrolling), the family-wise verdict
+    beside it, the reason under every part that is not testable here, and the claim's
+    caveat; then the count of verdicts, the evidence rule and the family-wise view."""
     df = claims_overview()
     lines, notes = [], []
     for c in CLAIMS:
         link = f"{{doc}}`chapter {c.chapter[:2].lstrip('0')} <../notebooks/{c.chapter}>`"
         lines += [f"**{c.id}** {c.text} ({c.where}; {link})", "",
-                  "| part | verdict | difference [95% interval] | ours | paper | seeds |",
-                  "|---|---|---|---|---|---|"]
+                  "| part | verdict | family-wise | difference [95% interval] | ours | paper "
+                  "| seeds |",
+                  "|---|---|---|---|---|---|---|"]
         for r in df[df.claim == c.id].to_dict("records"):
             verdict = f"**{r['verdict']}**"
+            if r["superseded by"]:
+                verdict = (f"**{SUPERSEDED_VERDICT}** by the next row (alone: "
+                           f"{r['rule verdict']})")
             if r["reason"]:
                 notes.append(f"[{len(notes) + 1}] {r['claim']}, {r['part']}: {r['reason']}.")
                 verdict += f" [{len(notes)}]"
             interval = (MISSING if r["95% interval"] == MISSING
                         else f"{r['mean difference']} {r['95% interval']}")
-            cells = [r["part"], verdict, interval_on_one_line(interval), str(r["ours"]),
-                     str(r["paper"]), str(r["seeds"])]
+            cells = [r["part"], verdict, str(r["family-wise verdict"]),
+                     interval_on_one_line(interval), str(r["ours"]), str(r["paper"]),
+                     str(r["seeds"])]
             cells = [x.replace(" ± ", "\u00a0±\u00a0").replace(" vs ", "\u00a0vs ")
                      .replace("|", "\\|") for x in cells]
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
+        caveat = CAVEATS[c.id]() if c.id in CAVEATS else ""
+        if caveat:
+            lines += [f"*Caveat:* {caveat}", ""]
     counts = df.verdict.value_counts()
-    decided = [f"{counts.get(v, 0)} {v}" for v in ("reproduced", "contradicted",
-                                                    "inconclusive")]
+    decided = [f"{counts.get(v, 0)} {v}" for v in DECIDED]
     seeds = sorted({s for s in df.seeds if s != MISSING})
     summary = (f"Of the {len(df)} parts of the eleven claims, tested on "
                f"{' or '.join(map(str, seeds)) or 'no'} seeds: {', '.join(decided)}; "
                f"{counts.get(NOT_TESTABLE, 0)} {NOT_TESTABLE}"
+               + (f"; {counts[SUPERSEDED_VERDICT]} {SUPERSEDED_VERDICT} and not counted"
+                  if SUPERSEDED_VERDICT in counts else "")
                + (f"; {counts[NOT_STORED]} {NOT_STORED}" if NOT_STORED in counts else "")
                + ".")
-    return "\n".join(lines) + "\n" + "\n\n".join(notes) + "\n\n" + summary
+    return ("\n".join(lines) + "\n" + "\n\n".join(notes) + "\n\n" + summary + "\n\n"
+            + f"**The evidence rule.** {EVIDENCE_RULE}\n\n"
+            + f"**Family-wise view.** {family_wise_sentence(df)}")
 
 
-__all__ = ["CLAIMS", "PaperClaim", "Part", "Untestable", "claims_overview",
+def what_we_found() -> str:
+    """The landing page's headline, "What we found": a few sentences whose every number is
+    read from the stored results and decided by the book's rule (the MAZE comparison with
+    10 seeds, the count of verdicts with and without Holm's correction, the only decided
+    gains of DBC over BC, and the baselines DBC beats), with links to the chapters."""
+    from dbc_lite.experiments import ablations
+
+    df = claims_overview()
+    counted = df[df.verdict.isin(DECIDED)]
+    v = counted.verdict.value_counts()
+    fw = counted["family-wise verdict"].value_counts()
+    ten = df[df.part == "the authors' data, the authors' protocol, 10 seeds"]
+    lines = []
+    if not ten.empty and ten.verdict.iloc[0] in DECIDED:
+        r = ten.iloc[0]
+        dbc, bc = str(r["ours"]).split(" vs ")
+        lines.append(
+            f"On MAZE, the paper's main task, DBC does not beat BC in our runs: with 10 "
+            f"paired seeds under the authors' protocol, BC succeeds in {bc}% of the "
+            f"episodes and DBC in {dbc}%, a difference of {r['mean difference']} points "
+            f"{interval_on_one_line(r['95% interval'])}, *{r['verdict']}* "
+            f"({{doc}}`chapter 3 <../notebooks/03_dbc>`); the paper reports a gain of "
+            f"{paper.TABLE1[('DBC', 'maze')][0] - paper.TABLE1[('BC', 'maze')][0]:.1f}.")
+    lam = load_stored("lambda", STORED_BUDGET)
+    if lam is not None:
+        t = ablations.lambda_claims(lam[0])
+        gains = t[t["the paper's claim"].str.endswith("> BC") & (t.verdict == "reproduced")]
+        paper_lam = t[t["the paper's claim"] == "DBC (λ=5) > BC"]
+        if not gains.empty:
+            listed = " and ".join(
+                f"{c.split(' > ')[0].replace('DBC (', '').rstrip(')')} "
+                f"({d} {interval_on_one_line(i)})"
+                for c, d, i in zip(gains["the paper's claim"], gains["mean difference"],
+                                   gains["95% interval"]))
+            lines.append(
+                f"The only gains of DBC over BC that the rule can tell from zero are on our "
+                f"expert's MAZE data with larger weights than the paper's, {listed} points "
+                f"over {gains.seeds.iloc[0]} seeds, each decided on its own "
+                f"({{doc}}`chapter 7 <../notebooks/07_ablations>`)"
+                + (f"; at the paper's λ = 5 the difference is "
+                   f"{paper_lam['mean difference'].iloc[0]} "
+                   f"{interval_on_one_line(paper_lam['95% interval'].iloc[0])}."
+                   if not paper_lam.empty else "."))
+    wins = counted[(counted.claim.isin(["C2", "C4"])) & (counted.verdict == "reproduced")]
+    if not wins.empty:
+        lines.append(
+            "DBC does beat the other imitation methods where they are weak: "
+            + "; ".join(f"{p.split(': ')[0].split(' (')[0]} against "
+                        f"{p.split('DBC > ')[1].split(' (')[0]} ({d})"
+                        for p, d in zip(wins.part, wins["mean difference"]))
+            + " ({doc}`chapter 8 <../notebooks/08_benchmark>`), though our Diffusion Policy "
+              "is a baseline trained at one budget (see the caveat on {doc}`claims`).")
+    lines.append(
+        f"Of the {len(counted)} parts of the paper's claims the stored runs decide, the "
+        f"rule reproduces {v.get('reproduced', 0)}, contradicts "
+        f"{v.get('contradicted', 0)} and leaves {v.get('inconclusive', 0)} inconclusive; "
+        f"corrected for testing {len(counted)} parts at once (Holm), "
+        f"{fw.get('reproduced', 0)} remain reproduced and {fw.get('contradicted', 0)} "
+        f"contradicted, parts of "
+        f"{', '.join(sorted(set(counted[counted['family-wise verdict'].isin(['reproduced', 'contradicted'])].claim), key=lambda c: int(c[1:])))}"
+        f" (the page {{doc}}`claims`).")
+    return " ".join(lines)
+
+
+__all__ = ["what_we_found", "SUPERSEDED", "EVIDENCE_RULE", "family_wise_sentence", "CLAIMS", "PaperClaim", "Part", "Untestable", "claims_overview",
            "claims_markdown", "NOT_TESTABLE", "NOT_STORED"]

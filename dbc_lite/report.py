@@ -226,8 +226,44 @@ def claim_row(claim: Claim) -> dict:
 
 def claims_table(claims: list[Claim]) -> pd.DataFrame:
     """A claims table (:data:`CLAIM_COLUMNS`), one row per claim, each decided by
-    :func:`decide`."""
-    return pd.DataFrame([claim_row(c) for c in claims], columns=CLAIM_COLUMNS)
+    :func:`decide`; ``table.attrs["p_values"]`` holds each row's :func:`p_value`, for the
+    family-wise view of the page "Claims" (:func:`holm`)."""
+    table = pd.DataFrame([claim_row(c) for c in claims], columns=CLAIM_COLUMNS)
+    table.attrs["p_values"] = [p_value(c) for c in claims]
+    return table
+
+
+def p_value(claim: Claim) -> float:
+    """The p-value of a claim from its paired differences over seeds (the page "Claims",
+    family-wise view): for an ordering A > B, the two-sided one-sample t-test of the
+    differences against 0 (:func:`scipy.stats.ttest_1samp`); for a tie A ≈ B, the larger
+    of the two one-sided tests against ±margin (TOST). 1.0 where the differences do not
+    vary (every seed the same difference: a t-test has nothing to measure) or there are
+    fewer than two seeds."""
+    d = paired_differences(claim.a, claim.b).to_numpy()
+    if len(d) < 2 or np.ptp(d) == 0:
+        return 1.0
+    if claim.margin is None:
+        return float(stats.ttest_1samp(d, 0.0).pvalue)
+    lower = stats.ttest_1samp(d, -claim.margin, alternative="greater").pvalue
+    upper = stats.ttest_1samp(d, claim.margin, alternative="less").pvalue
+    return float(max(lower, upper))
+
+
+def holm(p_values) -> np.ndarray:
+    """Holm-adjusted p-values (Holm 1979, step-down): the i-th smallest of m p-values is
+    multiplied by m - i + 1, then made non-decreasing and capped at 1. A family of claims
+    whose adjusted p-values are below 0.05 has a chance of at most 5% of holding even one
+    false discovery."""
+    p = np.asarray(p_values, dtype=float)
+    order = np.argsort(p)
+    m = len(p)
+    adjusted = np.empty(m)
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * p[i]))
+        adjusted[i] = running
+    return adjusted
 
 
 def verdict_text(claims: pd.DataFrame, label: str = "the paper's claim",
