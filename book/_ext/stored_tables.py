@@ -6,6 +6,7 @@ executes the chapters; more seeds in ``results/`` change them with no change to 
 
 - ``{results-at-a-glance}`` (the landing page): ``dbc_lite.notebook.glance_markdown``,
   each experiment's headline numbers beside the paper's, with links to the chapters;
+- ``{what-we-found}`` (the landing page): ``dbc_lite.claims.what_we_found``, the headline;
 - ``{claims-table}`` (the page "Claims"): ``dbc_lite.claims.claims_markdown``, every part
   of the paper's claims C1-C11 decided by the book's one verdict rule.
 """
@@ -19,6 +20,12 @@ def _glance() -> str:
     from dbc_lite.notebook import glance_markdown
 
     return glance_markdown()
+
+
+def _found() -> str:
+    from dbc_lite.claims import what_we_found
+
+    return what_we_found()
 
 
 def _claims() -> str:
@@ -44,5 +51,6 @@ def _directive(render, css_class: str) -> type[Directive]:
 
 def setup(app):
     app.add_directive("results-at-a-glance", _directive(_glance, "results-at-a-glance"))
+    app.add_directive("what-we-found", _directive(_found, "what-we-found"))
     app.add_directive("claims-table", _directive(_claims, "claims-table"))
     return {"parallel_read_safe": True, "parallel_write_safe": True}
