@@ -24,6 +24,18 @@ parse:
 bibtex_bibfiles:
   - book/references.bib
 
+# The repository link (book/run_it_yourself.md): set url to your copy and
+# html.use_repository_button to true; launch buttons (Binder, Colab) then appear on the
+# chapters.
+repository:
+  url: ""
+  path_to_book: ""
+  branch: main
+
+launch_buttons:
+  binderhub_url: "https://mybinder.org"
+  colab_url: "https://colab.research.google.com"
+
 html:
   use_issues_button: false
   use_repository_button: false

@@ -520,6 +520,38 @@ def glance_markdown() -> str:
     return "\n".join(lines)
 
 
-__all__ = ["table", "Table", "Notice", "budget_banner", "live_notice", "provenance",
+def run_times_markdown() -> str:
+    """The page "Run it yourself": per stored full-budget result and per stored teaching
+    set, the command that makes it and its wall time as its provenance records it, on the
+    machine it records."""
+    import json
+
+    from dbc_lite import teaching
+    from dbc_lite.results import read_json, results_dir
+
+    lines = ["| what | command | wall time of its runs (min) | machine, date |",
+             "|---|---|---|---|"]
+    for path in sorted(results_dir().glob(f"*-{STORED_BUDGET}.json")):
+        meta = read_json(path)
+        name = meta.get("experiment", path.stem.rsplit("-", 1)[0])
+        wall = meta.get("wall_seconds")
+        machine = meta.get("machine", {}).get("name") or "machine not recorded"
+        lines.append(f"| `{name}` | `python -m dbc_lite reproduce {name} --budget "
+                     f"{STORED_BUDGET}` | {wall / 60:.0f} | {machine}, "
+                     f"{str(meta.get('date', ''))[:10]} |" if wall is not None else
+                     f"| `{name}` | `python -m dbc_lite reproduce {name} --budget "
+                     f"{STORED_BUDGET}` | — | {machine} |")
+    for name in teaching.SETS:
+        path = teaching.models_dir() / f"{name}-{teaching.TEACHING_BUDGET}.json"
+        if path.is_file():
+            meta = json.loads(path.read_text())
+            lines.append(f"| teaching models, `{name}` (chapters {meta['chapters']}) | "
+                         f"`python -m dbc_lite teaching-models --set {name}` | "
+                         f"{meta['wall_seconds'] / 60:.0f} | {meta['machine']['name']}, "
+                         f"{meta['date'][:10]} |")
+    return "\n".join(lines)
+
+
+__all__ = ["run_times_markdown", "table", "Table", "Notice", "budget_banner", "live_notice", "provenance",
            "stored", "teaching_models", "drawn_from", "live", "smoke_or_stored", "live_selection", "show_verdict",
            "maze_table", "show_source", "results_at_a_glance", "glance_markdown"]

@@ -28,6 +28,12 @@ def _found() -> str:
     return what_we_found()
 
 
+def _run_times() -> str:
+    from dbc_lite.notebook import run_times_markdown
+
+    return run_times_markdown()
+
+
 def _claims() -> str:
     from dbc_lite.claims import claims_markdown
 
@@ -52,5 +58,6 @@ def _directive(render, css_class: str) -> type[Directive]:
 def setup(app):
     app.add_directive("results-at-a-glance", _directive(_glance, "results-at-a-glance"))
     app.add_directive("what-we-found", _directive(_found, "what-we-found"))
+    app.add_directive("run-times", _directive(_run_times, "run-times"))
     app.add_directive("claims-table", _directive(_claims, "claims-table"))
     return {"parallel_read_safe": True, "parallel_write_safe": True}
