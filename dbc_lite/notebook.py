@@ -90,7 +90,9 @@ class Provenance(str):
     """A stored result's provenance line, as a paragraph that wraps in the book."""
 
     def _repr_html_(self) -> str:
-        return f'<p class="dbc-provenance"><em>{html.escape(self)}</em></p>'
+        # Collapsed: commits, machines and budgets are for whoever checks the run, not prose.
+        return (f'<details class="dbc-provenance"><summary>Provenance</summary>'
+                f'<p><em>{html.escape(self)}</em></p></details>')
 
 
 def _show(obj) -> None:

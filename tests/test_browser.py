@@ -107,6 +107,37 @@ def _internal_target(page: Path, href: str) -> tuple[Path, str] | None:
     return target, url.fragment
 
 
+# Tables shown on the page that reach past the text column: neither inside it, nor in a
+# horizontally scrolling box whose first column stays in view.
+TABLES_CLIPPED = """
+const main = document.querySelector('.bd-article') || document.querySelector('main')
+  || document.body;
+const column = main.getBoundingClientRect();
+const out = [];
+for (const t of main.querySelectorAll('table')) {
+  if (!t.offsetParent || t.getBoundingClientRect().width === 0) continue;
+  let box = t.parentElement, scroller = null;
+  while (box && box !== main) {
+    const ox = getComputedStyle(box).overflowX;
+    if (ox === 'auto' || ox === 'scroll') { scroller = box; break; }
+    box = box.parentElement;
+  }
+  const label = (t.querySelector('th, td') || t).textContent.trim().slice(0, 40);
+  if (scroller) {
+    const first = t.querySelector('tbody td, tbody th');
+    if (t.scrollWidth > scroller.clientWidth + 1
+        && (!first || getComputedStyle(first).position !== 'sticky'))
+      out.push('scrolls without a fixed first column: ' + label);
+    if (scroller.getBoundingClientRect().right > column.right + 1)
+      out.push('its scroll box is wider than the column: ' + label);
+  } else if (t.getBoundingClientRect().right > column.right + 1) {
+    out.push('clipped: ' + label);
+  }
+}
+return out;
+"""
+
+
 @pytest.mark.parametrize("page", toc_pages())
 def test_page_in_browser(page, site, browser):
     html_file = HTML / f"{page}.html"
@@ -171,6 +202,11 @@ def test_page_in_browser(page, site, browser):
         WebDriverWait(browser, 5).until(lambda d: details.get_attribute("open") is not None)
     if page.startswith("notebooks/"):
         assert hidden, f"{page} has no hidden solution to reveal"
+
+    # Every table fits the text column, or scrolls inside it with its first column fixed
+    # (issue 25: Table 1 lost its last columns at 1280 px). Checked with the solutions open.
+    clipped = browser.execute_script(TABLES_CLIPPED)
+    assert not clipped, f"tables wider than their column on {page}: {clipped}"
 
     # The whole page, top to bottom, so that a reader's view can be checked by eye.
     SCREENSHOTS.mkdir(parents=True, exist_ok=True)

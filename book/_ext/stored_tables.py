@@ -55,7 +55,17 @@ def _directive(render, css_class: str) -> type[Directive]:
     return StoredTable
 
 
+def _static(app):
+    """This extension's CSS (book/_ext/static/dbc.css: wide tables scroll with their first
+    column fixed) joins the book's static files."""
+    from pathlib import Path
+
+    app.config.html_static_path.append(str(Path(__file__).parent / "static"))
+
+
 def setup(app):
+    app.connect("builder-inited", _static)
+    app.add_css_file("dbc.css")
     app.add_directive("results-at-a-glance", _directive(_glance, "results-at-a-glance"))
     app.add_directive("what-we-found", _directive(_found, "what-we-found"))
     app.add_directive("run-times", _directive(_run_times, "run-times"))
