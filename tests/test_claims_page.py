@@ -133,13 +133,18 @@ def test_each_verdict_is_the_rules_on_the_stored_rows(key, overview):
             assert all(m in row.reason for m in absent), row.reason
             return
     expected = report.decide(_per_seed(df, metric, a), _per_seed(df, metric, b), margin)
-    assert row.verdict == expected.verdict, (key, row["95% interval"])
+    # the rule's own verdict; the evidence rule may then mark the part superseded
+    assert row["rule verdict"] == expected.verdict, (key, row["95% interval"])
+    if row["superseded by"]:
+        assert row.verdict == claims.SUPERSEDED_VERDICT
+    else:
+        assert row.verdict == expected.verdict
     assert row.seeds == expected.n_seeds
     digits = 3 if metric == "trajectory_distance" else 0 if metric == "return" else 1
     assert row["95% interval"].startswith(
         f"[{expected.low:+.{digits}f}, {expected.high:+.{digits}f}]")
     assert row["mean difference"] == f"{expected.mean_difference:+.{digits}f}"
-    assert row.verdict in report.VERDICTS
+    assert row["rule verdict"] in report.VERDICTS
 
 
 def test_parts_the_stored_results_cannot_test_say_why_and_get_no_verdict(overview):
@@ -171,3 +176,21 @@ def test_the_page_is_in_the_book_and_linked_from_the_landing_page():
     assert "book/claims" in [ch["file"] for part in toc["parts"] for ch in part["chapters"]]
     assert "{claims-table}" in (ROOT / "book" / "claims.md").read_text()
     assert "{doc}`claims`" in (ROOT / "book" / "intro.md").read_text()
+
+
+def test_a_run_repeated_by_a_larger_one_is_superseded_and_not_counted(overview):
+    """The evidence rule: C1's 5-seed Table 1 cell is seeds 1-5 of the 10-seed run, which
+    decides; the page does not count the smaller one among the verdicts."""
+    old = overview[overview.part.isin(list(claims.SUPERSEDED))]
+    assert not old.empty and (old.verdict == claims.SUPERSEDED_VERDICT).all()
+    assert old["family-wise verdict"].eq(claims.MISSING).all()
+    text = claims.claims_markdown()
+    counted = overview.verdict.isin(claims.DECIDED).sum()
+    assert f"with {counted} parts tested" in text  # the family-wise sentence counts them
+
+
+def test_holm_is_the_step_down_adjustment():
+    from dbc_lite.report import holm
+
+    adjusted = holm([0.01, 0.04, 0.03, 0.5])
+    assert list(adjusted.round(6)) == [0.04, 0.09, 0.09, 0.5]
