@@ -1,0 +1,147 @@
+"""DBC from scratch: one page of plain PyTorch, to read top to bottom (book page "For
+instructors"). MAZE demonstrations in, a DDPM fit on expert (s, a) pairs (paper Eq. 2),
+a policy trained with L = L_BC + λ · max(L_diff(s, â) − L_diff(s, a), 0) (Eq. 1, 5, 6),
+success rate out. Only the demonstrations and the MAZE episodes come from the library;
+``tests/test_from_scratch.py`` checks its loss against :func:`dbc_lite.guides.dm_loss`.
+
+    python -m dbc_lite.from_scratch --seed 1 --policy-steps 2000
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from dbc_lite.data import load_official  # the authors' maze.pt, in PointMaze's frame
+from dbc_lite.evaluate import evaluate  # MAZE episodes stepped together; success in %
+
+
+@dataclass
+class Args:
+    """Every setting; each is also a flag of the command line (``--dm-steps 500``)."""
+
+    seed: int = 1
+    dm_steps: int = 2000  # DDPM gradient steps on expert pairs
+    dm_lr: float = 1e-3
+    policy_steps: int = 2000  # policy gradient steps
+    lr: float = 1e-3
+    lam: float = 5.0  # λ, the weight of L_DM; 0 is plain BC
+    batch_size: int = 128
+    n_steps: int = 1000  # T, the diffusion steps
+    eval_episodes: int = 50
+
+
+def load_maze(data_dir=None):
+    """Expert states and actions of the authors' maze.pt, normalized, with (mean, std) of each."""
+    demos = load_official("maze", data_dir)
+    obs, actions = torch.as_tensor(demos.obs), torch.as_tensor(demos.actions)
+    stats = [(x.mean(0), x.std(0) + 1e-8) for x in (obs, actions)]
+    return (obs - stats[0][0]) / stats[0][1], (actions - stats[1][0]) / stats[1][1], stats
+
+
+def beta_schedule(n_steps: int) -> torch.Tensor:
+    """β_n from 1e-4 to 0.02 along a sigmoid (the authors' schedule, stretched to [0, 1])."""
+    s = torch.sigmoid(torch.linspace(-6.0, 6.0, n_steps, dtype=torch.float64))
+    return ((s - s.min()) / (s.max() - s.min()) * (0.02 - 1e-4) + 1e-4).float()
+
+
+class EpsNet(nn.Module):
+    """ε̂(x_n, n): an MLP whose hidden layers each add an embedding of the step n."""
+
+    def __init__(self, dim: int, n_steps: int, width: int = 128, depth: int = 4):
+        super().__init__()
+        self.inputs = nn.ModuleList(nn.Linear(dim if i == 0 else width, width)
+                                    for i in range(depth))
+        self.step_embeddings = nn.ModuleList(nn.Embedding(n_steps, width) for _ in range(depth))
+        self.output = nn.Linear(width, dim)
+
+    def forward(self, x, n):
+        for linear, embed in zip(self.inputs, self.step_embeddings):
+            x = torch.relu(linear(x) + embed(n))
+        return self.output(x)
+
+
+def diffusion_loss(eps_net, alpha_bars, x, n, eps):
+    """L_diff = ||ε̂(x_n, n) − ε||² (Eq. 2), batch mean; x_n = sqrt(ᾱ_n) x + sqrt(1 − ᾱ_n) ε."""
+    ab = alpha_bars[n].unsqueeze(-1)
+    return (eps_net(ab.sqrt() * x + (1 - ab).sqrt() * eps, n) - eps).pow(2).mean()
+
+
+def dm_loss(eps_net, alpha_bars, s, a_hat, a, n, eps):
+    """L_DM = max(L_diff(s, â) − L_diff(s, a), 0), same n and ε for both (Eq. 3-5)."""
+    l_agent = diffusion_loss(eps_net, alpha_bars, torch.cat([s, a_hat], 1), n, eps)
+    with torch.no_grad():  # the expert's term is a constant for the policy
+        l_expert = diffusion_loss(eps_net, alpha_bars, torch.cat([s, a], 1), n, eps)
+    return torch.clamp(l_agent - l_expert, min=0.0)
+
+
+def policy_net(obs_dim: int, action_dim: int, width: int = 256) -> nn.Sequential:
+    """The deterministic policy π(s) = â: three Tanh hidden layers (normalized units)."""
+    return nn.Sequential(nn.Linear(obs_dim, width), nn.Tanh(), nn.Linear(width, width),
+                         nn.Tanh(), nn.Linear(width, width), nn.Tanh(),
+                         nn.Linear(width, action_dim))
+
+
+def train(args: Args, states, actions):
+    """Fit the DDPM on the expert pairs, freeze it, then train the policy (Eq. 6)."""
+    g = torch.Generator().manual_seed(args.seed)
+    torch.manual_seed(args.seed)
+    dim, b = states.shape[1] + actions.shape[1], args.batch_size
+    alpha_bars = torch.cumprod(1 - beta_schedule(args.n_steps), 0)
+    eps_net = EpsNet(dim, args.n_steps)
+    opt = torch.optim.Adam(eps_net.parameters(), lr=args.dm_lr)
+    pairs = torch.cat([states, actions], 1)
+    for _ in range(args.dm_steps if args.lam > 0 else 0):
+        x = pairs[torch.randint(0, len(pairs), (b,), generator=g)]
+        n = torch.randint(0, args.n_steps, (b,), generator=g)
+        loss = diffusion_loss(eps_net, alpha_bars, x, n, torch.randn(x.shape, generator=g))
+        opt.zero_grad(), loss.backward(), opt.step()
+    eps_net.requires_grad_(False).eval()  # frozen: DBC trains the policy only
+
+    policy = policy_net(states.shape[1], actions.shape[1])
+    opt = torch.optim.Adam(policy.parameters(), lr=args.lr)
+    decay = torch.optim.lr_scheduler.LambdaLR(opt, lambda i: 1 - i / args.policy_steps)
+    for _ in range(args.policy_steps):
+        idx = torch.randint(0, len(states), (b,), generator=g)
+        s, a = states[idx], actions[idx]
+        a_hat = policy(s)
+        bc_loss = (a_hat - a).pow(2).mean()  # L_BC (Eq. 1)
+        loss = bc_loss
+        if args.lam > 0:
+            n = torch.randint(0, args.n_steps, (b,), generator=g)
+            eps = torch.randn((b, dim), generator=g)
+            loss = bc_loss + args.lam * dm_loss(eps_net, alpha_bars, s, a_hat, a, n, eps)
+        opt.zero_grad(), loss.backward(), opt.step(), decay.step()
+    return policy.eval()
+
+
+def success_rate(policy, stats, args: Args) -> float:
+    """Percentage of MAZE episodes that reach their goal (the book's evaluation)."""
+    (s_mean, s_std), (a_mean, a_std) = stats
+
+    @torch.no_grad()
+    def act(obs):  # raw observations in, raw actions out
+        s = (torch.as_tensor(obs, dtype=torch.float32) - s_mean) / s_std
+        return (policy(s) * a_std + a_mean).numpy()
+
+    return evaluate(act, "maze", args.eval_episodes, seed=args.seed).success_rate
+
+
+def main(args: Args) -> float:
+    states, actions, stats = load_maze()
+    start = time.perf_counter()
+    rate = success_rate(train(args, states, actions), stats, args)
+    print(f"λ={args.lam}, seed {args.seed}: success {rate:.0f}% in "
+          f"{time.perf_counter() - start:.0f} s")
+    return rate
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    for name, value in vars(Args()).items():
+        parser.add_argument("--" + name.replace("_", "-"), type=type(value), default=value)
+    main(Args(**vars(parser.parse_args())))

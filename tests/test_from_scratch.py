@@ -1,0 +1,64 @@
+"""DBC from scratch (``dbc_lite.from_scratch``, the one-page re-implementation of the
+Instructors page): its loss is the library's, and it learns MAZE."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from dbc_lite import from_scratch as fs
+from dbc_lite.diffusion import DDPM, antithetic_steps
+from dbc_lite.guides import dm_loss
+
+OBS_DIM, ACT_DIM, B = 6, 2, 64
+
+
+def test_dm_loss_equals_the_librarys():
+    """Same ε-network weights, same steps n and noise ε: the page's ε-network, schedule and
+    L_DM give the library's ``dm_loss`` and its gradient in the agent's actions, in the case
+    the hinge clamps and the case it does not."""
+    g = torch.Generator().manual_seed(7)
+    states = torch.randn((B, OBS_DIM), generator=g)
+    expert = 0.5 * states[:, :ACT_DIM]
+    torch.manual_seed(0)
+    ddpm = DDPM(OBS_DIM + ACT_DIM)  # the book's ε-network, T = 1000
+    # Briefly fit, so that L_diff tells the expert's actions from far ones.
+    ddpm.fit(torch.cat([states, expert], 1), steps=100, batch_size=B, progress=False)
+    eps_net = fs.EpsNet(OBS_DIM + ACT_DIM, ddpm.n_steps)
+    eps_net.load_state_dict(ddpm.freeze().eps_net.state_dict())
+    alpha_bars = torch.cumprod(1 - fs.beta_schedule(ddpm.n_steps), 0)
+    far = expert + 3.0 * torch.randn((B, ACT_DIM), generator=g)
+    values = []
+    for agent, target in ((far, expert), (expert, far)):
+        ours_a = agent.clone().requires_grad_(True)
+        theirs_a = agent.clone().requires_grad_(True)
+        draws = torch.Generator().manual_seed(1234)  # the n and ε that dm_loss draws
+        n = antithetic_steps(B, ddpm.n_steps, draws)
+        eps = torch.randn((B, OBS_DIM + ACT_DIM), generator=draws)
+        ours = fs.dm_loss(eps_net, alpha_bars, states, ours_a, target, n, eps)
+        theirs = dm_loss(ddpm, states, theirs_a, target,
+                         generator=torch.Generator().manual_seed(1234))
+        assert ours.item() == pytest.approx(theirs.item(), rel=1e-5, abs=1e-6)  # float32 rounding
+        if theirs.item() > 0:
+            ours.backward(), theirs.backward()
+            torch.testing.assert_close(ours_a.grad, theirs_a.grad, rtol=1e-5, atol=1e-8)
+        values.append(theirs.item())
+    # One case is clamped to 0 and the other is not: both sides of the hinge are compared.
+    assert min(values) == 0.0 and max(values) > 1e-3, values
+
+
+def test_it_learns_maze(official_dir):
+    """A short DBC training (λ = 5; 300 DDPM steps, 500 policy steps) reaches the goal far
+    more often than an untrained policy, evaluated on the same 50 episodes, for 2 seeds.
+
+    Measured on the project's 2-core machine: untrained 2% and 6% (seeds 1 and 2; a start
+    near its goal succeeds by chance), trained 40% and 48%, about 9 s per seed."""
+    states, actions, stats = fs.load_maze(official_dir)
+    untrained, trained = [], []
+    for seed in (1, 2):
+        args = fs.Args(seed=seed, dm_steps=300, policy_steps=500, eval_episodes=50)
+        torch.manual_seed(seed)
+        untrained.append(fs.success_rate(fs.policy_net(OBS_DIM, ACT_DIM).eval(), stats, args))
+        trained.append(fs.success_rate(fs.train(args, states, actions), stats, args))
+    assert sum(trained) / 2 >= sum(untrained) / 2 + 20, (untrained, trained)
+    assert min(trained) >= 20, (untrained, trained)
