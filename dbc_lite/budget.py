@@ -5,8 +5,9 @@ Three budgets share one code path:
 * ``smoke``: CI and tests. Proves that everything runs end to end, in seconds.
 * ``book`` (default): a reader on a laptop. Enough steps, seeds and episodes for a
   chapter's claim to be visible, in minutes on 2 CPU cores.
-* ``paper``: the authors' hyperparameters (their configuration files), meant for a GPU; the library
-  does not place its networks on one yet, so this budget trains on the CPU.
+* ``paper``: the authors' hyperparameters (their configuration files), meant for a GPU: at
+  this budget the networks train on CUDA where torch sees one, on the CPU otherwise
+  (:mod:`dbc_lite.device`; ``reproduce --device`` or ``DBC_LITE_DEVICE`` chooses).
 
 The budget is read from the ``DBC_LITE_BUDGET`` environment variable.
 """

@@ -131,7 +131,7 @@ CLAIMS: tuple[PaperClaim, ...] = (
         # Table 1's cell with 10 seeds, where 3 or 5 cannot decide a gap of a few points
         Part("the authors' data, the authors' protocol, 10 seeds", "maze_power",
              power.maze_power_claims, power.MAZE_POWER_CLAIM),
-        # The same with the authors' own pieces, one group at a time (chapter 3, issue 26)
+        # The same with the authors' own pieces, one group at a time (chapter 3)
         Part("(a) the authors' λ = 30 and DDPM architecture, book budget", "authors_settings",
              authors_settings.claims, authors_settings.claim_text("book", "a")),
         Part("(b) the authors' λ = 30 and trained maze_ddpm.pt, book budget",

@@ -174,8 +174,8 @@ class Normalizer:
 
     Args:
         x: ``(N, dim)`` data to take the mean and standard deviation from.
-        min_std: the threshold (``None``: no dimension is zeroed, the book's normalization
-            before issue #14).
+        min_std: the threshold (``None``: no dimension is zeroed, as under the book's
+            first protocol, ``dbc-lite-v1``).
     """
 
     CLAMP = 10.0

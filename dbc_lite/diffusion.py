@@ -172,7 +172,7 @@ class DDPM(nn.Module):
         seed: int = 0,
         progress: bool = True,
     ) -> list[float]:
-        """Train on ``data`` (``(N, dim)``, already normalized) by :func:`dbc_lite.nets.fit`.
+        """Train on ``data`` (``(N, dim)``, already normalized) by :func:`dbc_lite.nets.fit_loop`.
 
         Returns:
             The loss of every step.

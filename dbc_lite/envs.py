@@ -138,7 +138,7 @@ def d4rl_to_pointmaze(
     frame, and its goals (compared with qpos) likewise; ``offset=0.2`` adds this to
     positions and goals on both axes before the mapping (D4RL's
     ``d4rl/d4rl/pointmaze/maze_model.py`` in NTURobotLearningLab/DBC). ``0`` maps as the
-    book did before issue #14.
+    book's first protocol, ``dbc-lite-v1``, does.
     """
     n_rows, n_cols = len(maze_map), len(maze_map[0])
     obs = np.asarray(obs, dtype=np.float32)

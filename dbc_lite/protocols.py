@@ -209,8 +209,8 @@ class Observation:
     Attributes:
         view: ``"full"`` (``25 + 3``) or ``"authors16"`` (:func:`_authors16`).
         min_std: dimensions of the demonstrations with a smaller standard deviation are
-            zeroed by the normalizer (``None``: none are, the book's normalization before
-            issue #14).
+            zeroed by the normalizer (``None``: none are, as under the book's first protocol,
+            ``dbc-lite-v1``).
     """
 
     view: str

@@ -77,7 +77,7 @@ class TaskEntry:
         eval_episodes: evaluation episodes per budget name where they differ from the
             budget's ``benchmark.eval_episodes``.
         protocol: the task's protocol (:mod:`dbc_lite.protocols`); ``None`` is
-            ``"dbc-lite-v1"``, what the book ran before issue #14, and is left out of
+            ``"dbc-lite-v1"``, the book's first protocol, and is left out of
             configurations so that their hashes stay those of the stored results.
         dm_architecture: the ε-network this entry trains: ``None``, the book's own (``dm.depth``
             hidden layers, each with a step embedding), or ``"authors"`` (their

@@ -1,5 +1,5 @@
 """The authors' trained MAZE diffusion model, read into our DDPM
-(:mod:`dbc_lite.guides.authors_dm`; chapter "DBC", issue 26): its loss on ``maze.pt``'s
+(:mod:`dbc_lite.guides.authors_dm`; chapter "DBC"): its loss on ``maze.pt``'s
 expert pairs is the one its publishers measured, and it is not if the frame, the
 normalization or the noise schedule is wrong."""
 

@@ -1,4 +1,4 @@
-"""The experiment ``authors_settings`` (chapter "DBC", issue 26): its parts train what they
+"""The experiment ``authors_settings`` (chapter "DBC"): its parts train what they
 say (the authors' λ, their DDPM architecture or their trained model, their training
 length), and the page "Claims" reads each part where it is stored."""
 

@@ -205,7 +205,7 @@ def test_page_in_browser(page, site, browser):
         assert hidden, f"{page} has no hidden solution to reveal"
 
     # Every table fits the text column, or scrolls inside it with its first column fixed
-    # (issue 25: Table 1 lost its last columns at 1280 px). Checked with the solutions open.
+    # (Table 1 once lost its last columns at 1280 px). Checked with the solutions open.
     clipped = browser.execute_script(TABLES_CLIPPED)
     assert not clipped, f"tables wider than their column on {page}: {clipped}"
 

@@ -1,5 +1,5 @@
-"""Every chapter notebook follows the book's conventions (DESIGN; issue "A book people can
-teach from"): committed without outputs, opens with what the reader will learn and the run
+"""Every chapter notebook follows the book's conventions, so that people can teach from
+it: committed without outputs, opens with what the reader will learn and the run
 time per budget, links to the notation page, ends with a summary and exercises whose
 worked solutions are tagged, and is listed in the table of contents."""
 
@@ -58,7 +58,7 @@ def test_every_notebook_is_in_the_table_of_contents():
 
 
 DRAWS = re.compile(r"plt\.show\(")
-# What a reader must not meet in the prose (issue 25): the budgets' code names, protocol
+# What a reader must not meet in the prose: the budgets' code names, protocol
 # ids and commit hashes belong in the collapsed provenance and on the page that names them.
 BANNED = re.compile(r"\bsmoke\b|dbc-lite-v1|"
                     r"\b(?=[0-9a-f]*\d)(?=[0-9a-f]*[a-f])[0-9a-f]{7,40}\b", re.I)

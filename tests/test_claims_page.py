@@ -35,7 +35,7 @@ def _gm(a, b, kind):
 
 
 UNSEEN, SEEN = "unseen", "seen"
-# C1 with the authors' own λ, DDPM and training length (chapter 3, issue 26): the parts of
+# C1 with the authors' own λ, DDPM and training length (chapter 3): the parts of
 # ``authors_settings`` by their rows' variant; part (c) is stored at the paper budget.
 AUTHORS_PARTS = {
     "(a) the authors' λ = 30 and DDPM architecture, book budget":

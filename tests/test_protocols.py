@@ -1,6 +1,7 @@
-"""The protocols of issue #14: the authors' holdout samplers, success at any step, the
-16-number observation, the authors'-style FETCHPICK controller, MAZE's maze2d-medium-v2
-rules and the D4RL offset, the normalizer's threshold and the ε-network's depth option."""
+"""The authors' protocols (:mod:`dbc_lite.protocols`): their holdout samplers, success at
+any step, the 16-number observation, the authors'-style FETCHPICK controller, MAZE's
+maze2d-medium-v2 rules and the D4RL offset, the normalizer's threshold and the
+ε-network's depth option."""
 
 from __future__ import annotations
 

@@ -77,8 +77,8 @@ def test_the_repositorys_teaching_models_are_stored_at_the_book_budget_and_verif
 
 
 def test_the_maze_ddpm_samples_actions_inside_the_action_box():
-    """Chapter 2, Fig. 7: the stored DDPM's action samples lie in [-1, 1]^2 (the issue's
-    smoke model spread them from -130 to +110)."""
+    """Chapter 2, Fig. 7: the stored DDPM's action samples lie in [-1, 1]^2 (a model
+    trained at the smoke budget spread them from -130 to +110)."""
     import torch
 
     guide = teaching.load_set("maze")["guide"]

@@ -61,7 +61,7 @@ MAZE_REFERENCE = "tests/test_results.py::test_reproduce_smoke_writes_results_wit
 
 
 MUTATIONS: tuple[Mutation, ...] = (
-    # ------------------------------------------------------ the table of issue #17
+    # ------------------------------------------------------ the core's mutations
     Mutation(
         "dm_loss_no_hinge", "dbc_lite/guides/dm.py",
         (("    return torch.clamp(l_agent - l_expert, min=0.0)\n\n\nclass DiffusionGuide",

@@ -155,7 +155,7 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     # Section 5.4, Fig. 4: chapters "Generalization" and "Manifold overfitting"
     Experiment("generalization", section54.GeneralizationConfig, section54.run_generalization,
                section54.generalization_pieces, section54.run_generalization_piece),
-    # the stricter generalization test of the same chapter (issue "Can we tell?", item 5)
+    # the stricter generalization test of the same chapter (unseen goal regions, 5 seeds)
     Experiment("generalization_strict", section54.StrictGeneralizationConfig,
                section54.run_generalization_strict, section54.generalization_pieces,
                section54.run_generalization_piece),
@@ -183,7 +183,7 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
                budget_checks.dp_steps_pieces, budget_checks.run_dp_steps_piece),
     Experiment("ibc_search", budget_checks.IbcSearchConfig, budget_checks.run_ibc_search,
                seed_pieces, budget_checks.run_ibc_search_piece),
-    # BC under the authors' protocols, one deviation at a time (issue #14): the same chapter
+    # BC under the authors' protocols, one deviation at a time: the same chapter
     Experiment("protocol_study", protocol_study.ProtocolStudyConfig,
                protocol_study.run_protocol_study, protocol_study.protocol_study_pieces,
                protocol_study.run_protocol_study_piece),
@@ -197,12 +197,12 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
                power.study_pieces, power.run_study_piece, points=power.point_keys),
     Experiment("data_size", power.DataSizeConfig, power.run_data_size, power.study_pieces,
                power.run_study_piece, points=power.point_keys),
-    # DBC against BC with the authors' λ, DDPM and training length (chapter "DBC", issue 26)
+    # DBC against BC with the authors' λ, DDPM and training length (chapter "DBC")
     Experiment("authors_settings", authors_settings.AuthorsSettingsConfig,
                authors_settings.run_authors_settings, authors_settings.pieces,
                authors_settings.run_piece, points=authors_settings.point_keys,
                datasets=lambda config, tasks: ("maze", "maze_ddpm")),
-    # Table 3 under the authors' MAZE protocol, with their λ = 30 (chapter "DBC", issue 26)
+    # Table 3 under the authors' MAZE protocol, with their λ = 30 (chapter "DBC")
     Experiment("lambda_authors_protocol", authors_settings.LambdaAuthorsConfig,
                authors_settings.run_lambda_authors, authors_settings.lambda_pieces,
                authors_settings.run_lambda_piece),

@@ -1,5 +1,5 @@
 """Does DBC beat BC under the authors' own settings? (book chapter "DBC", section "With the
-authors' own settings"; the page "Claims", C1; issue 26.)
+authors' own settings"; the page "Claims", C1.)
 
 The book decides DBC > BC on MAZE (``maze_power``) with its own λ (5, the paper's best in
 Table 3) and its own ε-network, at its own training length. The authors ran their MAZE
@@ -34,11 +34,10 @@ only decided gains of DBC (at λ = 10 and 20) were measured under our own MAZE r
 paper's grid plus the authors' λ = 30, with BC, 5 seeds, the book's DDPM trained once per
 seed and the policies of a seed trained stacked (:func:`run_lambda_piece`).
 
-**Cost**, measured here (one torch thread, 2 cores): at the book budget about 3.5 minutes
-per seed for ``a`` (BC, a DDPM, DBC, two evaluations) and 2.5 for ``b``; at the paper
-budget about 72 core-minutes per seed for ``c`` (29 BC, 43 DBC) and 111 more for
-``c2``'s DDPM. Each point runs alone (``reproduce authors_settings --budget book --point
-a``), its rows replacing theirs in the stored result; ``--jobs 2`` fans its seeds out.
+**Cost.** A stored result's provenance records its wall time and each run's (``runs``);
+``c`` and ``c2`` train at the paper budget's lengths. Each point runs alone (``reproduce
+authors_settings --budget book --point a``), its rows replacing theirs in the stored
+result; ``--jobs 2`` fans its seeds out.
 """
 
 from __future__ import annotations
@@ -65,8 +64,8 @@ from dbc_lite.registry import (MAZE, TaskEntry, _Training, dm_architecture_name,
 from dbc_lite.validate import InputError
 
 NAME = "authors_settings"
-# 10 seeds where the book decides (a, b); 5 at the paper budget's 72 core-minutes a seed
-# (c, c2: the issue asks for 10 where 5 leave the interval straddling 0).
+# 10 seeds where the book decides (a, b); 5 at the paper budget (c, c2), about 72
+# core-minutes a seed on a CPU: 10 would serve where 5 leave the interval straddling 0.
 SEEDS: dict[str, tuple[int, ...]] = {"book": tuple(range(1, 11)), "paper": (1, 2, 3, 4, 5)}
 # The points of each budget: our DDPM or the authors' maze_ddpm.pt guides DBC.
 PARTS: dict[str, tuple[tuple[str, str], ...]] = {

@@ -51,7 +51,7 @@ def model_filename(*parts) -> str:
     return re.sub(r"[^A-Za-z0-9.=-]+", "_", text).strip("_") + ".pt"
 
 
-# The seeds of a study that decides one of the paper's claims (issue "Can we tell?"): 5 at
+# The seeds of a study that decides one of the paper's claims: 5 at
 # the book and paper budgets, whose own 3 seeds cannot tell a gain of a few points from
 # zero; the smoke budget keeps its own seeds (its stored references).
 STUDY_SEEDS: dict[str, tuple[int, ...]] = {"book": (1, 2, 3, 4, 5), "paper": (1, 2, 3, 4, 5)}

@@ -1,5 +1,5 @@
 """Can we tell DBC from BC? Three experiments that pair the two seed by seed (book chapters
-"DBC" and "Where DBC helps", and the page "Claims"; issue "Can we tell?"):
+"DBC" and "Where DBC helps", and the page "Claims"):
 
 * ``maze_power``: BC against DBC on MAZE, the authors' ``maze.pt`` under the authors'
   MAZE protocol, trained and evaluated exactly as Table 1's MAZE cell (the registry's
@@ -28,13 +28,11 @@ DBC's diffusion model is fit once per point and seed. Each point's claim DBC > B
 decided by the book's rule (:func:`dbc_lite.report.decide`). A run is a sequence of
 independent pieces, one point and seed each (:func:`study_pieces`, :func:`run_study_piece`).
 
-**Cost at the book budget**, as measured (one torch thread, two runs side by side on 2
-cores): ``maze_power`` 20 minutes; ``budget_study`` 60 (8.6, 17 and 34 for the points
-``1x``, ``2x``, ``4x``, training time growing with the steps); ``data_size`` 141 (17 to 18
-per MAZE size, 23 to 25 per FETCHPICK size: the steps, not the data, set the cost). The
-last two run one point at a time
-(``python -m dbc_lite reproduce data_size --budget book --point maze:10``), each point's
-rows replacing theirs in the stored result.
+**Cost.** Training time grows with the steps, not the data. A stored result's provenance
+records its wall time (``wall_seconds``) and each run's (``runs``: ``train_seconds``,
+``eval_seconds``). The last two experiments run one point at a time (``python -m
+dbc_lite reproduce data_size --budget book --point maze:10``), each point's rows
+replacing theirs in the stored result.
 """
 
 from __future__ import annotations
@@ -57,7 +55,7 @@ from dbc_lite.validate import InputError
 PROTOCOL = "authors"
 PAIR = ("BC", "DBC")
 # 10 seeds where the MAZE question is decided (and at the budget study's 2x and 4x), 5 at
-# its 1x and at FETCHPICK's data sizes (issue "Can we tell?"); smoke keeps its own seeds.
+# its 1x and at FETCHPICK's data sizes; smoke keeps its own seeds.
 POWER_SEEDS: dict[str, tuple[int, ...]] = {"book": tuple(range(1, 11)),
                                            "paper": tuple(range(1, 11))}
 TASK_NAMES = {"maze": "MAZE", "fetch_pick": "FETCHPICK", "fetch_push": "FETCHPUSH"}
@@ -113,8 +111,8 @@ class BudgetStudyConfig(_MazePairConfig):
     with ``factor_seeds``' seeds at the factors it names (the others: ``seeds``)."""
 
     factors: tuple[int, ...] = (1, 2, 4)
-    # 10 seeds where 5 left the interval straddling 0 (the 5-seed run: at 2x and 4x; issue
-    # "Can we tell?"). At its default (smoke) it is not hashed: the stored hashes stay.
+    # 10 seeds where 5 left the interval straddling 0 (the 5-seed run: at 2x and 4x). At
+    # its default (smoke) it is not hashed: the stored hashes stay.
     factor_seeds: dict | None = field(default=None, metadata={"omit_default": True})
 
     def __post_init__(self):

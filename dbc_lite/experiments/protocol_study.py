@@ -1,5 +1,5 @@
 """Which of our deviations from the authors' protocols keeps BC at the ceiling (book chapter
-"The benchmark"; issue #14)?
+"The benchmark")?
 
 BC, trained as Table 1 trains it (the registry's BC at the budget's benchmark sizes), under
 protocols that change one part at a time (:mod:`dbc_lite.protocols`):

@@ -36,8 +36,9 @@ from dbc_lite.report import (WALKER_TIE_MARGIN, Claim, claims_table, format_mean
                              seed_values)
 
 
-# Table 1's protocol and seeds (issue #14): the authors' evaluation protocols, 5 seeds at
-# the book and paper budgets (the smoke budget keeps its one seed). The first Table 1 was
+# Table 1's protocol and seeds: the authors' evaluation protocols, so that its numbers sit
+# beside the paper's as like for like, and 5 seeds at the book and paper budgets (the smoke
+# budget keeps its one seed). The first Table 1 was
 # run under "dbc-lite-v1" with the budget's 3 seeds; it stays stored as the experiment
 # "benchmark_v1" (:class:`BenchmarkV1Config`), so that the chapter can set the protocols'
 # numbers side by side.
