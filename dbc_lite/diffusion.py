@@ -186,10 +186,3 @@ class DDPM(nn.Module):
         # Linear decay to 0, as the authors do for the policy: the last steps refine.
         return fit_loop(self, lambda idx: self.diffusion_loss(data[idx], generator=g),
                         len(data), steps, lr, batch_size, g, "diffusion model", progress)
-
-    def freeze(self) -> "DDPM":
-        """Stop gradients into the model's parameters (DBC optimizes the policy only)."""
-        for p in self.parameters():
-            p.requires_grad_(False)
-            p.grad = None  # drop the last training step's gradients
-        return self.eval()

@@ -64,6 +64,16 @@ class StepConditionedMLP(nn.Module):
         return self.output(h)
 
 
+def freeze(module: nn.Module) -> nn.Module:
+    """Stop gradients into ``module``, drop its last training step's gradients and put it
+    in eval mode; returns it. A guide is frozen once fit (the DDPM, the EBM, the VAE): DBC
+    optimizes the policy only (book chapter "DBC")."""
+    for p in module.parameters():
+        p.requires_grad_(False)
+        p.grad = None
+    return module.eval()
+
+
 def adam(params, lr: float) -> torch.optim.Adam:
     """Adam with the fused kernel: on a CPU it is several times faster per step than the
     default for the ~0.5M parameters of the DDPM (its step embeddings dominate)."""

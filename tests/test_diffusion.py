@@ -11,6 +11,7 @@ from torch import nn
 
 from dbc_lite import data
 from dbc_lite.diffusion import DDPM, antithetic_steps, sigmoid_beta_schedule
+from dbc_lite.nets import freeze
 
 
 # ----------------------------------------------------------------------- β schedule
@@ -235,7 +236,7 @@ def test_fit_is_reproducible_and_freeze_stops_gradients():
     assert runs[0][0] == runs[1][0]
     sd0, sd1 = runs[0][1].state_dict(), runs[1][1].state_dict()
     assert all(torch.equal(sd0[k], sd1[k]) for k in sd0)
-    ddpm = runs[0][1].freeze()
+    ddpm = freeze(runs[0][1])
     assert not ddpm.training
     assert all(not p.requires_grad for p in ddpm.parameters())
 
@@ -284,7 +285,7 @@ def test_trained_ddpm_prefers_expert_pairs_over_shuffled(maze_demos_20):
     ddpm = DDPM(x.shape[1], n_steps=1000, width=64, depth=4)
     losses = ddpm.fit(x, steps=2000, lr=1e-3, batch_size=128, seed=0, progress=False)
     assert sum(losses[-100:]) / 100 < sum(losses[:100]) / 100
-    ddpm.freeze()
+    freeze(ddpm)
 
     g = torch.Generator().manual_seed(1)
     perm = torch.randperm(len(x), generator=g)
@@ -302,7 +303,7 @@ def test_trained_ddpm_prefers_expert_pairs_over_shuffled(maze_demos_20):
 
     # An untrained model of the same size does not tell them apart this clearly.
     torch.manual_seed(0)
-    untrained = DDPM(x.shape[1], n_steps=1000, width=64, depth=4).freeze()
+    untrained = freeze(DDPM(x.shape[1], n_steps=1000, width=64, depth=4))
     with torch.no_grad():
         n = antithetic_steps(len(x), 1000, g)
         eps = torch.randn(x.shape, generator=g)

@@ -9,6 +9,7 @@ from torch import nn
 
 from dbc_lite.diffusion import DDPM, antithetic_steps
 from dbc_lite.guides import DiffusionGuide, dm_loss
+from dbc_lite.nets import freeze
 
 OBS_DIM, ACT_DIM, B, T = 6, 2, 10, 100
 SEED = 1234
@@ -24,7 +25,7 @@ def ddpm() -> DDPM:
     model = DDPM(OBS_DIM + ACT_DIM, n_steps=T, width=32, depth=2)
     model.fit(torch.cat([states, actions], 1), steps=50, batch_size=64, seed=0,
               progress=False)
-    return model.freeze()
+    return freeze(model)
 
 
 @pytest.fixture(scope="module")
@@ -114,8 +115,8 @@ def test_gradients_reach_the_policy_and_not_the_frozen_ddpm(ddpm, batch):
     assert all(not p.requires_grad for p in ddpm.parameters())
 
     # A tiny "policy" whose output is the agent's action: a fixed offset it can learn.
-    # DDPM.fit leaves the last step's .grad on the parameters (freeze does not clear
-    # them): the policy's backward pass must leave them exactly as they were.
+    # Whatever .grad the DDPM's parameters hold (freeze drops the last training step's),
+    # the policy's backward pass must leave it exactly as it was.
     stale = [None if p.grad is None else p.grad.clone() for p in ddpm.parameters()]
     offset = nn.Parameter(torch.zeros(ACT_DIM))
     agent_actions = agent + offset
@@ -138,7 +139,7 @@ def test_gradients_reach_the_policy_and_not_the_frozen_ddpm(ddpm, batch):
 def test_freshly_frozen_ddpm_gets_no_gradient(batch):
     states, expert, far = batch
     torch.manual_seed(3)
-    fresh = DDPM(OBS_DIM + ACT_DIM, n_steps=T, width=16, depth=1).freeze()
+    fresh = freeze(DDPM(OBS_DIM + ACT_DIM, n_steps=T, width=16, depth=1))
     assert all(not p.requires_grad for p in fresh.parameters())
     agent_actions = far.clone().requires_grad_(True)
     loss = dm_loss(fresh, states, agent_actions, expert, normalized=False,

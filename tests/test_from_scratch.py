@@ -9,6 +9,7 @@ import torch
 from dbc_lite import from_scratch as fs
 from dbc_lite.diffusion import DDPM, antithetic_steps
 from dbc_lite.guides import dm_loss
+from dbc_lite.nets import freeze
 
 OBS_DIM, ACT_DIM, B = 6, 2, 64
 
@@ -25,7 +26,7 @@ def test_dm_loss_equals_the_librarys():
     # Briefly fit, so that L_diff tells the expert's actions from far ones.
     ddpm.fit(torch.cat([states, expert], 1), steps=100, batch_size=B, progress=False)
     eps_net = fs.EpsNet(OBS_DIM + ACT_DIM, ddpm.n_steps)
-    eps_net.load_state_dict(ddpm.freeze().eps_net.state_dict())
+    eps_net.load_state_dict(freeze(ddpm).eps_net.state_dict())
     alpha_bars = torch.cumprod(1 - fs.beta_schedule(ddpm.n_steps), 0)
     far = expert + 3.0 * torch.randn((B, ACT_DIM), generator=g)
     values = []

@@ -41,6 +41,7 @@ from dbc_lite.diffusion import (DDPM, embedded_layers, register_schedule,
                                 sigmoid_beta_schedule)
 from dbc_lite.guides.common import check_pairs
 from dbc_lite.guides.dm import dm_loss
+from dbc_lite.nets import freeze
 from dbc_lite.validate import InputError
 
 # Their ddpm.py's settings for maze.pt (their README's pretraining command): hidden width
@@ -119,7 +120,7 @@ def load_authors_maze_ddpm(data_dir=None) -> DDPM:
     except RuntimeError as e:  # a shape that differs: another model
         raise DatasetError(f"maze_ddpm.pt does not fit the authors' MLPDiffusion of width "
                            f"{WIDTH}, depth {DEPTH}: {str(e).splitlines()[-1]}") from None
-    return ddpm.to(device.current()).freeze()
+    return freeze(ddpm.to(device.current()))
 
 
 def maze_pt_normalizers(data_dir=None) -> tuple[Normalizer, Normalizer]:

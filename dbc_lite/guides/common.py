@@ -1,6 +1,6 @@
 """What every guide shares (paper Eq. 3-5; book chapter "DBC: behavioral cloning plus a
 diffusion-model loss"): the :class:`Guide` protocol that the policy's training loop needs,
-shape checks, the stacking of ``K`` policies' pairs, freezing, and
+shape checks, the stacking of ``K`` policies' pairs, and
 :func:`expert_preference`, how well a fitted guide tells expert pairs from corrupted ones
 (chapter "Which generative model?").
 """
@@ -10,7 +10,6 @@ from __future__ import annotations
 from typing import Protocol
 
 import torch
-from torch import nn
 
 from dbc_lite import device, validate
 from dbc_lite.validate import InputError
@@ -56,15 +55,6 @@ def stacked_pairs(states: torch.Tensor, agent_actions: torch.Tensor) -> torch.Te
     k = agent_actions.shape[0]
     return torch.cat([states.expand(k, -1, -1), agent_actions], -1).reshape(
         -1, states.shape[1] + agent_actions.shape[-1])
-
-
-def freeze(module: nn.Module) -> None:
-    """Stop gradients into ``module`` and drop its last gradients (a guide is frozen
-    once fit: DBC optimizes the policy only)."""
-    for p in module.parameters():
-        p.requires_grad_(False)
-        p.grad = None
-    module.eval()
 
 
 def expert_preference(guide, states: torch.Tensor, actions: torch.Tensor, negatives: str,

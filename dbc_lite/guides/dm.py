@@ -10,6 +10,7 @@ import torch
 from dbc_lite.diffusion import DDPM, antithetic_steps
 from dbc_lite import checkpoint, device, validate
 from dbc_lite.guides.common import check_pairs
+from dbc_lite.nets import freeze
 from dbc_lite.validate import InputError
 
 
@@ -103,7 +104,7 @@ class DiffusionGuide:
         self.ddpm = DDPM(self.dim, width=self.width, depth=self.depth).to(states.device)
         losses = self.ddpm.fit(torch.cat([states, actions], 1), steps, lr, batch_size,
                                seed, progress)
-        self.ddpm.freeze()
+        freeze(self.ddpm)
         return losses
 
     def loss(self, states, agent_actions, expert_actions, generator=None):
@@ -151,7 +152,7 @@ class DiffusionGuide:
         guide = cls(**s)
         guide.ddpm = checkpoint.build(DDPM, guide.dim, n_steps, guide.width, guide.depth)
         guide.ddpm.load_state_dict(c["state_dict"])
-        guide.ddpm.to(device.current()).freeze()
+        freeze(guide.ddpm.to(device.current()))
         guide.obs_normalizer = c["normalizers"]["obs"]
         guide.action_normalizer = c["normalizers"]["action"]
         return guide

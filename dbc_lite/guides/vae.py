@@ -7,8 +7,8 @@ import torch
 from torch import nn
 
 from dbc_lite import device, validate
-from dbc_lite.guides.common import check_pairs, freeze, stacked_pairs
-from dbc_lite.nets import fit_loop, mlp
+from dbc_lite.guides.common import check_pairs, stacked_pairs
+from dbc_lite.nets import fit_loop, freeze, mlp
 
 
 class VAE(nn.Module):
