@@ -17,14 +17,12 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import platform
-from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Mapping
 
-import torch
-
 ENV_VAR = "DBC_LITE_BUDGET"
+# The budget whose stored results the rendered book shows (chapters, the page "Claims").
+STORED_BUDGET = "book"
 
 
 @dataclass(frozen=True)
@@ -221,17 +219,3 @@ def get_budget(name: str | None = None) -> Budget:
         )
     return BUDGETS[name]
 
-
-def machine_name() -> str:
-    """The device in words: the CPU model (from /proc/cpuinfo where there is one), the
-    torch threads and the GPU, for the provenance of timings."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "no GPU"
-    return f"{cpu}, {torch.get_num_threads()} torch threads, {gpu}"

@@ -17,15 +17,14 @@ from typing import Callable
 import pandas as pd
 
 from dbc_lite import paper
+from dbc_lite.budget import STORED_BUDGET
 from dbc_lite.experiments import (ablations, authors_settings, generative_models, maze,
                                   power, section54, table1)
-from dbc_lite.report import format_mean_std, interval_on_one_line
+from dbc_lite.report import MISSING, format_mean_std, interval_on_one_line
 from dbc_lite.results import load_stored
 
-STORED_BUDGET = "book"
 NOT_TESTABLE = "not testable here"
 NOT_STORED = "not stored yet"
-MISSING = "—"
 
 OVERVIEW_COLUMNS = ["claim", "part", "paper", "ours", "seeds", "mean difference",
                     "95% interval", "verdict", "chapter"]

@@ -21,10 +21,10 @@ import os
 
 import torch
 
+from dbc_lite.budget import ENV_VAR as BUDGET_ENV_VAR
 from dbc_lite.validate import InputError
 
 ENV_VAR = "DBC_LITE_DEVICE"
-BUDGET_ENV_VAR = "DBC_LITE_BUDGET"  # as dbc_lite.budget reads it
 # The budget whose default device is CUDA where there is one: the authors' sizes.
 GPU_BUDGET = "paper"
 KINDS = ("cpu", "cuda")

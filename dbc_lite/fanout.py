@@ -25,7 +25,7 @@ import pandas as pd
 import torch
 from tqdm.auto import tqdm
 
-from dbc_lite import loss_traces
+from dbc_lite import budget, data, loss_traces
 from dbc_lite.device import using
 from dbc_lite.experiments import get_experiment
 from dbc_lite.experiments.base import Recorder
@@ -40,7 +40,8 @@ TASK_THREADS = 1
 OBJECT_STORE_BYTES = 256 * 1024 ** 2
 # The environment a task needs from the command's: where the datasets and results are,
 # and the kernels torch and MKL round with (the same rows need the same rounding).
-FORWARDED_ENV = ("DBC_LITE_DATA_DIR", "DBC_LITE_RESULTS", "DBC_LITE_BUDGET",
+# (DBC_LITE_RESULTS is dbc_lite.results.RESULTS_ENV, which imports this module.)
+FORWARDED_ENV = (data.DATA_DIR_ENV, "DBC_LITE_RESULTS", budget.ENV_VAR,
                  "ATEN_CPU_CAPABILITY", "MKL_CBWR")
 # Ray runs its workers up to 15 nice levels below the command that started it. On a
 # machine shared with other work that starves them: on our 2 busy cores, under `nice -n

@@ -13,6 +13,7 @@ in CI are also the test that the code still makes the stored numbers.
 
 from __future__ import annotations
 
+import functools
 import html
 import inspect
 import textwrap
@@ -20,19 +21,17 @@ import textwrap
 import pandas as pd
 
 from dbc_lite import paper, references, report, results
-from dbc_lite.budget import Budget, get_budget
+from dbc_lite.budget import STORED_BUDGET, Budget, get_budget
 from dbc_lite.experiments import get_experiment
 from dbc_lite.experiments.table1 import LIVE_SELECTION
 from dbc_lite.registry import resolve
-from dbc_lite.report import format_mean_std, summarize
+from dbc_lite.report import MISSING, format_mean_std, seed_values, summarize
 from dbc_lite.results import load_stored
 
-MISSING = "—"
 # Cells padded apart and text left-aligned, in Jupyter and in the built book alike; the
 # first column (a claim, a method) keeps a readable width beside wide number columns.
 _TABLE_STYLE = ("<style>.dbc-table td, .dbc-table th {padding: 0.2em 0.8em; "
                 "text-align: left;} .dbc-table td:first-child {min-width: 9em;}</style>")
-STORED_BUDGET = "book"
 
 
 class Table:
@@ -337,11 +336,8 @@ def show_source(obj, start: str | None = None, stop: str | None = None) -> None:
 # ---------------------------------------------------------------- results at a glance
 
 
-def _values(df: pd.DataFrame, metric: str = "success_rate", **where) -> pd.Series:
-    rows = df[df.metric == metric]
-    for column, value in where.items():
-        rows = rows[rows[column] == value]
-    return rows.groupby("seed")["value"].mean()
+# One value per seed of the matching rows; none match: an empty series, shown as a dash.
+_values = functools.partial(seed_values, missing_ok=True)
 
 
 def _ours(values: pd.Series, digits: int = 1) -> str:

@@ -52,6 +52,7 @@ import mujoco
 import numpy as np
 
 LEGACY = "dbc-lite-v1"
+AUTHORS = "authors"
 
 # FetchPickAndPlaceDiffHoldout's numbers (dbc/envs/fetch/custom_fetch.py).
 HOLDOUT_OFFSET = 0.1  # object at +y, goal at −y of the gripper (m)
@@ -309,20 +310,20 @@ PROTOCOLS: dict[str, dict[str, object]] = {
     "fetch_pick": {
         LEGACY: FetchProtocol(LEGACY, FetchData(LEGACY), _V1_OBS,
                               FetchEvaluation(None, "final")),
-        "authors": FetchProtocol(
-            "authors", FetchData("authors", FetchReset(1.0, PICK_GOAL_HEIGHT)), _AUTHORS_OBS,
+        AUTHORS: FetchProtocol(
+            AUTHORS, FetchData(AUTHORS, FetchReset(1.0, PICK_GOAL_HEIGHT)), _AUTHORS_OBS,
             FetchEvaluation(FetchReset(1.25, PICK_GOAL_HEIGHT), "any")),
     },
     "fetch_push": {
         LEGACY: FetchProtocol(LEGACY, FetchData(LEGACY), _V1_OBS,
                               FetchEvaluation(None, "final")),
-        "authors": FetchProtocol(
-            "authors", FetchData(LEGACY, FetchReset(1.0, 0.0)), _AUTHORS_OBS,
+        AUTHORS: FetchProtocol(
+            AUTHORS, FetchData(LEGACY, FetchReset(1.0, 0.0)), _AUTHORS_OBS,
             FetchEvaluation(FetchReset(1.25, 0.0), "any")),
     },
     "maze": {
         LEGACY: MazeProtocol(LEGACY, 600, 0.45, None, None, 0.0, 0.0),
-        "authors": MazeProtocol("authors", 400, 0.5, 0.1, 0.1, 0.1, 0.2),
+        AUTHORS: MazeProtocol(AUTHORS, 400, 0.5, 0.1, 0.1, 0.1, 0.2),
     },
 }
 

@@ -13,7 +13,6 @@ import torch
 
 import dbc_lite
 from dbc_lite import device
-from dbc_lite.budget import machine_name
 
 REPO_ROOT = Path(dbc_lite.__file__).resolve().parent.parent
 
@@ -42,15 +41,28 @@ def machine(on: torch.device | None = None) -> dict:
             "device": device.describe(on or device.current()), "name": machine_name()}
 
 
+def _cpuinfo(field: str) -> str:
+    """A field of the first CPU in /proc/cpuinfo (``model name``, ``vendor_id``); where
+    there is none, what :mod:`platform` says of the processor."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith(field):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def machine_name() -> str:
+    """The device in words: the CPU model, the torch threads and the GPU, for the
+    provenance of timings."""
+    gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "no GPU"
+    return f"{_cpuinfo('model name')}, {torch.get_num_threads()} torch threads, {gpu}"
+
+
 def cpu_kind() -> str:
     """The CPU's vendor and the vector instructions torch uses on it (``AuthenticAMD-AVX2``,
     ``GenuineIntel-AVX512``): float rounding, and so a smoke run's last digits, can differ
     between kinds, not within one."""
-    vendor = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            vendor = next((line.split(":", 1)[1].strip() for line in f
-                           if line.startswith("vendor_id")), vendor)
-    except OSError:
-        pass
-    return f"{vendor}-{torch.backends.cpu.get_cpu_capability()}".replace(" ", "_")
+    return f"{_cpuinfo('vendor_id')}-{torch.backends.cpu.get_cpu_capability()}".replace(" ", "_")

@@ -44,6 +44,9 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+# What a table shows in a cell it has no number for.
+MISSING = "—"
+
 from dbc_lite import paper
 
 # ------------------------------------------------------------------- the verdict rule
@@ -163,19 +166,24 @@ def decide(a: pd.Series, b: pd.Series, margin: float | None = None) -> Decision:
                     margin)
 
 
-def seed_values(df: pd.DataFrame, metric: str = "success_rate", **where) -> pd.Series:
+def seed_values(df: pd.DataFrame, metric: str = "success_rate", *, missing_ok: bool = False,
+                **where) -> pd.Series:
     """One value per seed of ``metric`` in the rows matching ``where`` (column=value, or
     column=list of values: several rows of one seed, such as the unseen goal regions, are
     averaged), indexed by seed. The rows must come from one experiment.
 
+    ``missing_ok``: no matching row gives an empty series (a table's dash) instead of an
+    error.
+
     Raises:
-        ValueError: when no row matches, or the rows come from several experiments.
+        ValueError: when no row matches (unless ``missing_ok``), or the rows come from
+            several experiments.
     """
     rows = df[df.metric == metric]
     for column, value in where.items():
         rows = rows[rows[column].isin(value) if isinstance(value, (list, tuple, set))
                     else rows[column] == value]
-    if rows.empty:
+    if rows.empty and not missing_ok:
         raise ValueError(f"no rows of {metric!r} match {where}")
     if "experiment" in rows and rows.experiment.nunique() > 1:
         raise ValueError(f"rows of {where} come from several experiments "

@@ -47,12 +47,13 @@ from dbc_lite import loss_traces, paper
 from dbc_lite.budget import Budget
 from dbc_lite.data import Demonstrations
 from dbc_lite.experiments.base import STUDY_SEEDS, ExperimentConfig, Recorder
+from dbc_lite.experiments.table1 import TABLE1_PROTOCOL
 from dbc_lite.registry import (FETCH_DATA_SEED, MAZE, TASKS, TaskEntry, _Training,
                                train_and_evaluate)
 from dbc_lite.report import Claim, claims_table, decide, seed_values
 from dbc_lite.validate import InputError
 
-PROTOCOL = "authors"
+PROTOCOL = TABLE1_PROTOCOL  # trained and evaluated as Table 1's cells
 PAIR = ("BC", "DBC")
 # 10 seeds where the MAZE question is decided (and at the budget study's 2x and 4x), 5 at
 # its 1x and at FETCHPICK's data sizes; smoke keeps its own seeds.

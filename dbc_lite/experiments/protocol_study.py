@@ -44,7 +44,7 @@ import numpy as np
 import pandas as pd
 
 from dbc_lite.experiments.base import ExperimentConfig, Recorder, run_pieces
-from dbc_lite.protocols import LEGACY, Observation, get_protocol
+from dbc_lite.protocols import AUTHORS, LEGACY, Observation, get_protocol
 from dbc_lite.registry import FETCH_DATA_SEED, METHODS, TASKS, TaskEntry
 from dbc_lite.report import mean_std
 
@@ -59,8 +59,8 @@ class Condition:
 
 def _conditions() -> tuple[Condition, ...]:
     pick, maze = TASKS["fetch_pick"], TASKS["maze"]
-    v1, authors = get_protocol("fetch_pick", LEGACY), get_protocol("fetch_pick", "authors")
-    mazes = get_protocol("maze", "authors")
+    v1, authors = get_protocol("fetch_pick", LEGACY), get_protocol("fetch_pick", AUTHORS)
+    mazes = get_protocol("maze", AUTHORS)
     return (
         Condition("(a) dbc-lite-v1", pick),
         Condition("(b) v1 data and observation, authors' evaluation",

@@ -26,11 +26,11 @@ import numpy as np
 import pandas as pd
 
 from dbc_lite import paper
-from dbc_lite.budget import machine_name
 from dbc_lite.envs import get_task
 from dbc_lite.evaluate import evaluate
 from dbc_lite.experiments.base import ExperimentConfig, Recorder, run_pieces
-from dbc_lite.protocols import LEGACY
+from dbc_lite.protocols import AUTHORS, LEGACY
+from dbc_lite.provenance import machine_name
 from dbc_lite.registry import FETCH_DATA_SEED, MAZE, METHODS, TASKS, TaskEntry, evaluate_method
 from dbc_lite.report import (WALKER_TIE_MARGIN, Claim, claims_table, format_mean_std, mean_std,
                              seed_values)
@@ -42,7 +42,7 @@ from dbc_lite.report import (WALKER_TIE_MARGIN, Claim, claims_table, format_mean
 # run under "dbc-lite-v1" with the budget's 3 seeds; it stays stored as the experiment
 # "benchmark_v1" (:class:`BenchmarkV1Config`), so that the chapter can set the protocols'
 # numbers side by side.
-TABLE1_PROTOCOL = "authors"
+TABLE1_PROTOCOL = AUTHORS
 TABLE1_SEEDS: dict[str, tuple[int, ...]] = {"book": (1, 2, 3, 4, 5), "paper": (1, 2, 3, 4, 5)}
 
 
