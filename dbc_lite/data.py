@@ -17,7 +17,7 @@ import torch
 
 from dbc_lite import device
 from dbc_lite.files import atomic_write, staged
-from dbc_lite.validate import InputError
+from dbc_lite.errors import InputError
 
 DATA_DIR_ENV = "DBC_LITE_DATA_DIR"
 CACHE_DIR = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "dbc_lite"

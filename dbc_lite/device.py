@@ -22,7 +22,7 @@ import os
 import torch
 
 from dbc_lite.budget import ENV_VAR as BUDGET_ENV_VAR
-from dbc_lite.validate import InputError
+from dbc_lite.errors import InputError
 
 ENV_VAR = "DBC_LITE_DEVICE"
 # The budget whose default device is CUDA where there is one: the authors' sizes.

@@ -16,10 +16,8 @@ import numbers
 import numpy as np
 import torch
 
-
-class InputError(ValueError):
-    """A bad argument of a public entry point, or a training that diverged; the message
-    names the parameter (or the step), the value and what is allowed."""
+from dbc_lite.data import Demonstrations
+from dbc_lite.errors import InputError  # re-exported: validate.InputError
 
 
 def number(name: str, value, low: float | None = None, high: float | None = None,
@@ -67,8 +65,6 @@ def baseline(demos, steps, lr, batch_size, **integers: tuple) -> None:
 
 def demonstrations(demos) -> None:
     """``demos`` is a :class:`dbc_lite.data.Demonstrations` (which checks its own arrays)."""
-    from dbc_lite.data import Demonstrations  # data imports this module
-
     if not isinstance(demos, Demonstrations):
         raise InputError(f"demos must be dbc_lite.data.Demonstrations, got "
                          f"{type(demos).__name__}")
