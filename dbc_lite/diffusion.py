@@ -83,7 +83,9 @@ def ancestral_sample(eps_fn, shape: tuple[int, int], schedule: nn.Module,
     return x
 
 
-ARCHITECTURES = (None, "authors")
+# The ε-networks: the book's own (None) and the authors' (their dbc/ddpm.py MLPDiffusion).
+AUTHORS_ARCHITECTURE = "authors"
+ARCHITECTURES = (None, AUTHORS_ARCHITECTURE)
 
 
 def embedded_layers(depth: int, architecture: str | None = None) -> int:
@@ -102,7 +104,7 @@ def embedded_layers(depth: int, architecture: str | None = None) -> int:
     if architecture not in ARCHITECTURES:
         raise ValueError(f"unknown ε-network architecture {architecture!r}; "
                          f"choose from {ARCHITECTURES}")
-    layers = depth - 1 if architecture == "authors" else depth
+    layers = depth - 1 if architecture == AUTHORS_ARCHITECTURE else depth
     if layers < 1:
         raise ValueError(f"depth {depth} under {architecture!r} leaves no hidden layer")
     return layers

@@ -18,7 +18,7 @@ from typing import Callable, Mapping
 from dbc_lite.baselines import train_diffusion_policy, train_ibc
 from dbc_lite.budget import PAPER_TASKS, Budget, NetSize
 from dbc_lite.data import Demonstrations, load_official, normalized_pairs
-from dbc_lite.diffusion import embedded_layers
+from dbc_lite.diffusion import AUTHORS_ARCHITECTURE, embedded_layers
 from dbc_lite.envs import get_task
 from dbc_lite.evaluate import evaluate, evaluate_task
 from dbc_lite.experts import collect_fetch
@@ -175,7 +175,7 @@ TASKS: dict[str, TaskEntry] = {
 MAZE = TASKS["maze"]
 # The authors' ε-network, their dbc/ddpm.py MLPDiffusion (dbc_lite.diffusion.embedded_layers);
 # the book's is None (TaskEntry.dm_architecture's default, left out of stored hashes).
-AUTHORS_DM_ARCHITECTURE = "authors"
+AUTHORS_DM_ARCHITECTURE = AUTHORS_ARCHITECTURE
 
 LAM_SOURCES = {"book": "the book's λ (TaskEntry.lam)",
                "authors": "the authors' λ (their configs/<task>/dbc.yaml coeff)"}

@@ -43,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from dbc_lite.diffusion import ARCHITECTURES
 from dbc_lite.experiments.base import ExperimentConfig, Recorder, run_pieces
 from dbc_lite.protocols import AUTHORS, LEGACY, Observation, get_protocol
 from dbc_lite.registry import FETCH_DATA_SEED, METHODS, TASKS, TaskEntry
@@ -186,7 +187,7 @@ def protocol_table(df: pd.DataFrame) -> pd.DataFrame:
 
 # ------------------------------------------------------- the ε-network's depth on MAZE
 
-DM_ARCHITECTURES: tuple[str | None, ...] = (None, "authors")
+DM_ARCHITECTURES: tuple[str | None, ...] = ARCHITECTURES  # the book's and the authors'
 
 
 @dataclass(frozen=True)

@@ -37,8 +37,8 @@ import torch
 
 from dbc_lite import device, validate
 from dbc_lite.data import DatasetError, Demonstrations, Normalizer, official_path
-from dbc_lite.diffusion import (DDPM, embedded_layers, register_schedule,
-                                sigmoid_beta_schedule)
+from dbc_lite.diffusion import (AUTHORS_ARCHITECTURE, DDPM, embedded_layers,
+                                register_schedule, sigmoid_beta_schedule)
 from dbc_lite.guides.common import check_pairs
 from dbc_lite.guides.dm import dm_loss
 from dbc_lite.nets import freeze
@@ -83,7 +83,7 @@ def _their_state_dict(raw: dict) -> dict[str, torch.Tensor]:
     """Their ``MLPDiffusion`` state_dict renamed into our ε-network's
     (``linears.2i`` -> ``inputs.i``, ``linears.8`` -> ``output``; the unused ``linears.6``
     is dropped), shapes checked."""
-    layers = embedded_layers(DEPTH, "authors")
+    layers = embedded_layers(DEPTH, AUTHORS_ARCHITECTURE)
     names = {f"linears.{2 * i}": f"inputs.{i}" for i in range(layers)}
     names[f"linears.{2 * DEPTH}"] = "output"
     names.update({f"step_embeddings.{i}": f"step_embeddings.{i}" for i in range(layers)})
@@ -110,7 +110,8 @@ def load_authors_maze_ddpm(data_dir=None) -> DDPM:
     # Saved from a GPU (cuda:0 storages): read onto the CPU, then placed where we train.
     raw = torch.load(official_path("maze_ddpm", data_dir), map_location="cpu",
                      weights_only=True)
-    ddpm = DDPM(OBS_DIM + ACTION_DIM, N_STEPS, WIDTH, embedded_layers(DEPTH, "authors"))
+    ddpm = DDPM(OBS_DIM + ACTION_DIM, N_STEPS, WIDTH,
+                embedded_layers(DEPTH, AUTHORS_ARCHITECTURE))
     # The noise schedule it was trained with (theirs, not the book's rescaled one).
     register_schedule(ddpm, sigmoid_beta_schedule(N_STEPS, rescaled=False))
     state = ddpm.state_dict()
