@@ -120,7 +120,8 @@ def train(args: Args, states, actions):
 
 
 def success_rate(policy, stats, args: Args) -> float:
-    """Percentage of MAZE episodes that reach their goal (the book's evaluation)."""
+    """Percentage of MAZE episodes that reach their goal within 0.45 in 600 steps (the
+    book's evaluation: ``args.seed`` picks the episodes' starts and goals)."""
     (s_mean, s_std), (a_mean, a_std) = stats
 
     @torch.no_grad()
@@ -132,6 +133,7 @@ def success_rate(policy, stats, args: Args) -> float:
 
 
 def main(args: Args) -> float:
+    """Demonstrations in, success rate out (printed with the wall time, and returned)."""
     states, actions, stats = load_maze()
     start = time.perf_counter()
     rate = success_rate(train(args, states, actions), stats, args)
