@@ -5,8 +5,9 @@ Three budgets share one code path:
 * ``smoke``: CI and tests. Proves that everything runs end to end, in seconds.
 * ``book`` (default): a reader on a laptop. Enough steps, seeds and episodes for a
   chapter's claim to be visible, in minutes on 2 CPU cores.
-* ``paper``: the authors' hyperparameters (their configuration files), meant for a GPU; the library
-  does not place its networks on one yet, so this budget trains on the CPU.
+* ``paper``: the authors' hyperparameters (their configuration files), meant for a GPU: at
+  this budget the networks train on CUDA where torch sees one, on the CPU otherwise
+  (:mod:`dbc_lite.device`; ``reproduce --device`` or ``DBC_LITE_DEVICE`` chooses).
 
 The budget is read from the ``DBC_LITE_BUDGET`` environment variable.
 """
@@ -16,14 +17,12 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import platform
-from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Mapping
 
-import torch
-
 ENV_VAR = "DBC_LITE_BUDGET"
+# The budget whose stored results the rendered book shows (chapters, the page "Claims").
+STORED_BUDGET = "book"
 
 
 @dataclass(frozen=True)
@@ -220,17 +219,3 @@ def get_budget(name: str | None = None) -> Budget:
         )
     return BUDGETS[name]
 
-
-def machine_name() -> str:
-    """The device in words: the CPU model (from /proc/cpuinfo where there is one), the
-    torch threads and the GPU, for the provenance of timings."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "no GPU"
-    return f"{cpu}, {torch.get_num_threads()} torch threads, {gpu}"

@@ -21,10 +21,20 @@ from dbc_lite.validate import InputError
 
 
 def sigmoid_beta_schedule(
-    n_steps: int = 1000, beta_start: float = 1e-4, beta_end: float = 0.02
+    n_steps: int = 1000, beta_start: float = 1e-4, beta_end: float = 0.02,
+    rescaled: bool = True,
 ) -> torch.Tensor:
-    """β_n = sigmoid(linspace(−6, 6, T)) rescaled to [beta_start, beta_end] (the authors'
-    code)."""
+    """β_n = sigmoid(linspace(−6, 6, T)) mapped onto [beta_start, beta_end].
+
+    ``rescaled`` (the book's DDPM): the sigmoid is first stretched to [0, 1], so that β
+    runs from exactly ``beta_start`` to ``beta_end``. ``rescaled=False``: the authors'
+    ``dbc/ddpm.py``, ``sigmoid(·) · (beta_end − beta_start) + beta_start`` in float32, whose
+    β runs from about 1.49e-4 to 0.01995 (sigmoid(±6) is not 0 or 1); their trained
+    ``maze_ddpm.pt`` is scored with it (:mod:`dbc_lite.guides.authors_dm`).
+    """
+    if not rescaled:
+        s = torch.sigmoid(torch.linspace(-6.0, 6.0, n_steps))
+        return (s * (beta_end - beta_start) + beta_start).clamp(1e-4, 0.9999)
     s = torch.sigmoid(torch.linspace(-6.0, 6.0, n_steps, dtype=torch.float64))
     s = (s - s.min()) / (s.max() - s.min())
     return (s * (beta_end - beta_start) + beta_start).float()
@@ -73,7 +83,9 @@ def ancestral_sample(eps_fn, shape: tuple[int, int], schedule: nn.Module,
     return x
 
 
-ARCHITECTURES = (None, "authors")
+# The ε-networks: the book's own (None) and the authors' (their dbc/ddpm.py MLPDiffusion).
+AUTHORS_ARCHITECTURE = "authors"
+ARCHITECTURES = (None, AUTHORS_ARCHITECTURE)
 
 
 def embedded_layers(depth: int, architecture: str | None = None) -> int:
@@ -92,7 +104,7 @@ def embedded_layers(depth: int, architecture: str | None = None) -> int:
     if architecture not in ARCHITECTURES:
         raise ValueError(f"unknown ε-network architecture {architecture!r}; "
                          f"choose from {ARCHITECTURES}")
-    layers = depth - 1 if architecture == "authors" else depth
+    layers = depth - 1 if architecture == AUTHORS_ARCHITECTURE else depth
     if layers < 1:
         raise ValueError(f"depth {depth} under {architecture!r} leaves no hidden layer")
     return layers
@@ -162,7 +174,7 @@ class DDPM(nn.Module):
         seed: int = 0,
         progress: bool = True,
     ) -> list[float]:
-        """Train on ``data`` (``(N, dim)``, already normalized) by :func:`dbc_lite.nets.fit`.
+        """Train on ``data`` (``(N, dim)``, already normalized) by :func:`dbc_lite.nets.fit_loop`.
 
         Returns:
             The loss of every step.
@@ -176,10 +188,3 @@ class DDPM(nn.Module):
         # Linear decay to 0, as the authors do for the policy: the last steps refine.
         return fit_loop(self, lambda idx: self.diffusion_loss(data[idx], generator=g),
                         len(data), steps, lr, batch_size, g, "diffusion model", progress)
-
-    def freeze(self) -> "DDPM":
-        """Stop gradients into the model's parameters (DBC optimizes the policy only)."""
-        for p in self.parameters():
-            p.requires_grad_(False)
-            p.grad = None  # drop the last training step's gradients
-        return self.eval()

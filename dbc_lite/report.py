@@ -44,6 +44,9 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+# What a table shows in a cell it has no number for.
+MISSING = "—"
+
 from dbc_lite import paper
 
 # ------------------------------------------------------------------- the verdict rule
@@ -163,19 +166,24 @@ def decide(a: pd.Series, b: pd.Series, margin: float | None = None) -> Decision:
                     margin)
 
 
-def seed_values(df: pd.DataFrame, metric: str = "success_rate", **where) -> pd.Series:
+def seed_values(df: pd.DataFrame, metric: str = "success_rate", *, missing_ok: bool = False,
+                **where) -> pd.Series:
     """One value per seed of ``metric`` in the rows matching ``where`` (column=value, or
     column=list of values: several rows of one seed, such as the unseen goal regions, are
     averaged), indexed by seed. The rows must come from one experiment.
 
+    ``missing_ok``: no matching row gives an empty series (a table's dash) instead of an
+    error.
+
     Raises:
-        ValueError: when no row matches, or the rows come from several experiments.
+        ValueError: when no row matches (unless ``missing_ok``), or the rows come from
+            several experiments.
     """
     rows = df[df.metric == metric]
     for column, value in where.items():
         rows = rows[rows[column].isin(value) if isinstance(value, (list, tuple, set))
                     else rows[column] == value]
-    if rows.empty:
+    if rows.empty and not missing_ok:
         raise ValueError(f"no rows of {metric!r} match {where}")
     if "experiment" in rows and rows.experiment.nunique() > 1:
         raise ValueError(f"rows of {where} come from several experiments "
@@ -226,8 +234,44 @@ def claim_row(claim: Claim) -> dict:
 
 def claims_table(claims: list[Claim]) -> pd.DataFrame:
     """A claims table (:data:`CLAIM_COLUMNS`), one row per claim, each decided by
-    :func:`decide`."""
-    return pd.DataFrame([claim_row(c) for c in claims], columns=CLAIM_COLUMNS)
+    :func:`decide`; ``table.attrs["p_values"]`` holds each row's :func:`p_value`, for the
+    family-wise view of the page "Claims" (:func:`holm`)."""
+    table = pd.DataFrame([claim_row(c) for c in claims], columns=CLAIM_COLUMNS)
+    table.attrs["p_values"] = [p_value(c) for c in claims]
+    return table
+
+
+def p_value(claim: Claim) -> float:
+    """The p-value of a claim from its paired differences over seeds (the page "Claims",
+    family-wise view): for an ordering A > B, the two-sided one-sample t-test of the
+    differences against 0 (:func:`scipy.stats.ttest_1samp`); for a tie A ≈ B, the larger
+    of the two one-sided tests against ±margin (TOST). 1.0 where the differences do not
+    vary (every seed the same difference: a t-test has nothing to measure) or there are
+    fewer than two seeds."""
+    d = paired_differences(claim.a, claim.b).to_numpy()
+    if len(d) < 2 or np.ptp(d) == 0:
+        return 1.0
+    if claim.margin is None:
+        return float(stats.ttest_1samp(d, 0.0).pvalue)
+    lower = stats.ttest_1samp(d, -claim.margin, alternative="greater").pvalue
+    upper = stats.ttest_1samp(d, claim.margin, alternative="less").pvalue
+    return float(max(lower, upper))
+
+
+def holm(p_values) -> np.ndarray:
+    """Holm-adjusted p-values (Holm 1979, step-down): the i-th smallest of m p-values is
+    multiplied by m - i + 1, then made non-decreasing and capped at 1. A family of claims
+    whose adjusted p-values are below 0.05 has a chance of at most 5% of holding even one
+    false discovery."""
+    p = np.asarray(p_values, dtype=float)
+    order = np.argsort(p)
+    m = len(p)
+    adjusted = np.empty(m)
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * p[i]))
+        adjusted[i] = running
+    return adjusted
 
 
 def verdict_text(claims: pd.DataFrame, label: str = "the paper's claim",

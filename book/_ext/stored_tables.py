@@ -6,6 +6,7 @@ executes the chapters; more seeds in ``results/`` change them with no change to 
 
 - ``{results-at-a-glance}`` (the landing page): ``dbc_lite.notebook.glance_markdown``,
   each experiment's headline numbers beside the paper's, with links to the chapters;
+- ``{what-we-found}`` (the landing page): ``dbc_lite.claims.what_we_found``, the headline;
 - ``{claims-table}`` (the page "Claims"): ``dbc_lite.claims.claims_markdown``, every part
   of the paper's claims C1-C11 decided by the book's one verdict rule.
 """
@@ -19,6 +20,18 @@ def _glance() -> str:
     from dbc_lite.notebook import glance_markdown
 
     return glance_markdown()
+
+
+def _found() -> str:
+    from dbc_lite.claims import what_we_found
+
+    return what_we_found()
+
+
+def _run_times() -> str:
+    from dbc_lite.notebook import run_times_markdown
+
+    return run_times_markdown()
 
 
 def _claims() -> str:
@@ -42,7 +55,19 @@ def _directive(render, css_class: str) -> type[Directive]:
     return StoredTable
 
 
+def _static(app):
+    """This extension's CSS (book/_ext/static/dbc.css: wide tables scroll with their first
+    column fixed) joins the book's static files."""
+    from pathlib import Path
+
+    app.config.html_static_path.append(str(Path(__file__).parent / "static"))
+
+
 def setup(app):
+    app.connect("builder-inited", _static)
+    app.add_css_file("dbc.css")
     app.add_directive("results-at-a-glance", _directive(_glance, "results-at-a-glance"))
+    app.add_directive("what-we-found", _directive(_found, "what-we-found"))
+    app.add_directive("run-times", _directive(_run_times, "run-times"))
     app.add_directive("claims-table", _directive(_claims, "claims-table"))
     return {"parallel_read_safe": True, "parallel_write_safe": True}

@@ -1,5 +1,5 @@
 """Which of our deviations from the authors' protocols keeps BC at the ceiling (book chapter
-"The benchmark"; issue #14)?
+"The benchmark")?
 
 BC, trained as Table 1 trains it (the registry's BC at the budget's benchmark sizes), under
 protocols that change one part at a time (:mod:`dbc_lite.protocols`):
@@ -43,8 +43,9 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from dbc_lite.diffusion import ARCHITECTURES
 from dbc_lite.experiments.base import ExperimentConfig, Recorder, run_pieces
-from dbc_lite.protocols import LEGACY, Observation, get_protocol
+from dbc_lite.protocols import AUTHORS, LEGACY, Observation, get_protocol
 from dbc_lite.registry import FETCH_DATA_SEED, METHODS, TASKS, TaskEntry
 from dbc_lite.report import mean_std
 
@@ -59,8 +60,8 @@ class Condition:
 
 def _conditions() -> tuple[Condition, ...]:
     pick, maze = TASKS["fetch_pick"], TASKS["maze"]
-    v1, authors = get_protocol("fetch_pick", LEGACY), get_protocol("fetch_pick", "authors")
-    mazes = get_protocol("maze", "authors")
+    v1, authors = get_protocol("fetch_pick", LEGACY), get_protocol("fetch_pick", AUTHORS)
+    mazes = get_protocol("maze", AUTHORS)
     return (
         Condition("(a) dbc-lite-v1", pick),
         Condition("(b) v1 data and observation, authors' evaluation",
@@ -186,7 +187,7 @@ def protocol_table(df: pd.DataFrame) -> pd.DataFrame:
 
 # ------------------------------------------------------- the ε-network's depth on MAZE
 
-DM_ARCHITECTURES: tuple[str | None, ...] = (None, "authors")
+DM_ARCHITECTURES: tuple[str | None, ...] = ARCHITECTURES  # the book's and the authors'
 
 
 @dataclass(frozen=True)

@@ -26,22 +26,23 @@ import numpy as np
 import pandas as pd
 
 from dbc_lite import paper
-from dbc_lite.budget import machine_name
 from dbc_lite.envs import get_task
 from dbc_lite.evaluate import evaluate
 from dbc_lite.experiments.base import ExperimentConfig, Recorder, run_pieces
-from dbc_lite.protocols import LEGACY
+from dbc_lite.protocols import AUTHORS, LEGACY
+from dbc_lite.provenance import machine_name
 from dbc_lite.registry import FETCH_DATA_SEED, MAZE, METHODS, TASKS, TaskEntry, evaluate_method
 from dbc_lite.report import (WALKER_TIE_MARGIN, Claim, claims_table, format_mean_std, mean_std,
                              seed_values)
 
 
-# Table 1's protocol and seeds (issue #14): the authors' evaluation protocols, 5 seeds at
-# the book and paper budgets (the smoke budget keeps its one seed). The first Table 1 was
+# Table 1's protocol and seeds: the authors' evaluation protocols, so that its numbers sit
+# beside the paper's as like for like, and 5 seeds at the book and paper budgets (the smoke
+# budget keeps its one seed). The first Table 1 was
 # run under "dbc-lite-v1" with the budget's 3 seeds; it stays stored as the experiment
 # "benchmark_v1" (:class:`BenchmarkV1Config`), so that the chapter can set the protocols'
 # numbers side by side.
-TABLE1_PROTOCOL = "authors"
+TABLE1_PROTOCOL = AUTHORS
 TABLE1_SEEDS: dict[str, tuple[int, ...]] = {"book": (1, 2, 3, 4, 5), "paper": (1, 2, 3, 4, 5)}
 
 
