@@ -34,6 +34,13 @@ class Args:
     n_steps: int = 1000  # T, the diffusion steps
     eval_episodes: int = 50
 
+    def __post_init__(self):  # bad settings stop here, before any data is read
+        positive = ("dm_steps", "dm_lr", "policy_steps", "lr", "batch_size", "n_steps",
+                    "eval_episodes")
+        bad = [f"{k}={getattr(self, k)}" for k in positive if not getattr(self, k) > 0]
+        if bad or not self.lam >= 0:
+            raise ValueError(f"settings must be > 0 (λ >= 0): {', '.join(bad) or f'lam={self.lam}'}")
+
 
 def load_maze(data_dir=None):
     """Expert states and actions of the authors' maze.pt, normalized, with (mean, std) of each."""
@@ -146,4 +153,8 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     for name, value in vars(Args()).items():
         parser.add_argument("--" + name.replace("_", "-"), type=type(value), default=value)
-    main(Args(**vars(parser.parse_args())))
+    try:
+        settings = Args(**vars(parser.parse_args()))
+    except ValueError as e:
+        parser.error(str(e))  # one line and exit status 2
+    main(settings)

@@ -63,3 +63,9 @@ def test_it_learns_maze(official_dir):
         trained.append(fs.success_rate(fs.train(args, states, actions), stats, args))
     assert sum(trained) / 2 >= sum(untrained) / 2 + 20, (untrained, trained)
     assert min(trained) >= 20, (untrained, trained)
+
+
+@pytest.mark.parametrize("bad", [{"policy_steps": 0}, {"dm_lr": -1.0}, {"lam": -0.5}])
+def test_bad_settings_are_refused_naming_them(bad):
+    with pytest.raises(ValueError, match=next(iter(bad))):
+        fs.Args(**bad)
