@@ -69,10 +69,10 @@ test: $(STAMP) browser-deps
 	@date +%s > _stage/.t0
 	ATEN_CPU_CAPABILITY=$${ATEN_CPU_CAPABILITY:-default} DBC_LITE_BUDGET=smoke OMP_NUM_THREADS=1 \
 		$(BIN)/python -m pytest -p no:cacheprovider -n 2 --nbmake --nbmake-timeout=900 \
-		--overwrite _stage/book/notebooks
+		--overwrite --durations=0 _stage/book/notebooks
 	@date +%s > _stage/.t1
 	MKL_CBWR=$${MKL_CBWR:-COMPATIBLE} DBC_LITE_BUDGET=smoke OMP_NUM_THREADS=1 \
-		$(BIN)/python -m pytest -p no:cacheprovider -n 2 --dist loadgroup tests
+		$(BIN)/python -m pytest -p no:cacheprovider -n 2 --dist loadgroup --durations=15 tests
 	@echo "notebooks $$(( $$(cat _stage/.t1) - $$(cat _stage/.t0) )) s, unit tests" \
 	  "$$(( $$(date +%s) - $$(cat _stage/.t1) )) s"
 

@@ -5,14 +5,13 @@ before this runs, so the build renders their outputs. Run alone, it stages a fre
 and builds it without outputs.
 """
 
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from stage_book import ROOT, stage  # noqa: E402
+from stage_book import ROOT, build_once  # noqa: E402
 
 STAGE = ROOT / "_stage" / "book"
 
@@ -20,12 +19,7 @@ STAGE = ROOT / "_stage" / "book"
 @pytest.mark.slow
 @pytest.mark.xdist_group("book")  # test_browser reads this build, in the same worker
 def test_book_builds_without_warnings():
-    if not (STAGE / "_toc.yml").exists():
-        stage(STAGE)
-    jb = Path(sys.executable).parent / "jupyter-book"
-    proc = subprocess.run(
-        [str(jb), "build", str(STAGE), "--warningiserror", "--keep-going"],
-        capture_output=True, text=True, timeout=900)
+    proc = build_once(STAGE)
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
     html = STAGE / "_build" / "html"
     for page in ["book/intro.html", "book/claims.html", "notebooks/01_bc_maze.html",

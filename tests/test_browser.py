@@ -17,7 +17,6 @@ import json
 import http.server
 import re
 import shutil
-import subprocess
 import sys
 import threading
 from pathlib import Path
@@ -27,7 +26,7 @@ import pytest
 import yaml
 
 sys.path.insert(0, str(Path(__file__).parent))
-from stage_book import ROOT, stage  # noqa: E402
+from stage_book import ROOT, build_once  # noqa: E402
 
 webdriver = pytest.importorskip("selenium.webdriver")
 from selenium.webdriver.chrome.service import Service  # noqa: E402
@@ -59,10 +58,8 @@ def toc_pages() -> list[str]:
 
 @pytest.fixture(scope="module")
 def site():
-    if not (HTML / "index.html").exists():
-        stage(STAGE)
-        jb = Path(sys.executable).parent / "jupyter-book"
-        subprocess.run([str(jb), "build", str(STAGE)], check=True, capture_output=True)
+    if build_once(STAGE).returncode != 0:  # test_book_builds_without_warnings says why
+        pytest.fail("the staged book does not build")
     handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(HTML))
     handler.log_message = lambda *args: None
     server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)

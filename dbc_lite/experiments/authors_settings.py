@@ -53,7 +53,7 @@ from dbc_lite.budget import Budget
 from dbc_lite.data import normalized_pairs
 from dbc_lite.diffusion import embedded_layers
 from dbc_lite.experiments.ablations import LAMBDAS
-from dbc_lite.experiments.base import STUDY_SEEDS, ExperimentConfig, Recorder
+from dbc_lite.experiments.base import STUDY_SEEDS, ExperimentConfig, Recorder, run_pieces
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.experiments.power import (PROTOCOL, _claims, _demonstrations, _seeds,
                                         difference_curve)
@@ -197,10 +197,7 @@ def run_piece(config: AuthorsSettingsConfig, piece: tuple[str, int], rec: Record
 def run_authors_settings(config: AuthorsSettingsConfig, progress: bool = True,
                          points: list[str] | None = None) -> tuple[pd.DataFrame, list[dict]]:
     """BC and DBC at each part (``points``: their names; ``None``: all)."""
-    rec = Recorder(NAME, progress)
-    for piece in pieces(config, points):
-        run_piece(config, piece, rec)
-    return rec.result()
+    return run_pieces(NAME, run_piece, config, pieces(config, points), progress)
 
 
 def differences(df: pd.DataFrame) -> pd.DataFrame:
@@ -319,7 +316,5 @@ def run_lambda_piece(config: LambdaAuthorsConfig, seed: int, rec: Recorder) -> N
 def run_lambda_authors(config: LambdaAuthorsConfig, progress: bool = True
                        ) -> tuple[pd.DataFrame, list[dict]]:
     """Every seed of :func:`run_lambda_piece`, one after another."""
-    rec = Recorder("lambda_authors_protocol", progress)
-    for seed in lambda_pieces(config):
-        run_lambda_piece(config, seed, rec)
-    return rec.result()
+    return run_pieces("lambda_authors_protocol", run_lambda_piece, config,
+                      lambda_pieces(config), progress)
