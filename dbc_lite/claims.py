@@ -430,6 +430,23 @@ def what_we_found() -> str:
             f"{interval_on_one_line(r['95% interval'])}, *{r['verdict']}* "
             f"({{doc}}`chapter 3 <../notebooks/03_dbc>`); the paper reports a gain of "
             f"{paper.TABLE1[('DBC', 'maze')][0] - paper.TABLE1[('BC', 'maze')][0]:.1f}.")
+    authors = load_stored("authors_settings", STORED_BUDGET)
+    if authors is not None:
+        from dbc_lite.experiments import authors_settings
+
+        parts = authors_settings.claims(authors[0])
+        said = {authors_settings.GUIDES["ours"]: "their DDPM architecture, trained here",
+                authors_settings.GUIDES["theirs"]: "their own trained diffusion model"}
+        lines.append(
+            "Nor does it with the authors' λ = 30: with "
+            + "; with ".join(f"{next(w for g, w in said.items() if g in point)}, "
+                             f"{d} points {interval_on_one_line(i)}, *{v}*"
+                             for point, d, i, v in zip(parts.point, parts["mean difference"],
+                                                       parts["95% interval"], parts.verdict))
+            + f" ({parts.seeds.iloc[0]} seeds each, at the full budget's "
+              f"{authors[1]['config']['budget']['policy_steps']:,} policy steps; the "
+              "authors' own training length is not yet run; "
+              "{doc}`chapter 3 <../notebooks/03_dbc>`).")
     lam = load_stored("lambda", STORED_BUDGET)
     if lam is not None:
         t = ablations.lambda_claims(lam[0])
