@@ -25,16 +25,17 @@ bibtex_bibfiles:
   - book/references.bib
 
 # The repository link (book/run_it_yourself.md): set url to your copy and
-# html.use_repository_button to true; launch buttons (Binder, Colab) then appear on the
-# chapters.
+# html.use_repository_button to true, and uncomment the launch buttons (Binder, Colab):
+# they then appear on the chapters. (Launch buttons without a repository url stop the
+# build: sphinx-book-theme cannot split an empty url into its user and repository.)
 repository:
   url: ""
   path_to_book: ""
   branch: main
 
-launch_buttons:
-  binderhub_url: "https://mybinder.org"
-  colab_url: "https://colab.research.google.com"
+# launch_buttons:
+#   binderhub_url: "https://mybinder.org"
+#   colab_url: "https://colab.research.google.com"
 
 html:
   use_issues_button: false
