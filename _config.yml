@@ -50,6 +50,7 @@ sphinx:
   local_extensions:
     local_mathjax: book/_ext
     stored_tables: book/_ext
+    figure_outputs: book/_ext
   config:
     bibtex_reference_style: author_year
     suppress_warnings: ["mystnb.unknown_mime_type"]
