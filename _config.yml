@@ -25,17 +25,16 @@ bibtex_bibfiles:
   - book/references.bib
 
 # The repository link (book/run_it_yourself.md): set url to your copy and
-# html.use_repository_button to true, and uncomment the launch buttons (Binder, Colab):
-# they then appear on the chapters. (Launch buttons without a repository url stop the
-# build: sphinx-book-theme cannot split an empty url into its user and repository.)
+# html.use_repository_button to true; launch buttons (Binder, Colab) then appear on the
+# chapters (book/_ext/launch_buttons.py leaves them out while the url is empty).
 repository:
   url: ""
   path_to_book: ""
   branch: main
 
-# launch_buttons:
-#   binderhub_url: "https://mybinder.org"
-#   colab_url: "https://colab.research.google.com"
+launch_buttons:
+  binderhub_url: "https://mybinder.org"
+  colab_url: "https://colab.research.google.com"
 
 html:
   use_issues_button: false
@@ -51,6 +50,7 @@ sphinx:
     local_mathjax: book/_ext
     stored_tables: book/_ext
     figure_outputs: book/_ext
+    launch_buttons: book/_ext
   config:
     bibtex_reference_style: author_year
     suppress_warnings: ["mystnb.unknown_mime_type"]
