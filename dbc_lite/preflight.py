@@ -96,7 +96,14 @@ def preflight(name: str, budget: str | Budget | None = None, directory: Path | N
     for dataset in experiment.official_datasets(config, tasks):
         official_path(dataset)
     if budget.name != REFERENCE_BUDGET:  # the reference this run is checked against
-        read_pair(*stored_paths(name, REFERENCE_BUDGET, directory))
+        reference = stored_paths(name, REFERENCE_BUDGET, directory)
+        if not any(p.exists() for p in reference):
+            raise InputError(
+                f"{reference[0]} is missing: a {budget.name}-budget run is checked against "
+                f"the smoke reference in its results folder; copy results/{reference[0].name}"
+                f" and its .json there, or make one: python -m dbc_lite reproduce {name} "
+                f"--budget {REFERENCE_BUDGET} --results-dir {reference[0].parent}")
+        read_pair(*reference)
     csv_path, json_path = stored_paths(name, budget.name, directory)
     # A full run replaces the stored result; a restricted one merges into it.
     if (tasks or methods or points) and (csv_path.exists() or json_path.exists()):

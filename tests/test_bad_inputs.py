@@ -577,3 +577,17 @@ def test_recorder_keeps_models_only_when_asked(demos, tmp_path):
         path = rec.keep(policy, "maze", "DBC", "ours data, λ=5", 1)
     assert path.name == "maze-maze-DBC-ours_data_lam=5-seed1.pt"
     Policy.load(path, task="maze")
+
+
+def test_a_run_beside_no_smoke_reference_says_how_to_make_one(tmp_path, official_dir,
+                                                               monkeypatch):
+    """A book-budget run into a results folder without the smoke reference it is checked
+    against stops before any work, naming the reference and the command that makes it."""
+    from dbc_lite.preflight import preflight
+
+    monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
+
+    with pytest.raises(InputError, match=r"maze-smoke\.csv is missing.*reproduce maze "
+                                         r"--budget smoke --results-dir"):
+        preflight("maze", "book", tmp_path)
+    assert not list(tmp_path.iterdir())
