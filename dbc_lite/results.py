@@ -44,10 +44,9 @@ from dbc_lite.device import resolve as resolve_device, using as using_device
 from dbc_lite.experiments import EXPERIMENTS, get_experiment
 from dbc_lite.experiments.base import COLUMNS, saving_models
 from dbc_lite.files import atomic_write_many
-from dbc_lite.provenance import git_commit, machine
+from dbc_lite.provenance import REPO_ROOT, git_commit, machine
 
 RESULTS_ENV = "DBC_LITE_RESULTS"
-REPO_ROOT = Path(dbc_lite.__file__).resolve().parent.parent
 REFERENCE_BUDGET = "smoke"
 # Metrics that measure the machine, not the method: left out of reference comparisons.
 TIMING_METRICS = frozenset({"train_seconds", "episodes_per_second", "steps_per_second",
