@@ -17,7 +17,7 @@ from typing import Callable
 import pandas as pd
 
 from dbc_lite import paper
-from dbc_lite.budget import STORED_BUDGET
+from dbc_lite.budget import STORED_BUDGET, get_budget
 from dbc_lite.experiments import (ablations, authors_settings, generative_models, maze,
                                   power, section54, table1)
 from dbc_lite.report import MISSING, format_mean_std, interval_on_one_line
@@ -430,21 +430,18 @@ def what_we_found() -> str:
             f"{interval_on_one_line(r['95% interval'])}, *{r['verdict']}* "
             f"({{doc}}`chapter 3 <../notebooks/03_dbc>`); the paper reports a gain of "
             f"{paper.TABLE1[('DBC', 'maze')][0] - paper.TABLE1[('BC', 'maze')][0]:.1f}.")
-    authors = load_stored("authors_settings", STORED_BUDGET)
-    if authors is not None:
-        from dbc_lite.experiments import authors_settings
-
-        parts = authors_settings.claims(authors[0])
-        said = {authors_settings.GUIDES["ours"]: "their DDPM architecture, trained here",
-                authors_settings.GUIDES["theirs"]: "their own trained diffusion model"}
+    # C1's parts with the authors' settings, as the overview above decided them
+    said = {"(a)": "their DDPM architecture, trained here",
+            "(b)": "their own trained diffusion model"}
+    parts = df[(df.claim == "C1") & df.part.str[:3].isin(said) & df.verdict.isin(DECIDED)]
+    if not parts.empty:
         lines.append(
             "Nor does it with the authors' λ = 30: with "
-            + "; with ".join(f"{next(w for g, w in said.items() if g in point)}, "
-                             f"{d} points {interval_on_one_line(i)}, *{v}*"
-                             for point, d, i, v in zip(parts.point, parts["mean difference"],
-                                                       parts["95% interval"], parts.verdict))
+            + "; with ".join(f"{said[p[:3]]}, {d} points {interval_on_one_line(i)}, *{v}*"
+                             for p, d, i, v in zip(parts.part, parts["mean difference"],
+                                                   parts["95% interval"], parts.verdict))
             + f" ({parts.seeds.iloc[0]} seeds each, at the full budget's "
-              f"{authors[1]['config']['budget']['policy_steps']:,} policy steps; the "
+              f"{get_budget(STORED_BUDGET).policy_steps:,} policy steps; the "
               "authors' own training length is not yet run; "
               "{doc}`chapter 3 <../notebooks/03_dbc>`).")
     lam = load_stored("lambda", STORED_BUDGET)
