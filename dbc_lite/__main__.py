@@ -111,9 +111,9 @@ def main(argv: list[str] | None = None) -> int:
 
 def _run(args) -> int:
     if args.command == "reproduce":
-        from dbc_lite import results
+        from dbc_lite import reproduction
 
-        csv_path, json_path = results.reproduce(
+        csv_path, json_path = reproduction.reproduce(
             args.experiment, args.budget, args.results_dir, progress=not args.quiet,
             tasks=args.task, methods=args.method, save_models=args.save_models,
             device=args.device, jobs=args.jobs, ray_address=args.ray_address,
@@ -133,9 +133,9 @@ def _run(args) -> int:
                                             progress=not args.quiet)
             print(f"wrote {path} and its models")
     elif args.command == "check-results":
-        from dbc_lite import results
+        from dbc_lite import reproduction, results
 
-        problems = results.check_results(args.results_dir)
+        problems = reproduction.check_results(args.results_dir)
         for line in problems:
             print(line, file=sys.stderr)
         if problems:

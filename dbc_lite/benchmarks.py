@@ -6,7 +6,7 @@ episodes), the bare physics rate of those episodes with no policy (the loop's li
 and the plain one-env-at-a-time gymnasium loop for comparison.
 
 ``python -m dbc_lite benchmark batched-training`` times the stacked training of many
-policies (:func:`dbc_lite.policy.train_policies_batched`, chapters "Which generative
+policies (:func:`dbc_lite.stacked_training.train_policies_batched`, chapters "Which generative
 model?" and "Ablations") against training them one by one, in the same run.
 
 ``python -m dbc_lite benchmark jobs --experiment maze --budget smoke --jobs 2`` times one
@@ -23,9 +23,10 @@ import torch
 
 from dbc_lite import validate
 from dbc_lite.envs import flatten_obs, make_env
-from dbc_lite.evaluate import bare_physics_rate, episode_seed, evaluate
+from dbc_lite.task_evaluation import bare_physics_rate
+from dbc_lite.core.evaluate import episode_seed, evaluate
 from dbc_lite.experts import collect
-from dbc_lite.policy import train_policy
+from dbc_lite.core.policy import train_policy
 
 
 def evaluation_benchmark(n_episodes: int = 200, train_steps: int = 2000) -> dict:
@@ -93,9 +94,9 @@ def batched_training_benchmark(steps: int = 300, n_lambdas: int = 5, n_seeds: in
     frozen DDPM (``n_lambdas`` DBC policies), and BC over ``n_seeds`` seeds. The DDPM is
     fit for only ``dm_steps`` steps: its quality does not change the cost of a step.
     """
-    from dbc_lite.data import normalized_pairs
+    from dbc_lite.core.demonstrations import normalized_pairs
     from dbc_lite.guides import DiffusionGuide
-    from dbc_lite.policy import Member, train_policies_batched
+    from dbc_lite.stacked_training import Member, train_policies_batched
 
     demos = collect("maze", 50, progress=False)
     states, actions, _, _ = normalized_pairs(demos)

@@ -7,9 +7,9 @@ it as another kind of model or for another task is a clear error.
 The file is a ``torch.save`` of plain tensors and numbers, read back with
 ``weights_only=True`` (no code runs on load), and written atomically
 (:func:`dbc_lite.files.atomic_write`). Each model class has ``save(path, task=None)`` and
-``load(path, task=None)``: :class:`dbc_lite.policy.Policy` (BC and DBC),
-:class:`dbc_lite.guides.DiffusionGuide`, :class:`dbc_lite.baselines.ImplicitBC` and
-:class:`dbc_lite.baselines.DiffusionPolicy`.
+``load(path, task=None)``: :class:`dbc_lite.core.policy.Policy` (BC and DBC),
+:class:`dbc_lite.core.guide.DiffusionGuide`, :class:`dbc_lite.baselines.ImplicitBC` and
+:class:`dbc_lite.baselines.DiffusionPolicy` (:mod:`dbc_lite.baselines.common`).
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ from pathlib import Path
 import torch
 
 import dbc_lite
-from dbc_lite.data import Normalizer
 from dbc_lite.files import atomic_write
 
 FORMAT = 1
@@ -31,7 +30,7 @@ class CheckpointError(ValueError):
 
 def save(path: str | Path, kind: str, state_dict: dict, settings: dict, obs_dim: int,
          action_dim: int, task: str | None = None,
-         normalizers: dict[str, Normalizer] | None = None, extra: dict | None = None) -> Path:
+         normalizers: dict | None = None, extra: dict | None = None) -> Path:
     """Write a checkpoint atomically; returns its path.
 
     Args:
@@ -62,8 +61,9 @@ def load(path: str | Path, kind: str, task: str | None = None) -> dict:
     """Read a checkpoint of ``kind``, for ``task`` when one is given.
 
     Returns:
-        The payload: ``manifest``, ``settings``, ``normalizers`` (as
-        :class:`~dbc_lite.data.Normalizer`), ``state_dict`` and ``extra``.
+        The payload: ``manifest``, ``settings``, ``normalizers`` (each as its
+        ``Normalizer.stats()``, which ``Normalizer.from_saved`` reads back), ``state_dict``
+        and ``extra``.
 
     Raises:
         CheckpointError: a missing file, a file that is not a dbc_lite checkpoint, one of
@@ -92,8 +92,6 @@ def load(path: str | Path, kind: str, task: str | None = None) -> dict:
             raise CheckpointError(f"{path} holds a model for task {manifest['task']!r}, "
                                   f"not {task!r}")
         _check_sizes(get_task(task), manifest["obs_dim"], manifest["action_dim"], path, "load")
-    payload["normalizers"] = {k: Normalizer.from_stats(v["mean"], v["std"], v.get("keep"))
-                              for k, v in payload["normalizers"].items()}
     return payload
 
 
@@ -112,35 +110,7 @@ def build(cls, *args, **kwargs):
         return cls(*args, **kwargs)
 
 
-KINDS = {"policy": "dbc_lite.policy.Policy", "diffusion_guide": "dbc_lite.guides.DiffusionGuide",
+KINDS = {"policy": "dbc_lite.core.policy.Policy",
+         "diffusion_guide": "dbc_lite.core.guide.DiffusionGuide",
          "implicit_bc": "dbc_lite.baselines.ImplicitBC",
          "diffusion_policy": "dbc_lite.baselines.DiffusionPolicy"}
-
-
-def save_sampler(model, path: str | Path, kind: str, settings: dict, obs_dim: int,
-                 action_dim: int, task: str | None = None) -> Path:
-    """:func:`save` for a model that acts by sampling (Implicit BC, Diffusion Policy):
-    its normalizers and its generator's state go with the network, so that the loaded
-    model draws what the saved one would have drawn next."""
-    return save(path, kind, model.state_dict(), settings, obs_dim, action_dim, task,
-                {"obs": model.obs_normalizer, "action": model.action_normalizer},
-                {"generator": model.generator.get_state(),
-                 "generator_device": model.generator.device.type})
-
-
-def load_sampler(cls, path: str | Path, kind: str, task: str | None = None,
-                 positional=lambda c: ()):
-    """The model :func:`save_sampler` wrote, in eval mode; ``positional(c)`` gives the
-    constructor's arguments after the normalizers, read from the checkpoint ``c``."""
-    c = load(path, kind, task)
-    model = build(cls, c["normalizers"]["obs"], c["normalizers"]["action"], *positional(c),
-                  **c["settings"])
-    model.load_state_dict(c["state_dict"])
-    # A CPU generator's state and a CUDA one's are different things: one cannot be the other.
-    saved_on = c["extra"].get("generator_device", "cpu")
-    if saved_on != model.generator.device.type:
-        raise CheckpointError(f"{path} holds the random state of a {saved_on} sampler; load "
-                              f"it on a {saved_on} device (dbc_lite.device.using("
-                              f"{saved_on!r}) or DBC_LITE_DEVICE={saved_on})")
-    model.generator.set_state(c["extra"]["generator"])
-    return model.eval()

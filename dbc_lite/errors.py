@@ -1,10 +1,14 @@
-"""The error of bad input (book chapter "Introduction"), in a module of its own that
-imports nothing, so that every module can raise it: :mod:`dbc_lite.validate`, which checks
-the arguments of the public entry points (and re-exports it), and the modules below it
-(``data``, ``device``, ``files``).
+"""The errors of bad input (book chapter "Introduction"), in a module of its own that
+imports nothing, so that every module can raise them: :mod:`dbc_lite.validate`, which
+checks the arguments of the public entry points (and re-exports ``InputError``), and the
+modules below it (the core's demonstrations, ``data``, ``device``, ``files``).
 """
 
 
 class InputError(ValueError):
     """A bad argument of a public entry point, or a training that diverged; the message
     names the parameter (or the step), the value and what is allowed."""
+
+
+class DatasetError(ValueError):
+    """A dataset file is missing, corrupt, or not what it claims to be."""

@@ -1,7 +1,7 @@
 """The training losses of a run, as its smoke reference's fingerprint (book chapter
 "Introduction", section on stored results).
 
-Every training loop (:func:`dbc_lite.nets.fit_loop`, :func:`dbc_lite.policy.train_policy`
+Every training loop (:func:`dbc_lite.core.nets.fit_loop`, :func:`dbc_lite.core.policy.train_policy`
 and its stacked form) hands its per-step losses to :func:`record`; inside
 :func:`recording` they are kept, with the piece of the experiment that trained them
 (:func:`piece`), and outside nothing is. A smoke run's losses are what another kind of CPU

@@ -17,13 +17,15 @@ from typing import Callable, Mapping
 
 from dbc_lite.baselines import train_diffusion_policy, train_ibc
 from dbc_lite.budget import PAPER_TASKS, Budget, NetSize
-from dbc_lite.data import Demonstrations, load_official, normalized_pairs
-from dbc_lite.diffusion import AUTHORS_ARCHITECTURE, embedded_layers
+from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
+from dbc_lite.data import load_official
+from dbc_lite.core.diffusion import AUTHORS_ARCHITECTURE, embedded_layers
 from dbc_lite.envs import get_task
-from dbc_lite.evaluate import evaluate, evaluate_task
+from dbc_lite.core.evaluate import evaluate
+from dbc_lite.task_evaluation import evaluate_task
 from dbc_lite.experts import collect_fetch
 from dbc_lite.guides import DiffusionGuide
-from dbc_lite.policy import train_policy
+from dbc_lite.core.policy import train_policy
 from dbc_lite.protocols import LEGACY, FetchProtocol, MazeProtocol, get_protocol
 
 FETCH_DATA_SEED = 0
@@ -82,7 +84,7 @@ class TaskEntry:
         dm_architecture: the ε-network this entry trains: ``None``, the book's own (``dm.depth``
             hidden layers, each with a step embedding), or ``"authors"`` (their
             ``MLPDiffusion(depth=dm.depth)``: step embeddings after ``dm.depth − 1`` hidden
-            layers, :func:`dbc_lite.diffusion.embedded_layers`), the authors' choice
+            layers, :func:`dbc_lite.core.diffusion.embedded_layers`), the authors' choice
             (:data:`AUTHORS_DM_ARCHITECTURE`).
         demonstrations: ``(entry, budget, progress) -> Demonstrations``.
         evaluator: ``(act, entry, n_episodes, seed) -> (metric value, result)``.
@@ -173,7 +175,7 @@ TASKS: dict[str, TaskEntry] = {
 # DDPM architecture are named apart: MAZE.authors_lam, AUTHORS_DM_ARCHITECTURE, and
 # MAZE.with_authors_settings() gives the entry with both.
 MAZE = TASKS["maze"]
-# The authors' ε-network, their dbc/ddpm.py MLPDiffusion (dbc_lite.diffusion.embedded_layers);
+# The authors' ε-network, their dbc/ddpm.py MLPDiffusion (dbc_lite.core.diffusion.embedded_layers);
 # the book's is None (TaskEntry.dm_architecture's default, left out of stored hashes).
 AUTHORS_DM_ARCHITECTURE = AUTHORS_ARCHITECTURE
 

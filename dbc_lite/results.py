@@ -3,8 +3,8 @@
 book chapter "Introduction", section on stored results.
 
 The store verifies its data. A JSON records its configuration and the configuration's
-hash, and the sha256 and row count of its CSV; :func:`check_results` (``python -m dbc_lite
-check-results``) checks every stored pair against the code (the hash of the configuration
+hash, and the sha256 and row count of its CSV; :func:`dbc_lite.reproduction.check_results`
+(``python -m dbc_lite check-results``) checks every stored pair against the code (the hash of the configuration
 the code would run now) and against itself (the CSV's hash and rows). A pair is written
 CSV first, then JSON, each through a temporary file and a rename: a crash between the two
 leaves a CSV whose hash its JSON does not record, which the store refuses to read.
@@ -14,35 +14,29 @@ it and compare row by row (:mod:`dbc_lite.references`), so a code change that ch
 an experiment's numbers fails a test until the reference is regenerated; and each result
 at another budget records the hash of the reference's numbers that the same code made,
 so that regenerating the reference makes the results it no longer matches fail
-:func:`check_results` until they are rerun too.
+:func:`~dbc_lite.reproduction.check_results` until they are rerun too. Running an
+experiment into the store is :func:`dbc_lite.reproduction.reproduce`.
 """
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import datetime as dt
 import hashlib
 import io
 import json
 import os
-import sys
 import time
 from pathlib import Path
-
-try:
-    import fcntl
-except ImportError:  # Windows: cells run one at a time there
-    fcntl = None
 
 import pandas as pd
 
 import dbc_lite
 from dbc_lite import loss_traces
-from dbc_lite.budget import BUDGETS, Budget, get_budget
+from dbc_lite.budget import Budget, get_budget
 from dbc_lite.device import resolve as resolve_device, using as using_device
-from dbc_lite.experiments import EXPERIMENTS, get_experiment
-from dbc_lite.experiments.base import COLUMNS, saving_models
+from dbc_lite.experiments import get_experiment
+from dbc_lite.experiments.base import COLUMNS
 from dbc_lite.files import atomic_write_many
 from dbc_lite.provenance import REPO_ROOT, git_commit, machine
 
@@ -273,143 +267,8 @@ def load_stored(name: str, budget: str | Budget, directory: Path | None = None
     return df, provenance
 
 
-# ------------------------------------------------------ reproduce, merge cells
-
-
-@contextlib.contextmanager
-def _merge_lock(directory: Path | None, name: str):
-    """An exclusive lock on ``<results>/.<name>.lock`` (where ``fcntl`` exists)."""
-    path = Path(directory or results_dir()) / f".{name}.lock"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w") as f:
-        if fcntl is not None:
-            fcntl.flock(f, fcntl.LOCK_EX)  # released when the file closes
-        yield
-
-
-def _merge(name: str, budget: Budget, df: pd.DataFrame, provenance: dict,
-           directory: Path | None) -> tuple[pd.DataFrame, dict]:
-    """Rows of the cells just run, merged into the stored result of the same
-    configuration.
-
-    Raises:
-        StoredResultError: the stored result was made by another configuration: its
-            cells would be dropped silently, so the run stops, naming them.
-    """
-    csv_path, json_path = stored_paths(name, budget.name, directory)
-    if not (csv_path.exists() or json_path.exists()):
-        return df, provenance
-    old_df, old = read_pair(csv_path, json_path)
-    done = {tuple(c) for c in provenance["completed"]}
-    from dbc_lite.preflight import check_mergeable  # the pre-flight's check, again here
-
-    check_mergeable(name, budget, old, get_experiment(name).config.from_budget(budget), done,
-                    directory)
-    columns = get_experiment(name).cell_columns  # (task, method), or (task, variant)
-    keep = [c not in done for c in zip(*(old_df[k].astype(str) for k in columns))]
-    merged = {**provenance,
-              "completed": sorted(map(list, done | {tuple(c) for c in old["completed"]})),
-              "wall_seconds": provenance["wall_seconds"] + old.get("wall_seconds", 0.0),
-              "runs": [r for r in old["runs"] if tuple(r[k] for k in columns) not in done]
-              + provenance["runs"]}
-    if "loss_traces" in provenance:  # a smoke reference made cell by cell keeps them all
-        merged["loss_traces"] = old.get("loss_traces", []) + provenance["loss_traces"]
-    return pd.concat([old_df[keep], df], ignore_index=True), merged
-
-
-def reproduce(name: str, budget: str | Budget | None = None, directory: Path | None = None,
-              progress: bool = True, tasks: list[str] | None = None,
-              methods: list[str] | None = None, save_models: Path | None = None,
-              device: str | None = None, jobs: int = 1, ray_address: str | None = None,
-              points: list[str] | None = None) -> tuple[Path, Path]:
-    """Run an experiment and store it; an experiment of cells (Table 1) may be run for
-    some tasks and methods, one of points (the budget and data-size studies) for some
-    points, whose rows then replace theirs in the stored result.
-
-    Everything that can fail without training is checked first
-    (:func:`dbc_lite.preflight.preflight`).
-    ``save_models``: a folder where the run's trained models are saved
-    (:meth:`dbc_lite.experiments.base.Recorder.keep`); ``device``, ``jobs`` and
-    ``ray_address`` as :func:`run` takes them.
-    """
-    from dbc_lite.preflight import preflight  # they read the store: imported here
-    from dbc_lite.references import check_reference
-
-    restricted = bool(tasks or methods or points)
-    tasks, methods = preflight(name, budget, directory, tasks, methods, save_models,
-                               device, jobs, ray_address, points)
-    experiment = get_experiment(name)
-    budget = get_budget(budget)
-    checked = None
-    if budget.name != REFERENCE_BUDGET:
-        # The smoke reference this result will record must be what this code makes; it
-        # was made on a CPU, so it is checked on one, whatever device the run uses.
-        smoke, meta = run(name, REFERENCE_BUDGET, False, tasks, methods, device="cpu",
-                          points=points)
-        checked = check_reference(name, smoke, meta["loss_traces"], directory)
-        if checked.notice():
-            print(checked.notice(), file=sys.stderr)
-    with saving_models(save_models):
-        df, provenance = run(name, budget, progress, tasks, methods, device, jobs,
-                             ray_address, points)
-    if checked is not None:
-        provenance["smoke_reference_check"] = checked.as_provenance()
-    if not restricted:  # a full run replaces the stored result
-        return write_pair(name, budget.name, df, provenance, directory)
-    # Two cells run at once (two terminals) must not overwrite each other's rows.
-    with _merge_lock(directory, name):
-        df, provenance = _merge(name, budget, df, provenance, directory)
-        return write_pair(name, budget.name, df, provenance, directory)
-
-
 def load_or_run(name: str, budget: str | Budget | None = None, progress: bool = True
                 ) -> tuple[pd.DataFrame, dict]:
     """Valid stored results of this budget if there are any, else a fresh run."""
     stored = load_stored(name, get_budget(budget))
     return stored if stored is not None else run(name, budget, progress)
-
-
-# ------------------------------------------------------------------- checks
-
-
-def _check_one(json_path: Path, directory: Path) -> str | None:
-    name, _, budget_name = json_path.stem.rpartition("-")
-    if name not in EXPERIMENTS or budget_name not in BUDGETS:
-        return f"{json_path}: not a stored result of a known experiment and budget"
-    fix = regenerate_command(name, budget_name)
-    try:
-        _, provenance = read_pair(json_path.with_suffix(".csv"), json_path)
-    except (StoredResultError, ValueError) as e:
-        return f"{e}; regenerate it: {fix}"
-    config = EXPERIMENTS[name].config.from_budget(get_budget(budget_name))
-    if provenance.get("config_hash") != config_hash(config):
-        return (f"{json_path}: made by configuration {provenance.get('config_hash')}, the "
-                f"code's is {config_hash(config)}; regenerate it: {fix}")
-    ours = point_hashes(config) if EXPERIMENTS[name].points is not None else None
-    if ours is not None and provenance.get("point_hashes") != ours:
-        return (f"{json_path}: its point hashes {provenance.get('point_hashes')} are not the "
-                f"code's {ours}; regenerate it: {fix}")
-    if budget_name != REFERENCE_BUDGET and (provenance.get("smoke_reference")
-                                            != reference_hash(name, directory)):
-        return (f"{json_path}: made by code whose smoke reference had numbers "
-                f"{provenance.get('smoke_reference')}, the stored reference's are "
-                f"{reference_hash(name, directory)}; regenerate it: {fix}")
-    return None
-
-
-def check_results(directory: Path | None = None) -> list[str]:
-    """Every problem of the stored results in ``directory``, one line each naming the
-    file and the command that regenerates it; ``[]`` when all verify."""
-    directory = Path(directory or results_dir())
-    problems = [p for j in sorted(directory.glob("*.json")) if (p := _check_one(j, directory))]
-    problems += [f"{c}: no {c.with_suffix('.json').name} beside it; regenerate it: "
-                 f"{regenerate_command(*c.stem.rsplit('-', 1))}"
-                 for c in sorted(directory.glob("*.csv")) if not c.with_suffix(".json").exists()]
-    problems += [f"{e.name}: no smoke reference results/{e.name}-{REFERENCE_BUDGET}.csv; "
-                 f"create it: {regenerate_command(e.name, REFERENCE_BUDGET)}"
-                 for e in EXPERIMENTS.values()
-                 if not stored_paths(e.name, REFERENCE_BUDGET, directory)[1].exists()]
-    from dbc_lite.teaching import check_models  # the chapters' stored models, results/models
-
-    problems += check_models(directory)
-    return problems

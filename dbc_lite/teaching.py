@@ -88,7 +88,8 @@ def _train_maze(budget: Budget, seed: int, progress: bool):
     expert's 100 demonstrations, as the chapters train them; DBC with the unnormalized
     guide (chapter 3, exercise 1), BC on 20 demonstrations (chapter 1, exercise 1), DBC
     with λ = 100 and 1000 (chapter 7, exercise 1)."""
-    from dbc_lite import experts, guides, policy
+    from dbc_lite import experts, guides
+    from dbc_lite.core import policy
     from dbc_lite.experiments import maze
 
     c = _maze_config(budget, seed)
@@ -102,7 +103,7 @@ def _train_maze(budget: Budget, seed: int, progress: bool):
         seconds[name] = round(time.perf_counter() - t0, 1)
         return out
 
-    guide = timed("guide", lambda: maze.fit_guide(demos, budget, seed, progress))
+    guide = timed("guide", lambda: maze.maze_guide(demos, budget, seed, progress))
     models["guide"], curves["guide/loss"] = guide, np.asarray(guide.fit_losses)
 
     def train(name, data=demos, **kw):
@@ -145,7 +146,8 @@ def _train_section54(kind: str):
         ``section54_policies`` on the chapter's demonstrations and seed, and the
         exercises' variants: π_BC on goals within ±0.1 (chapter 4, exercise 1); DBC with
         λ = 0.5 and the DDPM of the smooth script (chapter 5, exercises 3 and 1)."""
-        from dbc_lite import experts, policy, registry
+        from dbc_lite import experts, registry
+        from dbc_lite.core import policy
         from dbc_lite.experiments import maze, section54
 
         if kind == "generalization":
@@ -180,7 +182,7 @@ def _train_section54(kind: str):
             t0 = time.perf_counter()
             smooth = experts.collect_spiral(section54.spiral_starts("training"),
                                             section54.SPIRAL_STEPS, script=smooth_script)
-            models["smooth_guide"] = maze.fit_guide(smooth, budget, seed, progress)
+            models["smooth_guide"] = maze.maze_guide(smooth, budget, seed, progress)
             seconds["smooth_guide"] = round(time.perf_counter() - t0, 1)
         return models, curves, seconds
     return train
@@ -361,7 +363,7 @@ def load_set(name: str, directory: Path | None = None,
             model.
     """
     from dbc_lite.guides import DiffusionGuide
-    from dbc_lite.policy import Policy
+    from dbc_lite.core.policy import Policy
 
     if budget_name != TEACHING_BUDGET:
         raise TeachingModelError(f"teaching figures draw models of the {TEACHING_BUDGET} "

@@ -16,7 +16,6 @@ import numbers
 import numpy as np
 import torch
 
-from dbc_lite.data import Demonstrations
 from dbc_lite.errors import InputError  # re-exported: validate.InputError
 
 
@@ -54,22 +53,6 @@ def training(steps, lr, batch_size) -> None:
     integer("batch_size", batch_size, 1)
 
 
-def baseline(demos, steps, lr, batch_size, **integers: tuple) -> None:
-    """A baseline's training arguments (chapter 8): the demonstrations, the shared
-    :func:`training` settings, and each ``name=(value, low)`` an :func:`integer`."""
-    demonstrations(demos)
-    training(steps, lr, batch_size)
-    for name, (value, low) in integers.items():
-        integer(name, value, low)
-
-
-def demonstrations(demos) -> None:
-    """``demos`` is a :class:`dbc_lite.data.Demonstrations` (which checks its own arrays)."""
-    if not isinstance(demos, Demonstrations):
-        raise InputError(f"demos must be dbc_lite.data.Demonstrations, got "
-                         f"{type(demos).__name__}")
-
-
 def tensor(name: str, x, ndim: int | None = None, dims: dict[int, int] | None = None,
            rows: int | None = None, finite: bool = True) -> None:
     """``x`` is a torch tensor with ``ndim`` dimensions, size ``dims[i]`` along axis
@@ -97,7 +80,7 @@ def tensor(name: str, x, ndim: int | None = None, dims: dict[int, int] | None = 
 def pairs(states, actions, obs_dim: int | None = None, action_dim: int | None = None
           ) -> None:
     """Normalized expert pairs for a ``fit``: ``(N, obs_dim)`` states and ``(N,
-    action_dim)`` actions, N >= 1, finite (see :func:`dbc_lite.data.normalized_pairs`)."""
+    action_dim)`` actions, N >= 1, finite (see :func:`dbc_lite.core.demonstrations.normalized_pairs`)."""
     tensor("states", states, 2, {1: obs_dim} if obs_dim is not None else None)
     tensor("actions", actions, 2, {1: action_dim} if action_dim is not None else None,
            rows=len(states))

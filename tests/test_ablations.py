@@ -11,10 +11,11 @@ import torch
 
 from dbc_lite import results
 from dbc_lite.experiments import generative_models
-from dbc_lite.data import normalized_pairs
+from dbc_lite.core.demonstrations import normalized_pairs
 from dbc_lite.guides import (DiffusionGuide, EBMGuide, GANGuide, VAEGuide,
                              expert_preference)
-from dbc_lite.policy import Member, train_policies_batched, train_policy
+from dbc_lite.stacked_training import Member, train_policies_batched
+from dbc_lite.core.policy import train_policy
 
 FIT_STEPS = 300
 # The DDPM scores each pair by its L_diff over a few noise draws, a noisy score: 300

@@ -10,12 +10,13 @@ import pytest
 import torch
 
 from dbc_lite import data
+from dbc_lite.core import demonstrations
 from dbc_lite.data import DatasetError, load_official
-from dbc_lite.diffusion import register_schedule, sigmoid_beta_schedule
+from dbc_lite.core.diffusion import register_schedule, sigmoid_beta_schedule
 from dbc_lite.envs import d4rl_to_pointmaze
 from dbc_lite.guides import authors_dm
 from dbc_lite.guides.authors_dm import authors_maze_guide, pointmaze_to_d4rl
-from dbc_lite.policy import train_policy
+from dbc_lite.core.policy import train_policy
 from dbc_lite.protocols import get_protocol
 from dbc_lite.validate import InputError
 
@@ -137,7 +138,7 @@ def test_bad_inputs_and_files_are_refused_before_any_work(maze, ddpm_dir, tmp_pa
     demos = maze[0]
     with pytest.raises(InputError, match="actions must be one of"):
         authors_maze_guide(demos, OFFSET, "normalized", data_dir=ddpm_dir)
-    wide = data.Demonstrations(np.zeros((4, 7)), np.zeros((4, 2)), [4])
+    wide = demonstrations.Demonstrations(np.zeros((4, 7)), np.zeros((4, 2)), [4])
     with pytest.raises(InputError, match=r"6 \+ 2 numbers.*7 \+ 2"):
         authors_maze_guide(wide, OFFSET, data_dir=ddpm_dir)
     with pytest.raises(DatasetError, match="maze_ddpm.pt does not exist"):

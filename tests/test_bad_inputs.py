@@ -23,16 +23,19 @@ import pandas as pd
 import pytest
 import torch
 
-from dbc_lite import data, files, results
+from dbc_lite import data, files, reproduction, results
 from dbc_lite.__main__ import main
 from dbc_lite.baselines import DiffusionPolicy, ImplicitBC, train_diffusion_policy, train_ibc
 from dbc_lite.benchmarks import evaluation_benchmark
 from dbc_lite.checkpoint import CheckpointError
-from dbc_lite.data import DatasetError, Demonstrations, normalized_pairs
-from dbc_lite.evaluate import evaluate, evaluate_task
+from dbc_lite.data import DatasetError
+from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
+from dbc_lite.core.evaluate import evaluate
+from dbc_lite.task_evaluation import evaluate_task
 from dbc_lite.experiments.base import COLUMNS, Recorder, saving_models
 from dbc_lite.guides import DiffusionGuide, EBMGuide, VAEGuide, dm_loss
-from dbc_lite.policy import Member, Policy, train_policies_batched, train_policy
+from dbc_lite.stacked_training import Member, train_policies_batched
+from dbc_lite.core.policy import Policy, train_policy
 from dbc_lite.results import StoredResultError
 from dbc_lite.validate import InputError
 
@@ -435,7 +438,7 @@ def test_a_failed_write_leaves_the_stored_pair_byte_identical(monkeypatch, store
     monkeypatch.setattr(files, "staged", staged)
     monkeypatch.setattr(results, "run", _cell("fetch_push", "BC", 70.0))
     with pytest.raises(KeyboardInterrupt if fault.startswith("interrupted") else OSError):
-        results.reproduce("benchmark", "smoke", stored, False, ["fetch_push"], ["bc"])
+        reproduction.reproduce("benchmark", "smoke", stored, False, ["fetch_push"], ["bc"])
     assert snapshot(stored) == before  # the same files, byte for byte, no .tmp left
 
 
@@ -463,7 +466,7 @@ def test_two_writers_keep_each_others_cells(monkeypatch, stored):
         return stored_pair
     monkeypatch.setattr(results, "run", _cell("x", "y"))
     monkeypatch.setattr(results, "read_pair", slow_read)
-    threads = [threading.Thread(target=results.reproduce,
+    threads = [threading.Thread(target=reproduction.reproduce,
                                 args=("benchmark", "smoke", stored, False, ["fetch_push"], [m]))
                for m in ("dp", "ibc")]
     for t in threads:

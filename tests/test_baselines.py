@@ -8,7 +8,7 @@ import torch
 
 from dbc_lite.baselines import dfo_argmin, info_nce_loss, train_diffusion_policy, train_ibc
 from dbc_lite.baselines.diffusion_policy import linear_beta_schedule
-from dbc_lite.data import Demonstrations
+from dbc_lite.core.demonstrations import Demonstrations
 
 
 @pytest.mark.parametrize("action_dim", [1, 2])
@@ -97,7 +97,7 @@ def test_baselines_reject_bad_settings():
 
 
 def test_flush_denormals_zeroes_subnormals_inside_only():
-    from dbc_lite.nets import flush_denormals
+    from dbc_lite.core.nets import flush_denormals
 
     subnormal = torch.tensor(1e-40)  # below float32's smallest normal, ~1.2e-38
     with flush_denormals():

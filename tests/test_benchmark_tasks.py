@@ -10,10 +10,12 @@ import pandas as pd
 import pytest
 
 from dbc_lite import __main__ as cli
-from dbc_lite import data, envs, evaluate, experts, references, registry, results
+from dbc_lite import (data, envs, experts, references, registry, reproduction, results,
+                      task_evaluation)
+from dbc_lite.core import evaluate
 from dbc_lite.experiments import table1
 from dbc_lite.experiments.base import COLUMNS
-from dbc_lite.policy import train_policy
+from dbc_lite.core.policy import train_policy
 
 
 @pytest.mark.parametrize("task_id", ["fetch_push", "fetch_pick", "walker"])
@@ -49,12 +51,12 @@ def test_collect_fetch_gives_whole_successful_episodes():
 def test_evaluate_task_scores_the_expert_and_is_seeded():
     expert = experts.FetchPushExpert()
     act = lambda obs: np.stack([expert.act(o) for o in obs])  # noqa: E731 (stateless)
-    first = evaluate.evaluate_task(act, "fetch_push", 6, seed=3, n_envs=4)
-    again = evaluate.evaluate_task(act, "fetch_push", 6, seed=3, n_envs=2)
+    first = task_evaluation.evaluate_task(act, "fetch_push", 6, seed=3, n_envs=4)
+    again = task_evaluation.evaluate_task(act, "fetch_push", 6, seed=3, n_envs=2)
     assert first.success_rate == 100.0 and (first.lengths == 50).all()
     np.testing.assert_allclose(first.returns, again.returns)
     with pytest.raises(ValueError, match="maze task"):
-        evaluate.evaluate_task(act, "maze", 2)
+        task_evaluation.evaluate_task(act, "maze", 2)
 
 
 def test_evaluate_task_starts_episode_k_from_its_evaluation_seed():
@@ -67,7 +69,7 @@ def test_evaluate_task_starts_episode_k_from_its_evaluation_seed():
             first_obs.append(obs.copy())
         return np.zeros((len(obs), 4), dtype=np.float32)
 
-    evaluate.evaluate_task(still, "fetch_push", 2, seed=3, n_envs=2)
+    task_evaluation.evaluate_task(still, "fetch_push", 2, seed=3, n_envs=2)
     env = envs.make_env("fetch_push")
     expected = np.stack([envs.observe(env.reset(seed=evaluate.episode_seed(3, k))[0])
                          for k in range(2)])
@@ -91,9 +93,9 @@ def test_bc_on_walker_beats_a_random_policy(walker_dir):
     demos = data.load_official("walker", data_dir=walker_dir)
     assert demos.obs.shape[1] == 17 and demos.actions.shape[1] == 6
     policy, _ = train_policy(demos, 1500, 1e-3, width=256, depth=2, seed=1, progress=False)
-    bc = evaluate.evaluate_task(policy.act, "walker", 3, seed=1)
+    bc = task_evaluation.evaluate_task(policy.act, "walker", 3, seed=1)
     rng = np.random.default_rng(0)
-    random = evaluate.evaluate_task(lambda o: rng.uniform(-1, 1, (len(o), 6)), "walker", 3,
+    random = task_evaluation.evaluate_task(lambda o: rng.uniform(-1, 1, (len(o), 6)), "walker", 3,
                                     seed=1)
     assert bc.mean_return > random.mean_return + 500, (bc.returns, random.returns)
 
@@ -120,9 +122,9 @@ def test_method_aliases():
 def test_benchmark_cells_run_alone_and_merge(walker_dir, tmp_path, monkeypatch):
     """Two (task, method) cells run one after the other end up in one stored table."""
     monkeypatch.setenv("DBC_LITE_DATA_DIR", str(walker_dir))
-    results.reproduce("benchmark", "smoke", tmp_path, progress=False, tasks=["walker"],
+    reproduction.reproduce("benchmark", "smoke", tmp_path, progress=False, tasks=["walker"],
                       methods=["bc"])
-    csv_path, json_path = results.reproduce("benchmark", "smoke", tmp_path, progress=False,
+    csv_path, json_path = reproduction.reproduce("benchmark", "smoke", tmp_path, progress=False,
                                             tasks=["walker"], methods=["dp"])
     df, meta = results.load_stored("benchmark", "smoke", tmp_path)
     # these cells still make the stored numbers
@@ -207,7 +209,7 @@ def test_cells_finishing_together_keep_each_others_rows(tmp_path, monkeypatch, o
     monkeypatch.setattr(results, "run", fake_run)
     monkeypatch.setattr(results, "read_pair", slow_read)
     cells = [("maze", "bc"), ("walker", "dbc"), ("fetch_push", "dp")]
-    threads = [threading.Thread(target=results.reproduce,
+    threads = [threading.Thread(target=reproduction.reproduce,
                                 args=("benchmark", "smoke", tmp_path, False, [t], [m]))
                for t, m in cells]
     for thread in threads:

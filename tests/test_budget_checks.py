@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from dbc_lite import data, loss_traces, references, registry, results
+from dbc_lite import loss_traces, references, registry
+from dbc_lite.core import demonstrations
 from dbc_lite.experiments import budget_checks, table1
 from dbc_lite.baselines import ibc, train_diffusion_policy
 from dbc_lite.budget import get_budget
@@ -126,12 +127,12 @@ def test_ibc_search_table_has_a_row_per_search_size_beside_the_paper():
 def _line_demos(n=500):
     """One state dimension, expert action = state: normalized, both spread over [-1.7, 1.7]."""
     s = np.linspace(-1.0, 1.0, n, dtype=np.float32)[:, None]
-    return data.Demonstrations(s, s.copy(), np.array([n]))
+    return demonstrations.Demonstrations(s, s.copy(), np.array([n]))
 
 
 def test_search_missed_is_all_states_when_the_expert_sits_at_the_energys_minimum():
     demos = _line_demos()
-    states, actions, obs_norm, act_norm = data.normalized_pairs(demos)
+    states, actions, obs_norm, act_norm = demonstrations.normalized_pairs(demos)
     model = ibc.ImplicitBC(obs_norm, act_norm, actions.min(0).values, actions.max(0).values)
     # The expert's action is the exact minimum: no finite search can match it.
     model.energy = lambda s, a: ((a - s) ** 2).sum(-1)

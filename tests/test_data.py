@@ -9,7 +9,9 @@ import pytest
 import torch
 
 from dbc_lite import budget, data
-from dbc_lite.data import DatasetError, Demonstrations, Normalizer
+from dbc_lite.core import demonstrations
+from dbc_lite.data import DatasetError
+from dbc_lite.core.demonstrations import Demonstrations, Normalizer
 
 
 def _demos(n=6, ends=(2, 6)):
@@ -113,7 +115,7 @@ def test_normalizer_constant_column_stays_finite():
 
 
 def test_normalized_pairs(maze_demos_20):
-    states, actions, obs_norm, act_norm = data.normalized_pairs(maze_demos_20)
+    states, actions, obs_norm, act_norm = demonstrations.normalized_pairs(maze_demos_20)
     assert states.shape == (len(maze_demos_20), 6) and actions.shape == (len(maze_demos_20), 2)
     torch.testing.assert_close(states.mean(0), torch.zeros(6), atol=1e-4, rtol=0)
     torch.testing.assert_close(actions.std(0), torch.ones(2), atol=1e-3, rtol=0)

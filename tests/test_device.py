@@ -11,9 +11,10 @@ import torch
 from dbc_lite import device, provenance
 from dbc_lite.baselines import DiffusionPolicy, train_diffusion_policy
 from dbc_lite.checkpoint import CheckpointError
-from dbc_lite.data import normalized_pairs
+from dbc_lite.core.demonstrations import normalized_pairs
 from dbc_lite.guides import DiffusionGuide
-from dbc_lite.policy import Member, train_policies_batched, train_policy
+from dbc_lite.stacked_training import Member, train_policies_batched
+from dbc_lite.core.policy import train_policy
 from dbc_lite.validate import InputError
 
 

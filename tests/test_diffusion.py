@@ -9,9 +9,9 @@ import pytest
 import torch
 from torch import nn
 
-from dbc_lite import data
-from dbc_lite.diffusion import DDPM, antithetic_steps, sigmoid_beta_schedule
-from dbc_lite.nets import freeze
+from dbc_lite.core import demonstrations
+from dbc_lite.core.diffusion import antithetic_steps, DDPM, sigmoid_beta_schedule
+from dbc_lite.core.nets import freeze
 
 
 # ----------------------------------------------------------------------- β schedule
@@ -279,7 +279,7 @@ def test_sample_shape_and_finite():
 def test_trained_ddpm_prefers_expert_pairs_over_shuffled(maze_demos_20):
     """After training on expert (s, a), L_diff is lower on them than on (s, a_shuffled),
     with the same steps and noise for both, in every one of several draws."""
-    states, actions, _, _ = data.normalized_pairs(maze_demos_20)
+    states, actions, _, _ = demonstrations.normalized_pairs(maze_demos_20)
     x = torch.cat([states, actions], 1)
     torch.manual_seed(0)
     ddpm = DDPM(x.shape[1], n_steps=1000, width=64, depth=4)

@@ -7,9 +7,9 @@ import pytest
 import torch
 from torch import nn
 
-from dbc_lite.diffusion import DDPM, antithetic_steps
+from dbc_lite.core.diffusion import antithetic_steps, DDPM
 from dbc_lite.guides import DiffusionGuide, dm_loss
-from dbc_lite.nets import freeze
+from dbc_lite.core.nets import freeze
 
 OBS_DIM, ACT_DIM, B, T = 6, 2, 10, 100
 SEED = 1234

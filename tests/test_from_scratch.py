@@ -7,9 +7,9 @@ import pytest
 import torch
 
 from dbc_lite import from_scratch as fs
-from dbc_lite.diffusion import DDPM, antithetic_steps
+from dbc_lite.core.diffusion import antithetic_steps, DDPM
 from dbc_lite.guides import dm_loss
-from dbc_lite.nets import freeze
+from dbc_lite.core.nets import freeze
 
 OBS_DIM, ACT_DIM, B = 6, 2, 64
 

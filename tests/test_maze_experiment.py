@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import torch
 
-from dbc_lite import policy as policy_module
+from dbc_lite.core import policy as policy_module
 from dbc_lite.budget import get_budget
 from dbc_lite.experiments import maze
 

@@ -9,7 +9,7 @@ import pytest
 minari = pytest.importorskip("minari")
 
 from dbc_lite import data, experts, minari_io  # noqa: E402
-from dbc_lite.data import Demonstrations  # noqa: E402
+from dbc_lite.core.demonstrations import Demonstrations  # noqa: E402
 from dbc_lite.envs import flatten_obs  # noqa: E402
 
 

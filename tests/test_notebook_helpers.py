@@ -5,7 +5,8 @@ import html
 import numpy as np
 import pandas as pd
 
-from dbc_lite import notebook, policy
+from dbc_lite import notebook, stacked_training
+from dbc_lite.core import policy
 from dbc_lite.budget import get_budget
 
 
@@ -50,7 +51,7 @@ def test_live_notice_only_warns_at_smoke(capsys, monkeypatch):
 def test_show_source_starts_at_the_def_line(capsys):
     notebook.show_source(policy.bc_loss)
     assert capsys.readouterr().out.startswith("def bc_loss(")
-    notebook.show_source(policy.train_policies_batched, start="    for _ in tqdm")
+    notebook.show_source(stacked_training.train_policies_batched, start="    for _ in tqdm")
     out = capsys.readouterr().out
     assert out.startswith("def train_policies_batched(") and "\n    ...\n    for _ in tqdm" in out
 

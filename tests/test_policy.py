@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from dbc_lite import evaluate as ev
+from dbc_lite.core import evaluate as ev
 from dbc_lite.envs import get_task
-from dbc_lite.policy import Policy, bc_loss, train_policy
+from dbc_lite.core.policy import bc_loss, Policy, train_policy
 
 TINY = {"width": 16, "depth": 1, "batch_size": 32, "progress": False}
 
@@ -120,7 +120,7 @@ def test_policy_act_denormalizes(maze_demos_20):
 
 def test_policy_architecture(maze_demos_20):
     """Tanh hidden layers, linear output, orthogonal weights and zero biases."""
-    from dbc_lite.data import normalized_pairs
+    from dbc_lite.core.demonstrations import normalized_pairs
 
     _, _, on, an = normalized_pairs(maze_demos_20)
     torch.manual_seed(0)
@@ -235,7 +235,7 @@ def test_same_seed_same_weights_different_seed_different_weights(maze_demos_20):
 
 def test_same_seed_same_dbc_policy(maze_demos_20):
     """With a diffusion guide the noise is drawn from the seeded generator too."""
-    from dbc_lite.data import normalized_pairs
+    from dbc_lite.core.demonstrations import normalized_pairs
     from dbc_lite.guides import DiffusionGuide
 
     s, a, _, _ = normalized_pairs(maze_demos_20)

@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dbc_lite import references, registry, report, results
+from dbc_lite import references, registry, report, reproduction, results
 from dbc_lite.__main__ import main
 from dbc_lite.budget import get_budget
 from dbc_lite.experiments import power
@@ -243,12 +243,12 @@ def _fake_pair(rec, point, seed, demos, progress=False):
 def test_points_run_alone_merge_into_one_stored_result(tmp_path, monkeypatch):
     monkeypatch.setattr(power, "train_pair", _fake_pair)
     for points in (["4x"], ["1x"], ["1x"]):  # the second "1x" replaces the first's rows
-        results.reproduce("budget_study", "smoke", tmp_path, progress=False, points=points)
+        reproduction.reproduce("budget_study", "smoke", tmp_path, progress=False, points=points)
     df, meta = results.load_stored("budget_study", "smoke", tmp_path)
     assert sorted(meta["completed"]) == [["maze", "1x steps"], ["maze", "4x steps"]]
     assert sorted(df.variant) == sorted(["1x steps", "4x steps"] * 2 * len(SMOKE.seeds))
     assert len(meta["runs"]) == 2 * 2 * len(SMOKE.seeds)
-    results.reproduce("budget_study", "smoke", tmp_path, progress=False)  # a full run
+    reproduction.reproduce("budget_study", "smoke", tmp_path, progress=False)  # a full run
     df, meta = results.load_stored("budget_study", "smoke", tmp_path)
     assert sorted(meta["completed"]) == [["maze", f"{k}x steps"] for k in (1, 2, 4)]
     assert len(df) == 3 * 2 * len(SMOKE.seeds)
@@ -260,7 +260,7 @@ def test_a_point_does_not_merge_where_a_kept_points_settings_changed(how, tmp_pa
     """Another configuration's result takes a point's rows only where every point it keeps
     has the code's point hash: else those rows would stand beside rows of other settings."""
     monkeypatch.setattr(power, "train_pair", _fake_pair)
-    results.reproduce("budget_study", "smoke", tmp_path, progress=False, points=["4x"])
+    reproduction.reproduce("budget_study", "smoke", tmp_path, progress=False, points=["4x"])
     json_path = results.stored_paths("budget_study", "smoke", tmp_path)[1]
     meta = json.loads(json_path.read_text())
     meta["config_hash"] = "0" * 16
@@ -270,7 +270,7 @@ def test_a_point_does_not_merge_where_a_kept_points_settings_changed(how, tmp_pa
         del meta["point_hashes"]
     json_path.write_text(json.dumps(meta))
     with pytest.raises(results.StoredResultError, match="4x steps"):
-        results.reproduce("budget_study", "smoke", tmp_path, progress=False, points=["1x"])
+        reproduction.reproduce("budget_study", "smoke", tmp_path, progress=False, points=["1x"])
 
 
 def test_a_point_whose_settings_changed_reruns_alone_beside_the_kept_points(tmp_path,
@@ -280,19 +280,19 @@ def test_a_point_whose_settings_changed_reruns_alone_beside_the_kept_points(tmp_
     configuration's, as check-results sees it."""
     monkeypatch.setattr(power, "train_pair", _fake_pair)
     for point in ("1x", "4x"):
-        results.reproduce("budget_study", "smoke", tmp_path, progress=False, points=[point])
+        reproduction.reproduce("budget_study", "smoke", tmp_path, progress=False, points=[point])
     before, old = results.load_stored("budget_study", "smoke", tmp_path)
     wider = power.BudgetStudyConfig(SMOKE, factors=(1, 2, 4, 8))
     monkeypatch.setattr(power.BudgetStudyConfig, "from_budget", classmethod(lambda c, b: wider))
     assert results.config_hash(wider) != old["config_hash"]
-    results.reproduce("budget_study", "smoke", tmp_path, progress=False, points=["8x"])
+    reproduction.reproduce("budget_study", "smoke", tmp_path, progress=False, points=["8x"])
     df, meta = results.load_stored("budget_study", "smoke", tmp_path)
     assert sorted(meta["completed"]) == [["maze", f"{k}x steps"] for k in (1, 4, 8)]
     kept = df[df.variant != "8x steps"].reset_index(drop=True)
     pd.testing.assert_frame_equal(kept, before.reset_index(drop=True))
     assert meta["config_hash"] == results.config_hash(wider)
     assert meta["point_hashes"] == results.point_hashes(wider)
-    assert [p for p in results.check_results(tmp_path) if "budget_study" in p] == []
+    assert [p for p in reproduction.check_results(tmp_path) if "budget_study" in p] == []
 
 
 def test_a_points_smoke_run_is_compared_with_that_points_reference_rows():

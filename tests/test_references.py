@@ -16,6 +16,7 @@ from __future__ import annotations
 import pytest
 
 from dbc_lite import references, results
+from dbc_lite.experiments import EXPERIMENTS
 
 # Experiment -> where its smoke run is compared with its reference.
 CHECKED_BY = {
@@ -43,8 +44,8 @@ CHECKED_BY = {
 
 
 def test_every_experiment_has_a_reference_and_a_check():
-    assert set(CHECKED_BY) == set(results.EXPERIMENTS)
-    for name in results.EXPERIMENTS:
+    assert set(CHECKED_BY) == set(EXPERIMENTS)
+    for name in EXPERIMENTS:
         csv_path, json_path = results.stored_paths(name, results.REFERENCE_BUDGET)
         results.read_pair(csv_path, json_path)  # present, and verifies
 

@@ -15,13 +15,13 @@ import pandas as pd
 import pytest
 
 import dbc_lite
-from dbc_lite import loss_traces, references, results
+from dbc_lite import loss_traces, references, reproduction, results
 from dbc_lite.__main__ import main
 from dbc_lite.budget import BUDGETS, get_budget
-from dbc_lite.experiments import maze
+from dbc_lite.experiments import EXPERIMENTS, maze
 from dbc_lite.experiments.base import COLUMNS
 
-KNOWN = str(sorted(results.EXPERIMENTS))  # "['maze', ...]"
+KNOWN = str(sorted(EXPERIMENTS))  # "['maze', ...]"
 PROVENANCE_KEYS = {"config", "config_hash", "budget", "seeds", "dbc_lite_version",
                    "git_commit", "date", "machine", "wall_seconds", "runs", "csv_sha256",
                    "csv_rows"}
@@ -78,7 +78,7 @@ def test_config_records_the_expert_gains_that_run():
 
 
 def test_get_experiment_unknown():
-    assert "maze" in results.EXPERIMENTS
+    assert "maze" in EXPERIMENTS
     with pytest.raises(ValueError, match=re.escape(f"unknown experiment 'nope'; known: {KNOWN}")):
         results.get_experiment("nope")
     with pytest.raises(ValueError, match="unknown data source 'x'"):
@@ -216,7 +216,7 @@ def test_restricted_run_refuses_to_drop_stale_cells(tmp_path):
     csv_path, json_path = results.write_pair("benchmark", "smoke", df, stale, tmp_path)
     before = csv_path.read_bytes(), json_path.read_bytes()
     with pytest.raises(results.StoredResultError, match=re.escape("[['maze', 'BC']]")):
-        results.reproduce("benchmark", "smoke", tmp_path, progress=False,
+        reproduction.reproduce("benchmark", "smoke", tmp_path, progress=False,
                           tasks=["fetch_push"], methods=["bc"])
     assert (csv_path.read_bytes(), json_path.read_bytes()) == before  # nothing dropped
 
@@ -227,7 +227,7 @@ def test_restricted_run_refuses_to_drop_stale_cells(tmp_path):
 @pytest.mark.slow
 def test_reproduce_smoke_writes_results_with_provenance(tmp_path, monkeypatch, official_dir):
     monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
-    csv_path, json_path = results.reproduce("maze", "smoke", directory=tmp_path,
+    csv_path, json_path = reproduction.reproduce("maze", "smoke", directory=tmp_path,
                                             progress=False)
     assert (csv_path, json_path) == (tmp_path / "maze-smoke.csv", tmp_path / "maze-smoke.json")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["maze-smoke.csv", "maze-smoke.json"]
@@ -385,7 +385,7 @@ def test_a_run_whose_losses_changed_fails_naming_the_training(tmp_path):
 
 
 def test_every_smoke_reference_records_the_losses_of_its_trainings():
-    for name in results.EXPERIMENTS:
+    for name in EXPERIMENTS:
         meta = results.read_json(results.stored_paths(name, "smoke")[1])
         traces = meta.get("loss_traces")
         assert traces, f"results/{name}-smoke.json records no loss_traces"

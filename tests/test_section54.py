@@ -18,10 +18,10 @@ import torch  # noqa: E402
 from dbc_lite import envs, experts, plotting, results  # noqa: E402
 from dbc_lite.experiments import section54  # noqa: E402
 from dbc_lite.budget import get_budget  # noqa: E402
-from dbc_lite.data import normalized_pairs  # noqa: E402
-from dbc_lite.evaluate import evaluate  # noqa: E402
+from dbc_lite.core.demonstrations import normalized_pairs  # noqa: E402
+from dbc_lite.core.evaluate import evaluate  # noqa: E402
 from dbc_lite.guides import DiffusionGuide  # noqa: E402
-from dbc_lite.policy import train_policy  # noqa: E402
+from dbc_lite.core.policy import train_policy  # noqa: E402
 
 EXPECTED_SPIRAL = [(0.5, 0.0), (0.0, 0.5), (-0.7, 0.0), (0.0, -0.7)]
 

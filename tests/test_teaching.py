@@ -11,11 +11,12 @@ from pathlib import Path
 import pytest
 
 from dbc_lite import notebook, teaching
-from dbc_lite.results import check_results, results_dir
+from dbc_lite.reproduction import check_results
+from dbc_lite.results import results_dir
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
-TRAINS = re.compile(r"train_policy\(|\.fit\(|fit_guide\(|section54_policies\(|"
+TRAINS = re.compile(r"train_policy\(|\.fit\(|fit_guide\(|maze_guide\(|section54_policies\(|"
                     r"train_policies_batched\(")
 
 
@@ -53,7 +54,7 @@ def test_a_changed_byte_in_a_stored_model_fails_the_check(smoke_set, tmp_path):
 
 
 def test_a_figure_refuses_a_model_trained_in_the_notebook_or_at_smoke(smoke_set):
-    from dbc_lite.policy import Policy
+    from dbc_lite.core.policy import Policy
 
     trained_here = Policy.load(smoke_set / "models" / "generalization-smoke-bc.pt")
     with pytest.raises(teaching.TeachingModelError, match="trained here"):

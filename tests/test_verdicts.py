@@ -13,8 +13,8 @@ import torch
 from torch import nn
 
 from dbc_lite import paper
-from dbc_lite.data import Normalizer
-from dbc_lite.diffusion import DDPM
+from dbc_lite.core.demonstrations import Normalizer
+from dbc_lite.core.diffusion import DDPM
 from dbc_lite.experiments import ablations, generative_models, section54
 from dbc_lite.experiments.base import COLUMNS
 from dbc_lite.guides import DiffusionGuide, score_action_grid

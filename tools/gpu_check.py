@@ -24,9 +24,10 @@ import torch
 
 from dbc_lite import device, results
 from dbc_lite.budget import PAPER_TASKS
-from dbc_lite.data import load_official, normalized_pairs
+from dbc_lite.data import load_official
+from dbc_lite.core.demonstrations import normalized_pairs
 from dbc_lite.guides import DiffusionGuide
-from dbc_lite.policy import train_policy
+from dbc_lite.core.policy import train_policy
 
 
 def paper_maze_slice(on: str, steps: int) -> dict:

@@ -32,6 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from dbc_lite import results  # noqa: E402
+from dbc_lite.experiments import EXPERIMENTS  # noqa: E402
 from dbc_lite.budget import get_budget  # noqa: E402
 
 WHY = ("issue #12: the configuration became a typed, frozen dataclass per experiment "
@@ -51,7 +52,7 @@ def migrate(json_path: Path, today: str) -> str:
         raise SystemExit(f"{json_path} is migrated already")
     if old_hash(meta["config"]) != meta["config_hash"]:
         raise SystemExit(f"{json_path}: its config_hash is not its configuration's")
-    config = results.EXPERIMENTS[name].config.from_budget(get_budget(budget_name))
+    config = EXPERIMENTS[name].config.from_budget(get_budget(budget_name))
     data = json_path.with_suffix(".csv").read_bytes()
     reference = results.reference_hash(name, json_path.parent)
     if reference is None:

@@ -63,7 +63,7 @@ MAZE_REFERENCE = "tests/test_results.py::test_reproduce_smoke_writes_results_wit
 MUTATIONS: tuple[Mutation, ...] = (
     # ------------------------------------------------------ the core's mutations
     Mutation(
-        "dm_loss_no_hinge", "dbc_lite/guides/dm.py",
+        "dm_loss_no_hinge", "dbc_lite/core/guide.py",
         (("    return torch.clamp(l_agent - l_expert, min=0.0)\n\n\nclass DiffusionGuide",
           "    return l_agent - l_expert\n\n\nclass DiffusionGuide"),),
         ("tests/test_dm_loss.py",),
@@ -75,20 +75,20 @@ MUTATIONS: tuple[Mutation, ...] = (
         ("tests/test_maze_experiment.py::test_run_maze_trains_dbc_rows_with_the_guide",),
         "the MAZE experiment's DBC rows (train_runs) are plain BC"),
     Mutation(
-        "ddpm_sample_sign", "dbc_lite/diffusion.py",
+        "ddpm_sample_sign", "dbc_lite/core/diffusion.py",
         (("x = (x - b / (1.0 - ab).sqrt() * eps_hat) / a.sqrt()",
           "x = (x + b / (1.0 - ab).sqrt() * eps_hat) / a.sqrt()"),),
         ("tests/test_diffusion.py",),
         "the reverse step of DDPM sampling adds the predicted noise"),
     Mutation(
-        "evaluate_expert_seeds", "dbc_lite/evaluate.py",
+        "evaluate_expert_seeds", "dbc_lite/core/evaluate.py",
         (("reset(batch, i, episode_seed(seed, i), i)", "reset(batch, i, seed * 100_003 + i, i)"),
          ("reset(batch, i, episode_seed(seed, next_episode), next_episode)",
           "reset(batch, i, seed * 100_003 + next_episode, next_episode)")),
         ("tests/test_policy.py",),
         "evaluation episodes are reset with the expert's collection seeds"),
     Mutation(
-        "evaluate_task_ignores_seed", "dbc_lite/evaluate.py",
+        "evaluate_task_ignores_seed", "dbc_lite/task_evaluation.py",
         (("env.reset(seed=episode_seed(seed, k))", "env.reset(seed=episode_seed(0, k))"),
          ("envs[i].reset(seed=episode_seed(seed, next_episode))",
           "envs[i].reset(seed=episode_seed(0, next_episode))")),
@@ -127,7 +127,7 @@ MUTATIONS: tuple[Mutation, ...] = (
         "Fig. 4a draws reached episodes as failed (and drops trajectories)"),
     # -------------- a change of method fails the reference check on another kind of CPU
     Mutation(
-        "foreign_cpu_dm_loss_no_hinge", "dbc_lite/guides/dm.py",
+        "foreign_cpu_dm_loss_no_hinge", "dbc_lite/core/guide.py",
         (("    return torch.clamp(l_agent - l_expert, min=0.0)\n\n\nclass DiffusionGuide",
           "    return l_agent - l_expert\n\n\nclass DiffusionGuide"),),
         (MAZE_REFERENCE,),
@@ -142,78 +142,78 @@ MUTATIONS: tuple[Mutation, ...] = (
         "reference (another CPU)", FOREIGN_CPU),
     # ------------------------------------------------------------------ and more
     Mutation(
-        "eq5_sign", "dbc_lite/guides/dm.py",
+        "eq5_sign", "dbc_lite/core/guide.py",
         (("    return torch.clamp(l_agent - l_expert, min=0.0)\n\n\nclass DiffusionGuide",
           "    return torch.clamp(l_expert - l_agent, min=0.0)\n\n\nclass DiffusionGuide"),),
         ("tests/test_dm_loss.py",),
         "Eq. 5 as max(L_expert − L_agent, 0)"),
     Mutation(
-        "dm_loss_expert_fresh_noise", "dbc_lite/guides/dm.py",
+        "dm_loss_expert_fresh_noise", "dbc_lite/core/guide.py",
         (("l_expert = ddpm.diffusion_loss(torch.cat([states, expert_actions], 1), n, eps)",
           "l_expert = ddpm.diffusion_loss(torch.cat([states, expert_actions], 1), "
           "generator=generator)"),),
         ("tests/test_dm_loss.py",),
         "L_expert drawn with other noise and steps than L_agent (Eq. 3-4)"),
     Mutation(
-        "antithetic_not_mirrored", "dbc_lite/diffusion.py",
+        "antithetic_not_mirrored", "dbc_lite/core/diffusion.py",
         (("torch.cat([half, n_steps - 1 - half])[:batch]", "torch.cat([half, half])[:batch]"),),
         ("tests/test_diffusion.py",),
         "the second half of the steps repeats the first instead of mirroring it"),
     Mutation(
-        "q_sample_swapped", "dbc_lite/diffusion.py",
+        "q_sample_swapped", "dbc_lite/core/diffusion.py",
         (("return ab.sqrt() * x0 + (1.0 - ab).sqrt() * eps",
           "return (1.0 - ab).sqrt() * x0 + ab.sqrt() * eps"),),
         ("tests/test_diffusion.py",),
         "forward noising with the weights of x_0 and ε swapped"),
     Mutation(
-        "diffusion_loss_sum", "dbc_lite/diffusion.py",
+        "diffusion_loss_sum", "dbc_lite/core/diffusion.py",
         (("per_sample = (self.eps_net(self.q_sample(x0, n, eps), n) - eps).pow(2).mean(-1)",
           "per_sample = (self.eps_net(self.q_sample(x0, n, eps), n) - eps).pow(2).sum(-1)"),),
         ("tests/test_diffusion.py",),
         "L_diff summed over dimensions instead of averaged"),
     Mutation(
-        "sample_noise_beta", "dbc_lite/diffusion.py",
+        "sample_noise_beta", "dbc_lite/core/diffusion.py",
         (("x = x + b.sqrt() * torch.randn(x.shape, generator=generator, device=on)",
           "x = x + b * torch.randn(x.shape, generator=generator, device=on)"),),
         ("tests/test_diffusion.py",),
         "sampling noise of standard deviation β_n instead of sqrt(β_n)"),
     Mutation(
-        "sigmoid_schedule_range", "dbc_lite/diffusion.py",
+        "sigmoid_schedule_range", "dbc_lite/core/diffusion.py",
         (("torch.linspace(-6.0, 6.0, n_steps, dtype=torch.float64)",
           "torch.linspace(-3.0, 3.0, n_steps, dtype=torch.float64)"),),
         ("tests/test_diffusion.py",),
         "the sigmoid β schedule over [−3, 3] instead of [−6, 6]"),
     Mutation(
-        "train_policy_ignores_lambda", "dbc_lite/policy.py",
+        "train_policy_ignores_lambda", "dbc_lite/core/policy.py",
         (("total = (l_bc if bc else 0.0) + lam * l_dm",
           "total = (l_bc if bc else 0.0) + l_dm"),),
         ("tests/test_policy.py",),
         "Eq. 6 without λ"),
     Mutation(
-        "gradient_clip_removed", "dbc_lite/nets.py",
+        "gradient_clip_removed", "dbc_lite/core/nets.py",
         (("    nn.utils.clip_grad_norm_(params, max_norm)\n", ""),),
         ("tests/test_ablations.py::test_batched_training_equals_one_by_one",
          "tests/test_policy.py"),
         "training steps without the gradient clip at 0.5"),
     Mutation(
-        "normalizer_std_ignored", "dbc_lite/data.py",
+        "normalizer_std_ignored", "dbc_lite/core/demonstrations.py",
         (("z = ((x - self.mean) / (self.std + self.EPS)).clamp(-self.CLAMP, self.CLAMP)",
           "z = (x - self.mean).clamp(-self.CLAMP, self.CLAMP)"),),
         ("tests/test_data.py", "tests/test_policy.py::test_policy_act_denormalizes"),
         "the normalizer subtracts the mean but does not divide by the std"),
     Mutation(
-        "normalizer_clamp_removed", "dbc_lite/data.py",
+        "normalizer_clamp_removed", "dbc_lite/core/demonstrations.py",
         (("z = ((x - self.mean) / (self.std + self.EPS)).clamp(-self.CLAMP, self.CLAMP)",
           "z = (x - self.mean) / (self.std + self.EPS)"),),
         ("tests/test_data.py",),
         "normalized values are no longer clamped to ±10"),
     Mutation(
-        "episode_seed_collides", "dbc_lite/evaluate.py",
+        "episode_seed_collides", "dbc_lite/core/evaluate.py",
         (("return (seed + 10_000) * 100_003 + k", "return seed * 100_003 + k"),),
         ("tests/test_policy.py",),
         "evaluation seeds equal to the expert's collection seeds"),
     Mutation(
-        "evaluate_success_always", "dbc_lite/evaluate.py",
+        "evaluate_success_always", "dbc_lite/core/evaluate.py",
         (("self.success[k], self.lengths[k] = reached, length",
           "self.success[k], self.lengths[k] = True, length"),),
         ("tests/test_policy.py",),
@@ -285,13 +285,13 @@ MUTATIONS: tuple[Mutation, ...] = (
         ("tests/test_verdicts.py",),
         "summarize reports the variance as the std"),
     Mutation(
-        "score_grid_steps_per_point", "dbc_lite/guides/dm.py",
+        "score_grid_steps_per_point", "dbc_lite/guides/landscape.py",
         (("n = torch.randint(0, guide.ddpm.n_steps, (1,), generator=g, device=on).expand(len(x))",
           "n = torch.randint(0, guide.ddpm.n_steps, (len(x),), generator=g, device=on)"),),
         ("tests/test_verdicts.py",),
         "the loss landscape draws other steps at each grid point"),
     Mutation(
-        "score_grid_raw_actions", "dbc_lite/guides/dm.py",
+        "score_grid_raw_actions", "dbc_lite/guides/landscape.py",
         (("x = torch.cat([states, action_normalizer.normalize(actions)], 1)",
           "x = torch.cat([states, actions], 1)"),),
         ("tests/test_verdicts.py",),

@@ -5,8 +5,11 @@
 * :mod:`dbc_lite.baselines.diffusion_policy`: Diffusion Policy after Pearce et al. 2023,
   a conditional DDPM over the action given the state, acting by ancestral sampling.
 
-BC and DBC live in :mod:`dbc_lite.policy`. Every baseline acts on a batch of raw
-observations, ``act(obs (B, obs_dim)) -> (B, action_dim)``, like :class:`dbc_lite.policy.Policy`.
+* :mod:`dbc_lite.baselines.common`: their seeded training and their checkpoints.
+
+BC and DBC live in :mod:`dbc_lite.core.policy`. Every baseline acts on a batch of raw
+observations, ``act(obs (B, obs_dim)) -> (B, action_dim)``, like
+:class:`dbc_lite.core.policy.Policy`.
 """
 
 from dbc_lite.baselines.diffusion_policy import DiffusionPolicy, train_diffusion_policy

@@ -25,10 +25,12 @@ import numpy as np
 import torch
 from torch import nn
 
-from dbc_lite import checkpoint, device, validate
-from dbc_lite.data import Demonstrations, Normalizer, normalized_pairs
-from dbc_lite.diffusion import ancestral_sample, register_schedule
-from dbc_lite.nets import fit_loop, mlp
+from dbc_lite import device
+from dbc_lite.baselines import common
+from dbc_lite.baselines.common import check_arguments, fit_sampler
+from dbc_lite.core.demonstrations import Demonstrations, Normalizer
+from dbc_lite.core.diffusion import ancestral_sample, register_schedule
+from dbc_lite.core.nets import mlp
 
 
 def linear_beta_schedule(n_steps: int = 50, beta_start: float = 1e-4,
@@ -102,7 +104,7 @@ class DiffusionPolicy(nn.Module):
     def sample(self, states: torch.Tensor, generator: torch.Generator | None = None
                ) -> torch.Tensor:
         """Normalized actions ``(B, action_dim)`` given normalized states ``(B, obs_dim)``:
-        :func:`dbc_lite.diffusion.ancestral_sample` of the conditional ε-network."""
+        :func:`dbc_lite.core.diffusion.ancestral_sample` of the conditional ε-network."""
         return ancestral_sample(lambda a, n: self.eps_net(a, n, states),
                                 (len(states), self.action_dim), self, generator)
 
@@ -118,7 +120,7 @@ class DiffusionPolicy(nn.Module):
         ``path`` atomically (:mod:`dbc_lite.checkpoint`)."""
         settings = {"n_steps": self.n_steps, "width": self.width, "depth": self.depth,
                     "embed_dim": self.eps_net.embed_dim}
-        return checkpoint.save_sampler(self, path, "diffusion_policy", settings, self.obs_dim,
+        return common.save(self, path, "diffusion_policy", settings, self.obs_dim,
                                        self.action_dim, task)
 
     @classmethod
@@ -128,7 +130,7 @@ class DiffusionPolicy(nn.Module):
         Raises:
             CheckpointError: not a Diffusion Policy file, or saved for another task.
         """
-        return checkpoint.load_sampler(cls, path, "diffusion_policy", task)
+        return common.load(cls, path, "diffusion_policy", task)
 
 
 def train_diffusion_policy(demos: Demonstrations, steps: int, lr: float,
@@ -149,13 +151,10 @@ def train_diffusion_policy(demos: Demonstrations, steps: int, lr: float,
     Returns:
         The model and its per-step loss.
     """
-    validate.baseline(demos, steps, lr, batch_size, width=(width, 1), depth=(depth, 0),
+    check_arguments(demos, steps, lr, batch_size, width=(width, 1), depth=(depth, 0),
                       n_steps=(n_steps, 1), seed=(seed, None))
-    states, actions, obs_norm, act_norm = normalized_pairs(demos, min_std)
-    torch.manual_seed(seed)
-    model = DiffusionPolicy(obs_norm, act_norm, n_steps, width, depth)
-    model.generator.manual_seed(seed)
-    g = device.generator(seed, states.device)
-    losses = fit_loop(model, lambda idx: model.loss(states[idx], actions[idx], g),
-                      len(states), steps, lr, batch_size, g, "diffusion policy", progress)
-    return model, losses
+    return fit_sampler(
+        demos, lambda obs_norm, act_norm, actions: DiffusionPolicy(obs_norm, act_norm,
+                                                                   n_steps, width, depth),
+        lambda model, s, a, g: model.loss(s, a, g),
+        steps, lr, batch_size, seed, "diffusion policy", progress, min_std)

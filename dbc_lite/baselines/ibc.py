@@ -10,7 +10,7 @@ energy with a derivative-free optimizer (:func:`dfo_argmin`): many forward passe
 energy network per environment step, which is what makes Implicit BC slower than BC and DBC
 at inference (Section 5.3).
 
-Everything here works in normalized units (:class:`dbc_lite.data.Normalizer`); the action
+Everything here works in normalized units (:class:`dbc_lite.core.demonstrations.Normalizer`); the action
 box is the range of the normalized expert actions.
 """
 
@@ -22,9 +22,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from dbc_lite import checkpoint, device, validate
-from dbc_lite.data import Demonstrations, Normalizer, normalized_pairs
-from dbc_lite.nets import fit_loop, flush_denormals, mlp
+from dbc_lite import device
+from dbc_lite.baselines import common
+from dbc_lite.baselines.common import check_arguments, fit_sampler
+from dbc_lite.core.demonstrations import Demonstrations, Normalizer
+from dbc_lite.core.nets import flush_denormals, mlp
 
 EnergyFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
@@ -113,7 +115,7 @@ class ImplicitBC(nn.Module):
         search's random state to ``path`` atomically (:mod:`dbc_lite.checkpoint`)."""
         settings = {"width": self.width, "depth": self.depth, "n_samples": self.n_samples,
                     "n_rounds": self.n_rounds, "sigma": self.sigma}
-        return checkpoint.save_sampler(self, path, "implicit_bc", settings,
+        return common.save(self, path, "implicit_bc", settings,
                                        len(self.obs_normalizer.mean),
                                        len(self.action_normalizer.mean), task)
 
@@ -124,7 +126,7 @@ class ImplicitBC(nn.Module):
         Raises:
             CheckpointError: not an Implicit BC file, or saved for another task.
         """
-        return checkpoint.load_sampler(
+        return common.load(
             cls, path, "implicit_bc", task,
             positional=lambda c: (c["state_dict"]["low"], c["state_dict"]["high"]))
 
@@ -168,17 +170,13 @@ def train_ibc(demos: Demonstrations, steps: int, lr: float, n_counter: int = 256
     Returns:
         The model and its per-step loss.
     """
-    validate.baseline(demos, steps, lr, batch_size, n_counter=(n_counter, 1),
+    check_arguments(demos, steps, lr, batch_size, n_counter=(n_counter, 1),
                       width=(width, 1), depth=(depth, 0), n_samples=(n_samples, 1),
                       seed=(seed, None))
-    states, actions, obs_norm, act_norm = normalized_pairs(demos, min_std)
-    torch.manual_seed(seed)
-    low, high = actions.min(0).values, actions.max(0).values
-    model = ImplicitBC(obs_norm, act_norm, low, high, width, depth, n_samples)
-    model.generator.manual_seed(seed)
-    g = device.generator(seed, states.device)
-    with flush_denormals():  # InfoNCE's tiny probabilities are subnormal: see the helper
-        losses = fit_loop(model, lambda idx: info_nce_loss(model, states[idx], actions[idx],
-                                                      n_counter, g),
-                     len(states), steps, lr, batch_size, g, "implicit BC", progress)
-    return model, losses
+    return fit_sampler(
+        demos, lambda obs_norm, act_norm, actions: ImplicitBC(
+            obs_norm, act_norm, actions.min(0).values, actions.max(0).values, width, depth,
+            n_samples),
+        lambda model, s, a, g: info_nce_loss(model, s, a, n_counter, g),
+        steps, lr, batch_size, seed, "implicit BC", progress, min_std,
+        flush=True)  # InfoNCE's tiny probabilities are subnormal: see flush_denormals

@@ -7,7 +7,7 @@ budget's steps and evaluation episodes, 5 seeds at the book and paper budgets
 (:class:`dbc_lite.experiments.base.StudySeeds`), and per seed the one frozen DDPM that
 Table 2's DM rows use too (:func:`dbc_lite.experiments.maze.maze_ddpm`). The λ grid of a
 seed, and BC across seeds, are trained together by
-:func:`dbc_lite.policy.train_policies_batched`.
+:func:`dbc_lite.stacked_training.train_policies_batched`.
 """
 
 from __future__ import annotations
@@ -24,7 +24,8 @@ from dbc_lite.experiments.maze import (MAZE_DATA_SEED, STACKED_BC, PointMassConf
 from dbc_lite.experiments.base import Recorder, run_pieces, seed_pieces, StudySeeds
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.paper import TABLE1, TABLE3, UNNORMALIZED_MAZE
-from dbc_lite.policy import Member, train_policies_batched, train_policy
+from dbc_lite.stacked_training import Member, train_policies_batched
+from dbc_lite.core.policy import train_policy
 from dbc_lite.registry import MAZE
 from dbc_lite.report import Claim, claims_table, format_mean_std, seed_stats, seed_values
 

@@ -50,15 +50,16 @@ import pandas as pd
 
 from dbc_lite import paper
 from dbc_lite.budget import Budget
-from dbc_lite.data import normalized_pairs
-from dbc_lite.diffusion import embedded_layers
+from dbc_lite.core.demonstrations import normalized_pairs
+from dbc_lite.core.diffusion import embedded_layers
 from dbc_lite.experiments.ablations import LAMBDAS
 from dbc_lite.experiments.base import STUDY_SEEDS, ExperimentConfig, Recorder, run_pieces
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.experiments.power import (PROTOCOL, _claims, _demonstrations, _seeds,
                                         difference_curve)
 from dbc_lite.guides.authors_dm import ACTION_INPUTS, authors_maze_guide
-from dbc_lite.policy import Member, train_policies_batched, train_policy
+from dbc_lite.stacked_training import Member, train_policies_batched
+from dbc_lite.core.policy import train_policy
 from dbc_lite.registry import (MAZE, TaskEntry, _Training, dm_architecture_name,
                                evaluate_method, lam_in_force, train_and_evaluate)
 from dbc_lite.validate import InputError
@@ -283,7 +284,7 @@ def lambda_pieces(config: LambdaAuthorsConfig) -> list[int]:
 
 def run_lambda_piece(config: LambdaAuthorsConfig, seed: int, rec: Recorder) -> None:
     """One seed: the book's DDPM fit from the seed as Table 1's DBC fits it, then BC and
-    DBC at every λ trained stacked (:func:`dbc_lite.policy.train_policies_batched`: the
+    DBC at every λ trained stacked (:func:`dbc_lite.stacked_training.train_policies_batched`: the
     same initialization, minibatches and noise), each evaluated on the seed's episodes.
     Rows: BC as ``λ=0``, DBC as ``λ=<value>`` (the rows of chapter "Ablations")."""
     task, budget = config.task, config.budget

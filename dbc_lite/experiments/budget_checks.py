@@ -25,10 +25,10 @@ import torch
 from dbc_lite import device, paper
 from dbc_lite.baselines.ibc import ImplicitBC, dfo_argmin
 from dbc_lite.budget import Budget
-from dbc_lite.data import Demonstrations, normalized_pairs
+from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
 from dbc_lite.envs import get_task
 from dbc_lite.experiments.base import ExperimentConfig, Recorder, run_pieces, seed_pieces
-from dbc_lite.nets import flush_denormals
+from dbc_lite.core.nets import flush_denormals
 from dbc_lite.registry import (FETCH_DATA_SEED, METHODS, TASKS, TaskEntry, evaluate_method,
                                train_diffusion_policy_for)
 from dbc_lite.report import format_mean_std, mean_std

@@ -5,7 +5,7 @@ On our scripted expert's MAZE demonstrations, with the MAZE policy (256 × 3) an
 budget's steps, seeds and evaluation episodes: BC, and each generative model of
 :data:`dbc_lite.guides.GUIDES` as the guide, with and without L_BC. Per seed, each model is
 fit once and frozen, and both of that seed's policies train on it, stacked by
-:func:`dbc_lite.policy.train_policies_batched` (the GAN, whose discriminator trains online
+:func:`dbc_lite.stacked_training.train_policies_batched` (the GAN, whose discriminator trains online
 against one policy, one by one). The DDPM of a seed is the one Table 3 and Section 5.6.2
 use too (:func:`dbc_lite.experiments.maze.maze_ddpm`).
 """
@@ -19,14 +19,15 @@ import numpy as np
 import pandas as pd
 
 from dbc_lite.budget import Budget
-from dbc_lite.data import Demonstrations, normalized_pairs
+from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
 from dbc_lite.experiments.maze import (MAZE_DATA_SEED, STACKED_BC, PointMassConfig,
                                        maze_ddpm, ours_shared, record_maze_eval,
                                        record_stacked_bc, stacked_bc_pieces)
 from dbc_lite.experiments.base import Recorder, StudySeeds, run_pieces
 from dbc_lite.guides import GUIDES as GUIDE_TYPES, expert_preference
 from dbc_lite.paper import TABLE2
-from dbc_lite.policy import Member, train_policies_batched, train_policy
+from dbc_lite.stacked_training import Member, train_policies_batched
+from dbc_lite.core.policy import train_policy
 from dbc_lite.registry import MAZE
 from dbc_lite.report import Claim, claims_table, format_mean_std, seed_stats, seed_values
 

@@ -15,13 +15,15 @@ import pandas as pd
 
 from dbc_lite import device, paper
 from dbc_lite.budget import Budget, NetSize
-from dbc_lite.data import Demonstrations, load_official, normalized_pairs
-from dbc_lite.evaluate import evaluate
+from dbc_lite.core.demonstrations import Demonstrations
+from dbc_lite.data import load_official
+from dbc_lite.core.evaluate import evaluate
 from dbc_lite.experiments.base import ExperimentConfig, Recorder, run_pieces
 from dbc_lite.experts import collect
-from dbc_lite.guides import DiffusionGuide
+from dbc_lite.core.guide import DiffusionGuide, fit_guide
 from dbc_lite.protocols import LEGACY
-from dbc_lite.policy import Member, Policy, train_policies_batched, train_policy
+from dbc_lite.stacked_training import Member, train_policies_batched
+from dbc_lite.core.policy import Policy, train_policy
 from dbc_lite.registry import MAZE
 from dbc_lite.report import Claim, claims_table, seed_values
 
@@ -73,17 +75,12 @@ def maze_demonstrations(budget: Budget, source: str, progress: bool = False,
     raise ValueError(f"unknown data source {source!r}; use 'ours' or 'authors'")
 
 
-def fit_guide(demos: Demonstrations, budget: Budget, seed: int, progress: bool = False,
-              normalized: bool = True, dm: NetSize = MAZE.dm) -> DiffusionGuide:
-    """Fit the MAZE diffusion model on the demonstrations (book chapter "A diffusion model")."""
-    states, actions, obs_norm, act_norm = normalized_pairs(demos)
-    guide = DiffusionGuide(states.shape[1], actions.shape[1], dm.width, dm.depth,
-                           normalized=normalized)
-    # The per-step losses stay with the guide: chapter 2 plots those of its stored model.
-    guide.fit_losses = guide.fit(states, actions, budget.dm_steps, budget.dm_lr,
-                                 budget.batch_size, seed, progress)
-    guide.obs_normalizer, guide.action_normalizer = obs_norm, act_norm  # for checkpoints
-    return guide
+def maze_guide(demos: Demonstrations, budget: Budget, seed: int, progress: bool = False,
+               normalized: bool = True, dm: NetSize = MAZE.dm) -> DiffusionGuide:
+    """The MAZE diffusion model at a budget: :func:`dbc_lite.core.guide.fit_guide` with the
+    budget's steps, learning rate and batch, and the ε-network's sizes ``dm``."""
+    return fit_guide(demos, budget.dm_steps, budget.dm_lr, budget.batch_size, seed, dm.width,
+                     dm.depth, normalized, progress)
 
 
 def train_runs(demos: Demonstrations, config, guide: DiffusionGuide, seed: int,
@@ -117,7 +114,7 @@ def run_maze_piece(config: MazeConfig, piece: tuple[str, int], rec: Recorder) ->
     demos = rec.shared(("demonstrations", source), lambda: maze_demonstrations(
         budget, source, progress, config.data_seed))
     t0 = time.perf_counter()
-    guide = fit_guide(demos, budget, seed, progress, dm=config.dm)
+    guide = maze_guide(demos, budget, seed, progress, dm=config.dm)
     dm_seconds = time.perf_counter() - t0
     rec.keep(guide, "maze", "DM", f"{source} data", seed)
     for run, policy, train_seconds in train_runs(demos, config, guide, seed, progress):
@@ -148,19 +145,19 @@ def run_maze(config: MazeConfig, progress: bool = True) -> tuple[pd.DataFrame, l
 
 def maze_ddpm(demos: Demonstrations, budget: Budget, seed: int, progress: bool = False
               ) -> DiffusionGuide:
-    """The frozen MAZE DDPM of ``seed`` (:func:`fit_guide`), fit once per process and
+    """The frozen MAZE DDPM of ``seed`` (:func:`maze_guide`), fit once per process and
     budget and shared by Table 2, Table 3 and Section 5.6.2 (chapters "Which generative
     model?" and "Ablations"); one per device, which it lives on."""
     key = json.dumps([budget.to_dict(), seed, len(demos), float(demos.actions.sum()),
                       str(device.current())])
     if key not in _DDPM_CACHE:
-        _DDPM_CACHE[key] = fit_guide(demos, budget, seed, progress)
+        _DDPM_CACHE[key] = maze_guide(demos, budget, seed, progress)
     return _DDPM_CACHE[key]
 
 
 # The piece of Table 2 and Table 3 that trains every seed's BC in one stacked call: it
 # stays one piece, since one policy trained alone rounds differently from the same policy
-# trained stacked with others (dbc_lite.policy), and the stored numbers are the stacked ones.
+# trained stacked with others (dbc_lite.core.policy), and the stored numbers are the stacked ones.
 STACKED_BC = "BC, every seed stacked"
 
 

@@ -45,7 +45,7 @@ import pandas as pd
 
 from dbc_lite import loss_traces, paper
 from dbc_lite.budget import Budget
-from dbc_lite.data import Demonstrations
+from dbc_lite.core.demonstrations import Demonstrations
 from dbc_lite.experiments.base import STUDY_SEEDS, ExperimentConfig, Recorder
 from dbc_lite.experiments.table1 import TABLE1_PROTOCOL
 from dbc_lite.registry import (FETCH_DATA_SEED, MAZE, TASKS, TaskEntry, _Training,

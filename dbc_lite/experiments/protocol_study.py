@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from dbc_lite.diffusion import ARCHITECTURES
+from dbc_lite.core.diffusion import ARCHITECTURES
 from dbc_lite.experiments.base import ExperimentConfig, Recorder, run_pieces
 from dbc_lite.protocols import AUTHORS, LEGACY, Observation, get_protocol
 from dbc_lite.registry import FETCH_DATA_SEED, METHODS, TASKS, TaskEntry

@@ -24,19 +24,19 @@ import torch
 
 from dbc_lite import device, paper
 from dbc_lite.budget import Budget
-from dbc_lite.data import Demonstrations, normalized_pairs
+from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
 from dbc_lite.envs import (
     OPEN_MAZE, OPEN_MAZE_START_CELL, OPEN_MAZE_TRAIN_GOAL_CELLS, OPEN_MAZE_UNSEEN_GOAL_CELLS,
     START_SPREAD, goal_region_options, goal_region_reset, maze_cell_to_xy, rollout_from_starts)
-from dbc_lite.evaluate import EvalResult, evaluate
-from dbc_lite.experiments.maze import PointMassConfig, PolicyRun, fit_guide, train_runs
+from dbc_lite.core.evaluate import EvalResult, evaluate
+from dbc_lite.experiments.maze import PointMassConfig, PolicyRun, maze_guide, train_runs
 from dbc_lite.experiments.base import (STUDY_SEEDS, Recorder, run_pieces, seed_pieces,
                                       StudySeeds)
 from dbc_lite.experts import (
     MAZE_KD, MAZE_KP, SPIRAL_ACTIONS, SPIRAL_PHASE_STEPS, OpenMazeExpert, RowFirstExpert,
     collect, collect_spiral, spiral_expert_act)
 from dbc_lite.guides import DiffusionGuide
-from dbc_lite.policy import Policy
+from dbc_lite.core.policy import Policy
 from dbc_lite.registry import MAZE
 from dbc_lite.report import Claim, claims_table, format_mean_std, mean_std, seed_values
 
@@ -194,7 +194,7 @@ def section54_policies(demos: Demonstrations, config, seed: int, progress: bool 
         The frozen guide, the policies by method name, and wall seconds per stage.
     """
     t0 = time.perf_counter()
-    guide = fit_guide(demos, config.budget, seed, progress, dm=config.dm)
+    guide = maze_guide(demos, config.budget, seed, progress, dm=config.dm)
     seconds = {"dm": time.perf_counter() - t0}
     policies = {}
     for run, policy, train_seconds in train_runs(demos, config, guide, seed, progress):

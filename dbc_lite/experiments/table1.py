@@ -7,7 +7,7 @@ Two experiments live here:
   :data:`dbc_lite.registry.TASKS` (HANDROTATE is defined in :mod:`dbc_lite.envs`, but has
   no expert). Each (task, method) cell can be run alone (``python -m dbc_lite reproduce
   benchmark --task walker --method dbc``); its rows then replace that cell's rows in
-  ``results/benchmark-<budget>.csv`` (:func:`dbc_lite.results.reproduce`), so that a long
+  ``results/benchmark-<budget>.csv`` (:func:`dbc_lite.reproduction.reproduce`), so that a long
   run can be done piece by piece.
 * ``inference``: evaluation episodes per second on MAZE of the four methods, measured in
   one run on one machine, with the ratios DBC/IBC and DBC/DP beside the paper's 3.1 and
@@ -27,7 +27,7 @@ import pandas as pd
 
 from dbc_lite import paper
 from dbc_lite.envs import get_task
-from dbc_lite.evaluate import evaluate
+from dbc_lite.core.evaluate import evaluate
 from dbc_lite.experiments.base import ExperimentConfig, Recorder, run_pieces
 from dbc_lite.protocols import AUTHORS, LEGACY
 from dbc_lite.provenance import machine_name

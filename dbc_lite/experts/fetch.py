@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from tqdm.auto import tqdm
 
-from dbc_lite.data import Demonstrations
+from dbc_lite.core.demonstrations import Demonstrations
 from dbc_lite.envs import flatten_obs, get_task, make_env
 
 FETCH_GRIP, FETCH_OBJECT, FETCH_GOAL = slice(0, 3), slice(3, 6), slice(25, 28)

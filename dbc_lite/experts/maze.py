@@ -15,7 +15,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from dbc_lite import validate
-from dbc_lite.data import Demonstrations
+from dbc_lite.core.demonstrations import Demonstrations
 from dbc_lite.envs import (
     SUCCESS_DISTANCE,
     flatten_obs,

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dbc_lite.data import Demonstrations
+from dbc_lite.core.demonstrations import Demonstrations
 from dbc_lite.envs import rollout_from_starts
 
 # The scripted policy of "Manifold overfitting" (Section 5.4, Fig. 4b-c): four actions,

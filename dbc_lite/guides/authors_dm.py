@@ -4,13 +4,13 @@ chapter "DBC", section "With the authors' own settings").
 The authors publish one trained DDPM for MAZE, ``data/dm/trained_models/maze_ddpm.pt`` of
 NTURobotLearningLab/DBC (commit 72fd19c), and their DBC loads it for every seed. It is a
 ``state_dict`` of their ``MLPDiffusion`` (``dbc/ddpm.py``; width 128, ``depth=4``, 1,000
-steps, their sigmoid β schedule, :func:`dbc_lite.diffusion.sigmoid_beta_schedule` with
+steps, their sigmoid β schedule, :func:`dbc_lite.core.diffusion.sigmoid_beta_schedule` with
 ``rescaled=False``), whose
 forward pass uses three step-conditioned hidden layers (``linears.0/2/4`` with
 ``step_embeddings.0-2``) and the output layer ``linears.8`` (``linears.6`` is built but never
-called): exactly our :class:`~dbc_lite.nets.StepConditionedMLP` of depth
+called): exactly our :class:`~dbc_lite.core.nets.StepConditionedMLP` of depth
 ``embedded_layers(4, "authors") = 3``, so :func:`load_authors_maze_ddpm` copies its weights
-into our :class:`~dbc_lite.diffusion.DDPM` unchanged.
+into our :class:`~dbc_lite.core.diffusion.DDPM` unchanged.
 
 It was trained in another space than our policy's, so its guide maps each pair first
 (:class:`AuthorsMazeGuide`):
@@ -35,13 +35,13 @@ from __future__ import annotations
 
 import torch
 
-from dbc_lite import device, validate
-from dbc_lite.data import DatasetError, Demonstrations, Normalizer, official_path
-from dbc_lite.diffusion import (AUTHORS_ARCHITECTURE, DDPM, embedded_layers,
-                                register_schedule, sigmoid_beta_schedule)
-from dbc_lite.guides.common import check_pairs
-from dbc_lite.guides.dm import dm_loss
-from dbc_lite.nets import freeze
+from dbc_lite import device
+from dbc_lite.data import DatasetError, official_path
+from dbc_lite.core.demonstrations import Demonstrations, Normalizer, check_demonstrations
+from dbc_lite.core.diffusion import (AUTHORS_ARCHITECTURE, DDPM, embedded_layers,
+                                     register_schedule, sigmoid_beta_schedule)
+from dbc_lite.core.guide import check_pairs, dm_loss
+from dbc_lite.core.nets import freeze
 from dbc_lite.validate import InputError
 
 # Their ddpm.py's settings for maze.pt (their README's pretraining command): hidden width
@@ -101,7 +101,7 @@ def _their_state_dict(raw: dict) -> dict[str, torch.Tensor]:
 def load_authors_maze_ddpm(data_dir=None) -> DDPM:
     """The authors' trained MAZE DDPM (``maze_ddpm.pt``, sha256 checked, downloaded on a
     user's machine by :func:`dbc_lite.data.official_path`) as our frozen
-    :class:`~dbc_lite.diffusion.DDPM`, on the current device. Its inputs are D4RL-frame
+    :class:`~dbc_lite.core.diffusion.DDPM`, on the current device. Its inputs are D4RL-frame
     pairs standardized with ``maze.pt``'s statistics (:class:`AuthorsMazeGuide` maps ours).
 
     Raises:
@@ -127,7 +127,7 @@ def load_authors_maze_ddpm(data_dir=None) -> DDPM:
 def maze_pt_normalizers(data_dir=None) -> tuple[Normalizer, Normalizer]:
     """The normalizers the authors' DDPM was trained with: ``maze.pt``'s own mean and
     unbiased standard deviation of its states and actions, in D4RL's frame, clamped to
-    ±10 (their ``norm_vec``; :class:`dbc_lite.data.Normalizer` is the same formula)."""
+    ±10 (their ``norm_vec``; :class:`dbc_lite.core.demonstrations.Normalizer` is the same formula)."""
     raw = torch.load(official_path("maze", data_dir), weights_only=True)
     return Normalizer(raw["obs"]), Normalizer(raw["actions"])
 
@@ -136,7 +136,7 @@ class AuthorsMazeGuide:
     """DBC's guide (Eq. 5) with the authors' trained ``maze_ddpm.pt``, for policies
     trained on ``maze.pt`` read into PointMaze (:func:`dbc_lite.data.load_official`).
 
-    It takes pairs as :func:`dbc_lite.policy.train_policy` gives them, standardized by the
+    It takes pairs as :func:`dbc_lite.core.policy.train_policy` gives them, standardized by the
     book's normalizers of the demonstrations (``obs_normalizer``, ``action_normalizer``),
     and maps them into the model's space (:meth:`to_model`) before :func:`dm_loss`.
 
@@ -217,7 +217,7 @@ def authors_maze_guide(demos: Demonstrations, d4rl_offset: float,
         InputError: demonstrations that are not MAZE's (6 + 2 numbers per pair), or an
             unknown ``actions``; DatasetError: a missing or corrupt file.
     """
-    validate.demonstrations(demos)
+    check_demonstrations(demos)
     if demos.obs.shape[1] != OBS_DIM or demos.actions.shape[1] != ACTION_DIM:
         raise InputError(f"the authors' maze_ddpm.pt models MAZE pairs of {OBS_DIM} + "
                          f"{ACTION_DIM} numbers; these demonstrations have "

@@ -1,53 +1,14 @@
-"""What every guide shares (paper Eq. 3-5; book chapter "DBC: behavioral cloning plus a
-diffusion-model loss"): the :class:`Guide` protocol that the policy's training loop needs,
-shape checks, the stacking of ``K`` policies' pairs, and
-:func:`expert_preference`, how well a fitted guide tells expert pairs from corrupted ones
-(chapter "Which generative model?").
+"""What the other guides share (book chapter "Which generative model?"): the stacking of
+``K`` policies' pairs, and :func:`expert_preference`, how well a fitted guide tells expert
+pairs from corrupted ones. The :class:`~dbc_lite.core.guide.Guide` protocol and the shape
+checks are the core's (:mod:`dbc_lite.core.guide`).
 """
 
 from __future__ import annotations
 
-from typing import Protocol
-
 import torch
 
-from dbc_lite import device, validate
-from dbc_lite.validate import InputError
-
-
-class Guide(Protocol):
-    """What the policy's training loop needs from a generative model."""
-
-    def fit(self, states: torch.Tensor, actions: torch.Tensor, steps: int, lr: float,
-            batch_size: int = 128, seed: int = 0, progress: bool = True) -> list[float]:
-        ...
-
-    def loss(self, states: torch.Tensor, agent_actions: torch.Tensor,
-             expert_actions: torch.Tensor, generator: torch.Generator | None = None
-             ) -> torch.Tensor:
-        ...
-
-
-def check_pairs(states: torch.Tensor, agent_actions: torch.Tensor,
-                expert_actions: torch.Tensor, dim: int | None = None) -> None:
-    """Raise :class:`~dbc_lite.validate.InputError` unless the agent's ``(B, A)`` or
-    ``(K, B, A)`` actions match the expert's ``(B, A)``, the ``(B, S)`` states have as
-    many rows, states and expert actions are finite, and ``S + A == dim`` (the size of
-    the pairs the guide models). The agent's actions may be non-finite: the training
-    loop stops on the loss they give, naming its step."""
-    validate.tensor("states", states, 2)
-    validate.tensor("expert_actions", expert_actions, 2, rows=len(states))
-    if not isinstance(agent_actions, torch.Tensor) or agent_actions.ndim not in (2, 3) or (
-            agent_actions.shape[-2:] != expert_actions.shape):
-        shape = tuple(getattr(agent_actions, "shape", ()))
-        raise InputError(
-            f"agent_actions must have the shape of expert_actions "
-            f"{tuple(expert_actions.shape)}, or (K, {expert_actions.shape[0]}, "
-            f"{expert_actions.shape[1]}) for K stacked policies; got {shape}")
-    if dim is not None and states.shape[1] + expert_actions.shape[1] != dim:
-        raise InputError(f"the guide models pairs of size {dim}; states {tuple(states.shape)} "
-                         f"and actions {tuple(expert_actions.shape)} make "
-                         f"{states.shape[1] + expert_actions.shape[1]}")
+from dbc_lite import device
 
 
 def stacked_pairs(states: torch.Tensor, agent_actions: torch.Tensor) -> torch.Tensor:

@@ -8,8 +8,9 @@ from torch import nn
 from torch.nn import functional as F
 
 from dbc_lite import device, validate
-from dbc_lite.guides.common import check_pairs, stacked_pairs
-from dbc_lite.nets import fit_loop, freeze, mlp
+from dbc_lite.core.guide import check_pairs
+from dbc_lite.guides.common import stacked_pairs
+from dbc_lite.core.nets import fit_loop, freeze, mlp
 
 
 class EBMGuide:

@@ -8,8 +8,8 @@ from torch import nn
 from torch.nn import functional as F
 
 from dbc_lite import validate
-from dbc_lite.guides.common import check_pairs
-from dbc_lite.nets import mlp
+from dbc_lite.core.guide import check_pairs
+from dbc_lite.core.nets import mlp
 
 
 class GANGuide:

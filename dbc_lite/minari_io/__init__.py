@@ -1,4 +1,4 @@
-"""Minari interop: write :class:`~dbc_lite.data.Demonstrations` as a local Minari dataset
+"""Minari interop: write :class:`~dbc_lite.core.demonstrations.Demonstrations` as a local Minari dataset
 and read a local Minari dataset back (book chapter 1, ``01_bc_maze``).
 
 Minari (the Farama Foundation's format for offline RL datasets) is an optional extra:

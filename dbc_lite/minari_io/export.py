@@ -1,4 +1,4 @@
-"""Write :class:`~dbc_lite.data.Demonstrations` as a local Minari dataset (book chapter 1,
+"""Write :class:`~dbc_lite.core.demonstrations.Demonstrations` as a local Minari dataset (book chapter 1,
 ``01_bc_maze``); what it adds to the data is in :mod:`dbc_lite.minari_io`'s docstring."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dbc_lite.data import Demonstrations
+from dbc_lite.core.demonstrations import Demonstrations
 from dbc_lite.envs import SUCCESS_DISTANCE, PointMazeBatch, Task, make_env
 from dbc_lite.minari_io.common import (_datasets_root, _import_minari, _minari_datasets_path,
                                        _supported_task)

@@ -1,5 +1,5 @@
 """Read a local Minari dataset of a PointMaze task back as
-:class:`~dbc_lite.data.Demonstrations` (book chapter 1, ``01_bc_maze``).
+:class:`~dbc_lite.core.demonstrations.Demonstrations` (book chapter 1, ``01_bc_maze``).
 
 Remote datasets. With network access, Minari's D4RL PointMaze datasets can be fetched
 with ``minari download D4RL/pointmaze/medium-v2`` (also ``medium-dense-v2``,
@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dbc_lite.data import Demonstrations
+from dbc_lite.core.demonstrations import Demonstrations
 from dbc_lite.envs import SUCCESS_DISTANCE, get_task
 from dbc_lite.minari_io.common import (GYM_IDS, SUPPORTED_TASKS, _datasets_root,
                                        _import_minari, _supported_task, _walls,

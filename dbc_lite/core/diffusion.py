@@ -16,7 +16,7 @@ import torch
 from torch import nn
 
 from dbc_lite import device, validate
-from dbc_lite.nets import StepConditionedMLP, fit_loop
+from dbc_lite.core.nets import fit_loop, StepConditionedMLP
 from dbc_lite.validate import InputError
 
 
@@ -96,7 +96,7 @@ def embedded_layers(depth: int, architecture: str | None = None) -> int:
     NTURobotLearningLab/DBC) builds ``d`` hidden linear layers and ``d − 1`` embeddings,
     and its forward pass uses the first ``d − 1`` layers with their embeddings only (the
     ``d``-th is never called): ``d − 1`` step-conditioned hidden layers, then the output
-    layer, which is :class:`~dbc_lite.nets.StepConditionedMLP` of depth ``d − 1``.
+    layer, which is :class:`~dbc_lite.core.nets.StepConditionedMLP` of depth ``d − 1``.
 
     Raises:
         ValueError: an unknown architecture, or fewer than one embedded layer.
@@ -174,7 +174,7 @@ class DDPM(nn.Module):
         seed: int = 0,
         progress: bool = True,
     ) -> list[float]:
-        """Train on ``data`` (``(N, dim)``, already normalized) by :func:`dbc_lite.nets.fit_loop`.
+        """Train on ``data`` (``(N, dim)``, already normalized) by :func:`dbc_lite.core.nets.fit_loop`.
 
         Returns:
             The loss of every step.

@@ -101,7 +101,7 @@ def fit_loop(module: nn.Module, loss_fn, n_data: int, steps: int, lr: float,
              batch_size: int, generator: torch.Generator, desc: str,
              progress: bool = True) -> list[float]:
     """The fit loop of every generative model and baseline (the policy's own loop,
-    :func:`dbc_lite.policy.train_policy`, is written out for teaching): ``steps``
+    :func:`dbc_lite.core.policy.train_policy`, is written out for teaching): ``steps``
     minibatches of ``batch_size`` indices into ``n_data`` pairs drawn from ``generator``,
     ``loss_fn(idx)`` on each, then :func:`gradient_step` with Adam and the linear decay
     of the authors' code (book chapter "A diffusion model of expert state-action pairs").

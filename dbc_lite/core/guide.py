@@ -1,17 +1,54 @@
 """DBC's own guide: the diffusion model of the joint ``p(s, a)`` and its loss L_DM (paper
-Eq. 3-5; book chapters "A diffusion model of expert state-action pairs" and "DBC").
+Eq. 3-5; book chapters "A diffusion model of expert state-action pairs" and "DBC"), and
+the :class:`Guide` protocol that the policy's training loop needs of any generative model.
 """
 
 from __future__ import annotations
 
-import numpy as np
+from typing import Protocol
+
 import torch
 
-from dbc_lite.diffusion import DDPM, antithetic_steps
 from dbc_lite import checkpoint, device, validate
-from dbc_lite.guides.common import check_pairs
-from dbc_lite.nets import freeze
+from dbc_lite.core.demonstrations import Demonstrations, Normalizer, normalized_pairs
+from dbc_lite.core.diffusion import DDPM, antithetic_steps
+from dbc_lite.core.nets import freeze
 from dbc_lite.validate import InputError
+
+
+class Guide(Protocol):
+    """What the policy's training loop needs from a generative model."""
+
+    def fit(self, states: torch.Tensor, actions: torch.Tensor, steps: int, lr: float,
+            batch_size: int = 128, seed: int = 0, progress: bool = True) -> list[float]:
+        ...
+
+    def loss(self, states: torch.Tensor, agent_actions: torch.Tensor,
+             expert_actions: torch.Tensor, generator: torch.Generator | None = None
+             ) -> torch.Tensor:
+        ...
+
+
+def check_pairs(states: torch.Tensor, agent_actions: torch.Tensor,
+                expert_actions: torch.Tensor, dim: int | None = None) -> None:
+    """Raise :class:`~dbc_lite.validate.InputError` unless the agent's ``(B, A)`` or
+    ``(K, B, A)`` actions match the expert's ``(B, A)``, the ``(B, S)`` states have as
+    many rows, states and expert actions are finite, and ``S + A == dim`` (the size of
+    the pairs the guide models). The agent's actions may be non-finite: the training
+    loop stops on the loss they give, naming its step."""
+    validate.tensor("states", states, 2)
+    validate.tensor("expert_actions", expert_actions, 2, rows=len(states))
+    if not isinstance(agent_actions, torch.Tensor) or agent_actions.ndim not in (2, 3) or (
+            agent_actions.shape[-2:] != expert_actions.shape):
+        shape = tuple(getattr(agent_actions, "shape", ()))
+        raise InputError(
+            f"agent_actions must have the shape of expert_actions "
+            f"{tuple(expert_actions.shape)}, or (K, {expert_actions.shape[0]}, "
+            f"{expert_actions.shape[1]}) for K stacked policies; got {shape}")
+    if dim is not None and states.shape[1] + expert_actions.shape[1] != dim:
+        raise InputError(f"the guide models pairs of size {dim}; states {tuple(states.shape)} "
+                         f"and actions {tuple(expert_actions.shape)} make "
+                         f"{states.shape[1] + expert_actions.shape[1]}")
 
 
 def dm_loss(
@@ -35,12 +72,12 @@ def dm_loss(
 
     Args:
         agent_actions: ``(B, A)`` for one policy (a scalar loss), or ``(K, B, A)`` for
-            ``K`` stacked policies (:func:`dbc_lite.policy.train_policies_batched`), which
+            ``K`` stacked policies (:func:`dbc_lite.stacked_training.train_policies_batched`), which
             share the minibatch, the steps n and the noise ε, drawn once exactly as for
             one policy; then the ``(K,)`` losses.
     """
     if not isinstance(ddpm, DDPM):
-        raise InputError(f"ddpm must be a fitted dbc_lite.diffusion.DDPM, got "
+        raise InputError(f"ddpm must be a fitted dbc_lite.core.diffusion.DDPM, got "
                          f"{type(ddpm).__name__}" + (
                              " (is its guide fitted? call fit first)" if ddpm is None else ""))
     check_pairs(states, agent_actions, expert_actions, ddpm.dim)
@@ -130,7 +167,7 @@ class DiffusionGuide:
         if obs_normalizer is None or action_normalizer is None:
             raise InputError("DiffusionGuide.save needs the normalizers of the data it was "
                              "fit on: pass obs_normalizer and action_normalizer (from "
-                             "dbc_lite.data.normalized_pairs)")
+                             "dbc_lite.core.demonstrations.normalized_pairs)")
         settings = {"obs_dim": self.obs_dim, "action_dim": self.action_dim,
                     "width": self.width, "depth": self.depth, "normalized": self.normalized,
                     "n_steps": self.ddpm.n_steps}
@@ -153,8 +190,8 @@ class DiffusionGuide:
         guide.ddpm = checkpoint.build(DDPM, guide.dim, n_steps, guide.width, guide.depth)
         guide.ddpm.load_state_dict(c["state_dict"])
         freeze(guide.ddpm.to(device.current()))
-        guide.obs_normalizer = c["normalizers"]["obs"]
-        guide.action_normalizer = c["normalizers"]["action"]
+        guide.obs_normalizer = Normalizer.from_saved(c["normalizers"]["obs"])
+        guide.action_normalizer = Normalizer.from_saved(c["normalizers"]["action"])
         return guide
 
     def score(self, states, actions, n_draws: int = 8, generator=None) -> torch.Tensor:
@@ -169,39 +206,16 @@ class DiffusionGuide:
             ]).mean(0)
 
 
-def score_action_grid(
-    guide: DiffusionGuide,
-    obs_normalizer,
-    action_normalizer,
-    obs: np.ndarray,
-    low: float = -1.0,
-    high: float = 1.0,
-    resolution: int = 41,
-    n_draws: int = 16,
-    seed: int = 0,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``L_diff(s, a)`` over a grid of 2-D actions for one raw observation ``obs``.
-
-    Used by the chapter "A diffusion model of expert state-action pairs" to show that
-    the loss is lowest near the expert's action. The same noise draws are used at every
-    grid point, so differences between points come from the action alone.
-
-    Returns:
-        ``(grid_x, grid_y, values)`` with actions in raw units.
-    """
-    validate.fitted(guide)
-    axis = np.linspace(low, high, resolution, dtype=np.float32)
-    gx, gy = np.meshgrid(axis, axis)
-    actions = torch.as_tensor(np.stack([gx.ravel(), gy.ravel()], 1))
-    states = obs_normalizer.normalize(torch.as_tensor(obs, dtype=torch.float32)).expand(
-        len(actions), -1)
-    on = guide.ddpm.betas.device
-    x = torch.cat([states, action_normalizer.normalize(actions)], 1).to(on)
-    g = device.generator(seed, on)
-    total = torch.zeros(len(x), device=on)
-    with torch.no_grad():
-        for _ in range(n_draws):
-            n = torch.randint(0, guide.ddpm.n_steps, (1,), generator=g, device=on).expand(len(x))
-            eps = torch.randn((1, x.shape[1]), generator=g, device=on).expand(len(x), -1)
-            total += guide.ddpm.diffusion_loss(x, n, eps, reduction="none")
-    return gx, gy, (total / n_draws).reshape(gx.shape).cpu().numpy()
+def fit_guide(demos: Demonstrations, steps: int, lr: float, batch_size: int = 128,
+              seed: int = 0, width: int = 128, depth: int = 4, normalized: bool = True,
+              progress: bool = False) -> DiffusionGuide:
+    """A :class:`DiffusionGuide` fit on the demonstrations' normalized pairs (book chapter
+    "A diffusion model of expert state-action pairs"): a ``width`` × ``depth``
+    ε-network trained for ``steps`` at ``lr``, then frozen. The guide keeps its per-step
+    losses (``fit_losses``) and the normalizers of its data (for checkpoints)."""
+    states, actions, obs_norm, act_norm = normalized_pairs(demos)
+    guide = DiffusionGuide(states.shape[1], actions.shape[1], width, depth,
+                           normalized=normalized)
+    guide.fit_losses = guide.fit(states, actions, steps, lr, batch_size, seed, progress)
+    guide.obs_normalizer, guide.action_normalizer = obs_norm, act_norm
+    return guide
