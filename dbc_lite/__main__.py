@@ -147,15 +147,15 @@ def _run(args) -> int:
         written = write_student_edition(args.source, args.dest)
         print(f"wrote {len(written)} student notebooks to {args.dest}")
     elif args.command == "benchmark" and args.what == "jobs":
-        from dbc_lite.benchmarks import jobs_benchmark
+        from dbc_lite.speed import jobs_benchmark
 
         jobs_benchmark(args.experiment, args.budget, args.jobs)
     elif args.command == "benchmark" and args.what == "batched-training":
-        from dbc_lite.benchmarks import batched_training_benchmark
+        from dbc_lite.speed import batched_training_benchmark
 
         batched_training_benchmark()
     elif args.command == "benchmark":
-        from dbc_lite.benchmarks import evaluation_benchmark
+        from dbc_lite.speed import evaluation_benchmark
 
         evaluation_benchmark(args.episodes)
     return 0

@@ -23,6 +23,26 @@ from typing import Mapping
 ENV_VAR = "DBC_LITE_BUDGET"
 # The budget whose stored results the rendered book shows (chapters, the page "Claims").
 STORED_BUDGET = "book"
+_TEN = tuple(range(1, 11))
+# Every seed list of the book, by what it serves and by budget, in one table. A budget
+# without an entry runs its own seeds (``Budget.seeds``; the smoke budget always does, so
+# that its stored references stay what they are).
+SEEDS: dict[str, dict[str, tuple[int, ...]]] = {
+    # a budget's own seeds: the smoke references and the chapters' quick comparisons
+    "budget": {"smoke": (1,), "book": (1, 2, 3), "paper": (1, 2, 3)},
+    # a study that decides one of the paper's claims (the ablations, Section 5.4's
+    # studies, FETCHPICK's data sizes, the λ study under the authors' protocol): 3 seeds
+    # cannot tell a gain of a few points from zero
+    "study": {"book": (1, 2, 3, 4, 5), "paper": (1, 2, 3, 4, 5)},
+    # Table 1 under the authors' protocols
+    "table1": {"book": (1, 2, 3, 4, 5), "paper": (1, 2, 3, 4, 5)},
+    # DBC against BC on MAZE where the question is decided (maze_power, the budget study's
+    # 2x and 4x, MAZE's data sizes)
+    "paired": {"book": _TEN, "paper": _TEN},
+    # the authors' settings: 10 where the book decides (a, b); 5 at the paper budget (c,
+    # c2), about 72 core-minutes a seed on a CPU
+    "authors_settings": {"book": _TEN, "paper": (1, 2, 3, 4, 5)},
+}
 
 
 @dataclass(frozen=True)
@@ -162,7 +182,7 @@ _PICK = TaskSizes(
     policy=NetSize(750, 2),  # configs/fetchPick/bc.yaml: hidden-dim 750, depth 2
     lam=0.5,  # configs/fetchPick/dbc.yaml: coeff
     eval_episodes=100)
-PAPER_TASKS: dict[str, TaskSizes] = {
+AUTHORS_TASKS: dict[str, TaskSizes] = {
     "maze": TaskSizes(
         pairs=18_525,  # maze.pt
         policy_epochs=2000, lr=5e-5,  # configs/maze/bc.yaml, dbc.yaml
@@ -183,22 +203,24 @@ PAPER_TASKS: dict[str, TaskSizes] = {
 }
 
 BUDGETS: dict[str, Budget] = {
-    "smoke": Budget("smoke", seeds=(1,), eval_episodes=10, demo_episodes=20, dm_steps=300,
-                    dm_lr=1e-3, policy_steps=300, policy_lr=1e-3, benchmark=BenchmarkSizes(
+    "smoke": Budget("smoke", seeds=SEEDS["budget"]["smoke"], eval_episodes=10,
+                    demo_episodes=20, dm_steps=300, dm_lr=1e-3, policy_steps=300,
+                    policy_lr=1e-3, benchmark=BenchmarkSizes(
                         steps=100, dm_steps=100, lr=1e-3, fetch_transitions=200,
                         eval_episodes=4, dm_width_cap=128, baseline=NetSize(128, 2),
                         ibc=NetSize(64, 2), ibc_samples=64)),
-    "book": Budget("book", (1, 2, 3), 100, 100, 10_000, 1e-3, 10_000, 1e-3, BenchmarkSizes(
-        10_000, 10_000, 1e-3, 10_000, 100, 256, NetSize(256, 3), NetSize(128, 2), 512)),
+    "book": Budget("book", SEEDS["budget"]["book"], 100, 100, 10_000, 1e-3, 10_000, 1e-3,
+                   BenchmarkSizes(10_000, 10_000, 1e-3, 10_000, 100, 256, NetSize(256, 3),
+                                  NetSize(128, 2), 512)),
     # The authors' MAZE settings (chapters 1-7): 8000 DM epochs at lr 1e-4 over 18,525
     # pairs, ceil(18525 / 128) = 145 steps each (README's `dbc/ddpm.py --num-epoch 8000
     # --lr 0.0001`), and 2000 policy epochs at lr 5e-5 of 18525 // 128 = 144 steps
     # (configs/maze/bc.yaml; their policy loader drops the last batch). Table 1's BC and
-    # DBC per task: PAPER_TASKS; its baselines, which the authors publish no
+    # DBC per task: AUTHORS_TASKS; its baselines, which the authors publish no
     # configuration for, at the sizes of BenchmarkSizes.
-    "paper": Budget("paper", (1, 2, 3), 100, 100, 8000 * 145, 1e-4, 2000 * 144, 5e-5,
-                    BenchmarkSizes(100_000, 200_000, 1e-4, 10_000, 100, 2048, NetSize(512, 3),
-                                   NetSize(512, 3), 1000, tasks=PAPER_TASKS)),
+    "paper": Budget("paper", SEEDS["budget"]["paper"], 100, 100, 8000 * 145, 1e-4,
+                    2000 * 144, 5e-5, BenchmarkSizes(100_000, 200_000, 1e-4, 10_000, 100, 2048, NetSize(512, 3),
+                                   NetSize(512, 3), 1000, tasks=AUTHORS_TASKS)),
 }
 
 

@@ -7,6 +7,7 @@ same rule (:func:`dbc_lite.report.decide`: paired differences over seeds, their 
 bootstrap interval). A part the stored results cannot test says so and why, with what we
 measured where there is something, and never gets a verdict. Everything is read from the
 stored ``book`` results at every build, so more seeds change the page with no change here.
+The page's Markdown and the landing page's headline: :mod:`dbc_lite.claims_page`.
 """
 
 from __future__ import annotations
@@ -17,14 +18,15 @@ from typing import Callable
 import pandas as pd
 
 from dbc_lite import paper
-from dbc_lite.budget import STORED_BUDGET, get_budget
-from dbc_lite.experiments import (ablations, authors_settings, generative_models, maze,
-                                  power, section54, table1)
-from dbc_lite.report import MISSING, format_mean_std, interval_on_one_line
+from dbc_lite.budget import STORED_BUDGET
+from dbc_lite.experiments import (ablations, authors_settings, generalization,
+                                  generative_models, maze, paired_studies, spiral, table1)
+from dbc_lite.report import MISSING, format_mean_std
 from dbc_lite.results import load_stored
 
 NOT_TESTABLE = "not testable here"
 NOT_STORED = "not stored yet"
+DECIDED = ("reproduced", "contradicted", "inconclusive")
 
 OVERVIEW_COLUMNS = ["claim", "part", "paper", "ours", "seeds", "mean difference",
                     "95% interval", "verdict", "chapter"]
@@ -111,7 +113,7 @@ def _dm_samples() -> str:
     v = df[(df.method == "diffusion model") & (df.metric == "fraction_near_points")]
     d = v.groupby("seed")["value"].mean()
     return (f"{format_mean_std(d.mean(), d.std(), 3)} of the samples within "
-            f"{section54.SPIRAL_NEAR} of an action point ({len(d)} seeds)")
+            f"{spiral.SPIRAL_NEAR} of an action point ({len(d)} seeds)")
 
 
 def _ratio(baseline: str) -> str:
@@ -129,7 +131,7 @@ CLAIMS: tuple[PaperClaim, ...] = (
         _t1("the authors' data, the authors' protocol (Table 1, chapter 8)", "maze", "BC"),
         # Table 1's cell with 10 seeds, where 3 or 5 cannot decide a gap of a few points
         Part("the authors' data, the authors' protocol, 10 seeds", "maze_power",
-             power.maze_power_claims, power.MAZE_POWER_CLAIM),
+             paired_studies.maze_power_claims, paired_studies.MAZE_POWER_CLAIM),
         # The same with the authors' own pieces, one group at a time (chapter 3)
         Part("(a) the authors' λ = 30 and DDPM architecture, book budget", "authors_settings",
              authors_settings.claims, authors_settings.claim_text("book", "a")),
@@ -180,23 +182,23 @@ CLAIMS: tuple[PaperClaim, ...] = (
     PaperClaim("C9", "π_BC fails on unseen goals, while π_DM extrapolates", "Section 5.4, "
                "Fig. 4a", "04_generalization", (
                    Part("π_BC: success on seen goals > on unseen goals", "generalization",
-                        section54.generalization_verdicts,
+                        generalization.generalization_verdicts,
                         "π_BC: seen goals > unseen goals (π_BC fails on the unseen goals)"),
                    Part("unseen goals: π_DM > π_BC", "generalization",
-                        section54.generalization_verdicts,
+                        generalization.generalization_verdicts,
                         "π_DM > π_BC on the unseen goals (π_DM extrapolates)"),
                    # the stricter test: stopping at the nearest seen goal scores 0 there
                    Part("stricter test: π_BC, seen goals > unseen goals",
-                        "generalization_strict", section54.generalization_verdicts,
+                        "generalization_strict", generalization.generalization_verdicts,
                         "π_BC: seen goals > unseen goals (π_BC fails on the unseen goals)"),
                    Part("stricter test: unseen goals, π_DM > π_BC", "generalization_strict",
-                        section54.generalization_verdicts,
+                        generalization.generalization_verdicts,
                         "π_DM > π_BC on the unseen goals (π_DM extrapolates)"),
                )),
     PaperClaim("C10", "the diffusion model struggles on the spiral, while π_BC follows it",
                "Section 5.4, Fig. 4b-c", "05_manifold_overfitting", (
                    Part("distance to the expert's trajectories: π_DM > π_BC (training starts)",
-                        "spiral", section54.spiral_verdicts,
+                        "spiral", spiral.spiral_verdicts,
                         "π_DM's distance to the expert's trajectories > π_BC's, training "
                         "starts"),
                    Untestable("the diffusion model's action samples miss the four action "
@@ -298,9 +300,6 @@ def _supersede(df: pd.DataFrame) -> pd.DataFrame:
     return df
 
 
-DECIDED = ("reproduced", "contradicted", "inconclusive")
-
-
 def _family_wise(df: pd.DataFrame) -> pd.DataFrame:
     """Holm-adjusted p-values (:func:`dbc_lite.report.holm`) over every counted, decided
     part, and the verdict they give at the 5% family-wise level: the direction of the
@@ -324,166 +323,5 @@ def _family_wise(df: pd.DataFrame) -> pd.DataFrame:
     return df
 
 
-def _dp_steps_caveat() -> str:
-    """C2's caveat (chapter 8): what our Diffusion Policy reaches with 4x Table 1's steps."""
-    from dbc_lite.experiments import budget_checks
-
-    bench, longer = load_stored("benchmark", STORED_BUDGET), load_stored("dp_steps", STORED_BUDGET)
-    if bench is None or longer is None:
-        return ""
-    t = budget_checks.dp_steps_table(bench[0], longer[0])
-    names = {"fetch_pick": "FETCHPICK", "fetch_push": "FETCHPUSH"}
-    steps = [c for c in t.columns if c.endswith(" steps") and c != "Table 1's steps"][0]
-    before = "Table 1's steps"
-    moves = "; on ".join(f"{names.get(task, task)} from {r[before]} to {r[steps]}"
-                         for task, r in t.iterrows())
-    return (f"Our Diffusion Policy is a baseline trained at one budget: with {steps} "
-            f"instead of Table 1's it goes, on {moves} (success rate, %; chapter 8). The "
-            f"verdicts against it hold for Table 1's steps only.")
-
-
-CAVEATS: dict[str, Callable[[], str]] = {"C2": _dp_steps_caveat}
-
-
-def family_wise_sentence(df: pd.DataFrame) -> str:
-    """One sentence on what the Holm-adjusted verdicts mean for a reader."""
-    counted = df[df["family-wise verdict"] != MISSING]
-    fw = counted["family-wise verdict"].value_counts()
-    return (f"Each part above is decided at 95% on its own; with {len(counted)} parts "
-            f"tested, a few verdicts could be chance. The column *family-wise* asks more: "
-            f"paired t-tests over seeds (SciPy), Holm-adjusted over all {len(counted)} "
-            f"parts, so that all its verdicts together are wrong with a chance of at most "
-            f"5%. By it, {fw.get('reproduced', 0)} parts are reproduced and "
-            f"{fw.get('contradicted', 0)} contradicted; a part reproduced by the rule but "
-            f"inconclusive here is a weaker result than one reproduced by both.")
-
-
-def claims_markdown() -> str:
-    """:func:`claims_overview` as the Markdown of the page "Claims": for each claim, its
-    statement with a link to its chapter, then a small table of its parts with the
-    verdict first (narrow enough to read without scrolling), the family-wise verdict
-    beside it, the reason under every part that is not testable here, and the claim's
-    caveat; then the count of verdicts, the evidence rule and the family-wise view."""
-    df = claims_overview()
-    lines, notes = [], []
-    for c in CLAIMS:
-        link = f"{{doc}}`chapter {c.chapter[:2].lstrip('0')} <../notebooks/{c.chapter}>`"
-        lines += [f"**{c.id}** {c.text} ({c.where}; {link})", "",
-                  "| part | verdict | family-wise | difference [95% interval] | ours | paper "
-                  "| seeds |",
-                  "|---|---|---|---|---|---|---|"]
-        for r in df[df.claim == c.id].to_dict("records"):
-            verdict = f"**{r['verdict']}**"
-            if r["superseded by"]:
-                verdict = (f"**{SUPERSEDED_VERDICT}** by the next row (alone: "
-                           f"{r['rule verdict']})")
-            if r["reason"]:
-                notes.append(f"[{len(notes) + 1}] {r['claim']}, {r['part']}: {r['reason']}.")
-                verdict += f" [{len(notes)}]"
-            interval = (MISSING if r["95% interval"] == MISSING
-                        else f"{r['mean difference']} {r['95% interval']}")
-            cells = [r["part"], verdict, str(r["family-wise verdict"]),
-                     interval_on_one_line(interval), str(r["ours"]), str(r["paper"]),
-                     str(r["seeds"])]
-            cells = [x.replace(" ± ", "\u00a0±\u00a0").replace(" vs ", "\u00a0vs ")
-                     .replace("|", "\\|") for x in cells]
-            lines.append("| " + " | ".join(cells) + " |")
-        lines.append("")
-        caveat = CAVEATS[c.id]() if c.id in CAVEATS else ""
-        if caveat:
-            lines += [f"*Caveat:* {caveat}", ""]
-    counts = df.verdict.value_counts()
-    decided = [f"{counts.get(v, 0)} {v}" for v in DECIDED]
-    seeds = sorted({s for s in df.seeds if s != MISSING})
-    summary = (f"Of the {len(df)} parts of the eleven claims, tested on "
-               f"{' or '.join(map(str, seeds)) or 'no'} seeds: {', '.join(decided)}; "
-               f"{counts.get(NOT_TESTABLE, 0)} {NOT_TESTABLE}"
-               + (f"; {counts[SUPERSEDED_VERDICT]} {SUPERSEDED_VERDICT} and not counted"
-                  if SUPERSEDED_VERDICT in counts else "")
-               + (f"; {counts[NOT_STORED]} {NOT_STORED}" if NOT_STORED in counts else "")
-               + ".")
-    return ("\n".join(lines) + "\n" + "\n\n".join(notes) + "\n\n" + summary + "\n\n"
-            + f"**The evidence rule.** {EVIDENCE_RULE}\n\n"
-            + f"**Family-wise view.** {family_wise_sentence(df)}")
-
-
-def what_we_found() -> str:
-    """The landing page's headline, "What we found": a few sentences whose every number is
-    read from the stored results and decided by the book's rule (the MAZE comparison with
-    10 seeds, the count of verdicts with and without Holm's correction, the only decided
-    gains of DBC over BC, and the baselines DBC beats), with links to the chapters."""
-    from dbc_lite.experiments import ablations
-
-    df = claims_overview()
-    counted = df[df.verdict.isin(DECIDED)]
-    v = counted.verdict.value_counts()
-    fw = counted["family-wise verdict"].value_counts()
-    ten = df[df.part == "the authors' data, the authors' protocol, 10 seeds"]
-    lines = []
-    if not ten.empty and ten.verdict.iloc[0] in DECIDED:
-        r = ten.iloc[0]
-        dbc, bc = str(r["ours"]).split(" vs ")
-        lines.append(
-            f"On MAZE, the paper's main task, DBC does not beat BC in our runs: with 10 "
-            f"paired seeds under the authors' protocol, BC succeeds in {bc}% of the "
-            f"episodes and DBC in {dbc}%, a difference of {r['mean difference']} points "
-            f"{interval_on_one_line(r['95% interval'])}, *{r['verdict']}* "
-            f"({{doc}}`chapter 3 <../notebooks/03_dbc>`); the paper reports a gain of "
-            f"{paper.TABLE1[('DBC', 'maze')][0] - paper.TABLE1[('BC', 'maze')][0]:.1f}.")
-    # C1's parts with the authors' settings, as the overview above decided them
-    said = {"(a)": "their DDPM architecture, trained here",
-            "(b)": "their own trained diffusion model"}
-    parts = df[(df.claim == "C1") & df.part.str[:3].isin(said) & df.verdict.isin(DECIDED)]
-    if not parts.empty:
-        lines.append(
-            "Nor does it with the authors' λ = 30: with "
-            + "; with ".join(f"{said[p[:3]]}, {d} points {interval_on_one_line(i)}, *{v}*"
-                             for p, d, i, v in zip(parts.part, parts["mean difference"],
-                                                   parts["95% interval"], parts.verdict))
-            + f" ({parts.seeds.iloc[0]} seeds each, at the full budget's "
-              f"{get_budget(STORED_BUDGET).policy_steps:,} policy steps; the "
-              "authors' own training length is not yet run; "
-              "{doc}`chapter 3 <../notebooks/03_dbc>`).")
-    lam = load_stored("lambda", STORED_BUDGET)
-    if lam is not None:
-        t = ablations.lambda_claims(lam[0])
-        gains = t[t["the paper's claim"].str.endswith("> BC") & (t.verdict == "reproduced")]
-        paper_lam = t[t["the paper's claim"] == "DBC (λ=5) > BC"]
-        if not gains.empty:
-            listed = " and ".join(
-                f"{c.split(' > ')[0].replace('DBC (', '').rstrip(')')} "
-                f"({d} {interval_on_one_line(i)})"
-                for c, d, i in zip(gains["the paper's claim"], gains["mean difference"],
-                                   gains["95% interval"]))
-            lines.append(
-                f"The only gains of DBC over BC that the rule can tell from zero are on our "
-                f"expert's MAZE data with larger weights than the paper's, {listed} points "
-                f"over {gains.seeds.iloc[0]} seeds, each decided on its own "
-                f"({{doc}}`chapter 7 <../notebooks/07_ablations>`)"
-                + (f"; at the paper's λ = 5 the difference is "
-                   f"{paper_lam['mean difference'].iloc[0]} "
-                   f"{interval_on_one_line(paper_lam['95% interval'].iloc[0])}."
-                   if not paper_lam.empty else "."))
-    wins = counted[(counted.claim.isin(["C2", "C4"])) & (counted.verdict == "reproduced")]
-    if not wins.empty:
-        lines.append(
-            "DBC does beat the other imitation methods where they are weak: "
-            + "; ".join(f"{p.split(': ')[0].split(' (')[0]} against "
-                        f"{p.split('DBC > ')[1].split(' (')[0]} ({d})"
-                        for p, d in zip(wins.part, wins["mean difference"]))
-            + " ({doc}`chapter 8 <../notebooks/08_benchmark>`), though our Diffusion Policy "
-              "is a baseline trained at one budget (see the caveat on {doc}`claims`).")
-    lines.append(
-        f"Of the {len(counted)} parts of the paper's claims the stored runs decide, the "
-        f"rule reproduces {v.get('reproduced', 0)}, contradicts "
-        f"{v.get('contradicted', 0)} and leaves {v.get('inconclusive', 0)} inconclusive; "
-        f"corrected for testing {len(counted)} parts at once (Holm), "
-        f"{fw.get('reproduced', 0)} remain reproduced and {fw.get('contradicted', 0)} "
-        f"contradicted, parts of "
-        f"{', '.join(sorted(set(counted[counted['family-wise verdict'].isin(['reproduced', 'contradicted'])].claim), key=lambda c: int(c[1:])))}"
-        f" (the page {{doc}}`claims`).")
-    return " ".join(lines)
-
-
-__all__ = ["what_we_found", "SUPERSEDED", "EVIDENCE_RULE", "family_wise_sentence", "CLAIMS", "PaperClaim", "Part", "Untestable", "claims_overview",
-           "claims_markdown", "NOT_TESTABLE", "NOT_STORED"]
+__all__ = ["SUPERSEDED", "EVIDENCE_RULE", "CLAIMS", "DECIDED", "PaperClaim", "Part",
+           "Untestable", "claims_overview", "NOT_TESTABLE", "NOT_STORED"]

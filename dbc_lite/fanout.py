@@ -29,6 +29,7 @@ from dbc_lite import budget, data, loss_traces
 from dbc_lite.device import using
 from dbc_lite.experiments import get_experiment
 from dbc_lite.experiments.base import Recorder
+from dbc_lite.provenance import RESULTS_ENV
 from dbc_lite.validate import InputError
 
 INSTALL = 'pip install -e ".[cluster]"'
@@ -40,8 +41,7 @@ TASK_THREADS = 1
 OBJECT_STORE_BYTES = 256 * 1024 ** 2
 # The environment a task needs from the command's: where the datasets and results are,
 # and the kernels torch and MKL round with (the same rows need the same rounding).
-# (DBC_LITE_RESULTS is dbc_lite.results.RESULTS_ENV, which imports this module.)
-FORWARDED_ENV = (data.DATA_DIR_ENV, "DBC_LITE_RESULTS", budget.ENV_VAR,
+FORWARDED_ENV = (data.DATA_DIR_ENV, RESULTS_ENV, budget.ENV_VAR,
                  "ATEN_CPU_CAPABILITY", "MKL_CBWR")
 # Ray runs its workers up to 15 nice levels below the command that started it. On a
 # machine shared with other work that starves them: on our 2 busy cores, under `nice -n

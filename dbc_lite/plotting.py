@@ -347,7 +347,7 @@ def plot_paired_differences(curve: pd.DataFrame, ax=None, xlabel: str = "",
     helps". A point with one seed has no interval (only its mean is drawn).
 
     Args:
-        curve: :func:`dbc_lite.experiments.power.difference_curve` (columns ``x``,
+        curve: :func:`dbc_lite.experiments.differences.difference_curve` (columns ``x``,
             ``difference``, ``low``, ``high``, ``seeds``, ``verdict``), one task.
     """
     ax = _axes(ax, figsize=(6, 3.8))

@@ -14,6 +14,7 @@ import torch
 import dbc_lite
 from dbc_lite import device
 
+RESULTS_ENV = "DBC_LITE_RESULTS"  # the results folder, when not the repository's results/
 REPO_ROOT = Path(dbc_lite.__file__).resolve().parent.parent
 
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
 from dbc_lite.baselines import train_diffusion_policy, train_ibc
-from dbc_lite.budget import PAPER_TASKS, Budget, NetSize
+from dbc_lite.budget import AUTHORS_TASKS, Budget, NetSize
 from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
 from dbc_lite.data import load_official
 from dbc_lite.core.diffusion import AUTHORS_ARCHITECTURE, embedded_layers
@@ -107,8 +107,8 @@ class TaskEntry:
     def authors_lam(self) -> float:
         """The authors' λ for this task: ``coeff`` of their ``configs/<task>/dbc.yaml``
         (NTURobotLearningLab/DBC), read from the one table of their per-task settings,
-        :data:`dbc_lite.budget.PAPER_TASKS` (MAZE: 30; the book's :attr:`lam` is 5)."""
-        return PAPER_TASKS[self.id].lam
+        :data:`dbc_lite.budget.AUTHORS_TASKS` (MAZE: 30; the book's :attr:`lam` is 5)."""
+        return AUTHORS_TASKS[self.id].lam
 
     def with_authors_settings(self) -> "TaskEntry":
         """This entry with the authors' λ (:attr:`authors_lam`) and their DDPM
@@ -159,15 +159,24 @@ class TaskEntry:
                 if f.metadata.get("config", True)}
 
 
-_FETCH = {"data": "scripted expert", "policy": NetSize(750, 2), "dm": NetSize(1024, 4),
-          "lam": 0.5, "n_counter": 256, "demonstrations": _fetch_data}
+def _entry(task_id: str, data: str, **book) -> TaskEntry:
+    """A task's entry: the authors' policy, DDPM width and λ from their table
+    (:data:`dbc_lite.budget.AUTHORS_TASKS`), the DDPM's depth of 4 (the book's ε-network),
+    and ``book``'s own choices (a λ of its own, the counter-examples, the evaluation)."""
+    authors = AUTHORS_TASKS[task_id]
+    return TaskEntry(task_id, data, authors.policy, NetSize(authors.dm_width, 4),
+                     **{"lam": authors.lam, **book})
+
+
+_FETCH = {"data": "scripted expert", "n_counter": 256, "demonstrations": _fetch_data}
 TASKS: dict[str, TaskEntry] = {
-    "maze": TaskEntry("maze", "authors' maze.pt", NetSize(256, 3), NetSize(128, 4), lam=5.0,
-                      n_counter=64, evaluator=_success_rate),
-    "fetch_pick": TaskEntry("fetch_pick", **_FETCH),
-    "fetch_push": TaskEntry("fetch_push", **_FETCH),
-    "walker": TaskEntry("walker", "authors' walker.pt", NetSize(1024, 2), NetSize(1024, 4),
-                        lam=0.2, n_counter=256, eval_episodes={"smoke": 2, "book": 20}),
+    # λ = 5, the book's choice: the paper's best in Table 3 (the authors ran 30)
+    "maze": _entry("maze", "authors' maze.pt", lam=5.0, n_counter=64,
+                   evaluator=_success_rate),
+    "fetch_pick": _entry("fetch_pick", **_FETCH),
+    "fetch_push": _entry("fetch_push", **_FETCH),
+    "walker": _entry("walker", "authors' walker.pt", n_counter=256,
+                     eval_episodes={"smoke": 2, "book": 20}),
 }
 # MAZE's settings are also those of every MAZE experiment of the book (chapters 1-7):
 # its policy (256 x 3), its DDPM (width 128, the book's architecture) and the book's
@@ -205,7 +214,7 @@ def dm_architecture_name(architecture: str | None) -> str:
 
 
 @dataclass(frozen=True)
-class _Training:
+class Training:
     """BC's and DBC's settings on one task at one budget: the budget's common sizes with
     the task entry's networks and λ, or the task's own (:meth:`BenchmarkSizes.for_task`,
     the authors' configuration per task at the ``paper`` budget)."""
@@ -219,7 +228,7 @@ class _Training:
     lam: float
 
     @classmethod
-    def of(cls, task: "TaskEntry", budget: Budget) -> "_Training":
+    def of(cls, task: "TaskEntry", budget: Budget) -> "Training":
         size, own = budget.benchmark, budget.benchmark.for_task(task.id)
         lam = lam_in_force(task, budget)[0]  # the one place that says whose λ applies
         if own is None:
@@ -231,7 +240,7 @@ class _Training:
 
 def _train_bc(task: TaskEntry, demos: Demonstrations, budget: Budget, seed: int,
               progress: bool):
-    t = _Training.of(task, budget)
+    t = Training.of(task, budget)
     return train_policy(demos, t.steps, t.lr, width=t.policy.width, depth=t.policy.depth,
                         batch_size=budget.batch_size, seed=seed, progress=progress,
                         min_std=task.min_std)[0]
@@ -239,7 +248,7 @@ def _train_bc(task: TaskEntry, demos: Demonstrations, budget: Budget, seed: int,
 
 def _train_dbc(task: TaskEntry, demos: Demonstrations, budget: Budget, seed: int,
                progress: bool):
-    t = _Training.of(task, budget)
+    t = Training.of(task, budget)
     states, actions, _, _ = normalized_pairs(demos, task.min_std)
     guide = DiffusionGuide(states.shape[1], actions.shape[1], t.dm_width,
                            depth=embedded_layers(task.dm.depth, task.dm_architecture))

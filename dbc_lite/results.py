@@ -38,9 +38,8 @@ from dbc_lite.device import resolve as resolve_device, using as using_device
 from dbc_lite.experiments import get_experiment
 from dbc_lite.experiments.base import COLUMNS
 from dbc_lite.files import atomic_write_many
-from dbc_lite.provenance import REPO_ROOT, git_commit, machine
+from dbc_lite.provenance import REPO_ROOT, RESULTS_ENV, git_commit, machine
 
-RESULTS_ENV = "DBC_LITE_RESULTS"
 REFERENCE_BUDGET = "smoke"
 # Metrics that measure the machine, not the method: left out of reference comparisons.
 TIMING_METRICS = frozenset({"train_seconds", "episodes_per_second", "steps_per_second",

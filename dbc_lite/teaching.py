@@ -126,13 +126,13 @@ def _train_maze(budget: Budget, seed: int, progress: bool):
     return models, curves, seconds
 
 
-def _section54_config(kind: str):
+def _three_policy_config(kind: str):
     def config(budget: Budget, seed: int) -> dict:
-        from dbc_lite.experiments import section54
+        from dbc_lite.experiments import generalization, spiral
         from dbc_lite.results import config_dict
 
-        cls = (section54.GeneralizationConfig if kind == "generalization"
-               else section54.SpiralConfig)
+        cls = (generalization.GeneralizationConfig if kind == "generalization"
+               else spiral.SpiralConfig)
         extra = ({"narrow_spread": 0.1} if kind == "generalization"
                  else {"small_lam": 0.5, "smooth_script": 1})
         return {"set": kind, "config": config_dict(cls.from_budget(budget)),
@@ -140,25 +140,25 @@ def _section54_config(kind: str):
     return config
 
 
-def _train_section54(kind: str):
+def _train_three_policies(kind: str):
     def train(budget: Budget, seed: int, progress: bool):
         """Chapter 4 (generalization) or 5 (spiral): the DDPM and π_BC, π_DM and DBC of
-        ``section54_policies`` on the chapter's demonstrations and seed, and the
-        exercises' variants: π_BC on goals within ±0.1 (chapter 4, exercise 1); DBC with
-        λ = 0.5 and the DDPM of the smooth script (chapter 5, exercises 3 and 1)."""
+        :func:`dbc_lite.experiments.maze.three_policies` on the chapter's demonstrations
+        and seed, and the exercises' variants: π_BC on goals within ±0.1 (chapter 4,
+        exercise 1); DBC with λ = 0.5 and the DDPM of the smooth script (chapter 5,
+        exercises 3 and 1)."""
         from dbc_lite import experts, registry
         from dbc_lite.core import policy
-        from dbc_lite.experiments import maze, section54
+        from dbc_lite.experiments import generalization, maze, spiral
 
         if kind == "generalization":
-            config = section54.GeneralizationConfig.from_budget(budget)
-            demos = section54.generalization_demonstrations(budget)
+            config = generalization.GeneralizationConfig.from_budget(budget)
+            demos = generalization.generalization_demonstrations(budget)
         else:
-            config = section54.SpiralConfig.from_budget(budget)
-            demos = section54.spiral_demonstrations()
+            config = spiral.SpiralConfig.from_budget(budget)
+            demos = spiral.spiral_demonstrations()
         t0 = time.perf_counter()
-        guide, policies, seconds = section54.section54_policies(demos, config, seed,
-                                                                progress)
+        guide, policies, seconds = maze.three_policies(demos, config, seed, progress)
         seconds = {("guide" if k == "dm" else _key(k)): round(v, 1)
                    for k, v in seconds.items()}
         models = {"guide": guide, **{_key(k): p for k, p in policies.items()}}
@@ -167,7 +167,7 @@ def _train_section54(kind: str):
             del models["guide"]
         t0 = time.perf_counter()
         if kind == "generalization":
-            narrow = section54.generalization_demonstrations(budget, goal_spread=0.1)
+            narrow = generalization.generalization_demonstrations(budget, goal_spread=0.1)
             models["bc_narrow"], _ = policy.train_policy(
                 narrow, budget.policy_steps, budget.policy_lr, seed=seed,
                 progress=progress, width=registry.MAZE.policy.width,
@@ -180,8 +180,8 @@ def _train_section54(kind: str):
                 depth=config.policy.depth)
             seconds["dbc_lam0.5"] = round(time.perf_counter() - t0, 1)
             t0 = time.perf_counter()
-            smooth = experts.collect_spiral(section54.spiral_starts("training"),
-                                            section54.SPIRAL_STEPS, script=smooth_script)
+            smooth = experts.collect_spiral(spiral.spiral_starts("training"),
+                                            spiral.SPIRAL_STEPS, script=smooth_script)
             models["smooth_guide"] = maze.maze_guide(smooth, budget, seed, progress)
             seconds["smooth_guide"] = round(time.perf_counter() - t0, 1)
         return models, curves, seconds
@@ -205,10 +205,11 @@ def _key(method: str) -> str:
 
 SETS: dict[str, ModelSet] = {
     "maze": ModelSet("maze", "1-3 and 7", _train_maze, _maze_config),
-    "generalization": ModelSet("generalization", "4", _train_section54("generalization"),
-                               _section54_config("generalization")),
-    "spiral": ModelSet("spiral", "5", _train_section54("spiral"),
-                       _section54_config("spiral")),
+    "generalization": ModelSet("generalization", "4",
+                               _train_three_policies("generalization"),
+                               _three_policy_config("generalization")),
+    "spiral": ModelSet("spiral", "5", _train_three_policies("spiral"),
+                       _three_policy_config("spiral")),
 }
 TASK_OF = {"maze": "maze", "generalization": "open_maze", "spiral": None}
 

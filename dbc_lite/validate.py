@@ -53,6 +53,20 @@ def training(steps, lr, batch_size) -> None:
     integer("batch_size", batch_size, 1)
 
 
+def integers(name: str, values, low: int, distinct: bool = False) -> None:
+    """``values`` is a non-empty tuple of integers >= ``low`` (``distinct``: no repeats)."""
+    if not values or any(isinstance(v, bool) or not isinstance(v, int) or v < low
+                         for v in values) or (distinct and len(set(values)) != len(values)):
+        raise InputError(f"{name} must be {'distinct ' if distinct else ''}integers >= {low}, "
+                         f"at least one, got {values!r}")
+
+
+def seeds(seeds: tuple[int, ...] | None, name: str) -> None:
+    """``seeds`` is ``None`` (the budget's) or distinct integers >= 0, at least one."""
+    if seeds is not None:  # None: the budget's
+        integers(name, seeds, 0, distinct=True)
+
+
 def tensor(name: str, x, ndim: int | None = None, dims: dict[int, int] | None = None,
            rows: int | None = None, finite: bool = True) -> None:
     """``x`` is a torch tensor with ``ndim`` dimensions, size ``dims[i]`` along axis

@@ -205,7 +205,7 @@ def test_ablation_experiments_are_registered():
 
 @pytest.mark.parametrize("name", ["generative_models", "lambda", "normalization", "spiral",
                                   "generalization"])
-def test_ablations_and_section54_run_five_seeds_at_book_and_keep_the_smoke_seeds(name):
+def test_ablations_and_fig4_studies_run_five_seeds_at_book_and_keep_the_smoke_seeds(name):
     # Every ablation with at least 5 paired seeds at the book budget (3 cannot tell a gain
     # of a few points from zero), while the smoke budget's stored references keep their
     # one seed.

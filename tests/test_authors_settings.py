@@ -25,9 +25,9 @@ def test_its_parts_train_with_the_authors_lambda_architecture_and_length():
     assert (book.task.lam, book.task.dm_architecture) == (30.0, "authors")
     assert all(p.seeds == tuple(range(1, 11)) for p in book.points())
     assert all(p.seeds == (1, 2, 3, 4, 5) for p in paper.points())
-    t = registry._Training.of(book.task, book.budget)
+    t = registry.Training.of(book.task, book.budget)
     assert (t.steps, t.lr, t.lam, t.policy) == (10_000, 1e-3, 30.0, NetSize(256, 3))
-    c = registry._Training.of(paper.task, paper.budget)  # the authors' MAZE configuration
+    c = registry.Training.of(paper.task, paper.budget)  # the authors' MAZE configuration
     assert (c.steps, c.lr, c.lam, c.policy, c.dm_steps) == (288_000, 5e-5, 30.0,
                                                             NetSize(256, 3), 1_160_000)
     assert paper.budget.batch_size == 128

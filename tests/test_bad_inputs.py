@@ -26,7 +26,7 @@ import torch
 from dbc_lite import data, files, reproduction, results
 from dbc_lite.__main__ import main
 from dbc_lite.baselines import DiffusionPolicy, ImplicitBC, train_diffusion_policy, train_ibc
-from dbc_lite.benchmarks import evaluation_benchmark
+from dbc_lite.speed import evaluation_benchmark
 from dbc_lite.checkpoint import CheckpointError
 from dbc_lite.data import DatasetError
 from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
@@ -337,7 +337,7 @@ def test_cli_budget_from_the_environment(capsys, monkeypatch, tmp_path):
 
 
 def test_cli_benchmark_with_zero_episodes_fails_before_training(capsys, monkeypatch):
-    monkeypatch.setattr("dbc_lite.benchmarks.train_policy",
+    monkeypatch.setattr("dbc_lite.speed.train_policy",
                         lambda *a, **k: pytest.fail("trained before checking --episodes"))
     cli_fails(capsys, ["benchmark", "evaluation", "--episodes", "0"], "argument --episodes",
               "0")

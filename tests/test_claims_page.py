@@ -14,7 +14,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from dbc_lite import claims, paper, report
+from dbc_lite import claims, claims_page, paper, report
 from dbc_lite.results import load_stored
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -176,7 +176,7 @@ def test_parts_the_stored_results_cannot_test_say_why_and_get_no_verdict(overvie
 
 
 def test_the_page_markdown_links_every_claim_to_its_chapter(overview):
-    text = claims.claims_markdown()
+    text = claims_page.claims_markdown()
     for c in claims.CLAIMS:
         assert f"**{c.id}** {c.text}" in text
         assert f"<../notebooks/{c.chapter}>" in text
@@ -203,7 +203,7 @@ def test_a_run_repeated_by_a_larger_one_is_superseded_and_not_counted(overview):
     old = overview[overview.part.isin(list(claims.SUPERSEDED))]
     assert not old.empty and (old.verdict == claims.SUPERSEDED_VERDICT).all()
     assert old["family-wise verdict"].eq(claims.MISSING).all()
-    text = claims.claims_markdown()
+    text = claims_page.claims_markdown()
     counted = overview.verdict.isin(claims.DECIDED).sum()
     assert f"with {counted} parts tested" in text  # the family-wise sentence counts them
 

@@ -5,13 +5,17 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 import torch
 from torch import nn
 
 from dbc_lite.core import demonstrations
+from dbc_lite.core.demonstrations import Normalizer
+from dbc_lite.core.guide import DiffusionGuide
 from dbc_lite.core.diffusion import antithetic_steps, DDPM, sigmoid_beta_schedule
 from dbc_lite.core.nets import freeze
+from dbc_lite.guides.landscape import score_action_grid
 
 
 # ----------------------------------------------------------------------- β schedule
@@ -310,3 +314,49 @@ def test_trained_ddpm_prefers_expert_pairs_over_shuffled(maze_demos_20):
         gap_untrained = (untrained.diffusion_loss(x_shuffled, n, eps)
                          - untrained.diffusion_loss(x, n, eps)).item()
     assert abs(gap_untrained) < diffs.mean().item()
+
+
+# ----------------------------------------------------------- loss landscape
+
+
+class _PointMassEps(nn.Module):
+    """The exact ε-predictor when every expert pair is x*: ε̂ = (x_n − sqrt(ᾱ) x*)/sqrt(1−ᾱ),
+    so that L_diff(x_0) = ᾱ/(1−ᾱ) ||x_0 − x*||² / dim whatever the noise."""
+
+    def __init__(self, x_star: torch.Tensor, alpha_bars: torch.Tensor):
+        super().__init__()
+        self.x_star, self.alpha_bars = x_star, alpha_bars
+
+    def forward(self, x, n):
+        ab = self.alpha_bars[n].unsqueeze(-1)
+        return (x - ab.sqrt() * self.x_star) / (1 - ab).sqrt()
+
+
+def test_score_action_grid_is_the_squared_distance_to_the_experts_action():
+    rng = np.random.default_rng(0)
+    obs_norm = Normalizer(rng.normal([1.0, -2.0], [0.5, 2.0], size=(500, 2)))
+    act_norm = Normalizer(rng.normal([0.2, -0.1], [0.4, 0.3], size=(500, 2)))
+    obs, expert_action = np.array([1.2, -1.0], np.float32), torch.tensor([0.3, -0.5])
+    x_star = torch.cat([obs_norm.normalize(torch.as_tensor(obs)), act_norm.normalize(expert_action)])
+    guide = DiffusionGuide(2, 2)
+    guide.ddpm = DDPM(4, n_steps=100, width=8, depth=1)
+    guide.ddpm.eps_net = _PointMassEps(x_star, guide.ddpm.alpha_bars)
+
+    gx, gy, values = score_action_grid(guide, obs_norm, act_norm, obs, resolution=21, n_draws=4)
+    axis = np.linspace(-1, 1, 21, dtype=np.float32)
+    np.testing.assert_array_equal(gx[0], axis)
+    np.testing.assert_array_equal(gy[:, 0], axis)
+    grid = torch.as_tensor(np.stack([gx.ravel(), gy.ravel()], 1))
+    dist2 = (act_norm.normalize(grid) - x_star[2:]).pow(2).sum(1).numpy().reshape(gx.shape)
+    # One constant for the whole grid: the draws (steps n) are shared by all its points.
+    scale = values.sum() / dist2.sum()
+    assert scale > 0
+    np.testing.assert_allclose(values, scale * dist2, rtol=1e-4, atol=1e-7)
+    i, j = np.unravel_index(values.argmin(), values.shape)
+    assert (gx[i, j], gy[i, j]) == pytest.approx((0.3, -0.5), abs=1e-6)
+    # Another state: every action scores worse, by the same amount.
+    _, _, elsewhere = score_action_grid(guide, obs_norm, act_norm, obs + 1.0, resolution=21,
+                                        n_draws=4)
+    gap = elsewhere - values
+    assert gap.min() > 0
+    np.testing.assert_allclose(gap, gap.mean(), rtol=1e-3)

@@ -11,10 +11,10 @@ import pytest
 
 from dbc_lite import envs, experts, results
 from dbc_lite.budget import get_budget
-from dbc_lite.experiments import section54
+from dbc_lite.experiments import generalization
 
-STRICT = section54.StrictGeneralizationConfig.from_budget(get_budget("smoke"))
-ALL_CELLS = section54.STRICT_TRAIN_GOAL_CELLS + section54.STRICT_UNSEEN_GOAL_CELLS
+STRICT = generalization.StrictGeneralizationConfig.from_budget(get_budget("smoke"))
+ALL_CELLS = generalization.STRICT_TRAIN_GOAL_CELLS + generalization.STRICT_UNSEEN_GOAL_CELLS
 
 
 def _centre(cell):
@@ -23,7 +23,7 @@ def _centre(cell):
 
 @pytest.mark.parametrize("cell", ALL_CELLS)
 def test_row_first_expert_reaches_every_region(cell):
-    result = section54.evaluate_goal_region(STRICT.expert().act, cell, 30, seed=3,
+    result = generalization.evaluate_goal_region(STRICT.expert().act, cell, 30, seed=3,
                                             record=True)
     assert result.success_rate == 100.0
     # It bends: until it is within the tolerance of the goal's row it keeps its column.
@@ -46,9 +46,9 @@ def test_row_first_expert_moves_along_the_column_until_the_goals_row():
 
 @pytest.mark.parametrize("cell", ALL_CELLS)
 def test_stopping_at_the_nearest_seen_goal_scores_only_on_seen_goals(cell):
-    act = STRICT.references()[section54.NEAREST_SEEN_GOAL]
-    result = section54.evaluate_goal_region(act, cell, 30, seed=3)
-    if cell in section54.STRICT_TRAIN_GOAL_CELLS:
+    act = STRICT.references()[generalization.NEAREST_SEEN_GOAL]
+    result = generalization.evaluate_goal_region(act, cell, 30, seed=3)
+    if cell in generalization.STRICT_TRAIN_GOAL_CELLS:
         assert result.success_rate == 100.0
     else:
         assert result.success_rate == 0.0
@@ -64,8 +64,8 @@ def test_unseen_regions_are_beyond_reach_of_the_seen_ones():
         d = np.maximum(np.abs(_centre(a) - _centre(b)) - 2 * spread, 0.0)
         return float(np.linalg.norm(d))
 
-    for unseen in section54.STRICT_UNSEEN_GOAL_CELLS:
-        assert min(gap(unseen, s) for s in section54.STRICT_TRAIN_GOAL_CELLS) \
+    for unseen in generalization.STRICT_UNSEEN_GOAL_CELLS:
+        assert min(gap(unseen, s) for s in generalization.STRICT_TRAIN_GOAL_CELLS) \
             > envs.SUCCESS_DISTANCE
     assert min(gap((1, 3), s) for s in envs.OPEN_MAZE_TRAIN_GOAL_CELLS) \
         < envs.SUCCESS_DISTANCE
@@ -73,9 +73,9 @@ def test_unseen_regions_are_beyond_reach_of_the_seen_ones():
 
 def test_nearest_seen_goal_moves_the_goal_into_the_nearest_seen_region():
     seen = []
-    act = section54.nearest_seen_goal_act(
+    act = generalization.nearest_seen_goal_act(
         type("Probe", (), {"act": lambda self, o: seen.append(o.copy()) or o[..., :2]})(),
-        section54.STRICT_TRAIN_GOAL_CELLS, 0.4)
+        generalization.STRICT_TRAIN_GOAL_CELLS, 0.4)
     obs = np.zeros((3, 6), dtype=np.float32)
     obs[:, 4:6] = [[-2.0, 0.0], [2.1, 0.1], [-2.1, 2.1]]  # (3, 1), (3, 5), inside (1, 1)
     act(obs)
@@ -85,13 +85,13 @@ def test_nearest_seen_goal_moves_the_goal_into_the_nearest_seen_region():
 
 
 def test_strict_config_keeps_the_paper_test_and_has_its_own_seeds():
-    book = section54.StrictGeneralizationConfig.from_budget(get_budget("book"))
+    book = generalization.StrictGeneralizationConfig.from_budget(get_budget("book"))
     assert book.seed_list() == [1, 2, 3, 4, 5]
     assert STRICT.seed_list() == list(get_budget("smoke").seeds)
     labels = [label for label, _ in STRICT.regions()]
     assert labels == ["seen (1, 1)", "seen (1, 5)", "unseen (3, 1)", "unseen (3, 5)"]
     assert list(book.eval_regions) == labels
-    paper_test = section54.GeneralizationConfig.from_budget(get_budget("book"))
+    paper_test = generalization.GeneralizationConfig.from_budget(get_budget("book"))
     assert [label for label, _ in paper_test.regions()] == list(paper_test.eval_regions)
     assert list(paper_test.references()) == ["Expert"]
     assert results.config_hash(book) != results.config_hash(paper_test)
@@ -101,7 +101,7 @@ def _strict_df(bc_unseen, dm_unseen, nearest_unseen=0.0):
     rows = []
     for seed, (bc, dm) in enumerate(zip(bc_unseen, dm_unseen), start=1):
         for method, unseen in (("BC", bc), ("DM only", dm), ("DBC", bc),
-                               ("Expert", 100.0), (section54.NEAREST_SEEN_GOAL,
+                               ("Expert", 100.0), (generalization.NEAREST_SEEN_GOAL,
                                                    nearest_unseen)):
             for label, _ in STRICT.regions():
                 success = unseen if label.startswith("unseen") else 100.0
@@ -116,18 +116,18 @@ def _strict_df(bc_unseen, dm_unseen, nearest_unseen=0.0):
 
 def test_strict_verdicts_compare_each_policy_with_stopping_at_the_nearest_seen_goal():
     df = _strict_df([20.0, 30.0, 10.0, 25.0, 15.0], [0.0, 0.0, 0.0, 0.0, 0.0])
-    table = section54.generalization_verdicts(df).set_index("the paper's claim")
+    table = generalization.generalization_verdicts(df).set_index("the paper's claim")
     vs_nearest = [c for c in table.index if "nearest seen goal" in c]
     assert len(vs_nearest) == 2
     assert table.loc[vs_nearest[0], "verdict"] == "reproduced"      # π_BC > 0
     assert table.loc[vs_nearest[1], "verdict"] == "inconclusive"    # π_DM = 0 every seed
-    claims = section54.generalization_claims(df)
+    claims = generalization.generalization_claims(df)
     said = dict(zip(claims["what we measure"], claims["ours"]))
     assert said["success of the expert stopping at the nearest seen goal, unseen goals "
                 "(seen goals)"].startswith("0.0")
     assert said["π_BC: final distance to the goal, unseen goals (seen goals)"] \
         .startswith("1.50")
     # The paper's test has no such rows.
-    paper_rows = df[df.method != section54.NEAREST_SEEN_GOAL]
+    paper_rows = df[df.method != generalization.NEAREST_SEEN_GOAL]
     assert not any("nearest" in c for c in
-                   section54.generalization_verdicts(paper_rows)["the paper's claim"])
+                   generalization.generalization_verdicts(paper_rows)["the paper's claim"])

@@ -287,11 +287,11 @@ def test_the_books_and_the_authors_lambda_and_architecture_have_one_home_each():
     assert maze.authors_lam == BUDGETS["paper"].benchmark.tasks["maze"].lam
     assert registry.lam_in_force(maze, BUDGETS["book"]) == (5.0, "book")
     assert registry.lam_in_force(maze, BUDGETS["paper"]) == (30.0, "authors")
-    assert registry._Training.of(maze, BUDGETS["book"]).lam == 5.0
-    assert registry._Training.of(maze, BUDGETS["paper"]).lam == 30.0
+    assert registry.Training.of(maze, BUDGETS["book"]).lam == 5.0
+    assert registry.Training.of(maze, BUDGETS["paper"]).lam == 30.0
     theirs = maze.with_authors_settings()
     assert (theirs.lam, theirs.dm_architecture) == (30.0, registry.AUTHORS_DM_ARCHITECTURE)
-    assert registry._Training.of(theirs, BUDGETS["book"]).lam == 30.0
+    assert registry.Training.of(theirs, BUDGETS["book"]).lam == 30.0
     assert registry.lam_in_force(theirs, BUDGETS["book"]) == (30.0, "authors")
     assert registry.lam_in_force(registry.TASKS["fetch_pick"], BUDGETS["book"]) == (
         0.5, "authors")  # the book takes the authors' λ outside MAZE
@@ -331,10 +331,10 @@ def test_paper_budget_takes_the_authors_settings_per_task():
     assert all(t.eval_episodes == 100 for t in tasks.values())
     assert BUDGETS["book"].benchmark.tasks is None  # the book budget: common sizes
     assert "tasks" not in config_dict(BUDGETS["book"].benchmark)
-    t = registry._Training.of(registry.TASKS["fetch_pick"], BUDGETS["paper"])
+    t = registry.Training.of(registry.TASKS["fetch_pick"], BUDGETS["paper"])
     assert (t.steps, t.lr, t.dm_lr, t.policy, t.lam) == (390_000, 5e-6, 1e-3, NetSize(750, 2),
                                                         0.5)
-    b = registry._Training.of(registry.TASKS["fetch_pick"], BUDGETS["book"])
+    b = registry.Training.of(registry.TASKS["fetch_pick"], BUDGETS["book"])
     assert (b.steps, b.lr, b.dm_width) == (10_000, 1e-3, 256)
 
 

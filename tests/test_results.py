@@ -67,9 +67,9 @@ def test_maze_config_records_the_budget_and_sizes():
 
 
 def test_config_records_the_expert_gains_that_run():
-    from dbc_lite.experiments import section54
+    from dbc_lite.experiments import generalization
 
-    config = section54.GeneralizationConfig.from_budget(get_budget("smoke"))
+    config = generalization.GeneralizationConfig.from_budget(get_budget("smoke"))
     expert = config.expert()
     assert (expert.kp, expert.kd) == (config.expert_kp, config.expert_kd)
     changed = replace(config, expert_kp=5.0)

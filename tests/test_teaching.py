@@ -16,7 +16,7 @@ from dbc_lite.results import results_dir
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
-TRAINS = re.compile(r"train_policy\(|\.fit\(|fit_guide\(|maze_guide\(|section54_policies\(|"
+TRAINS = re.compile(r"train_policy\(|\.fit\(|fit_guide\(|maze_guide\(|three_policies\(|"
                     r"train_policies_batched\(")
 
 

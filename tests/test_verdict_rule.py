@@ -1,5 +1,5 @@
-"""The book's one verdict rule (dbc_lite.report.decide) on inputs whose answer is known,
-and each claims function of the chapters on rows where its verdict is known each way."""
+"""The book's one verdict rule (dbc_lite.report.decide) on inputs whose answer is known
+(each chapter's claims table decided by it: tests/test_claims_tables.py)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,7 @@ import pandas as pd
 import pytest
 
 from dbc_lite import paper, report
-from dbc_lite.experiments import ablations, generative_models, maze, section54, table1
-from dbc_lite.experiments.base import COLUMNS
+from dbc_lite.experiments import table1
 from dbc_lite.report import (CONTRADICTED, INCONCLUSIVE, REPRODUCED, WALKER_TIE_MARGIN,
                              decide)
 
@@ -115,135 +114,3 @@ def test_verdict_text_lists_each_verdict_with_the_seeds():
     assert "**Reproduced:** A > B." in text and "**Contradicted:** C > D." in text
     assert "**Inconclusive with 3 seeds:** E > F." in text
     assert t.loc[0, "95% interval"] == "[+2.0, +4.0]" and t.loc[0, "seeds"] == 3
-
-
-# --------------------------------------------------------------- claims functions
-
-
-def _df(experiment, task, values: dict, metric="success_rate") -> pd.DataFrame:
-    """``{(method, variant): [value per seed]}`` -> result rows, seeds 1, 2, ..."""
-    return pd.DataFrame([[experiment, task, m, v, seed, metric, x]
-                         for (m, v), xs in values.items() for seed, x in enumerate(xs, 1)],
-                        columns=COLUMNS)
-
-
-def _verdicts(claims: pd.DataFrame) -> dict[str, str]:
-    return dict(zip(claims["the paper's claim"], claims["verdict"]))
-
-
-UP, DOWN, FLAT = [2.0, 3.0, 4.0], [-4.0, -3.0, -2.0], [-1.0, 0.0, 1.0]
-
-
-def _plus(base, shift):
-    return [b + s for b, s in zip(base, shift)]
-
-
-def test_maze_claims_each_way():
-    bc = [90.0, 80.0, 85.0]
-    df = _df("maze", "maze", {("BC", "ours data"): bc, ("DBC", "ours data, λ=5"): _plus(bc, UP),
-                              ("DBC", "ours data, λ=30"): _plus(bc, DOWN),
-                              ("BC", "authors data"): bc,
-                              ("DBC", "authors data, λ=5"): _plus(bc, FLAT)})
-    assert _verdicts(maze.maze_claims(df)) == {
-        "DBC (λ=5) > BC, our expert's data": REPRODUCED,
-        "DBC (λ=30) > BC, our expert's data": CONTRADICTED,
-        "DBC (λ=5) > BC, the authors' data": INCONCLUSIVE}
-
-
-def test_table1_claims_each_way_and_the_walker_tie():
-    base = [60.0, 70.0, 65.0]
-    df = pd.concat([
-        _df("benchmark", "fetch_push", {("BC", "e"): base, ("DBC", "e"): _plus(base, UP),
-                                        ("Implicit BC", "e"): _plus(base, [4.0, 5.0, 6.0]),
-                                        ("Diffusion Policy", "e"): _plus(_plus(base, UP), FLAT)}),
-        _df("benchmark", "walker", {("BC", "w"): [6000.0, 6100.0, 5900.0],
-                                    ("DBC", "w"): [6010.0, 6050.0, 5990.0],
-                                    ("Diffusion Policy", "w"): [6000.0, 6100.0, 5900.0]},
-            "return")])
-    claims = table1.table1_claims(df)
-    got = dict(zip(zip(claims.task, claims["the paper's claim"]), claims.verdict))
-    assert got == {("fetch_push", "DBC > BC"): REPRODUCED,
-                   ("fetch_push", "DBC > Implicit BC"): CONTRADICTED,
-                   ("fetch_push", "DBC > Diffusion Policy"): INCONCLUSIVE,
-                   ("walker", "DBC ≈ BC"): REPRODUCED,           # within ±353
-                   ("walker", "DBC > Diffusion Policy"): INCONCLUSIVE}
-    walker_bc = claims[(claims.task == "walker") & (claims["the paper's claim"] == "DBC ≈ BC")]
-    assert "margin ±353" in walker_bc["95% interval"].item()
-    far = df.copy()
-    far.loc[(far.task == "walker") & (far.method == "DBC"), "value"] += 1000.0
-    claims = table1.table1_claims(far)
-    assert claims[claims["the paper's claim"] == "DBC ≈ BC"].verdict.item() == CONTRADICTED
-
-
-def test_table1_claims_refuse_cells_without_the_same_seeds():
-    df = _df("benchmark", "fetch_push", {("BC", "e"): [1.0, 2.0, 3.0], ("DBC", "e"): [1.0, 2.0]})
-    with pytest.raises(ValueError, match="do not share their seeds"):
-        table1.table1_claims(df)
-
-
-def test_table2_claims_each_way():
-    bc = [80.0, 82.0, 78.0]
-    values = {("BC", "BC alone"): bc}
-    for g, with_bc, without in (("EBM", UP, [-30.0] * 3), ("VAE", DOWN, [-30.0] * 3),
-                                ("GAN", FLAT, [5.0, 6.0, 7.0]), ("DM", [9.0, 10.0, 11.0],
-                                                                 [-29.0, -30.0, -31.0])):
-        values[(g, "with BC (λ=1)")] = _plus(bc, with_bc)
-        values[(g, "without BC (λ=1)")] = _plus(bc, without)
-    v = _verdicts(generative_models.table2_claims(_df("generative_models", "maze", values)))
-    assert v["EBM: with BC > without BC"] == REPRODUCED
-    assert v["GAN: with BC > without BC"] == CONTRADICTED   # 80 against 86
-    assert v["EBM with BC > BC alone"] == REPRODUCED
-    assert v["VAE with BC > BC alone"] == CONTRADICTED
-    assert v["BC alone > GAN with BC"] == INCONCLUSIVE      # the paper's GAN is below BC
-    assert v["DM with BC > VAE with BC (DM is the best guide)"] == REPRODUCED
-    assert v["DM without BC > GAN without BC (DM is the best guide)"] == CONTRADICTED
-    assert v["DM without BC > EBM without BC (DM is the best guide)"] == INCONCLUSIVE
-    assert len(v) == 14
-
-
-def test_lambda_and_normalization_claims_each_way():
-    bc = [90.0, 92.0, 94.0]
-    lam = {("BC", "λ=0"): bc, ("DBC", "λ=1"): _plus(bc, DOWN), ("DBC", "λ=5"): _plus(bc, UP),
-           ("DBC", "λ=20"): _plus(bc, [2.0, 4.0, 3.0])}
-    v = _verdicts(ablations.lambda_claims(_df("lambda", "maze", lam)))
-    assert v == {"DBC (λ=1) > BC": CONTRADICTED, "DBC (λ=5) > BC": REPRODUCED,
-                 "DBC (λ=20) > BC": REPRODUCED,
-                 "λ=5 > λ=1 (λ=5 is the best λ)": REPRODUCED,
-                 "λ=5 > λ=20 (λ=5 is the best λ)": INCONCLUSIVE}
-    for shift, verdict in ((UP, REPRODUCED), (DOWN, CONTRADICTED), (FLAT, INCONCLUSIVE)):
-        norm = _df("normalization", "maze", {("DBC", "L_DM (Eq. 5), λ=5"): _plus(bc, shift),
-                                             ("DBC, unnormalized", "L_agent alone, λ=5"): bc})
-        assert ablations.normalization_claims(norm).verdict.tolist() == [verdict]
-
-
-def _generalization_df(bc_unseen, dm_unseen, bc_seen=100.0) -> pd.DataFrame:
-    rows = []
-    for method, unseen in (("BC", bc_unseen), ("DM only", dm_unseen)):
-        for seed in (1, 2, 3):
-            for label, _ in section54.generalization_regions():
-                rate = unseen[seed - 1] if label.startswith("unseen") else bc_seen
-                rows.append(["generalization", "open_maze", method, label, seed,
-                             "success_rate", rate])
-    return pd.DataFrame(rows, columns=COLUMNS)
-
-
-def test_generalization_verdicts_each_way():
-    v = _verdicts(section54.generalization_verdicts(
-        _generalization_df([20.0, 30.0, 10.0], [60.0, 50.0, 70.0])))
-    assert list(v.values()) == [REPRODUCED, REPRODUCED]   # BC fails, π_DM does better
-    v = _verdicts(section54.generalization_verdicts(
-        _generalization_df([100.0] * 3, [60.0, 50.0, 70.0])))
-    assert list(v.values()) == [INCONCLUSIVE, CONTRADICTED]
-
-
-def test_spiral_verdicts_each_way():
-    def df(bc, dm):
-        return pd.DataFrame(
-            [["spiral", "spiral", m, start, seed, "trajectory_distance", x]
-             for m, xs in (("BC", bc), ("DM only", dm)) for start in ("training starts",
-                                                                       "new starts")
-             for seed, x in enumerate(xs, 1)], columns=COLUMNS)
-    assert section54.spiral_verdicts(df([0.1, 0.2, 0.3], [1.0, 0.9, 1.1])).verdict.tolist() \
-        == [REPRODUCED, REPRODUCED]
-    assert section54.spiral_verdicts(df([1.0, 0.9, 1.1], [0.1, 0.2, 0.3])).verdict.tolist() \
-        == [CONTRADICTED, CONTRADICTED]

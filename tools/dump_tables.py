@@ -24,8 +24,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from dbc_lite import notebook, paper, report  # noqa: E402
-from dbc_lite.experiments import (ablations, budget_checks, generative_models,  # noqa: E402
-                                  section54, table1)
+from dbc_lite.experiments import (ablations, baseline_checks,  # noqa: E402
+                                  generalization, generative_models, maze, spiral, table1)
 
 pd.set_option("display.max_rows", None, "display.max_columns", None,
               "display.width", 250, "display.max_colwidth", None)
@@ -55,13 +55,13 @@ def main() -> None:
         show(f"maze success_ci {m} / {v}", report.success_ci(maze_df, m, v, 100))
     gen = book("generalization")
     for metric, digits in (("success_rate", 1), ("final_distance", 2), ("action_error", 3)):
-        show(f"generalization {metric}", section54.section54_table(gen, metric, digits))
-    show("generalization claims", section54.generalization_claims(gen))
-    spiral = book("spiral")
+        show(f"generalization {metric}", maze.seed_mean_table(gen, metric, digits))
+    show("generalization claims", generalization.generalization_claims(gen))
+    spiral_df = book("spiral")
     for metric in ("trajectory_distance", "fraction_near_points", "mean_nearest_point_distance",
                    "action_error"):
-        show(f"spiral {metric}", section54.section54_table(spiral, metric, 3))
-    show("spiral claims", section54.spiral_claims(spiral))
+        show(f"spiral {metric}", maze.seed_mean_table(spiral_df, metric, 3))
+    show("spiral claims", spiral.spiral_claims(spiral_df))
     gm = book("generative_models")
     show("table2", generative_models.table2(gm))
     show("table2 claims", generative_models.table2_claims(gm))
@@ -76,8 +76,8 @@ def main() -> None:
     show("table1", table1.table1(bench))
     show("table1 claims", table1.table1_claims(bench))
     show("inference", table1.inference_table(book("inference")))
-    show("dp_steps", budget_checks.dp_steps_table(bench, book("dp_steps")))
-    show("ibc_search", budget_checks.ibc_search_table(book("ibc_search")))
+    show("dp_steps", baseline_checks.dp_steps_table(bench, book("dp_steps")))
+    show("ibc_search", baseline_checks.ibc_search_table(book("ibc_search")))
     for name in ("generative_models", "lambda", "normalization"):
         show(f"describe {name}", report.describe(meta(name)))
 

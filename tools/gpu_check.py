@@ -23,7 +23,7 @@ import time
 import torch
 
 from dbc_lite import device, results
-from dbc_lite.budget import PAPER_TASKS
+from dbc_lite.budget import AUTHORS_TASKS
 from dbc_lite.data import load_official
 from dbc_lite.core.demonstrations import normalized_pairs
 from dbc_lite.guides import DiffusionGuide
@@ -32,7 +32,7 @@ from dbc_lite.core.policy import train_policy
 
 def paper_maze_slice(on: str, steps: int) -> dict:
     """Steps per second of the paper budget's MAZE DDPM and DBC policy on ``on``."""
-    maze = PAPER_TASKS["maze"]
+    maze = AUTHORS_TASKS["maze"]
     demos = load_official("maze")
     with device.using(on):
         states, actions, _, _ = normalized_pairs(demos)

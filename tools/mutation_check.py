@@ -96,17 +96,17 @@ MUTATIONS: tuple[Mutation, ...] = (
          "tests/test_benchmark_tasks.py::test_evaluate_task_starts_episode_k_from_its_evaluation_seed"),
         "evaluate_task runs the same episodes whatever its seed"),
     Mutation(
-        "ibc_search_other_search", "dbc_lite/experiments/budget_checks.py",
+        "ibc_search_other_search", "dbc_lite/experiments/baseline_checks.py",
         (("model.n_samples = n_samples\n        model.generator.manual_seed(seed)",
           "model.n_samples = 1\n        model.generator.manual_seed(seed + 1)"),),
-        ("tests/test_budget_checks.py::"
+        ("tests/test_baseline_checks.py::"
          "test_ibc_search_repeats_table1s_cell_at_the_budgets_own_search_size",),
         "ibc_search evaluates with 1 search sample and another generator seed"),
     Mutation(
-        "ibc_search_other_generator_seed", "dbc_lite/experiments/budget_checks.py",
+        "ibc_search_other_generator_seed", "dbc_lite/experiments/baseline_checks.py",
         (("model.n_samples = n_samples\n        model.generator.manual_seed(seed)",
           "model.n_samples = n_samples\n        model.generator.manual_seed(seed + 1)"),),
-        ("tests/test_budget_checks.py::"
+        ("tests/test_baseline_checks.py::"
          "test_ibc_search_repeats_table1s_cell_at_the_budgets_own_search_size",),
         "ibc_search's search draws differ from Table 1's (same search size)"),
     Mutation(
@@ -122,8 +122,8 @@ MUTATIONS: tuple[Mutation, ...] = (
           "ok = [t for t, s in zip(trajectories, success) if not s][:1]"),
          ("bad = [t for t, s in zip(trajectories, success) if not s]",
           "bad = [t for t, s in zip(trajectories, success) if s]")),
-        ("tests/test_section54.py::test_section54_figures_draw_without_a_display",
-         "tests/test_section54.py::test_generalization_figure_draws_each_outcome_in_its_colour"),
+        ("tests/test_generalization_spiral.py::test_generalization_and_spiral_figures_draw_without_a_display",
+         "tests/test_generalization_spiral.py::test_generalization_figure_draws_each_outcome_in_its_colour"),
         "Fig. 4a draws reached episodes as failed (and drops trajectories)"),
     # -------------- a change of method fails the reference check on another kind of CPU
     Mutation(
@@ -269,62 +269,62 @@ MUTATIONS: tuple[Mutation, ...] = (
         # The old quantiles [1 − level, level]: an interval at 2·level − 1.
         (("confidence_level=level, method=\"percentile\"",
           "confidence_level=2 * level - 1, method=\"percentile\""),),
-        ("tests/test_verdicts.py",),
+        ("tests/test_report.py",),
         "the bootstrap interval at the wrong quantiles"),
     Mutation(
         "success_ci_all_variants", "dbc_lite/report.py",
         (("(df.method == method) &\n               (df.variant == variant)]",
           "(df.method == method)]"),),
-        ("tests/test_verdicts.py",),
+        ("tests/test_report.py",),
         "success_ci pools every variant of a method"),
     Mutation(
         "summarize_std_is_var", "dbc_lite/report.py",
         # summarize's statistics are report.seed_stats's.
         (('.agg(mean="mean", std="std", seeds="count").reset_index())',
           '.agg(mean="mean", std="var", seeds="count").reset_index())'),),
-        ("tests/test_verdicts.py",),
+        ("tests/test_report.py",),
         "summarize reports the variance as the std"),
     Mutation(
         "score_grid_steps_per_point", "dbc_lite/guides/landscape.py",
         (("n = torch.randint(0, guide.ddpm.n_steps, (1,), generator=g, device=on).expand(len(x))",
           "n = torch.randint(0, guide.ddpm.n_steps, (len(x),), generator=g, device=on)"),),
-        ("tests/test_verdicts.py",),
+        ("tests/test_diffusion.py",),
         "the loss landscape draws other steps at each grid point"),
     Mutation(
         "score_grid_raw_actions", "dbc_lite/guides/landscape.py",
         (("x = torch.cat([states, action_normalizer.normalize(actions)], 1)",
           "x = torch.cat([states, actions], 1)"),),
-        ("tests/test_verdicts.py",),
+        ("tests/test_diffusion.py",),
         "the loss landscape scores raw, unnormalized actions"),
     Mutation(
         "claims_ignore_paper_direction", "dbc_lite/experiments/generative_models.py",
         # Table 2's ordering of a guide with BC against BC alone follows the paper's means.
         (("        if pa > pb:\n", "        if True:\n"),),
-        ("tests/test_verdicts.py",),
+        ("tests/test_claims_tables.py",),
         "a guide with BC is claimed above BC alone, whichever way the paper has it"),
     Mutation(
         "table2_best_guide_by_paper", "dbc_lite/experiments/generative_models.py",
         (('ours("DM", kind), ours(g, kind)) for g in GUIDES if g != "DM"]',
           'ours("DM", kind), ours(g, kind)) for g in GUIDES if g != "DM" and '
           'theirs(g, kind) == max(theirs(h, kind) for h in GUIDES if h != "DM")]'),),
-        ("tests/test_verdicts.py",),
+        ("tests/test_claims_tables.py",),
         "DM is compared with the paper's best other guide only, not with every other guide"),
     Mutation(
         "lambda_best_excludes_nothing", "dbc_lite/experiments/ablations.py",
         (("for lam in lams if lam != 5.0]", "for lam in lams]"),),
-        ("tests/test_verdicts.py",),
+        ("tests/test_claims_tables.py",),
         "λ = 5 also compared with itself (\"λ=5 > λ=5\")"),
     Mutation(
-        "generalization_seen_unseen_swapped", "dbc_lite/experiments/section54.py",
+        "generalization_seen_unseen_swapped", "dbc_lite/experiments/generalization.py",
         (("f\"{success('BC', unseen)} ({success('BC', seen)})\"",
           "f\"{success('BC', seen)} ({success('BC', unseen)})\""),),
-        ("tests/test_verdicts.py",),
+        ("tests/test_claims_tables.py",),
         "π_BC's row shows seen-goal success as unseen"),
     Mutation(
-        "spiral_new_starts_for_training", "dbc_lite/experiments/section54.py",
+        "spiral_new_starts_for_training", "dbc_lite/experiments/spiral.py",
         (("f\"{value('BC', 'training starts', dist)}; {value('BC', 'new starts', dist)}\"",
           "f\"{value('BC', 'new starts', dist)}; {value('BC', 'new starts', dist)}\""),),
-        ("tests/test_verdicts.py",),
+        ("tests/test_claims_tables.py",),
         "π_BC's trajectory distance from new starts shown for the training starts"),
 )
 

@@ -3,16 +3,16 @@ frozen configuration dataclass built from the budget, which is both what runs an
 hashed and stored (:mod:`dbc_lite.results`):
 
 * :mod:`~dbc_lite.experiments.maze`: BC and DBC on MAZE (chapters 1-3);
-* :mod:`~dbc_lite.experiments.section54`: generalization and manifold overfitting
-  (Section 5.4; chapters 4-5);
+* :mod:`~dbc_lite.experiments.generalization` and :mod:`~dbc_lite.experiments.spiral`:
+  generalization and manifold overfitting (Section 5.4; chapters 4-5);
 * :mod:`~dbc_lite.experiments.generative_models`: Table 2 (chapter 6);
 * :mod:`~dbc_lite.experiments.ablations`: Table 3 and Section 5.6.2 (chapter 7);
-* :mod:`~dbc_lite.experiments.table1` and :mod:`~dbc_lite.experiments.budget_checks`:
+* :mod:`~dbc_lite.experiments.table1` and :mod:`~dbc_lite.experiments.baseline_checks`:
   Table 1, inference speed, and two checks of its baselines (chapter 8);
 * :mod:`~dbc_lite.experiments.protocol_study`: BC under the authors' evaluation protocols,
   one deviation at a time (chapter 8);
-* :mod:`~dbc_lite.experiments.power`: DBC against BC with 10 seeds, against training
-  length and against the number of demonstrations (chapters 3 and 9);
+* :mod:`~dbc_lite.experiments.paired_studies`: DBC against BC with 10 seeds, against
+  training length and against the number of demonstrations (chapters 3 and 9);
 * :mod:`~dbc_lite.experiments.authors_settings`: DBC against BC with the authors' λ, DDPM
   and training length (chapter 3).
 
@@ -26,9 +26,9 @@ from dataclasses import dataclass
 from typing import Callable
 
 from dbc_lite import registry
-from dbc_lite.experiments import (ablations, authors_settings, budget_checks,
-                                  generative_models, maze, power, protocol_study, section54,
-                                  table1)
+from dbc_lite.experiments import (ablations, authors_settings, baseline_checks,
+                                  generalization, generative_models, maze, paired_studies,
+                                  protocol_study, spiral, table1)
 from dbc_lite.experiments.base import seed_pieces
 
 
@@ -153,14 +153,15 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("maze", maze.MazeConfig, maze.run_maze, maze.maze_pieces, maze.run_maze_piece,
                datasets=lambda config, tasks: ("maze",)),  # the authors' maze.pt
     # Section 5.4, Fig. 4: chapters "Generalization" and "Manifold overfitting"
-    Experiment("generalization", section54.GeneralizationConfig, section54.run_generalization,
-               section54.generalization_pieces, section54.run_generalization_piece),
+    Experiment("generalization", generalization.GeneralizationConfig,
+               generalization.run_generalization, generalization.generalization_pieces,
+               generalization.run_generalization_piece),
     # the stricter generalization test of the same chapter (unseen goal regions, 5 seeds)
-    Experiment("generalization_strict", section54.StrictGeneralizationConfig,
-               section54.run_generalization_strict, section54.generalization_pieces,
-               section54.run_generalization_piece),
-    Experiment("spiral", section54.SpiralConfig, section54.run_spiral, seed_pieces,
-               section54.run_spiral_piece),
+    Experiment("generalization_strict", generalization.StrictGeneralizationConfig,
+               generalization.run_generalization_strict,
+               generalization.generalization_pieces, generalization.run_generalization_piece),
+    Experiment("spiral", spiral.SpiralConfig, spiral.run_spiral, seed_pieces,
+               spiral.run_spiral_piece),
     # Table 2, Table 3, Section 5.6.2: chapters "Which generative model?" and "Ablations"
     Experiment("generative_models", generative_models.GenerativeModelsConfig,
                generative_models.run_generative_models, maze.stacked_bc_pieces,
@@ -179,10 +180,11 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("inference", table1.InferenceConfig, table1.run_inference,
                lambda config: table1.INFERENCE_PIECES, table1.run_inference_piece),
     # Table 1's baselines at longer training or a wider search: the same chapter
-    Experiment("dp_steps", budget_checks.DpStepsConfig, budget_checks.run_dp_steps,
-               budget_checks.dp_steps_pieces, budget_checks.run_dp_steps_piece),
-    Experiment("ibc_search", budget_checks.IbcSearchConfig, budget_checks.run_ibc_search,
-               seed_pieces, budget_checks.run_ibc_search_piece),
+    Experiment("dp_steps", baseline_checks.DpStepsConfig, baseline_checks.run_dp_steps,
+               baseline_checks.dp_steps_pieces, baseline_checks.run_dp_steps_piece),
+    Experiment("ibc_search", baseline_checks.IbcSearchConfig,
+               baseline_checks.run_ibc_search, seed_pieces,
+               baseline_checks.run_ibc_search_piece),
     # BC under the authors' protocols, one deviation at a time: the same chapter
     Experiment("protocol_study", protocol_study.ProtocolStudyConfig,
                protocol_study.run_protocol_study, protocol_study.protocol_study_pieces,
@@ -191,12 +193,14 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
                protocol_study.dm_depth_pieces, protocol_study.run_dm_depth_piece),
     # DBC against BC: 10 seeds on MAZE (chapter "DBC", the page "Claims"), training length
     # (chapter "DBC") and the number of demonstrations (chapter "Where DBC helps")
-    Experiment("maze_power", power.MazePowerConfig, power.run_maze_power, power.study_pieces,
-               power.run_study_piece),
-    Experiment("budget_study", power.BudgetStudyConfig, power.run_budget_study,
-               power.study_pieces, power.run_study_piece, points=power.point_keys),
-    Experiment("data_size", power.DataSizeConfig, power.run_data_size, power.study_pieces,
-               power.run_study_piece, points=power.point_keys),
+    Experiment("maze_power", paired_studies.MazePowerConfig, paired_studies.run_maze_power,
+               paired_studies.study_pieces, paired_studies.run_study_piece),
+    Experiment("budget_study", paired_studies.BudgetStudyConfig,
+               paired_studies.run_budget_study, paired_studies.study_pieces,
+               paired_studies.run_study_piece, points=paired_studies.point_keys),
+    Experiment("data_size", paired_studies.DataSizeConfig, paired_studies.run_data_size,
+               paired_studies.study_pieces, paired_studies.run_study_piece,
+               points=paired_studies.point_keys),
     # DBC against BC with the authors' λ, DDPM and training length (chapter "DBC")
     Experiment("authors_settings", authors_settings.AuthorsSettingsConfig,
                authors_settings.run_authors_settings, authors_settings.pieces,

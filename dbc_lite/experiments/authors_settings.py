@@ -8,8 +8,8 @@ with λ = 30 (``coeff`` of ``configs/maze/dbc.yaml`` in NTURobotLearningLab/DBC)
 (``maze_ddpm.pt``, 8,000 epochs at lr 1e-4) and loaded for every seed, and 2,000 policy
 epochs at lr 5e-5. This experiment puts those pieces back one group at a time, always on
 the authors' ``maze.pt`` under the authors' MAZE protocol, BC against DBC paired by seed
-(:mod:`dbc_lite.experiments.power`'s pairing: the same demonstrations, initialization,
-minibatches and evaluation episodes):
+(:mod:`dbc_lite.experiments.paired_studies`'s pairing: the same demonstrations,
+initialization, minibatches and evaluation episodes):
 
 * ``a`` (smoke and book budgets): λ = 30 and the authors' DDPM architecture
   (:meth:`dbc_lite.registry.TaskEntry.with_authors_settings`), the DDPM trained here at
@@ -18,7 +18,7 @@ minibatches and evaluation episodes):
   (:mod:`dbc_lite.guides.authors_dm`), at the budget's policy training: set beside ``a``
   it separates our DDPM's training from the rest;
 * ``c`` (paper budget): ``b`` at the authors' training length, their MAZE settings of the
-  ``paper`` budget (:data:`dbc_lite.budget.PAPER_TASKS`: 288,000 policy steps at lr 5e-5
+  ``paper`` budget (:data:`dbc_lite.budget.AUTHORS_TASKS`: 288,000 policy steps at lr 5e-5
   decayed linearly to 0, batch 128, 256 × 3, λ = 30), guided by ``maze_ddpm.pt`` as their
   own runs were;
 * ``c2`` (paper): ``a`` at the same length, our own DDPM trained once per seed at their
@@ -48,26 +48,23 @@ from typing import ClassVar
 
 import pandas as pd
 
-from dbc_lite import paper
-from dbc_lite.budget import Budget
+from dbc_lite import paper, validate
+from dbc_lite.budget import SEEDS, Budget
 from dbc_lite.core.demonstrations import normalized_pairs
 from dbc_lite.core.diffusion import embedded_layers
 from dbc_lite.experiments.ablations import LAMBDAS
-from dbc_lite.experiments.base import STUDY_SEEDS, ExperimentConfig, Recorder, run_pieces
+from dbc_lite.experiments.base import ExperimentConfig, Recorder, run_pieces
 from dbc_lite.guides import DiffusionGuide
-from dbc_lite.experiments.power import (PROTOCOL, _claims, _demonstrations, _seeds,
-                                        difference_curve)
+from dbc_lite.experiments.differences import difference_curve, paired_claims
+from dbc_lite.experiments.paired_studies import PROTOCOL, _demonstrations
 from dbc_lite.guides.authors_dm import ACTION_INPUTS, authors_maze_guide
 from dbc_lite.stacked_training import Member, train_policies_batched
 from dbc_lite.core.policy import train_policy
-from dbc_lite.registry import (MAZE, TaskEntry, _Training, dm_architecture_name,
+from dbc_lite.registry import (MAZE, TaskEntry, Training, dm_architecture_name,
                                evaluate_method, lam_in_force, train_and_evaluate)
 from dbc_lite.validate import InputError
 
 NAME = "authors_settings"
-# 10 seeds where the book decides (a, b); 5 at the paper budget (c, c2), about 72
-# core-minutes a seed on a CPU: 10 would serve where 5 leave the interval straddling 0.
-SEEDS: dict[str, tuple[int, ...]] = {"book": tuple(range(1, 11)), "paper": (1, 2, 3, 4, 5)}
 # The points of each budget: our DDPM or the authors' maze_ddpm.pt guides DBC.
 PARTS: dict[str, tuple[tuple[str, str], ...]] = {
     "smoke": (("a", "ours"), ("b", "theirs")), "book": (("a", "ours"), ("b", "theirs")),
@@ -83,11 +80,12 @@ class AuthorsSettingsConfig(ExperimentConfig):
 
     Attributes:
         task: MAZE under the authors' protocol with their λ (30) and DDPM architecture.
-        seeds: ``None``, the budget's (at book and paper, :data:`SEEDS`'s).
+        seeds: ``None``, the budget's (at book and paper, those of
+            :data:`dbc_lite.budget.SEEDS`).
         guide_actions: how ``maze_ddpm.pt`` is fed actions (``"standardized"`` or ``"raw"``).
     """
 
-    SEEDS: ClassVar[dict[str, tuple[int, ...]]] = SEEDS
+    SEEDS: ClassVar[dict[str, tuple[int, ...]]] = SEEDS["authors_settings"]
 
     task: TaskEntry = MAZE.under(PROTOCOL).with_authors_settings()
     seeds: tuple[int, ...] | None = None
@@ -95,7 +93,7 @@ class AuthorsSettingsConfig(ExperimentConfig):
     protocol: int = 1
 
     def __post_init__(self):
-        _seeds(self.seeds, "seeds")
+        validate.seeds(self.seeds, "seeds")
         if self.guide_actions not in ACTION_INPUTS:
             raise InputError(f"guide_actions must be one of {ACTION_INPUTS}, got "
                              f"{self.guide_actions!r}")
@@ -151,10 +149,10 @@ def pieces(config: AuthorsSettingsConfig, points: list[str] | None = None
 
 def _train_dbc_theirs(part: Part, demos, seed: int, guide_actions: str, progress: bool):
     """DBC (Eq. 6) guided by ``maze_ddpm.pt``, at the part's budget: the registry's DBC
-    settings (:class:`dbc_lite.registry._Training`), the authors' model in place of a
+    settings (:class:`dbc_lite.registry.Training`), the authors' model in place of a
     fitted one; then Table 1's evaluation. Returns the policy and its metrics."""
     task, budget = part.task, part.budget
-    t = _Training.of(task, budget)
+    t = Training.of(task, budget)
     t0 = time.perf_counter()
     guide = authors_maze_guide(demos, task.rules.d4rl_offset, guide_actions)
     policy = train_policy(demos, t.steps, t.lr, guide=guide, lam=t.lam,
@@ -173,7 +171,7 @@ def run_piece(config: AuthorsSettingsConfig, piece: tuple[str, int], rec: Record
     part = next(p for p in config.points() if p.name == name)
     task, budget = part.task, part.budget
     demos = _demonstrations(task, budget, rec.progress)
-    t = _Training.of(task, budget)
+    t = Training.of(task, budget)
     for method in ("BC", "DBC"):
         if method == "DBC" and part.guide == "theirs":
             model, metrics = _train_dbc_theirs(part, demos, seed, config.guide_actions,
@@ -203,7 +201,7 @@ def run_authors_settings(config: AuthorsSettingsConfig, progress: bool = True,
 
 def differences(df: pd.DataFrame) -> pd.DataFrame:
     """DBC − BC per part by the book's rule (:func:`dbc_lite.report.decide`), as
-    :func:`dbc_lite.experiments.power.difference_curve` gives it."""
+    :func:`dbc_lite.experiments.differences.difference_curve` gives it."""
     return difference_curve(df, "policy_steps")
 
 
@@ -211,7 +209,7 @@ def claims(df: pd.DataFrame) -> pd.DataFrame:
     """Table 1's MAZE claim DBC > BC at each part, by the rule, the paper's numbers
     beside it (which the authors measured at their settings, 3 seeds)."""
     theirs = f"{paper.TABLE1[('DBC', 'maze')][0]:.2f} vs {paper.TABLE1[('BC', 'maze')][0]:.2f}"
-    return _claims(df, lambda task, variant: f"{CLAIM}: {variant}", lambda t, v: theirs)
+    return paired_claims(df, lambda task, variant: f"{CLAIM}: {variant}", lambda t, v: theirs)
 
 
 def guide_comparison(df: pd.DataFrame) -> pd.DataFrame:
@@ -256,7 +254,7 @@ class LambdaAuthorsConfig(ExperimentConfig):
     book's DDPM and training (Table 1's MAZE cell at the budget), 5 seeds at book and
     paper (``None``: the budget's)."""
 
-    SEEDS: ClassVar[dict[str, tuple[int, ...]]] = STUDY_SEEDS
+    SEEDS: ClassVar[dict[str, tuple[int, ...]]] = SEEDS["study"]
 
     # Its λ is the grid's, each row names its own (not the entry's λ).
     task: TaskEntry = field(default=MAZE.under(PROTOCOL), metadata={"dbc_settings": False})
@@ -266,7 +264,7 @@ class LambdaAuthorsConfig(ExperimentConfig):
     protocol: int = 1
 
     def __post_init__(self):
-        _seeds(self.seeds, "seeds")
+        validate.seeds(self.seeds, "seeds")
         if not self.lambdas or any(isinstance(v, bool) or not isinstance(v, (int, float))
                                    or not v > 0 for v in self.lambdas):
             raise InputError(f"lambdas must be λ values > 0 (λ = 0 is BC, always run), "
@@ -289,7 +287,7 @@ def run_lambda_piece(config: LambdaAuthorsConfig, seed: int, rec: Recorder) -> N
     Rows: BC as ``λ=0``, DBC as ``λ=<value>`` (the rows of chapter "Ablations")."""
     task, budget = config.task, config.budget
     demos = _demonstrations(task, budget, rec.progress)
-    t = _Training.of(task, budget)
+    t = Training.of(task, budget)
     states, actions, _, _ = normalized_pairs(demos, task.min_std)
     t0 = time.perf_counter()
     guide = DiffusionGuide(states.shape[1], actions.shape[1], t.dm_width,

@@ -25,7 +25,7 @@ from typing import Callable, Hashable, Sequence
 import pandas as pd
 
 from dbc_lite import loss_traces
-from dbc_lite.budget import Budget
+from dbc_lite.budget import SEEDS, Budget
 
 COLUMNS = ["experiment", "task", "method", "variant", "seed", "metric", "value"]
 # Where :meth:`Recorder.keep` saves the trained models of a run (``reproduce
@@ -51,16 +51,11 @@ def model_filename(*parts) -> str:
     return re.sub(r"[^A-Za-z0-9.=-]+", "_", text).strip("_") + ".pt"
 
 
-# The seeds of a study that decides one of the paper's claims: 5 at
-# the book and paper budgets, whose own 3 seeds cannot tell a gain of a few points from
-# zero; the smoke budget keeps its own seeds (its stored references).
-STUDY_SEEDS: dict[str, tuple[int, ...]] = {"book": (1, 2, 3, 4, 5), "paper": (1, 2, 3, 4, 5)}
-
-
 def with_study_seeds(budget: Budget) -> Budget:
-    """``budget`` with :data:`STUDY_SEEDS`' seeds for its name (else as it is): what an
+    """``budget`` with the study seeds of its name (:data:`dbc_lite.budget.SEEDS`; else as
+    it is): what an
     ablation's ``from_budget`` runs on, so that every seed loop of the run sees them."""
-    seeds = STUDY_SEEDS.get(budget.name)
+    seeds = SEEDS["study"].get(budget.name)
     return budget if seeds is None else dataclasses.replace(budget, seeds=seeds)
 
 

@@ -25,7 +25,7 @@ from dbc_lite.protocols import LEGACY
 from dbc_lite.stacked_training import Member, train_policies_batched
 from dbc_lite.core.policy import Policy, train_policy
 from dbc_lite.registry import MAZE
-from dbc_lite.report import Claim, claims_table, seed_values
+from dbc_lite.report import Claim, claims_table, format_mean_std, seed_values
 
 MAZE_DATA_SEED = 0
 _DDPM_CACHE: dict[str, DiffusionGuide] = {}
@@ -231,3 +231,53 @@ def maze_claims(df: pd.DataFrame) -> pd.DataFrame:
                                     theirs if lam == 5 else "—",
                                     seed_values(df, method="DBC", variant=variant), bc))
     return claims_table(claims)
+
+
+# ------------------------------- π_BC, π_DM and DBC on one guide (Section 5.4, Fig. 4)
+
+THREE_POLICY_RUNS = (
+    PolicyRun("BC", 0.0),              # π_BC
+    PolicyRun("DM only", 1.0, False),  # π_DM
+    PolicyRun("DBC", MAZE.lam),        # λ = 5, the paper's best (Table 3)
+)
+
+
+def three_policies(demos: Demonstrations, config, seed: int, progress: bool = False
+                   ) -> tuple[DiffusionGuide, dict[str, Policy], dict[str, float]]:
+    """Fit the diffusion model of the joint (s, a), then train π_BC, π_DM and DBC on it.
+
+    All three policies start from the same seed and see the same minibatches; π_DM is
+    ``train_policy(bc=False, lam=1)`` (Section 5.4), DBC uses λ = 5.
+
+    Args:
+        config: a :class:`~dbc_lite.experiments.generalization.GeneralizationConfig` or
+            :class:`~dbc_lite.experiments.spiral.SpiralConfig`.
+
+    Returns:
+        The frozen guide, the policies by method name, and wall seconds per stage.
+    """
+    t0 = time.perf_counter()
+    guide = maze_guide(demos, config.budget, seed, progress, dm=config.dm)
+    seconds = {"dm": time.perf_counter() - t0}
+    policies = {}
+    for run, policy, train_seconds in train_runs(demos, config, guide, seed, progress):
+        policies[run.method], seconds[run.method] = policy, train_seconds
+    return guide, policies, seconds
+
+
+def seed_mean_table(df: pd.DataFrame, metric: str, digits: int = 1) -> pd.DataFrame:
+    """``mean ± std`` over seeds of one metric, methods as rows and variants as columns."""
+    sub = df[df.metric == metric]
+    stats = sub.groupby(["method", "variant"], sort=False)["value"].agg(["mean", "std"])
+    text = stats.apply(lambda r: format_mean_std(r["mean"], r["std"], digits), axis=1)
+    table = text.unstack("variant")
+    table = table.reindex(index=list(dict.fromkeys(sub.method)),
+                          columns=list(dict.fromkeys(sub.variant)))
+    table.columns.name = f"{metric} (mean ± std over {sub.seed.nunique()} seeds)"
+    return table
+
+
+def seed_means(df: pd.DataFrame, method: str, metric: str, variants) -> pd.Series:
+    """Per seed, the mean of ``metric`` of ``method`` over the ``variants``."""
+    sub = df[(df.method == method) & (df.metric == metric) & df.variant.isin(variants)]
+    return sub.groupby("seed")["value"].mean()

@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from dbc_lite import paper
+from dbc_lite.budget import SEEDS
 from dbc_lite.envs import get_task
 from dbc_lite.core.evaluate import evaluate
 from dbc_lite.experiments.base import ExperimentConfig, Recorder, run_pieces
@@ -43,7 +44,6 @@ from dbc_lite.report import (WALKER_TIE_MARGIN, Claim, claims_table, format_mean
 # "benchmark_v1" (:class:`BenchmarkV1Config`), so that the chapter can set the protocols'
 # numbers side by side.
 TABLE1_PROTOCOL = AUTHORS
-TABLE1_SEEDS: dict[str, tuple[int, ...]] = {"book": (1, 2, 3, 4, 5), "paper": (1, 2, 3, 4, 5)}
 
 
 def _under(protocol: str) -> tuple[TaskEntry, ...]:
@@ -66,7 +66,7 @@ class BenchmarkConfig(ExperimentConfig):
 
     @classmethod
     def from_budget(cls, budget):
-        return cls(budget, seeds=TABLE1_SEEDS.get(budget.name))
+        return cls(budget, seeds=SEEDS["table1"].get(budget.name))
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ import pandas as pd
 
 from dbc_lite import loss_traces, references, registry
 from dbc_lite.core import demonstrations
-from dbc_lite.experiments import budget_checks, table1
+from dbc_lite.experiments import baseline_checks, table1
 from dbc_lite.baselines import ibc, train_diffusion_policy
 from dbc_lite.budget import get_budget
 from dbc_lite.experiments.base import COLUMNS
@@ -17,12 +17,12 @@ from dbc_lite.experiments.base import COLUMNS
 def test_dp_steps_trains_the_benchmarks_diffusion_policy_longer():
     budget = get_budget("smoke")
     with loss_traces.recording() as traces:
-        df, runs = budget_checks.run_dp_steps(budget_checks.DpStepsConfig.from_budget(budget),
+        df, runs = baseline_checks.run_dp_steps(baseline_checks.DpStepsConfig.from_budget(budget),
                                               progress=False)
     # the code still makes the stored numbers
     references.check_reference("dp_steps", df, loss_traces.stored(traces))
-    steps = budget_checks.DP_STEPS_FACTOR * budget.benchmark.steps
-    assert set(df.task) == set(budget_checks.DP_STEPS_TASKS) and len(runs) == 2
+    steps = baseline_checks.DP_STEPS_FACTOR * budget.benchmark.steps
+    assert set(df.task) == set(baseline_checks.DP_STEPS_TASKS) and len(runs) == 2
     assert set(df.variant) == {f"{steps} steps"}
     # Same data and network as the Table 1 row, so the only change is the step count:
     # the longer run ends with a lower loss than the benchmark's.
@@ -42,7 +42,7 @@ def test_dp_steps_table_puts_both_step_counts_beside_the_paper():
         [["dp_steps", "fetch_pick", "Diffusion Policy", "400 steps", s, m, v]
          for s, (rate, loss) in ((1, (90.0, 0.02)), (2, (96.0, 0.04)))
          for m, v in (("success_rate", rate), ("final_loss", loss))], columns=COLUMNS)
-    row = budget_checks.dp_steps_table(short, longer).loc["fetch_pick"]
+    row = baseline_checks.dp_steps_table(short, longer).loc["fetch_pick"]
     assert row["Table 1's steps"] == "6.0 ± 1.4"
     assert row["400 steps"] == "93.0 ± 4.2"
     assert row["final loss at 400 steps"] == 0.03
@@ -70,14 +70,14 @@ def _recording_evaluate_method(log: list):
 def test_ibc_search_repeats_table1s_cell_at_the_budgets_own_search_size(monkeypatch):
     budget = get_budget("smoke")
     searched, benchmarked = [], []
-    monkeypatch.setattr(budget_checks, "evaluate_method", _recording_evaluate_method(searched))
+    monkeypatch.setattr(baseline_checks, "evaluate_method", _recording_evaluate_method(searched))
     monkeypatch.setattr(table1, "evaluate_method", _recording_evaluate_method(benchmarked))
     with loss_traces.recording() as traces:
-        df, runs = budget_checks.run_ibc_search(
-            budget_checks.IbcSearchConfig.from_budget(budget), progress=False)
+        df, runs = baseline_checks.run_ibc_search(
+            baseline_checks.IbcSearchConfig.from_budget(budget), progress=False)
     # the code still makes the stored numbers
     references.check_reference("ibc_search", df, loss_traces.stored(traces))
-    samples = budget_checks.ibc_search_samples(budget)
+    samples = baseline_checks.ibc_search_samples(budget)
     own = budget.benchmark.ibc_samples
     assert own in samples and samples == sorted(samples) and len(runs) == 1
     assert set(df.variant) == {f"{n} samples" for n in samples} | {"training"}
@@ -117,7 +117,7 @@ def test_ibc_search_table_has_a_row_per_search_size_beside_the_paper():
             for m, v in (("success_rate", rate), ("episodes_per_second", 2.0),
                          ("search_missed", 5.0))]
     rows.append(["ibc_search", "fetch_pick", "Implicit BC", "training", 1, "train_seconds", 9.0])
-    table = budget_checks.ibc_search_table(pd.DataFrame(rows, columns=COLUMNS))
+    table = baseline_checks.ibc_search_table(pd.DataFrame(rows, columns=COLUMNS))
     assert list(table.index) == ["128 samples", "512 samples"]
     assert table.loc["512 samples", "success rate (%)"] == "50.0 ± 14.1"
     assert table.loc["128 samples", "per seed"] == "20 / 30"
@@ -136,8 +136,8 @@ def test_search_missed_is_all_states_when_the_expert_sits_at_the_energys_minimum
     model = ibc.ImplicitBC(obs_norm, act_norm, actions.min(0).values, actions.max(0).values)
     # The expert's action is the exact minimum: no finite search can match it.
     model.energy = lambda s, a: ((a - s) ** 2).sum(-1)
-    assert budget_checks.search_missed(model, demos, 256, 200, seed=0) > 95
+    assert baseline_checks.search_missed(model, demos, 256, 200, seed=0) > 95
     # Minimum at the mirrored action: the search finds it, and the expert's energy is
     # higher wherever the state is not near 0: the energy, not the search, is wrong.
     model.energy = lambda s, a: ((a + s) ** 2).sum(-1)
-    assert budget_checks.search_missed(model, demos, 256, 200, seed=0) < 10
+    assert baseline_checks.search_missed(model, demos, 256, 200, seed=0) < 10

@@ -1,25 +1,112 @@
-"""The statistics and verdicts the book prints, on inputs whose answer is known: the
-bootstrap intervals, the per-seed summaries, the loss landscape of chapter 2, and the
-claims tables that say whether the paper's orderings are reproduced."""
+"""Each chapter's claims table on rows where its verdict is known each way: which
+orderings of the paper it states, which numbers it sets beside them, and the verdict the
+book's rule gives (the rule itself: tests/test_verdict_rule.py)."""
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
 import pandas as pd
 import pytest
-import torch
-from torch import nn
 
 from dbc_lite import paper
-from dbc_lite.core.demonstrations import Normalizer
-from dbc_lite.core.diffusion import DDPM
-from dbc_lite.experiments import ablations, generative_models, section54
+from dbc_lite.experiments import (ablations, generalization, generative_models, maze,
+                                  spiral, table1)
 from dbc_lite.experiments.base import COLUMNS
-from dbc_lite.guides import DiffusionGuide, score_action_grid
-from dbc_lite.report import (CONTRADICTED, INCONCLUSIVE, REPRODUCED, bootstrap_ci, success_ci,
-                             summarize)
+from dbc_lite.report import CONTRADICTED, INCONCLUSIVE, REPRODUCED
+
+
+
+def _df(experiment, task, values: dict, metric="success_rate") -> pd.DataFrame:
+    """``{(method, variant): [value per seed]}`` -> result rows, seeds 1, 2, ..."""
+    return pd.DataFrame([[experiment, task, m, v, seed, metric, x]
+                         for (m, v), xs in values.items() for seed, x in enumerate(xs, 1)],
+                        columns=COLUMNS)
+
+
+def _verdicts(claims: pd.DataFrame) -> dict[str, str]:
+    return dict(zip(claims["the paper's claim"], claims["verdict"]))
+
+
+UP, DOWN, FLAT = [2.0, 3.0, 4.0], [-4.0, -3.0, -2.0], [-1.0, 0.0, 1.0]
+
+
+def _plus(base, shift):
+    return [b + s for b, s in zip(base, shift)]
+
+
+def test_maze_claims_each_way():
+    bc = [90.0, 80.0, 85.0]
+    df = _df("maze", "maze", {("BC", "ours data"): bc, ("DBC", "ours data, λ=5"): _plus(bc, UP),
+                              ("DBC", "ours data, λ=30"): _plus(bc, DOWN),
+                              ("BC", "authors data"): bc,
+                              ("DBC", "authors data, λ=5"): _plus(bc, FLAT)})
+    assert _verdicts(maze.maze_claims(df)) == {
+        "DBC (λ=5) > BC, our expert's data": REPRODUCED,
+        "DBC (λ=30) > BC, our expert's data": CONTRADICTED,
+        "DBC (λ=5) > BC, the authors' data": INCONCLUSIVE}
+
+
+def test_table1_claims_each_way_and_the_walker_tie():
+    base = [60.0, 70.0, 65.0]
+    df = pd.concat([
+        _df("benchmark", "fetch_push", {("BC", "e"): base, ("DBC", "e"): _plus(base, UP),
+                                        ("Implicit BC", "e"): _plus(base, [4.0, 5.0, 6.0]),
+                                        ("Diffusion Policy", "e"): _plus(_plus(base, UP), FLAT)}),
+        _df("benchmark", "walker", {("BC", "w"): [6000.0, 6100.0, 5900.0],
+                                    ("DBC", "w"): [6010.0, 6050.0, 5990.0],
+                                    ("Diffusion Policy", "w"): [6000.0, 6100.0, 5900.0]},
+            "return")])
+    claims = table1.table1_claims(df)
+    got = dict(zip(zip(claims.task, claims["the paper's claim"]), claims.verdict))
+    assert got == {("fetch_push", "DBC > BC"): REPRODUCED,
+                   ("fetch_push", "DBC > Implicit BC"): CONTRADICTED,
+                   ("fetch_push", "DBC > Diffusion Policy"): INCONCLUSIVE,
+                   ("walker", "DBC ≈ BC"): REPRODUCED,           # within ±353
+                   ("walker", "DBC > Diffusion Policy"): INCONCLUSIVE}
+    walker_bc = claims[(claims.task == "walker") & (claims["the paper's claim"] == "DBC ≈ BC")]
+    assert "margin ±353" in walker_bc["95% interval"].item()
+    far = df.copy()
+    far.loc[(far.task == "walker") & (far.method == "DBC"), "value"] += 1000.0
+    claims = table1.table1_claims(far)
+    assert claims[claims["the paper's claim"] == "DBC ≈ BC"].verdict.item() == CONTRADICTED
+
+
+def test_table1_claims_refuse_cells_without_the_same_seeds():
+    df = _df("benchmark", "fetch_push", {("BC", "e"): [1.0, 2.0, 3.0], ("DBC", "e"): [1.0, 2.0]})
+    with pytest.raises(ValueError, match="do not share their seeds"):
+        table1.table1_claims(df)
+
+
+def _fig4a_df(bc_unseen, dm_unseen, bc_seen=100.0) -> pd.DataFrame:
+    rows = []
+    for method, unseen in (("BC", bc_unseen), ("DM only", dm_unseen)):
+        for seed in (1, 2, 3):
+            for label, _ in generalization.generalization_regions():
+                rate = unseen[seed - 1] if label.startswith("unseen") else bc_seen
+                rows.append(["generalization", "open_maze", method, label, seed,
+                             "success_rate", rate])
+    return pd.DataFrame(rows, columns=COLUMNS)
+
+
+def test_generalization_verdicts_each_way():
+    v = _verdicts(generalization.generalization_verdicts(
+        _fig4a_df([20.0, 30.0, 10.0], [60.0, 50.0, 70.0])))
+    assert list(v.values()) == [REPRODUCED, REPRODUCED]   # BC fails, π_DM does better
+    v = _verdicts(generalization.generalization_verdicts(
+        _fig4a_df([100.0] * 3, [60.0, 50.0, 70.0])))
+    assert list(v.values()) == [INCONCLUSIVE, CONTRADICTED]
+
+
+def test_spiral_verdicts_each_way():
+    def df(bc, dm):
+        return pd.DataFrame(
+            [["spiral", "spiral", m, start, seed, "trajectory_distance", x]
+             for m, xs in (("BC", bc), ("DM only", dm)) for start in ("training starts",
+                                                                       "new starts")
+             for seed, x in enumerate(xs, 1)], columns=COLUMNS)
+    assert spiral.spiral_verdicts(df([0.1, 0.2, 0.3], [1.0, 0.9, 1.1])).verdict.tolist() \
+        == [REPRODUCED, REPRODUCED]
+    assert spiral.spiral_verdicts(df([1.0, 0.9, 1.1], [0.1, 0.2, 0.3])).verdict.tolist() \
+        == [CONTRADICTED, CONTRADICTED]
 
 
 def _rows(experiment, task, values: dict, metric="success_rate"):
@@ -28,7 +115,7 @@ def _rows(experiment, task, values: dict, metric="success_rate"):
             for (method, variant), vs in values.items() for seed, v in enumerate(vs, 1)]
 
 
-def _df(rows) -> pd.DataFrame:
+def _frame(rows) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=COLUMNS)
 
 
@@ -36,106 +123,10 @@ def _claims_by_ordering(claims: pd.DataFrame) -> dict[str, str]:
     return dict(zip(claims["the paper's claim"], claims["verdict"]))
 
 
-# ----------------------------------------------------------------- intervals
-
-
-def test_bootstrap_ci_of_a_constant_is_that_constant():
-    assert bootstrap_ci(np.full(50, 0.7)) == pytest.approx((0.7, 0.7))
-
-
-@pytest.mark.parametrize("level, z", [(0.95, 1.959964), (0.5, 0.674490)])
-def test_bootstrap_ci_of_a_proportion_matches_the_normal_interval(level, z):
-    """300 successes in 1000 trials: mean 0.3, standard error sqrt(0.21 / 1000)."""
-    values = np.r_[np.ones(300), np.zeros(700)]
-    lo, hi = bootstrap_ci(values, n_boot=20_000, level=level)
-    half = z * math.sqrt(0.3 * 0.7 / 1000)
-    assert lo == pytest.approx(0.3 - half, abs=0.003)
-    assert hi == pytest.approx(0.3 + half, abs=0.003)
-    assert bootstrap_ci(values, n_boot=20_000, level=level) == (lo, hi)  # seeded
-
-
-def test_success_ci_pools_the_episodes_of_one_configuration():
-    """50 % and 70 % of 100 episodes each: 120 of 200 pooled; other rows are ignored."""
-    df = _df(_rows("maze", "maze", {("DBC", "λ=5"): [50.0, 70.0], ("BC", "λ=5"): [0.0, 0.0],
-                                    ("DBC", "λ=30"): [100.0, 100.0]})
-             + _rows("maze", "maze", {("DBC", "λ=5"): [600.0, 600.0]}, "mean_episode_length"))
-    lo, hi = success_ci(df, "DBC", "λ=5", episodes=100)
-    half = 100 * 1.959964 * math.sqrt(0.6 * 0.4 / 200)
-    assert lo == pytest.approx(60 - half, abs=0.8)
-    assert hi == pytest.approx(60 + half, abs=0.8)
-    assert success_ci(df, "DBC", "λ=30", episodes=100) == pytest.approx((100.0, 100.0))
-    assert success_ci(df, "BC", "λ=5", episodes=100) == pytest.approx((0.0, 0.0))
-
-
-def test_summarize_gives_mean_std_seeds_and_the_papers_value():
-    df = _df(_rows("maze", "maze", {("BC", "ours"): [70.0, 80.0, 90.0],
-                                    ("DBC", "ours, λ=5"): [90.0, 94.0]})
-             + _rows("g", "open_maze", {("DBC", "seen"): [40.0, 60.0]})
-             + _rows("maze", "maze", {("BC", "ours"): [5.0, 7.0, 9.0]}, "train_seconds"))
-    s = summarize(df).set_index(["task", "method", "variant"])
-    assert list(s["seeds"]) == [3, 2, 2]
-    assert s.loc[("maze", "BC", "ours"), "mean"] == pytest.approx(80.0)
-    assert s.loc[("maze", "BC", "ours"), "std"] == pytest.approx(10.0)
-    assert s.loc[("maze", "DBC", "ours, λ=5"), "std"] == pytest.approx(math.sqrt(8.0))
-    assert s.loc[("maze", "BC", "ours"), "paper"] == paper.TABLE1[("BC", "maze")][0]
-    assert s.loc[("maze", "DBC", "ours, λ=5"), "paper"] == paper.TABLE1[("DBC", "maze")][0]
-    assert np.isnan(s.loc[("open_maze", "DBC", "seen"), "paper"])  # not in Table 1
-    t = summarize(df, "train_seconds")
-    assert t["mean"].tolist() == [7.0] and t["paper"].isna().all()
-
-
-# ----------------------------------------------------------- loss landscape
-
-
-class _PointMassEps(nn.Module):
-    """The exact ε-predictor when every expert pair is x*: ε̂ = (x_n − sqrt(ᾱ) x*)/sqrt(1−ᾱ),
-    so that L_diff(x_0) = ᾱ/(1−ᾱ) ||x_0 − x*||² / dim whatever the noise."""
-
-    def __init__(self, x_star: torch.Tensor, alpha_bars: torch.Tensor):
-        super().__init__()
-        self.x_star, self.alpha_bars = x_star, alpha_bars
-
-    def forward(self, x, n):
-        ab = self.alpha_bars[n].unsqueeze(-1)
-        return (x - ab.sqrt() * self.x_star) / (1 - ab).sqrt()
-
-
-def test_score_action_grid_is_the_squared_distance_to_the_experts_action():
-    rng = np.random.default_rng(0)
-    obs_norm = Normalizer(rng.normal([1.0, -2.0], [0.5, 2.0], size=(500, 2)))
-    act_norm = Normalizer(rng.normal([0.2, -0.1], [0.4, 0.3], size=(500, 2)))
-    obs, expert_action = np.array([1.2, -1.0], np.float32), torch.tensor([0.3, -0.5])
-    x_star = torch.cat([obs_norm.normalize(torch.as_tensor(obs)), act_norm.normalize(expert_action)])
-    guide = DiffusionGuide(2, 2)
-    guide.ddpm = DDPM(4, n_steps=100, width=8, depth=1)
-    guide.ddpm.eps_net = _PointMassEps(x_star, guide.ddpm.alpha_bars)
-
-    gx, gy, values = score_action_grid(guide, obs_norm, act_norm, obs, resolution=21, n_draws=4)
-    axis = np.linspace(-1, 1, 21, dtype=np.float32)
-    np.testing.assert_array_equal(gx[0], axis)
-    np.testing.assert_array_equal(gy[:, 0], axis)
-    grid = torch.as_tensor(np.stack([gx.ravel(), gy.ravel()], 1))
-    dist2 = (act_norm.normalize(grid) - x_star[2:]).pow(2).sum(1).numpy().reshape(gx.shape)
-    # One constant for the whole grid: the draws (steps n) are shared by all its points.
-    scale = values.sum() / dist2.sum()
-    assert scale > 0
-    np.testing.assert_allclose(values, scale * dist2, rtol=1e-4, atol=1e-7)
-    i, j = np.unravel_index(values.argmin(), values.shape)
-    assert (gx[i, j], gy[i, j]) == pytest.approx((0.3, -0.5), abs=1e-6)
-    # Another state: every action scores worse, by the same amount.
-    _, _, elsewhere = score_action_grid(guide, obs_norm, act_norm, obs + 1.0, resolution=21,
-                                        n_draws=4)
-    gap = elsewhere - values
-    assert gap.min() > 0
-    np.testing.assert_allclose(gap, gap.mean(), rtol=1e-3)
-
-
-# ------------------------------------------------------------------- claims
-
 
 def _table2_df(ours: dict[tuple[str, str], float]) -> pd.DataFrame:
     """Two seeds per (guide, variant), at mean ± 1."""
-    return _df(_rows("generative_models", "maze",
+    return _frame(_rows("generative_models", "maze",
                      {key: [v - 1.0, v + 1.0] for key, v in ours.items()}))
 
 
@@ -169,7 +160,7 @@ def test_table2_claims_each_way():
 
 
 def _lambda_df(means: dict[float, float], spread: float) -> pd.DataFrame:
-    return _df(_rows("lambda", "maze", {("BC" if lam == 0 else "DBC", f"λ={lam:g}"):
+    return _frame(_rows("lambda", "maze", {("BC" if lam == 0 else "DBC", f"λ={lam:g}"):
                                         [m - spread, m + spread] for lam, m in means.items()}))
 
 
@@ -204,7 +195,7 @@ def test_normalization_claims_each_way(normalized, unnormalized, verdict):
     # The paper: DBC 86.99 with L_DM > 80.20 with L_agent alone.
     values = {("DBC", "L_DM (Eq. 5), λ=5"): [normalized - 2, normalized + 2],
               ("DBC, unnormalized", "L_agent alone, λ=5"): [unnormalized - 2, unnormalized + 2]}
-    df = _df(_rows("normalization", "maze", values)
+    df = _frame(_rows("normalization", "maze", values)
              + _rows("normalization", "maze", {k: [0.1, 0.2] for k in values}, "final_bc_loss"))
     claims = ablations.normalization_claims(df)
     assert claims["verdict"].tolist() == [verdict]
@@ -214,11 +205,11 @@ def test_normalization_claims_each_way(normalized, unnormalized, verdict):
     assert claims["mean difference"].tolist() == [f"{normalized - unnormalized:+.1f}"]
 
 
-def _generalization_df(unseen: dict[str, tuple[list, list]], seen: dict[str, float]):
+def _regions_df(unseen: dict[str, tuple[list, list]], seen: dict[str, float]):
     """Success per (method, seed) on each unseen region (three values per seed) and on
     both seen regions (one value); action errors 0.1 (unseen) and 0.05 (seen)."""
     rows = []
-    regions = section54.generalization_regions()
+    regions = generalization.generalization_regions()
     for method in ("Expert", "BC", "DM only", "DBC"):
         for seed in (1, 2):
             per_region = iter(unseen[method][seed - 1])
@@ -229,7 +220,7 @@ def _generalization_df(unseen: dict[str, tuple[list, list]], seen: dict[str, flo
                              "success_rate", rate])
                 rows.append(["generalization", "open_maze", method, label, seed,
                              "action_error", 0.1 if is_unseen else 0.05])
-    return _df(rows)
+    return _frame(rows)
 
 
 @pytest.mark.parametrize("bc_unseen, expected", [
@@ -240,7 +231,7 @@ def test_generalization_claims_report_unseen_and_seen_success_per_method(bc_unse
     unseen = {"Expert": ([100.0] * 3, [100.0] * 3), "BC": bc_unseen,
               "DM only": ([40.0] * 3, [60.0] * 3), "DBC": ([70.0] * 3, [70.0] * 3)}
     seen = {"Expert": 100.0, "BC": 95.0, "DM only": 80.0, "DBC": 97.0}
-    claims = section54.generalization_claims(_generalization_df(unseen, seen))
+    claims = generalization.generalization_claims(_regions_df(unseen, seen))
     ours = dict(zip(claims["what we measure"], claims["ours"]))
     said = dict(zip(claims["what we measure"], claims["paper's claim"]))
     key = "π_BC success, unseen goals (seen goals)"
@@ -262,9 +253,9 @@ def test_spiral_claims_report_each_measure_of_its_row():
     values[("diffusion model", "action samples", "mean_nearest_point_distance")] = [0.5, 0.5]
     values[("DM only", "actions on expert states", "fraction_near_points")] = [0.9, 0.9]
     values[("BC", "actions on expert states", "fraction_near_points")] = [0.1, 0.1]
-    df = _df([["spiral", "spiral", m, v, seed, metric, x]
+    df = _frame([["spiral", "spiral", m, v, seed, metric, x]
               for (m, v, metric), xs in values.items() for seed, x in enumerate(xs, 1)])
-    claims = section54.spiral_claims(df)
+    claims = spiral.spiral_claims(df)
     said = paper.SECTION54_CLAIMS["spiral"]
     ours = dict(zip(claims["paper's claim"], claims["ours"]))
     assert ours[said["bc_follows"]] == "0.10 ± 0.00; 0.30 ± 0.14"

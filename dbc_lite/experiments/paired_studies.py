@@ -43,37 +43,20 @@ from typing import ClassVar
 
 import pandas as pd
 
-from dbc_lite import loss_traces, paper
-from dbc_lite.budget import Budget
+from dbc_lite import loss_traces, paper, validate
+from dbc_lite.budget import SEEDS, Budget
 from dbc_lite.core.demonstrations import Demonstrations
-from dbc_lite.experiments.base import STUDY_SEEDS, ExperimentConfig, Recorder
+from dbc_lite.experiments.base import ExperimentConfig, Recorder
+from dbc_lite.experiments.differences import paired_claims, point_x
 from dbc_lite.experiments.table1 import TABLE1_PROTOCOL
-from dbc_lite.registry import (FETCH_DATA_SEED, MAZE, TASKS, TaskEntry, _Training,
+from dbc_lite.registry import (FETCH_DATA_SEED, MAZE, TASKS, TaskEntry, Training,
                                train_and_evaluate)
-from dbc_lite.report import Claim, claims_table, decide, seed_values
 from dbc_lite.validate import InputError
 
 PROTOCOL = TABLE1_PROTOCOL  # trained and evaluated as Table 1's cells
 PAIR = ("BC", "DBC")
-# 10 seeds where the MAZE question is decided (and at the budget study's 2x and 4x), 5 at
-# its 1x and at FETCHPICK's data sizes; smoke keeps its own seeds.
-POWER_SEEDS: dict[str, tuple[int, ...]] = {"book": tuple(range(1, 11)),
-                                           "paper": tuple(range(1, 11))}
 TASK_NAMES = {"maze": "MAZE", "fetch_pick": "FETCHPICK", "fetch_push": "FETCHPUSH"}
 _DEMOS: dict[str, Demonstrations] = {}  # a task's demonstrations, loaded once per process
-
-
-def _integers(name: str, values, low: int, distinct: bool = False) -> None:
-    """``values`` is a non-empty tuple of integers >= ``low`` (``distinct``: no repeats)."""
-    if not values or any(isinstance(v, bool) or not isinstance(v, int) or v < low
-                         for v in values) or (distinct and len(set(values)) != len(values)):
-        raise InputError(f"{name} must be {'distinct ' if distinct else ''}integers >= {low}, "
-                         f"at least one, got {values!r}")
-
-
-def _seeds(seeds: tuple[int, ...] | None, name: str) -> None:
-    if seeds is not None:  # None: the budget's
-        _integers(name, seeds, 0, distinct=True)
 
 
 @dataclass(frozen=True)
@@ -81,14 +64,14 @@ class _MazePairConfig(ExperimentConfig):
     """What the MAZE studies of BC against DBC share: the task under the authors' protocol,
     the seeds (``None``: the budget's; at book and paper, ``SEEDS``'s) and the version."""
 
-    SEEDS: ClassVar[dict[str, tuple[int, ...]]] = STUDY_SEEDS
+    SEEDS: ClassVar[dict[str, tuple[int, ...]]] = SEEDS["study"]
 
     task: TaskEntry = MAZE.under(PROTOCOL)
     seeds: tuple[int, ...] | None = None
     protocol: int = 1
 
     def __post_init__(self):
-        _seeds(self.seeds, "seeds")
+        validate.seeds(self.seeds, "seeds")
 
     @classmethod
     def from_budget(cls, budget: Budget):
@@ -99,7 +82,7 @@ class _MazePairConfig(ExperimentConfig):
 class MazePowerConfig(_MazePairConfig):
     """Table 1's MAZE cell, BC and DBC, with more seeds (``None``: the budget's)."""
 
-    SEEDS: ClassVar[dict[str, tuple[int, ...]]] = POWER_SEEDS
+    SEEDS: ClassVar[dict[str, tuple[int, ...]]] = SEEDS["paired"]
 
     def points(self) -> list["Point"]:
         """The points of the run, in order (:func:`maze_power_points`)."""
@@ -118,16 +101,16 @@ class BudgetStudyConfig(_MazePairConfig):
 
     def __post_init__(self):
         super().__post_init__()
-        _integers("factors (multiples of the budget's steps)", self.factors, 1, distinct=True)
+        validate.integers("factors (multiples of the budget's steps)", self.factors, 1, distinct=True)
         for k, seeds in (self.factor_seeds or {}).items():
             if k not in self.factors:
                 raise InputError(f"factor_seeds names factor {k!r}, which is not one of the "
                                  f"factors {self.factors}")
-            _integers(f"factor_seeds[{k}]", seeds, 0, distinct=True)
+            validate.integers(f"factor_seeds[{k}]", seeds, 0, distinct=True)
 
     @classmethod
     def from_budget(cls, budget: Budget):
-        more = POWER_SEEDS.get(budget.name)
+        more = SEEDS["paired"].get(budget.name)
         return cls(budget, seeds=cls.SEEDS.get(budget.name),
                    factor_seeds=None if more is None else {2: more, 4: more})
 
@@ -151,9 +134,9 @@ class DataSizeConfig(ExperimentConfig):
     protocol: int = 1
 
     def __post_init__(self):
-        _seeds(self.maze_seeds, "maze_seeds")
-        _seeds(self.fetch_seeds, "fetch_seeds")
-        _integers("maze_episodes", self.maze_episodes, 1, distinct=True)
+        validate.seeds(self.maze_seeds, "maze_seeds")
+        validate.seeds(self.fetch_seeds, "fetch_seeds")
+        validate.integers("maze_episodes", self.maze_episodes, 1, distinct=True)
         if not self.fetch_shares or len(set(self.fetch_shares)) != len(self.fetch_shares) or \
                 any(not 0 < s <= 1 for s in self.fetch_shares):
             raise InputError(f"fetch_shares must be distinct shares of the transitions in "
@@ -171,8 +154,8 @@ class DataSizeConfig(ExperimentConfig):
 
     @classmethod
     def from_budget(cls, budget: Budget):
-        return cls(budget, maze_seeds=POWER_SEEDS.get(budget.name),
-                   fetch_seeds=STUDY_SEEDS.get(budget.name))
+        return cls(budget, maze_seeds=SEEDS["paired"].get(budget.name),
+                   fetch_seeds=SEEDS["study"].get(budget.name))
 
 
 # ------------------------------------------------------------------- the points
@@ -209,7 +192,7 @@ def scaled_budget(budget: Budget, task_id: str, factor: int) -> Budget:
     Raises:
         InputError: ``factor`` is not an integer >= 1.
     """
-    _integers("factor", (factor,), 1)
+    validate.integers("factor", (factor,), 1)
     size, own = budget.benchmark, budget.benchmark.for_task(task_id)
     if own is not None:
         own = dataclasses.replace(own, policy_epochs=own.policy_epochs * factor,
@@ -231,7 +214,7 @@ def budget_study_points(config: BudgetStudyConfig) -> list[Point]:
     points = []
     for k in config.factors:
         budget = scaled_budget(config.budget, config.task.id, k)
-        t = _Training.of(config.task, budget)  # what the registry's BC and DBC will run
+        t = Training.of(config.task, budget)  # what the registry's BC and DBC will run
         seeds = (config.factor_seeds or {}).get(k) or config.seeds or config.budget.seeds
         points.append(Point(f"{k}x", config.task, f"{k}x steps", seeds, budget,
                             extra={"policy_steps": t.steps, "dm_steps": t.dm_steps}))
@@ -350,61 +333,7 @@ def run_data_size(config: DataSizeConfig, progress: bool = True,
     return _run("data_size", config, progress, points)
 
 
-# ------------------------------------------------------- differences and claims
-
-
-# What orders a task's points: training length, then data. Points are stored one at a
-# time, in whatever order they were run, so the rows' order is not the study's.
-_SIZE_METRICS = ("policy_steps", "demo_pairs")
-
-
-def _points_of(df: pd.DataFrame) -> list[tuple[str, str]]:
-    """The (task, variant) points of a study's rows: tasks in the rows' order, each task's
-    points from the smallest to the largest (steps, then demonstrations)."""
-    points = list(dict.fromkeys(zip(df.task, df.variant)))
-    tasks = list(dict.fromkeys(t for t, _ in points))
-    recorded = [m for m in _SIZE_METRICS if (df.metric == m).any()]
-    return sorted(points, key=lambda p: (tasks.index(p[0]),
-                                         tuple(_x(df, *p, m) for m in recorded)))
-
-
-def _x(df: pd.DataFrame, task: str, variant: str, x: str) -> float:
-    rows = df[(df.task == task) & (df.variant == variant) & (df.method == "DBC")
-              & (df.metric == x)]
-    return float(rows.value.iloc[0]) if not rows.empty else float("nan")
-
-
-def difference_curve(df: pd.DataFrame, x: str | None = None,
-                     metric: str = "success_rate") -> pd.DataFrame:
-    """DBC − BC per point of a study, by the book's rule (:func:`dbc_lite.report.decide`):
-    one row per (task, variant) in the rows' order with ``x`` (the value of metric ``x``
-    on its DBC rows, such as ``policy_steps`` or ``demo_episodes``), the seeds, the mean
-    paired difference, its 95% interval and the verdict (chapters "DBC" and "Where DBC
-    helps" plot it)."""
-    out = []
-    for task, variant in _points_of(df):
-        where = {"task": task, "variant": variant}
-        d = decide(seed_values(df, metric, method="DBC", **where),
-                   seed_values(df, metric, method="BC", **where))
-        out.append({"task": task, "variant": variant,
-                    "x": _x(df, task, variant, x) if x else float("nan"),
-                    "seeds": d.n_seeds, "difference": d.mean_difference, "low": d.low,
-                    "high": d.high, "verdict": d.verdict})
-    return pd.DataFrame(out)
-
-
-def _claims(df: pd.DataFrame, text, theirs) -> pd.DataFrame:
-    claims, where = [], []
-    for task, variant in _points_of(df):
-        rows = {"task": task, "variant": variant}
-        claims.append(Claim(text(task, variant), theirs(task, variant),
-                            seed_values(df, method="DBC", **rows),
-                            seed_values(df, method="BC", **rows)))
-        where.append((task, variant))
-    table = claims_table(claims)
-    table.insert(0, "point", [v for _, v in where])
-    table.insert(0, "task", [t for t, _ in where])
-    return table
+# ------------------------------------------------------------------- the claims
 
 
 def _table1(task: str) -> str:
@@ -418,17 +347,17 @@ MAZE_POWER_CLAIM = "DBC > BC, the authors' data, the authors' protocol"
 
 def maze_power_claims(df: pd.DataFrame) -> pd.DataFrame:
     """Table 1's MAZE claim DBC > BC on the 10 seeds of ``maze_power``, by the rule."""
-    return _claims(df, lambda t, v: MAZE_POWER_CLAIM, lambda t, v: _table1(t))
+    return paired_claims(df, lambda t, v: MAZE_POWER_CLAIM, lambda t, v: _table1(t))
 
 
 def budget_claims(df: pd.DataFrame) -> pd.DataFrame:
     """DBC > BC at each training length of ``budget_study``, by the rule (the paper
     trains at its own budget only: no paper column)."""
     def text(task, variant):
-        steps = (_x(df, task, variant, "policy_steps"), _x(df, task, variant, "dm_steps"))
+        steps = (point_x(df, task, variant, "policy_steps"), point_x(df, task, variant, "dm_steps"))
         return (f"DBC > BC at {variant.split()[0]} the steps ({steps[0]:,.0f} policy, "
                 f"{steps[1]:,.0f} diffusion-model)")
-    return _claims(df, text, lambda t, v: "—")
+    return paired_claims(df, text, lambda t, v: "—")
 
 
 def data_size_claims(df: pd.DataFrame) -> pd.DataFrame:
@@ -436,6 +365,6 @@ def data_size_claims(df: pd.DataFrame) -> pd.DataFrame:
     beside the points with all of the data (it has no smaller ones)."""
     def text(task, variant):
         return (f"DBC > BC, {TASK_NAMES.get(task, task)}, {variant} "
-                f"({_x(df, task, variant, 'demo_pairs'):,.0f} pairs)")
+                f"({point_x(df, task, variant, 'demo_pairs'):,.0f} pairs)")
 
-    return _claims(df, text, lambda t, v: _table1(t) if v in ALL_DATA else "—")
+    return paired_claims(df, text, lambda t, v: _table1(t) if v in ALL_DATA else "—")

@@ -1,4 +1,4 @@
-"""The experiments that pair DBC with BC (:mod:`dbc_lite.experiments.power`): the 10-seed
+"""The experiments that pair DBC with BC (:mod:`dbc_lite.experiments.paired_studies`): the 10-seed
 MAZE comparison is Table 1's MAZE cell with more seeds, the budget study really multiplies
 the steps, the data-size study really trains the diffusion model and both policies on the
 first episodes, every pair shares its seed and evaluation, points run alone merge into one
@@ -15,7 +15,7 @@ import pytest
 from dbc_lite import references, registry, report, reproduction, results
 from dbc_lite.__main__ import main
 from dbc_lite.budget import get_budget
-from dbc_lite.experiments import power
+from dbc_lite.experiments import differences, paired_studies
 from dbc_lite.experiments.base import COLUMNS
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.validate import InputError
@@ -34,7 +34,7 @@ def _reference(name: str) -> pd.DataFrame:
 
 
 def _numbers(df: pd.DataFrame, metrics=("success_rate", "mean_episode_length")):
-    rows = df[df.method.isin(power.PAIR) & df.metric.isin(metrics)]
+    rows = df[df.method.isin(paired_studies.PAIR) & df.metric.isin(metrics)]
     return rows[KEY + ["value"]].sort_values(KEY).reset_index(drop=True)
 
 
@@ -47,7 +47,7 @@ def test_maze_power_is_table1s_maze_cell():
     ours, bench = _reference("maze_power"), _reference("benchmark")
     bench = bench[bench.task == "maze"]
     pd.testing.assert_frame_equal(_numbers(ours), _numbers(bench))
-    assert set(ours.variant) == set(bench[bench.method.isin(power.PAIR)].variant)
+    assert set(ours.variant) == set(bench[bench.method.isin(paired_studies.PAIR)].variant)
 
 
 @pytest.mark.parametrize("name,variant", [("budget_study", "1x steps"),
@@ -72,17 +72,17 @@ def test_stored_book_runs_agree_with_table1s_cell_on_their_common_seeds():
 
 def test_seeds_per_budget():
     book = get_budget("book")
-    assert power.MazePowerConfig.from_budget(book).seeds == tuple(range(1, 11))
-    assert power.BudgetStudyConfig.from_budget(book).seeds == (1, 2, 3, 4, 5)
+    assert paired_studies.MazePowerConfig.from_budget(book).seeds == tuple(range(1, 11))
+    assert paired_studies.BudgetStudyConfig.from_budget(book).seeds == (1, 2, 3, 4, 5)
     # 10 seeds at the budget study's points whose 5-seed interval straddled 0
-    assert {p.name: p.seeds for p in power.BudgetStudyConfig.from_budget(book).points()} == {
+    assert {p.name: p.seeds for p in paired_studies.BudgetStudyConfig.from_budget(book).points()} == {
         "1x": (1, 2, 3, 4, 5), "2x": tuple(range(1, 11)), "4x": tuple(range(1, 11))}
-    assert {p.seeds for p in power.BudgetStudyConfig.from_budget(SMOKE).points()} == {
+    assert {p.seeds for p in paired_studies.BudgetStudyConfig.from_budget(SMOKE).points()} == {
         SMOKE.seeds}
-    sizes = power.DataSizeConfig.from_budget(book)
+    sizes = paired_studies.DataSizeConfig.from_budget(book)
     assert sizes.maze_seeds == tuple(range(1, 11)) and sizes.fetch_seeds == (1, 2, 3, 4, 5)
     assert sizes.fetch.id == "fetch_pick" and sizes.fetch.rules.name == "authors"
-    smoke = power.DataSizeConfig.from_budget(SMOKE)
+    smoke = paired_studies.DataSizeConfig.from_budget(SMOKE)
     assert smoke.maze_seeds is None and smoke.seeds == SMOKE.seeds  # the budget's
 
 
@@ -118,8 +118,8 @@ def spies(monkeypatch):
 
 
 def test_the_budget_study_multiplies_the_steps_and_pairs_by_seed(spies):
-    config = power.BudgetStudyConfig(SMOKE, factors=(1, 3), seeds=(4, 7))
-    df, _ = power.run_budget_study(config, progress=False)
+    config = paired_studies.BudgetStudyConfig(SMOKE, factors=(1, 3), seeds=(4, 7))
+    df, _ = paired_studies.run_budget_study(config, progress=False)
     steps, dm_steps = SMOKE.benchmark.steps, SMOKE.benchmark.dm_steps
     runs = [(k, seed) for k in (1, 3) for seed in (4, 7)]
     # Per point and seed: BC, then DBC (its diffusion model first), from the same seed.
@@ -136,27 +136,27 @@ def test_the_budget_study_multiplies_the_steps_and_pairs_by_seed(spies):
 
 def test_scaled_budget_multiplies_the_benchmark_steps_or_the_tasks_epochs():
     book = get_budget("book")
-    scaled = power.scaled_budget(book, "maze", 4)
+    scaled = paired_studies.scaled_budget(book, "maze", 4)
     assert (scaled.benchmark.steps, scaled.benchmark.dm_steps) == (
         4 * book.benchmark.steps, 4 * book.benchmark.dm_steps)
     assert scaled.benchmark.lr == book.benchmark.lr and scaled.seeds == book.seeds
     paper = get_budget("paper")  # the authors' epochs per task
     maze = registry.TASKS["maze"]
-    one, two = (registry._Training.of(maze, power.scaled_budget(paper, "maze", k))
+    one, two = (registry.Training.of(maze, paired_studies.scaled_budget(paper, "maze", k))
                 for k in (1, 2))
     assert (two.steps, two.dm_steps) == (2 * one.steps, 2 * one.dm_steps)
     assert (two.lr, two.lam, two.policy) == (one.lr, one.lam, one.policy)
     pick = registry.TASKS["fetch_pick"]  # another task's settings stay
-    assert registry._Training.of(pick, power.scaled_budget(paper, "maze", 2)) == \
-        registry._Training.of(pick, paper)
+    assert registry.Training.of(pick, paired_studies.scaled_budget(paper, "maze", 2)) == \
+        registry.Training.of(pick, paper)
 
 
 def test_the_data_size_study_trains_the_ddpm_and_policies_on_the_first_episodes(spies):
-    config = power.DataSizeConfig(SMOKE, maze_episodes=(10, 25), fetch_shares=(0.5,),
+    config = paired_studies.DataSizeConfig(SMOKE, maze_episodes=(10, 25), fetch_shares=(0.5,),
                                   maze_seeds=(2,), fetch_seeds=(3,))
-    df, _ = power.run_data_size(config, progress=False)
+    df, _ = paired_studies.run_data_size(config, progress=False)
     maze = config.maze.load_demonstrations(SMOKE)
-    fetch = power.point_demonstrations(power.Point("all", config.fetch, "", (3,), SMOKE))
+    fetch = paired_studies.point_demonstrations(paired_studies.Point("all", config.fetch, "", (3,), SMOKE))
     within = int((fetch.episode_ends <= 0.5 * len(fetch)).sum())
     expected = [(10, maze.episode_ends[9], maze, 2), (25, maze.episode_ends[24], maze, 2),
                 (within, fetch.episode_ends[within - 1], fetch, 3)]
@@ -187,18 +187,18 @@ def test_first_episodes():
 
 
 @pytest.mark.parametrize("make,name", [
-    (lambda: power.BudgetStudyConfig(SMOKE, factors=(0, 2)), "factors"),
-    (lambda: power.BudgetStudyConfig(SMOKE, factors=(2, 2)), "factors"),
-    (lambda: power.BudgetStudyConfig(SMOKE, factors=(1.5,)), "factors"),
-    (lambda: power.BudgetStudyConfig(SMOKE, factor_seeds={3: (1, 2)}), "factor_seeds"),
-    (lambda: power.BudgetStudyConfig(SMOKE, factor_seeds={2: (1, 1)}), "factor_seeds"),
-    (lambda: power.MazePowerConfig(SMOKE, seeds=()), "seeds"),
-    (lambda: power.MazePowerConfig(SMOKE, seeds=(1, 1)), "seeds"),
-    (lambda: power.DataSizeConfig(SMOKE, maze_episodes=(0,)), "maze_episodes"),
-    (lambda: power.DataSizeConfig(SMOKE, fetch_shares=(0.0, 1.0)), "fetch_shares"),
-    (lambda: power.DataSizeConfig(SMOKE, fetch_shares=(1.5,)), "fetch_shares"),
-    (lambda: power.DataSizeConfig(SMOKE, fetch_seeds=(-1,)), "fetch_seeds"),
-    (lambda: power.scaled_budget(SMOKE, "maze", 0), "factor"),
+    (lambda: paired_studies.BudgetStudyConfig(SMOKE, factors=(0, 2)), "factors"),
+    (lambda: paired_studies.BudgetStudyConfig(SMOKE, factors=(2, 2)), "factors"),
+    (lambda: paired_studies.BudgetStudyConfig(SMOKE, factors=(1.5,)), "factors"),
+    (lambda: paired_studies.BudgetStudyConfig(SMOKE, factor_seeds={3: (1, 2)}), "factor_seeds"),
+    (lambda: paired_studies.BudgetStudyConfig(SMOKE, factor_seeds={2: (1, 1)}), "factor_seeds"),
+    (lambda: paired_studies.MazePowerConfig(SMOKE, seeds=()), "seeds"),
+    (lambda: paired_studies.MazePowerConfig(SMOKE, seeds=(1, 1)), "seeds"),
+    (lambda: paired_studies.DataSizeConfig(SMOKE, maze_episodes=(0,)), "maze_episodes"),
+    (lambda: paired_studies.DataSizeConfig(SMOKE, fetch_shares=(0.0, 1.0)), "fetch_shares"),
+    (lambda: paired_studies.DataSizeConfig(SMOKE, fetch_shares=(1.5,)), "fetch_shares"),
+    (lambda: paired_studies.DataSizeConfig(SMOKE, fetch_seeds=(-1,)), "fetch_seeds"),
+    (lambda: paired_studies.scaled_budget(SMOKE, "maze", 0), "factor"),
 ])
 def test_bad_configurations_are_refused(make, name):
     with pytest.raises(InputError, match=name) as info:
@@ -207,9 +207,9 @@ def test_bad_configurations_are_refused(make, name):
 
 
 def test_a_size_the_data_cannot_give_fails_before_any_training(spies):
-    config = power.DataSizeConfig(SMOKE, maze_episodes=(10, 500))
+    config = paired_studies.DataSizeConfig(SMOKE, maze_episodes=(10, 500))
     with pytest.raises(InputError, match="n_episodes must be an integer from 1 to 100"):
-        power.run_data_size(config, progress=False)
+        paired_studies.run_data_size(config, progress=False)
     assert not spies["policy"] and not spies["ddpm"]
 
 
@@ -220,7 +220,7 @@ def test_a_size_the_data_cannot_give_fails_before_any_training(spies):
     (["reproduce", "budget_study", "--task", "maze"], ["--task and --method"]),
 ])
 def test_cli_refuses_bad_points(argv, names, capsys, tmp_path, monkeypatch):
-    monkeypatch.setattr(power, "train_pair", lambda *a, **k: pytest.fail("it trained"))
+    monkeypatch.setattr(paired_studies, "train_pair", lambda *a, **k: pytest.fail("it trained"))
     with pytest.raises(SystemExit) as info:
         main(argv + ["--budget", "smoke", "--results-dir", str(tmp_path)])
     err = capsys.readouterr().err
@@ -234,14 +234,14 @@ def test_cli_refuses_bad_points(argv, names, capsys, tmp_path, monkeypatch):
 
 
 def _fake_pair(rec, point, seed, demos, progress=False):
-    for method in power.PAIR:  # one row per method, no training
+    for method in paired_studies.PAIR:  # one row per method, no training
         rec.add(point.task.id, method, point.variant, seed,
                 {"success_rate": 50.0 + seed + (method == "DBC")})
         rec.run(task=point.task.id, method=method, variant=point.variant, seed=seed)
 
 
 def test_points_run_alone_merge_into_one_stored_result(tmp_path, monkeypatch):
-    monkeypatch.setattr(power, "train_pair", _fake_pair)
+    monkeypatch.setattr(paired_studies, "train_pair", _fake_pair)
     for points in (["4x"], ["1x"], ["1x"]):  # the second "1x" replaces the first's rows
         reproduction.reproduce("budget_study", "smoke", tmp_path, progress=False, points=points)
     df, meta = results.load_stored("budget_study", "smoke", tmp_path)
@@ -259,7 +259,7 @@ def test_a_point_does_not_merge_where_a_kept_points_settings_changed(how, tmp_pa
                                                                      monkeypatch):
     """Another configuration's result takes a point's rows only where every point it keeps
     has the code's point hash: else those rows would stand beside rows of other settings."""
-    monkeypatch.setattr(power, "train_pair", _fake_pair)
+    monkeypatch.setattr(paired_studies, "train_pair", _fake_pair)
     reproduction.reproduce("budget_study", "smoke", tmp_path, progress=False, points=["4x"])
     json_path = results.stored_paths("budget_study", "smoke", tmp_path)[1]
     meta = json.loads(json_path.read_text())
@@ -278,12 +278,12 @@ def test_a_point_whose_settings_changed_reruns_alone_beside_the_kept_points(tmp_
     """A new point (here 8x) changes the configuration's hash but not the kept points':
     it runs alone, the stored 1x and 4x rows stay, and the result is the new
     configuration's, as check-results sees it."""
-    monkeypatch.setattr(power, "train_pair", _fake_pair)
+    monkeypatch.setattr(paired_studies, "train_pair", _fake_pair)
     for point in ("1x", "4x"):
         reproduction.reproduce("budget_study", "smoke", tmp_path, progress=False, points=[point])
     before, old = results.load_stored("budget_study", "smoke", tmp_path)
-    wider = power.BudgetStudyConfig(SMOKE, factors=(1, 2, 4, 8))
-    monkeypatch.setattr(power.BudgetStudyConfig, "from_budget", classmethod(lambda c, b: wider))
+    wider = paired_studies.BudgetStudyConfig(SMOKE, factors=(1, 2, 4, 8))
+    monkeypatch.setattr(paired_studies.BudgetStudyConfig, "from_budget", classmethod(lambda c, b: wider))
     assert results.config_hash(wider) != old["config_hash"]
     reproduction.reproduce("budget_study", "smoke", tmp_path, progress=False, points=["8x"])
     df, meta = results.load_stored("budget_study", "smoke", tmp_path)
@@ -322,8 +322,8 @@ def _study(differences: dict[str, list[float]], x: dict[str, int]) -> pd.DataFra
 def test_difference_curve_and_claims_decide_each_point_by_the_rule():
     diffs = {"1x steps": [-1.0, 0.0, 1.0, 2.0, -2.0], "2x steps": [3.0, 4.0, 5.0, 2.0, 6.0]}
     df = _study(diffs, {"1x steps": 100, "2x steps": 200})
-    curve = power.difference_curve(df, "policy_steps")
-    claims = power.budget_claims(df)
+    curve = differences.difference_curve(df, "policy_steps")
+    claims = paired_studies.budget_claims(df)
     for k, (variant, d) in enumerate(diffs.items()):
         dbc = report.seed_values(df, method="DBC", variant=variant)
         bc = report.seed_values(df, method="BC", variant=variant)
@@ -341,8 +341,8 @@ def test_points_stored_out_of_order_read_from_the_shortest_to_the_longest():
     # points are stored one at a time, in the order they were run (here 4x before 1x)
     diffs = {"4x steps": [3.0, 4.0, 5.0], "1x steps": [-1.0, 0.0, 1.0], "2x steps": [1.0] * 3}
     df = _study(diffs, {"4x steps": 400, "1x steps": 100, "2x steps": 200})
-    assert list(power.difference_curve(df, "policy_steps").x) == [100, 200, 400]
-    assert list(power.budget_claims(df).point) == ["1x steps", "2x steps", "4x steps"]
+    assert list(differences.difference_curve(df, "policy_steps").x) == [100, 200, 400]
+    assert list(paired_studies.budget_claims(df).point) == ["1x steps", "2x steps", "4x steps"]
 
 
 def test_plot_paired_differences_draws_each_interval_and_the_zero_line():
@@ -353,7 +353,7 @@ def test_plot_paired_differences_draws_each_interval_and_the_zero_line():
 
     df = _study({"1x steps": [1.0, 2.0, 3.0], "4x steps": [-3.0, -2.0, -1.0]},
                 {"1x steps": 100, "4x steps": 400})
-    curve = power.difference_curve(df, "policy_steps")
+    curve = differences.difference_curve(df, "policy_steps")
     ax = plotting.plot_paired_differences(curve, xlabel="policy steps")
     bars = ax.containers[0].lines[2][0].get_segments()  # the vertical interval lines
     assert [tuple(np.round(s[:, 1], 6)) for s in bars] == [

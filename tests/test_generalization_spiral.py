@@ -16,7 +16,7 @@ import pytest  # noqa: E402
 import torch  # noqa: E402
 
 from dbc_lite import envs, experts, plotting, results  # noqa: E402
-from dbc_lite.experiments import section54  # noqa: E402
+from dbc_lite.experiments import generalization, spiral# noqa: E402
 from dbc_lite.budget import get_budget  # noqa: E402
 from dbc_lite.core.demonstrations import normalized_pairs  # noqa: E402
 from dbc_lite.core.evaluate import evaluate  # noqa: E402
@@ -28,7 +28,7 @@ EXPECTED_SPIRAL = [(0.5, 0.0), (0.0, 0.5), (-0.7, 0.0), (0.0, -0.7)]
 
 @pytest.fixture(scope="module")
 def spiral_demos():
-    return experts.collect_spiral(section54.spiral_starts("training", n=4), n_steps=320)
+    return experts.collect_spiral(spiral.spiral_starts("training", n=4), n_steps=320)
 
 
 # ------------------------------------------------------------------- spiral script
@@ -47,7 +47,7 @@ def test_spiral_script_holds_each_action_for_40_steps():
 
 
 def test_collect_spiral_records_the_script_from_each_start(spiral_demos):
-    starts = section54.spiral_starts("training", n=4)
+    starts = spiral.spiral_starts("training", n=4)
     assert spiral_demos.n_episodes == 4 and len(spiral_demos) == 4 * 320
     assert spiral_demos.obs.shape[1] == 4  # [x, y, vx, vy], no goal
     for (obs, act), start in zip(spiral_demos.episodes(), starts):
@@ -68,17 +68,17 @@ def test_rollout_from_starts_rejects_bad_starts():
 @pytest.mark.parametrize("cell", envs.OPEN_MAZE_TRAIN_GOAL_CELLS)
 def test_open_maze_expert_reaches_its_training_goals(cell):
     expert = experts.OpenMazeExpert(envs.OPEN_MAZE)
-    result = section54.evaluate_goal_region(expert.act, cell, 20, seed=3)
+    result = generalization.evaluate_goal_region(expert.act, cell, 20, seed=3)
     assert result.success_rate >= 95.0
 
 
 def test_open_maze_expert_demonstrations_end_at_training_goals():
-    demos = section54.generalization_demonstrations(get_budget("smoke"))
+    demos = generalization.generalization_demonstrations(get_budget("smoke"))
     goals = np.array([o[0, 4:6] for o, _ in demos.episodes()])
     centres = np.array([envs.maze_cell_to_xy(envs.OPEN_MAZE, *c)
                         for c in envs.OPEN_MAZE_TRAIN_GOAL_CELLS])
     nearest = np.abs(goals[:, None, :] - centres[None]).max(-1).min(1)
-    assert (nearest <= section54.GENERALIZATION_GOAL_SPREAD + 1e-6).all()
+    assert (nearest <= generalization.GENERALIZATION_GOAL_SPREAD + 1e-6).all()
     # Both training regions are used.
     assert len({int(np.argmin(np.abs(g - centres).max(-1))) for g in goals}) == 2
     finals = np.array([o[-1, :2] - o[-1, 4:6] for o, _ in demos.episodes()])
@@ -102,7 +102,7 @@ def test_goal_region_reset_places_start_and_goal_in_their_regions():
 
 
 def test_generalization_regions_and_configs():
-    labels = [label for label, _ in section54.generalization_regions()]
+    labels = [label for label, _ in generalization.generalization_regions()]
     assert labels == ["unseen (1, 1)", "seen (1, 2)", "unseen (1, 3)", "seen (1, 4)",
                       "unseen (1, 5)"]
     for name in ("generalization", "spiral"):
@@ -141,19 +141,19 @@ def test_pi_dm_lowers_l_dm_toward_expert_like_pairs(spiral_demos):
 
 def test_action_manifold_stats_and_trajectory_distance():
     points = experts.SPIRAL_ACTIONS
-    stats = section54.action_manifold_stats(np.vstack([points, points + [0.3, 0.0]]))
+    stats = spiral.action_manifold_stats(np.vstack([points, points + [0.3, 0.0]]))
     assert stats["fraction_near_points"] == 0.5
     assert stats["mean_nearest_point_distance"] == pytest.approx(0.15, abs=1e-6)
     a = np.zeros((2, 5, 4))
     b = a.copy()
     b[..., 1] = 2.0
-    assert section54.trajectory_distance(a, b) == pytest.approx(2.0)
+    assert spiral.trajectory_distance(a, b) == pytest.approx(2.0)
 
 
 # ------------------------------------------------------------------------ figures
 
 
-def test_section54_figures_draw_without_a_display(spiral_demos):
+def test_generalization_and_spiral_figures_draw_without_a_display(spiral_demos):
     assert matplotlib.get_backend().lower() == "agg"
     rng = np.random.default_rng(0)
     trajs = [np.c_[rng.normal(size=(5, 4)), np.zeros((5, 2))] for _ in range(3)]
