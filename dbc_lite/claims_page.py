@@ -149,14 +149,15 @@ def what_we_found() -> str:
                 for c, d, i in zip(gains["the paper's claim"], gains["mean difference"],
                                    gains["95% interval"]))
             lines.append(
-                f"The only gains of DBC over BC that the rule can tell from zero are on our "
-                f"expert's MAZE data with larger weights than the paper's, {listed} points "
-                f"over {gains.seeds.iloc[0]} seeds, each decided on its own "
+                f"On our expert's MAZE data the rule tells a gain of DBC over BC from zero "
+                f"only with larger weights than the paper's, {listed} points over "
+                f"{gains.seeds.iloc[0]} seeds, each decided on its own "
                 f"({{doc}}`chapter 7 <../notebooks/07_ablations>`)"
                 + (f"; at the paper's λ = 5 the difference is "
                    f"{paper_lam['mean difference'].iloc[0]} "
                    f"{interval_on_one_line(paper_lam['95% interval'].iloc[0])}."
                    if not paper_lam.empty else "."))
+            lines += _lambda_under_the_authors_protocol(list(gains["the paper's claim"]))
     wins = counted[(counted.claim.isin(["C2", "C4"])) & (counted.verdict == "reproduced")]
     if not wins.empty:
         lines.append(
@@ -176,3 +177,38 @@ def what_we_found() -> str:
         f"{', '.join(sorted(set(counted[counted['family-wise verdict'].isin(['reproduced', 'contradicted'])].claim), key=lambda c: int(c[1:])))}"
         f" (the page {{doc}}`claims`).")
     return " ".join(lines)
+
+
+def _lambda_under_the_authors_protocol(ours_gains: list[str]) -> list[str]:
+    """The landing page's sentence on the λ grid rerun under the authors' data and MAZE
+    protocol (``lambda_authors_protocol``), where stored: what became of the gains found
+    under our rules (``ours_gains``, claims such as "DBC (λ=10) > BC"), and the gains
+    decided there."""
+    from dbc_lite.experiments import ablations
+
+    found = load_stored("lambda_authors_protocol", STORED_BUDGET)
+    if found is None:
+        return []
+    t = ablations.lambda_claims(found[0])
+    t = t[t["the paper's claim"].str.endswith("> BC")]
+
+    def said(rows):
+        return " and ".join(
+            f"{c.split(' > ')[0].replace('DBC (', '').rstrip(')')} "
+            f"({d} {interval_on_one_line(i)}, *{v}*)"
+            for c, d, i, v in zip(rows["the paper's claim"], rows["mean difference"],
+                                  rows["95% interval"], rows.verdict))
+
+    again = t[t["the paper's claim"].isin(ours_gains)]
+    theirs = t[t.verdict == "reproduced"]
+    sentence = (f"Under the authors' data and MAZE protocol ({t.seeds.iloc[0]} seeds), "
+                f"the same weights give {said(again)}" if not again.empty else
+                f"Under the authors' data and MAZE protocol ({t.seeds.iloc[0]} seeds)")
+    if theirs.empty:
+        sentence += ", and no λ gives a gain the rule can tell from zero"
+    else:
+        held = set(theirs["the paper's claim"]) & set(ours_gains)
+        sentence += (f"; there the rule tells a gain from zero only at {said(theirs)}, one "
+                     f"of {len(t)} comparisons with BC"
+                     + ("" if held else ", and not one that also holds under our rules"))
+    return [sentence + " ({doc}`chapter 7 <../notebooks/07_ablations>`)."]

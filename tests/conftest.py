@@ -15,8 +15,15 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
+import pandas as pd
 import pytest
 import torch
+
+from dbc_lite import results
+from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
+from dbc_lite.core.guide import DiffusionGuide
+from dbc_lite.experiments.base import COLUMNS
 
 torch.set_num_threads(1)
 
@@ -159,3 +166,36 @@ def refused(monkeypatch, tmp_path, capsys):
         return err
 
     return reproduce
+
+
+# ------------------------------------ small data and a results folder for the fault tests
+
+
+@pytest.fixture(scope="module")
+def demos() -> Demonstrations:
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(200, 6)).astype(np.float32)
+    return Demonstrations(obs, np.tanh(obs[:, :2] - obs[:, 4:]), [100, 200])
+
+
+@pytest.fixture(scope="module")
+def guide(demos) -> DiffusionGuide:
+    states, actions, obs_norm, act_norm = normalized_pairs(demos)
+    g = DiffusionGuide(6, 2, width=16, depth=1)
+    g.fit(states, actions, 5, 1e-3, 32, progress=False)
+    g.obs_normalizer, g.action_normalizer = obs_norm, act_norm
+    return g
+
+
+@pytest.fixture
+def stored(tmp_path) -> Path:
+    """A verified stored pair of the benchmark (smoke budget) in a results folder."""
+    directory = tmp_path / "results"
+    df = pd.DataFrame([["benchmark", "fetch_push", "BC", "", 1, "success_rate", 50.0]],
+                      columns=COLUMNS)
+    config = results.get_experiment("benchmark").config.from_budget(results.get_budget("smoke"))
+    provenance = {"config_hash": results.config_hash(config), "wall_seconds": 1.0,
+                  "completed": [["fetch_push", "BC"]],
+                  "runs": [{"task": "fetch_push", "method": "BC", "seed": 1}]}
+    results.write_pair("benchmark", "smoke", df, provenance, directory)
+    return directory

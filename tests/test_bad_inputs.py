@@ -1,124 +1,35 @@
-"""Bad input and faults, as a careful user would try them: each gets an error of the
-library's classes (all ``ValueError``) whose one-line message names the offending
-parameter, raised before any work is done; a fault of the results store leaves the
-previous stored files byte-identical and no temporary file behind. Saved models load
-back acting exactly as they did, and refuse to load as another kind or task.
-
-Set ``BAD_INPUTS_LOG=<file>`` to collect every case's message in that file.
+"""Bad input, as a careful user would try it: each gets an error of the library's classes
+(all ``ValueError``) whose one-line message names the offending parameter, raised before
+any work is done. Faults of the results store: test_store_faults.py; saved models:
+test_checkpoints.py.
 """
 
 from __future__ import annotations
 
-import contextlib
-import errno
 import io
-import os
-import threading
-import time
+import sys
 import urllib.error
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import pytest
 import torch
 
-from dbc_lite import data, files, reproduction, results
+from dbc_lite import data, results
 from dbc_lite.__main__ import main
-from dbc_lite.baselines import DiffusionPolicy, ImplicitBC, train_diffusion_policy, train_ibc
+from dbc_lite.baselines import train_diffusion_policy, train_ibc
 from dbc_lite.speed import evaluation_benchmark
-from dbc_lite.checkpoint import CheckpointError
 from dbc_lite.data import DatasetError
 from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
 from dbc_lite.core.evaluate import evaluate
 from dbc_lite.task_evaluation import evaluate_task
-from dbc_lite.experiments.base import COLUMNS, Recorder, saving_models
 from dbc_lite.guides import DiffusionGuide, EBMGuide, VAEGuide, dm_loss
 from dbc_lite.stacked_training import Member, train_policies_batched
-from dbc_lite.core.policy import Policy, train_policy
-from dbc_lite.results import StoredResultError
+from dbc_lite.core.policy import train_policy
 from dbc_lite.validate import InputError
 
-TINY = {"width": 16, "depth": 1, "batch_size": 32, "progress": False}
-LOG = os.environ.get("BAD_INPUTS_LOG")
-
-
-def _log(message: str) -> None:
-    if LOG:
-        name = os.environ.get("PYTEST_CURRENT_TEST", "?").split(" ")[0].split("::")[-1]
-        with open(LOG, "a") as f:
-            f.write(f"{name}: {message}\n")
-
-
-@contextlib.contextmanager
-def fails(cls, *names):
-    """The block raises ``cls`` (exactly), in one line naming each of ``names``."""
-    with pytest.raises(cls) as info:
-        yield info
-    message = str(info.value)
-    assert type(info.value) is cls, (type(info.value), message)
-    assert isinstance(info.value, ValueError)
-    assert "\n" not in message, message
-    for name in names:
-        assert name in message, (name, message)
-    _log(message)
-
-
-def cli_fails(capsys, argv, *names) -> str:
-    """The command line exits with status 2 and one line on stderr naming ``names``."""
-    with pytest.raises(SystemExit) as info:
-        main(argv)
-    err = capsys.readouterr().err
-    assert info.value.code == 2, err
-    assert len(err.strip().splitlines()) == 1, err
-    assert "Traceback" not in err
-    for name in names:
-        assert name in err, (name, err)
-    _log(err.strip())
-    return err
-
-
-def no_training(monkeypatch):
-    """Fail the test if an experiment starts to run."""
-    def run(*args, **kwargs):
-        pytest.fail("the run started: the error came after work was spent")
-    monkeypatch.setattr(results, "run", run)
-
-
-@pytest.fixture(scope="module")
-def demos() -> Demonstrations:
-    rng = np.random.default_rng(0)
-    obs = rng.normal(size=(200, 6)).astype(np.float32)
-    return Demonstrations(obs, np.tanh(obs[:, :2] - obs[:, 4:]), [100, 200])
-
-
-@pytest.fixture(scope="module")
-def guide(demos) -> DiffusionGuide:
-    states, actions, obs_norm, act_norm = normalized_pairs(demos)
-    g = DiffusionGuide(6, 2, width=16, depth=1)
-    g.fit(states, actions, 5, 1e-3, 32, progress=False)
-    g.obs_normalizer, g.action_normalizer = obs_norm, act_norm
-    return g
-
-
-def snapshot(directory: Path) -> dict[str, bytes]:
-    """Every file of a folder, temporary ones included, but the merge lock (empty)."""
-    return {p.name: p.read_bytes() for p in sorted(directory.iterdir())
-            if not p.name.endswith(".lock")}
-
-
-@pytest.fixture
-def stored(tmp_path) -> Path:
-    """A verified stored pair of the benchmark (smoke budget) in a results folder."""
-    directory = tmp_path / "results"
-    df = pd.DataFrame([["benchmark", "fetch_push", "BC", "", 1, "success_rate", 50.0]],
-                      columns=COLUMNS)
-    config = results.get_experiment("benchmark").config.from_budget(results.get_budget("smoke"))
-    provenance = {"config_hash": results.config_hash(config), "wall_seconds": 1.0,
-                  "completed": [["fetch_push", "BC"]],
-                  "runs": [{"task": "fetch_push", "method": "BC", "seed": 1}]}
-    results.write_pair("benchmark", "smoke", df, provenance, directory)
-    return directory
+sys.path.insert(0, str(Path(__file__).parent))
+from expect import TINY, cli_fails, fails, log, no_training, snapshot  # noqa: E402
 
 
 # ------------------------------------------------------------ training: numbers
@@ -403,183 +314,8 @@ def test_cli_interrupted_run_leaves_the_stored_results(capsys, monkeypatch, stor
             pytest.fail("the interrupt escaped the command line as a traceback")
     err = capsys.readouterr().err
     assert info.value.code == 130 and "interrupted" in err and "Traceback" not in err
-    _log(err.strip())
+    log(err.strip())
     assert snapshot(stored) == before
-
-
-# ------------------------------------------------------------ the results store
-
-
-def _cell(task: str, method: str, value: float = 60.0):
-    def fake_run(name, budget, progress, tasks, methods, *args, **kwargs):  # no training
-        config = results.get_experiment(name).config.from_budget(results.get_budget(budget))
-        rows = [["benchmark", t, m, "", 1, "success_rate", value] for t in tasks for m in methods]
-        return pd.DataFrame(rows, columns=COLUMNS), {
-            "config_hash": results.config_hash(config), "wall_seconds": 0.0,
-            "completed": [[t, m] for t in tasks for m in methods],
-            "runs": [{"task": t, "method": m, "seed": 1} for t in tasks for m in methods]}
-    return fake_run
-
-
-@pytest.mark.parametrize("fault", ["disk full on the JSON", "disk full on the CSV",
-                                   "interrupted while writing"])
-def test_a_failed_write_leaves_the_stored_pair_byte_identical(monkeypatch, stored, fault):
-    before = snapshot(stored)
-    real = files.staged
-
-    def staged(path, write):
-        def failing(f):
-            f.write(b'{"partial')
-            if fault.startswith("interrupted"):
-                raise KeyboardInterrupt
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        hit = path.suffix == (".csv" if "CSV" in fault or "interrupted" in fault else ".json")
-        return real(path, failing if hit else write)
-    monkeypatch.setattr(files, "staged", staged)
-    monkeypatch.setattr(results, "run", _cell("fetch_push", "BC", 70.0))
-    with pytest.raises(KeyboardInterrupt if fault.startswith("interrupted") else OSError):
-        reproduction.reproduce("benchmark", "smoke", stored, False, ["fetch_push"], ["bc"])
-    assert snapshot(stored) == before  # the same files, byte for byte, no .tmp left
-
-
-def test_a_disk_full_write_in_the_cli_is_one_line(capsys, monkeypatch, stored):
-    before = snapshot(stored)
-
-    real = files.staged
-
-    def full(f):
-        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-    monkeypatch.setattr(files, "staged", lambda path, write: real(path, full))
-    monkeypatch.setattr(results, "run", _cell("fetch_push", "BC"))
-    cli_fails(capsys, ["reproduce", "benchmark", "--budget", "smoke", "--task", "fetch_push",
-                       "--method", "bc", "--results-dir", str(stored)],
-              "could not write", "benchmark-smoke.csv", "No space left on device")
-    assert snapshot(stored) == before
-
-
-def test_two_writers_keep_each_others_cells(monkeypatch, stored):
-    real_read = results.read_pair
-
-    def slow_read(*args):  # widen the read-merge-write window
-        stored_pair = real_read(*args)
-        time.sleep(0.3)
-        return stored_pair
-    monkeypatch.setattr(results, "run", _cell("x", "y"))
-    monkeypatch.setattr(results, "read_pair", slow_read)
-    threads = [threading.Thread(target=reproduction.reproduce,
-                                args=("benchmark", "smoke", stored, False, ["fetch_push"], [m]))
-               for m in ("dp", "ibc")]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    df, meta = real_read(*results.stored_paths("benchmark", "smoke", stored))
-    assert sorted(map(tuple, meta["completed"])) == [
-        ("fetch_push", "BC"), ("fetch_push", "Diffusion Policy"), ("fetch_push", "Implicit BC")]
-    assert len(df) == 3 and not list(stored.glob("*.tmp")) and not list(stored.glob(".*.tmp"))
-
-
-def test_check_results_names_a_corrupt_json(stored, capsys):
-    (stored / "benchmark-smoke.json").write_text("{not json")
-    assert main(["check-results", "--results-dir", str(stored)]) == 1
-    err = capsys.readouterr().err
-    assert "benchmark-smoke.json does not parse" in err and "Traceback" not in err
-    _log(err.strip().splitlines()[0])
-
-
-# ------------------------------------------------------------------- checkpoints
-
-
-def test_policy_checkpoint_round_trip(demos, tmp_path):
-    policy, _ = train_policy(demos, 5, 1e-3, seed=3, **TINY)
-    path = policy.save(tmp_path / "bc.pt", task="maze")
-    state = torch.random.get_rng_state()
-    loaded = Policy.load(path, task="maze")
-    assert torch.equal(state, torch.random.get_rng_state())  # loading drew no numbers
-    np.testing.assert_array_equal(loaded.act(demos.obs), policy.act(demos.obs))
-    manifest = torch.load(path, weights_only=True)["manifest"]
-    assert manifest["kind"] == "policy" and manifest["task"] == "maze"
-    assert (manifest["obs_dim"], manifest["action_dim"]) == (6, 2)
-    assert manifest["dbc_lite_version"]
-
-
-def test_checkpoint_of_another_kind_or_task(demos, tmp_path):
-    policy, _ = train_policy(demos, 2, 1e-3, **TINY)
-    path = policy.save(tmp_path / "bc.pt", task="maze")
-    with fails(CheckpointError, "kind 'policy'", "'implicit_bc'", "Policy.load"):
-        ImplicitBC.load(path)
-    with fails(CheckpointError, "task 'maze'", "'open_maze'"):
-        Policy.load(path, task="open_maze")
-    with fails(CheckpointError, "fetch_push", "6 observations", "28"):
-        policy.save(tmp_path / "x.pt", task="fetch_push")
-    (tmp_path / "junk.pt").write_bytes(b"junk")
-    with fails(CheckpointError, "junk.pt", "not a dbc_lite checkpoint"):
-        Policy.load(tmp_path / "junk.pt")
-    torch.save({"weights": torch.zeros(2)}, tmp_path / "plain.pt")
-    with fails(CheckpointError, "plain.pt", "no manifest"):
-        Policy.load(tmp_path / "plain.pt")
-    with fails(CheckpointError, "nothing.pt", "does not exist"):
-        Policy.load(tmp_path / "nothing.pt")
-
-
-def test_checkpoint_write_is_atomic(demos, tmp_path, monkeypatch):
-    policy, _ = train_policy(demos, 2, 1e-3, **TINY)
-    path = policy.save(tmp_path / "bc.pt")
-    before = snapshot(tmp_path)
-    real = files.staged
-
-    def full(f):
-        f.write(b"part")
-        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-    monkeypatch.setattr(files, "staged", lambda p, write: real(p, full))
-    with pytest.raises(OSError, match="No space left"):
-        policy.save(path)
-    assert snapshot(tmp_path) == before
-
-
-def test_guide_checkpoint_round_trip_and_normalizers(demos, guide, tmp_path):
-    path = guide.save(tmp_path / "dm.pt", task="maze")
-    loaded = DiffusionGuide.load(path, task="maze")
-    s, a, _, _ = normalized_pairs(demos)
-    g1, g2 = (torch.Generator().manual_seed(0) for _ in range(2))
-    assert torch.equal(guide.loss(s[:32], a[:32] + 0.1, a[:32], g1),
-                       loaded.loss(s[:32], a[:32] + 0.1, a[:32], g2))
-    other = Demonstrations(demos.obs + 1.0, demos.actions, demos.episode_ends)
-    with fails(InputError, "guide", "obs normalizer"):
-        train_policy(other, 2, 1e-3, guide=loaded, lam=1.0, **TINY)
-    with fails(InputError, "DiffusionGuide.save", "normalizers"):
-        _unnormalized(guide).save(tmp_path / "x.pt")
-    with fails(InputError, "not fitted"):
-        DiffusionGuide(6, 2).save(tmp_path / "y.pt")
-
-
-def _unnormalized(guide: DiffusionGuide) -> DiffusionGuide:
-    g = DiffusionGuide(6, 2, width=16, depth=1)
-    g.ddpm = guide.ddpm
-    return g
-
-
-@pytest.mark.parametrize("train, cls", [
-    (lambda d: train_ibc(d, 3, 1e-3, n_counter=4, n_samples=16, width=16, depth=1,
-                         seed=2, progress=False)[0], ImplicitBC),
-    (lambda d: train_diffusion_policy(d, 3, 1e-3, width=16, depth=1, n_steps=5, seed=2,
-                                      progress=False)[0], DiffusionPolicy),
-])
-def test_baseline_checkpoints_act_as_the_saved_model(demos, tmp_path, train, cls):
-    model = train(demos)
-    path = model.save(tmp_path / "m.pt", task="maze")
-    loaded = cls.load(path, task="maze")
-    np.testing.assert_array_equal(loaded.act(demos.obs[:8]), model.act(demos.obs[:8]))
-
-
-def test_recorder_keeps_models_only_when_asked(demos, tmp_path):
-    policy, _ = train_policy(demos, 2, 1e-3, **TINY)
-    rec = Recorder("maze")
-    assert rec.keep(policy, "maze", "DBC", "ours data, λ=5", 1) is None
-    with saving_models(tmp_path):
-        path = rec.keep(policy, "maze", "DBC", "ours data, λ=5", 1)
-    assert path.name == "maze-maze-DBC-ours_data_lam=5-seed1.pt"
-    Policy.load(path, task="maze")
 
 
 def test_a_run_beside_no_smoke_reference_says_how_to_make_one(tmp_path, official_dir,

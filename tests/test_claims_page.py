@@ -9,6 +9,7 @@ seeds than the rule gives.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pandas as pd
@@ -213,3 +214,29 @@ def test_holm_is_the_step_down_adjustment():
 
     adjusted = holm([0.01, 0.04, 0.03, 0.5])
     assert list(adjusted.round(6)) == [0.04, 0.09, 0.09, 0.5]
+
+
+def _said(text: str, rows: pd.DataFrame) -> None:
+    """Each row's difference and interval appear in ``text`` as the landing page writes
+    them (the rule's numbers, read from the stored results, not typed in)."""
+    for d, i in zip(rows["mean difference"], rows["95% interval"]):
+        said = re.escape(d) + r"( points)? " + re.escape(report.interval_on_one_line(i))
+        assert re.search(said, text), (d, i)
+
+
+def test_what_we_found_states_the_stored_comparisons():
+    from dbc_lite.experiments import ablations, paired_studies
+
+    text = claims_page.what_we_found()
+    ten = load_stored("maze_power", "book")
+    _said(text, paired_studies.maze_power_claims(ten[0]))
+    lam = ablations.lambda_claims(load_stored("lambda", "book")[0])
+    gains = lam[lam["the paper's claim"].str.endswith("> BC") & (lam.verdict == "reproduced")]
+    _said(text, gains)
+    lap = load_stored("lambda_authors_protocol", "book")
+    if lap is not None:  # under the authors' protocol: the same weights, and its own gains
+        t = ablations.lambda_claims(lap[0])
+        same = t[t["the paper's claim"].isin(gains["the paper's claim"])]
+        assert len(same) == len(gains)
+        _said(text, same)
+        _said(text, t[t["the paper's claim"].str.endswith("> BC") & (t.verdict == "reproduced")])

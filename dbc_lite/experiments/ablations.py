@@ -149,15 +149,16 @@ def lambda_claims(df: pd.DataFrame) -> pd.DataFrame:
     lams = sorted(lam for lam in set(sub.lam) if lam > 0)
     at = {lam: seed_values(sub, lam=lam) for lam in [0.0, *lams]}
 
-    def theirs(lam):
-        return paper_rows.get(lam, (np.nan,))[0]
+    def theirs(a, b):  # the paper's two numbers, or a dash where it has no such λ
+        if a not in paper_rows or b not in paper_rows:
+            return "—"
+        return f"{paper_rows[a][0]:.2f} vs {paper_rows[b][0]:.2f}"
 
-    claims = [Claim(f"DBC (λ={lam:g}) > BC", f"{theirs(lam):.2f} vs {theirs(0.0):.2f}",
-                    at[lam], at[0.0]) for lam in lams]
+    claims = [Claim(f"DBC (λ={lam:g}) > BC", theirs(lam, 0.0), at[lam], at[0.0])
+              for lam in lams]
     if 5.0 in at:
-        claims += [Claim(f"λ=5 > λ={lam:g} (λ=5 is the best λ)",
-                         f"{theirs(5.0):.2f} vs {theirs(lam):.2f}", at[5.0], at[lam])
-                   for lam in lams if lam != 5.0]
+        claims += [Claim(f"λ=5 > λ={lam:g} (λ=5 is the best λ)", theirs(5.0, lam), at[5.0],
+                         at[lam]) for lam in lams if lam != 5.0]
     return claims_table(claims)
 
 
