@@ -25,10 +25,10 @@ import pandas as pd
 import torch
 from tqdm.auto import tqdm
 
-from dbc_lite import budget, data, loss_traces
+from dbc_lite import budget, data, loss_traces, resume
 from dbc_lite.device import using
 from dbc_lite.experiments import get_experiment
-from dbc_lite.experiments.base import Recorder
+from dbc_lite.experiments.base import Recorder, take
 from dbc_lite.provenance import RESULTS_ENV
 from dbc_lite.validate import InputError
 
@@ -87,12 +87,18 @@ def run_fanned_out(name: str, config, pieces: list, jobs: int, on: torch.device,
     """The pieces of a run of ``config`` as Ray tasks, on a local Ray of ``jobs`` CPUs
     (started and stopped here) or on the cluster at ``address``; the rows and runs
     joined in the order of ``pieces``, as :func:`dbc_lite.experiments.base.run_pieces`
-    joins them.
+    joins them. Inside :func:`dbc_lite.resume.keeping`, each piece is kept as it finishes
+    and the pieces kept before are not run again.
 
     Raises:
         InputError: ray is not installed.
     """
     ray = require_ray(jobs)
+    store = resume.current()  # the pieces an earlier run finished (dbc_lite.resume)
+    outputs = {i: store.get(piece) for i, piece in enumerate(pieces)} if store else {}
+    outputs = {i: kept for i, kept in outputs.items() if kept is not None}
+    if len(outputs) == len(pieces):  # all finished before: nothing to run
+        return _joined(name, pieces, outputs)
     started = not ray.is_initialized()
     if started:
         env = {k: os.environ[k] for k in FORWARDED_ENV if k in os.environ}
@@ -108,19 +114,28 @@ def run_fanned_out(name: str, config, pieces: list, jobs: int, on: torch.device,
         gpus = 1.0 / jobs if on.type == "cuda" else 0
         task = ray.remote(run_piece_task).options(num_cpus=1, num_gpus=gpus, max_retries=0)
         shared_config = ray.put(config)
-        refs = [task.remote(name, shared_config, piece, on.type) for piece in pieces]
-        with tqdm(total=len(refs), desc=f"{name}: pieces", disable=not progress) as bar:
+        refs = {task.remote(name, shared_config, piece, on.type): i
+                for i, piece in enumerate(pieces) if i not in outputs}
+        with tqdm(total=len(pieces), initial=len(outputs), desc=f"{name}: pieces",
+                  disable=not progress) as bar:
             waiting = list(refs)
             while waiting:
                 done, waiting = ray.wait(waiting, num_returns=1)
+                for ref in done:  # kept as it finishes: a stop loses only what runs
+                    outputs[refs[ref]] = ray.get(ref)
+                    if store is not None:
+                        store.put(pieces[refs[ref]], *outputs[refs[ref]])
                 bar.update(len(done))
-        outputs = ray.get(refs)  # in the order of the pieces, whatever finished first
     finally:
         if started:
             ray.shutdown()
+    return _joined(name, pieces, outputs)
+
+
+def _joined(name: str, pieces: list, outputs: dict) -> tuple[pd.DataFrame, list[dict]]:
+    """The pieces' rows and runs in the order of the pieces, whatever finished first, and
+    their training losses into the caller's recording in the same order."""
     rec = Recorder(get_experiment(name).rows_as or name)
-    for rows, runs, traces in outputs:
-        rec.extend(rows, runs)
-        for key, label, losses in traces:  # into the caller's recording, in pieces' order
-            loss_traces.record(label, losses, of_piece=key)
+    for i in range(len(pieces)):
+        take(rec, *outputs[i])
     return rec.result()

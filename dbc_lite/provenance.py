@@ -4,6 +4,7 @@ table's provenance line): the git commit and the machine, recorded by
 
 from __future__ import annotations
 
+import hashlib
 import os
 import platform
 import subprocess
@@ -29,6 +30,17 @@ def git_commit() -> str | None:
         return git("rev-parse", "HEAD") + ("+dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
         return None
+
+
+def code_hash() -> str:
+    """First 16 hex digits of the sha256 of the library's source (every ``.py`` file of the
+    package, with its path): the same code gives the same hash, whatever is committed
+    beside it (results, notes)."""
+    h = hashlib.sha256()
+    package = Path(dbc_lite.__file__).resolve().parent
+    for path in sorted(package.rglob("*.py")):
+        h.update(str(path.relative_to(package)).encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()[:16]
 
 
 def machine(on: torch.device | None = None) -> dict:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from dbc_lite import results
+from dbc_lite import resume, results
 from dbc_lite.budget import BUDGETS, Budget, get_budget
 from dbc_lite.experiments import EXPERIMENTS, get_experiment
 from dbc_lite.experiments.base import saving_models
@@ -85,7 +85,9 @@ def reproduce(name: str, budget: str | Budget | None = None, directory: Path | N
     points, whose rows then replace theirs in the stored result.
 
     Everything that can fail without training is checked first
-    (:func:`dbc_lite.preflight.preflight`).
+    (:func:`dbc_lite.preflight.preflight`). At the book and paper budgets each finished
+    piece is kept until the result is written, and a rerun of a stopped run takes the
+    pieces it kept (:mod:`dbc_lite.resume`).
     ``save_models``: a folder where the run's trained models are saved
     (:meth:`dbc_lite.experiments.base.Recorder.keep`); ``device``, ``jobs`` and
     ``ray_address`` as :func:`dbc_lite.results.run` takes them.
@@ -98,22 +100,33 @@ def reproduce(name: str, budget: str | Budget | None = None, directory: Path | N
     if budget.name != REFERENCE_BUDGET:
         # The smoke reference this result will record must be what this code makes; it
         # was made on a CPU, so it is checked on one, whatever device the run uses.
-        smoke, meta = results.run(name, REFERENCE_BUDGET, False, tasks, methods, device="cpu",
-                          points=points)
+        smoke, meta = results.run(name, REFERENCE_BUDGET, False, tasks, methods,
+                                  device="cpu", points=points)
         checked = check_reference(name, smoke, meta["loss_traces"], directory)
         if checked.notice():
             print(checked.notice(), file=sys.stderr)
-    with saving_models(save_models):
+    # A book or paper run keeps its finished pieces and takes those an earlier run of it
+    # kept (dbc_lite.resume); not when it saves its models, which kept pieces do not have.
+    store = (resume.store_for(directory or results_dir(), name, budget.name,
+                              config_hash(get_experiment(name).config.from_budget(budget)))
+             if budget.name != REFERENCE_BUDGET and save_models is None else None)
+    with saving_models(save_models), resume.keeping(store):
         df, provenance = results.run(name, budget, progress, tasks, methods, device, jobs,
-                             ray_address, points)
+                                     ray_address, points)
     if checked is not None:
         provenance["smoke_reference_check"] = checked.as_provenance()
+    if store is not None and store.taken:
+        provenance["resumed_pieces"] = store.taken
     if not restricted:  # a full run replaces the stored result
-        return write_pair(name, budget.name, df, provenance, directory)
-    # Two cells run at once (two terminals) must not overwrite each other's rows.
-    with _merge_lock(directory, name):
-        df, provenance = _merge(name, budget, df, provenance, directory)
-        return write_pair(name, budget.name, df, provenance, directory)
+        paths = write_pair(name, budget.name, df, provenance, directory)
+    else:
+        # Two cells run at once (two terminals) must not overwrite each other's rows.
+        with _merge_lock(directory, name):
+            df, provenance = _merge(name, budget, df, provenance, directory)
+            paths = write_pair(name, budget.name, df, provenance, directory)
+    if store is not None:
+        store.clear()  # stored: the pieces are in the result now
+    return paths
 
 
 

@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import pytest
 
-from dbc_lite import results
+from dbc_lite import results, resume
 from dbc_lite.budget import get_budget
 from dbc_lite.experiments import EXPERIMENTS, get_experiment
 from dbc_lite.experiments.base import Recorder
@@ -103,7 +103,7 @@ def test_models_are_not_saved_from_ray_tasks(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("ray")  # one local Ray at a time
-def test_jobs_2_writes_the_rows_of_one_job(official_dir, monkeypatch):
+def test_jobs_2_writes_the_rows_of_one_job(official_dir, monkeypatch, tmp_path):
     """The maze experiment (4 pieces: our data and the authors', 2 seeds; TINY's steps)
     with one job and as two Ray tasks on a local Ray: the same CSV apart from timing
     metrics, the same runs in the same order, and the same training losses (what a smoke
@@ -111,7 +111,10 @@ def test_jobs_2_writes_the_rows_of_one_job(official_dir, monkeypatch):
     pytest.importorskip("ray", reason="ray is not installed (the cluster extra)")
     monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
     one, one_provenance = results.run("maze", TINY, progress=False)
-    two, two_provenance = results.run("maze", TINY, progress=False, jobs=2)
+    store = resume.PieceStore(tmp_path / "pieces")  # each piece kept as its task ends
+    with resume.keeping(store):
+        two, two_provenance = results.run("maze", TINY, progress=False, jobs=2)
+    assert store.count() == 4
     assert len(one) == len(two) == 48
     assert results.same_rows(one, two)
     assert not results.same_rows(one, two.assign(value=two.value + 1e-9))  # it can fail
@@ -121,3 +124,11 @@ def test_jobs_2_writes_the_rows_of_one_job(official_dir, monkeypatch):
     assert len(one_provenance["loss_traces"]) == 4 * 4  # a DDPM and 3 policies per piece
     assert two_provenance["fanout"] == {"jobs": 2, "ray_address": "local", "pieces": 4}
     assert two_provenance["config_hash"] == one_provenance["config_hash"]
+    # Rerun with every piece kept: no Ray task starts, and the rows are the same.
+    import ray
+    monkeypatch.setattr(ray, "init", lambda *a, **k: pytest.fail("Ray started"))
+    again = resume.PieceStore(tmp_path / "pieces")
+    with resume.keeping(again):
+        three, three_provenance = results.run("maze", TINY, progress=False, jobs=2)
+    assert len(again.taken) == 4 and results.same_rows(one, three)
+    assert three_provenance["loss_traces"] == one_provenance["loss_traces"]

@@ -24,7 +24,7 @@ from typing import Callable, Hashable, Sequence
 
 import pandas as pd
 
-from dbc_lite import loss_traces
+from dbc_lite import loss_traces, resume
 from dbc_lite.budget import SEEDS, Budget
 
 COLUMNS = ["experiment", "task", "method", "variant", "seed", "metric", "value"]
@@ -145,11 +145,32 @@ def run_pieces(experiment: str, run_piece: Callable, config, pieces: Sequence,
                progress: bool = True) -> tuple[pd.DataFrame, list[dict]]:
     """An experiment's run: ``run_piece(config, piece, rec)`` for each piece in order,
     into one :class:`Recorder`; its rows and runs."""
-    rec = Recorder(experiment, progress)
+    rec, store = Recorder(experiment, progress), resume.current()
     for piece in pieces:
-        with loss_traces.piece(piece):  # what it trains, for the smoke reference check
-            run_piece(config, piece, rec)
+        kept = store.get(piece) if store is not None else None
+        if kept is not None:  # finished by an earlier run of this command (dbc_lite.resume)
+            take(rec, *kept)
+            rec.say(f"{experiment}: piece {piece} taken from {store.folder}")
+            continue
+        if store is None:
+            with loss_traces.piece(piece):  # what it trains, for the smoke reference check
+                run_piece(config, piece, rec)
+            continue
+        alone = Recorder(experiment, progress)
+        alone._shared = rec._shared  # the data the pieces share, made once
+        with loss_traces.recording() as traces, loss_traces.piece(piece):
+            run_piece(config, piece, alone)
+        store.put(piece, alone.rows, alone.runs, traces)
+        take(rec, alone.rows, alone.runs, traces)
     return rec.result()
+
+
+def take(rec: Recorder, rows: list, runs: list, traces: list) -> None:
+    """Append a piece recorded elsewhere (another process, an earlier run): its rows and
+    runs into ``rec``, its training losses into the open recording, under its piece."""
+    rec.extend(rows, runs)
+    for key, label, losses in traces:
+        loss_traces.record(label, losses, of_piece=key)
 
 
 def seed_pieces(config) -> list[int]:

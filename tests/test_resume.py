@@ -1,0 +1,122 @@
+"""A stopped run resumes where it stopped (dbc_lite.resume): the finished pieces of a run are
+kept on disk as they finish, a rerun takes them and runs only the others, its rows are
+those of one uninterrupted run, the provenance names the code that made each piece taken,
+and reproduce removes the pieces once the result is written."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pandas as pd
+import pytest
+
+from dbc_lite import loss_traces, reproduction, results, resume
+from dbc_lite.budget import get_budget
+from dbc_lite.experiments import get_experiment, maze
+from dbc_lite.experiments.base import COLUMNS
+
+SMOKE = get_budget("smoke")
+# Two seeds of the ablations' normalization study, a few steps each: two pieces, seconds.
+TINY = replace(SMOKE, seeds=(1, 2), eval_episodes=2, demo_episodes=4, dm_steps=5,
+               policy_steps=10, batch_size=16)
+NAME = "normalization"
+
+
+def _run(store=None):
+    """The study at TINY, as a fresh process runs it (no DDPM kept from an earlier run)."""
+    maze._DDPM_CACHE.clear()
+    experiment = get_experiment(NAME)
+    config = experiment.config.from_budget(TINY)
+    with resume.keeping(store), loss_traces.recording() as traces:
+        df, runs = experiment.run(config, False)
+    return df, runs, traces
+
+
+def _count_pieces(monkeypatch, stop_at=None) -> list:
+    """Record each piece the experiment runs; raise at the piece ``stop_at`` (a stop)."""
+    experiment = get_experiment(NAME)
+    ran, real = [], experiment.run_piece
+
+    def counted(config, piece, rec):
+        if piece == stop_at:
+            raise KeyboardInterrupt
+        ran.append(piece)
+        return real(config, piece, rec)
+
+    # run_normalization calls its module's piece function: patch it there
+    import dbc_lite.experiments.ablations as ablations
+    monkeypatch.setattr(ablations, "run_normalization_piece", counted)
+    return ran
+
+
+def test_a_stopped_run_resumes_with_the_rows_of_one_run(tmp_path, monkeypatch):
+    whole, whole_runs, whole_traces = _run()
+    store = resume.PieceStore(tmp_path / "pieces")
+    ran = _count_pieces(monkeypatch, stop_at=2)
+    with pytest.raises(KeyboardInterrupt):
+        _run(store)
+    assert ran == [1] and store.count() == 1  # seed 1 finished and kept, seed 2 stopped
+    monkeypatch.undo()
+    ran = _count_pieces(monkeypatch)
+    resumed = resume.PieceStore(tmp_path / "pieces")
+    df, runs, traces = _run(resumed)
+    assert ran == [2] and [p["piece"] for p in resumed.taken] == ["1"]  # only seed 2 ran
+    assert results.same_rows(df, whole) and len(df) == len(whole)
+    assert [r["seed"] for r in runs] == [r["seed"] for r in whole_runs]
+    assert [(k, label, len(x)) for k, label, x in traces] == \
+        [(k, label, len(x)) for k, label, x in whole_traces]
+    assert [x for *_, x in traces] == [x for *_, x in whole_traces]  # the losses, exactly
+
+
+def test_a_taken_piece_names_the_code_that_made_it(tmp_path, monkeypatch):
+    store = resume.PieceStore(tmp_path / "pieces")
+    store.commit, store.code = "abc123", "an earlier version"
+    _run(store)
+    assert store.count() == 2
+    later = resume.PieceStore(tmp_path / "pieces")
+    ran = _count_pieces(monkeypatch)
+    _run(later)
+    assert ran == [] and later.taken == [
+        {"piece": str(seed), "git_commit": "abc123", "code": "an earlier version"}
+        for seed in (1, 2)]
+
+
+def test_reproduce_keeps_pieces_while_it_runs_and_removes_them_once_stored(
+        tmp_path, monkeypatch):
+    """A book-budget reproduce runs inside a store of its results folder and clears it
+    after writing its pair; a smoke run keeps nothing."""
+    seen = {}
+
+    def fake_run(name, budget, *args, **kwargs):
+        store = resume.current()
+        seen[get_budget(budget).name] = store
+        if store is not None:  # one piece kept by "an earlier run", and taken
+            store.put("a piece", [], [], [])
+            assert store.count() == 1 and store.get("a piece") == ([], [], [])
+        config = get_experiment(name).config.from_budget(get_budget(budget))
+        df = pd.DataFrame([[name, "maze", "DBC", "x", 1, "success_rate", 50.0]],
+                          columns=COLUMNS)
+        return df, {"config_hash": results.config_hash(config), "wall_seconds": 0.0,
+                    "runs": [], "loss_traces": []}
+
+    monkeypatch.setattr(results, "run", fake_run)
+    monkeypatch.setattr(reproduction, "preflight", lambda name, *a, **k: (None, None))
+    monkeypatch.setattr(reproduction, "check_reference", lambda *a, **k: _Checked())
+    reproduction.reproduce(NAME, "book", tmp_path, progress=False)
+    assert seen["smoke"] is None
+    store = seen["book"]
+    assert store.folder.parent == tmp_path / resume.FOLDER
+    assert store.folder.name.startswith(f"{NAME}-book-")
+    assert not store.folder.exists()  # the result is written: the pieces are gone
+    _, provenance = results.read_pair(tmp_path / f"{NAME}-book.csv",
+                                      tmp_path / f"{NAME}-book.json")
+    assert provenance["resumed_pieces"] == [{"piece": "'a piece'", "git_commit": store.commit,
+                                             "code": store.code}]
+
+
+class _Checked:
+    def notice(self):
+        return ""
+
+    def as_provenance(self):
+        return {"outcome": "identical"}
