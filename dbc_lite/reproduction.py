@@ -101,7 +101,7 @@ def reproduce(name: str, budget: str | Budget | None = None, directory: Path | N
         # The smoke reference this result will record must be what this code makes; it
         # was made on a CPU, so it is checked on one, whatever device the run uses.
         smoke, meta = results.run(name, REFERENCE_BUDGET, False, tasks, methods,
-                                  device="cpu", points=points)
+                                  device="cpu", points=_smoke_points(name, points))
         checked = check_reference(name, smoke, meta["loss_traces"], directory)
         if checked.notice():
             print(checked.notice(), file=sys.stderr)
@@ -128,6 +128,17 @@ def reproduce(name: str, budget: str | Budget | None = None, directory: Path | N
         store.clear()  # stored: the pieces are in the result now
     return paths
 
+
+
+def _smoke_points(name: str, points: list[str] | None) -> list[str] | None:
+    """The points of the smoke reference that a run of ``points`` is checked against:
+    those of the same names, or every point where the smoke budget has none of them (the
+    paper budget's parts of ``authors_settings``, c and c2, are b and a at their length)."""
+    if not points:
+        return None
+    config = get_experiment(name).config.from_budget(get_budget(REFERENCE_BUDGET))
+    smoke = [p for p in points if p in get_experiment(name).points(config)]
+    return smoke or None
 
 
 # ------------------------------------------------------------------- checks

@@ -115,3 +115,25 @@ def test_the_two_guides_are_compared_seed_by_seed_where_both_are_stored():
     assert len(table) == 1 and table.seeds.tolist() == [1]
     assert table["the paper's claim"][0].endswith("the smoke budget's training")
     assert au.guide_comparison(df[~df.variant.str.contains("maze_ddpm")]).empty
+
+
+@pytest.mark.parametrize("points, smoke", [(["c"], None), (["c2"], None), (["a"], ["a"])])
+def test_a_part_is_checked_against_the_smoke_reference_of_its_points(points, smoke, tmp_path,
+                                                                     monkeypatch):
+    """`reproduce authors_settings --budget paper --point c` checks the code against the
+    smoke reference first: the smoke budget has parts a and b only, so the whole reference
+    (c is b, c2 is a, at the paper's length); a part the smoke budget has, against it."""
+    from dbc_lite import reproduction
+
+    seen = []
+
+    def stop(name, budget, *args, points=None, **kwargs):
+        seen.append(points)
+        raise KeyboardInterrupt  # the smoke run is all this test needs
+
+    monkeypatch.setattr(results, "run", stop)
+    monkeypatch.setattr(reproduction, "preflight", lambda name, *a, **k: (None, None))
+    with pytest.raises(KeyboardInterrupt):
+        reproduction.reproduce("authors_settings", "paper" if "c" in points[0] else "book",
+                               tmp_path, progress=False, points=points)
+    assert seen == [smoke]
