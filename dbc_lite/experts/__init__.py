@@ -4,7 +4,8 @@
 * :mod:`dbc_lite.experts.maze`: the MAZE planner and PD controller, and the open maze's
   expert of Section 5.4;
 * :mod:`dbc_lite.experts.spiral`: the four-action spiral script of Section 5.4;
-* :mod:`dbc_lite.experts.fetch`: the scripted FETCHPUSH and FETCHPICK controllers.
+* :mod:`dbc_lite.experts.fetch`: the scripted FETCHPUSH and FETCHPICK controllers;
+* :mod:`dbc_lite.experts.episodes`: the episode loop and the reset seeds they share.
 """
 
 from dbc_lite.experts.fetch import (FETCH_EXPERTS, FetchPickExpert, FetchPushExpert,

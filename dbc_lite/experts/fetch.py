@@ -14,6 +14,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from dbc_lite.core.demonstrations import Demonstrations
+from dbc_lite.experts.episodes import demo_seed, expert_episode
 from dbc_lite.envs import flatten_obs, get_task, make_env
 
 FETCH_GRIP, FETCH_OBJECT, FETCH_GOAL = slice(0, 3), slice(3, 6), slice(25, 28)
@@ -185,17 +186,9 @@ def fetch_episode(env, expert, seed: int, max_steps: int
     o, _ = env.reset(seed=seed)
     obs = flatten_obs(o)
     expert.reset(obs)
-    ep_obs, ep_act, success = [], [], False
-    for _ in range(max_steps):
-        action = expert.act(obs)
-        ep_obs.append(obs)
-        ep_act.append(action)
-        o, _, terminated, truncated, info = env.step(action)
-        obs = flatten_obs(o)
-        success = bool(info["is_success"])
-        if terminated or truncated:
-            break
-    return ep_obs, ep_act, success
+    return expert_episode(env, expert, obs, max_steps, flatten_obs,
+                          lambda obs, info, terminated, truncated: (
+                              bool(info["is_success"]), terminated or truncated))
 
 
 def collect_fetch(task_id: str, n_transitions: int, seed: int = 0,
@@ -204,7 +197,8 @@ def collect_fetch(task_id: str, n_transitions: int, seed: int = 0,
     """Demonstrations of a scripted Fetch expert, whole episodes, until at least
     ``n_transitions`` pairs are kept (Table 1; chapter "The benchmark").
 
-    Episode ``k`` is reset with seed ``seed * 100_003 + k`` (disjoint from evaluation).
+    Episode ``k`` is reset with :func:`~dbc_lite.experts.episodes.demo_seed` (disjoint from
+    evaluation).
     With ``data=None`` (protocol ``"dbc-lite-v1"``): our P-controller, whole 50-step
     successful episodes, because that protocol's metric is success at the episode's end,
     and the policy must learn to hold the object at the goal. With a
@@ -236,7 +230,7 @@ def collect_fetch(task_id: str, n_transitions: int, seed: int = 0,
         while len(obs_list) < n_transitions:
             if k > 10 + 2 * n_transitions // task.max_steps + (n_transitions if authors else 0):
                 raise RuntimeError(f"the expert succeeded in only {len(ends)} of {k} episodes")
-            ep_obs, ep_act, success = fetch_episode(env, expert, seed * 100_003 + k,
+            ep_obs, ep_act, success = fetch_episode(env, expert, demo_seed(seed, k),
                                                     task.max_steps)
             k += 1
             if success or keep_failures:
@@ -253,7 +247,7 @@ def fetch_expert_success_rate(task_id: str, n_episodes: int, seed: int = 0) -> f
     if task_id not in FETCH_EXPERTS:
         raise ValueError(f"no scripted expert for {task_id!r}; known: {sorted(FETCH_EXPERTS)}")
     task, expert, env = get_task(task_id), FETCH_EXPERTS[task_id](), make_env(task_id)
-    wins = sum(fetch_episode(env, expert, seed * 100_003 + k, task.max_steps)[2]
+    wins = sum(fetch_episode(env, expert, demo_seed(seed, k), task.max_steps)[2]
                for k in range(n_episodes))
     env.close()
     return 100.0 * wins / n_episodes

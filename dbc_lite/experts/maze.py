@@ -16,6 +16,7 @@ from tqdm.auto import tqdm
 
 from dbc_lite import validate
 from dbc_lite.core.demonstrations import Demonstrations
+from dbc_lite.experts.episodes import demo_seed, expert_episode
 from dbc_lite.envs import (
     SUCCESS_DISTANCE,
     flatten_obs,
@@ -124,7 +125,7 @@ def collect(
     Args:
         task_id: the task (``"maze"``, ``"open_maze"``).
         n_episodes: number of episodes to keep.
-        seed: episode ``k`` is reset with seed ``seed * 100_003 + k``.
+        seed: episode ``k`` is reset with :func:`~dbc_lite.experts.episodes.demo_seed`.
         expert: the controller; the task's maze expert by default.
         reset_options: ``None``, a dict of ``env.reset`` options, or a function
             ``(rng) -> (options, goal_xy or None)`` for goal regions off the cell grid.
@@ -143,7 +144,7 @@ def collect(
             if k > 10 * n_episodes:
                 raise RuntimeError(f"the expert succeeded in only {len(ends)} of {k} episodes")
             ep_obs, ep_act, success = run_episode(
-                env, expert, seed * 100_003 + k, reset_options, rng, task.max_steps)
+                env, expert, demo_seed(seed, k), reset_options, rng, task.max_steps)
             k += 1
             if success or not only_successes:
                 obs_list += ep_obs
@@ -159,18 +160,12 @@ def run_episode(env, expert: MazeExpert, seed: int, reset_options, rng: np.rando
     """One expert episode: its observations, actions, and whether it reached the goal."""
     obs, goal = _reset(env, seed, reset_options, rng)
     expert.reset(obs, rng)
-    ep_obs, ep_act = [], []
-    for _ in range(max_steps):
-        action = expert.act(obs)
-        ep_obs.append(obs)
-        ep_act.append(action)
-        o, _, _, truncated, _ = env.step(action)
-        obs = _flat(o, goal)
-        if np.linalg.norm(obs[:2] - obs[4:6]) <= SUCCESS_DISTANCE:
-            return ep_obs, ep_act, True
-        if truncated:
-            break
-    return ep_obs, ep_act, False
+
+    def outcome(obs, info, terminated, truncated):  # at the goal: success, and it ends
+        reached = bool(np.linalg.norm(obs[:2] - obs[4:6]) <= SUCCESS_DISTANCE)
+        return reached, reached or truncated
+
+    return expert_episode(env, expert, obs, max_steps, lambda o: _flat(o, goal), outcome)
 
 
 def expert_success_rate(task_id: str, n_episodes: int, seed: int = 0,
@@ -180,7 +175,7 @@ def expert_success_rate(task_id: str, n_episodes: int, seed: int = 0,
     expert = expert or MazeExpert(task.maze_map)
     env = make_env(task_id)
     rng = np.random.default_rng(seed)
-    wins = sum(run_episode(env, expert, seed * 100_003 + k, reset_options, rng,
+    wins = sum(run_episode(env, expert, demo_seed(seed, k), reset_options, rng,
                            task.max_steps)[2] for k in range(n_episodes))
     env.close()
     return 100.0 * wins / n_episodes
