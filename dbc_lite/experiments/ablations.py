@@ -27,7 +27,8 @@ from dbc_lite.paper import TABLE1, TABLE3, UNNORMALIZED_MAZE
 from dbc_lite.stacked_training import Member, train_policies_batched
 from dbc_lite.core.policy import train_policy
 from dbc_lite.registry import MAZE
-from dbc_lite.report import Claim, claims_table, format_mean_std, seed_stats, seed_values
+from dbc_lite.report import (MISSING, Claim, claims_table, format_mean_std, seed_stats,
+                             seed_values)
 
 LAMBDAS = (1.0, 2.0, 5.0, 10.0, 20.0)  # Table 3
 
@@ -134,7 +135,8 @@ def lambda_table(df: pd.DataFrame) -> pd.DataFrame:
     stats["paper_mean"] = [paper_rows.get(lam, (np.nan, np.nan))[0] for lam in stats.lam]
     stats["paper_std"] = [paper_rows.get(lam, (np.nan, np.nan))[1] for lam in stats.lam]
     stats["ours (mean ± std)"] = [format_mean_std(m, s) for m, s in zip(stats["mean"], stats["std"])]
-    stats["paper"] = [format_mean_std(m, s) for m, s in zip(stats.paper_mean, stats.paper_std)]
+    stats["paper"] = [format_mean_std(m, s) if lam in paper_rows else MISSING
+                      for lam, m, s in zip(stats.lam, stats.paper_mean, stats.paper_std)]
     return stats.rename(columns={"lam": "λ"})
 
 
