@@ -6,15 +6,16 @@ An experiment runs as independent pieces (a seed, a cell, a point and seed:
 :func:`dbc_lite.experiments.base.run_pieces`, :mod:`dbc_lite.fanout`), and a piece run
 alone gives the rows it gives in the whole run. :func:`dbc_lite.reproduction.reproduce`
 keeps each finished piece of a ``book`` or ``paper`` run in
-``<results>/.pieces/<experiment>-<budget>-<configuration hash>/``: its rows, its runs and
-its training losses, with the commit and the hash of the library's code that made it. Run
-again, the same command takes the pieces it finds there, runs only the others, and removes
-the folder once the result is written; the result's provenance lists each piece it took
-with the commit that made it (``resumed_pieces``). A piece is taken only into a run of its
-configuration (the folder's name), and only after the run has checked that this code still
-makes the experiment's smoke reference (:func:`dbc_lite.references.check_reference`), as
-every book or paper run does first. Commit the folder of a run of hours to keep its
-finished seeds across machines.
+``<results>/.pieces/<experiment>-<budget>-<configuration hash>/``: its rows and its runs
+(not its training losses, which only a smoke reference's provenance keeps), with the
+commit and the hash of the library's code that made it. Run again, the same command
+takes the pieces it finds there, runs only the others, and removes the folder once the
+result is written; the result's provenance lists each piece it took with the commit that
+made it (``resumed_pieces``). A piece is taken only into a run of its configuration (the
+folder's name), and only after the run has checked that this code still makes the
+experiment's smoke reference (:func:`dbc_lite.references.check_reference`), as every book
+or paper run does first. Commit the folder of a run of hours to keep its finished seeds
+across machines.
 """
 
 from __future__ import annotations
@@ -36,10 +37,12 @@ _ACTIVE: contextvars.ContextVar["PieceStore | None"] = contextvars.ContextVar(
 
 
 class PieceStore:
-    """The finished pieces of one run: one JSON file per piece in ``folder``."""
+    """The finished pieces of one run: one JSON file per piece in ``folder``, with its
+    training losses when ``traces`` (a smoke reference's provenance keeps them; at book and
+    paper they would be most of a piece's file, 12 MB at the paper budget's MAZE)."""
 
-    def __init__(self, folder: Path):
-        self.folder = Path(folder)
+    def __init__(self, folder: Path, traces: bool = True):
+        self.folder, self.traces = Path(folder), traces
         self.code, self.commit = code_hash(), git_commit()
         self.taken: list[dict] = []  # the pieces taken from an earlier run, and their code
 
@@ -63,7 +66,7 @@ class PieceStore:
         self.folder.mkdir(parents=True, exist_ok=True)
         text = json.dumps({"piece": repr(piece), "git_commit": self.commit,
                            "code": self.code, "rows": rows, "runs": runs,
-                           "traces": traces}, default=_plain)
+                           "traces": traces if self.traces else []}, default=_plain)
         atomic_write(self._path(piece), lambda f: f.write(text.encode()))
 
     def count(self) -> int:
@@ -81,8 +84,11 @@ def _plain(x):
 
 
 def store_for(directory: Path, name: str, budget_name: str, config_hash: str) -> PieceStore:
-    """The piece store of a run of ``name`` at ``budget_name`` into ``directory``."""
-    return PieceStore(Path(directory) / FOLDER / f"{name}-{budget_name}-{config_hash}")
+    """The piece store of a run of ``name`` at ``budget_name`` into ``directory``; its
+    pieces keep their training losses only at the smoke budget, whose provenance records
+    them (:func:`dbc_lite.results.run`)."""
+    return PieceStore(Path(directory) / FOLDER / f"{name}-{budget_name}-{config_hash}",
+                      traces=budget_name == "smoke")
 
 
 @contextlib.contextmanager

@@ -120,3 +120,13 @@ class _Checked:
 
     def as_provenance(self):
         return {"outcome": "identical"}
+
+
+def test_a_book_or_paper_store_keeps_rows_and_runs_not_training_losses(tmp_path):
+    """At book and paper the losses of a piece would be most of its file (12 MB a seed at
+    the paper budget's MAZE) and no provenance keeps them; at smoke they are kept."""
+    traces = [("1", "policy", [0.5] * 1000)]
+    for budget_name, kept in (("paper", []), ("smoke", traces)):
+        store = resume.store_for(tmp_path, NAME, budget_name, "0123")
+        store.put(1, [[NAME, "maze", "BC", "", 1, "success_rate", 90.0]], [{"seed": 1}], traces)
+        assert store.get(1)[2] == [tuple(t) for t in kept]
