@@ -135,7 +135,7 @@ def what_we_found() -> str:
                                                    parts["95% interval"], parts.verdict))
             + f" ({parts.seeds.iloc[0]} seeds each, at the full budget's "
               f"{get_budget(STORED_BUDGET).policy_steps:,} policy steps; the "
-              "authors' own training length is not yet run; "
+              "authors' own training length is not yet stored; "
               "{doc}`chapter 3 <../notebooks/03_dbc>`).")
     lam = load_stored("lambda", STORED_BUDGET)
     if lam is not None:
