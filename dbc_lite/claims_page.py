@@ -144,8 +144,7 @@ def what_we_found() -> str:
         paper_lam = t[t["the paper's claim"] == "DBC (λ=5) > BC"]
         if not gains.empty:
             listed = " and ".join(
-                f"{c.split(' > ')[0].replace('DBC (', '').rstrip(')')} "
-                f"({d} {interval_on_one_line(i)})"
+                f"{_lam_of(c)} ({d} {interval_on_one_line(i)})"
                 for c, d, i in zip(gains["the paper's claim"], gains["mean difference"],
                                    gains["95% interval"]))
             lines.append(
@@ -194,8 +193,7 @@ def _lambda_under_the_authors_protocol(ours_gains: list[str]) -> list[str]:
 
     def said(rows):
         return " and ".join(
-            f"{c.split(' > ')[0].replace('DBC (', '').rstrip(')')} "
-            f"({d} {interval_on_one_line(i)}, *{v}*)"
+            f"{_lam_of(c)} ({d} {interval_on_one_line(i)}, *{v}*)"
             for c, d, i, v in zip(rows["the paper's claim"], rows["mean difference"],
                                   rows["95% interval"], rows.verdict))
 
@@ -212,3 +210,8 @@ def _lambda_under_the_authors_protocol(ours_gains: list[str]) -> list[str]:
                      f"of {len(t)} comparisons with BC"
                      + ("" if held else ", and not one that also holds under our rules"))
     return [sentence + " ({doc}`chapter 7 <../notebooks/07_ablations>`)."]
+
+
+def _lam_of(claim: str) -> str:
+    """``"λ=10"`` of the claim ``"DBC (λ=10) > BC"``."""
+    return claim.split(" > ")[0].replace("DBC (", "").rstrip(")")

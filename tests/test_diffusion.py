@@ -319,19 +319,6 @@ def test_trained_ddpm_prefers_expert_pairs_over_shuffled(maze_demos_20):
 # ----------------------------------------------------------- loss landscape
 
 
-class _PointMassEps(nn.Module):
-    """The exact ε-predictor when every expert pair is x*: ε̂ = (x_n − sqrt(ᾱ) x*)/sqrt(1−ᾱ),
-    so that L_diff(x_0) = ᾱ/(1−ᾱ) ||x_0 − x*||² / dim whatever the noise."""
-
-    def __init__(self, x_star: torch.Tensor, alpha_bars: torch.Tensor):
-        super().__init__()
-        self.x_star, self.alpha_bars = x_star, alpha_bars
-
-    def forward(self, x, n):
-        ab = self.alpha_bars[n].unsqueeze(-1)
-        return (x - ab.sqrt() * self.x_star) / (1 - ab).sqrt()
-
-
 def test_score_action_grid_is_the_squared_distance_to_the_experts_action():
     rng = np.random.default_rng(0)
     obs_norm = Normalizer(rng.normal([1.0, -2.0], [0.5, 2.0], size=(500, 2)))
@@ -340,7 +327,7 @@ def test_score_action_grid_is_the_squared_distance_to_the_experts_action():
     x_star = torch.cat([obs_norm.normalize(torch.as_tensor(obs)), act_norm.normalize(expert_action)])
     guide = DiffusionGuide(2, 2)
     guide.ddpm = DDPM(4, n_steps=100, width=8, depth=1)
-    guide.ddpm.eps_net = _PointMassEps(x_star, guide.ddpm.alpha_bars)
+    guide.ddpm.eps_net = _OracleNet(x_star, guide.ddpm.alpha_bars)  # every expert pair is x*
 
     gx, gy, values = score_action_grid(guide, obs_norm, act_norm, obs, resolution=21, n_draws=4)
     axis = np.linspace(-1, 1, 21, dtype=np.float32)

@@ -104,6 +104,13 @@ class Recorder:
             self._shared[key] = make()
         return self._shared[key]
 
+    def for_piece(self) -> "Recorder":
+        """An empty recorder for one piece, sharing this one's :meth:`shared` data (made
+        once for all the pieces of a run)."""
+        piece = Recorder(self.experiment, self.progress)
+        piece._shared = self._shared
+        return piece
+
     def extend(self, rows: list[list], runs: list[dict]) -> None:
         """Append the rows and runs of a piece recorded elsewhere (another process)."""
         self.rows.extend(rows)
@@ -156,8 +163,7 @@ def run_pieces(experiment: str, run_piece: Callable, config, pieces: Sequence,
             with loss_traces.piece(piece):  # what it trains, for the smoke reference check
                 run_piece(config, piece, rec)
             continue
-        alone = Recorder(experiment, progress)
-        alone._shared = rec._shared  # the data the pieces share, made once
+        alone = rec.for_piece()
         with loss_traces.recording() as traces, loss_traces.piece(piece):
             run_piece(config, piece, alone)
         store.put(piece, alone.rows, alone.runs, traces)
