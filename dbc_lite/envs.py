@@ -157,13 +157,31 @@ def d4rl_to_pointmaze(
     return out, act
 
 
+# The reset envs of PointMazeBatch, by task and layout. Building one compiles its MuJoCo
+# model from XML (0.15 s: chapter "Generalization" evaluates 40 policy-region pairs), and
+# every reset the batch does is seeded, so a reused env resets as a fresh one would.
+_RESET_ENVS: dict[tuple, gym.Env] = {}
+_RESET_ENVS_KEPT = 8  # at most this many layouts at once (about 12 MB each)
+
+
+def _reset_env(task_id: str, maze_map: list[list[int]] | None) -> gym.Env:
+    key = (task_id, None if maze_map is None else tuple(map(tuple, maze_map)))
+    if key not in _RESET_ENVS:
+        if len(_RESET_ENVS) >= _RESET_ENVS_KEPT:
+            _RESET_ENVS.pop(next(iter(_RESET_ENVS))).close()  # the oldest
+        _RESET_ENVS[key] = make_env(task_id, maze_map=maze_map).unwrapped
+    return _RESET_ENVS[key]
+
+
 class PointMazeBatch:
     """``n`` PointMaze episodes stepped together, for batched policy calls.
 
     One gymnasium ``PointMazeEnv`` performs the seeded resets (so that an episode reset
     with seed ``s`` starts exactly as ``env.reset(seed=s)`` would); each slot then owns
     an ``MjData`` of the same MuJoCo model, stepped directly without the wrappers'
-    per-step overhead. (A gymnasium env per slot would cost about 12 MB each.)
+    per-step overhead. (A gymnasium env per slot would cost about 12 MB each.) The
+    resetting env of a task and layout is built once per process and shared by its
+    batches.
 
     Args:
         task_id: a maze task id.
@@ -176,7 +194,7 @@ class PointMazeBatch:
         if n < 1:
             raise ValueError(f"PointMazeBatch needs n >= 1 slots, got {n}")
         self.task = get_task(task_id)
-        self.env = make_env(task_id, maze_map=maze_map).unwrapped
+        self.env = _reset_env(task_id, maze_map)
         self.model = self.env.point_env.model
         self.data = [mujoco.MjData(self.model) for _ in range(n)]
         self.n = n
@@ -241,7 +259,8 @@ class PointMazeBatch:
         return obs, success
 
     def close(self) -> None:
-        self.env.close()
+        """Let go of the slots (the resetting env stays, for the next batch)."""
+        self.data = []
 
 
 # ------------------------------------------------ Section 5.4: open maze and spiral arena

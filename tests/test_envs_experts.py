@@ -130,6 +130,32 @@ def test_point_maze_batch_set_goal_and_position():
         batch.close()
 
 
+def _episode(batch: PointMazeBatch, seed: int, options: dict | None = None) -> np.ndarray:
+    """Slot 0 reset with ``seed`` and pushed right for 30 steps: its observations."""
+    rows = [batch.reset_slot(0, seed, options)]
+    for _ in range(30):
+        rows.append(batch.step(np.array([0]), np.array([[1.0, 0.3]]))[0][0])
+    return np.stack(rows)
+
+
+def test_a_batch_on_a_reused_reset_env_runs_the_episodes_of_a_fresh_one(monkeypatch):
+    """Batches share their task's resetting env (it compiles a MuJoCo model): after other
+    batches and episodes have used it, an episode starts and runs bit for bit as on a
+    freshly built env, for PointMaze's own resets and for reset cells given."""
+    cases = [(seed, None) for seed in (0, 7, 3)] + [
+        (5, {"reset_cell": np.array([1, 1]), "goal_cell": np.array([6, 6])})]
+    fresh = []
+    for seed, options in cases:
+        monkeypatch.setattr(envs, "_RESET_ENVS", {})  # a new env for each episode
+        fresh.append(_episode(PointMazeBatch("maze", 1), seed, options))
+    PointMazeBatch("open_maze", 2)  # another layout in between
+    reused = [_episode(PointMazeBatch("maze", 1), seed, options)
+              for seed, options in cases + cases]
+    for got, want in zip(reused, fresh + fresh):
+        np.testing.assert_array_equal(got, want)
+    assert len(envs._RESET_ENVS) == 2
+
+
 def test_point_maze_batch_rejects_zero_slots():
     with pytest.raises(ValueError, match="n >= 1"):
         PointMazeBatch("maze", 0)
