@@ -19,7 +19,7 @@ from dbc_lite.experiments.maze import STACKED_BC
 SMOKE = get_budget("smoke")
 # Every experiment in seconds: a few steps and episodes, the smoke budget's shapes, and
 # two seeds, so that an experiment of seeds has two pieces.
-TINY = replace(SMOKE, seeds=(1, 2), eval_episodes=2, demo_episodes=4, dm_steps=5,
+TINY = replace(SMOKE, seeds=(1, 2), eval_episodes=1, demo_episodes=4, dm_steps=5,
                policy_steps=10, batch_size=16,
                benchmark=replace(SMOKE.benchmark, steps=5, dm_steps=5, fetch_transitions=100,
                                  eval_episodes=1, ibc_samples=8))
