@@ -50,6 +50,14 @@ def maze(ddpm_dir):
     return demos, states, actions
 
 
+@pytest.fixture(scope="module")
+def right(maze, ddpm_dir) -> float:
+    """The loss on the expert's pairs, loaded and fed as the book does (shared: the tests
+    below set each wrong reading against it)."""
+    demos, states, acts = maze
+    return _loss(authors_maze_guide(demos, OFFSET, data_dir=ddpm_dir), states, acts, False)
+
+
 def _loss(guide, states, actions, shuffled: bool, seed: int = 0) -> float:
     g = torch.Generator().manual_seed(seed)
     if shuffled:
@@ -58,17 +66,19 @@ def _loss(guide, states, actions, shuffled: bool, seed: int = 0) -> float:
 
 
 @pytest.mark.parametrize("actions", ["standardized", "raw"])
-def test_loss_on_expert_and_shuffled_pairs_is_the_published_one(maze, ddpm_dir, actions):
+def test_loss_on_expert_and_shuffled_pairs_is_the_published_one(maze, ddpm_dir, right,
+                                                                actions):
     demos, states, acts = maze
     guide = authors_maze_guide(demos, OFFSET, actions, data_dir=ddpm_dir)
     for shuffled in (False, True):
-        assert _loss(guide, states, acts, shuffled) == pytest.approx(
+        loss = (right if (actions, shuffled) == ("standardized", False)
+                else _loss(guide, states, acts, shuffled))
+        assert loss == pytest.approx(
             PUBLISHED[(actions, shuffled)], abs=TOLERANCE), (actions, shuffled)
 
 
-def test_a_wrong_frame_or_normalization_changes_the_loss(maze, ddpm_dir, monkeypatch):
+def test_a_wrong_frame_or_normalization_changes_the_loss(maze, ddpm_dir, right, monkeypatch):
     demos, states, acts = maze
-    right = _loss(authors_maze_guide(demos, OFFSET, data_dir=ddpm_dir), states, acts, False)
     # The frame skipped: PointMaze's numbers fed as if they were D4RL's.
     with monkeypatch.context() as m:
         m.setattr(authors_dm, "pointmaze_to_d4rl", lambda obs, act, offset: (obs, act))
@@ -89,14 +99,13 @@ def test_a_wrong_frame_or_normalization_changes_the_loss(maze, ddpm_dir, monkeyp
     assert _loss(raw, states, acts, False) > right + 0.008
 
 
-def test_the_noise_schedule_is_the_one_it_was_trained_with(maze, ddpm_dir):
+def test_the_noise_schedule_is_the_one_it_was_trained_with(maze, ddpm_dir, right):
     demos, states, acts = maze
     guide = authors_maze_guide(demos, OFFSET, data_dir=ddpm_dir)
     theirs = sigmoid_beta_schedule(rescaled=False)
     assert torch.equal(guide.ddpm.betas, theirs)
     assert theirs[0].item() == pytest.approx(1e-4 + 0.0199 * torch.sigmoid(
         torch.tensor(-6.0)).item(), rel=1e-5)
-    right = _loss(guide, states, acts, False)
     register_schedule(guide.ddpm, sigmoid_beta_schedule())  # the book's rescaled one
     assert _loss(guide, states, acts, False) > right + 0.003
 
