@@ -188,18 +188,22 @@ def results_at_a_glance() -> Table:
 
 def glance_markdown() -> str:
     """:func:`results_at_a_glance` as a Markdown table with links to the chapters (the
-    book's landing page builds it with this)."""
+    book's landing page builds it with this). Four columns, so that the verdict fits the
+    page's text column beside its interval: each result names its chapter, and the
+    verdict follows the difference it decides."""
     chapters = {p[:2].lstrip("0"): p for p in (
         "01_bc_maze", "02_diffusion_model", "03_dbc", "04_generalization",
         "05_manifold_overfitting", "06_generative_models", "07_ablations", "08_benchmark")}
     df = results_at_a_glance().df
-    lines = ["| chapter | result | ours (mean ± std) | paper | DBC − BC [95% interval] "
-             "| verdict |", "|---|---|---|---|---|---|"]
+    lines = ["| result (chapter) | ours (mean ± std) | paper "
+             "| DBC − BC [95% interval]: verdict |", "|---|---|---|---|"]
     for chapter, what, ours, theirs, diff, verdict in df.itertuples(index=False):
-        link = f"{{doc}}`{chapter} <../notebooks/{chapters[chapter]}>`"
-        cells = [link, what, ours.replace(" ± ", "\u00a0±\u00a0"),
-                 theirs.replace(" ± ", "\u00a0±\u00a0"), report.interval_on_one_line(diff),
-                 f"**{verdict}**" if verdict in ("reproduced", "contradicted") else verdict]
+        link = f"{{doc}}`chapter {chapter} <../notebooks/{chapters[chapter]}>`"
+        shown = f"**{verdict}**" if verdict in ("reproduced", "contradicted") else verdict
+        decided = (shown if diff == MISSING
+                   else f"{report.interval_on_one_line(diff)}: {shown}")
+        cells = [f"{what} ({link})", ours.replace(" ± ", "\u00a0±\u00a0"),
+                 theirs.replace(" ± ", "\u00a0±\u00a0"), decided]
         lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     return "\n".join(lines)
 

@@ -63,7 +63,7 @@ def test_results_at_a_glance_reads_every_stored_experiment():
         df[df["ours (mean ± std)"] == notebook.MISSING]
     assert not df.isna().any().any()
     markdown = landing.glance_markdown()
-    assert "{doc}`8 <../notebooks/08_benchmark>`" in markdown
+    assert "{doc}`chapter 8 <../notebooks/08_benchmark>`" in markdown
     assert markdown.count("\n") == len(df) + 1
 
 
