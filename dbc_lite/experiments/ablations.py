@@ -125,17 +125,20 @@ def table(df: pd.DataFrame, metric: str = "success_rate", digits: int = 1) -> pd
     return out
 
 
+# The paper's success rate per λ: Table 3, and BC (λ = 0) from Table 1.
+PAPER_ROWS = {0.0: TABLE1[("BC", "maze")], **{float(k): v for k, v in TABLE3.items()}}
+
+
 def lambda_table(df: pd.DataFrame) -> pd.DataFrame:
     """Table 3 with ours beside the paper's, one row per λ (λ = 0 is BC, Table 1)."""
 
     sub = df[df.metric == "success_rate"].copy()
     sub["lam"] = sub.variant.str.replace("λ=", "", regex=False).astype(float)
     stats = sub.groupby("lam")["value"].agg(mean="mean", std="std", seeds="count").reset_index()
-    paper_rows = {0.0: TABLE1[("BC", "maze")], **{float(k): v for k, v in TABLE3.items()}}
-    stats["paper_mean"] = [paper_rows.get(lam, (np.nan, np.nan))[0] for lam in stats.lam]
-    stats["paper_std"] = [paper_rows.get(lam, (np.nan, np.nan))[1] for lam in stats.lam]
+    stats["paper_mean"] = [PAPER_ROWS.get(lam, (np.nan, np.nan))[0] for lam in stats.lam]
+    stats["paper_std"] = [PAPER_ROWS.get(lam, (np.nan, np.nan))[1] for lam in stats.lam]
     stats["ours (mean ± std)"] = [format_mean_std(m, s) for m, s in zip(stats["mean"], stats["std"])]
-    stats["paper"] = [format_mean_std(m, s) if lam in paper_rows else MISSING
+    stats["paper"] = [format_mean_std(m, s) if lam in PAPER_ROWS else MISSING
                       for lam, m, s in zip(stats.lam, stats.paper_mean, stats.paper_std)]
     return stats.rename(columns={"lam": "λ"})
 
@@ -147,14 +150,13 @@ def lambda_claims(df: pd.DataFrame) -> pd.DataFrame:
     decided once it beats every other one."""
     sub = df[df.metric == "success_rate"].copy()
     sub["lam"] = sub.variant.str.replace("λ=", "", regex=False).astype(float)
-    paper_rows = {0.0: TABLE1[("BC", "maze")], **{float(k): v for k, v in TABLE3.items()}}
     lams = sorted(lam for lam in set(sub.lam) if lam > 0)
     at = {lam: seed_values(sub, lam=lam) for lam in [0.0, *lams]}
 
     def theirs(a, b):  # the paper's two numbers, or a dash where it has no such λ
-        if a not in paper_rows or b not in paper_rows:
+        if a not in PAPER_ROWS or b not in PAPER_ROWS:
             return "—"
-        return f"{paper_rows[a][0]:.2f} vs {paper_rows[b][0]:.2f}"
+        return f"{PAPER_ROWS[a][0]:.2f} vs {PAPER_ROWS[b][0]:.2f}"
 
     claims = [Claim(f"DBC (λ={lam:g}) > BC", theirs(lam, 0.0), at[lam], at[0.0])
               for lam in lams]
