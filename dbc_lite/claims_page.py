@@ -125,18 +125,33 @@ def what_we_found() -> str:
             f"{paper.TABLE1[('DBC', 'maze')][0] - paper.TABLE1[('BC', 'maze')][0]:.1f}.")
     # C1's parts with the authors' settings, as the overview above decided them
     said = {"(a)": "their DDPM architecture, trained here",
-            "(b)": "their own trained diffusion model"}
+            "(b)": "their own trained diffusion model",
+            "(c)": "their trained diffusion model and their own training length"}
     parts = df[(df.claim == "C1") & df.part.str[:3].isin(said) & df.verdict.isin(DECIDED)]
     if not parts.empty:
-        lines.append(
-            "Nor does it with the authors' λ = 30: with "
-            + "; with ".join(f"{said[p[:3]]}, {d} points {interval_on_one_line(i)}, *{v}*"
-                             for p, d, i, v in zip(parts.part, parts["mean difference"],
-                                                   parts["95% interval"], parts.verdict))
-            + f" ({parts.seeds.iloc[0]} seeds each, at the full budget's "
-              f"{get_budget(STORED_BUDGET).policy_steps:,} policy steps; the "
-              "authors' own training length is not yet stored; "
-              "{doc}`chapter 3 <../notebooks/03_dbc>`).")
+        book, long = parts[parts.part.str[:3] != "(c)"], parts[parts.part.str[:3] == "(c)"]
+
+        def one(p, d, i, v):
+            return f"{said[p[:3]]}, {d} points {interval_on_one_line(i)}, *{v}*"
+
+        lead = ("Nor does it with the authors' λ = 30: with "
+                if (parts.verdict != "reproduced").all() else "With the authors' λ = 30: with ")
+        sentence = lead + "; with ".join(
+            one(*r) for r in zip(book.part, book["mean difference"], book["95% interval"],
+                                 book.verdict))
+        if not book.empty:
+            sentence += (f" ({book.seeds.iloc[0]} seeds each, at the full budget's "
+                         f"{get_budget(STORED_BUDGET).policy_steps:,} policy steps)")
+        if long.empty:
+            sentence += "; the authors' own training length is not yet stored"
+        else:
+            r = long.iloc[0]
+            sentence += (f"{'; and with ' if not book.empty else ''}"
+                         f"{one(r.part, r['mean difference'], r['95% interval'], r.verdict)}"
+                         f" ({r.seeds} seeds, {get_budget('paper').policy_steps:,} policy "
+                         f"steps)")
+        lines.append(sentence + " ({doc}`chapter 3 <../notebooks/03_dbc>`).")
+        lines += _training_length_moves()
     lam = load_stored("lambda", STORED_BUDGET)
     if lam is not None:
         t = ablations.lambda_claims(lam[0])
@@ -176,6 +191,28 @@ def what_we_found() -> str:
         f"{', '.join(sorted(set(counted[counted['family-wise verdict'].isin(['reproduced', 'contradicted'])].claim), key=lambda c: int(c[1:])))}"
         f" (the page {{doc}}`claims`).")
     return " ".join(lines)
+
+
+def _training_length_moves() -> list[str]:
+    """The landing page's sentence on what the authors' training length alone does to
+    DBC − BC (part (c) against (b), seed by seed), where both are stored."""
+    from dbc_lite.experiments import authors_settings
+
+    book, long = (load_stored("authors_settings", b) for b in (STORED_BUDGET, "paper"))
+    if book is None or long is None:
+        return []
+    t = authors_settings.length_comparison(book[0], long[0])
+    if t.empty:
+        return []
+    r = t.iloc[0]
+    lead = ("Of their settings, the training length is the one that moves DBC − BC: set"
+            if r.verdict in ("reproduced", "contradicted") else "Their training length: set")
+    return [f"{lead} seed by seed against the same pieces at the full budget's length, it moves "
+            f"the difference by {r['mean difference']} points "
+            f"{interval_on_one_line(r['95% interval'])} ({r.seeds} seeds), "
+            + {"reproduced": "a gain the rule tells from zero.",
+               "contradicted": "a loss the rule tells from zero."}.get(
+                   r.verdict, "which the rule cannot tell from zero.")]
 
 
 def _lambda_under_the_authors_protocol(ours_gains: list[str]) -> list[str]:

@@ -6,10 +6,13 @@ from __future__ import annotations
 
 import pytest
 
+import pandas as pd
+
 from dbc_lite import claims, registry, results
 from dbc_lite.budget import BUDGETS, NetSize
 from dbc_lite.experiments import authors_settings as au
 from dbc_lite.experiments import get_experiment
+from dbc_lite.experiments.base import COLUMNS
 from dbc_lite.validate import InputError
 
 
@@ -115,6 +118,34 @@ def test_the_two_guides_are_compared_seed_by_seed_where_both_are_stored():
     assert len(table) == 1 and table.seeds.tolist() == [1]
     assert table["the paper's claim"][0].endswith("the smoke budget's training")
     assert au.guide_comparison(df[~df.variant.str.contains("maze_ddpm")]).empty
+
+
+def _success_rows(variant: str, rates: dict[int, tuple[float, float]]) -> pd.DataFrame:
+    """Rows of authors_settings with a success rate per seed: {seed: (BC, DBC)}."""
+    return pd.DataFrame(
+        [("authors_settings", "maze", method, variant, seed, "success_rate", rate)
+         for seed, pair in rates.items() for method, rate in zip(("BC", "DBC"), pair)],
+        columns=COLUMNS)
+
+
+def test_the_training_lengths_are_compared_seed_by_seed_over_the_shared_seeds():
+    """(c) against (b): the longer part's per-seed DBC − BC minus the shorter's, over the
+    seeds both ran (1 and 2 here), decided by the rule; then DBC and BC on their own."""
+    guide = au.GUIDES["theirs"]
+    short = _success_rows(f"λ = 30, {guide}, the book budget's training",
+                          {1: (80, 70), 2: (80, 75), 3: (80, 90)})  # DBC − BC: −10, −5, +10
+    long = _success_rows(f"λ = 30, {guide}, the authors' training length",
+                         {1: (78, 85), 2: (70, 70), 4: (50, 99)})  # +7, 0, +49
+    table = au.length_comparison(short, long)
+    assert table["the paper's claim"].str.split(":").str[0].tolist() == ["DBC − BC", "DBC",
+                                                                          "BC"]
+    assert table.seeds.tolist() == [2, 2, 2]
+    # DBC − BC gains 17 and 5 points; DBC 15 and −5; BC −2 and −10.
+    assert table["mean difference"].tolist() == ["+11.0", "+5.0", "-6.0"]
+    assert table["95% interval"].tolist() == ["[+5.0, +17.0]", "[-5.0, +15.0]",
+                                              "[-10.0, -2.0]"]
+    assert table.verdict.tolist() == ["reproduced", "inconclusive", "contradicted"]
+    assert au.length_comparison(short, short).empty  # no part at the authors' length
 
 
 @pytest.mark.parametrize("points, smoke", [(["c"], None), (["c2"], None), (["a"], ["a"])])

@@ -225,7 +225,7 @@ def _said(text: str, rows: pd.DataFrame) -> None:
 
 
 def test_what_we_found_states_the_stored_comparisons():
-    from dbc_lite.experiments import ablations, paired_studies
+    from dbc_lite.experiments import ablations, authors_settings, paired_studies
 
     text = claims_page.what_we_found()
     ten = load_stored("maze_power", "book")
@@ -240,3 +240,12 @@ def test_what_we_found_states_the_stored_comparisons():
         assert len(same) == len(gains)
         _said(text, same)
         _said(text, t[t["the paper's claim"].str.endswith("> BC") & (t.verdict == "reproduced")])
+    for budget in ("book", "paper"):  # C1 with the authors' settings: parts (a), (b), (c)
+        found = load_stored("authors_settings", budget)
+        if found is not None:
+            _said(text, authors_settings.claims(found[0]))
+    if found is not None:  # and what the training length alone does, (c) against (b)
+        _said(text, authors_settings.length_comparison(
+            load_stored("authors_settings", "book")[0], found[0]).iloc[:1])
+    if load_stored("authors_settings", "paper") is None:
+        assert "the authors' own training length is not yet stored" in text

@@ -72,6 +72,7 @@ PARTS: dict[str, tuple[tuple[str, str], ...]] = {
 GUIDES = {"ours": "the authors' DDPM architecture, trained here",
           "theirs": "the authors' maze_ddpm.pt"}
 CLAIM = "DBC > BC, the authors' λ and DDPM"
+AUTHORS_LENGTH = "the authors' training length"  # how the rows' variant ends at paper
 
 
 @dataclass(frozen=True)
@@ -130,7 +131,7 @@ class Part:
 def part_variant(task: TaskEntry, budget: Budget, guide: str) -> str:
     """The rows' variant: whose λ, which DDPM and which training length, in words."""
     lam = lam_in_force(task, budget)[0]
-    length = ("the authors' training length" if budget.benchmark.for_task(task.id) is not None
+    length = (AUTHORS_LENGTH if budget.benchmark.for_task(task.id) is not None
               else f"the {budget.name} budget's training")
     return f"λ = {lam:g} (the authors'), {GUIDES[guide]}, {length}"
 
@@ -227,6 +228,34 @@ def guide_comparison(df: pd.DataFrame) -> pd.DataFrame:
         Claim(f"DBC with maze_ddpm.pt > DBC with our DDPM{t.split(GUIDES['theirs'])[1]}", "—",
               seed_values(df, method="DBC", variant=t),
               seed_values(df, method="DBC", variant=o)) for t, o in pairs])
+
+
+def length_comparison(book: pd.DataFrame, paper_rows: pd.DataFrame) -> pd.DataFrame:
+    """The authors' training length against the book budget's, both guided by
+    ``maze_ddpm.pt`` ((c) against (b)), seed by seed over the seeds both parts ran (a seed
+    runs the same evaluation episodes in both), by the rule: DBC − BC,
+    then DBC and BC on their own. Empty unless both parts are stored."""
+    from dbc_lite.report import Claim, claims_table, seed_values
+
+    theirs = [v for v in dict.fromkeys([*book.variant, *paper_rows.variant])
+              if GUIDES["theirs"] in v]
+    long = [v for v in theirs if v.endswith(AUTHORS_LENGTH) and v in set(paper_rows.variant)]
+    short = [v for v in theirs if not v.endswith(AUTHORS_LENGTH) and v in set(book.variant)]
+    if not long or not short:
+        return pd.DataFrame()
+
+    def side(df, variant, method=None):
+        if method is not None:
+            return seed_values(df, method=method, variant=variant)
+        return (seed_values(df, method="DBC", variant=variant)
+                - seed_values(df, method="BC", variant=variant))
+
+    seeds = sorted(set(side(book, short[0]).index) & set(side(paper_rows, long[0]).index))
+    rows = [("DBC − BC", None), ("DBC", "DBC"), ("BC", "BC")]
+    return claims_table([
+        Claim(f"{what}: the authors' training length > the book budget's", "—",
+              side(paper_rows, long[0], method).loc[seeds],
+              side(book, short[0], method).loc[seeds]) for what, method in rows])
 
 
 def claim_text(budget_name: str, part: str) -> str:
