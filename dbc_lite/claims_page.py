@@ -131,14 +131,13 @@ def what_we_found() -> str:
     if not parts.empty:
         book, long = parts[parts.part.str[:3] != "(c)"], parts[parts.part.str[:3] == "(c)"]
 
-        def one(p, d, i, v):
-            return f"{said[p[:3]]}, {d} points {interval_on_one_line(i)}, *{v}*"
+        def one(r):
+            return (f"{said[r.part[:3]]}, {r['mean difference']} points "
+                    f"{interval_on_one_line(r['95% interval'])}, *{r.verdict}*")
 
         lead = ("Nor does it with the authors' λ = 30: with "
                 if (parts.verdict != "reproduced").all() else "With the authors' λ = 30: with ")
-        sentence = lead + "; with ".join(
-            one(*r) for r in zip(book.part, book["mean difference"], book["95% interval"],
-                                 book.verdict))
+        sentence = lead + "; with ".join(one(r) for _, r in book.iterrows())
         if not book.empty:
             sentence += (f" ({book.seeds.iloc[0]} seeds each, at the full budget's "
                          f"{get_budget(STORED_BUDGET).policy_steps:,} policy steps)")
@@ -147,7 +146,7 @@ def what_we_found() -> str:
         else:
             r = long.iloc[0]
             sentence += (f"{'; and with ' if not book.empty else ''}"
-                         f"{one(r.part, r['mean difference'], r['95% interval'], r.verdict)}"
+                         f"{one(r)}"
                          f" ({r.seeds} seeds, {get_budget('paper').policy_steps:,} policy "
                          f"steps)")
         lines.append(sentence + " ({doc}`chapter 3 <../notebooks/03_dbc>`).")

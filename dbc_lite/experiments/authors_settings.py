@@ -237,25 +237,22 @@ def length_comparison(book: pd.DataFrame, paper_rows: pd.DataFrame) -> pd.DataFr
     then DBC and BC on their own. Empty unless both parts are stored."""
     from dbc_lite.report import Claim, claims_table, seed_values
 
-    theirs = [v for v in dict.fromkeys([*book.variant, *paper_rows.variant])
-              if GUIDES["theirs"] in v]
-    long = [v for v in theirs if v.endswith(AUTHORS_LENGTH) and v in set(paper_rows.variant)]
-    short = [v for v in theirs if not v.endswith(AUTHORS_LENGTH) and v in set(book.variant)]
+    long = [v for v in dict.fromkeys(paper_rows.variant)
+            if GUIDES["theirs"] in v and v.endswith(AUTHORS_LENGTH)]
+    short = [v for v in dict.fromkeys(book.variant)
+             if GUIDES["theirs"] in v and not v.endswith(AUTHORS_LENGTH)]
     if not long or not short:
         return pd.DataFrame()
-
-    def side(df, variant, method=None):
-        if method is not None:
-            return seed_values(df, method=method, variant=variant)
-        return (seed_values(df, method="DBC", variant=variant)
-                - seed_values(df, method="BC", variant=variant))
-
-    seeds = sorted(set(side(book, short[0]).index) & set(side(paper_rows, long[0]).index))
-    rows = [("DBC − BC", None), ("DBC", "DBC"), ("BC", "BC")]
+    # Per part: the per-seed values of DBC − BC, DBC and BC.
+    sides = []
+    for df, variant in ((paper_rows, long[0]), (book, short[0])):
+        dbc, bc = (seed_values(df, method=m, variant=variant) for m in ("DBC", "BC"))
+        sides.append({"DBC − BC": dbc - bc, "DBC": dbc, "BC": bc})
+    seeds = sorted(set(sides[0]["BC"].index) & set(sides[1]["BC"].index))
     return claims_table([
         Claim(f"{what}: the authors' training length > the book budget's", "—",
-              side(paper_rows, long[0], method).loc[seeds],
-              side(book, short[0], method).loc[seeds]) for what, method in rows])
+              sides[0][what].loc[seeds], sides[1][what].loc[seeds])
+        for what in ("DBC − BC", "DBC", "BC")])
 
 
 def claim_text(budget_name: str, part: str) -> str:
