@@ -57,10 +57,12 @@ student: $(STAMP)
 # thread each), in a staged copy of the book (_stage/book; nbmake skips any path under a
 # _build folder) that keeps their outputs. The student edition is written beside them
 # and checked, not run: `student-edition` refuses a notebook whose remaining cells need a
-# name only a solution defines. Then the unit tests run on both cores. Both phases run on
-# a simulated other kind of CPU (ATen's portable kernels, MKL's compatible code path), so
-# that the smoke reference checks compare as they do on a reader's machine: by the
-# training losses where rounding moved the rows (README, "Reproducing a result");
+# name only a solution defines. Then the unit tests run on both cores. Each phase runs on
+# a simulated other kind of CPU, so that the smoke reference checks compare as they do on
+# a reader's machine, by the training losses where rounding moved the rows (README,
+# "Reproducing a result"): the notebooks on ATen's portable kernels, the unit tests on
+# MKL's reproducible-mode kernels (MKL_CBWR=AUTO: other bits at this CPU's speed, where
+# MKL_CBWR=COMPATIBLE took twice as long);
 # tests/test_book.py builds the staged book with execution off and warnings as errors,
 # and tests/test_browser.py opens every page of it in headless Chromium.
 test: $(STAMP) browser-deps
@@ -71,7 +73,7 @@ test: $(STAMP) browser-deps
 		$(BIN)/python -m pytest -p no:cacheprovider -n 2 --nbmake --nbmake-timeout=900 \
 		--overwrite --durations=0 _stage/book/notebooks
 	@date +%s > _stage/.t1
-	MKL_CBWR=$${MKL_CBWR:-COMPATIBLE} DBC_LITE_BUDGET=smoke OMP_NUM_THREADS=1 \
+	MKL_CBWR=$${MKL_CBWR:-AUTO} DBC_LITE_BUDGET=smoke OMP_NUM_THREADS=1 \
 		$(BIN)/python -m pytest -p no:cacheprovider -n 2 --dist loadgroup --durations=15 tests
 	@echo "notebooks $$(( $$(cat _stage/.t1) - $$(cat _stage/.t0) )) s, unit tests" \
 	  "$$(( $$(date +%s) - $$(cat _stage/.t1) )) s"

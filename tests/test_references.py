@@ -2,7 +2,7 @@
 test and compared (:func:`dbc_lite.references.check_reference`: the rows, else the
 training losses), so that a code change that changes an experiment's numbers fails until
 its reference is regenerated. ``make test`` runs the notebooks and the unit tests on
-simulated other kinds of CPU (``ATEN_CPU_CAPABILITY=default``, ``MKL_CBWR=COMPATIBLE``),
+simulated other kinds of CPU (``ATEN_CPU_CAPABILITY=default``, ``MKL_CBWR=AUTO``),
 where the rows may differ by rounding and the training losses decide.
 
 Most of them are recomputed by runs the suite does anyway: the notebooks, executed at the
