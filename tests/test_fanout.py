@@ -29,6 +29,10 @@ CELLS = (["maze", "fetch_push"], ["BC", "DBC"])
 # Experiments of one piece: nothing to reorder (inference times its methods one after
 # another, in one piece).
 ONE_PIECE = ("inference",)
+# Experiments of many pieces, run here in part: two points of each task (of 7), and one
+# seed of each of the 7 variants (of 14 pieces); every part still has pieces before it.
+POINTS = {"data_size": ["maze:10", "fetch_pick:25%"]}
+ONE_SEED = ("protocol_study",)
 
 
 def _cells(experiment):
@@ -47,13 +51,18 @@ def test_pieces_run_alone_in_reverse_order_give_the_sequential_run(name, officia
     after any other piece), then joined in order: the sequential run's rows, exactly."""
     monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
     experiment = get_experiment(name)
-    config = experiment.config.from_budget(TINY)
+    config = experiment.config.from_budget(
+        replace(TINY, seeds=(1,)) if name in ONE_SEED else TINY)
     if hasattr(config, "dm_samples"):  # the spiral's 1,000-step DDPM sampling, shortened
         config = replace(config, dm_samples=16)
-    cells = _cells(experiment)
-    sequential, seq_runs = (experiment.run(config, False, *cells) if cells
-                            else experiment.run(config, False))
-    pieces = experiment.split(config, cells)
+    cells, points = _cells(experiment), POINTS.get(name)
+    if cells:
+        sequential, seq_runs = experiment.run(config, False, *cells)
+    elif points:
+        sequential, seq_runs = experiment.run(config, False, points)
+    else:
+        sequential, seq_runs = experiment.run(config, False)
+    pieces = experiment.split(config, cells, points)
     assert len(pieces) >= 2
     alone = {}
     for piece in reversed(pieces):
