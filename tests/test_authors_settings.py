@@ -82,7 +82,7 @@ def test_the_lambda_study_under_the_authors_protocol_runs_tables_3_grid_and_thei
     config = au.LambdaAuthorsConfig.from_budget(BUDGETS["book"])
     assert config.lambdas == (1.0, 2.0, 5.0, 10.0, 20.0, 30.0)
     assert config.task.rules.name == "authors" and config.task.dm_architecture is None
-    assert au.lambda_pieces(config) == [1, 2, 3, 4, 5]
+    assert au.study_seed_pieces(config) == [1, 2, 3, 4, 5]
     df, _ = results.read_pair(*results.stored_paths("lambda_authors_protocol", "smoke"))
     rates = df[df.metric == "success_rate"]
     assert sorted(rates.variant) == sorted(["λ=0", *(f"λ={v:g}" for v in config.lambdas)])
@@ -168,3 +168,38 @@ def test_a_part_is_checked_against_the_smoke_reference_of_its_points(points, smo
         reproduction.reproduce("authors_settings", "paper" if "c" in points[0] else "book",
                                tmp_path, progress=False, points=points)
     assert seen == [smoke]
+
+
+def test_the_normalization_study_under_the_authors_protocol_scores_both_losses_with_one_ddpm(
+        official_dir, monkeypatch):
+    """Section 5.6.2 rerun on maze.pt: one DDPM fit per seed, and the policy of each loss
+    trained on that same frozen model, from the same seed, at Table 1's MAZE settings
+    (Eq. 5 for ``DBC``, L_agent alone for ``DBC, unnormalized``)."""
+    from dataclasses import replace
+
+    from dbc_lite.experiments.base import Recorder
+
+    monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
+    tiny = replace(BUDGETS["smoke"], eval_episodes=1, dm_steps=5, policy_steps=10,
+                   benchmark=replace(BUDGETS["smoke"].benchmark, steps=10, dm_steps=5,
+                                     eval_episodes=1))
+    config = au.NormalizationAuthorsConfig.from_budget(tiny)
+    assert config.task.rules.name == "authors" and config.task.official_dataset == "maze"
+    trained = []
+    real = au.train_policy
+    monkeypatch.setattr(au, "train_policy", lambda demos, steps, lr, **kw: (
+        trained.append((steps, lr, kw)) or real(demos, steps, lr, **kw)))
+    rec = Recorder("normalization_authors_protocol")
+    au.run_normalization_piece(config, 3, rec)
+    df, runs = rec.result()
+    t = registry.Training.of(config.task, tiny)
+    assert [r["method"] for r in runs if "fit_seconds" in r] == ["DM"]  # one model
+    (_, _, eq5), (_, _, alone) = trained
+    assert eq5["guide"].normalized and not alone["guide"].normalized
+    assert alone["guide"].ddpm is eq5["guide"].ddpm
+    assert all((s, lr, kw["lam"], kw["seed"]) == (t.steps, t.lr, t.lam, 3)
+               for s, lr, kw in trained)
+    rates = df[df.metric == "success_rate"]
+    assert list(rates.method) == ["DBC", "DBC, unnormalized"]
+    assert list(rates.variant) == [f"L_DM (Eq. 5), λ={t.lam:g}", f"L_agent alone, λ={t.lam:g}"]
+    assert set(df[df.metric == "final_bc_loss"].method) == {"DBC", "DBC, unnormalized"}

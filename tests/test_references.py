@@ -40,6 +40,7 @@ CHECKED_BY = {
     "data_size": "notebooks/09_where_dbc_helps.ipynb",
     "authors_settings": "here",
     "lambda_authors_protocol": "here",
+    "normalization_authors_protocol": "here",
 }
 
 

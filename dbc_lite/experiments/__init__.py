@@ -206,10 +206,14 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
                authors_settings.run_authors_settings, authors_settings.pieces,
                authors_settings.run_piece, points=authors_settings.point_keys,
                datasets=lambda config, tasks: ("maze", "maze_ddpm")),
-    # Table 3 under the authors' MAZE protocol, with their λ = 30 (chapter "DBC")
+    # Table 3 under the authors' MAZE protocol, with their λ = 30 (chapter "Ablations")
     Experiment("lambda_authors_protocol", authors_settings.LambdaAuthorsConfig,
-               authors_settings.run_lambda_authors, authors_settings.lambda_pieces,
+               authors_settings.run_lambda_authors, authors_settings.study_seed_pieces,
                authors_settings.run_lambda_piece),
+    # Section 5.6.2 under the authors' MAZE protocol (chapter "Ablations")
+    Experiment("normalization_authors_protocol", authors_settings.NormalizationAuthorsConfig,
+               authors_settings.run_normalization_authors, authors_settings.study_seed_pieces,
+               authors_settings.run_normalization_piece),
 )}
 
 

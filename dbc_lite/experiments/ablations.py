@@ -31,6 +31,8 @@ from dbc_lite.report import (MISSING, Claim, claims_table, format_mean_std, seed
                              seed_values)
 
 LAMBDAS = (1.0, 2.0, 5.0, 10.0, 20.0)  # Table 3
+# Section 5.6.2: the guide's loss, normalized (Eq. 5) or the agent's diffusion loss alone
+NORMALIZATION_LOSSES = ("L_DM (Eq. 5)", "L_agent alone")
 
 
 @dataclass(frozen=True)
@@ -49,7 +51,7 @@ class NormalizationConfig(StudySeeds, PointMassConfig):
     L_agent alone, at the paper's best λ (Table 3)."""
 
     lam: float = MAZE.lam
-    losses: tuple[str, ...] = ("L_DM (Eq. 5)", "L_agent alone")
+    losses: tuple[str, ...] = NORMALIZATION_LOSSES
     data_seed: int = MAZE_DATA_SEED
     trainer: str = "train_policy"
 

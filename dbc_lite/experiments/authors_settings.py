@@ -32,7 +32,10 @@ A second experiment of this module, ``lambda_authors_protocol``, reruns chapter
 "Ablations"' λ study (Table 3) under the authors' MAZE protocol on ``maze.pt``, whose
 only decided gains of DBC (at λ = 10 and 20) were measured under our own MAZE rules: the
 paper's grid plus the authors' λ = 30, with BC, 5 seeds, the book's DDPM trained once per
-seed and the policies of a seed trained stacked (:func:`run_lambda_piece`).
+seed and the policies of a seed trained stacked (:func:`run_lambda_piece`). A third,
+``normalization_authors_protocol``, reruns the same chapter's normalization study
+(Section 5.6.2) there: DBC with Eq. 5 against DBC with L_agent alone, on one DDPM per
+seed (:func:`run_normalization_piece`).
 
 **Cost.** A stored result's provenance records its wall time and each run's (``runs``);
 ``c`` and ``c2`` train at the paper budget's lengths. Each point runs alone (``reproduce
@@ -52,7 +55,7 @@ from dbc_lite import paper, validate
 from dbc_lite.budget import SEEDS, Budget
 from dbc_lite.core.demonstrations import normalized_pairs
 from dbc_lite.core.diffusion import embedded_layers
-from dbc_lite.experiments.ablations import LAMBDAS
+from dbc_lite.experiments.ablations import LAMBDAS, NORMALIZATION_LOSSES
 from dbc_lite.experiments.base import ExperimentConfig, Recorder, run_pieces
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.experiments.differences import difference_curve, paired_claims
@@ -301,8 +304,9 @@ class LambdaAuthorsConfig(ExperimentConfig):
         return cls(budget, seeds=cls.SEEDS.get(budget.name))
 
 
-def lambda_pieces(config: LambdaAuthorsConfig) -> list[int]:
-    """The pieces of ``lambda_authors_protocol``: its seeds."""
+def study_seed_pieces(config) -> list[int]:
+    """The pieces of ``lambda_authors_protocol`` and ``normalization_authors_protocol``:
+    their seeds (5 at book and paper)."""
     return list(config.seeds or config.budget.seeds)
 
 
@@ -342,4 +346,79 @@ def run_lambda_authors(config: LambdaAuthorsConfig, progress: bool = True
                        ) -> tuple[pd.DataFrame, list[dict]]:
     """Every seed of :func:`run_lambda_piece`, one after another."""
     return run_pieces("lambda_authors_protocol", run_lambda_piece, config,
-                      lambda_pieces(config), progress)
+                      study_seed_pieces(config), progress)
+
+
+# ----------------------------- Section 5.6.2 under the authors' MAZE protocol
+
+
+@dataclass(frozen=True)
+class NormalizationAuthorsConfig(ExperimentConfig):
+    """Chapter "Ablations"' normalization study on ``maze.pt`` under the authors' MAZE
+    protocol: DBC with L_DM (Eq. 5) against DBC with L_agent alone, at Table 1's MAZE
+    settings for the budget (its λ, the book's DDPM fit once per seed and shared by both
+    losses), 5 seeds at book and paper (``None``: the budget's)."""
+
+    SEEDS: ClassVar[dict[str, tuple[int, ...]]] = SEEDS["study"]
+
+    task: TaskEntry = MAZE.under(PROTOCOL)
+    losses: tuple[str, ...] = NORMALIZATION_LOSSES
+    seeds: tuple[int, ...] | None = None
+    trainer: str = "train_policy"
+    protocol: int = 1
+
+    def __post_init__(self):
+        validate.seeds(self.seeds, "seeds")
+
+    @classmethod
+    def from_budget(cls, budget: Budget):
+        return cls(budget, seeds=cls.SEEDS.get(budget.name))
+
+
+def run_normalization_piece(config: NormalizationAuthorsConfig, seed: int,
+                            rec: Recorder) -> None:
+    """One seed: the book's DDPM fit from the seed as Table 1's DBC fits it, then DBC
+    trained with each loss on that frozen model from the same seed (the same
+    initialization, minibatches and noise: :func:`train_policy` one after the other),
+    each evaluated on the seed's episodes. Rows: ``DBC`` and ``DBC, unnormalized`` with
+    the variants of chapter "Ablations"' rows, and each policy's final L_BC."""
+    task, budget = config.task, config.budget
+    demos = _demonstrations(task, budget, rec.progress)
+    t = Training.of(task, budget)
+    states, actions, _, _ = normalized_pairs(demos, task.min_std)
+    t0 = time.perf_counter()
+    normalized = DiffusionGuide(states.shape[1], actions.shape[1], t.dm_width,
+                                depth=embedded_layers(task.dm.depth, task.dm_architecture))
+    normalized.fit(states, actions, t.dm_steps, t.dm_lr, budget.batch_size, seed,
+                   rec.progress)
+    rec.run(method="DM", seed=seed, fit_seconds=time.perf_counter() - t0)
+    unnormalized = DiffusionGuide(states.shape[1], actions.shape[1], normalized.width,
+                                  normalized.depth, normalized=False)
+    unnormalized.ddpm = normalized.ddpm  # the same frozen model: only the loss differs
+    for (method, guide), loss in zip((("DBC", normalized),
+                                      ("DBC, unnormalized", unnormalized)), config.losses):
+        t0 = time.perf_counter()
+        policy, history = train_policy(demos, t.steps, t.lr, guide=guide, lam=t.lam,
+                                       width=t.policy.width, depth=t.policy.depth,
+                                       batch_size=budget.batch_size, seed=seed,
+                                       progress=rec.progress, min_std=task.min_std)
+        seconds = time.perf_counter() - t0
+        metrics = evaluate_method(policy, task, task.episodes(budget), seed)
+        variant = f"{loss}, λ={t.lam:g}"
+        tail = max(1, len(history["bc_loss"]) // 20)
+        rec.keep(policy, task.id, method, variant, seed)
+        rec.add(task.id, method, variant, seed,
+                {**metrics, "train_seconds": seconds,
+                 "final_bc_loss": float(sum(history["bc_loss"][-tail:]) / tail)},
+                skip=("eval_seconds",))
+        rec.run(task=task.id, method=method, variant=variant, seed=seed,
+                train_seconds=seconds, eval_seconds=metrics["eval_seconds"])
+        rec.say(f"normalization_authors_protocol {method:>17} seed {seed}: success "
+                f"{metrics['success_rate']:5.1f}%")
+
+
+def run_normalization_authors(config: NormalizationAuthorsConfig, progress: bool = True
+                              ) -> tuple[pd.DataFrame, list[dict]]:
+    """Every seed of :func:`run_normalization_piece`, one after another."""
+    return run_pieces("normalization_authors_protocol", run_normalization_piece, config,
+                      study_seed_pieces(config), progress)
