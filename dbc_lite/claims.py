@@ -178,6 +178,10 @@ CLAIMS: tuple[PaperClaim, ...] = (
                "07_ablations", (
                    Part("DBC with L_DM > DBC with L_agent alone", "normalization",
                         ablations.normalization_claims,
+                        "DBC with L_DM (Eq. 5) > DBC with L_agent alone"),
+                   # the same on maze.pt under the authors' MAZE protocol (chapter 7)
+                   Part("the same, the authors' data and MAZE protocol",
+                        "normalization_authors_protocol", ablations.normalization_claims,
                         "DBC with L_DM (Eq. 5) > DBC with L_agent alone"),)),
     PaperClaim("C9", "π_BC fails on unseen goals, while π_DM extrapolates", "Section 5.4, "
                "Fig. 4a", "04_generalization", (

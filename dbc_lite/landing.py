@@ -122,12 +122,15 @@ def _glance_chapters_6_and_7(add, overview) -> None:
         diff, verdict = _decided(lam, ablations.lambda_claims, f"DBC (λ={value}) > BC")
         add("7", f"MAZE success (%), DBC with λ = {value}", ours, _paper(paper.TABLE3[value]),
             diff, verdict)
-    norm = load_stored("normalization", STORED_BUDGET)
-    ours = _ours(_values(norm[0], method="DBC, unnormalized")) if norm else MISSING
-    add("7", "MAZE success (%), DBC with L_agent alone (no normalization)", ours,
-        f"{paper.UNNORMALIZED_MAZE:.2f}", MISSING,
-        f"normalized > unnormalized: "
-        f"{_part(overview, 'DBC with L_DM > DBC with L_agent alone')[1]}")
+    for name, where, label in (
+            ("normalization", "", "DBC with L_DM > DBC with L_agent alone"),
+            ("normalization_authors_protocol", ", the authors' data and MAZE protocol",
+             "the same, the authors' data and MAZE protocol")):
+        norm = load_stored(name, STORED_BUDGET)
+        ours = _ours(_values(norm[0], method="DBC, unnormalized")) if norm else MISSING
+        add("7", f"MAZE success (%), DBC with L_agent alone (no normalization){where}", ours,
+            f"{paper.UNNORMALIZED_MAZE:.2f}", MISSING,
+            f"normalized > unnormalized: {_part(overview, label)[1]}")
 
 
 def _glance_chapter_8(add, overview) -> None:

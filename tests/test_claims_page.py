@@ -76,6 +76,9 @@ TESTABLE = {
                                   _side("DBC", f"λ={lam}"), None) for lam in (1, 2, 10, 20)},
     ("C8", "DBC with L_DM > DBC with L_agent alone"): (
         "normalization", "success_rate", _side("DBC"), _side("DBC, unnormalized"), None),
+    ("C8", "the same, the authors' data and MAZE protocol"): (
+        "normalization_authors_protocol", "success_rate", _side("DBC"),
+        _side("DBC, unnormalized"), None),
     ("C9", "π_BC: success on seen goals > on unseen goals"): (
         "generalization", "success_rate", _side("BC", prefix=SEEN), _side("BC", prefix=UNSEEN),
         None),
