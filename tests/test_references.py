@@ -41,6 +41,7 @@ CHECKED_BY = {
     "authors_settings": "here",
     "lambda_authors_protocol": "here",
     "normalization_authors_protocol": "here",
+    "generative_models_authors_protocol": "here",
 }
 
 

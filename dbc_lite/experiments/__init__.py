@@ -210,6 +210,11 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("lambda_authors_protocol", authors_settings.LambdaAuthorsConfig,
                authors_settings.run_lambda_authors, authors_settings.study_seed_pieces,
                authors_settings.run_lambda_piece),
+    # Table 2 under the authors' MAZE protocol (chapter "Which generative model?")
+    Experiment("generative_models_authors_protocol",
+               generative_models.GenerativeModelsAuthorsConfig,
+               generative_models.run_generative_models_authors, maze.stacked_bc_pieces,
+               generative_models.run_generative_models_piece),
     # Section 5.6.2 under the authors' MAZE protocol (chapter "Ablations")
     Experiment("normalization_authors_protocol", authors_settings.NormalizationAuthorsConfig,
                authors_settings.run_normalization_authors, authors_settings.study_seed_pieces,

@@ -8,12 +8,17 @@ fit once and frozen, and both of that seed's policies train on it, stacked by
 :func:`dbc_lite.stacked_training.train_policies_batched` (the GAN, whose discriminator trains online
 against one policy, one by one). The DDPM of a seed is the one Table 3 and Section 5.6.2
 use too (:func:`dbc_lite.experiments.maze.maze_ddpm`).
+
+``generative_models_authors_protocol`` runs the same table on the authors' ``maze.pt``
+under the authors' MAZE protocol (:class:`GenerativeModelsAuthorsConfig`): only the data
+and the evaluation change, to those of Table 1's MAZE cell.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 import pandas as pd
@@ -22,13 +27,14 @@ from dbc_lite.budget import Budget
 from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
 from dbc_lite.experiments.maze import (MAZE_DATA_SEED, STACKED_BC, PointMassConfig,
                                        maze_ddpm, ours_shared, record_maze_eval,
-                                       record_stacked_bc, stacked_bc_pieces)
+                                       stacked_bc_pieces, train_bc_stacked)
 from dbc_lite.experiments.base import Recorder, StudySeeds, run_pieces
+from dbc_lite.experiments.paired_studies import PROTOCOL, _demonstrations
 from dbc_lite.guides import GUIDES as GUIDE_TYPES, expert_preference
 from dbc_lite.paper import TABLE2
 from dbc_lite.stacked_training import Member, train_policies_batched
-from dbc_lite.core.policy import train_policy
-from dbc_lite.registry import MAZE
+from dbc_lite.core.policy import Policy, train_policy
+from dbc_lite.registry import MAZE, TaskEntry, evaluate_method
 from dbc_lite.report import Claim, claims_table, format_mean_std, seed_stats, seed_values
 
 # λ of each guide "with BC" (Table 2). DM: 5, the paper's best (Table 3). The other
@@ -60,6 +66,45 @@ class GenerativeModelsConfig(StudySeeds, PointMassConfig):
     negatives: tuple[str, ...] = ("shuffled", "perturbed")
     data_seed: int = MAZE_DATA_SEED
     trainer: str = "train_policies_batched where guides allow, else train_policy"
+
+    def demonstrations(self, rec: Recorder) -> Demonstrations:
+        """What the guides and the policies train on: our expert's MAZE demonstrations."""
+        return ours_shared(self, rec)
+
+    def record_eval(self, rec: Recorder, method: str, variant: str, seed: int,
+                    policy: Policy, train_seconds: float) -> None:
+        """Evaluate a policy under our MAZE rules and record it (:func:`record_maze_eval`)."""
+        record_maze_eval(rec, method, variant, seed, policy, self.budget, train_seconds)
+
+
+@dataclass(frozen=True)
+class GenerativeModelsAuthorsConfig(GenerativeModelsConfig):
+    """Table 2 on the authors' ``maze.pt`` under the authors' MAZE protocol: the guides,
+    their λ and sizes, the policies and their training of :class:`GenerativeModelsConfig`;
+    the demonstrations and the evaluation of Table 1's MAZE cell (``task``)."""
+
+    MAZE_RULES: ClassVar[str | None] = None  # the task entry's rules: the authors'
+    task: TaskEntry = MAZE.under(PROTOCOL)
+    data_seed: int | None = None  # maze.pt is read, not collected
+
+    def demonstrations(self, rec: Recorder) -> Demonstrations:
+        return rec.shared("demonstrations", lambda: _demonstrations(
+            self.task, self.budget, rec.progress))
+
+    def record_eval(self, rec: Recorder, method: str, variant: str, seed: int,
+                    policy: Policy, train_seconds: float) -> None:
+        """Evaluate a policy as Table 1's MAZE cell does and record the rows that
+        :func:`record_maze_eval` records."""
+        rec.keep(policy, self.task.id, method, variant, seed)
+        metrics = evaluate_method(policy, self.task, self.task.episodes(self.budget), seed)
+        rec.add(self.task.id, method, variant, seed, {
+            "success_rate": metrics["success_rate"],
+            "mean_episode_length": metrics["mean_episode_length"],
+            "train_seconds": train_seconds})
+        rec.run(method=method, variant=variant, seed=seed, train_seconds=train_seconds,
+                eval_seconds=metrics["eval_seconds"])
+        rec.say(f"{method:>4} {variant:<18} seed {seed}: success "
+                f"{metrics['success_rate']:5.1f}%  train {train_seconds:6.1f}s")
 
 
 def fit_maze_guide(name: str, demos: Demonstrations, budget: Budget, seed: int,
@@ -123,13 +168,26 @@ def run_generative_models(config: GenerativeModelsConfig, progress: bool = True
                       stacked_bc_pieces(config), progress)
 
 
+def run_generative_models_authors(config: GenerativeModelsAuthorsConfig,
+                                  progress: bool = True) -> tuple[pd.DataFrame, list[dict]]:
+    """Table 2 on ``maze.pt`` under the authors' MAZE protocol: the pieces of
+    :func:`run_generative_models`."""
+    return run_pieces("generative_models_authors_protocol", run_generative_models_piece,
+                      config, stacked_bc_pieces(config), progress)
+
+
 def run_generative_models_piece(config: GenerativeModelsConfig, piece: str | int,
                                 rec: Recorder) -> None:
     """One piece of :func:`run_generative_models`: BC of every seed (stacked), or one
     seed's guides."""
-    if piece == STACKED_BC:
-        return record_stacked_bc(config, rec, "BC alone")
-    budget, progress, demos, seed = config.budget, rec.progress, ours_shared(config, rec), piece
+    if piece == STACKED_BC:  # as record_stacked_bc, on the configuration's data
+        stacked = train_bc_stacked(config.demonstrations(rec), config.budget, config.policy,
+                                   rec.progress)
+        for seed, (pol, sec) in stacked.items():
+            config.record_eval(rec, "BC", "BC alone", seed, pol, sec)
+        return
+    budget, progress, demos, seed = (config.budget, rec.progress, config.demonstrations(rec),
+                                     piece)
     states, actions, _, _ = normalized_pairs(demos)
     for name in config.guides:
         lam = config.lam[name]
@@ -137,7 +195,7 @@ def run_generative_models_piece(config: GenerativeModelsConfig, piece: str | int
                                                          progress)
         for variant, (pol, sec) in zip((f"with BC (λ={lam:g})", f"without BC (λ={lam:g})"),
                                        trained):
-            record_maze_eval(rec, name, variant, seed, pol, budget, sec)
+            config.record_eval(rec, name, variant, seed, pol, sec)
         for negatives in config.negatives:
             pref = expert_preference(scorer, states, actions, negatives,
                                      min(config.separation_pairs, len(states)), seed)
