@@ -218,3 +218,45 @@ def test_ablations_and_fig4_studies_run_five_seeds_at_book_and_keep_the_smoke_se
     assert [p for p in experiment.pieces(book) if isinstance(p, int)] == [1, 2, 3, 4, 5]
     smoke = experiment.config.from_budget(get_budget("smoke"))
     assert smoke.budget == get_budget("smoke")
+
+
+def test_table2_under_the_authors_protocol_changes_only_the_data_and_the_evaluation(
+        official_dir, monkeypatch):
+    """generative_models_authors_protocol: Table 2's guides, λ, sizes and training, on
+    maze.pt, each policy evaluated as Table 1's MAZE cell is (its task entry, its
+    episodes, the seed), recording the rows the chapter's tables read."""
+    from dataclasses import fields
+
+    from dbc_lite.budget import get_budget
+    from dbc_lite.experiments import get_experiment
+    from dbc_lite.experiments.base import Recorder
+    from dbc_lite.registry import MAZE
+
+    monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
+    book = get_budget("book")
+    ours = generative_models.GenerativeModelsConfig.from_budget(book)
+    theirs = generative_models.GenerativeModelsAuthorsConfig.from_budget(book)
+    same = {f.name for f in fields(ours)} - {"data_seed"}
+    assert all(getattr(ours, n) == getattr(theirs, n) for n in same)
+    table1 = get_experiment("benchmark").config.from_budget(book)
+    assert theirs.task == next(t for t in table1.tasks if t.id == "maze")
+    assert theirs.task.rules.name == "authors" and theirs.task.official_dataset == "maze"
+    rec = Recorder("generative_models_authors_protocol")
+    demos, cell = theirs.demonstrations(rec), theirs.task.load_demonstrations(book)
+    assert len(demos.actions) == 18_525  # maze.pt's pairs, in the protocol's frame
+    assert np.array_equal(demos.obs, cell.obs) and np.array_equal(demos.actions, cell.actions)
+    plain = MAZE.load_demonstrations(book)  # the same file without the protocol's frame
+    assert not np.array_equal(plain.obs, cell.obs)
+    seen = []
+    monkeypatch.setattr(generative_models, "evaluate_method", lambda policy, task, n, seed: (
+        seen.append((task, n, seed)) or {"success_rate": 50.0, "mean_episode_length": 9.0,
+                                         "episodes_per_second": 1.0, "eval_seconds": 0.5}))
+    # at smoke, Table 1's MAZE episodes (4) are not the chapters' (10)
+    smoke = generative_models.GenerativeModelsAuthorsConfig.from_budget(get_budget("smoke"))
+    smoke.record_eval(rec, "DM", "with BC (λ=5)", 3, None, 2.0)
+    assert seen == [(smoke.task, 4, 3)] and smoke.budget.eval_episodes == 10
+    df, runs = rec.result()
+    assert dict(zip(df.metric, df.value)) == {"success_rate": 50.0,
+                                              "mean_episode_length": 9.0,
+                                              "train_seconds": 2.0}
+    assert runs[0]["eval_seconds"] == 0.5
