@@ -16,6 +16,7 @@ and the evaluation change, to those of Table 1's MAZE cell.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import ClassVar
@@ -84,8 +85,19 @@ class GenerativeModelsAuthorsConfig(GenerativeModelsConfig):
     the demonstrations and the evaluation of Table 1's MAZE cell (``task``)."""
 
     MAZE_RULES: ClassVar[str | None] = None  # the task entry's rules: the authors'
+    # Its smoke reference checks what it adds to generative_models, the data and the
+    # evaluation, on BC and DM alone (in seconds, where every guide took 40): the other
+    # guides' code is generative_models', whose own reference checks it.
+    SMOKE_GUIDES: ClassVar[tuple[str, ...]] = ("DM",)
+
     task: TaskEntry = MAZE.under(PROTOCOL)
     data_seed: int | None = None  # maze.pt is read, not collected
+
+    @classmethod
+    def from_budget(cls, budget: Budget):
+        config = super().from_budget(budget)
+        return (dataclasses.replace(config, guides=cls.SMOKE_GUIDES)
+                if budget.name == "smoke" else config)
 
     def demonstrations(self, rec: Recorder) -> Demonstrations:
         return rec.shared("demonstrations", lambda: _demonstrations(
