@@ -47,6 +47,13 @@ EVIDENCE_RULE = ("Where two stored runs test the same part of a claim and the la
                  "counted.")
 
 
+# C8's part rerun on maze.pt under the authors' MAZE protocol
+NORMALIZATION_RERUN = "the same, the authors' data and MAZE protocol"
+# Table 2's two runs: (how a part's label begins, the experiment)
+TABLE2_RUNS = (("", "generative_models"),
+               ("the authors' data and protocol, ", "generative_models_authors_protocol"))
+
+
 @dataclass(frozen=True)
 class Part:
     """One testable part of a claim: the row of a chapter's claims table that decides it.
@@ -161,15 +168,19 @@ CLAIMS: tuple[PaperClaim, ...] = (
                    _t1("WALKER (6-D actions): DBC > Implicit BC (return)", "walker",
                        "Implicit BC"),
                )),
+    # C5 and C6: Table 2 on our expert's data and rules, then on maze.pt under the authors'
+    # MAZE protocol (chapter 6)
     PaperClaim("C5", "the diffusion model is the best guide, with and without BC", "Table 2",
                "06_generative_models", tuple(
-                   Part(f"{kind}: DM > {g}", "generative_models",
+                   Part(f"{where}{kind}: DM > {g}", experiment,
                         generative_models.table2_claims,
                         f"DM {kind} > {g} {kind} (DM is the best guide)")
+                   for where, experiment in TABLE2_RUNS
                    for kind in ("with BC", "without BC") for g in ("EBM", "VAE", "GAN"))),
     PaperClaim("C6", "every guide improves when BC is added", "Table 2", "06_generative_models",
-               tuple(Part(f"{g}: with BC > without BC", "generative_models",
+               tuple(Part(f"{where}{g}: with BC > without BC", experiment,
                           generative_models.table2_claims, f"{g}: with BC > without BC")
+                     for where, experiment in TABLE2_RUNS
                      for g in ("EBM", "VAE", "GAN", "DM"))),
     PaperClaim("C7", "λ = 5 is the best λ", "Table 3, Section 5.6.1", "07_ablations", tuple(
         Part(f"λ=5 > λ={lam}", "lambda", ablations.lambda_claims,
@@ -180,7 +191,7 @@ CLAIMS: tuple[PaperClaim, ...] = (
                         ablations.normalization_claims,
                         "DBC with L_DM (Eq. 5) > DBC with L_agent alone"),
                    # the same on maze.pt under the authors' MAZE protocol (chapter 7)
-                   Part("the same, the authors' data and MAZE protocol",
+                   Part(NORMALIZATION_RERUN,
                         "normalization_authors_protocol", ablations.normalization_claims,
                         "DBC with L_DM (Eq. 5) > DBC with L_agent alone"),)),
     PaperClaim("C9", "π_BC fails on unseen goals, while π_DM extrapolates", "Section 5.4, "

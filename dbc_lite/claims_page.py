@@ -11,8 +11,8 @@ import pandas as pd
 
 from dbc_lite import paper
 from dbc_lite.budget import STORED_BUDGET, get_budget
-from dbc_lite.claims import (CLAIMS, DECIDED, EVIDENCE_RULE, NOT_STORED, NOT_TESTABLE,
-                             SUPERSEDED_VERDICT, claims_overview)
+from dbc_lite.claims import (CLAIMS, DECIDED, EVIDENCE_RULE, NORMALIZATION_RERUN, NOT_STORED,
+                             NOT_TESTABLE, SUPERSEDED_VERDICT, TABLE2_RUNS, claims_overview)
 from dbc_lite.report import MISSING, interval_on_one_line
 from dbc_lite.results import load_stored
 
@@ -171,6 +171,7 @@ def what_we_found() -> str:
                    f"{interval_on_one_line(paper_lam['95% interval'].iloc[0])}."
                    if not paper_lam.empty else "."))
             lines += _lambda_under_the_authors_protocol(list(gains["the paper's claim"]))
+    lines += _table2_and_normalization_under_the_authors_protocol(df)
     wins = counted[(counted.claim.isin(["C2", "C4"])) & (counted.verdict == "reproduced")]
     if not wins.empty:
         lines.append(
@@ -190,6 +191,37 @@ def what_we_found() -> str:
         f"{', '.join(sorted(set(counted[counted['family-wise verdict'].isin(['reproduced', 'contradicted'])].claim), key=lambda c: int(c[1:])))}"
         f" (the page {{doc}}`claims`).")
     return " ".join(lines)
+
+
+def _table2_and_normalization_under_the_authors_protocol(df: pd.DataFrame) -> list[str]:
+    """The landing page's sentence on Table 2 (C5, C6) and the normalization (C8) rerun on
+    the authors' data under their MAZE protocol, where stored: the rule's verdicts there,
+    beside those on our expert's data and rules, from the page's own overview ``df``."""
+    prefix = TABLE2_RUNS[1][0]
+    table2 = df[df.claim.isin(["C5", "C6"]) & df.verdict.isin(DECIDED)]
+    theirs = table2[table2.part.str.startswith(prefix)]
+    ours = table2[~table2.part.str.startswith(prefix)]
+    norm = df[(df.part == NORMALIZATION_RERUN) & df.verdict.isin(DECIDED)]
+    if theirs.empty and norm.empty:
+        return []
+
+    def counts(rows):
+        v = rows.verdict.value_counts()
+        return (f"{v.get('reproduced', 0)} reproduced, {v.get('contradicted', 0)} "
+                f"contradicted, {v.get('inconclusive', 0)} inconclusive")
+
+    said = []
+    if not theirs.empty:
+        said.append(f"Table 2's {len(theirs)} orderings (C5, C6) come out {counts(theirs)} "
+                    f"({theirs.seeds.iloc[0]} seeds), against {counts(ours)} on our "
+                    f"expert's data ({{doc}}`chapter 6 <../notebooks/06_generative_models>`)")
+    if not norm.empty:
+        r = norm.iloc[0]
+        said.append(f"the normalization's gain (C8) is {r['mean difference']} points "
+                    f"{interval_on_one_line(r['95% interval'])}, *{r.verdict}* "
+                    f"({{doc}}`chapter 7 <../notebooks/07_ablations>`)")
+    return ["Rerun on the authors' data under their MAZE protocol, " + "; and ".join(said)
+            + "."]
 
 
 def _training_length_moves() -> list[str]:

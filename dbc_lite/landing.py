@@ -11,6 +11,7 @@ import pandas as pd
 
 from dbc_lite import paper, report
 from dbc_lite.budget import STORED_BUDGET
+from dbc_lite.claims import NORMALIZATION_RERUN
 from dbc_lite.notebook import Table
 from dbc_lite.report import MISSING, format_mean_std, seed_values
 from dbc_lite.results import load_stored
@@ -125,7 +126,7 @@ def _glance_chapters_6_and_7(add, overview) -> None:
     for name, where, label in (
             ("normalization", "", "DBC with L_DM > DBC with L_agent alone"),
             ("normalization_authors_protocol", ", the authors' data and MAZE protocol",
-             "the same, the authors' data and MAZE protocol")):
+             NORMALIZATION_RERUN)):
         norm = load_stored(name, STORED_BUDGET)
         ours = _ours(_values(norm[0], method="DBC, unnormalized")) if norm else MISSING
         add("7", f"MAZE success (%), DBC with L_agent alone (no normalization){where}", ours,

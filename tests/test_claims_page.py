@@ -16,6 +16,7 @@ import pandas as pd
 import pytest
 
 from dbc_lite import claims, claims_page, paper, report
+from dbc_lite.report import interval_on_one_line
 from dbc_lite.results import load_stored
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -30,12 +31,14 @@ def _t1(task, other, metric="success_rate", margin=None):
     return ("benchmark", metric, _side("DBC", task=task), _side(other, task=task), margin)
 
 
-def _gm(a, b, kind):
-    return ("generative_models", "success_rate", _side(a, prefix=kind), _side(b, prefix=kind),
-            None)
+def _gm(a, b, kind, experiment="generative_models"):
+    return (experiment, "success_rate", _side(a, prefix=kind), _side(b, prefix=kind), None)
 
 
 UNSEEN, SEEN = "unseen", "seen"
+# Table 2's two runs (the parts' label prefix, the experiment), as the page has them
+TABLE2_RUNS = (("", "generative_models"),
+               ("the authors' data and protocol, ", "generative_models_authors_protocol"))
 # C1 with the authors' own λ, DDPM and training length (chapter 3): the parts of
 # ``authors_settings`` by their rows' variant; part (c) is stored at the paper budget.
 AUTHORS_PARTS = {
@@ -67,11 +70,13 @@ TESTABLE = {
     ("C3", "WALKER: DBC ≈ BC (return)"): _t1("walker", "BC", "return", TIE),
     ("C4", "WALKER (6-D actions): DBC > Implicit BC (return)"): _t1("walker", "Implicit BC",
                                                                     "return"),
-    **{("C5", f"{kind}: DM > {g}"): _gm("DM", g, kind)
+    **{("C5", f"{where}{kind}: DM > {g}"): _gm("DM", g, kind, experiment)
+       for where, experiment in TABLE2_RUNS
        for kind in ("with BC", "without BC") for g in ("EBM", "VAE", "GAN")},
-    **{("C6", f"{g}: with BC > without BC"): (
-        "generative_models", "success_rate", _side(g, prefix="with BC"),
-        _side(g, prefix="without BC"), None) for g in ("EBM", "VAE", "GAN", "DM")},
+    **{("C6", f"{where}{g}: with BC > without BC"): (
+        experiment, "success_rate", _side(g, prefix="with BC"),
+        _side(g, prefix="without BC"), None)
+       for where, experiment in TABLE2_RUNS for g in ("EBM", "VAE", "GAN", "DM")},
     **{("C7", f"λ=5 > λ={lam}"): ("lambda", "success_rate", _side("DBC", "λ=5"),
                                   _side("DBC", f"λ={lam}"), None) for lam in (1, 2, 10, 20)},
     ("C8", "DBC with L_DM > DBC with L_agent alone"): (
@@ -98,7 +103,8 @@ TESTABLE = {
 # Experiments whose book results have not been run yet: until they are stored, the page
 # must say "not stored yet" for their parts (and give no verdict); once stored, their
 # parts are checked against the rule like every other.
-NOT_RUN_YET = {"maze_power", "generalization_strict", "authors_settings"}
+NOT_RUN_YET = {"maze_power", "generalization_strict", "authors_settings",
+               "generative_models_authors_protocol"}
 NOT_TESTABLE = {
     ("C4", "HANDROTATE (20-D actions): DBC > Implicit BC"),
     ("C10", "the diffusion model's action samples miss the four action points"),
@@ -252,3 +258,25 @@ def test_what_we_found_states_the_stored_comparisons():
             load_stored("authors_settings", "book")[0], found[0]).iloc[:1])
     if load_stored("authors_settings", "paper") is None:
         assert "the authors' own training length is not yet stored" in text
+
+
+def test_what_we_found_states_table2_and_the_normalization_under_the_authors_protocol():
+    """The sentence on the reruns on maze.pt under the authors' MAZE protocol: the
+    normalization's difference and interval, and Table 2's verdicts (C5, C6) counted from
+    its own claims table, each where stored."""
+    from dbc_lite.experiments import ablations, generative_models
+
+    text = claims_page.what_we_found()
+    norm = load_stored("normalization_authors_protocol", "book")
+    if norm is not None:
+        r = ablations.normalization_claims(norm[0]).iloc[0]
+        assert (f"the normalization's gain (C8) is {r['mean difference']} points "
+                f"{interval_on_one_line(r['95% interval'])}, *{r.verdict}*") in text
+    table2 = load_stored("generative_models_authors_protocol", "book")
+    if table2 is not None:
+        t = generative_models.table2_claims(table2[0])
+        t = t[t["the paper's claim"].str.contains("DM is the best guide|with BC > without BC")]
+        v = t.verdict.value_counts()
+        assert (f"Table 2's {len(t)} orderings (C5, C6) come out {v.get('reproduced', 0)} "
+                f"reproduced, {v.get('contradicted', 0)} contradicted, "
+                f"{v.get('inconclusive', 0)} inconclusive") in text
