@@ -212,9 +212,13 @@ def _table2_and_normalization_under_the_authors_protocol(df: pd.DataFrame) -> li
 
     said = []
     if not theirs.empty:
+        against = theirs[theirs.verdict == "contradicted"]
         said.append(f"Table 2's {len(theirs)} orderings (C5, C6) come out {counts(theirs)} "
-                    f"({theirs.seeds.iloc[0]} seeds), against {counts(ours)} on our "
-                    f"expert's data ({{doc}}`chapter 6 <../notebooks/06_generative_models>`)")
+                    f"({theirs.seeds.iloc[0]} seeds"
+                    + ("; every contradiction is of \"DM is the best guide\", C5"
+                       if not against.empty and (against.claim == "C5").all() else "")
+                    + f"), against {counts(ours)} on our expert's data "
+                      "({doc}`chapter 6 <../notebooks/06_generative_models>`)")
     if not norm.empty:
         r = norm.iloc[0]
         said.append(f"the normalization's gain (C8) is {r['mean difference']} points "
