@@ -331,15 +331,22 @@ def run_lambda_piece(config: LambdaAuthorsConfig, seed: int, rec: Recorder) -> N
                                          depth=t.policy.depth, progress=rec.progress)
     seconds = (time.perf_counter() - t0) / len(policies)
     for m, policy in zip(members, policies):
-        method, variant = ("BC" if m.lam == 0 else "DBC"), f"λ={m.lam:g}"
-        metrics = evaluate_method(policy, task, task.episodes(budget), seed)
-        rec.keep(policy, task.id, method, variant, seed)
-        rec.add(task.id, method, variant, seed, {**metrics, "train_seconds": seconds},
-                skip=("eval_seconds",))
-        rec.run(task=task.id, method=method, variant=variant, seed=seed,
-                train_seconds=seconds, eval_seconds=metrics["eval_seconds"])
-        rec.say(f"lambda_authors_protocol {variant:>6} seed {seed}: success "
-                f"{metrics['success_rate']:5.1f}%")
+        _record_policy(rec, policy, task, budget, "BC" if m.lam == 0 else "DBC",
+                       f"λ={m.lam:g}", seed, seconds)
+
+
+def _record_policy(rec: Recorder, policy, task: TaskEntry, budget: Budget, method: str,
+                   variant: str, seed: int, train_seconds: float, **extra: float) -> None:
+    """Evaluate a policy as Table 1's cell of ``task`` does and record its metrics, its
+    training seconds and ``extra`` (the reruns under the authors' protocol)."""
+    metrics = evaluate_method(policy, task, task.episodes(budget), seed)
+    rec.keep(policy, task.id, method, variant, seed)
+    rec.add(task.id, method, variant, seed,
+            {**metrics, "train_seconds": train_seconds, **extra}, skip=("eval_seconds",))
+    rec.run(task=task.id, method=method, variant=variant, seed=seed,
+            train_seconds=train_seconds, eval_seconds=metrics["eval_seconds"])
+    rec.say(f"{rec.experiment} {method} {variant} seed {seed}: success "
+            f"{metrics['success_rate']:5.1f}%")
 
 
 def run_lambda_authors(config: LambdaAuthorsConfig, progress: bool = True
@@ -403,18 +410,9 @@ def run_normalization_piece(config: NormalizationAuthorsConfig, seed: int,
                                        batch_size=budget.batch_size, seed=seed,
                                        progress=rec.progress, min_std=task.min_std)
         seconds = time.perf_counter() - t0
-        metrics = evaluate_method(policy, task, task.episodes(budget), seed)
-        variant = f"{loss}, λ={t.lam:g}"
         tail = max(1, len(history["bc_loss"]) // 20)
-        rec.keep(policy, task.id, method, variant, seed)
-        rec.add(task.id, method, variant, seed,
-                {**metrics, "train_seconds": seconds,
-                 "final_bc_loss": float(sum(history["bc_loss"][-tail:]) / tail)},
-                skip=("eval_seconds",))
-        rec.run(task=task.id, method=method, variant=variant, seed=seed,
-                train_seconds=seconds, eval_seconds=metrics["eval_seconds"])
-        rec.say(f"normalization_authors_protocol {method:>17} seed {seed}: success "
-                f"{metrics['success_rate']:5.1f}%")
+        _record_policy(rec, policy, task, budget, method, f"{loss}, λ={t.lam:g}", seed,
+                       seconds, final_bc_loss=float(sum(history["bc_loss"][-tail:]) / tail))
 
 
 def run_normalization_authors(config: NormalizationAuthorsConfig, progress: bool = True
