@@ -49,9 +49,10 @@ EVIDENCE_RULE = ("Where two stored runs test the same part of a claim and the la
 
 # C8's part rerun on maze.pt under the authors' MAZE protocol
 NORMALIZATION_RERUN = "the same, the authors' data and MAZE protocol"
-# Table 2's two runs: (how a part's label begins, the experiment)
+# Table 2's two runs: (how a part's label begins, the experiment); the second is on
+# maze.pt under the authors' MAZE protocol
 TABLE2_RUNS = (("", "generative_models"),
-               ("the authors' data and protocol, ", "generative_models_authors_protocol"))
+               ("authors' protocol, ", "generative_models_authors_protocol"))
 
 
 @dataclass(frozen=True)

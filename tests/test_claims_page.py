@@ -38,7 +38,7 @@ def _gm(a, b, kind, experiment="generative_models"):
 UNSEEN, SEEN = "unseen", "seen"
 # Table 2's two runs (the parts' label prefix, the experiment), as the page has them
 TABLE2_RUNS = (("", "generative_models"),
-               ("the authors' data and protocol, ", "generative_models_authors_protocol"))
+               ("authors' protocol, ", "generative_models_authors_protocol"))
 # C1 with the authors' own λ, DDPM and training length (chapter 3): the parts of
 # ``authors_settings`` by their rows' variant; part (c) is stored at the paper budget.
 AUTHORS_PARTS = {
