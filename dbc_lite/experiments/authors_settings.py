@@ -316,14 +316,7 @@ def run_lambda_piece(config: LambdaAuthorsConfig, seed: int, rec: Recorder) -> N
     same initialization, minibatches and noise), each evaluated on the seed's episodes.
     Rows: BC as ``λ=0``, DBC as ``λ=<value>`` (the rows of chapter "Ablations")."""
     task, budget = config.task, config.budget
-    demos = _demonstrations(task, budget, rec.progress)
-    t = Training.of(task, budget)
-    states, actions, _, _ = normalized_pairs(demos, task.min_std)
-    t0 = time.perf_counter()
-    guide = DiffusionGuide(states.shape[1], actions.shape[1], t.dm_width,
-                           depth=embedded_layers(task.dm.depth, task.dm_architecture))
-    guide.fit(states, actions, t.dm_steps, t.dm_lr, budget.batch_size, seed, rec.progress)
-    rec.run(method="DM", seed=seed, fit_seconds=time.perf_counter() - t0)
+    demos, t, guide = _fit_book_ddpm(task, budget, seed, rec)
     members = [Member(seed, 0.0), *(Member(seed, float(lam)) for lam in config.lambdas)]
     t0 = time.perf_counter()
     policies, _ = train_policies_batched(demos, t.steps, t.lr, members, guide=guide,
@@ -333,6 +326,20 @@ def run_lambda_piece(config: LambdaAuthorsConfig, seed: int, rec: Recorder) -> N
     for m, policy in zip(members, policies):
         _record_policy(rec, policy, task, budget, "BC" if m.lam == 0 else "DBC",
                        f"λ={m.lam:g}", seed, seconds)
+
+
+def _fit_book_ddpm(task: TaskEntry, budget: Budget, seed: int, rec: Recorder):
+    """The task's demonstrations, its Table 1 training settings, and the book's DDPM fit
+    from ``seed`` on them as Table 1's DBC fits it (its fit recorded as a run)."""
+    demos = _demonstrations(task, budget, rec.progress)
+    t = Training.of(task, budget)
+    states, actions, _, _ = normalized_pairs(demos, task.min_std)
+    t0 = time.perf_counter()
+    guide = DiffusionGuide(states.shape[1], actions.shape[1], t.dm_width,
+                           depth=embedded_layers(task.dm.depth, task.dm_architecture))
+    guide.fit(states, actions, t.dm_steps, t.dm_lr, budget.batch_size, seed, rec.progress)
+    rec.run(method="DM", seed=seed, fit_seconds=time.perf_counter() - t0)
+    return demos, t, guide
 
 
 def _record_policy(rec: Recorder, policy, task: TaskEntry, budget: Budget, method: str,
@@ -390,17 +397,9 @@ def run_normalization_piece(config: NormalizationAuthorsConfig, seed: int,
     each evaluated on the seed's episodes. Rows: ``DBC`` and ``DBC, unnormalized`` with
     the variants of chapter "Ablations"' rows, and each policy's final L_BC."""
     task, budget = config.task, config.budget
-    demos = _demonstrations(task, budget, rec.progress)
-    t = Training.of(task, budget)
-    states, actions, _, _ = normalized_pairs(demos, task.min_std)
-    t0 = time.perf_counter()
-    normalized = DiffusionGuide(states.shape[1], actions.shape[1], t.dm_width,
-                                depth=embedded_layers(task.dm.depth, task.dm_architecture))
-    normalized.fit(states, actions, t.dm_steps, t.dm_lr, budget.batch_size, seed,
-                   rec.progress)
-    rec.run(method="DM", seed=seed, fit_seconds=time.perf_counter() - t0)
-    unnormalized = DiffusionGuide(states.shape[1], actions.shape[1], normalized.width,
-                                  normalized.depth, normalized=False)
+    demos, t, normalized = _fit_book_ddpm(task, budget, seed, rec)
+    unnormalized = DiffusionGuide(normalized.obs_dim, normalized.action_dim,
+                                  normalized.width, normalized.depth, normalized=False)
     unnormalized.ddpm = normalized.ddpm  # the same frozen model: only the loss differs
     for (method, guide), loss in zip((("DBC", normalized),
                                       ("DBC, unnormalized", unnormalized)), config.losses):
