@@ -14,6 +14,7 @@ verifies every stored pair against the code and itself, and the chapters' stored
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -110,6 +111,11 @@ def reproduce(name: str, budget: str | Budget | None = None, directory: Path | N
     store = (resume.store_for(directory or results_dir(), name, budget.name,
                               config_hash(get_experiment(name).config.from_budget(budget)))
              if budget.name != REFERENCE_BUDGET and save_models is None else None)
+    if store is not None:
+        taken = pieces_of_other_seeds(name, budget, store, directory)
+        if taken:
+            print(f"{name}: {taken} pieces taken from the stored result of the same "
+                  f"configuration at other seeds", file=sys.stderr)
     with saving_models(save_models), resume.keeping(store):
         df, provenance = results.run(name, budget, progress, tasks, methods, device, jobs,
                                      ray_address, points)
@@ -128,6 +134,48 @@ def reproduce(name: str, budget: str | Budget | None = None, directory: Path | N
         store.clear()  # stored: the pieces are in the result now
     return paths
 
+
+
+def _with_seeds(config, seeds: tuple[int, ...]):
+    """``config`` at ``seeds``: its own seed list where it has one, else its budget's."""
+    if getattr(config, "seeds", None) is not None:
+        return dataclasses.replace(config, seeds=seeds)
+    return dataclasses.replace(config, budget=dataclasses.replace(config.budget, seeds=seeds))
+
+
+def pieces_of_other_seeds(name: str, budget: Budget, store: resume.PieceStore,
+                          directory: Path | None) -> int:
+    """Put into ``store`` the pieces that the stored result of ``name`` at ``budget`` has,
+    where that result is this code's configuration at other seeds (a study given more
+    seeds) and the experiment's pieces are one seed each
+    (:attr:`dbc_lite.experiments.Experiment.rows_of_piece`): each piece's rows and runs,
+    with the commit that made them. Returns how many it put (0 where the result is of
+    another configuration, or absent)."""
+    experiment = get_experiment(name)
+    csv_path, json_path = stored_paths(name, budget.name, directory)
+    if experiment.rows_of_piece is None or not json_path.is_file():
+        return 0
+    df, old = results.read_pair(csv_path, json_path)
+    config = experiment.config.from_budget(budget)
+    seeds = tuple(old.get("seeds", ()))
+    if not seeds or old.get("config_hash") == config_hash(config) or (
+            config_hash(_with_seeds(config, seeds)) != old.get("config_hash")):
+        return 0  # the same seeds (kept pieces, if any, are in the store), or another run
+    makers = {p["piece"]: (p["git_commit"], p["code"]) for p in old.get("resumed_pieces", [])}
+    put = 0
+    for piece in experiment.split(config):
+        picks = experiment.rows_of_piece(config, piece)
+        if picks["seed"] not in seeds or store.has(piece):
+            continue
+        mine = (df[list(picks)] == pd.Series(picks)).all(axis=1)
+        rows = [[v.item() if hasattr(v, "item") else v for v in row]
+                for row in df[mine].itertuples(index=False)]
+        runs = [r for r in old["runs"] if all(r.get(k) == v for k, v in picks.items())]
+        if rows:
+            store.put(piece, rows, runs, [],
+                      made_by=makers.get(repr(piece), (old.get("git_commit"), None)))
+            put += 1
+    return put
 
 
 def _smoke_points(name: str, points: list[str] | None) -> list[str] | None:

@@ -16,6 +16,11 @@ folder's name), and only after the run has checked that this code still makes th
 experiment's smoke reference (:func:`dbc_lite.references.check_reference`), as every book
 or paper run does first. Commit the folder of a run of hours to keep its finished seeds
 across machines.
+
+A study given more seeds keeps the seeds it has: where the stored result of a run is the
+same configuration at other seeds, :func:`dbc_lite.reproduction.reproduce` puts its pieces
+of the seeds both share into the store first, for the experiments whose pieces are one
+seed each (:attr:`dbc_lite.experiments.Experiment.rows_of_piece`).
 """
 
 from __future__ import annotations
@@ -49,6 +54,10 @@ class PieceStore:
     def _path(self, piece) -> Path:
         return self.folder / f"{hashlib.sha256(repr(piece).encode()).hexdigest()[:16]}.json"
 
+    def has(self, piece) -> bool:
+        """Whether the store holds a file of the piece (without taking it)."""
+        return self._path(piece).is_file()
+
     def get(self, piece) -> tuple[list, list, list] | None:
         """The piece's rows, runs and loss traces, if an earlier run kept them."""
         path = self._path(piece)
@@ -61,11 +70,15 @@ class PieceStore:
                            "code": kept["code"]})
         return kept["rows"], kept["runs"], [tuple(t) for t in kept["traces"]]
 
-    def put(self, piece, rows: list, runs: list, traces: list) -> None:
-        """Keep a finished piece (written atomically: a stop never leaves half a file)."""
+    def put(self, piece, rows: list, runs: list, traces: list,
+            made_by: tuple[str | None, str | None] | None = None) -> None:
+        """Keep a finished piece (written atomically: a stop never leaves half a file);
+        ``made_by``: the commit and code hash that made it, where not this process (a
+        piece taken from a stored result)."""
         self.folder.mkdir(parents=True, exist_ok=True)
-        text = json.dumps({"piece": repr(piece), "git_commit": self.commit,
-                           "code": self.code, "rows": rows, "runs": runs,
+        commit, code = made_by or (self.commit, self.code)
+        text = json.dumps({"piece": repr(piece), "git_commit": commit,
+                           "code": code, "rows": rows, "runs": runs,
                            "traces": traces if self.traces else []}, default=_plain)
         atomic_write(self._path(piece), lambda f: f.write(text.encode()))
 

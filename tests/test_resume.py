@@ -130,3 +130,64 @@ def test_a_book_or_paper_store_keeps_rows_and_runs_not_training_losses(tmp_path)
         store = resume.store_for(tmp_path, NAME, budget_name, "0123")
         store.put(1, [[NAME, "maze", "BC", "", 1, "success_rate", 90.0]], [{"seed": 1}], traces)
         assert store.get(1)[2] == [tuple(t) for t in kept]
+
+
+def _store_one_seed_run(directory, budget, commit="abc123") -> None:
+    """The study at ``budget`` stored in ``directory`` as a smoke pair, made by ``commit``."""
+    maze._DDPM_CACHE.clear()
+    experiment = get_experiment(NAME)
+    config = experiment.config.from_budget(budget)
+    df, runs = experiment.run(config, False)
+    results.write_pair(NAME, "smoke", df, {
+        "experiment": NAME, "seeds": list(budget.seeds), "config_hash":
+        results.config_hash(config), "git_commit": commit, "runs": runs}, directory)
+
+
+def test_a_run_with_more_seeds_takes_the_seeds_a_stored_result_has(tmp_path, monkeypatch):
+    """A stored result of the same configuration at seed 1 gives the two-seed run its seed
+    1: only seed 2 trains, the rows are those of one two-seed run, and the provenance names
+    the commit that made seed 1."""
+    whole, whole_runs, _ = _run()
+    _store_one_seed_run(tmp_path, replace(TINY, seeds=(1,)))
+    store = resume.PieceStore(tmp_path / "pieces")
+    assert reproduction.pieces_of_other_seeds(NAME, TINY, store, tmp_path) == 1
+    ran = _count_pieces(monkeypatch)
+    df, runs, _ = _run(store)
+    assert ran == [2] and store.taken == [{"piece": "1", "git_commit": "abc123", "code": None}]
+    assert results.same_rows(df, whole) and len(df) == len(whole)
+    assert [r["seed"] for r in runs] == [r["seed"] for r in whole_runs]
+
+
+def test_a_stored_result_of_another_configuration_gives_no_seeds(tmp_path):
+    _store_one_seed_run(tmp_path, replace(TINY, seeds=(1,), policy_steps=11))
+    store = resume.PieceStore(tmp_path / "pieces")
+    assert reproduction.pieces_of_other_seeds(NAME, TINY, store, tmp_path) == 0
+    assert store.count() == 0
+
+
+def test_the_authors_training_length_at_ten_seeds_takes_the_five_stored(tmp_path,
+                                                                       monkeypatch):
+    """Part (c) of authors_settings, stored at 5 seeds: a 10-seed run takes those 5 pieces,
+    each with its own rows and runs and the commit that made it."""
+    import shutil
+
+    from dbc_lite.experiments.authors_settings import AuthorsSettingsConfig
+
+    for suffix in ("csv", "json"):
+        shutil.copy(results.results_dir() / f"authors_settings-paper.{suffix}", tmp_path)
+    stored, old = results.read_pair(tmp_path / "authors_settings-paper.csv",
+                                    tmp_path / "authors_settings-paper.json")
+    monkeypatch.setattr(AuthorsSettingsConfig, "SEEDS",
+                        {**AuthorsSettingsConfig.SEEDS, "paper": tuple(range(1, 11))})
+    store = resume.PieceStore(tmp_path / "pieces")
+    paper = get_budget("paper")
+    assert reproduction.pieces_of_other_seeds("authors_settings", paper, store, tmp_path) == 5
+    made = {p["piece"]: p["git_commit"] for p in old["resumed_pieces"]}
+    for seed in range(1, 6):
+        rows, runs, _ = store.get(("c", seed))
+        assert pd.DataFrame(rows, columns=COLUMNS).equals(
+            stored[stored.seed == seed].reset_index(drop=True))
+        assert [(r["method"], r["seed"]) for r in runs] == [("BC", seed), ("DBC", seed)]
+    assert [p["git_commit"] for p in store.taken] == [
+        made.get(repr(("c", s)), old["git_commit"]) for s in range(1, 6)]
+    assert store.get(("c", 6)) is None

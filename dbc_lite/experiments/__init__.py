@@ -29,7 +29,7 @@ from dbc_lite import registry
 from dbc_lite.experiments import (ablations, authors_settings, baseline_checks,
                                   generalization, generative_models, maze, paired_studies,
                                   protocol_study, spiral, table1)
-from dbc_lite.experiments.base import seed_pieces
+from dbc_lite.experiments.base import seed_pieces, seed_rows
 
 
 @dataclass(frozen=True)
@@ -53,6 +53,11 @@ class Experiment:
     time (``run(config, progress, points)``, ``pieces(config, points)``, ``reproduce ...
     --point NAME``), each point's rows (those of its task and variant) replacing theirs in
     the stored result.
+
+    ``rows_of_piece(config, piece) -> {column: value}``: where each piece is one seed whose
+    rows do not depend on the run's other seeds, the values of the columns that pick its
+    rows (and runs) out of a stored result, so that a run with more seeds takes the seeds
+    a stored result of the same configuration already has (:mod:`dbc_lite.resume`).
     """
 
     name: str
@@ -65,6 +70,7 @@ class Experiment:
     rows_as: str | None = None
 
     points: Callable = None
+    rows_of_piece: Callable = None
 
     @property
     def cell_columns(self) -> tuple[str, str]:
@@ -169,7 +175,7 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("lambda", ablations.LambdaConfig, ablations.run_lambda,
                maze.stacked_bc_pieces, ablations.run_lambda_piece),
     Experiment("normalization", ablations.NormalizationConfig, ablations.run_normalization,
-               seed_pieces, ablations.run_normalization_piece),
+               seed_pieces, ablations.run_normalization_piece, rows_of_piece=seed_rows),
     # Table 1 and inference efficiency: chapter "The benchmark"
     Experiment("benchmark", table1.BenchmarkConfig, table1.run_benchmark,
                table1.benchmark_pieces, table1.run_benchmark_piece, cells=True),
@@ -205,11 +211,12 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("authors_settings", authors_settings.AuthorsSettingsConfig,
                authors_settings.run_authors_settings, authors_settings.pieces,
                authors_settings.run_piece, points=authors_settings.point_keys,
-               datasets=lambda config, tasks: ("maze", "maze_ddpm")),
+               datasets=lambda config, tasks: ("maze", "maze_ddpm"),
+               rows_of_piece=authors_settings.rows_of_piece),
     # Table 3 under the authors' MAZE protocol, with their λ = 30 (chapter "Ablations")
     Experiment("lambda_authors_protocol", authors_settings.LambdaAuthorsConfig,
                authors_settings.run_lambda_authors, authors_settings.study_seed_pieces,
-               authors_settings.run_lambda_piece),
+               authors_settings.run_lambda_piece, rows_of_piece=seed_rows),
     # Table 2 under the authors' MAZE protocol (chapter "Which generative model?")
     Experiment("generative_models_authors_protocol",
                generative_models.GenerativeModelsAuthorsConfig,
@@ -218,7 +225,7 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     # Section 5.6.2 under the authors' MAZE protocol (chapter "Ablations")
     Experiment("normalization_authors_protocol", authors_settings.NormalizationAuthorsConfig,
                authors_settings.run_normalization_authors, authors_settings.study_seed_pieces,
-               authors_settings.run_normalization_piece),
+               authors_settings.run_normalization_piece, rows_of_piece=seed_rows),
 )}
 
 

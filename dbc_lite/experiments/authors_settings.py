@@ -151,6 +151,13 @@ def pieces(config: AuthorsSettingsConfig, points: list[str] | None = None
             for seed in p.seeds]
 
 
+def rows_of_piece(config: AuthorsSettingsConfig, piece: tuple[str, int]) -> dict:
+    """The rows of a piece (part, seed): its part's variant and its seed (a piece trains
+    its seed alone, so a run with more seeds takes a stored run's pieces)."""
+    name, seed = piece
+    return {"variant": point_keys(config)[name][1], "seed": seed}
+
+
 def _train_dbc_theirs(part: Part, demos, seed: int, guide_actions: str, progress: bool):
     """DBC (Eq. 6) guided by ``maze_ddpm.pt``, at the part's budget: the registry's DBC
     settings (:class:`dbc_lite.registry.Training`), the authors' model in place of a

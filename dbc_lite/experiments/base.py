@@ -182,3 +182,8 @@ def take(rec: Recorder, rows: list, runs: list, traces: list) -> None:
 def seed_pieces(config) -> list[int]:
     """The pieces of an experiment that runs one seed after another: its budget's seeds."""
     return list(config.budget.seeds)
+
+
+def seed_rows(config, seed: int) -> dict:
+    """The rows of a piece that is one seed (:func:`seed_pieces`): those of the seed."""
+    return {"seed": seed}
