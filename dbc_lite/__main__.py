@@ -2,7 +2,8 @@
 ``results/<experiment>-<budget>.csv`` and ``.json`` (``--device`` picks where it trains,
 ``--jobs N`` runs its pieces as N parallel Ray tasks); ``python -m dbc_lite
 check-results`` verifies every stored result (and the stored teaching models);
-``python -m dbc_lite teaching-models`` trains and stores the models the chapters draw; ``python -m dbc_lite benchmark evaluation``
+``python -m dbc_lite repin <experiment>`` renews a smoke reference after a change of the smoke
+budget alone; ``python -m dbc_lite teaching-models`` trains and stores the models the chapters draw; ``python -m dbc_lite benchmark evaluation``
 prints evaluation speed against the bare physics rate, ``benchmark jobs`` the wall time of
 a run with one job and with ``--jobs N``.
 
@@ -75,6 +76,14 @@ def _parser() -> argparse.ArgumentParser:
                        help="default: book, what the chapters' prose describes")
     teach.add_argument("--results-dir", default=None)
     teach.add_argument("--quiet", action="store_true", help="no progress bars")
+    repin = sub.add_parser(
+        "repin", help="after a change of the smoke budget alone: check that the code still "
+                      "makes each stored smoke reference at its old sizes, then store the "
+                      "new one; the book and paper results pinned to the old stay valid")
+    repin.add_argument("experiments", nargs="+", metavar="experiment",
+                       help="the experiments, or 'all'")
+    repin.add_argument("--results-dir", default=None)
+    repin.add_argument("--quiet", action="store_true", help="no progress bars")
     check = sub.add_parser("check-results",
                            help="verify every stored result against the code and itself")
     check.add_argument("--results-dir", default=None)
@@ -132,6 +141,17 @@ def _run(args) -> int:
             path = teaching.train_and_store(name, args.budget, args.results_dir,
                                             progress=not args.quiet)
             print(f"wrote {path} and its models")
+    elif args.command == "repin":
+        from dbc_lite import reproduction
+        from dbc_lite.experiments import EXPERIMENTS, get_experiment
+
+        names = list(EXPERIMENTS) if args.experiments == ["all"] else args.experiments
+        for name in names:  # unknown names before any run
+            get_experiment(name)
+        for name in names:
+            csv_path, json_path = reproduction.repin(name, args.results_dir,
+                                                     progress=not args.quiet)
+            print(f"wrote {csv_path} and {json_path}")
     elif args.command == "check-results":
         from dbc_lite import reproduction, results
 

@@ -162,6 +162,26 @@ class Budget:
     benchmark: BenchmarkSizes
     batch_size: int = 128
 
+    @classmethod
+    def from_dict(cls, d: Mapping) -> "Budget":
+        """The budget a stored configuration records (its ``budget``, as
+        :func:`dbc_lite.results.config_dict` writes it).
+
+        Raises:
+            ValueError: a record that is not a budget of this code's fields.
+        """
+        try:
+            bench = dict(d["benchmark"])
+            tasks = bench.pop("tasks", None)
+            bench.update(baseline=NetSize(**bench["baseline"]), ibc=NetSize(**bench["ibc"]))
+            if tasks is not None:
+                bench["tasks"] = {k: TaskSizes(**{**v, "policy": NetSize(**v["policy"])})
+                                  for k, v in tasks.items()}
+            return cls(**{**d, "seeds": tuple(d["seeds"]),
+                          "benchmark": BenchmarkSizes(**bench)})
+        except (KeyError, TypeError) as e:
+            raise ValueError(f"not a budget of this code's fields: {e}") from None
+
     def to_dict(self) -> dict:
         """The budget as a plain dict (for provenance files and configuration hashes)."""
         d = dataclasses.asdict(self)

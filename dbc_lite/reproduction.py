@@ -136,6 +136,64 @@ def reproduce(name: str, budget: str | Budget | None = None, directory: Path | N
 
 
 
+def repin(name: str, directory: Path | None = None, progress: bool = True
+          ) -> tuple[Path, Path]:
+    """A new smoke reference of ``name`` after a change of the smoke budget alone, keeping
+    the book and paper results made against the old one valid.
+
+    The stored reference's own configuration (its budget as it records it) must still be
+    this code's at those sizes, and this code's run there must pass the reference check
+    (:func:`dbc_lite.references.check_reference`): then this code makes what the code that
+    made the stored results made. The new reference, run at today's smoke budget, records
+    the references it replaces (``replaces``), and :func:`check_results` accepts a result
+    pinned to any of them.
+
+    Raises:
+        StoredResultError: no stored reference, or one whose configuration is not this
+            code's at its sizes (the code changed more than the budget: regenerate it,
+            and the results pinned to it).
+        ValueError: the smoke budget did not change (nothing to re-pin).
+        dbc_lite.references.ReferenceMismatch: this code does not make the stored
+            reference at its sizes.
+    """
+    experiment = get_experiment(name)
+    csv_path, json_path = stored_paths(name, REFERENCE_BUDGET, directory)
+    _, old = results.read_pair(csv_path, json_path)
+    try:
+        old_budget = Budget.from_dict(old["config"]["budget"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise StoredResultError(f"{json_path}: its configuration records no budget this "
+                                f"code reads ({e})") from None
+    now = experiment.config.from_budget(get_budget(REFERENCE_BUDGET))
+    if config_hash(now) == old.get("config_hash"):
+        raise ValueError(f"{json_path} was made at today's smoke budget: nothing to re-pin "
+                         f"(to regenerate it: {regenerate_command(name, REFERENCE_BUDGET)})")
+    if config_hash(experiment.config.from_budget(old_budget)) != old.get("config_hash"):
+        raise StoredResultError(
+            f"{json_path}: its configuration is not this code's at its own budget, so more "
+            f"than the smoke budget changed; regenerate it "
+            f"({regenerate_command(name, REFERENCE_BUDGET)}) and the results pinned to it")
+    df, meta = results.run(name, old_budget, progress, device="cpu")
+    checked = check_reference(name, df, meta["loss_traces"], directory)
+    df, meta = results.run(name, REFERENCE_BUDGET, progress, device="cpu")
+    meta["replaces"] = [{"numbers_sha256": old.get("numbers_sha256"),
+                         "config_hash": old.get("config_hash"),
+                         "git_commit": old.get("git_commit"),
+                         "reproduced": checked.as_provenance()}] + old.get("replaces", [])
+    return write_pair(name, REFERENCE_BUDGET, df, meta, directory)
+
+
+def pinnable_hashes(name: str, directory: Path | None = None) -> set[str]:
+    """The smoke-reference numbers a book or paper result of ``name`` may be pinned to:
+    the stored reference's and those it replaces (:func:`repin`)."""
+    _, json_path = stored_paths(name, REFERENCE_BUDGET, directory)
+    if not json_path.is_file():
+        return set()
+    stored = results.read_json(json_path)
+    return {stored.get("numbers_sha256")} | {
+        r.get("numbers_sha256") for r in stored.get("replaces", [])}
+
+
 def _with_seeds(config, seeds: tuple[int, ...]):
     """``config`` at ``seeds``: its own seed list where it has one, else its budget's."""
     if getattr(config, "seeds", None) is not None:
@@ -210,7 +268,7 @@ def _check_one(json_path: Path, directory: Path) -> str | None:
         return (f"{json_path}: its point hashes {provenance.get('point_hashes')} are not the "
                 f"code's {ours}; regenerate it: {fix}")
     if budget_name != REFERENCE_BUDGET and (provenance.get("smoke_reference")
-                                            != reference_hash(name, directory)):
+                                            not in pinnable_hashes(name, directory)):
         return (f"{json_path}: made by code whose smoke reference had numbers "
                 f"{provenance.get('smoke_reference')}, the stored reference's are "
                 f"{reference_hash(name, directory)}; regenerate it: {fix}")
