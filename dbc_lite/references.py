@@ -139,9 +139,12 @@ def reference_differences(name: str, df: pd.DataFrame, directory: Path | None = 
 # ------------------------------------------------------------------ loss traces
 
 
-def _close(ours: list[float], ref: list[float], rtol: float) -> bool:
+def _close(ours: list[float], ref: list[float], rtol: float,
+           floor_rtol: float = TRACE_FLOOR) -> bool:
+    """Each loss within ``rtol`` of the stored one, or of ``floor_rtol`` times the trace's
+    largest loss (for losses near 0)."""
     a, b = np.asarray(ours), np.asarray(ref)
-    floor = TRACE_FLOOR * np.nanmax(np.abs(b), initial=0.0)
+    floor = floor_rtol * np.nanmax(np.abs(b), initial=0.0)
     return bool(np.all(np.abs(a - b) <= rtol * np.abs(b) + floor))
 
 
@@ -198,7 +201,10 @@ def compare_traces(ours: list[dict], ref: list[dict]) -> tuple[list[str], int]:
             elif (_close(trace["losses"][:first], stored["losses"][:first], TRACE_RTOL)
                   and _within_scale(trace["losses"], stored["losses"], DRIFT_RTOL)):
                 if model:  # a new model: the policies after it are guided by it
-                    guide_moved = not _close(trace["losses"], stored["losses"], EXACT_RTOL)
+                    # (its floor as tight as its tolerance: a VAE whose loss of about 1
+                    # moved by 8e-5 moved its guided policy's first loss by 1e-3)
+                    guide_moved = not _close(trace["losses"], stored["losses"], EXACT_RTOL,
+                                             EXACT_RTOL)
             else:
                 problems.append(f"{what}: losses {trace['losses'][:3]}..., the reference's "
                                 f"{stored['losses'][:3]}...")

@@ -22,7 +22,7 @@ import pandas as pd
 
 from dbc_lite import resume, results
 from dbc_lite.budget import BUDGETS, Budget, get_budget
-from dbc_lite.experiments import EXPERIMENTS, get_experiment
+from dbc_lite.experiments import EXPERIMENTS, get_experiment, maze
 from dbc_lite.experiments.base import saving_models
 from dbc_lite.preflight import check_mergeable, preflight
 from dbc_lite.references import check_reference
@@ -173,8 +173,12 @@ def repin(name: str, directory: Path | None = None, progress: bool = True
             f"{json_path}: its configuration is not this code's at its own budget, so more "
             f"than the smoke budget changed; regenerate it "
             f"({regenerate_command(name, REFERENCE_BUDGET)}) and the results pinned to it")
+    # Each run as a fresh process makes it: no DDPM kept from an earlier experiment (`repin
+    # all`), whose training the reference would then lack.
+    maze.forget_ddpms()
     df, meta = results.run(name, old_budget, progress, device="cpu")
     checked = check_reference(name, df, meta["loss_traces"], directory)
+    maze.forget_ddpms()
     df, meta = results.run(name, REFERENCE_BUDGET, progress, device="cpu")
     meta["replaces"] = [{"numbers_sha256": old.get("numbers_sha256"),
                          "config_hash": old.get("config_hash"),

@@ -251,10 +251,12 @@ def test_table2_under_the_authors_protocol_changes_only_the_data_and_the_evaluat
     monkeypatch.setattr(generative_models, "evaluate_method", lambda policy, task, n, seed: (
         seen.append((task, n, seed)) or {"success_rate": 50.0, "mean_episode_length": 9.0,
                                          "episodes_per_second": 1.0, "eval_seconds": 0.5}))
-    # at smoke, Table 1's MAZE episodes (4) are not the chapters' (10)
+    # at smoke, Table 1's MAZE episodes (2) are not the chapters' (5)
     smoke = generative_models.GenerativeModelsAuthorsConfig.from_budget(get_budget("smoke"))
     smoke.record_eval(rec, "DM", "with BC (λ=5)", 3, None, 2.0)
-    assert seen == [(smoke.task, 4, 3)] and smoke.budget.eval_episodes == 10
+    cell_episodes = smoke.task.episodes(smoke.budget)
+    assert seen == [(smoke.task, cell_episodes, 3)]
+    assert cell_episodes != smoke.budget.eval_episodes
     df, runs = rec.result()
     assert dict(zip(df.metric, df.value)) == {"success_rate": 50.0,
                                               "mean_episode_length": 9.0,

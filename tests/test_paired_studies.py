@@ -127,7 +127,8 @@ def test_the_budget_study_multiplies_the_steps_and_pairs_by_seed(spies):
         (dbc, k * steps, seed) for k, seed in runs for dbc in (False, True)]
     assert [(c["steps"], c["seed"]) for c in spies["ddpm"]] == [
         (k * dm_steps, seed) for k, seed in runs]
-    assert spies["eval"] == [("maze", 4, seed) for _, seed in runs for _ in range(2)]
+    episodes = SMOKE.benchmark.eval_episodes  # Table 1's MAZE cell's
+    assert spies["eval"] == [("maze", episodes, seed) for _, seed in runs for _ in range(2)]
     recorded = df[df.metric == "policy_steps"].groupby("variant").value.unique()
     assert {v: list(x) for v, x in recorded.items()} == {"1x steps": [steps],
                                                          "3x steps": [3 * steps]}

@@ -57,3 +57,31 @@ def test_smoke_run_reproduces_the_stored_reference(name, official_dir, monkeypat
     monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
     df, meta = results.run(name, results.REFERENCE_BUDGET, progress=False)
     references.check_reference(name, df, meta["loss_traces"])
+
+
+def _trace(trained: str, losses: list[float], piece: str = "1") -> dict:
+    return {"piece": piece, "trained": trained, "steps": len(losses), "losses": losses}
+
+
+def test_a_guided_policy_is_compared_tightly_only_after_a_model_that_did_not_move():
+    """Rounding that moved a guide by 8e-5 of its loss moves the policy it guides by 1e-3
+    (generative_models' VAE under ATen's default kernels): that policy is compared for its
+    kind and length. After a guide that agrees to 1e-7, a policy 5% off at its first step
+    (Eq. 5 without its hinge) is a change of method."""
+    from dbc_lite.loss_traces import GUIDED_POLICY
+
+    guide = [1.0 - 0.01 * i for i in range(20)]
+    policy = [0.3368 - 0.001 * i for i in range(20)]
+    moved = [x * (1 + 8e-5) for x in guide]
+    ref = [_trace("VAE", guide), _trace(GUIDED_POLICY, policy)]
+    off_by_1e3 = [x * (1 + 1e-3) for x in policy]
+    assert references.compare_traces(
+        [_trace("VAE", moved), _trace(GUIDED_POLICY, off_by_1e3)], ref) == ([], 1)
+    exact = [x * (1 + 1e-7) for x in guide]
+    off_by_5pc = [x * 1.05 for x in policy]
+    problems, loose = references.compare_traces(
+        [_trace("VAE", exact), _trace(GUIDED_POLICY, off_by_5pc)], ref)
+    assert len(problems) == 1 and "policy with a guide" in problems[0] and loose == 0
+    assert references.compare_traces(
+        [_trace("VAE", exact), _trace(GUIDED_POLICY, [x * (1 + 1e-7) for x in policy])],
+        ref) == ([], 0)

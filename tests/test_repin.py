@@ -18,11 +18,12 @@ import pytest
 from dbc_lite import budget as budget_module
 from dbc_lite import reproduction, results
 from dbc_lite.budget import Budget, get_budget
-from dbc_lite.experiments import EXPERIMENTS
+from dbc_lite.experiments import EXPERIMENTS, maze
 from dbc_lite.references import ReferenceMismatch
 
 NAME = "normalization"
 SMOKE = get_budget("smoke")
+OLD, NEW = SMOKE.eval_episodes, SMOKE.eval_episodes + 1  # the reference's, and a change
 
 
 def test_every_stored_budget_reads_back_into_its_configuration():
@@ -43,7 +44,7 @@ def store(tmp_path, monkeypatch):
     for budget_name in ("smoke", "book"):
         for suffix in ("csv", "json"):
             shutil.copy(results.results_dir() / f"{NAME}-{budget_name}.{suffix}", tmp_path)
-    monkeypatch.setitem(budget_module.BUDGETS, "smoke", replace(SMOKE, eval_episodes=5))
+    monkeypatch.setitem(budget_module.BUDGETS, "smoke", replace(SMOKE, eval_episodes=NEW))
     return tmp_path
 
 
@@ -58,11 +59,12 @@ def _fake_runs(monkeypatch, directory, old_rows_shift=0.0):
     def run(name, budget, progress=True, *args, **kwargs):
         budget = get_budget(budget)
         seen.append(budget.eval_episodes)
+        assert maze._DDPM_CACHE == {}, "a DDPM kept from an earlier experiment"
         config = EXPERIMENTS[name].config.from_budget(budget)
         meta = {"experiment": name, "budget": "smoke", "seeds": [1], "config_hash":
                 results.config_hash(config), "config": results.config_dict(config),
                 "runs": [], "git_commit": "new"}
-        if budget.eval_episodes == 10:  # the old sizes
+        if budget.eval_episodes == OLD:  # the reference's sizes
             traces = [{**t, "losses": [x * (1 + old_rows_shift) for x in t["losses"]]}
                       for t in ref_meta["loss_traces"]]
             return ref.assign(value=ref.value + old_rows_shift), {**meta, "loss_traces": traces}
@@ -81,8 +83,9 @@ def test_repin_keeps_the_book_result_pinned_to_the_old_reference(store, monkeypa
     old = json.loads((store / f"{NAME}-smoke.json").read_text())
     assert _problems(store) != []  # today's budget: the reference is stale
     seen = _fake_runs(monkeypatch, store)
+    monkeypatch.setitem(maze._DDPM_CACHE, "of an earlier experiment", None)  # repin all
     reproduction.repin(NAME, store, progress=False)
-    assert seen == [10, 5]  # the old sizes first, checked, then the new
+    assert seen == [OLD, NEW]  # the old sizes first, checked, then the new
     new = json.loads((store / f"{NAME}-smoke.json").read_text())
     assert new["numbers_sha256"] != old["numbers_sha256"]
     assert new["replaces"][0]["numbers_sha256"] == old["numbers_sha256"]
@@ -99,7 +102,7 @@ def test_repin_refuses_code_that_no_longer_makes_the_old_reference(store, monkey
     seen = _fake_runs(monkeypatch, store, old_rows_shift=0.05)
     with pytest.raises(ReferenceMismatch):
         reproduction.repin(NAME, store, progress=False)
-    assert seen == [10] and (store / f"{NAME}-smoke.json").read_bytes() == before
+    assert seen == [OLD] and (store / f"{NAME}-smoke.json").read_bytes() == before
 
 
 def test_repin_refuses_a_configuration_changed_beyond_the_budget(store, monkeypatch):

@@ -187,6 +187,7 @@ def test_regenerated_smoke_reference_makes_its_book_result_fail(tmp_path, capsys
     shutil.copytree(results.results_dir(), directory)
     df, meta = results.read_pair(*results.stored_paths("lambda", "smoke", directory))
     df.loc[df.metric == "success_rate", "value"] += 10.0  # other numbers, same code hash
+    meta.pop("replaces", None)  # regenerated, not repinned: it replaces no reference
     results.write_pair("lambda", "smoke", df, meta, directory)
     assert main(["check-results", "--results-dir", str(directory)]) == 1
     err = capsys.readouterr().err

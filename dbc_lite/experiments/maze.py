@@ -143,6 +143,12 @@ def run_maze(config: MazeConfig, progress: bool = True) -> tuple[pd.DataFrame, l
     return run_pieces("maze", run_maze_piece, config, maze_pieces(config), progress)
 
 
+def forget_ddpms() -> None:
+    """Drop the DDPMs :func:`maze_ddpm` kept, so that the next experiment fits its own (and
+    its smoke reference records their training, as a fresh process would)."""
+    _DDPM_CACHE.clear()
+
+
 def maze_ddpm(demos: Demonstrations, budget: Budget, seed: int, progress: bool = False
               ) -> DiffusionGuide:
     """The frozen MAZE DDPM of ``seed`` (:func:`maze_guide`), fit once per process and
