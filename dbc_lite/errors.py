@@ -12,3 +12,9 @@ class InputError(ValueError):
 
 class DatasetError(ValueError):
     """A dataset file is missing, corrupt, or not what it claims to be."""
+
+
+class PieceFailed(OSError):
+    """A piece of a run fanned out over Ray whose worker died (killed, out of memory, a lost
+    node), not one whose code raised: the pieces finished before it are kept, and the same
+    command resumes from them (:mod:`dbc_lite.resume`)."""

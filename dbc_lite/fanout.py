@@ -30,6 +30,7 @@ from dbc_lite.device import using
 from dbc_lite.experiments import get_experiment
 from dbc_lite.experiments.base import Recorder, take
 from dbc_lite.provenance import RESULTS_ENV
+from dbc_lite.errors import PieceFailed
 from dbc_lite.validate import InputError
 
 INSTALL = 'pip install -e ".[cluster]"'
@@ -92,6 +93,7 @@ def run_fanned_out(name: str, config, pieces: list, jobs: int, on: torch.device,
 
     Raises:
         InputError: ray is not installed.
+        PieceFailed: a task's worker died (:func:`task_result`).
     """
     ray = require_ray(jobs)
     store = resume.current()  # the pieces an earlier run finished (dbc_lite.resume)
@@ -122,7 +124,7 @@ def run_fanned_out(name: str, config, pieces: list, jobs: int, on: torch.device,
             while waiting:
                 done, waiting = ray.wait(waiting, num_returns=1)
                 for ref in done:  # kept as it finishes: a stop loses only what runs
-                    outputs[refs[ref]] = ray.get(ref)
+                    outputs[refs[ref]] = task_result(ray, ref, pieces[refs[ref]], store)
                     if store is not None:
                         store.put(pieces[refs[ref]], *outputs[refs[ref]])
                 bar.update(len(done))
@@ -130,6 +132,31 @@ def run_fanned_out(name: str, config, pieces: list, jobs: int, on: torch.device,
         if started:
             ray.shutdown()
     return _joined(name, pieces, outputs)
+
+
+# What Ray raises where a task's worker or node died, not its code.
+SYSTEM_FAILURES = ("WorkerCrashedError", "NodeDiedError", "OutOfMemoryError",
+                   "ObjectLostError")
+
+
+def task_result(ray, ref, piece, store: resume.PieceStore | None):
+    """A finished task's output; where its worker died, a :class:`PieceFailed` of one
+    line naming the piece and where the finished pieces are kept (an error the piece's
+    code raised comes through as it is).
+
+    Raises:
+        PieceFailed: the task's worker or node died.
+    """
+    failures = tuple(getattr(ray.exceptions, n) for n in SYSTEM_FAILURES
+                     if hasattr(ray.exceptions, n))
+    try:
+        return ray.get(ref)
+    except failures as e:
+        kept = (f"; the {store.count()} pieces finished so far are kept in {store.folder}, "
+                "and the same command resumes from them" if store is not None else "")
+        first = str(e).strip().splitlines()[0] if str(e).strip() else ""
+        raise PieceFailed(f"the Ray task of piece {piece!r} failed, its worker died "
+                          f"({type(e).__name__}: {first}){kept}") from None
 
 
 def _joined(name: str, pieces: list, outputs: dict) -> tuple[pd.DataFrame, list[dict]]:

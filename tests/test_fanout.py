@@ -141,3 +141,32 @@ def test_jobs_2_writes_the_rows_of_one_job(official_dir, monkeypatch, tmp_path):
         three, three_provenance = results.run("maze", TINY, progress=False, jobs=2)
     assert len(again.taken) == 4 and results.same_rows(one, three)
     assert three_provenance["loss_traces"] == one_provenance["loss_traces"]
+
+
+def test_a_dead_worker_is_one_line_naming_the_piece_and_the_kept_pieces(tmp_path):
+    """A Ray worker that died (here: stopped too long, and killed at its ping timeout) is
+    reported in one line, with where the finished pieces are kept; an error raised by the
+    piece's own code comes through unchanged."""
+    from types import SimpleNamespace
+
+    from dbc_lite.errors import PieceFailed
+    from dbc_lite.fanout import task_result
+
+    class WorkerCrashedError(Exception):
+        pass
+
+    def get(ref):
+        raise ref
+
+    ray = SimpleNamespace(get=get, exceptions=SimpleNamespace(
+        WorkerCrashedError=WorkerCrashedError))
+    store = resume.PieceStore(tmp_path / "pieces")
+    store.put(("c", 1), [], [], [])
+    with pytest.raises(PieceFailed) as failed:
+        task_result(ray, WorkerCrashedError("The worker died unexpectedly.\nmore"),
+                    ("c", 6), store)
+    message = str(failed.value)
+    assert "('c', 6)" in message and "The worker died unexpectedly." in message
+    assert "more" not in message and f"1 pieces finished so far are kept in {store.folder}" in message
+    with pytest.raises(ZeroDivisionError):
+        task_result(ray, ZeroDivisionError("a bug"), ("c", 6), store)
