@@ -149,6 +149,10 @@ def _run(args) -> int:
         for name in names:  # unknown names before any run
             get_experiment(name)
         for name in names:
+            if args.experiments == ["all"] and reproduction.at_todays_smoke_budget(
+                    name, args.results_dir):
+                print(f"{name}: its reference is at today's smoke budget already")
+                continue
             csv_path, json_path = reproduction.repin(name, args.results_dir,
                                                      progress=not args.quiet)
             print(f"wrote {csv_path} and {json_path}")

@@ -27,10 +27,10 @@ from tqdm.auto import tqdm
 
 from dbc_lite import budget, data, loss_traces, resume
 from dbc_lite.device import using
+from dbc_lite.errors import PieceFailed
 from dbc_lite.experiments import get_experiment
 from dbc_lite.experiments.base import Recorder, take
 from dbc_lite.provenance import RESULTS_ENV
-from dbc_lite.errors import PieceFailed
 from dbc_lite.validate import InputError
 
 INSTALL = 'pip install -e ".[cluster]"'

@@ -164,8 +164,7 @@ def repin(name: str, directory: Path | None = None, progress: bool = True
     except (KeyError, TypeError, ValueError) as e:
         raise StoredResultError(f"{json_path}: its configuration records no budget this "
                                 f"code reads ({e})") from None
-    now = experiment.config.from_budget(get_budget(REFERENCE_BUDGET))
-    if config_hash(now) == old.get("config_hash"):
+    if at_todays_smoke_budget(name, directory):
         raise ValueError(f"{json_path} was made at today's smoke budget: nothing to re-pin "
                          f"(to regenerate it: {regenerate_command(name, REFERENCE_BUDGET)})")
     if config_hash(experiment.config.from_budget(old_budget)) != old.get("config_hash"):
@@ -185,6 +184,15 @@ def repin(name: str, directory: Path | None = None, progress: bool = True
                          "git_commit": old.get("git_commit"),
                          "reproduced": checked.as_provenance()}] + old.get("replaces", [])
     return write_pair(name, REFERENCE_BUDGET, df, meta, directory)
+
+
+def at_todays_smoke_budget(name: str, directory: Path | None = None) -> bool:
+    """Whether the stored smoke reference of ``name`` was made at today's smoke budget
+    (its configuration is the code's): :func:`repin` has nothing to do."""
+    _, json_path = stored_paths(name, REFERENCE_BUDGET, directory)
+    now = get_experiment(name).config.from_budget(get_budget(REFERENCE_BUDGET))
+    return json_path.is_file() and (
+        results.read_json(json_path).get("config_hash") == config_hash(now))
 
 
 def pinnable_hashes(name: str, directory: Path | None = None) -> set[str]:

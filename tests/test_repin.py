@@ -135,3 +135,14 @@ def test_the_command_names_an_unknown_experiment_before_any_run(monkeypatch, cap
     err = capsys.readouterr().err
     assert exc.value.code == 2 and len(err.splitlines()) == 1
     assert "unknown experiment 'nope'" in err and list(tmp_path.iterdir()) == []
+
+
+def test_repin_all_skips_the_references_at_todays_budget(monkeypatch, capsys):
+    """Today every stored reference is at today's smoke budget: `repin all` runs nothing
+    (a stopped `repin all`, run again, goes on where it stopped)."""
+    from dbc_lite.__main__ import main
+
+    monkeypatch.setattr(results, "run", lambda *a, **k: pytest.fail("a run started"))
+    assert main(["repin", "all"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("at today's smoke budget already") == len(EXPERIMENTS)
