@@ -225,11 +225,11 @@ AUTHORS_TASKS: dict[str, TaskSizes] = {
 BUDGETS: dict[str, Budget] = {
     # The smoke budget's sizes may shrink without rerunning a stored result: see
     # dbc_lite.reproduction.repin (the references it checks were made at 300 steps and
-    # 10 episodes, and Table 1's at 4 episodes, until December 2026).
+    # 10 episodes, and Table 1's at 100 steps and 4 episodes, until December 2026).
     "smoke": Budget("smoke", seeds=SEEDS["budget"]["smoke"], eval_episodes=5,
                     demo_episodes=20, dm_steps=150, dm_lr=1e-3, policy_steps=150,
                     policy_lr=1e-3, benchmark=BenchmarkSizes(
-                        steps=100, dm_steps=100, lr=1e-3, fetch_transitions=200,
+                        steps=50, dm_steps=50, lr=1e-3, fetch_transitions=200,
                         eval_episodes=2, dm_width_cap=128, baseline=NetSize(128, 2),
                         ibc=NetSize(64, 2), ibc_samples=64)),
     "book": Budget("book", SEEDS["budget"]["book"], 100, 100, 10_000, 1e-3, 10_000, 1e-3,
