@@ -85,6 +85,12 @@ def pytest_runtest_makereport(item, call):
         report.longrepr = _ci_failure(_skip_reason(report.longrepr))
 
 
+def pytest_collection_modifyitems(items):
+    """The tests marked ``slow`` run first: on two xdist workers, a minute-long test
+    started last keeps one core busy while the other has finished."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)  # stable
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_make_collect_report(collector):
     """Under CI, a module skipped at import (a module-level ``importorskip``) fails."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from dbc_lite import loss_traces, references, registry
 from dbc_lite.core import demonstrations
@@ -67,6 +68,7 @@ def _recording_evaluate_method(log: list):
     return evaluate_method
 
 
+@pytest.mark.slow
 def test_ibc_search_repeats_table1s_cell_at_the_budgets_own_search_size(monkeypatch):
     budget = get_budget("smoke")
     searched, benchmarked = [], []

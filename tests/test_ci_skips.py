@@ -10,6 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 NEEDS_THINGS = '''
 import pytest
 
@@ -39,6 +41,7 @@ def _pytest(folder: Path, files: list[str], ci: str | None) -> subprocess.Comple
                           text=True, timeout=300)
 
 
+@pytest.mark.slow
 def test_skips_fail_under_ci_with_what_to_install(tmp_path):
     shutil.copy(Path(__file__).with_name("conftest.py"), tmp_path / "conftest.py")
     (tmp_path / "empty").mkdir()

@@ -48,6 +48,7 @@ def test_dm_loss_equals_the_librarys():
     assert min(values) == 0.0 and max(values) > 1e-3, values
 
 
+@pytest.mark.slow
 def test_it_learns_maze(official_dir):
     """A short DBC training (λ = 5; 300 DDPM steps, 500 policy steps) reaches the goal far
     more often than an untrained policy, evaluated on the same 50 episodes, for 2 seeds.

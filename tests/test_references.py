@@ -52,6 +52,7 @@ def test_every_experiment_has_a_reference_and_a_check():
         results.read_pair(csv_path, json_path)  # present, and verifies
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", [n for n, where in CHECKED_BY.items() if where == "here"])
 def test_smoke_run_reproduces_the_stored_reference(name, official_dir, monkeypatch):
     monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
