@@ -39,9 +39,9 @@ SEEDS: dict[str, dict[str, tuple[int, ...]]] = {
     # DBC against BC on MAZE where the question is decided (maze_power, the budget study's
     # 2x and 4x, MAZE's data sizes)
     "paired": {"book": _TEN, "paper": _TEN},
-    # the authors' settings: 10 where the book decides (a, b); 5 at the paper budget (c,
-    # c2), about 72 core-minutes a seed on a CPU
-    "authors_settings": {"book": _TEN, "paper": (1, 2, 3, 4, 5)},
+    # the authors' settings: 10 where the book decides (a, b), and at the paper budget (c,
+    # c2), whose 5 seeds could not tell DBC from BC; about 72 core-minutes a seed on a CPU
+    "authors_settings": {"book": _TEN, "paper": _TEN},
 }
 
 
