@@ -27,7 +27,7 @@ def test_its_parts_train_with_the_authors_lambda_architecture_and_length():
     assert book.task.rules.name == "authors" and book.task.official_dataset == "maze"
     assert (book.task.lam, book.task.dm_architecture) == (30.0, "authors")
     assert all(p.seeds == tuple(range(1, 11)) for p in book.points())
-    assert all(p.seeds == (1, 2, 3, 4, 5) for p in paper.points())
+    assert all(p.seeds == tuple(range(1, 11)) for p in paper.points())
     t = registry.Training.of(book.task, book.budget)
     assert (t.steps, t.lr, t.lam, t.policy) == (10_000, 1e-3, 30.0, NetSize(256, 3))
     c = registry.Training.of(paper.task, paper.budget)  # the authors' MAZE configuration

@@ -165,10 +165,10 @@ def test_a_stored_result_of_another_configuration_gives_no_seeds(tmp_path):
     assert store.count() == 0
 
 
-def test_the_authors_training_length_at_ten_seeds_takes_the_five_stored(tmp_path,
-                                                                       monkeypatch):
-    """Part (c) of authors_settings, stored at 5 seeds: a 10-seed run takes those 5 pieces,
-    each with its own rows and runs and the commit that made it."""
+def test_the_authors_training_length_at_more_seeds_takes_the_ten_stored(tmp_path,
+                                                                        monkeypatch):
+    """Part (c) of authors_settings, stored at 10 seeds: a 15-seed run takes those 10
+    pieces, each with its own rows and runs and the commit that made it."""
     import shutil
 
     from dbc_lite.experiments.authors_settings import AuthorsSettingsConfig
@@ -178,16 +178,16 @@ def test_the_authors_training_length_at_ten_seeds_takes_the_five_stored(tmp_path
     stored, old = results.read_pair(tmp_path / "authors_settings-paper.csv",
                                     tmp_path / "authors_settings-paper.json")
     monkeypatch.setattr(AuthorsSettingsConfig, "SEEDS",
-                        {**AuthorsSettingsConfig.SEEDS, "paper": tuple(range(1, 11))})
+                        {**AuthorsSettingsConfig.SEEDS, "paper": tuple(range(1, 16))})
     store = resume.PieceStore(tmp_path / "pieces")
     paper = get_budget("paper")
-    assert reproduction.pieces_of_other_seeds("authors_settings", paper, store, tmp_path) == 5
+    assert reproduction.pieces_of_other_seeds("authors_settings", paper, store, tmp_path) == 10
     made = {p["piece"]: p["git_commit"] for p in old["resumed_pieces"]}
-    for seed in range(1, 6):
+    for seed in range(1, 11):
         rows, runs, _ = store.get(("c", seed))
         assert pd.DataFrame(rows, columns=COLUMNS).equals(
             stored[stored.seed == seed].reset_index(drop=True))
         assert [(r["method"], r["seed"]) for r in runs] == [("BC", seed), ("DBC", seed)]
     assert [p["git_commit"] for p in store.taken] == [
-        made.get(repr(("c", s)), old["git_commit"]) for s in range(1, 6)]
-    assert store.get(("c", 6)) is None
+        made.get(repr(("c", s)), old["git_commit"]) for s in range(1, 11)]
+    assert store.get(("c", 11)) is None
