@@ -7,6 +7,7 @@ merges into verifies.
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 from dbc_lite.budget import Budget, get_budget
@@ -19,6 +20,24 @@ from dbc_lite import validate
 from dbc_lite.device import resolve as resolve_device
 from dbc_lite.fanout import require_ray
 from dbc_lite.validate import InputError
+
+try:
+    import fcntl
+except ImportError:  # Windows: cells run one at a time there
+    fcntl = None
+
+
+@contextlib.contextmanager
+def merge_lock(directory: Path | None, name: str):
+    """An exclusive lock on ``<results>/.<name>.lock`` (where ``fcntl`` exists), held
+    while a restricted run reads the stored pair it merges into, and while it merges and
+    writes: another run's write (its CSV renamed, its JSON not yet) is never read half."""
+    path = Path(directory or results_dir()) / f".{name}.lock"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w") as f:
+        if fcntl is not None:
+            fcntl.flock(f, fcntl.LOCK_EX)  # released when the file closes
+        yield
 
 
 def check_mergeable(name: str, budget: Budget, old: dict, config, done: set,
@@ -107,7 +126,8 @@ def preflight(name: str, budget: str | Budget | None = None, directory: Path | N
     csv_path, json_path = stored_paths(name, budget.name, directory)
     # A full run replaces the stored result; a restricted one merges into it.
     if (tasks or methods or points) and (csv_path.exists() or json_path.exists()):
-        _, old = read_pair(csv_path, json_path)
+        with merge_lock(directory, name):  # not while another run writes the pair
+            _, old = read_pair(csv_path, json_path)
         done = ({(t, m) for t in cells[0] for m in cells[1]} if cells
                 else {experiment.points(config)[p] for p in chosen})
         check_mergeable(name, budget, old, config, done, directory)

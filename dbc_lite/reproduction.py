@@ -13,7 +13,6 @@ verifies every stored pair against the code and itself, and the chapters' stored
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import sys
 from pathlib import Path
@@ -24,29 +23,12 @@ from dbc_lite import resume, results
 from dbc_lite.budget import BUDGETS, Budget, get_budget
 from dbc_lite.experiments import EXPERIMENTS, get_experiment, maze
 from dbc_lite.experiments.base import saving_models
-from dbc_lite.preflight import check_mergeable, preflight
+from dbc_lite.preflight import check_mergeable, merge_lock, preflight
 from dbc_lite.references import check_reference
 from dbc_lite.results import (REFERENCE_BUDGET, StoredResultError, config_hash, point_hashes,
                               reference_hash, regenerate_command, results_dir, stored_paths,
                               write_pair)
 from dbc_lite.teaching import check_models
-
-try:
-    import fcntl
-except ImportError:  # Windows: cells run one at a time there
-    fcntl = None
-
-
-@contextlib.contextmanager
-def _merge_lock(directory: Path | None, name: str):
-    """An exclusive lock on ``<results>/.<name>.lock`` (where ``fcntl`` exists)."""
-    path = Path(directory or results_dir()) / f".{name}.lock"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w") as f:
-        if fcntl is not None:
-            fcntl.flock(f, fcntl.LOCK_EX)  # released when the file closes
-        yield
-
 
 def _merge(name: str, budget: Budget, df: pd.DataFrame, provenance: dict,
            directory: Path | None) -> tuple[pd.DataFrame, dict]:
@@ -127,7 +109,7 @@ def reproduce(name: str, budget: str | Budget | None = None, directory: Path | N
         paths = write_pair(name, budget.name, df, provenance, directory)
     else:
         # Two cells run at once (two terminals) must not overwrite each other's rows.
-        with _merge_lock(directory, name):
+        with merge_lock(directory, name):
             df, provenance = _merge(name, budget, df, provenance, directory)
             paths = write_pair(name, budget.name, df, provenance, directory)
     if store is not None:

@@ -187,6 +187,9 @@ def test_plot_table1_draws_a_panel_per_task_and_the_papers_values():
 
 
 def test_cells_finishing_together_keep_each_others_rows(tmp_path, monkeypatch, official_dir):
+    """Three cells reproduced at once into one folder: each waits for the others' writes,
+    in the pre-flight read as in the merge, and the stored result has all three."""
+    import os
     import threading
     import time
 
@@ -205,15 +208,24 @@ def test_cells_finishing_together_keep_each_others_rows(tmp_path, monkeypatch, o
         time.sleep(0.3)
         return stored
 
+    real_replace = os.replace
+
+    def slow_replace(src, dst):  # and the window between a pair's CSV and its JSON
+        real_replace(src, dst)
+        if str(dst).endswith(".csv"):
+            time.sleep(0.3)
+
     monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))  # the pre-flight checks them
     monkeypatch.setattr(results, "run", fake_run)
     monkeypatch.setattr(results, "read_pair", slow_read)
+    monkeypatch.setattr(os, "replace", slow_replace)
     cells = [("maze", "bc"), ("walker", "dbc"), ("fetch_push", "dp")]
     threads = [threading.Thread(target=reproduction.reproduce,
                                 args=("benchmark", "smoke", tmp_path, False, [t], [m]))
                for t, m in cells]
-    for thread in threads:
+    for thread in threads:  # each starts while the one before writes
         thread.start()
+        time.sleep(0.1)
     for thread in threads:
         thread.join()
     df, meta = real_read(*results.stored_paths("benchmark", "smoke", tmp_path))
