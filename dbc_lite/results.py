@@ -180,7 +180,8 @@ def run(name: str, budget: str | Budget | None = None, progress: bool = True,
         provenance["completed"] = (
             sorted([t, m] for t in cells[0] for m in cells[1]) if cells
             else sorted(list(experiment.points(config)[p]) for p in chosen))
-        provenance["runs"] = [{**r, "git_commit": commit} for r in runs]
+        # A run taken from a kept piece keeps the commit that made it (dbc_lite.resume).
+        provenance["runs"] = [{"git_commit": commit, **r} for r in runs]
     return df, provenance
 
 

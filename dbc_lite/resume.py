@@ -68,7 +68,10 @@ class PieceStore:
             return None  # another piece whose name hashes alike: run it
         self.taken.append({"piece": kept["piece"], "git_commit": kept["git_commit"],
                            "code": kept["code"]})
-        return kept["rows"], kept["runs"], [tuple(t) for t in kept["traces"]]
+        # Each run names the commit that trained it, not the one that takes it.
+        runs = [{**run, "git_commit": run.get("git_commit", kept["git_commit"])}
+                for run in kept["runs"]]
+        return kept["rows"], runs, [tuple(t) for t in kept["traces"]]
 
     def put(self, piece, rows: list, runs: list, traces: list,
             made_by: tuple[str | None, str | None] | None = None) -> None:

@@ -75,10 +75,27 @@ def test_a_taken_piece_names_the_code_that_made_it(tmp_path, monkeypatch):
     assert store.count() == 2
     later = resume.PieceStore(tmp_path / "pieces")
     ran = _count_pieces(monkeypatch)
-    _run(later)
+    _, runs, _ = _run(later)
     assert ran == [] and later.taken == [
         {"piece": str(seed), "git_commit": "abc123", "code": "an earlier version"}
         for seed in (1, 2)]
+    assert runs and {r["git_commit"] for r in runs} == {"abc123"}  # not this process's
+
+
+def test_a_run_of_some_points_records_the_commit_of_each_piece_it_took(
+        tmp_path, official_dir, monkeypatch):
+    """A run of some points stamps its runs with its commit, but a run it took from a kept
+    piece keeps the commit that trained it."""
+    monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
+    earlier = resume.PieceStore(tmp_path / "pieces")
+    earlier.commit = "abc123"
+    with resume.keeping(earlier):
+        results.run("authors_settings", TINY, progress=False, points=["a"])
+    later = resume.PieceStore(tmp_path / "pieces")
+    with resume.keeping(later):
+        _, provenance = results.run("authors_settings", TINY, progress=False, points=["a"])
+    assert len(later.taken) == len(provenance["runs"]) // 2 > 0  # BC and DBC per piece
+    assert {r["git_commit"] for r in provenance["runs"]} == {"abc123"}
 
 
 def test_reproduce_keeps_pieces_while_it_runs_and_removes_them_once_stored(
@@ -188,6 +205,8 @@ def test_the_authors_training_length_at_more_seeds_takes_the_ten_stored(tmp_path
         assert pd.DataFrame(rows, columns=COLUMNS).equals(
             stored[stored.seed == seed].reset_index(drop=True))
         assert [(r["method"], r["seed"]) for r in runs] == [("BC", seed), ("DBC", seed)]
+        assert {r["git_commit"] for r in runs} == {
+            made.get(repr(("c", seed)), old["git_commit"])}  # the commit that trained it
     assert [p["git_commit"] for p in store.taken] == [
         made.get(repr(("c", s)), old["git_commit"]) for s in range(1, 11)]
     assert store.get(("c", 11)) is None
