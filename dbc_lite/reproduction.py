@@ -30,6 +30,7 @@ from dbc_lite.results import (REFERENCE_BUDGET, StoredResultError, config_hash, 
                               write_pair)
 from dbc_lite.teaching import check_models
 
+
 def _merge(name: str, budget: Budget, df: pd.DataFrame, provenance: dict,
            directory: Path | None) -> tuple[pd.DataFrame, dict]:
     """Rows of the cells just run, merged into the stored result of the same
