@@ -7,37 +7,19 @@ merges into verifies.
 
 from __future__ import annotations
 
-import contextlib
 from pathlib import Path
 
 from dbc_lite.budget import Budget, get_budget
 from dbc_lite.data import official_path
 from dbc_lite.experiments import EXPERIMENTS, get_experiment
 from dbc_lite.files import writable_dir
-from dbc_lite.results import (REFERENCE_BUDGET, StoredResultError, config_hash, point_hashes,
-                              read_pair, regenerate_command, results_dir, stored_paths)
+from dbc_lite.results import (REFERENCE_BUDGET, StoredResultError, config_hash, merge_lock,
+                              point_hashes, read_pair, regenerate_command, results_dir,
+                              stored_paths)
 from dbc_lite import validate
 from dbc_lite.device import resolve as resolve_device
 from dbc_lite.fanout import require_ray
 from dbc_lite.validate import InputError
-
-try:
-    import fcntl
-except ImportError:  # Windows: cells run one at a time there
-    fcntl = None
-
-
-@contextlib.contextmanager
-def merge_lock(directory: Path | None, name: str):
-    """An exclusive lock on ``<results>/.<name>.lock`` (where ``fcntl`` exists), held
-    while a restricted run reads the stored pair it merges into, and while it merges and
-    writes: another run's write (its CSV renamed, its JSON not yet) is never read half."""
-    path = Path(directory or results_dir()) / f".{name}.lock"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w") as f:
-        if fcntl is not None:
-            fcntl.flock(f, fcntl.LOCK_EX)  # released when the file closes
-        yield
 
 
 def check_mergeable(name: str, budget: Budget, old: dict, config, done: set,

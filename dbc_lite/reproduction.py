@@ -23,11 +23,11 @@ from dbc_lite import resume, results
 from dbc_lite.budget import BUDGETS, Budget, get_budget
 from dbc_lite.experiments import EXPERIMENTS, get_experiment, maze
 from dbc_lite.experiments.base import saving_models
-from dbc_lite.preflight import check_mergeable, merge_lock, preflight
+from dbc_lite.preflight import check_mergeable, preflight
 from dbc_lite.references import check_reference
-from dbc_lite.results import (REFERENCE_BUDGET, StoredResultError, config_hash, point_hashes,
-                              reference_hash, regenerate_command, results_dir, stored_paths,
-                              write_pair)
+from dbc_lite.results import (REFERENCE_BUDGET, StoredResultError, config_hash, merge_lock,
+                              point_hashes, reference_hash, regenerate_command, results_dir,
+                              stored_paths, write_pair)
 from dbc_lite.teaching import check_models
 
 

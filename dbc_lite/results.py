@@ -20,6 +20,7 @@ experiment into the store is :func:`dbc_lite.reproduction.reproduce`.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import datetime as dt
 import hashlib
@@ -39,6 +40,11 @@ from dbc_lite.experiments import get_experiment
 from dbc_lite.experiments.base import COLUMNS
 from dbc_lite.files import atomic_write_many
 from dbc_lite.provenance import REPO_ROOT, RESULTS_ENV, git_commit, machine
+
+try:
+    import fcntl
+except ImportError:  # Windows: cells run one at a time there
+    fcntl = None
 
 REFERENCE_BUDGET = "smoke"
 # Metrics that measure the machine, not the method: left out of reference comparisons.
@@ -186,6 +192,19 @@ def run(name: str, budget: str | Budget | None = None, progress: bool = True,
 
 
 # ------------------------------------------------------------------ the pair
+
+
+@contextlib.contextmanager
+def merge_lock(directory: Path | None, name: str):
+    """An exclusive lock on ``<results>/.<name>.lock`` (where ``fcntl`` exists), held
+    while a restricted run reads the stored pair it merges into, and while it merges and
+    writes: another run's write (its CSV renamed, its JSON not yet) is never read half."""
+    path = Path(directory or results_dir()) / f".{name}.lock"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w") as f:
+        if fcntl is not None:
+            fcntl.flock(f, fcntl.LOCK_EX)  # released when the file closes
+        yield
 
 
 def write_pair(name: str, budget_name: str, df: pd.DataFrame, provenance: dict,
