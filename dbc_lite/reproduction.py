@@ -251,23 +251,35 @@ def _check_one(json_path: Path, directory: Path) -> str | None:
         return f"{json_path}: not a stored result of a known experiment and budget"
     fix = regenerate_command(name, budget_name)
     try:
-        _, provenance = results.read_pair(json_path.with_suffix(".csv"), json_path)
+        df, provenance = results.read_pair(json_path.with_suffix(".csv"), json_path)
     except (StoredResultError, ValueError) as e:
         return f"{e}; regenerate it: {fix}"
     config = EXPERIMENTS[name].config.from_budget(get_budget(budget_name))
     if provenance.get("config_hash") != config_hash(config):
         return (f"{json_path}: made by configuration {provenance.get('config_hash')}, the "
                 f"code's is {config_hash(config)}; regenerate it: {fix}")
-    ours = point_hashes(config) if EXPERIMENTS[name].points is not None else None
-    if ours is not None and provenance.get("point_hashes") != ours:
-        return (f"{json_path}: its point hashes {provenance.get('point_hashes')} are not the "
-                f"code's {ours}; regenerate it: {fix}")
+    if EXPERIMENTS[name].points is not None and (
+            stale := _stale_points(config, provenance.get("point_hashes") or {}, df, name)):
+        return (f"{json_path}: its points {stale} were made with other settings than the "
+                f"code's (point hashes {provenance.get('point_hashes')}, the code's "
+                f"{point_hashes(config)}); regenerate it: {fix}")
     if budget_name != REFERENCE_BUDGET and (provenance.get("smoke_reference")
                                             not in pinnable_hashes(name, directory)):
         return (f"{json_path}: made by code whose smoke reference had numbers "
                 f"{provenance.get('smoke_reference')}, the stored reference's are "
                 f"{reference_hash(name, directory)}; regenerate it: {fix}")
     return None
+
+
+def _stale_points(config, stored: dict[str, str], df, name: str) -> list[str]:
+    """The points of a stored result of points that the code would not make as stored:
+    one whose hash differs, one the code no longer has, and one the code has, stored
+    without its hash but with rows. A point the code added and no run has made yet (no
+    hash, no rows) is not stale: the result holds no rows of it."""
+    ours, keys = point_hashes(config), EXPERIMENTS[name].points(config)
+    held = set(zip(df.task, df.variant))
+    return sorted([p for p in stored if stored[p] != ours.get(p)]
+                  + [p for p in ours if p not in stored and keys[p] in held])
 
 
 def check_results(directory: Path | None = None) -> list[str]:

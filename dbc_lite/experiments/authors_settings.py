@@ -52,7 +52,8 @@ from typing import ClassVar
 import pandas as pd
 
 from dbc_lite import paper, validate
-from dbc_lite.budget import SEEDS, Budget
+from dbc_lite.authors_training import train_policy_as_authors
+from dbc_lite.budget import AUTHORS_TASKS, SEEDS, Budget
 from dbc_lite.core.demonstrations import normalized_pairs
 from dbc_lite.core.diffusion import embedded_layers
 from dbc_lite.experiments.ablations import LAMBDAS, NORMALIZATION_LOSSES
@@ -68,14 +69,23 @@ from dbc_lite.registry import (MAZE, TaskEntry, Training, dm_architecture_name,
 from dbc_lite.validate import InputError
 
 NAME = "authors_settings"
-# The points of each budget: our DDPM or the authors' maze_ddpm.pt guides DBC.
-PARTS: dict[str, tuple[tuple[str, str], ...]] = {
-    "smoke": (("a", "ours"), ("b", "theirs")), "book": (("a", "ours"), ("b", "theirs")),
-    "paper": (("c", "theirs"), ("c2", "ours"))}
+# How a part trains beside its guide (``Part.extra``): ``lr``, the authors' learning
+# rate at the book's length (b2); ``pipeline``, their own loop (d).
+AUTHORS_RATE = {"lr": AUTHORS_TASKS["maze"].lr}
+AUTHORS_PIPELINE = {"pipeline": "authors"}
+# The points of each budget: (name, whose DDPM guides DBC, how it trains).
+PARTS: dict[str, tuple[tuple[str, str, dict], ...]] = {
+    "smoke": (("a", "ours", {}), ("b", "theirs", {})),
+    "book": (("a", "ours", {}), ("b", "theirs", {}), ("b2", "theirs", AUTHORS_RATE)),
+    "paper": (("c", "theirs", {}), ("c2", "ours", {}), ("d", "theirs", AUTHORS_PIPELINE))}
+# The parts with seeds of their own (else the configuration's).
+PART_SEEDS = {"d": SEEDS["authors_pipeline"]}
 GUIDES = {"ours": "the authors' DDPM architecture, trained here",
           "theirs": "the authors' maze_ddpm.pt"}
 CLAIM = "DBC > BC, the authors' λ and DDPM"
-AUTHORS_LENGTH = "the authors' training length"  # how the rows' variant ends at paper
+AUTHORS_LENGTH = "the authors' training length"  # how the rows' variant of c ends
+RATE_NOTE = "at the authors' learning rate"
+PIPELINE_NOTE = "their optimizer, initialization and minibatches"
 
 
 @dataclass(frozen=True)
@@ -111,9 +121,13 @@ class AuthorsSettingsConfig(ExperimentConfig):
 
     def points(self) -> list["Part"]:
         """The parts the budget runs, in order (:data:`PARTS`)."""
-        return [Part(name, self.task, part_variant(self.task, self.budget, guide), guide,
-                     self.seeds or self.budget.seeds, self.budget)
-                for name, guide in PARTS[self.budget.name]]
+        return [Part(name, self.task, part_variant(self.task, self.budget, guide, extra),
+                     guide, self._seeds_of(name), self.budget, dict(extra))
+                for name, guide, extra in PARTS[self.budget.name]]
+
+    def _seeds_of(self, part: str) -> tuple[int, ...]:
+        own = PART_SEEDS.get(part, {}).get(self.budget.name)
+        return own or self.seeds or self.budget.seeds
 
 
 @dataclass(frozen=True)
@@ -131,11 +145,17 @@ class Part:
     extra: dict = field(default_factory=dict)
 
 
-def part_variant(task: TaskEntry, budget: Budget, guide: str) -> str:
-    """The rows' variant: whose λ, which DDPM and which training length, in words."""
+def part_variant(task: TaskEntry, budget: Budget, guide: str, extra: dict | None = None
+                 ) -> str:
+    """The rows' variant: whose λ, which DDPM, which training length and (``extra``)
+    which learning rate or loop, in words."""
     lam = lam_in_force(task, budget)[0]
     length = (AUTHORS_LENGTH if budget.benchmark.for_task(task.id) is not None
               else f"the {budget.name} budget's training")
+    if (extra or {}).get("lr") is not None:
+        length += f" {RATE_NOTE} ({extra['lr']:g})"
+    if (extra or {}).get("pipeline") == "authors":
+        length += f", {PIPELINE_NOTE}"
     return f"λ = {lam:g} (the authors'), {GUIDES[guide]}, {length}"
 
 
@@ -158,18 +178,25 @@ def rows_of_piece(config: AuthorsSettingsConfig, piece: tuple[str, int]) -> dict
     return {"variant": point_keys(config)[name][1], "seed": seed}
 
 
-def _train_dbc_theirs(part: Part, demos, seed: int, guide_actions: str, progress: bool):
-    """DBC (Eq. 6) guided by ``maze_ddpm.pt``, at the part's budget: the registry's DBC
-    settings (:class:`dbc_lite.registry.Training`), the authors' model in place of a
-    fitted one; then Table 1's evaluation. Returns the policy and its metrics."""
+def _train_theirs(part: Part, method: str, demos, seed: int, guide_actions: str,
+                  progress: bool):
+    """BC, or DBC (Eq. 6) guided by ``maze_ddpm.pt``, at the part's budget: the
+    registry's settings (:class:`dbc_lite.registry.Training`), the authors' model in place
+    of a fitted one, the part's learning rate (``extra["lr"]``) and loop (the book's, or
+    with ``extra["pipeline"] == "authors"``
+    :func:`dbc_lite.authors_training.train_policy_as_authors`); then Table 1's evaluation.
+    Returns the policy and its metrics."""
     task, budget = part.task, part.budget
     t = Training.of(task, budget)
+    train = (train_policy_as_authors if part.extra.get("pipeline") == "authors"
+             else train_policy)
     t0 = time.perf_counter()
-    guide = authors_maze_guide(demos, task.rules.d4rl_offset, guide_actions)
-    policy = train_policy(demos, t.steps, t.lr, guide=guide, lam=t.lam,
-                          width=t.policy.width, depth=t.policy.depth,
-                          batch_size=budget.batch_size, seed=seed, progress=progress,
-                          min_std=task.min_std)[0]
+    guide = (authors_maze_guide(demos, task.rules.d4rl_offset, guide_actions)
+             if method == "DBC" else None)
+    policy = train(demos, t.steps, part.extra.get("lr", t.lr), guide=guide,
+                   lam=t.lam if method == "DBC" else 0.0, width=t.policy.width,
+                   depth=t.policy.depth, batch_size=budget.batch_size, seed=seed,
+                   progress=progress, min_std=task.min_std)[0]
     train_seconds = time.perf_counter() - t0
     metrics = evaluate_method(policy, task, task.episodes(budget), seed)
     return policy, {**metrics, "train_seconds": train_seconds}
@@ -184,13 +211,14 @@ def run_piece(config: AuthorsSettingsConfig, piece: tuple[str, int], rec: Record
     demos = _demonstrations(task, budget, rec.progress)
     t = Training.of(task, budget)
     for method in ("BC", "DBC"):
-        if method == "DBC" and part.guide == "theirs":
-            model, metrics = _train_dbc_theirs(part, demos, seed, config.guide_actions,
-                                               rec.progress)
+        if part.guide == "theirs" and (method == "DBC" or part.extra):
+            model, metrics = _train_theirs(part, method, demos, seed, config.guide_actions,
+                                           rec.progress)
         else:
             model, metrics = train_and_evaluate(method, task, demos, budget, seed,
                                                 rec.progress)
-        own = {"policy_steps": t.steps}
+        own = {"policy_steps": t.steps, **({"policy_lr": part.extra["lr"]}
+                                           if "lr" in part.extra else {})}
         if method == "DBC":
             own["lam"] = t.lam
             if part.guide == "ours":
