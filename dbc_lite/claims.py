@@ -31,7 +31,6 @@ DECIDED = ("reproduced", "contradicted", "inconclusive")
 OVERVIEW_COLUMNS = ["claim", "part", "paper", "ours", "seeds", "mean difference",
                     "95% interval", "verdict", "chapter"]
 SUPERSEDED_VERDICT = "superseded"
-FAMILY_LEVEL = 0.05
 
 # The evidence rule, the same on this page and in every chapter: where two stored runs
 # test the same part of a claim and the larger one repeats the smaller one's seeds number
@@ -318,10 +317,10 @@ def _supersede(df: pd.DataFrame) -> pd.DataFrame:
 
 def _family_wise(df: pd.DataFrame) -> pd.DataFrame:
     """Holm-adjusted p-values (:func:`dbc_lite.report.holm`) over every counted, decided
-    part, and the verdict they give at the 5% family-wise level: the direction of the
-    mean difference where the adjusted p-value is below 0.05 (for the tie C3, reproduced),
-    inconclusive otherwise."""
-    from dbc_lite.report import holm
+    part, and the verdict they give at the 5% family-wise level
+    (:func:`dbc_lite.report.family_wise`: the rule's verdict where the adjusted p-value of
+    that verdict is below 0.05, inconclusive otherwise)."""
+    from dbc_lite.report import family_wise, holm
 
     df = df.copy()
     df["Holm p"] = float("nan")
@@ -329,13 +328,8 @@ def _family_wise(df: pd.DataFrame) -> pd.DataFrame:
     counted = df.verdict.isin(DECIDED) & df.p.notna()
     if counted.any():
         df.loc[counted, "Holm p"] = holm(df.loc[counted, "p"])
-        for i in df.index[counted]:
-            tie = "≈" in df.at[i, "part"]
-            below = df.at[i, "Holm p"] < FAMILY_LEVEL
-            diff = float(str(df.at[i, "mean difference"]).replace("−", "-"))
-            df.at[i, "family-wise verdict"] = (
-                "inconclusive" if not below else "reproduced" if tie or diff > 0
-                else "contradicted")
+        df.loc[counted, "family-wise verdict"] = family_wise(
+            list(df.loc[counted, "rule verdict"]), list(df.loc[counted, "p"]))
     return df
 
 

@@ -10,11 +10,10 @@ own tables build on them, and :mod:`dbc_lite.notebook` shows them in the chapter
 * a claimed ordering "A > B" is compared **seed by seed**: the rows of A and B are matched
   on their seed (in one experiment, a seed fixes the demonstrations, the initialization and
   the evaluation episodes), giving one paired difference A − B per seed;
-* the 95% confidence interval of the mean difference comes from
-  :func:`scipy.stats.bootstrap` on the per-seed differences, which is paired resampling
-  (each resample draws seeds with replacement, a seed's two values together), with the
-  **percentile** method, :data:`N_RESAMPLES` resamples and a fixed generator seed
-  :data:`BOOTSTRAP_SEED`, so the same rows always give the same interval;
+* the 95% confidence interval of the mean difference is the **paired t interval**,
+  ``scipy.stats.ttest_1samp(differences, 0).confidence_interval(0.95)`` (the same as
+  ``scipy.stats.ttest_rel(a, b)``'s): the mean ± the t quantile of n − 1 degrees of
+  freedom times the standard error, so the same rows always give the same interval;
 * the verdict is ``reproduced`` when the whole interval lies above 0, ``contradicted`` when
   it lies below 0, and ``inconclusive`` otherwise;
 * a claimed tie "A ≈ B" (the paper's WALKER) is decided against an equivalence margin fixed
@@ -22,22 +21,32 @@ own tables build on them, and :mod:`dbc_lite.notebook` shows them in the chapter
   interval lies within ±margin, ``contradicted`` when it lies entirely outside it (above
   +margin or below −margin), ``inconclusive`` otherwise.
 
-Why the percentile method: with three seeds there are only ten distinct resamples, and the
-bias-corrected and accelerated interval (BCa) rests on three leave-one-out means; when every
-seed gives the same difference (two policies both at 100%, say) BCa divides by zero and
-returns no interval at all. The percentile interval is defined for any data, is a constant's
-own value when the differences are constant, and never leaves the range of the observed
-differences. Its price: with three seeds it is, to within resampling noise, the range of the
-three differences, so a claim is reproduced only when every seed goes the claimed way. That
-is a weak test (three coin flips all landing one way happen one time in eight when there is
-no effect), and it is the honest reading of three seeds; more seeds narrow the interval with
-no change to the rule. With fewer than two seeds no interval can be estimated and the
-verdict is ``inconclusive``.
+Why the t interval: it holds its level with few seeds, and bootstraps do not. On
+simulated paired studies with a known mean (``tests/test_verdict_rule.py``, 2,000 studies
+each), the percentile bootstrap the book used until December 2026 covered the mean in 84%
+of studies at 5 seeds and 90% at 10 (normal noise), so its "95%" intervals were 84-90%
+intervals; BCa is no better at these sizes. The t interval covers 95-96% under normal
+noise, under t-distributed noise of 3 degrees of freedom and under a mixture in which one
+seed in ten collapses by 2.5 standard deviations. It has limits (``tools/interval_coverage.py``
+prints them): where a rare collapse is larger than the spread of the other seeds, no
+interval from 5 or 10 seeds can see it, and coverage falls, to 94% at 10 seeds for a
+collapse of three standard deviations and to about 89% for one of five. With three seeds the t quantile is 4.3, so three seeds decide
+only a large, steady difference. When every seed gives the same difference the interval is
+that value (there is no spread to measure); with fewer than two seeds there is no interval
+and the verdict is ``inconclusive``.
+
+**Families.** A study that makes several comparisons (the λ grid, Table 2's orderings,
+Table 1's cells, the data sizes, the training lengths) has several chances of a false
+verdict. Each claims table is one such family: beside each row's own verdict,
+:func:`claims_table` gives its **family-wise** verdict, the row's verdict where its Holm-
+adjusted p-value (:func:`holm` over the table's rows, :func:`verdict_p_value`) is below
+0.05, else ``inconclusive``.
 """
 
 from __future__ import annotations
 
 import re
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,9 +61,7 @@ from dbc_lite import paper
 # ------------------------------------------------------------------- the verdict rule
 
 CONFIDENCE = 0.95
-N_RESAMPLES = 10_000
-BOOTSTRAP_SEED = 0
-BOOTSTRAP_METHOD = "percentile"
+FAMILY_LEVEL = 0.05  # a family-wise verdict needs a Holm-adjusted p-value below it
 
 REPRODUCED, CONTRADICTED, INCONCLUSIVE = "reproduced", "contradicted", "inconclusive"
 VERDICTS = (REPRODUCED, CONTRADICTED, INCONCLUSIVE)
@@ -112,20 +119,30 @@ def paired_differences(a: pd.Series, b: pd.Series) -> pd.Series:
     return (a.loc[seeds].astype(float) - b.loc[seeds].astype(float)).rename("difference")
 
 
+def mean_interval(values):
+    """The 95% t interval of the mean of ``values`` (:func:`scipy.stats.ttest_1samp`'s
+    ``confidence_interval``): the mean ± t(n − 1) × its standard error; the value itself
+    when all values are equal (no spread to measure), and ``(nan, nan)`` with fewer than
+    two. A 2-D array gives the intervals of its rows, as two arrays.
+    """
+    d = np.asarray(values, dtype=float)
+    if d.shape[-1] < 2:
+        nan = np.full(d.shape[:-1], np.nan)
+        return (float("nan"), float("nan")) if d.ndim == 1 else (nan, nan)
+    with warnings.catch_warnings():
+        # scipy warns of precision loss on equal values; their interval is set below
+        warnings.simplefilter("ignore", RuntimeWarning)
+        low, high = stats.ttest_1samp(d, 0.0, axis=-1).confidence_interval(CONFIDENCE)
+    flat = np.ptp(d, axis=-1) == 0
+    low, high = np.where(flat, d[..., 0], low), np.where(flat, d[..., 0], high)
+    return (float(low), float(high)) if d.ndim == 1 else (low, high)
+
+
 def paired_interval(a: pd.Series, b: pd.Series) -> tuple[float, float]:
-    """The 95% interval of the mean of A − B over seeds: :func:`scipy.stats.bootstrap` on
-    the per-seed differences of :func:`paired_differences` (each resample draws seeds with
-    replacement, a seed's two values together: paired resampling), percentile method,
-    :data:`N_RESAMPLES` resamples, generator seed :data:`BOOTSTRAP_SEED`. ``(nan, nan)``
-    with fewer than two seeds."""
-    d = paired_differences(a, b).to_numpy()
-    if len(d) < 2:
-        return float("nan"), float("nan")
-    res = stats.bootstrap((d,), np.mean, vectorized=True, n_resamples=N_RESAMPLES,
-                          confidence_level=CONFIDENCE, method=BOOTSTRAP_METHOD,
-                          rng=np.random.default_rng(BOOTSTRAP_SEED))
-    low, high = res.confidence_interval
-    return float(low), float(high)
+    """The 95% interval of the mean of A − B over seeds: the paired t interval
+    (:func:`mean_interval` of the per-seed differences of :func:`paired_differences`).
+    ``(nan, nan)`` with fewer than two seeds."""
+    return mean_interval(paired_differences(a, b).to_numpy())
 
 
 def verdict_of(low: float, high: float, margin: float | None = None) -> str:
@@ -207,7 +224,7 @@ class Claim:
 
 
 CLAIM_COLUMNS = ["the paper's claim", "paper", "ours", "seeds", "mean difference",
-                 "95% interval", "verdict"]
+                 "95% interval", "verdict", "family-wise"]
 
 
 def format_interval(low: float, high: float, digits: int = 1,
@@ -234,25 +251,52 @@ def claim_row(claim: Claim) -> dict:
 
 def claims_table(claims: list[Claim]) -> pd.DataFrame:
     """A claims table (:data:`CLAIM_COLUMNS`), one row per claim, each decided by
-    :func:`decide`; ``table.attrs["p_values"]`` holds each row's :func:`p_value`, for the
-    family-wise view of the page "Claims" (:func:`holm`)."""
-    table = pd.DataFrame([claim_row(c) for c in claims], columns=CLAIM_COLUMNS)
-    table.attrs["p_values"] = [p_value(c) for c in claims]
+    :func:`decide`; the table's rows are one family (module docstring), and its
+    ``family-wise`` column is each row's verdict where its Holm-adjusted
+    :func:`p_value` is below :data:`FAMILY_LEVEL`, else inconclusive.
+    ``table.attrs["p_values"]`` holds each row's :func:`p_value` (the page "Claims" adjusts
+    them over its own family, every part of every claim)."""
+    table = pd.DataFrame([claim_row(c) for c in claims],
+                         columns=[c for c in CLAIM_COLUMNS if c != "family-wise"])
+    p_values = [p_value(c) for c in claims]
+    table["family-wise"] = family_wise(table["verdict"], p_values)
+    table.attrs["p_values"] = p_values
     return table
 
 
+def family_wise(verdicts, p_values) -> list[str]:
+    """The family-wise verdicts of a family of claims: each claim's own verdict where its
+    Holm-adjusted p-value (:func:`holm`) is below :data:`FAMILY_LEVEL`, else
+    inconclusive."""
+    adjusted = holm(p_values) if len(p_values) else []
+    return [v if q < FAMILY_LEVEL else INCONCLUSIVE for v, q in zip(verdicts, adjusted)]
+
+
 def p_value(claim: Claim) -> float:
-    """The p-value of a claim from its paired differences over seeds (the page "Claims",
-    family-wise view): for an ordering A > B, the two-sided one-sample t-test of the
-    differences against 0 (:func:`scipy.stats.ttest_1samp`); for a tie A ≈ B, the larger
-    of the two one-sided tests against ±margin (TOST). 1.0 where the differences do not
-    vary (every seed the same difference: a t-test has nothing to measure) or there are
-    fewer than two seeds."""
+    """The p-value of a claim's own verdict (:func:`decide`), from its paired differences
+    over seeds, for the family-wise verdicts (:func:`family_wise`, the page "Claims"):
+
+    * an ordering A > B: the two-sided one-sample t-test of the differences against 0
+      (:func:`scipy.stats.ttest_1samp`), below 0.05 exactly when the t interval leaves 0
+      out;
+    * a tie A ≈ B: where the verdict is contradicted, the one-sided test that the mean lies
+      beyond the margin on its side; otherwise the larger of the two one-sided tests
+      against ±margin (TOST).
+
+    Where every seed gives the same difference, 0 for a decided verdict and 1 for an
+    inconclusive one; 1.0 with fewer than two seeds."""
     d = paired_differences(claim.a, claim.b).to_numpy()
-    if len(d) < 2 or np.ptp(d) == 0:
+    if len(d) < 2:
         return 1.0
+    verdict = decide(claim.a, claim.b, claim.margin).verdict
+    if np.ptp(d) == 0:  # no spread: the interval is the value, and certain
+        return 1.0 if verdict == INCONCLUSIVE else 0.0
     if claim.margin is None:
         return float(stats.ttest_1samp(d, 0.0).pvalue)
+    if verdict == CONTRADICTED:
+        side = "greater" if d.mean() > 0 else "less"
+        m = claim.margin if d.mean() > 0 else -claim.margin
+        return float(stats.ttest_1samp(d, m, alternative=side).pvalue)
     lower = stats.ttest_1samp(d, -claim.margin, alternative="greater").pvalue
     upper = stats.ttest_1samp(d, claim.margin, alternative="less").pvalue
     return float(max(lower, upper))
@@ -294,19 +338,6 @@ def verdict_text(claims: pd.DataFrame, label: str = "the paper's claim",
 # ------------------------------------------------------------- statistics, formatters
 
 
-def bootstrap_ci(values: np.ndarray, n_boot: int = 10_000, level: float = 0.95,
-                 seed: int = 0) -> tuple[float, float]:
-    """Percentile bootstrap confidence interval of the mean of ``values``
-    (:func:`scipy.stats.bootstrap`, generator seed ``seed``)."""
-    values = np.asarray(values, dtype=float)
-    if values.size < 2:  # one value: its own interval (scipy needs two)
-        return float(values[0]), float(values[0])
-    res = stats.bootstrap((values,), np.mean, vectorized=True, n_resamples=n_boot,
-                          confidence_level=level, method="percentile",
-                          rng=np.random.default_rng(seed))
-    return float(res.confidence_interval.low), float(res.confidence_interval.high)
-
-
 _INTERVAL = re.compile(r"\[([^\]<>]*?), ([^\]<>]*?)\]")  # "[low, high]", in text or HTML
 
 
@@ -345,17 +376,13 @@ def summarize(df: pd.DataFrame, metric: str = "success_rate") -> pd.DataFrame:
     return out
 
 
-def success_ci(df: pd.DataFrame, method: str, variant: str, episodes: int,
-               seed: int = 0) -> tuple[float, float]:
-    """95% bootstrap interval of the success rate over all evaluation episodes of a
-    configuration (seeds pooled), rebuilt from each seed's rate and episode count."""
+def success_ci(df: pd.DataFrame, method: str, variant: str) -> tuple[float, float]:
+    """The 95% t interval (:func:`mean_interval`) of a configuration's mean success rate
+    over its seeds: each seed's rate is one value, so the interval measures the spread
+    between seeds (training, initialization, episodes), not only between episodes."""
     rates = df[(df.metric == "success_rate") & (df.method == method) &
-               (df.variant == variant)]["value"].to_numpy()
-    outcomes = np.concatenate([np.r_[np.ones(round(r * episodes / 100)),
-                                     np.zeros(episodes - round(r * episodes / 100))]
-                               for r in rates])
-    lo, hi = bootstrap_ci(outcomes, seed=seed)
-    return 100 * lo, 100 * hi
+               (df.variant == variant)].groupby("seed")["value"].mean()
+    return mean_interval(rates.to_numpy())
 
 
 def describe(meta: dict) -> str:

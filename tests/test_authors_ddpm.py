@@ -24,7 +24,8 @@ OFFSET = get_protocol("maze", "authors").d4rl_offset
 # The diffusion loss of maze_ddpm.pt over all of maze.pt's pairs, 20 draws of step and
 # noise, as measured with a plain reimplementation of the authors' MLPDiffusion (the
 # dataset folder's README): expert pairs, and the same with the actions shuffled, for
-# actions standardized as it was trained and for raw actions as the authors' DBC feeds it.
+# actions standardized as it was trained (and as the authors' DBC feeds it), and for raw
+# actions, which no one's code feeds it.
 PUBLISHED = {("standardized", False): 0.315, ("standardized", True): 0.355,
              ("raw", False): 0.331, ("raw", True): 0.359}
 TOLERANCE = 0.005
@@ -94,7 +95,7 @@ def test_a_wrong_frame_or_normalization_changes_the_loss(maze, ddpm_dir, right, 
     ours._stats[4:] = [t for n in (ours.obs_normalizer, ours.action_normalizer)
                        for t in (n.mean, n.std)]
     assert _loss(ours, states, acts, False) > right + 0.05
-    # Raw actions (the authors' DBC) score the expert's pairs worse than standardized ones.
+    # Raw actions score the expert's pairs worse than standardized ones: it tells them apart.
     raw = authors_maze_guide(demos, OFFSET, "raw", data_dir=ddpm_dir)
     assert _loss(raw, states, acts, False) > right + 0.008
 

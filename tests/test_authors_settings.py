@@ -22,12 +22,12 @@ def _config(budget: str) -> au.AuthorsSettingsConfig:
 
 def test_its_parts_train_with_the_authors_lambda_architecture_and_length():
     book, paper = _config("book"), _config("paper")
-    assert [p.name for p in book.points()] == ["a", "b"]
-    assert [p.name for p in paper.points()] == ["c", "c2"]
+    assert [p.name for p in book.points()] == ["a", "b", "b2"]
+    assert [p.name for p in paper.points()] == ["c", "c2", "d"]
     assert book.task.rules.name == "authors" and book.task.official_dataset == "maze"
     assert (book.task.lam, book.task.dm_architecture) == (30.0, "authors")
     assert all(p.seeds == tuple(range(1, 11)) for p in book.points())
-    assert all(p.seeds == tuple(range(1, 11)) for p in paper.points())
+    assert all(p.seeds == tuple(range(1, 11)) for p in paper.points() if p.name != "d")
     t = registry.Training.of(book.task, book.budget)
     assert (t.steps, t.lr, t.lam, t.policy) == (10_000, 1e-3, 30.0, NetSize(256, 3))
     c = registry.Training.of(paper.task, paper.budget)  # the authors' MAZE configuration
@@ -38,7 +38,7 @@ def test_its_parts_train_with_the_authors_lambda_architecture_and_length():
     assert "λ = 30" in variants["a"] and "architecture" in variants["a"]
     assert "maze_ddpm.pt" in variants["b"] and "maze_ddpm.pt" in variants["c"]
     assert "the authors' training length" in variants["c"]
-    assert len(set(variants.values())) == 4
+    assert len(set(variants.values())) == 6
 
 
 def test_the_smoke_reference_records_the_lambda_and_steps_of_each_part():
@@ -130,22 +130,30 @@ def _success_rows(variant: str, rates: dict[int, tuple[float, float]]) -> pd.Dat
 
 def test_the_training_lengths_are_compared_seed_by_seed_over_the_shared_seeds():
     """(c) against (b): the longer part's per-seed DBC − BC minus the shorter's, over the
-    seeds both ran (1 and 2 here), decided by the rule; then DBC and BC on their own."""
+    seeds both ran (1 to 3 here), decided by the rule; then DBC and BC on their own."""
     guide = au.GUIDES["theirs"]
     short = _success_rows(f"λ = 30, {guide}, the book budget's training",
-                          {1: (80, 70), 2: (80, 75), 3: (80, 90)})  # DBC − BC: −10, −5, +10
+                          {1: (80, 70), 2: (80, 75), 3: (80, 72), 5: (80, 90)})
     long = _success_rows(f"λ = 30, {guide}, the authors' training length",
-                         {1: (78, 85), 2: (70, 70), 4: (50, 99)})  # +7, 0, +49
+                         {1: (78, 85), 2: (70, 76), 3: (74, 82), 4: (50, 99)})
     table = au.length_comparison(short, long)
     assert table["the paper's claim"].str.split(":").str[0].tolist() == ["DBC − BC", "DBC",
                                                                           "BC"]
-    assert table.seeds.tolist() == [2, 2, 2]
-    # DBC − BC gains 17 and 5 points; DBC 15 and −5; BC −2 and −10.
-    assert table["mean difference"].tolist() == ["+11.0", "+5.0", "-6.0"]
-    assert table["95% interval"].tolist() == ["[+5.0, +17.0]", "[-5.0, +15.0]",
-                                              "[-10.0, -2.0]"]
-    assert table.verdict.tolist() == ["reproduced", "inconclusive", "contradicted"]
+    assert table.seeds.tolist() == [3, 3, 3]
+    # Per seed, DBC − BC gains 17, 11 and 16 points; DBC 15, 1 and 10; BC −2, −10 and −6.
+    assert table["mean difference"].tolist() == ["+14.7", "+8.7", "-6.0"]
+    # mean ± t(0.975, 2) · s / √3
+    assert table["95% interval"].tolist() == ["[+6.7, +22.7]", "[-9.0, +26.3]",
+                                              "[-15.9, +3.9]"]
+    assert table.verdict.tolist() == ["reproduced", "inconclusive", "inconclusive"]
     assert au.length_comparison(short, short).empty  # no part at the authors' length
+    # (b2), at the authors' rate, is neither (b) nor (c)
+    rate = _success_rows(f"λ = 30, {guide}, the book budget's training {au.RATE_NOTE} (5e-05)",
+                         {1: (60, 62), 2: (61, 60), 3: (59, 64)})
+    both = au.rate_comparisons(pd.concat([short, rate]), long)
+    assert both.seeds.tolist() == [3] * 6
+    assert both["mean difference"].tolist()[::3] == ["+9.7", "+5.0"]  # rate, then length
+    assert au.length_comparison(pd.concat([rate, short]), long).equals(table)
 
 
 @pytest.mark.parametrize("points, smoke", [(["c"], None), (["c2"], None), (["a"], ["a"])])

@@ -89,7 +89,7 @@ def _fig4a_df(bc_unseen, dm_unseen, bc_seen=100.0) -> pd.DataFrame:
 
 def test_generalization_verdicts_each_way():
     v = _verdicts(generalization.generalization_verdicts(
-        _fig4a_df([20.0, 30.0, 10.0], [60.0, 50.0, 70.0])))
+        _fig4a_df([20.0, 30.0, 10.0], [62.0, 68.0, 55.0])))
     assert list(v.values()) == [REPRODUCED, REPRODUCED]   # BC fails, π_DM does better
     v = _verdicts(generalization.generalization_verdicts(
         _fig4a_df([100.0] * 3, [60.0, 50.0, 70.0])))

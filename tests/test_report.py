@@ -1,5 +1,5 @@
-"""The statistics the book prints, on inputs whose answer is known: the bootstrap
-intervals and the per-seed summaries (dbc_lite.report)."""
+"""The statistics the book prints, on inputs whose answer is known: the intervals of a
+mean over seeds and the per-seed summaries (dbc_lite.report)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pytest
 
 from dbc_lite import paper
 from dbc_lite.experiments.base import COLUMNS
-from dbc_lite.report import bootstrap_ci, success_ci, summarize
+from dbc_lite.report import mean_interval, success_ci, summarize
 
 
 def _rows(experiment, task, values: dict, metric="success_rate"):
@@ -27,32 +27,30 @@ def _df(rows) -> pd.DataFrame:
 # ----------------------------------------------------------------- intervals
 
 
-def test_bootstrap_ci_of_a_constant_is_that_constant():
-    assert bootstrap_ci(np.full(50, 0.7)) == pytest.approx((0.7, 0.7))
+def test_mean_interval_of_a_constant_is_that_constant():
+    assert mean_interval(np.full(5, 0.7)) == pytest.approx((0.7, 0.7))
+    assert all(map(math.isnan, mean_interval([3.0])))  # one value: no interval
 
 
-@pytest.mark.parametrize("level, z", [(0.95, 1.959964), (0.5, 0.674490)])
-def test_bootstrap_ci_of_a_proportion_matches_the_normal_interval(level, z):
-    """300 successes in 1000 trials: mean 0.3, standard error sqrt(0.21 / 1000)."""
-    values = np.r_[np.ones(300), np.zeros(700)]
-    lo, hi = bootstrap_ci(values, n_boot=20_000, level=level)
-    half = z * math.sqrt(0.3 * 0.7 / 1000)
-    assert lo == pytest.approx(0.3 - half, abs=0.003)
-    assert hi == pytest.approx(0.3 + half, abs=0.003)
-    assert bootstrap_ci(values, n_boot=20_000, level=level) == (lo, hi)  # seeded
+def test_mean_interval_is_the_t_interval():
+    """Mean 2, sample standard deviation 1 over 4 values: 2 ± 3.182 / 2."""
+    lo, hi = mean_interval([1.0, 2.0, 3.0, 2.0])
+    half = 3.182446 * math.sqrt(2 / 3) / 2
+    assert (lo, hi) == pytest.approx((2 - half, 2 + half), abs=1e-6)
 
 
-def test_success_ci_pools_the_episodes_of_one_configuration():
-    """50 % and 70 % of 100 episodes each: 120 of 200 pooled; other rows are ignored."""
-    df = _df(_rows("maze", "maze", {("DBC", "λ=5"): [50.0, 70.0], ("BC", "λ=5"): [0.0, 0.0],
-                                    ("DBC", "λ=30"): [100.0, 100.0]})
-             + _rows("maze", "maze", {("DBC", "λ=5"): [600.0, 600.0]}, "mean_episode_length"))
-    lo, hi = success_ci(df, "DBC", "λ=5", episodes=100)
-    half = 100 * 1.959964 * math.sqrt(0.6 * 0.4 / 200)
-    assert lo == pytest.approx(60 - half, abs=0.8)
-    assert hi == pytest.approx(60 + half, abs=0.8)
-    assert success_ci(df, "DBC", "λ=30", episodes=100) == pytest.approx((100.0, 100.0))
-    assert success_ci(df, "BC", "λ=5", episodes=100) == pytest.approx((0.0, 0.0))
+def test_success_ci_is_an_interval_over_seeds_of_one_configuration():
+    """Seeds at 50, 70 and 60 %: mean 60, standard deviation 10 over 3 seeds, whatever the
+    number of episodes behind each; other variants and metrics are ignored."""
+    df = _df(_rows("maze", "maze", {("DBC", "λ=5"): [50.0, 70.0, 60.0],
+                                    ("BC", "λ=5"): [0.0, 0.0, 0.0],
+                                    ("DBC", "λ=30"): [100.0, 100.0, 100.0]})
+             + _rows("maze", "maze", {("DBC", "λ=5"): [600.0] * 3}, "mean_episode_length"))
+    lo, hi = success_ci(df, "DBC", "λ=5")
+    half = 4.302653 * 10 / math.sqrt(3)
+    assert (lo, hi) == pytest.approx((60 - half, 60 + half), abs=1e-4)
+    assert success_ci(df, "DBC", "λ=30") == pytest.approx((100.0, 100.0))
+    assert success_ci(df, "BC", "λ=5") == pytest.approx((0.0, 0.0))
 
 
 def test_summarize_gives_mean_std_seeds_and_the_papers_value():

@@ -25,8 +25,14 @@ initialization, minibatches and evaluation episodes):
   settings (1,160,000 steps at lr 1e-4).
 
 ``maze_ddpm.pt`` is fed actions standardized as it was trained on them
-(``guide_actions="standardized"``); the authors' DBC feeds it raw actions (the module
-:mod:`dbc_lite.guides.authors_dm` says why we do not copy that).
+(``guide_actions="standardized"``), as the authors' DBC feeds it (the module
+:mod:`dbc_lite.guides.authors_dm` says where their code does it).
+
+* ``b2`` (book): ``b`` at the authors' learning rate, 5e-5 decayed to 0, at the book's
+  length: set beside ``b`` and ``c`` it tells the length from the rate;
+* ``d`` (paper): ``c`` as the authors' own code trains it,
+  :func:`dbc_lite.authors_training.train_policy_as_authors` (their Adam eps 1e-12, their
+  initialization and their epoch-shuffled minibatches), BC and DBC alike, 5 seeds.
 
 A second experiment of this module, ``lambda_authors_protocol``, reruns chapter
 "Ablations"' λ study (Table 3) under the authors' MAZE protocol on ``maze.pt``, whose
@@ -268,29 +274,63 @@ def guide_comparison(df: pd.DataFrame) -> pd.DataFrame:
               seed_values(df, method="DBC", variant=o)) for t, o in pairs])
 
 
-def length_comparison(book: pd.DataFrame, paper_rows: pd.DataFrame) -> pd.DataFrame:
-    """The authors' training length against the book budget's, both guided by
-    ``maze_ddpm.pt`` ((c) against (b)), seed by seed over the seeds both parts ran (a seed
-    runs the same evaluation episodes in both), by the rule: DBC − BC,
-    then DBC and BC on their own. Empty unless both parts are stored."""
+def _variant_of(df: pd.DataFrame, part: str) -> str | None:
+    """The variant of part ``part``'s rows in ``df`` (parts b, b2, c, d, guided by
+    ``maze_ddpm.pt``), or ``None`` where they are not stored."""
+    def is_part(v: str) -> bool:
+        if GUIDES["theirs"] not in v:
+            return False
+        return {"b": RATE_NOTE not in v and not v.endswith(AUTHORS_LENGTH) and
+                PIPELINE_NOTE not in v, "b2": RATE_NOTE in v, "c": v.endswith(AUTHORS_LENGTH),
+                "d": PIPELINE_NOTE in v}[part]
+    found = [v for v in dict.fromkeys(df.variant) if is_part(v)]
+    return found[0] if found else None
+
+
+def compare_parts(first: tuple[pd.DataFrame, str], second: tuple[pd.DataFrame, str],
+                  what: str) -> pd.DataFrame:
+    """Part ``first`` against part ``second`` (each ``(rows, part name)``), seed by seed
+    over the seeds both ran (a seed runs the same evaluation episodes in both), by the
+    rule: DBC − BC, then DBC and BC on their own, each claimed ``"<side>: <what>"``.
+    Empty unless both parts are stored."""
     from dbc_lite.report import Claim, claims_table, seed_values
 
-    long = [v for v in dict.fromkeys(paper_rows.variant)
-            if GUIDES["theirs"] in v and v.endswith(AUTHORS_LENGTH)]
-    short = [v for v in dict.fromkeys(book.variant)
-             if GUIDES["theirs"] in v and not v.endswith(AUTHORS_LENGTH)]
-    if not long or not short:
+    variants = [_variant_of(df, part) for df, part in (first, second)]
+    if None in variants:
         return pd.DataFrame()
-    # Per part: the per-seed values of DBC − BC, DBC and BC.
     sides = []
-    for df, variant in ((paper_rows, long[0]), (book, short[0])):
+    for (df, _), variant in zip((first, second), variants):
         dbc, bc = (seed_values(df, method=m, variant=variant) for m in ("DBC", "BC"))
         sides.append({"DBC − BC": dbc - bc, "DBC": dbc, "BC": bc})
     seeds = sorted(set(sides[0]["BC"].index) & set(sides[1]["BC"].index))
-    return claims_table([
-        Claim(f"{what}: the authors' training length > the book budget's", "—",
-              sides[0][what].loc[seeds], sides[1][what].loc[seeds])
-        for what in ("DBC − BC", "DBC", "BC")])
+    return claims_table([Claim(f"{side}: {what}", "—", sides[0][side].loc[seeds],
+                               sides[1][side].loc[seeds]) for side in ("DBC − BC", "DBC", "BC")])
+
+
+def length_comparison(book: pd.DataFrame, paper_rows: pd.DataFrame) -> pd.DataFrame:
+    """The authors' training length and rate against the book budget's, both guided by
+    ``maze_ddpm.pt``: (c) against (b), by :func:`compare_parts`."""
+    return compare_parts((paper_rows, "c"), (book, "b"),
+                         "the authors' training length > the book budget's")
+
+
+def rate_comparisons(book: pd.DataFrame, paper_rows: pd.DataFrame) -> pd.DataFrame:
+    """Which of the two changes from (b) to (c) moves DBC − BC: the learning rate alone,
+    (b2) against (b) at the book's length, and the length alone, (c) against (b2) at the
+    authors' rate, by :func:`compare_parts`; the rows of both that are stored."""
+    tables = [compare_parts((book, "b2"), (book, "b"),
+                            "the authors' learning rate > the book's, at the book's length"),
+              compare_parts((paper_rows, "c"), (book, "b2"),
+                            "the authors' length > the book's, at the authors' rate")]
+    tables = [t for t in tables if not t.empty]
+    return pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
+
+
+def pipeline_comparison(paper_rows: pd.DataFrame) -> pd.DataFrame:
+    """The authors' own loop against the book's at their settings: (d) against (c), by
+    :func:`compare_parts` (their optimizer, initialization and minibatches)."""
+    return compare_parts((paper_rows, "d"), (paper_rows, "c"),
+                         "the authors' own loop > the book's, at their settings")
 
 
 def claim_text(budget_name: str, part: str) -> str:

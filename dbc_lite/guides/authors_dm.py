@@ -24,11 +24,14 @@ It was trained in another space than our policy's, so its guide maps each pair f
    normalizers of the mapped data; the guide undoes ours and applies theirs.
 
 Which actions it is fed is a choice, ``actions``: ``"standardized"`` (the default, and what
-the book's experiments use) feeds it actions standardized as it was trained on them, so
-that its loss measures what it learned; ``"raw"`` feeds it the raw actions, as the
-authors' DBC does (their ``rl-toolkit/rlf/algos/il/dbc.py`` standardizes the states for it
-but passes the actions unnormalized), a mismatch between their trainer and their DBC that
-we report rather than copy.
+the book's experiments use) feeds it actions standardized as it was trained on them, which
+is what the authors' DBC does: their ``DBC`` is a ``BaseILAlgo``
+(``rl-toolkit/rlf/algos/il/base_il.py``), whose ``_adjust_action`` standardizes the expert
+actions with ``maze.pt``'s mean and standard deviation (``--il-in-action-norm``, on by
+default and in every MAZE config), so their policy predicts standardized actions and both
+pairs reach the model standardized, as ``dbc/ddpm.py`` (``norm_vec``) trained it.
+``"raw"`` feeds it the raw actions instead, which no one's code does: a check that the
+model tells the two spaces apart (its loss on the expert pairs is then worse).
 """
 
 from __future__ import annotations
