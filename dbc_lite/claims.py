@@ -148,6 +148,11 @@ CLAIMS: tuple[PaperClaim, ...] = (
         Part("(c) the authors' λ, maze_ddpm.pt and training length (paper budget)",
              "authors_settings", authors_settings.claims,
              authors_settings.claim_text("paper", "c"), budget="paper"),
+        Part("(b2) (b) at the authors' learning rate, book budget", "authors_settings",
+             authors_settings.claims, authors_settings.claim_text("book", "b2")),
+        Part("(d) (c) trained by the authors' own loop: their optimizer, initialization "
+             "and minibatches (paper budget)", "authors_settings", authors_settings.claims,
+             authors_settings.claim_text("paper", "d"), budget="paper"),
     )),
     PaperClaim("C2", "DBC > BC, Implicit BC and Diffusion Policy on FETCHPICK and FETCHPUSH",
                "Table 1", "08_benchmark", tuple(

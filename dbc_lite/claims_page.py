@@ -161,10 +161,14 @@ def what_we_found() -> str:
                 f"{_lam_of(c)} ({d} {interval_on_one_line(i)})"
                 for c, d, i in zip(gains["the paper's claim"], gains["mean difference"],
                                    gains["95% interval"]))
+            held = (gains["family-wise"] == "reproduced").sum()
+            family = ("which survives" if held == len(gains) else
+                      "which does not survive" if held == 0 else f"{held} of which survive")
             lines.append(
                 f"On our expert's MAZE data the rule tells a gain of DBC over BC from zero "
                 f"only with larger weights than the paper's, {listed} points over "
-                f"{gains.seeds.iloc[0]} seeds, each decided on its own "
+                f"{gains.seeds.iloc[0]} seeds, {family} Holm's correction over the λ "
+                f"study's {len(t)} comparisons "
                 f"({{doc}}`chapter 7 <../notebooks/07_ablations>`)"
                 + (f"; at the paper's λ = 5 the difference is "
                    f"{paper_lam['mean difference'].iloc[0]} "
@@ -240,14 +244,23 @@ def _training_length_moves() -> list[str]:
     if t.empty:
         return []
     r = t.iloc[0]
-    lead = ("Of their settings, the training length is the one that moves DBC − BC: set"
-            if r.verdict in ("reproduced", "contradicted") else "Their training length: set")
-    return [f"{lead} seed by seed against the same pieces at the full budget's length, it moves "
-            f"the difference by {r['mean difference']} points "
+    lead = ("Of their settings, the longer training at their learning rate is the one that "
+            "moves DBC − BC: set" if r.verdict in ("reproduced", "contradicted")
+            else "Their training length and rate: set")
+    said = [f"{lead} seed by seed against the same pieces at the full budget's length and "
+            f"rate, it moves the difference by {r['mean difference']} points "
             f"{interval_on_one_line(r['95% interval'])} ({r.seeds} seeds), "
             + {"reproduced": "a gain the rule tells from zero.",
                "contradicted": "a loss the rule tells from zero."}.get(
                    r.verdict, "which the rule cannot tell from zero.")]
+    apart = authors_settings.rate_comparisons(book[0], long[0])
+    if len(apart) == 6:  # the rate alone (b2 − b), then the length alone (c − b2)
+        rate, length = apart.iloc[0], apart.iloc[3]
+        said.append(f"Apart, the rate alone moves it by {rate['mean difference']} "
+                    f"{interval_on_one_line(rate['95% interval'])}, *{rate.verdict}*, and "
+                    f"the length alone by {length['mean difference']} "
+                    f"{interval_on_one_line(length['95% interval'])}, *{length.verdict}*.")
+    return said
 
 
 def _lambda_under_the_authors_protocol(ours_gains: list[str]) -> list[str]:

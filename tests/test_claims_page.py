@@ -49,8 +49,17 @@ AUTHORS_PARTS = {
         "λ = 30 (the authors'), the authors' maze_ddpm.pt, the book budget's training",
     "(c) the authors' λ, maze_ddpm.pt and training length (paper budget)":
         "λ = 30 (the authors'), the authors' maze_ddpm.pt, the authors' training length",
+    "(b2) (b) at the authors' learning rate, book budget":
+        "λ = 30 (the authors'), the authors' maze_ddpm.pt, the book budget's training at the "
+        "authors' learning rate (5e-05)",
+    "(d) (c) trained by the authors' own loop: their optimizer, initialization and "
+    "minibatches (paper budget)":
+        "λ = 30 (the authors'), the authors' maze_ddpm.pt, the authors' training length, "
+        "their optimizer, initialization and minibatches",
 }
-PAPER_BUDGET = {("C1", "(c) the authors' λ, maze_ddpm.pt and training length (paper budget)")}
+PAPER_BUDGET = {("C1", "(c) the authors' λ, maze_ddpm.pt and training length (paper budget)"),
+                ("C1", "(d) (c) trained by the authors' own loop: their optimizer, "
+                       "initialization and minibatches (paper budget)")}
 # (claim, part) -> (experiment, metric, side A, side B, margin) for "A > B" (or A ≈ B).
 TESTABLE = {
     ("C1", "our expert's data, our MAZE rules"): (
