@@ -4,7 +4,7 @@ Each claim is split into the parts our experiments test one at a time (C2, for i
 is DBC against three baselines on two tasks: six parts). A testable part is one row of a
 chapter's claims table, so the page and the chapter decide it with the same code and the
 same rule (:func:`dbc_lite.report.decide`: paired differences over seeds, their 95%
-bootstrap interval). A part the stored results cannot test says so and why, with what we
+t interval). A part the stored results cannot test says so and why, with what we
 measured where there is something, and never gets a verdict. Everything is read from the
 stored ``book`` results at every build, so more seeds change the page with no change here.
 The page's Markdown and the landing page's headline: :mod:`dbc_lite.claims_page`.

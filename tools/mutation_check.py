@@ -263,14 +263,32 @@ MUTATIONS: tuple[Mutation, ...] = (
         ("tests/test_ablations.py::test_ebm_and_gan_losses_follow_their_equations",
          "tests/test_ablations.py"),
         "the GAN's generator loss pushes the policy away from expert-like pairs"),
+    # ------------------------------------------- the authors' own loop (part d)
+    Mutation(
+        "authors_loop_book_gain", "dbc_lite/authors_training.py",
+        (("HIDDEN_GAIN = math.sqrt(2)", "HIDDEN_GAIN = 5 / 3"),),
+        ("tests/test_authors_training.py",),
+        "the authors' hidden layers initialized with Tanh's gain"),
+    Mutation(
+        "authors_loop_draws_with_replacement", "dbc_lite/authors_training.py",
+        (("perm = torch.randperm(n, generator=generator, device=generator.device)",
+          "perm = torch.randint(0, n, (n,), generator=generator, device=generator.device)"),),
+        ("tests/test_authors_training.py",),
+        "the authors' epochs drawn with replacement"),
+    Mutation(
+        "authors_loop_default_eps", "dbc_lite/authors_training.py",
+        (("lr=lr, eps=ADAM_EPS, fused=True)", "lr=lr, fused=True)"),),
+        ("tests/test_authors_training.py",),
+        "the authors' loop with PyTorch's Adam eps"),
     # ------------------------------------------- statistics and verdicts of the book
     Mutation(
-        "bootstrap_quantiles", "dbc_lite/report.py",
-        # The old quantiles [1 − level, level]: an interval at 2·level − 1.
-        (("confidence_level=level, method=\"percentile\"",
-          "confidence_level=2 * level - 1, method=\"percentile\""),),
-        ("tests/test_report.py",),
-        "the bootstrap interval at the wrong quantiles"),
+        "interval_level", "dbc_lite/report.py",
+        # The interval at 2·level − 1 (90% for 95%): the wrong quantiles of t.
+        (("low, high = stats.ttest_1samp(d, 0.0, axis=-1).confidence_interval(CONFIDENCE)",
+          "low, high = stats.ttest_1samp(d, 0.0, axis=-1).confidence_interval("
+          "2 * CONFIDENCE - 1)"),),
+        ("tests/test_report.py", "tests/test_verdict_rule.py"),
+        "the rule's interval at the wrong level"),
     Mutation(
         "success_ci_all_variants", "dbc_lite/report.py",
         (("(df.method == method) &\n               (df.variant == variant)]",

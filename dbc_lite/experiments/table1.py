@@ -194,7 +194,7 @@ PAPER_TIES: dict[tuple[str, str], float] = {("walker", "BC"): WALKER_TIE_MARGIN}
 
 def table1_claims(df: pd.DataFrame) -> pd.DataFrame:
     """The paper's Table 1 claims that involve DBC, each decided by the book's verdict rule
-    (:func:`dbc_lite.report.decide`: paired differences over seeds, their 95% bootstrap
+    (:func:`dbc_lite.report.decide`: paired differences over seeds, their 95% t
     interval).
 
     One row per task in ``df`` and per other method: "DBC > X" as the paper's means have it
