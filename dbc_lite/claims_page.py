@@ -127,7 +127,8 @@ def what_we_found() -> str:
     said = {"(a)": "their DDPM architecture, trained here",
             "(b)": "their own trained diffusion model",
             "(c)": "their trained diffusion model and their own training length"}
-    parts = df[(df.claim == "C1") & df.part.str[:3].isin(said) & df.verdict.isin(DECIDED)]
+    parts = df[(df.claim == "C1") & df.part.str[:4].str.rstrip().isin(said)
+               & df.verdict.isin(DECIDED)]
     if not parts.empty:
         book, long = parts[parts.part.str[:3] != "(c)"], parts[parts.part.str[:3] == "(c)"]
 
@@ -151,6 +152,7 @@ def what_we_found() -> str:
                          f"steps)")
         lines.append(sentence + " ({doc}`chapter 3 <../notebooks/03_dbc>`).")
         lines += _training_length_moves()
+        lines += _exact_pipeline(df)
     lam = load_stored("lambda", STORED_BUDGET)
     if lam is not None:
         t = ablations.lambda_claims(lam[0])
@@ -261,6 +263,34 @@ def _training_length_moves() -> list[str]:
                     f"the length alone by {length['mean difference']} "
                     f"{interval_on_one_line(length['95% interval'])}, *{length.verdict}*.")
     return said
+
+
+def _exact_pipeline(df: pd.DataFrame) -> list[str]:
+    """The landing page's sentence on part (d), the authors' own training loop, where
+    stored: DBC − BC there, and whether their loop moves BC towards the paper's weaker BC
+    ((d) against (c), seed by seed)."""
+    from dbc_lite.experiments import authors_settings
+
+    part = df[(df.claim == "C1") & df.part.str.startswith("(d)") & df.verdict.isin(DECIDED)]
+    long = load_stored("authors_settings", "paper")
+    if part.empty or long is None:
+        return []
+    r, t = part.iloc[0], authors_settings.pipeline_comparison(long[0])
+    dbc, bc = str(r["ours"]).split(" vs ")
+    sentence = (f"Trained by the authors' own loop (their Adam eps, initialization and "
+                f"minibatches; {r.seeds} seeds), DBC reaches {dbc}% and BC {bc}%, a "
+                f"difference of {r['mean difference']} points "
+                f"{interval_on_one_line(r['95% interval'])}, *{r.verdict}*")
+    if not t.empty:
+        b = t.iloc[2]  # BC: their loop against ours
+        sentence += (f"; against the book's loop their loop moves BC by "
+                     f"{b['mean difference']} {interval_on_one_line(b['95% interval'])}, "
+                     + {"contradicted": "so their loop explains part of the paper's weaker BC",
+                        "reproduced": "up, so it does not explain the paper's weaker BC"}.get(
+                            b.verdict, "which the rule cannot tell from zero: it does not "
+                                       "explain the paper's weaker BC")
+                     + f" ({paper.TABLE1[('BC', 'maze')][0]:.2f})")
+    return [sentence + " ({doc}`chapter 3 <../notebooks/03_dbc>`)."]
 
 
 def _lambda_under_the_authors_protocol(ours_gains: list[str]) -> list[str]:

@@ -289,3 +289,32 @@ def test_what_we_found_states_table2_and_the_normalization_under_the_authors_pro
         assert (f"Table 2's {len(t)} orderings (C5, C6) come out {v.get('reproduced', 0)} "
                 f"reproduced, {v.get('contradicted', 0)} contradicted, "
                 f"{v.get('inconclusive', 0)} inconclusive") in text
+
+
+def test_what_we_found_says_whether_the_authors_loop_explains_their_weaker_bc(monkeypatch):
+    """Part (d), once stored: its DBC − BC, and BC under their loop against ours ((d)
+    against (c), seed by seed), in words that follow the rule's verdict."""
+    from dbc_lite import claims_page
+    from dbc_lite.budget import get_budget
+    from dbc_lite.experiments import authors_settings as au
+    from dbc_lite.experiments.base import COLUMNS
+
+    config = au.AuthorsSettingsConfig.from_budget(get_budget("paper"))
+    variants = {p.name: p.variant for p in config.points()}
+
+    def rows(variant, pairs):  # {seed: (BC, DBC)}
+        return [("authors_settings", "maze", m, variant, seed, "success_rate", v)
+                for seed, pair in pairs.items() for m, v in zip(("BC", "DBC"), pair)]
+
+    c = {1: (90, 92), 2: (88, 91), 3: (91, 90), 4: (89, 93), 5: (90, 91)}
+    for d_bc, said in (((80, 79, 81, 78, 82), "so their loop explains part"),
+                       ((90, 89, 91, 90, 88), "cannot tell from zero")):
+        d = {s: (bc, 90.0) for s, bc in zip(c, d_bc)}
+        df = pd.DataFrame(rows(variants["c"], c) + rows(variants["d"], d), columns=COLUMNS)
+        monkeypatch.setattr(claims_page, "load_stored", lambda name, budget: (df, {}))
+        overview = pd.DataFrame([{"claim": "C1", "part": "(d) their loop", "verdict":
+                                  "reproduced", "ours": "90.0 ± 0.0 vs 80.0 ± 1.6",
+                                  "seeds": 5, "mean difference": "+10.0",
+                                  "95% interval": "[+8.0, +12.0]"}])
+        text = " ".join(claims_page._exact_pipeline(overview))
+        assert "their Adam eps" in text and "*reproduced*" in text and said in text, text
