@@ -288,15 +288,16 @@ def show_verdict(claims: pd.DataFrame, label: str = "the paper's claim",
 
 def verdict_view(claims: pd.DataFrame, label: str = "the paper's claim",
                  prefix: str | None = None) -> pd.DataFrame:
-    """A claims table as the chapters show it: the claim, then its verdict and the paired
-    difference with its interval, then the numbers, so that the verdict is never in a
-    column off the page."""
+    """A claims table as the chapters show it: the claim, then its verdict (and its
+    family-wise verdict within the table) and the paired difference with its interval,
+    then the numbers, so that the verdict is never in a column off the page."""
     shown = claims.copy()
     shown["difference [95% interval]"] = [
         interval if str(interval).startswith(MISSING) else f"{diff} {interval}"
         for diff, interval in zip(shown["mean difference"], shown["95% interval"])]
     first = [c for c in (prefix, label) if c is not None]
-    middle = ["verdict", "difference [95% interval]", "ours", "paper", "seeds"]
+    middle = ["verdict", *(["family-wise"] if "family-wise" in shown else []),
+              "difference [95% interval]", "ours", "paper", "seeds"]
     rest = [c for c in shown.columns
             if c not in first + middle + ["mean difference", "95% interval"]]
     return shown[first + middle + rest]

@@ -76,6 +76,9 @@ def test_a_verdict_is_shown_right_after_its_claim():
     assert list(view.columns)[:4] == ["task", "the paper's claim", "verdict",
                                       "difference [95% interval]"]
     assert view["difference [95% interval]"].item() == "+0.3 [-1.0, +3.0]"
+    claims["family-wise"] = ["inconclusive"]  # a claims table's own column: after the verdict
+    assert list(notebook.verdict_view(claims).columns)[:3] == [
+        "the paper's claim", "verdict", "family-wise"]
 
 
 def test_smoke_or_stored_never_trains_outside_the_smoke_budget(monkeypatch, tmp_path):
