@@ -185,6 +185,7 @@ def what_we_found() -> str:
             + "; ".join(f"{p.split(': ')[0].split(' (')[0]} against "
                         f"{p.split('DBC > ')[1].split(' (')[0]} ({d})"
                         for p, d in zip(wins.part, wins["mean difference"]))
+            + _table1_family(wins)
             + " ({doc}`chapter 8 <../notebooks/08_benchmark>`), though our Diffusion Policy "
               "is a baseline trained at one budget (see the caveat on {doc}`claims`).")
     lines.append(
@@ -263,6 +264,31 @@ def _training_length_moves() -> list[str]:
                     f"the length alone by {length['mean difference']} "
                     f"{interval_on_one_line(length['95% interval'])}, *{length.verdict}*.")
     return said
+
+
+def _table1_family(wins: pd.DataFrame) -> str:
+    """Which of the wins over the baselines (``wins``: parts of C2 and C4 of the page's
+    overview) survive Holm's correction within Table 1, the study they come from, as a
+    clause ("" when all do)."""
+    from dbc_lite.experiments import table1
+
+    found = load_stored("benchmark", STORED_BUDGET)
+    if found is None:
+        return ""
+    t = table1.table1_claims(found[0])
+    names = {"fetch_pick": "FETCHPICK", "fetch_push": "FETCHPUSH", "walker": "WALKER",
+             "maze": "MAZE"}
+    kept = {(names.get(task, task), claim.split("DBC > ")[-1])
+            for task, claim, fw in zip(t.task, t["the paper's claim"], t["family-wise"])
+            if fw == "reproduced"}
+    lost = [f"{p.split(': ')[0].split(' (')[0]} against {p.split('DBC > ')[1].split(' (')[0]}"
+            for p in wins.part
+            if (p.split(': ')[0].split(' (')[0], p.split('DBC > ')[1].split(' (')[0])
+            not in kept]
+    if not lost:
+        return ""
+    return (f"; within Table 1's {len(t)} comparisons (Holm's correction) "
+            f"{' and '.join(lost)} {'does' if len(lost) == 1 else 'do'} not survive")
 
 
 def _exact_pipeline(df: pd.DataFrame) -> list[str]:
