@@ -22,25 +22,26 @@ own tables build on them, and :mod:`dbc_lite.notebook` shows them in the chapter
   +margin or below −margin), ``inconclusive`` otherwise.
 
 Why the t interval: it holds its level with few seeds, and bootstraps do not. On
-simulated paired studies with a known mean (``tests/test_verdict_rule.py``, 2,000 studies
-each), the percentile bootstrap the book used until December 2026 covered the mean in 84%
-of studies at 5 seeds and 90% at 10 (normal noise), so its "95%" intervals were 84-90%
-intervals; BCa is no better at these sizes. The t interval covers 95-96% under normal
-noise, under t-distributed noise of 3 degrees of freedom and under a mixture in which one
-seed in ten collapses by 2.5 standard deviations. It has limits (``tools/interval_coverage.py``
-prints them): where a rare collapse is larger than the spread of the other seeds, no
-interval from 5 or 10 seeds can see it, and coverage falls, to 94% at 10 seeds for a
-collapse of three standard deviations and to about 89% for one of five. With three seeds the t quantile is 4.3, so three seeds decide
-only a large, steady difference. When every seed gives the same difference the interval is
-that value (there is no spread to measure); with fewer than two seeds there is no interval
-and the verdict is ``inconclusive``.
+simulated paired studies with a known mean (``tests/test_verdict_rule.py``, 10,000
+studies a cell; ``tools/interval_coverage.py`` prints the table), the percentile
+bootstrap the book used until December 2026 covered the mean in 84% of studies at 5 seeds
+and 90% at 10 (normal noise), so its "95%" intervals were 84-90% intervals; BCa is no
+better at these sizes. The t interval covers 94.5-96% under normal noise, under
+t-distributed noise of 3 degrees of freedom and under a mixture in which one seed in ten
+collapses by 2.5 standard deviations. It has limits: where a rare collapse is larger than
+the spread of the other seeds, no interval from 5 or 10 seeds can see it, and coverage
+falls, to 94% at 10 seeds for a collapse of three standard deviations and to about 90%
+for one of five. With three seeds the t quantile is 4.3, so three seeds decide only a
+large, steady difference. When every seed gives the same difference the interval is that
+value (there is no spread to measure); with fewer than two seeds there is no interval and
+the verdict is ``inconclusive``.
 
 **Families.** A study that makes several comparisons (the λ grid, Table 2's orderings,
 Table 1's cells, the data sizes, the training lengths) has several chances of a false
 verdict. Each claims table is one such family: beside each row's own verdict,
-:func:`claims_table` gives its **family-wise** verdict, the row's verdict where its Holm-
-adjusted p-value (:func:`holm` over the table's rows, :func:`verdict_p_value`) is below
-0.05, else ``inconclusive``.
+:func:`claims_table` gives its **family-wise** verdict, the row's verdict where its
+Holm-adjusted p-value (:func:`holm` over the table's rows, each row's :func:`p_value`) is
+below 0.05, else ``inconclusive``.
 """
 
 from __future__ import annotations
