@@ -159,9 +159,9 @@ def test_table1_claims_decide_the_papers_orderings_by_the_rule():
             for m, vs in values.items() for seed, v in enumerate(vs, 1)]
     claims = table1.table1_claims(pd.DataFrame(rows, columns=COLUMNS)).set_index(
         "the paper's claim")
-    # DBC − BC is −5, −4, −3 on seeds 1-3: every seed below, the interval below 0.
+    # DBC − BC is −5, −4, −3 on seeds 1-3: −4 ± t(0.975, 2) · 1/√3, below 0.
     assert claims.loc["DBC > BC", "verdict"] == "contradicted"
-    assert claims.loc["DBC > BC", "95% interval"] == "[-5.0, -3.0]"
+    assert claims.loc["DBC > BC", "95% interval"] == "[-6.5, -1.5]"
     # DBC − Diffusion Policy is −1, 0, +1: the interval straddles 0.
     assert claims.loc["DBC > Diffusion Policy", "verdict"] == "inconclusive"
     assert (claims["seeds"] == 3).all()
