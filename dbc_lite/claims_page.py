@@ -259,9 +259,11 @@ def _training_length_moves() -> list[str]:
     apart = authors_settings.rate_comparisons(book[0], long[0])
     if len(apart) == 6:  # the rate alone (b2 − b), then the length alone (c − b2)
         rate, length = apart.iloc[0], apart.iloc[3]
-        said.append(f"Apart, the rate alone moves it by {rate['mean difference']} "
+        said.append(f"Apart (10 seeds): their slow rate alone, at the book's length, moves "
+                    f"it by {rate['mean difference']} "
                     f"{interval_on_one_line(rate['95% interval'])}, *{rate.verdict}*, and "
-                    f"the length alone by {length['mean difference']} "
+                    f"their long training alone, at that rate, by "
+                    f"{length['mean difference']} "
                     f"{interval_on_one_line(length['95% interval'])}, *{length.verdict}*.")
     return said
 
