@@ -258,13 +258,17 @@ def test_what_we_found_states_the_stored_comparisons():
         assert len(same) == len(gains)
         _said(text, same)
         _said(text, t[t["the paper's claim"].str.endswith("> BC") & (t.verdict == "reproduced")])
-    for budget in ("book", "paper"):  # C1 with the authors' settings: parts (a), (b), (c)
+    for budget in ("book", "paper"):  # C1 with the authors' settings: parts (a) to (d)
         found = load_stored("authors_settings", budget)
-        if found is not None:
-            _said(text, authors_settings.claims(found[0]))
-    if found is not None:  # and what the training length alone does, (c) against (b)
-        _said(text, authors_settings.length_comparison(
-            load_stored("authors_settings", "book")[0], found[0]).iloc[:1])
+        if found is not None:  # (b2) is stated by what it does, the rate alone (below)
+            parts = authors_settings.claims(found[0])
+            _said(text, parts[~parts.point.str.contains(authors_settings.RATE_NOTE)])
+    if found is not None:  # and what the training length and rate do, (c) against (b)
+        book = load_stored("authors_settings", "book")[0]
+        _said(text, authors_settings.length_comparison(book, found[0]).iloc[:1])
+        apart = authors_settings.rate_comparisons(book, found[0])
+        if len(apart) == 6:  # the rate alone (b2 − b) and the length alone (c − b2)
+            _said(text, apart.iloc[[0, 3]])
     if load_stored("authors_settings", "paper") is None:
         assert "the authors' own training length is not yet stored" in text
 
