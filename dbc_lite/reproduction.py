@@ -214,7 +214,8 @@ def pieces_of_other_seeds(name: str, budget: Budget, store: resume.PieceStore,
     if not seeds or old.get("config_hash") == config_hash(config) or (
             config_hash(_with_seeds(config, seeds)) != old.get("config_hash")):
         return 0  # the same seeds (kept pieces, if any, are in the store), or another run
-    makers = {p["piece"]: (p["git_commit"], p["code"]) for p in old.get("resumed_pieces", [])}
+    makers = {p["piece"]: (p["git_commit"], p["code"])
+              for p in old.get("resumed_pieces") or []}
     put = 0
     for piece in experiment.split(config):
         picks = experiment.rows_of_piece(config, piece)
@@ -225,8 +226,11 @@ def pieces_of_other_seeds(name: str, budget: Budget, store: resume.PieceStore,
                 for row in df[mine].itertuples(index=False)]
         runs = [r for r in old["runs"] if all(r.get(k) == v for k, v in picks.items())]
         if rows:
-            store.put(piece, rows, runs, [],
-                      made_by=makers.get(repr(piece), (old.get("git_commit"), None)))
+            # the commit that trained it: kept by an earlier resume, else its runs' own
+            # (a run of other points stamps the result's commit, not its pieces')
+            commits = {r.get("git_commit") for r in runs} - {None}
+            own = (commits.pop(), None) if len(commits) == 1 else (old.get("git_commit"), None)
+            store.put(piece, rows, runs, [], made_by=makers.get(repr(piece), own))
             put += 1
     return put
 

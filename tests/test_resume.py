@@ -198,15 +198,17 @@ def test_the_authors_training_length_at_more_seeds_takes_the_ten_stored(tmp_path
                         {**AuthorsSettingsConfig.SEEDS, "paper": tuple(range(1, 16))})
     store = resume.PieceStore(tmp_path / "pieces")
     paper = get_budget("paper")
-    assert reproduction.pieces_of_other_seeds("authors_settings", paper, store, tmp_path) == 10
-    made = {p["piece"]: p["git_commit"] for p in old["resumed_pieces"]}
+    # part (c)'s 10 seeds and part (d)'s 5 (its own seeds, unchanged here)
+    assert reproduction.pieces_of_other_seeds("authors_settings", paper, store, tmp_path) == 15
+    c = next(p.variant for p in AuthorsSettingsConfig.from_budget(paper).points()
+             if p.name == "c")
+    made = {r["seed"]: r["git_commit"] for r in old["runs"] if r["variant"] == c}
     for seed in range(1, 11):
         rows, runs, _ = store.get(("c", seed))
         assert pd.DataFrame(rows, columns=COLUMNS).equals(
-            stored[stored.seed == seed].reset_index(drop=True))
+            stored[(stored.seed == seed) & (stored.variant == c)].reset_index(drop=True))
         assert [(r["method"], r["seed"]) for r in runs] == [("BC", seed), ("DBC", seed)]
-        assert {r["git_commit"] for r in runs} == {
-            made.get(repr(("c", seed)), old["git_commit"])}  # the commit that trained it
-    assert [p["git_commit"] for p in store.taken] == [
-        made.get(repr(("c", s)), old["git_commit"]) for s in range(1, 11)]
+        assert {r["git_commit"] for r in runs} == {made[seed]}  # the commit that trained it
+    assert [p["git_commit"] for p in store.taken if str(p["piece"]).startswith("('c',")] == [
+        made[s] for s in range(1, 11)]
     assert store.get(("c", 11)) is None
