@@ -51,7 +51,7 @@ book: $(STAMP) mathjax
 
 # The student edition: the notebooks without their solution cells.
 student: $(STAMP)
-	$(BIN)/python -m dbc_lite student-edition notebooks _build/student
+	$(BIN)/python -m dbc_book student-edition notebooks _build/student
 
 # The notebooks run once, under nbmake at the smoke budget, two at a time (one torch
 # thread each), in a staged copy of the book (_stage/book; nbmake skips any path under a
@@ -67,7 +67,7 @@ student: $(STAMP)
 # and tests/test_browser.py opens every page of it in headless Chromium.
 test: $(STAMP) browser-deps
 	$(BIN)/python tests/stage_book.py _stage/book
-	$(BIN)/python -m dbc_lite student-edition notebooks _stage/book/student
+	$(BIN)/python -m dbc_book student-edition notebooks _stage/book/student
 	@date +%s > _stage/.t0
 	ATEN_CPU_CAPABILITY=$${ATEN_CPU_CAPABILITY:-default} DBC_LITE_BUDGET=smoke OMP_NUM_THREADS=1 \
 		$(BIN)/python -m pytest -p no:cacheprovider -n 2 --nbmake --nbmake-timeout=900 \

@@ -23,6 +23,7 @@ dependencies:
       - pytest-xdist>=3.5
       - pyyaml>=6
       - selenium>=4.15
+      - import-linter>=2.1,<3
       - minari[hdf5]>=0.5.4,<0.6
       - ray>=2.9,<3
       - -e .

@@ -1,7 +1,7 @@
 """Where the networks train: one device setting for the whole library (book chapter
 "Introduction", section on running the experiments).
 
-The device is chosen once, by ``python -m dbc_lite reproduce --device``, the
+The device is chosen once, by ``python -m dbc_book reproduce --device``, the
 ``DBC_LITE_DEVICE`` environment variable, or by default: CUDA when it is available at the
 ``paper`` budget, the CPU otherwise (the ``smoke`` and ``book`` budgets are sized for a
 laptop CPU, and their stored results were made on one). :func:`using` sets it for a block
@@ -21,10 +21,11 @@ import os
 
 import torch
 
-from dbc_lite.budget import ENV_VAR as BUDGET_ENV_VAR
 from dbc_lite.errors import InputError
 
 ENV_VAR = "DBC_LITE_DEVICE"
+# The budget a run is at (the book's machinery sets it: dbc_book.budget), for the default.
+BUDGET_ENV_VAR = "DBC_LITE_BUDGET"
 # The budget whose default device is CUDA where there is one: the authors' sizes.
 GPU_BUDGET = "paper"
 KINDS = ("cpu", "cuda")

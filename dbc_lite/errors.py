@@ -17,4 +17,4 @@ class DatasetError(ValueError):
 class PieceFailed(OSError):
     """A piece of a run fanned out over Ray whose worker died (killed, out of memory, a lost
     node), not one whose code raised: the pieces finished before it are kept, and the same
-    command resumes from them (:mod:`dbc_lite.resume`)."""
+    command resumes from them (:mod:`dbc_book.resume`)."""

@@ -25,11 +25,12 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from dbc_lite import device, loss_traces, validate
+from dbc_lite import device, validate
 from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
 from dbc_lite.core.guide import Guide
-from dbc_lite.core.nets import adam, linear_decay
-from dbc_lite.core.policy import Policy, check_inputs, check_training
+from dbc_lite.core.nets import adam, linear_decay, step_callbacks
+from dbc_lite.core.policy import (GUIDED_POLICY, POLICY, Policy, check_inputs,
+                                  check_training)
 from dbc_lite.validate import InputError
 
 
@@ -78,7 +79,10 @@ def train_policies_batched(demos: Demonstrations, steps: int, lr: float,
     lam = torch.tensor([m.lam for m in members], device=on)
     bc_weight = torch.tensor([1.0 if m.bc else 0.0 for m in members], device=on)
     hist_bc, hist_dm, hist_total = [], [], []
-    for _ in tqdm(range(steps), desc=f"{len(members)} policies", disable=not progress):
+    # the watchers' callbacks of each member, as its own train_policy would call them
+    callbacks = [step_callbacks(GUIDED_POLICY if guide is not None and m.lam > 0 else POLICY)
+                 for m in members]
+    for step in tqdm(range(steps), desc=f"{len(members)} policies", disable=not progress):
         # One minibatch per random stream, as each member's train_policy would draw it.
         batches = [(key, ks, *_minibatch(states, actions, batch_size, gens[key]))
                    for key, ks in streams.items()]
@@ -99,15 +103,15 @@ def train_policies_batched(demos: Demonstrations, steps: int, lr: float,
         hist_bc.append(l_bc.detach())
         hist_dm.append(l_dm.detach())
         hist_total.append(total.detach())
+        if any(callbacks):
+            for member_callbacks, loss in zip(callbacks, total.tolist()):
+                for callback in member_callbacks:
+                    callback(step, loss)
     for k, pol in enumerate(policies):
         pol.net.load_state_dict({name: p[k].detach().clone() for name, p in params.items()})
         pol.eval()
     history = {name: torch.stack(h).cpu().numpy() for name, h in
                (("bc_loss", hist_bc), ("dm_loss", hist_dm), ("total", hist_total))}
-    for k, m in enumerate(members):  # as each member's train_policy records it
-        guided = guide is not None and m.lam > 0
-        loss_traces.record(loss_traces.GUIDED_POLICY if guided else loss_traces.POLICY,
-                           history["total"][:, k])
     return policies, history
 
 

@@ -20,10 +20,10 @@ import pandas as pd
 import pytest
 import torch
 
-from dbc_lite import results
+from dbc_book import results
 from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
 from dbc_lite.core.guide import DiffusionGuide
-from dbc_lite.experiments.base import COLUMNS
+from dbc_book.experiments.base import COLUMNS
 
 torch.set_num_threads(1)
 
@@ -46,7 +46,7 @@ INSTALL_HINTS = (
     ("selenium", "install the test extras: `.venv/bin/pip install -e '.[test]'`"),
     ("datasets", DATASETS_HINT),
     (".pt", DATASETS_HINT),
-    ("stored results", "run `.venv/bin/python -m dbc_lite reproduce <experiment> --budget "
+    ("stored results", "run `.venv/bin/python -m dbc_book reproduce <experiment> --budget "
                        "book` or restore results/ from git"),
     ("cluster extra", "install the cluster extra: `.venv/bin/pip install -e '.[cluster]'` "
                       "(.ci/run does)"),
@@ -154,11 +154,11 @@ def maze_demos_50():
 
 @pytest.fixture
 def refused(monkeypatch, tmp_path, capsys):
-    """``refused(*args)`` runs ``python -m dbc_lite reproduce maze --budget smoke *args``,
+    """``refused(*args)`` runs ``python -m dbc_book reproduce maze --budget smoke *args``,
     which must stop before any run: exit status 2, one line on stderr (returned), nothing
     written."""
-    from dbc_lite import results
-    from dbc_lite.__main__ import main
+    from dbc_book import results
+    from dbc_book.__main__ import main
 
     monkeypatch.setattr(results, "run", lambda *a, **k: pytest.fail("a run started"))
 

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from dbc_lite import results
-from dbc_lite.__main__ import main
+from dbc_book import results
+from dbc_book.__main__ import main
 
 TINY = {"width": 16, "depth": 1, "batch_size": 32, "progress": False}
 LOG = os.environ.get("BAD_INPUTS_LOG")

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from dbc_lite import results
-from dbc_lite.experiments import generative_models
+from dbc_book import results
+from dbc_book.experiments import generative_models
 from dbc_lite.core.demonstrations import normalized_pairs
 from dbc_lite.guides import (DiffusionGuide, EBMGuide, GANGuide, VAEGuide,
                              expert_preference)
@@ -193,7 +193,7 @@ def test_batched_training_rejects_online_guides(maze_demos_20, pairs):
 
 
 def test_ablation_experiments_are_registered():
-    from dbc_lite.budget import get_budget
+    from dbc_book.budget import get_budget
 
     for name in ("generative_models", "lambda", "normalization"):
         config_type = results.get_experiment(name).config
@@ -209,7 +209,7 @@ def test_ablations_and_fig4_studies_run_five_seeds_at_book_and_keep_the_smoke_se
     # Every ablation with at least 5 paired seeds at the book budget (3 cannot tell a gain
     # of a few points from zero), while the smoke budget's stored references keep their
     # one seed.
-    from dbc_lite.budget import get_budget
+    from dbc_book.budget import get_budget
 
     experiment = results.get_experiment(name)
     book = experiment.config.from_budget(get_budget("book"))
@@ -227,10 +227,10 @@ def test_table2_under_the_authors_protocol_changes_only_the_data_and_the_evaluat
     episodes, the seed), recording the rows the chapter's tables read."""
     from dataclasses import fields
 
-    from dbc_lite.budget import get_budget
-    from dbc_lite.experiments import get_experiment
-    from dbc_lite.experiments.base import Recorder
-    from dbc_lite.registry import MAZE
+    from dbc_book.budget import get_budget
+    from dbc_book.experiments import get_experiment
+    from dbc_book.experiments.base import Recorder
+    from dbc_book.registry import MAZE
 
     monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
     book = get_budget("book")

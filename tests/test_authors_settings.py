@@ -8,11 +8,11 @@ import pytest
 
 import pandas as pd
 
-from dbc_lite import claims, registry, results
-from dbc_lite.budget import BUDGETS, NetSize
-from dbc_lite.experiments import authors_settings as au
-from dbc_lite.experiments import get_experiment
-from dbc_lite.experiments.base import COLUMNS
+from dbc_book import claims, registry, results
+from dbc_book.budget import BUDGETS, NetSize
+from dbc_book.experiments import authors_settings as au
+from dbc_book.experiments import get_experiment
+from dbc_book.experiments.base import COLUMNS
 from dbc_lite.validate import InputError
 
 
@@ -93,7 +93,7 @@ def test_the_lambda_study_under_the_authors_protocol_runs_tables_3_grid_and_thei
 
 
 def test_every_stored_table_says_which_lambda_and_ddpm_its_dbc_trained_with():
-    from dbc_lite import notebook
+    from dbc_book import notebook
 
     def said(name, budget):
         e = get_experiment(name)
@@ -162,7 +162,7 @@ def test_a_part_is_checked_against_the_smoke_reference_of_its_points(points, smo
     """`reproduce authors_settings --budget paper --point c` checks the code against the
     smoke reference first: the smoke budget has parts a and b only, so the whole reference
     (c is b, c2 is a, at the paper's length); a part the smoke budget has, against it."""
-    from dbc_lite import reproduction
+    from dbc_book import reproduction
 
     seen = []
 
@@ -185,7 +185,7 @@ def test_the_normalization_study_under_the_authors_protocol_scores_both_losses_w
     (Eq. 5 for ``DBC``, L_agent alone for ``DBC, unnormalized``)."""
     from dataclasses import replace
 
-    from dbc_lite.experiments.base import Recorder
+    from dbc_book.experiments.base import Recorder
 
     monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
     tiny = replace(BUDGETS["smoke"], eval_episodes=1, dm_steps=5, policy_steps=10,

@@ -1,4 +1,4 @@
-"""BC and DBC as the authors' code trains them (dbc_lite.authors_training): their Adam eps,
+"""BC and DBC as the authors' code trains them (dbc_book.authors_training): their Adam eps,
 their initialization, their epoch-shuffled minibatches; and part d of authors_settings,
 which trains through it."""
 
@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import torch
 
-from dbc_lite import authors_training
-from dbc_lite.authors_training import (ADAM_EPS, authors_init, epoch_batches,
+from dbc_book import authors_training
+from dbc_book.authors_training import (ADAM_EPS, authors_init, epoch_batches,
                                        train_policy_as_authors)
 from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
 from dbc_lite.core.guide import DiffusionGuide
@@ -116,8 +116,8 @@ def test_part_d_trains_both_methods_through_the_authors_loop(monkeypatch):
     b and c keep the book's (their stored rows are the book loop's)."""
     import dataclasses
 
-    from dbc_lite.budget import get_budget
-    from dbc_lite.experiments import authors_settings as A
+    from dbc_book.budget import get_budget
+    from dbc_book.experiments import authors_settings as A
 
     calls = []
     monkeypatch.setattr(A, "train_policy_as_authors",

@@ -15,10 +15,12 @@ import numpy as np
 import pytest
 import torch
 
-from dbc_lite import data, results
-from dbc_lite.__main__ import main
+from dbc_book import results
+
+from dbc_lite import data
+from dbc_book.__main__ import main
 from dbc_lite.baselines import train_diffusion_policy, train_ibc
-from dbc_lite.speed import evaluation_benchmark
+from dbc_book.speed import evaluation_benchmark
 from dbc_lite.data import DatasetError
 from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
 from dbc_lite.core.evaluate import evaluate
@@ -248,7 +250,7 @@ def test_cli_budget_from_the_environment(capsys, monkeypatch, tmp_path):
 
 
 def test_cli_benchmark_with_zero_episodes_fails_before_training(capsys, monkeypatch):
-    monkeypatch.setattr("dbc_lite.speed.train_policy",
+    monkeypatch.setattr("dbc_book.speed.train_policy",
                         lambda *a, **k: pytest.fail("trained before checking --episodes"))
     cli_fails(capsys, ["benchmark", "evaluation", "--episodes", "0"], "argument --episodes",
               "0")
@@ -322,7 +324,7 @@ def test_a_run_beside_no_smoke_reference_says_how_to_make_one(tmp_path, official
                                                                monkeypatch):
     """A book-budget run into a results folder without the smoke reference it is checked
     against stops before any work, naming the reference and the command that makes it."""
-    from dbc_lite.preflight import preflight
+    from dbc_book.preflight import preflight
 
     monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
 

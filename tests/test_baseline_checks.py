@@ -7,12 +7,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dbc_lite import loss_traces, references, registry
+from dbc_book import loss_traces, references, registry
 from dbc_lite.core import demonstrations
-from dbc_lite.experiments import baseline_checks, table1
+from dbc_book.experiments import baseline_checks, table1
 from dbc_lite.baselines import ibc, train_diffusion_policy
-from dbc_lite.budget import get_budget
-from dbc_lite.experiments.base import COLUMNS
+from dbc_book.budget import get_budget
+from dbc_book.experiments.base import COLUMNS
 
 
 def test_dp_steps_trains_the_benchmarks_diffusion_policy_longer():

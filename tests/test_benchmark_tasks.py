@@ -9,12 +9,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dbc_lite import __main__ as cli
-from dbc_lite import (data, envs, experts, references, registry, reproduction, results,
-                      task_evaluation)
+from dbc_book import __main__ as cli
+from dbc_book import references, registry, reproduction, results
+from dbc_lite import data, envs, experts, task_evaluation
 from dbc_lite.core import evaluate
-from dbc_lite.experiments import table1
-from dbc_lite.experiments.base import COLUMNS
+from dbc_book.experiments import table1
+from dbc_book.experiments.base import COLUMNS
 from dbc_lite.core.policy import train_policy
 
 
@@ -172,7 +172,7 @@ def test_plot_table1_draws_a_panel_per_task_and_the_papers_values():
     import matplotlib
 
     matplotlib.use("Agg")
-    from dbc_lite import paper, plotting
+    from dbc_book import paper, plotting
     rows = [["benchmark", t, m, "", s, metric, v]
             for t, metric, v in (("maze", "success_rate", 90.0), ("walker", "return", 5000.0))
             for m in ("BC", "DBC") for s in (1, 2)]

@@ -17,7 +17,7 @@ from dbc_lite import files
 from dbc_lite.baselines import DiffusionPolicy, ImplicitBC, train_diffusion_policy, train_ibc
 from dbc_lite.checkpoint import CheckpointError
 from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
-from dbc_lite.experiments.base import Recorder, saving_models
+from dbc_book.experiments.base import Recorder, saving_models
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.core.policy import Policy, train_policy
 from dbc_lite.validate import InputError

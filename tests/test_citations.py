@@ -20,8 +20,9 @@ def reader_facing_texts():
     for path in sorted((ROOT / "notebooks").glob("*.ipynb")):
         cells = json.loads(path.read_text())["cells"]
         yield path, "\n".join("".join(c["source"]) for c in cells)
-    for path in sorted((ROOT / "dbc_lite").rglob("*.py")):
-        yield path, path.read_text()
+    for package in ("dbc_lite", "dbc_book"):
+        for path in sorted((ROOT / package).rglob("*.py")):
+            yield path, path.read_text()
 
 
 @pytest.mark.parametrize("path,text", list(reader_facing_texts()),

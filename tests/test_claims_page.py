@@ -1,8 +1,8 @@
 """The page "Claims": all eleven of the paper's claims, each part's verdict the rule's.
 
-The expected parts are written out here, independently of ``dbc_lite.claims``: for each
+The expected parts are written out here, independently of ``dbc_book.claims``: for each
 testable part, the stored experiment, the metric and the rows of its two sides. The test
-recomputes the rule (``dbc_lite.report.decide``) from those stored rows and fails when a
+recomputes the rule (``dbc_book.report.decide``) from those stored rows and fails when a
 claim or a part is missing, or when the page shows another verdict, interval or number of
 seeds than the rule gives.
 """
@@ -15,9 +15,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from dbc_lite import claims, claims_page, paper, report
-from dbc_lite.report import interval_on_one_line
-from dbc_lite.results import load_stored
+from dbc_book import claims, claims_page, paper, report
+from dbc_book.report import interval_on_one_line
+from dbc_book.results import load_stored
 
 ROOT = Path(__file__).resolve().parent.parent
 TIE = 0.05 * paper.WALKER_EXPERT_RETURN
@@ -228,7 +228,7 @@ def test_a_run_repeated_by_a_larger_one_is_superseded_and_not_counted(overview):
 
 
 def test_holm_is_the_step_down_adjustment():
-    from dbc_lite.report import holm
+    from dbc_book.report import holm
 
     adjusted = holm([0.01, 0.04, 0.03, 0.5])
     assert list(adjusted.round(6)) == [0.04, 0.09, 0.09, 0.5]
@@ -243,7 +243,7 @@ def _said(text: str, rows: pd.DataFrame) -> None:
 
 
 def test_what_we_found_states_the_stored_comparisons():
-    from dbc_lite.experiments import ablations, authors_settings, paired_studies
+    from dbc_book.experiments import ablations, authors_settings, paired_studies
 
     text = claims_page.what_we_found()
     ten = load_stored("maze_power", "book")
@@ -277,7 +277,7 @@ def test_what_we_found_states_table2_and_the_normalization_under_the_authors_pro
     """The sentence on the reruns on maze.pt under the authors' MAZE protocol: the
     normalization's difference and interval, and Table 2's verdicts (C5, C6) counted from
     its own claims table, each where stored."""
-    from dbc_lite.experiments import ablations, generative_models
+    from dbc_book.experiments import ablations, generative_models
 
     text = claims_page.what_we_found()
     norm = load_stored("normalization_authors_protocol", "book")
@@ -298,10 +298,10 @@ def test_what_we_found_states_table2_and_the_normalization_under_the_authors_pro
 def test_what_we_found_says_whether_the_authors_loop_explains_their_weaker_bc(monkeypatch):
     """Part (d), once stored: its DBC − BC, and BC under their loop against ours ((d)
     against (c), seed by seed), in words that follow the rule's verdict."""
-    from dbc_lite import claims_page
-    from dbc_lite.budget import get_budget
-    from dbc_lite.experiments import authors_settings as au
-    from dbc_lite.experiments.base import COLUMNS
+    from dbc_book import claims_page
+    from dbc_book.budget import get_budget
+    from dbc_book.experiments import authors_settings as au
+    from dbc_book.experiments.base import COLUMNS
 
     config = au.AuthorsSettingsConfig.from_budget(get_budget("paper"))
     variants = {p.name: p.variant for p in config.points()}

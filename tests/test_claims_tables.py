@@ -7,11 +7,11 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from dbc_lite import paper
-from dbc_lite.experiments import (ablations, generalization, generative_models, maze,
+from dbc_book import paper
+from dbc_book.experiments import (ablations, generalization, generative_models, maze,
                                   spiral, table1)
-from dbc_lite.experiments.base import COLUMNS
-from dbc_lite.report import CONTRADICTED, INCONCLUSIVE, REPRODUCED
+from dbc_book.experiments.base import COLUMNS
+from dbc_book.report import CONTRADICTED, INCONCLUSIVE, REPRODUCED
 
 
 

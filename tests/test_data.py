@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 import torch
 
-from dbc_lite import budget, data
+from dbc_book import budget
+
+from dbc_lite import data
 from dbc_lite.core import demonstrations
 from dbc_lite.data import DatasetError
 from dbc_lite.core.demonstrations import Demonstrations, Normalizer

@@ -8,7 +8,9 @@ from __future__ import annotations
 import pytest
 import torch
 
-from dbc_lite import device, provenance
+from dbc_book import provenance
+
+from dbc_lite import device
 from dbc_lite.baselines import DiffusionPolicy, train_diffusion_policy
 from dbc_lite.checkpoint import CheckpointError
 from dbc_lite.core.demonstrations import normalized_pairs

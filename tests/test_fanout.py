@@ -1,5 +1,5 @@
-"""An experiment's run as independent pieces (dbc_lite.experiments.base.run_pieces) and
-those pieces as Ray tasks (dbc_lite.fanout, ``reproduce --jobs N``): each piece gives the
+"""An experiment's run as independent pieces (dbc_book.experiments.base.run_pieces) and
+those pieces as Ray tasks (dbc_book.fanout, ``reproduce --jobs N``): each piece gives the
 same rows whatever ran before it, joined in order they are the sequential run, and
 ``--jobs 2`` writes the rows of one job. Without ray, ``--jobs`` says how to install it."""
 
@@ -10,11 +10,11 @@ from dataclasses import replace
 
 import pytest
 
-from dbc_lite import results, resume
-from dbc_lite.budget import get_budget
-from dbc_lite.experiments import EXPERIMENTS, get_experiment
-from dbc_lite.experiments.base import Recorder
-from dbc_lite.experiments.maze import STACKED_BC
+from dbc_book import results, resume
+from dbc_book.budget import get_budget
+from dbc_book.experiments import EXPERIMENTS, get_experiment
+from dbc_book.experiments.base import Recorder
+from dbc_book.experiments.maze import STACKED_BC
 
 SMOKE = get_budget("smoke")
 # Every experiment in seconds: a few steps and episodes, the smoke budget's shapes, and
@@ -104,7 +104,7 @@ def test_jobs_without_ray_fails_at_once_saying_how_to_install_it(monkeypatch, re
 
 def test_models_are_not_saved_from_ray_tasks(tmp_path):
     pytest.importorskip("ray", reason="ray is not installed (the cluster extra)")
-    from dbc_lite.preflight import preflight
+    from dbc_book.preflight import preflight
 
     with pytest.raises(ValueError, match="--save-models keeps the models"):
         preflight("maze", "smoke", tmp_path, save_models=tmp_path / "models", jobs=2)
@@ -150,7 +150,7 @@ def test_a_dead_worker_is_one_line_naming_the_piece_and_the_kept_pieces(tmp_path
     from types import SimpleNamespace
 
     from dbc_lite.errors import PieceFailed
-    from dbc_lite.fanout import task_result
+    from dbc_book.fanout import task_result
 
     class WorkerCrashedError(Exception):
         pass

@@ -15,9 +15,10 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 import torch  # noqa: E402
 
-from dbc_lite import envs, experts, plotting, results  # noqa: E402
-from dbc_lite.experiments import generalization, spiral# noqa: E402
-from dbc_lite.budget import get_budget  # noqa: E402
+from dbc_book import plotting, results  # noqa: E402
+from dbc_lite import envs, experts
+from dbc_book.experiments import generalization, spiral# noqa: E402
+from dbc_book.budget import get_budget  # noqa: E402
 from dbc_lite.core.demonstrations import normalized_pairs  # noqa: E402
 from dbc_lite.core.evaluate import evaluate  # noqa: E402
 from dbc_lite.guides import DiffusionGuide  # noqa: E402

@@ -9,9 +9,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dbc_lite import envs, experts, results
-from dbc_lite.budget import get_budget
-from dbc_lite.experiments import generalization
+from dbc_book import results
+
+from dbc_lite import envs, experts
+from dbc_book.budget import get_budget
+from dbc_book.experiments import generalization
 
 STRICT = generalization.StrictGeneralizationConfig.from_budget(get_budget("smoke"))
 ALL_CELLS = generalization.STRICT_TRAIN_GOAL_CELLS + generalization.STRICT_UNSEEN_GOAL_CELLS

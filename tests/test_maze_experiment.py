@@ -1,4 +1,4 @@
-"""The MAZE experiment (dbc_lite.experiments.maze): how run_maze trains its rows
+"""The MAZE experiment (dbc_book.experiments.maze): how run_maze trains its rows
 (chapters "Behavioral cloning on MAZE" to "DBC")."""
 
 from __future__ import annotations
@@ -8,8 +8,8 @@ from dataclasses import replace
 import torch
 
 from dbc_lite.core import policy as policy_module
-from dbc_lite.budget import get_budget
-from dbc_lite.experiments import maze
+from dbc_book.budget import get_budget
+from dbc_book.experiments import maze
 
 
 def test_run_maze_trains_dbc_rows_with_the_guide(monkeypatch, maze_demos_20):

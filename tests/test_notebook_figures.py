@@ -12,7 +12,7 @@ copies in ``_build/jupyter_execute``. For each executed chapter this checks that
 
 The declared counts are the teacher edition's; the student edition drops the solution
 cells, so only the per-cell rule applies to it where it was executed (``make test``
-checks it without running it: :func:`dbc_lite.student.names_only_solutions_define`).
+checks it without running it: :func:`dbc_book.student.names_only_solutions_define`).
 """
 
 from __future__ import annotations

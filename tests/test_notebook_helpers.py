@@ -1,13 +1,15 @@
-"""The helpers the chapters show results with (dbc_lite.notebook)."""
+"""The helpers the chapters show results with (dbc_book.notebook)."""
 
 import html
 
 import numpy as np
 import pandas as pd
 
-from dbc_lite import landing, notebook, stacked_training
+from dbc_book import landing, notebook
+
+from dbc_lite import stacked_training
 from dbc_lite.core import policy
-from dbc_lite.budget import get_budget
+from dbc_book.budget import get_budget
 
 
 def test_table_drops_a_plain_index_and_shows_missing_values_as_a_dash():
@@ -51,9 +53,9 @@ def test_live_notice_only_warns_at_smoke(capsys, monkeypatch):
 def test_show_source_starts_at_the_def_line(capsys):
     notebook.show_source(policy.bc_loss)
     assert capsys.readouterr().out.startswith("def bc_loss(")
-    notebook.show_source(stacked_training.train_policies_batched, start="    for _ in tqdm")
+    notebook.show_source(stacked_training.train_policies_batched, start="    for step in tqdm")
     out = capsys.readouterr().out
-    assert out.startswith("def train_policies_batched(") and "\n    ...\n    for _ in tqdm" in out
+    assert out.startswith("def train_policies_batched(") and "\n    ...\n    for step in tqdm" in out
 
 
 def test_results_at_a_glance_reads_every_stored_experiment():
@@ -84,7 +86,7 @@ def test_a_verdict_is_shown_right_after_its_claim():
 def test_smoke_or_stored_never_trains_outside_the_smoke_budget(monkeypatch, tmp_path):
     """At the book budget an experiment of an hour is read from results/ or not at all: a
     notice names the command (chapters "DBC" and "Where DBC helps")."""
-    from dbc_lite import results
+    from dbc_book import results
 
     shown = []
     monkeypatch.setattr(notebook, "_show", shown.append)

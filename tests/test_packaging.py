@@ -44,5 +44,6 @@ def test_every_subpackage_of_the_library_is_packaged():
     listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
                  ["packages"])
     found = {".".join(p.parent.relative_to(ROOT).parts)
-             for p in (ROOT / "dbc_lite").rglob("__init__.py")}
+             for package in ("dbc_lite", "dbc_book")
+             for p in (ROOT / package).rglob("__init__.py")}
     assert found == listed, f"pyproject.toml lists {sorted(listed)}; found {sorted(found)}"

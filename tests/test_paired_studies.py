@@ -1,4 +1,4 @@
-"""The experiments that pair DBC with BC (:mod:`dbc_lite.experiments.paired_studies`): the 10-seed
+"""The experiments that pair DBC with BC (:mod:`dbc_book.experiments.paired_studies`): the 10-seed
 MAZE comparison is Table 1's MAZE cell with more seeds, the budget study really multiplies
 the steps, the data-size study really trains the diffusion model and both policies on the
 first episodes, every pair shares its seed and evaluation, points run alone merge into one
@@ -12,11 +12,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dbc_lite import references, registry, report, reproduction, results
-from dbc_lite.__main__ import main
-from dbc_lite.budget import get_budget
-from dbc_lite.experiments import differences, paired_studies
-from dbc_lite.experiments.base import COLUMNS
+from dbc_book import references, registry, report, reproduction, results
+from dbc_book.__main__ import main
+from dbc_book.budget import get_budget
+from dbc_book.experiments import differences, paired_studies
+from dbc_book.experiments.base import COLUMNS
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.validate import InputError
 
@@ -350,7 +350,7 @@ def test_plot_paired_differences_draws_each_interval_and_the_zero_line():
     import matplotlib
 
     matplotlib.use("Agg")
-    from dbc_lite import plotting
+    from dbc_book import plotting
 
     df = _study({"1x steps": [1.0, 2.0, 3.0], "4x steps": [-3.0, -2.0, -1.0]},
                 {"1x steps": 100, "4x steps": 400})

@@ -10,8 +10,10 @@ import numpy as np
 import pytest
 import torch
 
-from dbc_lite import protocols, registry
-from dbc_lite.budget import BUDGETS, NetSize
+from dbc_book import registry
+
+from dbc_lite import protocols
+from dbc_book.budget import BUDGETS, NetSize
 from dbc_lite.core.demonstrations import Normalizer
 from dbc_lite.data import load_official, official_path
 from dbc_lite.core.diffusion import embedded_layers
@@ -20,7 +22,7 @@ from dbc_lite.core.evaluate import evaluate
 from dbc_lite.task_evaluation import evaluate_task
 from dbc_lite.experts.fetch import AuthorsPickController, collect_fetch, fetch_episode
 from dbc_lite.guides import DiffusionGuide
-from dbc_lite.results import config_dict, config_hash
+from dbc_book.results import config_dict, config_hash
 
 
 # ------------------------------------------------------------------ samplers
@@ -351,9 +353,9 @@ def test_normalizer_mask_survives_its_stats():
 def test_each_stored_table_says_which_protocol_produced_it():
     """Until the chapters' MAZE experiments are rerun under the authors' rules, their
     provenance line names 'dbc-lite-v1'; Table 1's names the authors'."""
-    from dbc_lite import notebook
-    from dbc_lite.budget import get_budget
-    from dbc_lite.experiments import get_experiment
+    from dbc_book import notebook
+    from dbc_book.budget import get_budget
+    from dbc_book.experiments import get_experiment
 
     def names(name):
         experiment = get_experiment(name)

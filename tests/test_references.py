@@ -1,12 +1,12 @@
 """The smoke references: every experiment's stored smoke-budget run is recomputed by some
-test and compared (:func:`dbc_lite.references.check_reference`: the rows, else the
+test and compared (:func:`dbc_book.references.check_reference`: the rows, else the
 training losses), so that a code change that changes an experiment's numbers fails until
 its reference is regenerated. ``make test`` runs the notebooks and the unit tests on
 simulated other kinds of CPU (``ATEN_CPU_CAPABILITY=default``, ``MKL_CBWR=AUTO``),
 where the rows may differ by rounding and the training losses decide.
 
 Most of them are recomputed by runs the suite does anyway: the notebooks, executed at the
-smoke budget under nbmake, run their experiments through :func:`dbc_lite.notebook.live`,
+smoke budget under nbmake, run their experiments through :func:`dbc_book.notebook.live`,
 which checks the reference; a few unit tests check it after their own smoke runs. The
 rest run here.
 """
@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import pytest
 
-from dbc_lite import references, results
-from dbc_lite.experiments import EXPERIMENTS
+from dbc_book import references, results
+from dbc_book.experiments import EXPERIMENTS
 
 # Experiment -> where its smoke run is compared with its reference.
 CHECKED_BY = {
@@ -69,7 +69,7 @@ def test_a_guided_policy_is_compared_tightly_only_after_a_model_that_did_not_mov
     (generative_models' VAE under ATen's default kernels): that policy is compared for its
     kind and length. After a guide that agrees to 1e-7, a policy 5% off at its first step
     (Eq. 5 without its hinge) is a change of method."""
-    from dbc_lite.loss_traces import GUIDED_POLICY
+    from dbc_book.loss_traces import GUIDED_POLICY
 
     guide = [1.0 - 0.01 * i for i in range(20)]
     policy = [0.3368 - 0.001 * i for i in range(20)]

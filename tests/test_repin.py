@@ -1,5 +1,5 @@
-"""A smoke reference renewed after a change of the smoke budget alone (``python -m dbc_lite
-repin``; dbc_lite.reproduction.repin): the code must still make the stored reference at its
+"""A smoke reference renewed after a change of the smoke budget alone (``python -m dbc_book
+repin``; dbc_book.reproduction.repin): the code must still make the stored reference at its
 old sizes; then the new reference records the one it replaces, and the book and paper
 results pinned to the old one still verify. A code change, or a configuration that changed
 beyond the budget, is refused and leaves the stored reference as it was."""
@@ -15,11 +15,11 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from dbc_lite import budget as budget_module
-from dbc_lite import reproduction, results
-from dbc_lite.budget import Budget, get_budget
-from dbc_lite.experiments import EXPERIMENTS, maze
-from dbc_lite.references import ReferenceMismatch
+from dbc_book import budget as budget_module
+from dbc_book import reproduction, results
+from dbc_book.budget import Budget, get_budget
+from dbc_book.experiments import EXPERIMENTS, maze
+from dbc_book.references import ReferenceMismatch
 
 NAME = "normalization"
 SMOKE = get_budget("smoke")
@@ -127,7 +127,7 @@ def test_repin_at_an_unchanged_smoke_budget_has_nothing_to_do(tmp_path, monkeypa
 
 def test_the_command_names_an_unknown_experiment_before_any_run(monkeypatch, capsys,
                                                                  tmp_path):
-    from dbc_lite.__main__ import main
+    from dbc_book.__main__ import main
 
     monkeypatch.setattr(results, "run", lambda *a, **k: pytest.fail("a run started"))
     with pytest.raises(SystemExit) as exc:
@@ -140,7 +140,7 @@ def test_the_command_names_an_unknown_experiment_before_any_run(monkeypatch, cap
 def test_repin_all_skips_the_references_at_todays_budget(monkeypatch, capsys):
     """Today every stored reference is at today's smoke budget: `repin all` runs nothing
     (a stopped `repin all`, run again, goes on where it stopped)."""
-    from dbc_lite.__main__ import main
+    from dbc_book.__main__ import main
 
     monkeypatch.setattr(results, "run", lambda *a, **k: pytest.fail("a run started"))
     assert main(["repin", "all"]) == 0

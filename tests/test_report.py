@@ -1,5 +1,5 @@
 """The statistics the book prints, on inputs whose answer is known: the intervals of a
-mean over seeds and the per-seed summaries (dbc_lite.report)."""
+mean over seeds and the per-seed summaries (dbc_book.report)."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dbc_lite import paper
-from dbc_lite.experiments.base import COLUMNS
-from dbc_lite.report import mean_interval, success_ci, summarize
+from dbc_book import paper
+from dbc_book.experiments.base import COLUMNS
+from dbc_book.report import mean_interval, success_ci, summarize
 
 
 def _rows(experiment, task, values: dict, metric="success_rate"):

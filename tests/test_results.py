@@ -15,11 +15,11 @@ import pandas as pd
 import pytest
 
 import dbc_lite
-from dbc_lite import loss_traces, references, reproduction, results
-from dbc_lite.__main__ import main
-from dbc_lite.budget import BUDGETS, get_budget
-from dbc_lite.experiments import EXPERIMENTS, maze
-from dbc_lite.experiments.base import COLUMNS
+from dbc_book import loss_traces, references, reproduction, results
+from dbc_book.__main__ import main
+from dbc_book.budget import BUDGETS, get_budget
+from dbc_book.experiments import EXPERIMENTS, maze
+from dbc_book.experiments.base import COLUMNS
 
 KNOWN = str(sorted(EXPERIMENTS))  # "['maze', ...]"
 PROVENANCE_KEYS = {"config", "config_hash", "budget", "seeds", "dbc_lite_version",
@@ -67,7 +67,7 @@ def test_maze_config_records_the_budget_and_sizes():
 
 
 def test_config_records_the_expert_gains_that_run():
-    from dbc_lite.experiments import generalization
+    from dbc_book.experiments import generalization
 
     config = generalization.GeneralizationConfig.from_budget(get_budget("smoke"))
     expert = config.expert()
@@ -162,7 +162,7 @@ def test_check_results_fails_naming_the_file_and_the_fix(tmp_path, capsys, how):
     json_path = _corrupt(tmp_path / "results", how)
     assert main(["check-results", "--results-dir", str(tmp_path / "results")]) == 1
     err = capsys.readouterr().err
-    assert json_path.stem in err and "python -m dbc_lite reproduce lambda --budget book" in err
+    assert json_path.stem in err and "python -m dbc_book reproduce lambda --budget book" in err
     assert len(err.strip().splitlines()) == 1  # only the corrupted result
 
 
@@ -290,7 +290,7 @@ def test_cli_unknown_budget_exits_nonzero(capsys):
 
 @pytest.mark.slow
 def test_cli_as_a_module(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "dbc_lite", "reproduce", "nope",
+    proc = subprocess.run([sys.executable, "-m", "dbc_book", "reproduce", "nope",
                            "--results-dir", str(tmp_path)],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode != 0

@@ -1,4 +1,4 @@
-"""A stopped run resumes where it stopped (dbc_lite.resume): the finished pieces of a run are
+"""A stopped run resumes where it stopped (dbc_book.resume): the finished pieces of a run are
 kept on disk as they finish, a rerun takes them and runs only the others, its rows are
 those of one uninterrupted run, the provenance names the code that made each piece taken,
 and reproduce removes the pieces once the result is written."""
@@ -10,10 +10,10 @@ from dataclasses import replace
 import pandas as pd
 import pytest
 
-from dbc_lite import loss_traces, reproduction, results, resume
-from dbc_lite.budget import get_budget
-from dbc_lite.experiments import get_experiment, maze
-from dbc_lite.experiments.base import COLUMNS
+from dbc_book import loss_traces, reproduction, results, resume
+from dbc_book.budget import get_budget
+from dbc_book.experiments import get_experiment, maze
+from dbc_book.experiments.base import COLUMNS
 
 SMOKE = get_budget("smoke")
 # Two seeds of the ablations' normalization study, a few steps each: two pieces, seconds.
@@ -44,7 +44,7 @@ def _count_pieces(monkeypatch, stop_at=None) -> list:
         return real(config, piece, rec)
 
     # run_normalization calls its module's piece function: patch it there
-    import dbc_lite.experiments.ablations as ablations
+    import dbc_book.experiments.ablations as ablations
     monkeypatch.setattr(ablations, "run_normalization_piece", counted)
     return ran
 
@@ -188,7 +188,7 @@ def test_the_authors_training_length_at_more_seeds_takes_the_ten_stored(tmp_path
     pieces, each with its own rows and runs and the commit that made it."""
     import shutil
 
-    from dbc_lite.experiments.authors_settings import AuthorsSettingsConfig
+    from dbc_book.experiments.authors_settings import AuthorsSettingsConfig
 
     for suffix in ("csv", "json"):
         shutil.copy(results.results_dir() / f"authors_settings-paper.{suffix}", tmp_path)

@@ -15,9 +15,11 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from dbc_lite import files, reproduction, results
-from dbc_lite.__main__ import main
-from dbc_lite.experiments.base import COLUMNS
+from dbc_book import reproduction, results
+
+from dbc_lite import files
+from dbc_book.__main__ import main
+from dbc_book.experiments.base import COLUMNS
 
 sys.path.insert(0, str(Path(__file__).parent))
 from expect import cli_fails, log, snapshot  # noqa: E402

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from dbc_lite.student import (SOLUTION_TAG, names_only_solutions_define, strip_solutions,
+from dbc_book.student import (SOLUTION_TAG, names_only_solutions_define, strip_solutions,
                               write_student_edition)
 
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"

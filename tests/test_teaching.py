@@ -1,4 +1,4 @@
-"""The stored teaching models (chapters 1-5; :mod:`dbc_lite.teaching`): the chapters'
+"""The stored teaching models (chapters 1-5; :mod:`dbc_book.teaching`): the chapters'
 figures draw models trained at the book budget, never a quick-check (smoke) model, and
 ``check-results`` notices a stored model that changed by one byte."""
 
@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from dbc_lite import notebook, teaching
-from dbc_lite.reproduction import check_results
-from dbc_lite.results import results_dir
+from dbc_book import notebook, teaching
+from dbc_book.reproduction import check_results
+from dbc_book.results import results_dir
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))

@@ -1,4 +1,4 @@
-"""The book's one verdict rule (dbc_lite.report.decide) on inputs whose answer is known
+"""The book's one verdict rule (dbc_book.report.decide) on inputs whose answer is known
 (each chapter's claims table decided by it: tests/test_claims_tables.py)."""
 
 from __future__ import annotations
@@ -7,9 +7,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dbc_lite import paper, report
-from dbc_lite.experiments import table1
-from dbc_lite.report import (CONTRADICTED, INCONCLUSIVE, REPRODUCED, WALKER_TIE_MARGIN,
+from dbc_book import paper, report
+from dbc_book.experiments import table1
+from dbc_book.report import (CONTRADICTED, INCONCLUSIVE, REPRODUCED, WALKER_TIE_MARGIN,
                              decide)
 
 

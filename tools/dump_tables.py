@@ -23,8 +23,8 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from dbc_lite import notebook, paper, report  # noqa: E402
-from dbc_lite.experiments import (ablations, baseline_checks,  # noqa: E402
+from dbc_book import notebook, paper, report  # noqa: E402
+from dbc_book.experiments import (ablations, baseline_checks,  # noqa: E402
                                   generalization, generative_models, maze, spiral, table1)
 
 pd.set_option("display.max_rows", None, "display.max_columns", None,

@@ -22,8 +22,10 @@ import time
 
 import torch
 
-from dbc_lite import device, results
-from dbc_lite.budget import AUTHORS_TASKS
+from dbc_book import results
+
+from dbc_lite import device
+from dbc_book.budget import AUTHORS_TASKS
 from dbc_lite.data import load_official
 from dbc_lite.core.demonstrations import normalized_pairs
 from dbc_lite.guides import DiffusionGuide

@@ -31,9 +31,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from dbc_lite import results  # noqa: E402
-from dbc_lite.experiments import EXPERIMENTS  # noqa: E402
-from dbc_lite.budget import get_budget  # noqa: E402
+from dbc_book import results  # noqa: E402
+from dbc_book.experiments import EXPERIMENTS  # noqa: E402
+from dbc_book.budget import get_budget  # noqa: E402
 
 WHY = ("issue #12: the configuration became a typed, frozen dataclass per experiment "
        "(the benchmark's sizes moved into the budget); its representation and hash "
@@ -56,7 +56,7 @@ def migrate(json_path: Path, today: str) -> str:
     data = json_path.with_suffix(".csv").read_bytes()
     reference = results.reference_hash(name, json_path.parent)
     if reference is None:
-        raise SystemExit(f"no smoke reference for {name}: run `python -m dbc_lite "
+        raise SystemExit(f"no smoke reference for {name}: run `python -m dbc_book "
                          f"reproduce {name} --budget smoke` first")
     out = {**meta,
            "config": results.config_dict(config), "config_hash": results.config_hash(config),

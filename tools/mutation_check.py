@@ -69,7 +69,7 @@ MUTATIONS: tuple[Mutation, ...] = (
         ("tests/test_dm_loss.py",),
         "Eq. 5 without max(·, 0)"),
     Mutation(
-        "run_maze_dbc_without_guide", "dbc_lite/experiments/maze.py",
+        "run_maze_dbc_without_guide", "dbc_book/experiments/maze.py",
         (("guide=guide if run.lam > 0 else None, lam=run.lam, bc=run.bc,",
           "guide=None, lam=0.0, bc=run.bc,"),),
         ("tests/test_maze_experiment.py::test_run_maze_trains_dbc_rows_with_the_guide",),
@@ -96,14 +96,14 @@ MUTATIONS: tuple[Mutation, ...] = (
          "tests/test_benchmark_tasks.py::test_evaluate_task_starts_episode_k_from_its_evaluation_seed"),
         "evaluate_task runs the same episodes whatever its seed"),
     Mutation(
-        "ibc_search_other_search", "dbc_lite/experiments/baseline_checks.py",
+        "ibc_search_other_search", "dbc_book/experiments/baseline_checks.py",
         (("model.n_samples = n_samples\n        model.generator.manual_seed(seed)",
           "model.n_samples = 1\n        model.generator.manual_seed(seed + 1)"),),
         ("tests/test_baseline_checks.py::"
          "test_ibc_search_repeats_table1s_cell_at_the_budgets_own_search_size",),
         "ibc_search evaluates with 1 search sample and another generator seed"),
     Mutation(
-        "ibc_search_other_generator_seed", "dbc_lite/experiments/baseline_checks.py",
+        "ibc_search_other_generator_seed", "dbc_book/experiments/baseline_checks.py",
         (("model.n_samples = n_samples\n        model.generator.manual_seed(seed)",
           "model.n_samples = n_samples\n        model.generator.manual_seed(seed + 1)"),),
         ("tests/test_baseline_checks.py::"
@@ -117,7 +117,7 @@ MUTATIONS: tuple[Mutation, ...] = (
          "tests/test_baselines.py::test_diffusion_policy_reproduces_a_bimodal_action_distribution"),
         "Diffusion Policy's linear β schedule made geometric"),
     Mutation(
-        "plot_generalization_swapped", "dbc_lite/plotting.py",
+        "plot_generalization_swapped", "dbc_book/plotting.py",
         (("ok = [t for t, s in zip(trajectories, success) if s]",
           "ok = [t for t, s in zip(trajectories, success) if not s][:1]"),
          ("bad = [t for t, s in zip(trajectories, success) if not s]",
@@ -134,7 +134,7 @@ MUTATIONS: tuple[Mutation, ...] = (
         "Eq. 5 without max(·, 0), where the rows cannot match the reference (another CPU)",
         FOREIGN_CPU),
     Mutation(
-        "foreign_cpu_dbc_trained_as_bc", "dbc_lite/experiments/maze.py",
+        "foreign_cpu_dbc_trained_as_bc", "dbc_book/experiments/maze.py",
         (("guide=guide if run.lam > 0 else None, lam=run.lam, bc=run.bc,",
           "guide=None, lam=0.0, bc=run.bc,"),),
         (MAZE_REFERENCE,),
@@ -265,24 +265,24 @@ MUTATIONS: tuple[Mutation, ...] = (
         "the GAN's generator loss pushes the policy away from expert-like pairs"),
     # ------------------------------------------- the authors' own loop (part d)
     Mutation(
-        "authors_loop_book_gain", "dbc_lite/authors_training.py",
+        "authors_loop_book_gain", "dbc_book/authors_training.py",
         (("HIDDEN_GAIN = math.sqrt(2)", "HIDDEN_GAIN = 5 / 3"),),
         ("tests/test_authors_training.py",),
         "the authors' hidden layers initialized with Tanh's gain"),
     Mutation(
-        "authors_loop_draws_with_replacement", "dbc_lite/authors_training.py",
+        "authors_loop_draws_with_replacement", "dbc_book/authors_training.py",
         (("perm = torch.randperm(n, generator=generator, device=generator.device)",
           "perm = torch.randint(0, n, (n,), generator=generator, device=generator.device)"),),
         ("tests/test_authors_training.py",),
         "the authors' epochs drawn with replacement"),
     Mutation(
-        "authors_loop_default_eps", "dbc_lite/authors_training.py",
+        "authors_loop_default_eps", "dbc_book/authors_training.py",
         (("lr=lr, eps=ADAM_EPS, fused=True)", "lr=lr, fused=True)"),),
         ("tests/test_authors_training.py",),
         "the authors' loop with PyTorch's Adam eps"),
     # ------------------------------------------- statistics and verdicts of the book
     Mutation(
-        "interval_level", "dbc_lite/report.py",
+        "interval_level", "dbc_book/report.py",
         # The interval at 2·level − 1 (90% for 95%): the wrong quantiles of t.
         (("low, high = stats.ttest_1samp(d, 0.0, axis=-1).confidence_interval(CONFIDENCE)",
           "low, high = stats.ttest_1samp(d, 0.0, axis=-1).confidence_interval("
@@ -290,13 +290,13 @@ MUTATIONS: tuple[Mutation, ...] = (
         ("tests/test_report.py", "tests/test_verdict_rule.py"),
         "the rule's interval at the wrong level"),
     Mutation(
-        "success_ci_all_variants", "dbc_lite/report.py",
+        "success_ci_all_variants", "dbc_book/report.py",
         (("(df.method == method) &\n               (df.variant == variant)]",
           "(df.method == method)]"),),
         ("tests/test_report.py",),
         "success_ci pools every variant of a method"),
     Mutation(
-        "summarize_std_is_var", "dbc_lite/report.py",
+        "summarize_std_is_var", "dbc_book/report.py",
         # summarize's statistics are report.seed_stats's.
         (('.agg(mean="mean", std="std", seeds="count").reset_index())',
           '.agg(mean="mean", std="var", seeds="count").reset_index())'),),
@@ -315,31 +315,31 @@ MUTATIONS: tuple[Mutation, ...] = (
         ("tests/test_diffusion.py",),
         "the loss landscape scores raw, unnormalized actions"),
     Mutation(
-        "claims_ignore_paper_direction", "dbc_lite/experiments/generative_models.py",
+        "claims_ignore_paper_direction", "dbc_book/experiments/generative_models.py",
         # Table 2's ordering of a guide with BC against BC alone follows the paper's means.
         (("        if pa > pb:\n", "        if True:\n"),),
         ("tests/test_claims_tables.py",),
         "a guide with BC is claimed above BC alone, whichever way the paper has it"),
     Mutation(
-        "table2_best_guide_by_paper", "dbc_lite/experiments/generative_models.py",
+        "table2_best_guide_by_paper", "dbc_book/experiments/generative_models.py",
         (('ours("DM", kind), ours(g, kind)) for g in GUIDES if g != "DM"]',
           'ours("DM", kind), ours(g, kind)) for g in GUIDES if g != "DM" and '
           'theirs(g, kind) == max(theirs(h, kind) for h in GUIDES if h != "DM")]'),),
         ("tests/test_claims_tables.py",),
         "DM is compared with the paper's best other guide only, not with every other guide"),
     Mutation(
-        "lambda_best_excludes_nothing", "dbc_lite/experiments/ablations.py",
+        "lambda_best_excludes_nothing", "dbc_book/experiments/ablations.py",
         (("for lam in lams if lam != 5.0]", "for lam in lams]"),),
         ("tests/test_claims_tables.py",),
         "λ = 5 also compared with itself (\"λ=5 > λ=5\")"),
     Mutation(
-        "generalization_seen_unseen_swapped", "dbc_lite/experiments/generalization.py",
+        "generalization_seen_unseen_swapped", "dbc_book/experiments/generalization.py",
         (("f\"{success('BC', unseen)} ({success('BC', seen)})\"",
           "f\"{success('BC', seen)} ({success('BC', unseen)})\""),),
         ("tests/test_claims_tables.py",),
         "π_BC's row shows seen-goal success as unseen"),
     Mutation(
-        "spiral_new_starts_for_training", "dbc_lite/experiments/spiral.py",
+        "spiral_new_starts_for_training", "dbc_book/experiments/spiral.py",
         (("f\"{value('BC', 'training starts', dist)}; {value('BC', 'new starts', dist)}\"",
           "f\"{value('BC', 'new starts', dist)}; {value('BC', 'new starts', dist)}\""),),
         ("tests/test_claims_tables.py",),

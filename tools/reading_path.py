@@ -30,8 +30,8 @@ def top_level_imports(path: Path) -> set[str]:
     found = set()
     for node in ast.parse(path.read_text()).body:  # the module's own statements only
         if isinstance(node, ast.Import):
-            found |= {a.name for a in node.names if a.name.startswith("dbc_lite")}
-        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("dbc_lite"):
+            found |= {a.name for a in node.names if a.name.startswith(("dbc_lite", "dbc_book"))}
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith(("dbc_lite", "dbc_book")):
             found.add(node.module)
             # `from dbc_lite import data` names a module, `from dbc_lite.x import f` does not
             found |= {f"{node.module}.{a.name}" for a in node.names

@@ -1,6 +1,6 @@
 """The one-off migration that gave every stored smoke reference its training losses
 (``loss_traces`` in ``results/<experiment>-smoke.json``), which the reference check
-compares where a reader's CPU rounds differently (``dbc_lite.references``).
+compares where a reader's CPU rounds differently (``dbc_book.references``).
 
 For each experiment it runs the smoke run here, with one torch thread and a fresh process
 state (no diffusion model shared from an earlier experiment), and checks that its rows are
@@ -23,11 +23,11 @@ import sys
 
 import torch
 
-from dbc_lite import loss_traces, results
-from dbc_lite.experiments import EXPERIMENTS, get_experiment, maze
+from dbc_book import loss_traces, results
+from dbc_book.experiments import EXPERIMENTS, get_experiment, maze
 from dbc_lite.files import atomic_write_many
-from dbc_lite.provenance import cpu_kind, git_commit, machine
-from dbc_lite.references import row_differences
+from dbc_book.provenance import cpu_kind, git_commit, machine
+from dbc_book.references import row_differences
 
 
 def record(name: str) -> str:

@@ -4,10 +4,10 @@ Two directives, each replaced by Markdown that a library function renders from
 ``results/``, so the tables need no notebook execution and are the same whatever budget
 executes the chapters; more seeds in ``results/`` change them with no change to a page:
 
-- ``{results-at-a-glance}`` (the landing page): ``dbc_lite.landing.glance_markdown``,
+- ``{results-at-a-glance}`` (the landing page): ``dbc_book.landing.glance_markdown``,
   each experiment's headline numbers beside the paper's, with links to the chapters;
-- ``{what-we-found}`` (the landing page): ``dbc_lite.claims_page.what_we_found``, the headline;
-- ``{claims-table}`` (the page "Claims"): ``dbc_lite.claims_page.claims_markdown``, every part
+- ``{what-we-found}`` (the landing page): ``dbc_book.claims_page.what_we_found``, the headline;
+- ``{claims-table}`` (the page "Claims"): ``dbc_book.claims_page.claims_markdown``, every part
   of the paper's claims C1-C11 decided by the book's one verdict rule.
 """
 
@@ -17,25 +17,25 @@ from docutils.statemachine import StringList
 
 
 def _glance() -> str:
-    from dbc_lite.landing import glance_markdown
+    from dbc_book.landing import glance_markdown
 
     return glance_markdown()
 
 
 def _found() -> str:
-    from dbc_lite.claims_page import what_we_found
+    from dbc_book.claims_page import what_we_found
 
     return what_we_found()
 
 
 def _run_times() -> str:
-    from dbc_lite.landing import run_times_markdown
+    from dbc_book.landing import run_times_markdown
 
     return run_times_markdown()
 
 
 def _claims() -> str:
-    from dbc_lite.claims_page import claims_markdown
+    from dbc_book.claims_page import claims_markdown
 
     return claims_markdown()
 

@@ -6,12 +6,38 @@ chapter "A diffusion model of expert state-action pairs").
 from __future__ import annotations
 
 import contextlib
+import contextvars
+from typing import Callable, Iterator
 
 import torch
 from torch import nn
 from tqdm.auto import tqdm
 
-from dbc_lite import loss_traces, validate
+from dbc_lite import validate
+
+StepCallback = Callable[[int, float], None]  # (step, loss), after each gradient step
+# Whoever runs code that trains without calling the loop itself (the book's machinery keeps
+# every loop's losses as a run's fingerprint) watches the loops: :func:`watching`.
+_WATCHERS: contextvars.ContextVar[tuple[Callable[[str], StepCallback], ...]] = (
+    contextvars.ContextVar("watchers", default=()))
+
+
+@contextlib.contextmanager
+def watching(watcher: Callable[[str], StepCallback]) -> Iterator[None]:
+    """Inside the block, each training loop that starts calls ``watcher(what)`` (what it
+    trains: ``"policy"``, ``"policy with a guide"`` or a model's name) and then, after
+    every step, the callback that returned."""
+    token = _WATCHERS.set(_WATCHERS.get() + (watcher,))
+    try:
+        yield
+    finally:
+        _WATCHERS.reset(token)
+
+
+def step_callbacks(what: str, on_step: StepCallback | None = None) -> list[StepCallback]:
+    """The callbacks of a loop that starts training ``what``: its caller's ``on_step``,
+    then those of the watchers (:func:`watching`)."""
+    return [on_step] * (on_step is not None) + [watch(what) for watch in _WATCHERS.get()]
 
 
 def mlp(
@@ -99,12 +125,14 @@ def gradient_step(loss: torch.Tensor, opt: torch.optim.Optimizer, params,
 
 def fit_loop(module: nn.Module, loss_fn, n_data: int, steps: int, lr: float,
              batch_size: int, generator: torch.Generator, desc: str,
-             progress: bool = True) -> list[float]:
+             progress: bool = True, on_step: StepCallback | None = None) -> list[float]:
     """The fit loop of every generative model and baseline (the policy's own loop,
     :func:`dbc_lite.core.policy.train_policy`, is written out for teaching): ``steps``
     minibatches of ``batch_size`` indices into ``n_data`` pairs drawn from ``generator``,
     ``loss_fn(idx)`` on each, then :func:`gradient_step` with Adam and the linear decay
     of the authors' code (book chapter "A diffusion model of expert state-action pairs").
+
+    ``on_step(step, loss)`` is called after every step (a live plot of the loss, say).
 
     Returns:
         The loss of every step. The module is left in eval mode.
@@ -117,6 +145,7 @@ def fit_loop(module: nn.Module, loss_fn, n_data: int, steps: int, lr: float,
     opt = adam(module.parameters(), lr)
     sched = linear_decay(opt, steps)
     losses = []
+    callbacks = step_callbacks(desc, on_step)
     module.train()
     for step in tqdm(range(steps), desc=desc, disable=not progress):
         idx = torch.randint(0, n_data, (batch_size,), generator=generator,
@@ -125,8 +154,9 @@ def fit_loop(module: nn.Module, loss_fn, n_data: int, steps: int, lr: float,
         validate.finite_loss(step, loss, f"training of the {desc}")
         gradient_step(loss, opt, module.parameters(), sched)
         losses.append(loss.item())
+        for callback in callbacks:
+            callback(step, losses[-1])
     module.eval()
-    loss_traces.record(desc, losses)
     return losses
 
 

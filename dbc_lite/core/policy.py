@@ -16,12 +16,16 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
-from dbc_lite import checkpoint, device, loss_traces, validate
+from dbc_lite import checkpoint, device, validate
 from dbc_lite.core.demonstrations import (Demonstrations, Normalizer, check_demonstrations,
                                           normalized_pairs)
 from dbc_lite.core.guide import Guide
-from dbc_lite.core.nets import adam, gradient_step, linear_decay, mlp
+from dbc_lite.core.nets import StepCallback, adam, gradient_step, linear_decay, mlp, step_callbacks
 from dbc_lite.validate import InputError
+
+# What the policy's loops say they train (:func:`dbc_lite.core.nets.watching`): a policy
+# without a guide (BC) or with one (DBC, π_DM).
+POLICY, GUIDED_POLICY = "policy", "policy with a guide"
 
 
 class Policy(nn.Module):
@@ -137,6 +141,7 @@ def train_policy(
     seed: int = 0,
     progress: bool = True,
     min_std: float | None = None,
+    on_step: StepCallback | None = None,
 ) -> tuple[Policy, dict[str, list[float]]]:
     """Train a policy with ``L_BC + λ · guide.loss`` (Eq. 6).
 
@@ -149,6 +154,7 @@ def train_policy(
         bc: include L_BC; ``False`` trains on the guide's loss alone.
         seed: seeds the initialization, the minibatches and the diffusion noise.
         min_std: zero the states' dimensions of smaller spread (:class:`Normalizer`).
+        on_step: called as ``on_step(step, total_loss)`` after every step.
 
     A guide with an ``observe(states, agent_actions, expert_actions)`` method (the GAN
     of Table 2) is shown each step's detached pairs after the policy's update.
@@ -170,7 +176,8 @@ def train_policy(
     sched = linear_decay(opt, steps)
     history: dict[str, list[float]] = {"bc_loss": [], "dm_loss": [], "total": []}
     use_guide = guide is not None and lam > 0
-    for _ in tqdm(range(steps), desc="policy", disable=not progress):
+    callbacks = step_callbacks(GUIDED_POLICY if use_guide else POLICY, on_step)
+    for step in tqdm(range(steps), desc="policy", disable=not progress):
         idx = torch.randint(0, len(states), (batch_size,), generator=g, device=g.device)
         s, a = states[idx], actions[idx]
         a_hat = policy(s)
@@ -187,7 +194,7 @@ def train_policy(
         history["bc_loss"].append(l_bc.item())
         history["dm_loss"].append(l_dm.item())
         history["total"].append(total.item())
+        for callback in callbacks:
+            callback(step, history["total"][-1])
     policy.eval()
-    loss_traces.record(loss_traces.GUIDED_POLICY if use_guide else loss_traces.POLICY,
-                       history["total"])
     return policy, history
