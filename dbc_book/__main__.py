@@ -92,7 +92,7 @@ def _parser() -> argparse.ArgumentParser:
     student.add_argument("source", nargs="?", default="notebooks")
     student.add_argument("dest", nargs="?", default="_build/student")
     bench = sub.add_parser("benchmark", help="print speed figures")
-    bench.add_argument("what", choices=["evaluation", "batched-training", "jobs"])
+    bench.add_argument("what", choices=["evaluation", "batched-training", "training-step", "jobs"])
     bench.add_argument("--episodes", type=_positive_int, default=200)
     bench.add_argument("--experiment", default="maze",
                        help="jobs only: the experiment timed (default: maze)")
@@ -174,6 +174,10 @@ def _run(args) -> int:
         from dbc_book.speed import jobs_benchmark
 
         jobs_benchmark(args.experiment, args.budget, args.jobs)
+    elif args.command == "benchmark" and args.what == "training-step":
+        from dbc_book.speed import training_step_benchmark
+
+        training_step_benchmark()
     elif args.command == "benchmark" and args.what == "batched-training":
         from dbc_book.speed import batched_training_benchmark
 

@@ -29,7 +29,6 @@ from dbc_book import budget, loss_traces, resume
 
 from dbc_lite import data
 from dbc_lite.device import using
-from dbc_lite.errors import PieceFailed
 from dbc_book.experiments import get_experiment
 from dbc_book.experiments.base import Recorder, take
 from dbc_book.provenance import RESULTS_ENV
@@ -53,6 +52,12 @@ FORWARDED_ENV = (data.DATA_DIR_ENV, RESULTS_ENV, budget.ENV_VAR,
 # tasks run at the command's own priority instead, so that `nice -n 10 ... --jobs 2` is
 # as nice as the run without --jobs (191.6 s against its 197.4 s).
 LOCAL_WORKER_NICENESS = "0"
+
+
+class PieceFailed(OSError):
+    """A piece of a run fanned out over Ray whose worker died (killed, out of memory, a lost
+    node), not one whose code raised: the pieces finished before it are kept, and the same
+    command resumes from them (:mod:`dbc_book.resume`)."""
 
 
 def require_ray(jobs: int | None = None):

@@ -21,8 +21,8 @@ from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
 from dbc_lite.data import load_official
 from dbc_lite.core.diffusion import AUTHORS_ARCHITECTURE, embedded_layers
 from dbc_lite.envs import get_task
-from dbc_lite.core.evaluate import evaluate
-from dbc_lite.task_evaluation import evaluate_task
+from dbc_lite.evaluation import evaluate
+from dbc_lite.evaluation import evaluate_task
 from dbc_lite.experts import collect_fetch
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.core.policy import train_policy

@@ -23,8 +23,8 @@ import torch
 
 from dbc_lite import validate
 from dbc_lite.envs import flatten_obs, make_env
-from dbc_lite.task_evaluation import bare_physics_rate
-from dbc_lite.core.evaluate import episode_seed, evaluate
+from dbc_lite.evaluation import bare_physics_rate
+from dbc_lite.evaluation import episode_seed, evaluate
 from dbc_lite.experts import collect
 from dbc_lite.core.policy import train_policy
 
@@ -123,6 +123,66 @@ def batched_training_benchmark(steps: int = 300, n_lambdas: int = 5, n_seeds: in
                           "speedup": one_by_one / batched}
         print(f"  {label:<28} one by one {one_by_one:6.1f} s   batched {batched:6.1f} s   "
               f"speed-up {one_by_one / batched:4.1f}x")
+    return figures
+
+
+def training_step_benchmark(steps: int = 500, rounds: int = 5) -> dict:
+    """Print and return the time of one BC step of the core's :func:`train_policy`, bare and
+    as the book runs it (its losses kept by :mod:`dbc_book.loss_traces` through the core's
+    step callbacks), against a bare PyTorch loop of the same MLP (256 × 3, batch 128, fused
+    Adam, the gradient clipped at 0.5, a linear decay): ``rounds`` rounds of ``steps`` steps
+    each, interleaved in this one run, the median round of each."""
+    import statistics
+
+    from torch import nn
+
+    from dbc_book import loss_traces
+    from dbc_lite.core.demonstrations import normalized_pairs
+
+    demos = collect("maze", 50, progress=False)
+    states, actions, _, _ = normalized_pairs(demos)
+
+    def bare():
+        torch.manual_seed(1)
+        net = nn.Sequential(nn.Linear(states.shape[1], 256), nn.ReLU(), nn.Linear(256, 256),
+                            nn.ReLU(), nn.Linear(256, 256), nn.ReLU(),
+                            nn.Linear(256, actions.shape[1]))
+        opt = torch.optim.Adam(net.parameters(), lr=1e-3, fused=True)
+        sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda i: max(0.0, 1 - i / steps))
+        g = torch.Generator().manual_seed(1)
+        for _ in range(steps):
+            idx = torch.randint(0, len(states), (128,), generator=g)
+            loss = (net(states[idx]) - actions[idx]).pow(2).mean()
+            opt.zero_grad()
+            loss.backward()
+            nn.utils.clip_grad_norm_(net.parameters(), 0.5)
+            opt.step()
+            sched.step()
+            loss.item()
+
+    def core():
+        train_policy(demos, steps, 1e-3, seed=1, progress=False)
+
+    def core_recorded():
+        with loss_traces.recording():
+            train_policy(demos, steps, 1e-3, seed=1, progress=False)
+
+    loops = {"bare PyTorch loop": bare, "core train_policy": core,
+             "core, losses recorded": core_recorded}
+    times = {name: [] for name in loops}
+    for _ in range(rounds):
+        for name, loop in loops.items():
+            start = time.perf_counter()
+            loop()
+            times[name].append((time.perf_counter() - start) / steps * 1e3)
+    figures = {"threads": torch.get_num_threads(), "steps": steps, "rounds": rounds}
+    bare_ms = statistics.median(times["bare PyTorch loop"])
+    print(f"One BC step, MAZE policy 256x3, batch 128, median of {rounds} rounds of {steps} "
+          f"steps, torch threads {figures['threads']}")
+    for name, ms in times.items():
+        median = statistics.median(ms)
+        figures[name] = {"ms_per_step": median, "speed_vs_bare": bare_ms / median}
+        print(f"  {name:<24} {median:6.3f} ms/step   speed {bare_ms / median:5.1%} of the bare loop")
     return figures
 
 

@@ -126,6 +126,13 @@ def _train_maze(budget: Budget, seed: int, progress: bool):
     return models, curves, seconds
 
 
+# The exercises' variants (:func:`_train_three_policies`): the goals' spread of chapter 4's
+# narrow BC, and the λ of chapter 5's small-λ DBC. What trains them and what their stored
+# configuration records are these names ("smooth_script": version 1 of :func:`smooth_script`).
+NARROW_SPREAD = 0.1
+SMALL_LAM = 0.5
+
+
 def _three_policy_config(kind: str):
     def config(budget: Budget, seed: int) -> dict:
         from dbc_book.experiments import generalization, spiral
@@ -133,8 +140,8 @@ def _three_policy_config(kind: str):
 
         cls = (generalization.GeneralizationConfig if kind == "generalization"
                else spiral.SpiralConfig)
-        extra = ({"narrow_spread": 0.1} if kind == "generalization"
-                 else {"small_lam": 0.5, "smooth_script": 1})
+        extra = ({"narrow_spread": NARROW_SPREAD} if kind == "generalization"
+                 else {"small_lam": SMALL_LAM, "smooth_script": 1})
         return {"set": kind, "config": config_dict(cls.from_budget(budget)),
                 "seed": seed, **extra, "version": 1}
     return config
@@ -168,7 +175,8 @@ def _train_three_policies(kind: str):
             del models["guide"]
         t0 = time.perf_counter()
         if kind == "generalization":
-            narrow = generalization.generalization_demonstrations(budget, goal_spread=0.1)
+            narrow = generalization.generalization_demonstrations(
+                budget, goal_spread=NARROW_SPREAD)
             models["bc_narrow"], _ = policy.train_policy(
                 narrow, budget.policy_steps, budget.policy_lr, seed=seed,
                 progress=progress, width=registry.MAZE.policy.width,
@@ -176,7 +184,7 @@ def _train_three_policies(kind: str):
             seconds["bc_narrow"] = round(time.perf_counter() - t0, 1)
         else:
             models["dbc_lam0.5"], _ = policy.train_policy(
-                demos, budget.policy_steps, budget.policy_lr, guide=guide, lam=0.5,
+                demos, budget.policy_steps, budget.policy_lr, guide=guide, lam=SMALL_LAM,
                 batch_size=budget.batch_size, seed=seed, progress=progress, width=config.policy.width,
                 depth=config.policy.depth)
             seconds["dbc_lam0.5"] = round(time.perf_counter() - t0, 1)

@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from dbc_lite.core.demonstrations import Demonstrations
-from dbc_lite.errors import DatasetError
+from dbc_lite.validate import DatasetError
 from dbc_lite.files import staged
 
 DATA_DIR_ENV = "DBC_LITE_DATA_DIR"

@@ -21,7 +21,7 @@ import os
 
 import torch
 
-from dbc_lite.errors import InputError
+from dbc_lite.validate import InputError
 
 ENV_VAR = "DBC_LITE_DEVICE"
 # The budget a run is at (the book's machinery sets it: dbc_book.budget), for the default.

@@ -13,7 +13,7 @@ import tempfile
 from pathlib import Path
 from typing import Callable, Iterable
 
-from dbc_lite.errors import InputError
+from dbc_lite.validate import InputError
 
 
 def staged(path: str | Path, write: Callable) -> Path:

@@ -17,7 +17,7 @@ import torch
 from torch import nn
 
 from dbc_lite.data import load_official  # the authors' maze.pt, in PointMaze's frame
-from dbc_lite.core.evaluate import evaluate  # MAZE episodes stepped together; success in %
+from dbc_lite.evaluation import evaluate  # MAZE episodes stepped together; success in %
 
 
 @dataclass

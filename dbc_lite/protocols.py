@@ -38,7 +38,7 @@ Each Table 1 task has named protocols (:data:`PROTOCOLS`):
 Evaluation always runs a Fetch episode to its step limit and records per episode the
 success at the last step, the first step at which the goal was reached (if any) and the
 smallest distance to the goal, so that both success rules can be scored from one run
-(:class:`dbc_lite.task_evaluation.TaskEvalResult`); under the ``"any"`` rule an episode's length
+(:class:`dbc_lite.evaluation.TaskEvalResult`); under the ``"any"`` rule an episode's length
 is its first success, as if it had ended there.
 """
 

@@ -5,7 +5,8 @@ value it got and what is allowed, raised before any work is done. The entry poin
 data loaders, the command line) call these helpers rather than repeating the checks.
 
 A check only looks: it never changes a value, so valid input computes exactly what it
-computed before.
+computed before. The module imports nothing of the library, so that every module can raise
+its errors (:class:`InputError`, :class:`DatasetError`).
 """
 
 from __future__ import annotations
@@ -16,7 +17,15 @@ import numbers
 import numpy as np
 import torch
 
-from dbc_lite.errors import InputError  # re-exported: validate.InputError
+
+
+class InputError(ValueError):
+    """A bad argument of a public entry point, or a training that diverged; the message
+    names the parameter (or the step), the value and what is allowed."""
+
+
+class DatasetError(ValueError):
+    """A dataset file is missing, corrupt, or not what it claims to be."""
 
 
 def number(name: str, value, low: float | None = None, high: float | None = None,

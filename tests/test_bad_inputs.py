@@ -23,8 +23,8 @@ from dbc_lite.baselines import train_diffusion_policy, train_ibc
 from dbc_book.speed import evaluation_benchmark
 from dbc_lite.data import DatasetError
 from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
-from dbc_lite.core.evaluate import evaluate
-from dbc_lite.task_evaluation import evaluate_task
+from dbc_lite.evaluation import evaluate
+from dbc_lite.evaluation import evaluate_task
 from dbc_lite.guides import DiffusionGuide, EBMGuide, VAEGuide, dm_loss
 from dbc_lite.stacked_training import Member, train_policies_batched
 from dbc_lite.core.policy import train_policy

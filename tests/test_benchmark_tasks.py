@@ -11,8 +11,8 @@ import pytest
 
 from dbc_book import __main__ as cli
 from dbc_book import references, registry, reproduction, results
-from dbc_lite import data, envs, experts, task_evaluation
-from dbc_lite.core import evaluate
+from dbc_lite import data, envs, experts, evaluation
+from dbc_lite import evaluation
 from dbc_book.experiments import table1
 from dbc_book.experiments.base import COLUMNS
 from dbc_lite.core.policy import train_policy
@@ -51,12 +51,12 @@ def test_collect_fetch_gives_whole_successful_episodes():
 def test_evaluate_task_scores_the_expert_and_is_seeded():
     expert = experts.FetchPushExpert()
     act = lambda obs: np.stack([expert.act(o) for o in obs])  # noqa: E731 (stateless)
-    first = task_evaluation.evaluate_task(act, "fetch_push", 6, seed=3, n_envs=4)
-    again = task_evaluation.evaluate_task(act, "fetch_push", 6, seed=3, n_envs=2)
+    first = evaluation.evaluate_task(act, "fetch_push", 6, seed=3, n_envs=4)
+    again = evaluation.evaluate_task(act, "fetch_push", 6, seed=3, n_envs=2)
     assert first.success_rate == 100.0 and (first.lengths == 50).all()
     np.testing.assert_allclose(first.returns, again.returns)
     with pytest.raises(ValueError, match="maze task"):
-        task_evaluation.evaluate_task(act, "maze", 2)
+        evaluation.evaluate_task(act, "maze", 2)
 
 
 def test_evaluate_task_starts_episode_k_from_its_evaluation_seed():
@@ -69,11 +69,11 @@ def test_evaluate_task_starts_episode_k_from_its_evaluation_seed():
             first_obs.append(obs.copy())
         return np.zeros((len(obs), 4), dtype=np.float32)
 
-    task_evaluation.evaluate_task(still, "fetch_push", 2, seed=3, n_envs=2)
+    evaluation.evaluate_task(still, "fetch_push", 2, seed=3, n_envs=2)
     env = envs.make_env("fetch_push")
-    expected = np.stack([envs.observe(env.reset(seed=evaluate.episode_seed(3, k))[0])
+    expected = np.stack([envs.observe(env.reset(seed=evaluation.episode_seed(3, k))[0])
                          for k in range(2)])
-    other = np.stack([envs.observe(env.reset(seed=evaluate.episode_seed(4, k))[0])
+    other = np.stack([envs.observe(env.reset(seed=evaluation.episode_seed(4, k))[0])
                       for k in range(2)])
     env.close()
     np.testing.assert_allclose(first_obs[0], expected, rtol=0, atol=1e-6)
@@ -93,9 +93,9 @@ def test_bc_on_walker_beats_a_random_policy(walker_dir):
     demos = data.load_official("walker", data_dir=walker_dir)
     assert demos.obs.shape[1] == 17 and demos.actions.shape[1] == 6
     policy, _ = train_policy(demos, 1500, 1e-3, width=256, depth=2, seed=1, progress=False)
-    bc = task_evaluation.evaluate_task(policy.act, "walker", 3, seed=1)
+    bc = evaluation.evaluate_task(policy.act, "walker", 3, seed=1)
     rng = np.random.default_rng(0)
-    random = task_evaluation.evaluate_task(lambda o: rng.uniform(-1, 1, (len(o), 6)), "walker", 3,
+    random = evaluation.evaluate_task(lambda o: rng.uniform(-1, 1, (len(o), 6)), "walker", 3,
                                     seed=1)
     assert bc.mean_return > random.mean_return + 500, (bc.returns, random.returns)
 

@@ -149,7 +149,7 @@ def test_a_dead_worker_is_one_line_naming_the_piece_and_the_kept_pieces(tmp_path
     piece's own code comes through unchanged."""
     from types import SimpleNamespace
 
-    from dbc_lite.errors import PieceFailed
+    from dbc_book.fanout import PieceFailed
     from dbc_book.fanout import task_result
 
     class WorkerCrashedError(Exception):

@@ -20,7 +20,7 @@ from dbc_lite import envs, experts
 from dbc_book.experiments import generalization, spiral# noqa: E402
 from dbc_book.budget import get_budget  # noqa: E402
 from dbc_lite.core.demonstrations import normalized_pairs  # noqa: E402
-from dbc_lite.core.evaluate import evaluate  # noqa: E402
+from dbc_lite.evaluation import evaluate  # noqa: E402
 from dbc_lite.guides import DiffusionGuide  # noqa: E402
 from dbc_lite.core.policy import train_policy  # noqa: E402
 

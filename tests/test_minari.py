@@ -1,4 +1,4 @@
-"""Minari interop (dbc_lite.minari_io): a dataset written on disk and read back, and the
+"""Minari interop (dbc_book.minari_io): a dataset written on disk and read back, and the
 errors for data that does not fit a task. Nothing is downloaded."""
 
 from __future__ import annotations
@@ -8,7 +8,8 @@ import pytest
 
 minari = pytest.importorskip("minari")
 
-from dbc_lite import data, experts, minari_io  # noqa: E402
+from dbc_book import minari_io  # noqa: E402
+from dbc_lite import data, experts  # noqa: E402
 from dbc_lite.core.demonstrations import Demonstrations  # noqa: E402
 from dbc_lite.envs import flatten_obs  # noqa: E402
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from dbc_lite.core import evaluate as ev
+from dbc_lite import evaluation as ev
 from dbc_lite.envs import get_task
 from dbc_lite.core.policy import bc_loss, Policy, train_policy
 
@@ -262,3 +262,31 @@ def test_bc_beats_a_random_policy_on_maze(maze_demos_50):
                        seed=1)
     assert bc.success_rate >= rand.success_rate + 30, (bc.success_rate, rand.success_rate)
     assert bc.lengths.mean() < rand.lengths.mean()
+
+
+def test_on_step_sees_every_step_and_watchers_see_what_trains(maze_demos_20):
+    """The loops' per-step callback gets (step, loss) after each step, the loss the history
+    keeps; a watcher (how the book's machinery keeps a run's losses) gets the same, under
+    the name of what trains."""
+    from dbc_lite.core.diffusion import DDPM
+    from dbc_lite.core.nets import watching
+
+    seen, watched = [], {}
+
+    def watcher(what):
+        watched[what] = []
+        return lambda step, loss: watched[what].append((step, loss))
+
+    with watching(watcher):
+        _, history = train_policy(maze_demos_20, 7, 1e-3, seed=1, progress=False,
+                                  on_step=lambda step, loss: seen.append((step, loss)))
+        ddpm = DDPM(maze_demos_20.obs.shape[1] + maze_demos_20.actions.shape[1], 10, 16, 1)
+        data = torch.from_numpy(np.concatenate([maze_demos_20.obs, maze_demos_20.actions], 1))
+        fitted = []
+        losses = ddpm.fit(data, steps=5, lr=1e-3, batch_size=8, progress=False,
+                          on_step=lambda step, loss: fitted.append((step, loss)))
+    assert seen == list(enumerate(history["total"])) and fitted == list(enumerate(losses))
+    assert watched["policy"] == seen
+    assert watched.pop("diffusion model") == fitted and list(watched) == ["policy"]
+    _, again = train_policy(maze_demos_20, 3, 1e-3, seed=1, progress=False)  # not watched
+    assert list(watched) == ["policy"] and len(watched["policy"]) == 7

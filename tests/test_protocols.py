@@ -18,8 +18,8 @@ from dbc_lite.core.demonstrations import Normalizer
 from dbc_lite.data import load_official, official_path
 from dbc_lite.core.diffusion import embedded_layers
 from dbc_lite.envs import MEDIUM_MAZE, d4rl_to_pointmaze, flatten_obs, make_env, maze_cell_to_xy
-from dbc_lite.core.evaluate import evaluate
-from dbc_lite.task_evaluation import evaluate_task
+from dbc_lite.evaluation import evaluate
+from dbc_lite.evaluation import evaluate_task
 from dbc_lite.experts.fetch import AuthorsPickController, collect_fetch, fetch_episode
 from dbc_lite.guides import DiffusionGuide
 from dbc_book.results import config_dict, config_hash

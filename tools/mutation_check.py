@@ -81,14 +81,14 @@ MUTATIONS: tuple[Mutation, ...] = (
         ("tests/test_diffusion.py",),
         "the reverse step of DDPM sampling adds the predicted noise"),
     Mutation(
-        "evaluate_expert_seeds", "dbc_lite/core/evaluate.py",
+        "evaluate_expert_seeds", "dbc_lite/evaluation.py",
         (("reset(batch, i, episode_seed(seed, i), i)", "reset(batch, i, seed * 100_003 + i, i)"),
          ("reset(batch, i, episode_seed(seed, next_episode), next_episode)",
           "reset(batch, i, seed * 100_003 + next_episode, next_episode)")),
         ("tests/test_policy.py",),
         "evaluation episodes are reset with the expert's collection seeds"),
     Mutation(
-        "evaluate_task_ignores_seed", "dbc_lite/task_evaluation.py",
+        "evaluate_task_ignores_seed", "dbc_lite/evaluation.py",
         (("env.reset(seed=episode_seed(seed, k))", "env.reset(seed=episode_seed(0, k))"),
          ("envs[i].reset(seed=episode_seed(seed, next_episode))",
           "envs[i].reset(seed=episode_seed(0, next_episode))")),
@@ -208,12 +208,12 @@ MUTATIONS: tuple[Mutation, ...] = (
         ("tests/test_data.py",),
         "normalized values are no longer clamped to ±10"),
     Mutation(
-        "episode_seed_collides", "dbc_lite/core/evaluate.py",
+        "episode_seed_collides", "dbc_lite/evaluation.py",
         (("return (seed + 10_000) * 100_003 + k", "return seed * 100_003 + k"),),
         ("tests/test_policy.py",),
         "evaluation seeds equal to the expert's collection seeds"),
     Mutation(
-        "evaluate_success_always", "dbc_lite/core/evaluate.py",
+        "evaluate_success_always", "dbc_lite/evaluation.py",
         (("self.success[k], self.lengths[k] = reached, length",
           "self.success[k], self.lengths[k] = True, length"),),
         ("tests/test_policy.py",),

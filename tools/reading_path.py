@@ -5,7 +5,7 @@ lines, then the totals.
 
 Usage::
 
-    python tools/reading_path.py dbc_lite.core.policy dbc_lite.core.guide dbc_lite.core.evaluate
+    python tools/reading_path.py dbc_lite.core.policy dbc_lite.core.guide dbc_lite.evaluation
 """
 
 from __future__ import annotations

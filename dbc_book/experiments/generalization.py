@@ -21,7 +21,7 @@ import pandas as pd
 from dbc_book import paper
 from dbc_book.budget import SEEDS, Budget
 from dbc_lite.core.demonstrations import Demonstrations
-from dbc_lite.core.evaluate import EvalResult, evaluate
+from dbc_lite.evaluation import EvalResult, evaluate
 from dbc_lite.envs import (
     OPEN_MAZE, OPEN_MAZE_START_CELL, OPEN_MAZE_TRAIN_GOAL_CELLS, OPEN_MAZE_UNSEEN_GOAL_CELLS,
     START_SPREAD, goal_region_options, goal_region_reset, maze_cell_to_xy)

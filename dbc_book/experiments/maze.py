@@ -19,7 +19,7 @@ from dbc_lite import device
 from dbc_book.budget import Budget, NetSize
 from dbc_lite.core.demonstrations import Demonstrations
 from dbc_lite.data import load_official
-from dbc_lite.core.evaluate import evaluate
+from dbc_lite.evaluation import evaluate
 from dbc_book.experiments.base import ExperimentConfig, Recorder, run_pieces
 from dbc_lite.experts import collect
 from dbc_lite.core.guide import DiffusionGuide, fit_guide

@@ -28,7 +28,7 @@ import pandas as pd
 from dbc_book import paper
 from dbc_book.budget import SEEDS
 from dbc_lite.envs import get_task
-from dbc_lite.core.evaluate import evaluate
+from dbc_lite.evaluation import evaluate
 from dbc_book.experiments.base import ExperimentConfig, Recorder, run_pieces
 from dbc_lite.protocols import AUTHORS, LEGACY
 from dbc_book.provenance import machine_name

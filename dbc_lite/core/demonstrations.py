@@ -14,8 +14,7 @@ import numpy as np
 import torch
 
 from dbc_lite import device
-from dbc_lite.errors import DatasetError, InputError
-from dbc_lite.files import atomic_write
+from dbc_lite.validate import DatasetError, InputError
 
 
 @dataclass
@@ -96,6 +95,8 @@ class Demonstrations:
 
     def save(self, path: str | Path) -> None:
         """Write an ``.npz`` file atomically (a temporary file, then a rename)."""
+        from dbc_lite.files import atomic_write  # saving sits beside the method
+
         atomic_write(path, lambda f: np.savez(f, obs=self.obs, actions=self.actions,
                                               episode_ends=self.episode_ends))
 

@@ -16,7 +16,7 @@ import torch
 from torch import nn
 
 from dbc_lite import device, validate
-from dbc_lite.core.nets import fit_loop, StepConditionedMLP
+from dbc_lite.core.nets import StepCallback, StepConditionedMLP, fit_loop
 from dbc_lite.validate import InputError
 
 
@@ -173,8 +173,10 @@ class DDPM(nn.Module):
         batch_size: int = 128,
         seed: int = 0,
         progress: bool = True,
+        on_step: StepCallback | None = None,
     ) -> list[float]:
-        """Train on ``data`` (``(N, dim)``, already normalized) by :func:`dbc_lite.core.nets.fit_loop`.
+        """Train on ``data`` (``(N, dim)``, already normalized) by :func:`dbc_lite.core.nets.fit_loop`
+        (``on_step(step, loss)`` after every step).
 
         Returns:
             The loss of every step.
@@ -187,4 +189,5 @@ class DDPM(nn.Module):
         g = device.generator(seed, self.betas.device)
         # Linear decay to 0, as the authors do for the policy: the last steps refine.
         return fit_loop(self, lambda idx: self.diffusion_loss(data[idx], generator=g),
-                        len(data), steps, lr, batch_size, g, "diffusion model", progress)
+                        len(data), steps, lr, batch_size, g, "diffusion model", progress,
+                        on_step)

@@ -9,7 +9,7 @@ from typing import Protocol
 
 import torch
 
-from dbc_lite import checkpoint, device, validate
+from dbc_lite import device, validate
 from dbc_lite.core.demonstrations import Demonstrations, Normalizer, normalized_pairs
 from dbc_lite.core.diffusion import DDPM, antithetic_steps
 from dbc_lite.core.nets import freeze
@@ -171,6 +171,7 @@ class DiffusionGuide:
         settings = {"obs_dim": self.obs_dim, "action_dim": self.action_dim,
                     "width": self.width, "depth": self.depth, "normalized": self.normalized,
                     "n_steps": self.ddpm.n_steps}
+        from dbc_lite import checkpoint  # saving sits beside the method, not in it
         return checkpoint.save(path, "diffusion_guide", self.ddpm.state_dict(), settings,
                                self.obs_dim, self.action_dim, task,
                                {"obs": obs_normalizer, "action": action_normalizer})
@@ -183,6 +184,7 @@ class DiffusionGuide:
         Raises:
             CheckpointError: not a diffusion guide's file, or saved for another task.
         """
+        from dbc_lite import checkpoint  # saving sits beside the method, not in it
         c = checkpoint.load(path, "diffusion_guide", task)
         s = dict(c["settings"])
         n_steps = s.pop("n_steps")

@@ -16,7 +16,7 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
-from dbc_lite import checkpoint, device, validate
+from dbc_lite import device, validate
 from dbc_lite.core.demonstrations import (Demonstrations, Normalizer, check_demonstrations,
                                           normalized_pairs)
 from dbc_lite.core.guide import Guide
@@ -58,6 +58,7 @@ class Policy(nn.Module):
     def save(self, path, task: str | None = None):
         """Save the network, its normalizers and a manifest to ``path`` atomically
         (:mod:`dbc_lite.checkpoint`); ``task`` is recorded and checked on load."""
+        from dbc_lite import checkpoint  # saving sits beside the method, not in it
         return checkpoint.save(path, "policy", self.net.state_dict(),
                                {"width": self.width, "depth": self.depth},
                                len(self.obs_normalizer.mean), len(self.action_normalizer.mean),
@@ -71,6 +72,7 @@ class Policy(nn.Module):
         Raises:
             CheckpointError: not a policy's file, or saved for another task.
         """
+        from dbc_lite import checkpoint  # saving sits beside the method, not in it
         c = checkpoint.load(path, "policy", task)
         policy = checkpoint.build(cls, Normalizer.from_saved(c["normalizers"]["obs"]),
                                   Normalizer.from_saved(c["normalizers"]["action"]),

@@ -12,7 +12,7 @@ import numpy as np
 
 def demo_seed(seed: int, k: int) -> int:
     """Reset seed of demonstration episode ``k`` of a collection with ``seed`` (disjoint
-    from the evaluation's, :func:`dbc_lite.core.evaluate.episode_seed`)."""
+    from the evaluation's, :func:`dbc_lite.evaluation.episode_seed`)."""
     return seed * 100_003 + k
 
 

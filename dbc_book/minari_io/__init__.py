@@ -23,13 +23,13 @@ What a round trip keeps and adds:
   other step ends an episode.
 
 Reading datasets made elsewhere (D4RL PointMaze, downloaded with Minari): see
-:mod:`dbc_lite.minari_io.load`.
+:mod:`dbc_book.minari_io.load`.
 """
 
-from dbc_lite.minari_io.common import (  # noqa: F401 (the tests point Minari elsewhere with it)
+from dbc_book.minari_io.common import (  # noqa: F401 (the tests point Minari elsewhere with it)
     GYM_IDS, INSTALL_HINT, SUPPORTED_TASKS, _minari_datasets_path, flatten_obs_batch)
-from dbc_lite.minari_io.export import export_minari
-from dbc_lite.minari_io.load import load_minari
+from dbc_book.minari_io.export import export_minari
+from dbc_book.minari_io.load import load_minari
 
 __all__ = ["GYM_IDS", "INSTALL_HINT", "SUPPORTED_TASKS", "export_minari",
            "flatten_obs_batch", "load_minari"]

@@ -1,5 +1,5 @@
 """Write :class:`~dbc_lite.core.demonstrations.Demonstrations` as a local Minari dataset (book chapter 1,
-``01_bc_maze``); what it adds to the data is in :mod:`dbc_lite.minari_io`'s docstring."""
+``01_bc_maze``); what it adds to the data is in :mod:`dbc_book.minari_io`'s docstring."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import numpy as np
 
 from dbc_lite.core.demonstrations import Demonstrations
 from dbc_lite.envs import SUCCESS_DISTANCE, PointMazeBatch, Task, make_env
-from dbc_lite.minari_io.common import (_datasets_root, _import_minari, _minari_datasets_path,
+from dbc_book.minari_io.common import (_datasets_root, _import_minari, _minari_datasets_path,
                                        _supported_task)
 
 

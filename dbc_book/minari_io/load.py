@@ -40,7 +40,7 @@ import numpy as np
 
 from dbc_lite.core.demonstrations import Demonstrations
 from dbc_lite.envs import SUCCESS_DISTANCE, get_task
-from dbc_lite.minari_io.common import (GYM_IDS, SUPPORTED_TASKS, _datasets_root,
+from dbc_book.minari_io.common import (GYM_IDS, SUPPORTED_TASKS, _datasets_root,
                                        _import_minari, _supported_task, _walls,
                                        flatten_obs_batch)
 
