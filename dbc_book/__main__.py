@@ -171,19 +171,19 @@ def _run(args) -> int:
         written = write_student_edition(args.source, args.dest)
         print(f"wrote {len(written)} student notebooks to {args.dest}")
     elif args.command == "benchmark" and args.what == "jobs":
-        from dbc_book.speed import jobs_benchmark
+        from dbc_book.benchmarks import jobs_benchmark
 
         jobs_benchmark(args.experiment, args.budget, args.jobs)
     elif args.command == "benchmark" and args.what == "training-step":
-        from dbc_book.speed import training_step_benchmark
+        from dbc_book.benchmarks import training_step_benchmark
 
         training_step_benchmark()
     elif args.command == "benchmark" and args.what == "batched-training":
-        from dbc_book.speed import batched_training_benchmark
+        from dbc_book.benchmarks import batched_training_benchmark
 
         batched_training_benchmark()
     elif args.command == "benchmark":
-        from dbc_book.speed import evaluation_benchmark
+        from dbc_book.benchmarks import evaluation_benchmark
 
         evaluation_benchmark(args.episodes)
     return 0

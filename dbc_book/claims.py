@@ -3,7 +3,7 @@
 Each claim is split into the parts our experiments test one at a time (C2, for instance,
 is DBC against three baselines on two tasks: six parts). A testable part is one row of a
 chapter's claims table, so the page and the chapter decide it with the same code and the
-same rule (:func:`dbc_book.report.decide`: paired differences over seeds, their 95%
+same rule (:func:`dbc_book.stats.decide`: paired differences over seeds, their 95%
 t interval). A part the stored results cannot test says so and why, with what we
 measured where there is something, and never gets a verdict. Everything is read from the
 stored ``book`` results at every build, so more seeds change the page with no change here.
@@ -17,11 +17,11 @@ from typing import Callable
 
 import pandas as pd
 
-from dbc_book import paper
+from dbc_book import paper_numbers
 from dbc_book.budget import STORED_BUDGET
 from dbc_book.experiments import (ablations, authors_settings, generalization,
                                   generative_models, maze, paired_studies, spiral, table1)
-from dbc_book.report import MISSING, format_mean_std
+from dbc_book.stats import MISSING, format_mean_std
 from dbc_book.results import load_stored
 
 NOT_TESTABLE = "not testable here"
@@ -124,7 +124,7 @@ def _dm_samples() -> str:
 
 
 def _ratio(baseline: str) -> str:
-    s = paper.INFERENCE_EPISODES_PER_SECOND
+    s = paper_numbers.INFERENCE_EPISODES_PER_SECOND
     return f"{s['DBC'] / s[baseline]:.1f}× ({s['DBC']} vs {s[baseline]} episodes/s)"
 
 
@@ -168,8 +168,8 @@ CLAIMS: tuple[PaperClaim, ...] = (
                               "(their expert is a SAC agent trained for 10 million steps) and "
                               "no scripted controller rotates the block, so no method was run "
                               "on it",
-                              paper=f"{paper.TABLE1[('DBC', 'hand_rotate')][0]:.2f} vs "
-                                    f"{paper.TABLE1[('Implicit BC', 'hand_rotate')][0]:.2f}"),
+                              paper=f"{paper_numbers.TABLE1[('DBC', 'hand_rotate')][0]:.2f} vs "
+                                    f"{paper_numbers.TABLE1[('Implicit BC', 'hand_rotate')][0]:.2f}"),
                    _t1("WALKER (6-D actions): DBC > Implicit BC (return)", "walker",
                        "Implicit BC"),
                )),
@@ -321,11 +321,11 @@ def _supersede(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def _family_wise(df: pd.DataFrame) -> pd.DataFrame:
-    """Holm-adjusted p-values (:func:`dbc_book.report.holm`) over every counted, decided
+    """Holm-adjusted p-values (:func:`dbc_book.stats.holm`) over every counted, decided
     part, and the verdict they give at the 5% family-wise level
-    (:func:`dbc_book.report.family_wise`: the rule's verdict where the adjusted p-value of
+    (:func:`dbc_book.stats.family_wise`: the rule's verdict where the adjusted p-value of
     that verdict is below 0.05, inconclusive otherwise)."""
-    from dbc_book.report import family_wise, holm
+    from dbc_book.stats import family_wise, holm
 
     df = df.copy()
     df["Holm p"] = float("nan")

@@ -9,11 +9,11 @@ from typing import Callable
 
 import pandas as pd
 
-from dbc_book import paper
+from dbc_book import paper_numbers
 from dbc_book.budget import STORED_BUDGET, get_budget
 from dbc_book.claims import (CLAIMS, DECIDED, EVIDENCE_RULE, NORMALIZATION_RERUN, NOT_STORED,
                              NOT_TESTABLE, SUPERSEDED_VERDICT, TABLE2_RUNS, claims_overview)
-from dbc_book.report import MISSING, interval_on_one_line
+from dbc_book.stats import MISSING, interval_on_one_line
 from dbc_book.results import load_stored
 
 
@@ -122,7 +122,7 @@ def what_we_found() -> str:
             f"episodes and DBC in {dbc}%, a difference of {r['mean difference']} points "
             f"{interval_on_one_line(r['95% interval'])}, *{r['verdict']}* "
             f"({{doc}}`chapter 3 <../notebooks/03_dbc>`); the paper reports a gain of "
-            f"{paper.TABLE1[('DBC', 'maze')][0] - paper.TABLE1[('BC', 'maze')][0]:.1f}.")
+            f"{paper_numbers.TABLE1[('DBC', 'maze')][0] - paper_numbers.TABLE1[('BC', 'maze')][0]:.1f}.")
     # C1's parts with the authors' settings, as the overview above decided them
     said = {"(a)": "their DDPM architecture, trained here",
             "(b)": "their own trained diffusion model",
@@ -317,7 +317,7 @@ def _exact_pipeline(df: pd.DataFrame) -> list[str]:
                         "reproduced": "up, so it does not explain the paper's weaker BC"}.get(
                             b.verdict, "which the rule cannot tell from zero: it does not "
                                        "explain the paper's weaker BC")
-                     + f" ({paper.TABLE1[('BC', 'maze')][0]:.2f})")
+                     + f" ({paper_numbers.TABLE1[('BC', 'maze')][0]:.2f})")
     return [sentence + " ({doc}`chapter 3 <../notebooks/03_dbc>`)."]
 
 

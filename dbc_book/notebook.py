@@ -1,6 +1,6 @@
 """What the chapters call to show results: stored tables, notices on live runs, clean
 tables, source excerpts and verdicts of claims (the landing page's results at a glance:
-:mod:`dbc_book.landing`).
+:mod:`dbc_book.landing_page`).
 
 Every chapter shows two kinds of numbers. The **stored** ones come from a full run at the
 ``book`` budget (three seeds), read from ``results/`` with :func:`stored`; they are the
@@ -8,7 +8,7 @@ results, whatever budget executes the notebook. The **live** ones are computed w
 notebook runs; at the ``smoke`` budget (what ``make book`` and the tests use) they only
 show that the code runs, and :func:`live_notice` says so above them. At that budget
 :func:`live` also checks that the live run still makes the numbers of the experiment's
-stored smoke reference (:func:`dbc_book.references.check_reference`): the notebooks' runs
+stored smoke reference (:func:`dbc_book.smoke_references.check_reference`): the notebooks' runs
 in CI are also the test that the code still makes the stored numbers.
 """
 
@@ -20,12 +20,12 @@ import textwrap
 
 import pandas as pd
 
-from dbc_book import paper, references, report, results
+from dbc_book import paper_numbers, smoke_references, stats, results
 from dbc_book.budget import STORED_BUDGET, Budget, get_budget
 from dbc_book.experiments import get_experiment
 from dbc_book.experiments.table1 import LIVE_SELECTION
 from dbc_book.registry import resolve
-from dbc_book.report import MISSING, format_mean_std, summarize
+from dbc_book.stats import MISSING, format_mean_std, summarize
 from dbc_book.results import load_stored
 
 # Cells padded apart and text left-aligned, in Jupyter and in the built book alike; the
@@ -53,7 +53,7 @@ class Table:
                                    classes="dataframe dbc-table", escape=True)
         for joined in (" ± ", " vs "):  # a number pair is read as one: never wrap it
             body = body.replace(joined, joined.replace(" ", "\u00a0"))
-        body = report.interval_on_one_line(body)  # nor an interval
+        body = stats.interval_on_one_line(body)  # nor an interval
         body = body.replace('<tr style="text-align: left;">', "<tr>")
         body = _TABLE_STYLE + body
         if self.note:
@@ -264,10 +264,10 @@ def live_selection(budget: str | Budget | None = None, progress: bool = False
 
 
 def _checked(name: str, df: pd.DataFrame, meta: dict, reference: str) -> str:
-    """Check a smoke run against its reference (:func:`dbc_book.references.check_reference`:
+    """Check a smoke run against its reference (:func:`dbc_book.smoke_references.check_reference`:
     it raises where the code changed its numbers), show a one-line notice where this CPU
     rounds differently, and say where the numbers came from."""
-    checked = references.check_reference(name, df, meta["loss_traces"])
+    checked = smoke_references.check_reference(name, df, meta["loss_traces"])
     if checked.notice():
         _show(Notice("Checked within rounding", checked.notice(), kind="note"))
         return f"run now; it agrees with {reference} within rounding"
@@ -276,14 +276,14 @@ def _checked(name: str, df: pd.DataFrame, meta: dict, reference: str) -> str:
 
 def show_verdict(claims: pd.DataFrame, label: str = "the paper's claim",
                  prefix: str | None = None) -> None:
-    """Display a claims table (:func:`dbc_book.report.claims_table`: every claim decided by
+    """Display a claims table (:func:`dbc_book.stats.claims_table`: every claim decided by
     the book's one verdict rule) and, under it, which claims were reproduced, contradicted
-    and left inconclusive (:func:`dbc_book.report.verdict_text`; ``prefix``: a column
+    and left inconclusive (:func:`dbc_book.stats.verdict_text`; ``prefix``: a column
     written before each claim there, such as ``task``)."""
     from IPython.display import Markdown
 
     _show(table(verdict_view(claims, label, prefix)))
-    _show(Markdown(report.verdict_text(claims, label, prefix)))
+    _show(Markdown(stats.verdict_text(claims, label, prefix)))
 
 
 def verdict_view(claims: pd.DataFrame, label: str = "the paper's claim",
@@ -310,7 +310,7 @@ def maze_table(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame({
         "method": s["method"], "variant": s["variant"],
         "success rate (%)": [format_mean_std(m, sd) for m, sd in zip(s["mean"], s["std"])],
-        "seeds": s["seeds"], "paper (Table 1)": s["method"].map(paper.maze_paper_value)})
+        "seeds": s["seeds"], "paper (Table 1)": s["method"].map(paper_numbers.maze_paper_value)})
 
 
 def show_source(obj, start: str | None = None, stop: str | None = None) -> None:

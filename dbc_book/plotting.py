@@ -285,7 +285,7 @@ def plot_table1(df: pd.DataFrame, paper_table: dict, methods: list[str], tasks: 
 
     Args:
         df: benchmark rows (:func:`dbc_book.experiments.table1.run_benchmark`).
-        paper_table: ``{(method, task): (mean, std)}`` (:data:`dbc_book.paper.TABLE1`).
+        paper_table: ``{(method, task): (mean, std)}`` (:data:`dbc_book.paper_numbers.TABLE1`).
         methods: the methods in display order.
         tasks: the tasks, one panel each.
         metric_of: each task's metric (``success_rate`` or ``return``).

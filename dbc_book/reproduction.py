@@ -4,7 +4,7 @@ chapter "Introduction", section on stored results; ``python -m dbc_book reproduc
 
 :func:`reproduce` checks first everything that can fail without training
 (:mod:`dbc_book.preflight`), reruns the smoke reference and compares it with the stored one
-(:mod:`dbc_book.references`), runs the experiment (:func:`dbc_book.results.run`) and writes
+(:mod:`dbc_book.smoke_references`), runs the experiment (:func:`dbc_book.results.run`) and writes
 its pair, or merges the cells or points it ran into the stored pair. :func:`check_results`
 verifies every stored pair against the code and itself, and the chapters' stored models
 (:func:`dbc_book.teaching.check_models`). The store itself, below all of these, is
@@ -24,7 +24,7 @@ from dbc_book.budget import BUDGETS, Budget, get_budget
 from dbc_book.experiments import EXPERIMENTS, get_experiment, maze
 from dbc_book.experiments.base import saving_models
 from dbc_book.preflight import check_mergeable, preflight
-from dbc_book.references import check_reference
+from dbc_book.smoke_references import check_reference
 from dbc_book.results import (REFERENCE_BUDGET, StoredResultError, config_hash, merge_lock,
                               point_hashes, reference_hash, regenerate_command, results_dir,
                               stored_paths, write_pair)
@@ -126,7 +126,7 @@ def repin(name: str, directory: Path | None = None, progress: bool = True
 
     The stored reference's own configuration (its budget as it records it) must still be
     this code's at those sizes, and this code's run there must pass the reference check
-    (:func:`dbc_book.references.check_reference`): then this code makes what the code that
+    (:func:`dbc_book.smoke_references.check_reference`): then this code makes what the code that
     made the stored results made. The new reference, run at today's smoke budget, records
     the references it replaces (``replaces``), and :func:`check_results` accepts a result
     pinned to any of them.
@@ -136,7 +136,7 @@ def repin(name: str, directory: Path | None = None, progress: bool = True
             code's at its sizes (the code changed more than the budget: regenerate it,
             and the results pinned to it).
         ValueError: the smoke budget did not change (nothing to re-pin).
-        dbc_book.references.ReferenceMismatch: this code does not make the stored
+        dbc_book.smoke_references.ReferenceMismatch: this code does not make the stored
             reference at its sizes.
     """
     experiment = get_experiment(name)

@@ -10,7 +10,7 @@ CSV first, then JSON, each through a temporary file and a rename: a crash betwee
 leaves a CSV whose hash its JSON does not record, which the store refuses to read.
 
 Each experiment also stores a run at the smoke budget, its *reference*: the tests recompute
-it and compare row by row (:mod:`dbc_book.references`), so a code change that changes
+it and compare row by row (:mod:`dbc_book.smoke_references`), so a code change that changes
 an experiment's numbers fails a test until the reference is regenerated; and each result
 at another budget records the hash of the reference's numbers that the same code made,
 so that regenerating the reference makes the results it no longer matches fail

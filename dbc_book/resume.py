@@ -13,7 +13,7 @@ takes the pieces it finds there, runs only the others, and removes the folder on
 result is written; the result's provenance lists each piece it took with the commit that
 made it (``resumed_pieces``). A piece is taken only into a run of its configuration (the
 folder's name), and only after the run has checked that this code still makes the
-experiment's smoke reference (:func:`dbc_book.references.check_reference`), as every book
+experiment's smoke reference (:func:`dbc_book.smoke_references.check_reference`), as every book
 or paper run does first. Commit the folder of a run of hours to keep its finished seeds
 across machines.
 

@@ -20,7 +20,7 @@ from dbc_book import results
 from dbc_lite import data
 from dbc_book.__main__ import main
 from dbc_lite.baselines import train_diffusion_policy, train_ibc
-from dbc_book.speed import evaluation_benchmark
+from dbc_book.benchmarks import evaluation_benchmark
 from dbc_lite.data import DatasetError
 from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
 from dbc_lite.evaluation import evaluate
@@ -250,7 +250,7 @@ def test_cli_budget_from_the_environment(capsys, monkeypatch, tmp_path):
 
 
 def test_cli_benchmark_with_zero_episodes_fails_before_training(capsys, monkeypatch):
-    monkeypatch.setattr("dbc_book.speed.train_policy",
+    monkeypatch.setattr("dbc_book.benchmarks.train_policy",
                         lambda *a, **k: pytest.fail("trained before checking --episodes"))
     cli_fails(capsys, ["benchmark", "evaluation", "--episodes", "0"], "argument --episodes",
               "0")

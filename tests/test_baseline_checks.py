@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dbc_book import loss_traces, references, registry
+from dbc_book import loss_traces, smoke_references, registry
 from dbc_lite.core import demonstrations
 from dbc_book.experiments import baseline_checks, table1
 from dbc_lite.baselines import ibc, train_diffusion_policy
@@ -21,7 +21,7 @@ def test_dp_steps_trains_the_benchmarks_diffusion_policy_longer():
         df, runs = baseline_checks.run_dp_steps(baseline_checks.DpStepsConfig.from_budget(budget),
                                               progress=False)
     # the code still makes the stored numbers
-    references.check_reference("dp_steps", df, loss_traces.stored(traces))
+    smoke_references.check_reference("dp_steps", df, loss_traces.stored(traces))
     steps = baseline_checks.DP_STEPS_FACTOR * budget.benchmark.steps
     assert set(df.task) == set(baseline_checks.DP_STEPS_TASKS) and len(runs) == 2
     assert set(df.variant) == {f"{steps} steps"}
@@ -78,7 +78,7 @@ def test_ibc_search_repeats_table1s_cell_at_the_budgets_own_search_size(monkeypa
         df, runs = baseline_checks.run_ibc_search(
             baseline_checks.IbcSearchConfig.from_budget(budget), progress=False)
     # the code still makes the stored numbers
-    references.check_reference("ibc_search", df, loss_traces.stored(traces))
+    smoke_references.check_reference("ibc_search", df, loss_traces.stored(traces))
     samples = baseline_checks.ibc_search_samples(budget)
     own = budget.benchmark.ibc_samples
     assert own in samples and samples == sorted(samples) and len(runs) == 1

@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from dbc_book import __main__ as cli
-from dbc_book import references, registry, reproduction, results
+from dbc_book import smoke_references, registry, reproduction, results
 from dbc_lite import data, envs, experts, evaluation
 from dbc_lite import evaluation
 from dbc_book.experiments import table1
@@ -128,7 +128,7 @@ def test_benchmark_cells_run_alone_and_merge(walker_dir, tmp_path, monkeypatch):
                                             tasks=["walker"], methods=["dp"])
     df, meta = results.load_stored("benchmark", "smoke", tmp_path)
     # these cells still make the stored numbers
-    references.check_reference("benchmark", df, meta["loss_traces"])
+    smoke_references.check_reference("benchmark", df, meta["loss_traces"])
     assert sorted(meta["completed"]) == [["walker", "BC"], ["walker", "Diffusion Policy"]]
     assert set(df.method) == {"BC", "Diffusion Policy"}
     assert np.isfinite(df[df.metric == "return"].value).all()
@@ -172,18 +172,18 @@ def test_plot_table1_draws_a_panel_per_task_and_the_papers_values():
     import matplotlib
 
     matplotlib.use("Agg")
-    from dbc_book import paper, plotting
+    from dbc_book import paper_numbers, plotting
     rows = [["benchmark", t, m, "", s, metric, v]
             for t, metric, v in (("maze", "success_rate", 90.0), ("walker", "return", 5000.0))
             for m in ("BC", "DBC") for s in (1, 2)]
-    fig = plotting.plot_table1(pd.DataFrame(rows, columns=COLUMNS), paper.TABLE1,
+    fig = plotting.plot_table1(pd.DataFrame(rows, columns=COLUMNS), paper_numbers.TABLE1,
                                list(registry.METHODS), ["maze", "walker"],
                                {"maze": "success_rate", "walker": "return"})
     maze_ax, walker_ax = fig.axes
     heights = [p.get_height() for p in maze_ax.patches]
     assert heights[0] == 90.0 and heights[3] == 90.0  # BC and DBC; IBC and DP not run
     diamonds = walker_ax.lines[-1].get_ydata()
-    assert list(diamonds) == [paper.TABLE1[(m, "walker")][0] for m in registry.METHODS]
+    assert list(diamonds) == [paper_numbers.TABLE1[(m, "walker")][0] for m in registry.METHODS]
 
 
 def test_cells_finishing_together_keep_each_others_rows(tmp_path, monkeypatch, official_dir):

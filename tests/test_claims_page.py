@@ -2,7 +2,7 @@
 
 The expected parts are written out here, independently of ``dbc_book.claims``: for each
 testable part, the stored experiment, the metric and the rows of its two sides. The test
-recomputes the rule (``dbc_book.report.decide``) from those stored rows and fails when a
+recomputes the rule (``dbc_book.stats.decide``) from those stored rows and fails when a
 claim or a part is missing, or when the page shows another verdict, interval or number of
 seeds than the rule gives.
 """
@@ -15,12 +15,12 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from dbc_book import claims, claims_page, paper, report
-from dbc_book.report import interval_on_one_line
+from dbc_book import claims, claims_page, paper_numbers, stats
+from dbc_book.stats import interval_on_one_line
 from dbc_book.results import load_stored
 
 ROOT = Path(__file__).resolve().parent.parent
-TIE = 0.05 * paper.WALKER_EXPERT_RETURN
+TIE = 0.05 * paper_numbers.WALKER_EXPERT_RETURN
 
 
 def _side(method, variant=None, prefix=None, task=None):
@@ -170,7 +170,7 @@ def test_each_verdict_is_the_rules_on_the_stored_rows(key, overview):
             assert row.verdict == claims.NOT_STORED, (key, row.verdict)
             assert all(m in row.reason for m in absent), row.reason
             return
-    expected = report.decide(_per_seed(df, metric, a), _per_seed(df, metric, b), margin)
+    expected = stats.decide(_per_seed(df, metric, a), _per_seed(df, metric, b), margin)
     # the rule's own verdict; the evidence rule may then mark the part superseded
     assert row["rule verdict"] == expected.verdict, (key, row["95% interval"])
     if row["superseded by"]:
@@ -182,7 +182,7 @@ def test_each_verdict_is_the_rules_on_the_stored_rows(key, overview):
     assert row["95% interval"].startswith(
         f"[{expected.low:+.{digits}f}, {expected.high:+.{digits}f}]")
     assert row["mean difference"] == f"{expected.mean_difference:+.{digits}f}"
-    assert row["rule verdict"] in report.VERDICTS
+    assert row["rule verdict"] in stats.VERDICTS
 
 
 def test_parts_the_stored_results_cannot_test_say_why_and_get_no_verdict(overview):
@@ -228,7 +228,7 @@ def test_a_run_repeated_by_a_larger_one_is_superseded_and_not_counted(overview):
 
 
 def test_holm_is_the_step_down_adjustment():
-    from dbc_book.report import holm
+    from dbc_book.stats import holm
 
     adjusted = holm([0.01, 0.04, 0.03, 0.5])
     assert list(adjusted.round(6)) == [0.04, 0.09, 0.09, 0.5]
@@ -238,7 +238,7 @@ def _said(text: str, rows: pd.DataFrame) -> None:
     """Each row's difference and interval appear in ``text`` as the landing page writes
     them (the rule's numbers, read from the stored results, not typed in)."""
     for d, i in zip(rows["mean difference"], rows["95% interval"]):
-        said = re.escape(d) + r"( points)? " + re.escape(report.interval_on_one_line(i))
+        said = re.escape(d) + r"( points)? " + re.escape(stats.interval_on_one_line(i))
         assert re.search(said, text), (d, i)
 
 

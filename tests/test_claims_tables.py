@@ -7,11 +7,11 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from dbc_book import paper
+from dbc_book import paper_numbers
 from dbc_book.experiments import (ablations, generalization, generative_models, maze,
                                   spiral, table1)
 from dbc_book.experiments.base import COLUMNS
-from dbc_book.report import CONTRADICTED, INCONCLUSIVE, REPRODUCED
+from dbc_book.stats import CONTRADICTED, INCONCLUSIVE, REPRODUCED
 
 
 
@@ -199,8 +199,8 @@ def test_normalization_claims_each_way(normalized, unnormalized, verdict):
              + _rows("normalization", "maze", {k: [0.1, 0.2] for k in values}, "final_bc_loss"))
     claims = ablations.normalization_claims(df)
     assert claims["verdict"].tolist() == [verdict]
-    assert claims["paper"].tolist() == [f"{paper.TABLE1[('DBC', 'maze')][0]:.2f} vs "
-                                        f"{paper.UNNORMALIZED_MAZE:.2f}"]
+    assert claims["paper"].tolist() == [f"{paper_numbers.TABLE1[('DBC', 'maze')][0]:.2f} vs "
+                                        f"{paper_numbers.UNNORMALIZED_MAZE:.2f}"]
     assert claims["ours"].tolist() == [f"{normalized:.1f} ± 2.8 vs {unnormalized:.1f} ± 2.8"]
     assert claims["mean difference"].tolist() == [f"{normalized - unnormalized:+.1f}"]
 
@@ -236,7 +236,7 @@ def test_generalization_claims_report_unseen_and_seen_success_per_method(bc_unse
     said = dict(zip(claims["what we measure"], claims["paper's claim"]))
     key = "π_BC success, unseen goals (seen goals)"
     assert ours[key] == expected
-    assert said[key] == paper.SECTION54_CLAIMS["generalization"]["bc_unseen"]
+    assert said[key] == paper_numbers.SECTION54_CLAIMS["generalization"]["bc_unseen"]
     assert ours["π_DM success, unseen goals (seen goals)"] == "50.0 ± 14.1 (80.0 ± 0.0)"
     assert ours["DBC success, unseen goals (seen goals)"] == "70.0 ± 0.0 (97.0 ± 0.0)"
     errors = [v for k, v in ours.items() if "action error" in k]
@@ -256,7 +256,7 @@ def test_spiral_claims_report_each_measure_of_its_row():
     df = _frame([["spiral", "spiral", m, v, seed, metric, x]
               for (m, v, metric), xs in values.items() for seed, x in enumerate(xs, 1)])
     claims = spiral.spiral_claims(df)
-    said = paper.SECTION54_CLAIMS["spiral"]
+    said = paper_numbers.SECTION54_CLAIMS["spiral"]
     ours = dict(zip(claims["paper's claim"], claims["ours"]))
     assert ours[said["bc_follows"]] == "0.10 ± 0.00; 0.30 ± 0.14"
     assert ours[said["dm_deviates"]] == "0.80 ± 0.00; 1.20 ± 0.14"

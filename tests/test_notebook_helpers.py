@@ -5,7 +5,7 @@ import html
 import numpy as np
 import pandas as pd
 
-from dbc_book import landing, notebook
+from dbc_book import landing_page, notebook
 
 from dbc_lite import stacked_training
 from dbc_lite.core import policy
@@ -59,12 +59,12 @@ def test_show_source_starts_at_the_def_line(capsys):
 
 
 def test_results_at_a_glance_reads_every_stored_experiment():
-    df = landing.results_at_a_glance().df
+    df = landing_page.results_at_a_glance().df
     assert set(df.chapter) == {"3", "4", "5", "6", "7", "8"}
     assert (df["ours (mean ± std)"] != notebook.MISSING).all(), \
         df[df["ours (mean ± std)"] == notebook.MISSING]
     assert not df.isna().any().any()
-    markdown = landing.glance_markdown()
+    markdown = landing_page.glance_markdown()
     assert "{doc}`chapter 8 <../notebooks/08_benchmark>`" in markdown
     assert markdown.count("\n") == len(df) + 1
 

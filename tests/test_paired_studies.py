@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dbc_book import references, registry, report, reproduction, results
+from dbc_book import smoke_references, registry, stats, reproduction, results
 from dbc_book.__main__ import main
 from dbc_book.budget import get_budget
 from dbc_book.experiments import differences, paired_studies
@@ -299,10 +299,10 @@ def test_a_point_whose_settings_changed_reruns_alone_beside_the_kept_points(tmp_
 def test_a_points_smoke_run_is_compared_with_that_points_reference_rows():
     ref = _reference("budget_study")
     point = ref[ref.variant == "2x steps"]
-    assert references.reference_differences("budget_study", point) == []
+    assert smoke_references.reference_differences("budget_study", point) == []
     changed = point.copy()
     changed.loc[changed.metric == "success_rate", "value"] += 10.0
-    assert len(references.reference_differences("budget_study", changed)) == 2
+    assert len(smoke_references.reference_differences("budget_study", changed)) == 2
 
 
 # ------------------------------------------------- differences and claims
@@ -326,9 +326,9 @@ def test_difference_curve_and_claims_decide_each_point_by_the_rule():
     curve = differences.difference_curve(df, "policy_steps")
     claims = paired_studies.budget_claims(df)
     for k, (variant, d) in enumerate(diffs.items()):
-        dbc = report.seed_values(df, method="DBC", variant=variant)
-        bc = report.seed_values(df, method="BC", variant=variant)
-        expected = report.decide(dbc, bc)
+        dbc = stats.seed_values(df, method="DBC", variant=variant)
+        bc = stats.seed_values(df, method="BC", variant=variant)
+        expected = stats.decide(dbc, bc)
         assert curve.loc[k, "x"] == (k + 1) * 100
         assert (curve.loc[k, "low"], curve.loc[k, "high"]) == (expected.low, expected.high)
         assert curve.loc[k, "difference"] == pytest.approx(np.mean(d))

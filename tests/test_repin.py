@@ -19,7 +19,7 @@ from dbc_book import budget as budget_module
 from dbc_book import reproduction, results
 from dbc_book.budget import Budget, get_budget
 from dbc_book.experiments import EXPERIMENTS, maze
-from dbc_book.references import ReferenceMismatch
+from dbc_book.smoke_references import ReferenceMismatch
 
 NAME = "normalization"
 SMOKE = get_budget("smoke")

@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 import dbc_lite
-from dbc_book import loss_traces, references, reproduction, results
+from dbc_book import loss_traces, smoke_references, reproduction, results
 from dbc_book.__main__ import main
 from dbc_book.budget import BUDGETS, get_budget
 from dbc_book.experiments import EXPERIMENTS, maze
@@ -196,15 +196,15 @@ def test_regenerated_smoke_reference_makes_its_book_result_fail(tmp_path, capsys
 
 def test_reference_differences_name_the_rows_that_changed():
     df, _ = results.read_pair(*results.stored_paths("lambda", "smoke"))
-    assert references.reference_differences("lambda", df) == []
+    assert smoke_references.reference_differences("lambda", df) == []
     timing = df.assign(value=df.value.where(df.metric != "train_seconds", 1e6))
-    assert references.reference_differences("lambda", timing) == []  # timings are not compared
+    assert smoke_references.reference_differences("lambda", timing) == []  # timings are not compared
     changed = df.copy()
     changed.loc[changed.index[0], "value"] += 10.0
-    diff = references.reference_differences("lambda", changed)
+    diff = smoke_references.reference_differences("lambda", changed)
     assert len(diff) == 1 and "'metric': 'success_rate'" in diff[0]
-    with pytest.raises(references.ReferenceMismatch, match="reproduce lambda --budget smoke"):
-        references.check_reference("lambda", changed, [])  # no losses to tell rounding by
+    with pytest.raises(smoke_references.ReferenceMismatch, match="reproduce lambda --budget smoke"):
+        smoke_references.check_reference("lambda", changed, [])  # no losses to tell rounding by
 
 
 # ------------------------------------------------------------------ restricted runs
@@ -267,7 +267,7 @@ def test_reproduce_smoke_writes_results_with_provenance(tmp_path, monkeypatch, o
     trained = [t["trained"] for t in provenance["loss_traces"]]
     assert (trained.count("policy"), trained.count("policy with a guide")) == (2, 4)
     # And the code still makes the numbers of the stored smoke reference.
-    references.check_reference("maze", df, provenance["loss_traces"])
+    smoke_references.check_reference("maze", df, provenance["loss_traces"])
 
 
 # -------------------------------------------------------------------------- CLI
@@ -319,17 +319,17 @@ def test_a_run_that_differs_only_by_rounding_agrees_within_rounding(tmp_path):
     (1e-6 of their size): the check passes, says so in one line, and records it."""
     stored = [_trace(DECAY, "diffusion model"), _trace(DECAY), _trace(DECAY, piece="2")]
     rows = _reference(tmp_path, 50.0, stored)
-    same = references.check_reference("maze", rows, stored, tmp_path)
-    assert same.outcome == references.IDENTICAL and same.notice() is None
+    same = smoke_references.check_reference("maze", rows, stored, tmp_path)
+    assert same.outcome == smoke_references.IDENTICAL and same.notice() is None
     rounded = [{**t, "losses": [x * (1 + 1e-6) for x in t["losses"]]} for t in stored]
-    check = references.check_reference("maze", rows.assign(value=60.0), rounded, tmp_path)
-    assert check.outcome == references.WITHIN_ROUNDING
+    check = smoke_references.check_reference("maze", rows.assign(value=60.0), rounded, tmp_path)
+    assert check.outcome == smoke_references.WITHIN_ROUNDING
     assert (check.rows_differing, check.rows, check.trainings, check.loosely) == (1, 1, 3, 0)
     assert "CPU A" in check.notice() and "\n" not in check.notice()
     assert check.as_provenance()["outcome"] == "within rounding"
     # A restricted run trains some pieces of the reference: it agrees too.
-    alone = references.check_reference("maze", rows.assign(value=60.0), rounded[2:], tmp_path)
-    assert (alone.outcome, alone.trainings) == (references.WITHIN_ROUNDING, 1)
+    alone = smoke_references.check_reference("maze", rows.assign(value=60.0), rounded[2:], tmp_path)
+    assert (alone.outcome, alone.trainings) == (smoke_references.WITHIN_ROUNDING, 1)
 
 
 def test_a_training_that_drifts_after_its_first_steps_is_rounding(tmp_path):
@@ -340,27 +340,27 @@ def test_a_training_that_drifts_after_its_first_steps_is_rounding(tmp_path):
     rows = _reference(tmp_path, 50.0, stored).assign(value=60.0)
     drifted = [_trace(DECAY[:10] + [x * 1.01 for x in DECAY[10:]], "diffusion model"),
                _trace([x * 1.5 for x in DECAY], GUIDED)]
-    check = references.check_reference("maze", rows, drifted, tmp_path)
-    assert (check.outcome, check.trainings, check.loosely) == (references.WITHIN_ROUNDING, 1, 1)
+    check = smoke_references.check_reference("maze", rows, drifted, tmp_path)
+    assert (check.outcome, check.trainings, check.loosely) == (smoke_references.WITHIN_ROUNDING, 1, 1)
     assert "compared for their kind and length" in check.notice()
     # A policy guided by the next model, which did not move, is compared again in full.
     stored += [_trace(DECAY, "energy model"), _trace(DECAY, GUIDED)]
     rows = _reference(tmp_path, 50.0, stored).assign(value=60.0)
     off = [DECAY[0], DECAY[1] * 1.02, *DECAY[2:]]
-    with pytest.raises(references.ReferenceMismatch, match="training 4 \\(policy"):
-        references.check_reference("maze", rows, drifted + [stored[2], _trace(off, GUIDED)],
+    with pytest.raises(smoke_references.ReferenceMismatch, match="training 4 \\(policy"):
+        smoke_references.check_reference("maze", rows, drifted + [stored[2], _trace(off, GUIDED)],
                                    tmp_path)
     # A model a cache kept from an earlier run (absent here) guides unchecked: loosely too.
-    cached = references.check_reference("maze", rows,
+    cached = smoke_references.check_reference("maze", rows,
                                         [_trace([x * 1.5 for x in DECAY], GUIDED)], tmp_path)
     assert (cached.trainings, cached.loosely) == (0, 1)
     # A drift in the first steps is a change, not rounding; and so is one beyond 5% of the
     # training's largest loss (a late loss that doubles; 10% of a late loss is rounding).
     late = _trace(DECAY[:10] + [x * 1.1 for x in DECAY[10:]], "diffusion model")
-    assert references.check_reference("maze", rows, [late, drifted[1]], tmp_path).loosely == 1
+    assert smoke_references.check_reference("maze", rows, [late, drifted[1]], tmp_path).loosely == 1
     for bad in ([x * 1.01 for x in DECAY], DECAY[:10] + [x * 2 for x in DECAY[10:]]):
-        with pytest.raises(references.ReferenceMismatch, match="diffusion model"):
-            references.check_reference("maze", rows, [_trace(bad, "diffusion model")],
+        with pytest.raises(smoke_references.ReferenceMismatch, match="diffusion model"):
+            smoke_references.check_reference("maze", rows, [_trace(bad, "diffusion model")],
                                        tmp_path)
 
 
@@ -369,20 +369,20 @@ def test_a_run_whose_losses_changed_fails_naming_the_training(tmp_path):
     stored = [_trace(bc), _trace(dbc, GUIDED)]
     rows = _reference(tmp_path, 50.0, stored).assign(value=60.0)
     changed = [_trace(bc), _trace([dbc[0], dbc[1] * 1.02, *dbc[2:]], GUIDED)]  # 2% at step 2
-    with pytest.raises(references.ReferenceMismatch, match=r"reproduce maze --budget smoke.*"
+    with pytest.raises(smoke_references.ReferenceMismatch, match=r"reproduce maze --budget smoke.*"
                        r"training 2 \(policy with a guide, 20 steps\)"):
-        references.check_reference("maze", rows, changed, tmp_path)
+        smoke_references.check_reference("maze", rows, changed, tmp_path)
     # DBC trained as BC: no guided policy where the reference has one.
-    with pytest.raises(references.ReferenceMismatch, match="training 2"):
-        references.check_reference("maze", rows, [_trace(bc), _trace(bc)], tmp_path)
+    with pytest.raises(smoke_references.ReferenceMismatch, match="training 2"):
+        smoke_references.check_reference("maze", rows, [_trace(bc), _trace(bc)], tmp_path)
     # Another kind of training, or a piece the reference does not have, is no match.
     for other in (_trace(bc, "diffusion model"), _trace(bc, piece="('ours', 9)")):
-        with pytest.raises(references.ReferenceMismatch, match="trains nothing of that kind"):
-            references.check_reference("maze", rows, [other], tmp_path)
+        with pytest.raises(smoke_references.ReferenceMismatch, match="trains nothing of that kind"):
+            smoke_references.check_reference("maze", rows, [other], tmp_path)
     # Identical rows need no losses; differing rows with no losses to compare fail.
-    references.check_reference("maze", rows.assign(value=50.0), [], tmp_path)
-    with pytest.raises(references.ReferenceMismatch, match="recorded no training losses"):
-        references.check_reference("maze", rows, [], tmp_path)
+    smoke_references.check_reference("maze", rows.assign(value=50.0), [], tmp_path)
+    with pytest.raises(smoke_references.ReferenceMismatch, match="recorded no training losses"):
+        smoke_references.check_reference("maze", rows, [], tmp_path)
 
 
 def test_every_smoke_reference_records_the_losses_of_its_trainings():

@@ -1,4 +1,4 @@
-"""The book's one verdict rule (dbc_book.report.decide) on inputs whose answer is known
+"""The book's one verdict rule (dbc_book.stats.decide) on inputs whose answer is known
 (each chapter's claims table decided by it: tests/test_claims_tables.py)."""
 
 from __future__ import annotations
@@ -7,9 +7,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dbc_book import paper, report
+from dbc_book import paper_numbers, stats
 from dbc_book.experiments import table1
-from dbc_book.report import (CONTRADICTED, INCONCLUSIVE, REPRODUCED, WALKER_TIE_MARGIN,
+from dbc_book.stats import (CONTRADICTED, INCONCLUSIVE, REPRODUCED, WALKER_TIE_MARGIN,
                              decide)
 
 
@@ -98,7 +98,7 @@ def coverage(interval, noise: str, n: int, seed: int = 0) -> float:
 @pytest.mark.parametrize("noise", ["normal", "t3", "collapse"])
 @pytest.mark.parametrize("n", [5, 10])
 def test_the_interval_holds_its_level_at_5_and_10_seeds(noise, n):
-    got = coverage(report.mean_interval, noise, n)
+    got = coverage(stats.mean_interval, noise, n)
     print(f"coverage of the rule's interval, {noise} noise, {n} seeds: {got:.1%}")
     assert got >= 0.94, (f"the rule's 95% interval held the mean in {got:.1%} of "
                          f"{N_STUDIES} simulated studies ({noise} noise, {n} seeds)")
@@ -106,14 +106,14 @@ def test_the_interval_holds_its_level_at_5_and_10_seeds(noise, n):
 
 def test_three_seeds_are_covered_too():
     # At 3 seeds t(0.975, 2) = 4.3 carries the level; the test is cheap enough for every run.
-    got = coverage(report.mean_interval, "normal", 3)
+    got = coverage(stats.mean_interval, "normal", 3)
     assert got >= 0.94, f"{got:.1%} at 3 seeds"
 
 
 def test_seeds_are_matched_not_positions():
     a = _s([90.0, 80.0, 70.0], [1, 2, 3])
     b = _s([69.0, 79.0, 89.0], [3, 2, 1])  # b's seed 1 is 89: A − B = +1 on every seed
-    assert report.paired_differences(a, b).to_dict() == {1: 1.0, 2: 1.0, 3: 1.0}
+    assert stats.paired_differences(a, b).to_dict() == {1: 1.0, 2: 1.0, 3: 1.0}
     d = decide(a, b)
     assert (d.low, d.high) == pytest.approx((1.0, 1.0)) and d.verdict == REPRODUCED
 
@@ -149,17 +149,17 @@ def test_a_tie_is_decided_by_its_margin_each_way(differences, verdict):
 
 
 def test_the_walker_margin_is_five_percent_of_the_experts_return():
-    assert WALKER_TIE_MARGIN == pytest.approx(0.05 * paper.WALKER_EXPERT_RETURN)
+    assert WALKER_TIE_MARGIN == pytest.approx(0.05 * paper_numbers.WALKER_EXPERT_RETURN)
     assert table1.PAPER_TIES == {("walker", "BC"): WALKER_TIE_MARGIN}
 
 
 def test_verdict_text_lists_each_verdict_with_the_seeds():
-    t = report.claims_table([
-        report.Claim("A > B", "2 vs 1", _s([3.0, 4.0, 5.0]), _s([1.0, 1.0, 1.0])),
-        report.Claim("C > D", "2 vs 1", _s([1.0, 1.0, 1.0]), _s([3.0, 4.0, 5.0])),
-        report.Claim("E > F", "2 vs 1", _s([1.0, 3.0, 2.0]), _s([2.0, 2.0, 2.0]))])
+    t = stats.claims_table([
+        stats.Claim("A > B", "2 vs 1", _s([3.0, 4.0, 5.0]), _s([1.0, 1.0, 1.0])),
+        stats.Claim("C > D", "2 vs 1", _s([1.0, 1.0, 1.0]), _s([3.0, 4.0, 5.0])),
+        stats.Claim("E > F", "2 vs 1", _s([1.0, 3.0, 2.0]), _s([2.0, 2.0, 2.0]))])
     assert t.verdict.tolist() == [REPRODUCED, CONTRADICTED, INCONCLUSIVE]
-    text = report.verdict_text(t)
+    text = stats.verdict_text(t)
     assert "**Reproduced:** A > B." in text and "**Contradicted:** C > D." in text
     assert "**Inconclusive with 3 seeds:** E > F." in text
     # differences 2, 3, 4: 3 ± t(0.975, 2) · 1/√3
@@ -168,27 +168,27 @@ def test_verdict_text_lists_each_verdict_with_the_seeds():
 
 def test_a_claims_table_is_a_family_and_its_verdicts_are_holm_adjusted():
     zero = _s([0.0] * 5)
-    strong = report.Claim("strong", "—", _s([5.0, 6.0, 5.0, 6.0, 5.5]), zero)
-    marginal = report.Claim("marginal", "—", _s([1.0, 2.0, 3.0, 0.5, 2.5]), zero)
-    nulls = [report.Claim(f"null {i}", "—", _s([1.0, -1.0, 0.5, -0.5, 0.0]), zero)
+    strong = stats.Claim("strong", "—", _s([5.0, 6.0, 5.0, 6.0, 5.5]), zero)
+    marginal = stats.Claim("marginal", "—", _s([1.0, 2.0, 3.0, 0.5, 2.5]), zero)
+    nulls = [stats.Claim(f"null {i}", "—", _s([1.0, -1.0, 0.5, -0.5, 0.0]), zero)
              for i in range(4)]
-    t = report.claims_table([strong, marginal, *nulls])
+    t = stats.claims_table([strong, marginal, *nulls])
     p = t.attrs["p_values"]
     assert p[1] == pytest.approx(0.018, abs=0.001)  # t = 3.87 on 4 degrees of freedom
     assert t.verdict.tolist() == [REPRODUCED, REPRODUCED] + [INCONCLUSIVE] * 4
     # Holm: the strong claim's p times 6, the marginal's times 5 (0.09): not below 0.05
     assert t["family-wise"].tolist() == [REPRODUCED] + [INCONCLUSIVE] * 5
-    alone = report.claims_table([marginal])
+    alone = stats.claims_table([marginal])
     assert alone["family-wise"].tolist() == [REPRODUCED]  # a family of one is itself
-    down = report.claims_table([report.Claim("down", "—", zero, strong.a)])
+    down = stats.claims_table([stats.Claim("down", "—", zero, strong.a)])
     assert down["family-wise"].tolist() == [CONTRADICTED]
 
 
 def test_a_verdicts_p_value_agrees_with_its_interval():
     for a in ([1.0, 2.0, 3.0, 0.5, 2.5], [0.2, -0.1, 0.3, 0.1, 0.0], [2.0] * 5, [0.0] * 5):
-        claim = report.Claim("A > B", "—", _s(a), _s([0.0] * 5))
+        claim = stats.Claim("A > B", "—", _s(a), _s([0.0] * 5))
         decided = decide(claim.a, claim.b).verdict != INCONCLUSIVE
-        assert (report.p_value(claim) < 0.05) == decided, a
+        assert (stats.p_value(claim) < 0.05) == decided, a
     # a tie contradicted: the p-value of "beyond the margin", not the TOST's
-    far = report.Claim("A ≈ B", "—", _s([100.0, 104.0, 98.0, 101.0]), _s([0.0] * 4), margin=50.0)
-    assert decide(far.a, far.b, 50.0).verdict == CONTRADICTED and report.p_value(far) < 0.05
+    far = stats.Claim("A ≈ B", "—", _s([100.0, 104.0, 98.0, 101.0]), _s([0.0] * 4), margin=50.0)
+    assert decide(far.a, far.b, 50.0).verdict == CONTRADICTED and stats.p_value(far) < 0.05

@@ -23,7 +23,7 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from dbc_book import notebook, paper, report  # noqa: E402
+from dbc_book import notebook, paper_numbers, stats  # noqa: E402
 from dbc_book.experiments import (ablations, baseline_checks,  # noqa: E402
                                   generalization, generative_models, maze, spiral, table1)
 
@@ -47,12 +47,12 @@ def show(title: str, obj) -> None:
 
 def main() -> None:
     maze_df = book("maze")
-    s = report.summarize(maze_df)
-    s["paper (Table 1)"] = s["method"].map(paper.maze_paper_value)
+    s = stats.summarize(maze_df)
+    s["paper (Table 1)"] = s["method"].map(paper_numbers.maze_paper_value)
     show("maze summarize", s)
     show("maze table", notebook.maze_table(maze_df))
     for m, v in zip(s["method"], s["variant"]):
-        show(f"maze success_ci {m} / {v}", report.success_ci(maze_df, m, v, 100))
+        show(f"maze success_ci {m} / {v}", stats.success_ci(maze_df, m, v, 100))
     gen = book("generalization")
     for metric, digits in (("success_rate", 1), ("final_distance", 2), ("action_error", 3)):
         show(f"generalization {metric}", maze.seed_mean_table(gen, metric, digits))
@@ -79,7 +79,7 @@ def main() -> None:
     show("dp_steps", baseline_checks.dp_steps_table(bench, book("dp_steps")))
     show("ibc_search", baseline_checks.ibc_search_table(book("ibc_search")))
     for name in ("generative_models", "lambda", "normalization"):
-        show(f"describe {name}", report.describe(meta(name)))
+        show(f"describe {name}", stats.describe(meta(name)))
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
 """How often does a 95% interval of a mean over seeds hold the true mean? The table behind
-the verdict rule's choice (dbc_book.report): the paired t interval the rule uses, the
+the verdict rule's choice (dbc_book.stats): the paired t interval the rule uses, the
 percentile bootstrap it used until December 2026 (10,000 resamples, as it ran), and BCa,
 on the simulated paired studies of tests/test_verdict_rule.py (normal noise, t with 3
 degrees of freedom, one seed in ten collapsing by 2.5 standard deviations), plus
@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT))
 
 import test_verdict_rule as sim  # noqa: E402  (the test's studies, one definition)
-from dbc_book.report import mean_interval  # noqa: E402
+from dbc_book.stats import mean_interval  # noqa: E402
 
 
 def bootstrap(method: str, chunk: int = 100):

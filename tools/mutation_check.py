@@ -282,25 +282,25 @@ MUTATIONS: tuple[Mutation, ...] = (
         "the authors' loop with PyTorch's Adam eps"),
     # ------------------------------------------- statistics and verdicts of the book
     Mutation(
-        "interval_level", "dbc_book/report.py",
+        "interval_level", "dbc_book/stats.py",
         # The interval at 2·level − 1 (90% for 95%): the wrong quantiles of t.
         (("low, high = stats.ttest_1samp(d, 0.0, axis=-1).confidence_interval(CONFIDENCE)",
           "low, high = stats.ttest_1samp(d, 0.0, axis=-1).confidence_interval("
           "2 * CONFIDENCE - 1)"),),
-        ("tests/test_report.py", "tests/test_verdict_rule.py"),
+        ("tests/test_stats.py", "tests/test_verdict_rule.py"),
         "the rule's interval at the wrong level"),
     Mutation(
-        "success_ci_all_variants", "dbc_book/report.py",
+        "success_ci_all_variants", "dbc_book/stats.py",
         (("(df.method == method) &\n               (df.variant == variant)]",
           "(df.method == method)]"),),
-        ("tests/test_report.py",),
+        ("tests/test_stats.py",),
         "success_ci pools every variant of a method"),
     Mutation(
-        "summarize_std_is_var", "dbc_book/report.py",
-        # summarize's statistics are report.seed_stats's.
+        "summarize_std_is_var", "dbc_book/stats.py",
+        # summarize's statistics are stats.seed_stats's.
         (('.agg(mean="mean", std="std", seeds="count").reset_index())',
           '.agg(mean="mean", std="var", seeds="count").reset_index())'),),
-        ("tests/test_report.py",),
+        ("tests/test_stats.py",),
         "summarize reports the variance as the std"),
     Mutation(
         "score_grid_steps_per_point", "dbc_lite/guides/landscape.py",

@@ -1,6 +1,6 @@
 """The one-off migration that gave every stored smoke reference its training losses
 (``loss_traces`` in ``results/<experiment>-smoke.json``), which the reference check
-compares where a reader's CPU rounds differently (``dbc_book.references``).
+compares where a reader's CPU rounds differently (``dbc_book.smoke_references``).
 
 For each experiment it runs the smoke run here, with one torch thread and a fresh process
 state (no diffusion model shared from an earlier experiment), and checks that its rows are
@@ -27,7 +27,7 @@ from dbc_book import loss_traces, results
 from dbc_book.experiments import EXPERIMENTS, get_experiment, maze
 from dbc_lite.files import atomic_write_many
 from dbc_book.provenance import cpu_kind, git_commit, machine
-from dbc_book.references import row_differences
+from dbc_book.smoke_references import row_differences
 
 
 def record(name: str) -> str:

@@ -4,7 +4,7 @@ Two directives, each replaced by Markdown that a library function renders from
 ``results/``, so the tables need no notebook execution and are the same whatever budget
 executes the chapters; more seeds in ``results/`` change them with no change to a page:
 
-- ``{results-at-a-glance}`` (the landing page): ``dbc_book.landing.glance_markdown``,
+- ``{results-at-a-glance}`` (the landing page): ``dbc_book.landing_page.glance_markdown``,
   each experiment's headline numbers beside the paper's, with links to the chapters;
 - ``{what-we-found}`` (the landing page): ``dbc_book.claims_page.what_we_found``, the headline;
 - ``{claims-table}`` (the page "Claims"): ``dbc_book.claims_page.claims_markdown``, every part
@@ -17,7 +17,7 @@ from docutils.statemachine import StringList
 
 
 def _glance() -> str:
-    from dbc_book.landing import glance_markdown
+    from dbc_book.landing_page import glance_markdown
 
     return glance_markdown()
 
@@ -29,7 +29,7 @@ def _found() -> str:
 
 
 def _run_times() -> str:
-    from dbc_book.landing import run_times_markdown
+    from dbc_book.landing_page import run_times_markdown
 
     return run_times_markdown()
 

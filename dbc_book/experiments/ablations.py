@@ -23,11 +23,11 @@ from dbc_book.experiments.maze import (MAZE_DATA_SEED, STACKED_BC, PointMassConf
                                        record_stacked_bc, stacked_bc_pieces)
 from dbc_book.experiments.base import Recorder, run_pieces, seed_pieces, StudySeeds
 from dbc_lite.guides import DiffusionGuide
-from dbc_book.paper import TABLE1, TABLE3, UNNORMALIZED_MAZE
+from dbc_book.paper_numbers import TABLE1, TABLE3, UNNORMALIZED_MAZE
 from dbc_lite.stacked_training import Member, train_policies_batched
 from dbc_lite.core.policy import train_policy
 from dbc_book.registry import MAZE
-from dbc_book.report import (MISSING, Claim, claims_table, format_mean_std, seed_stats,
+from dbc_book.stats import (MISSING, Claim, claims_table, format_mean_std, seed_stats,
                              seed_values)
 
 LAMBDAS = (1.0, 2.0, 5.0, 10.0, 20.0)  # Table 3
@@ -147,7 +147,7 @@ def lambda_table(df: pd.DataFrame) -> pd.DataFrame:
 
 def lambda_claims(df: pd.DataFrame) -> pd.DataFrame:
     """The orderings of Table 3 (and Table 1's BC at λ = 0), each decided by the book's
-    verdict rule (:func:`dbc_book.report.decide`): DBC at every λ > BC, and "λ = 5 is
+    verdict rule (:func:`dbc_book.stats.decide`): DBC at every λ > BC, and "λ = 5 is
     the best λ" as one ordering per other λ (λ = 5 > λ), since a best value is only
     decided once it beats every other one."""
     sub = df[df.metric == "success_rate"].copy()
@@ -182,7 +182,7 @@ def normalization_table(df: pd.DataFrame) -> pd.DataFrame:
 
 def normalization_claims(df: pd.DataFrame) -> pd.DataFrame:
     """Section 5.6.2's ordering, full DBC > unnormalized, decided by the book's verdict
-    rule (:func:`dbc_book.report.decide`)."""
+    rule (:func:`dbc_book.stats.decide`)."""
     return claims_table([Claim(
         "DBC with L_DM (Eq. 5) > DBC with L_agent alone",
         f"{TABLE1[('DBC', 'maze')][0]:.2f} vs {UNNORMALIZED_MAZE:.2f}",

@@ -57,7 +57,7 @@ from typing import ClassVar
 
 import pandas as pd
 
-from dbc_book import paper
+from dbc_book import paper_numbers
 
 from dbc_lite import validate
 from dbc_book.authors_training import train_policy_as_authors
@@ -247,7 +247,7 @@ def run_authors_settings(config: AuthorsSettingsConfig, progress: bool = True,
 
 
 def differences(df: pd.DataFrame) -> pd.DataFrame:
-    """DBC − BC per part by the book's rule (:func:`dbc_book.report.decide`), as
+    """DBC − BC per part by the book's rule (:func:`dbc_book.stats.decide`), as
     :func:`dbc_book.experiments.differences.difference_curve` gives it."""
     return difference_curve(df, "policy_steps")
 
@@ -255,7 +255,7 @@ def differences(df: pd.DataFrame) -> pd.DataFrame:
 def claims(df: pd.DataFrame) -> pd.DataFrame:
     """Table 1's MAZE claim DBC > BC at each part, by the rule, the paper's numbers
     beside it (which the authors measured at their settings, 3 seeds)."""
-    theirs = f"{paper.TABLE1[('DBC', 'maze')][0]:.2f} vs {paper.TABLE1[('BC', 'maze')][0]:.2f}"
+    theirs = f"{paper_numbers.TABLE1[('DBC', 'maze')][0]:.2f} vs {paper_numbers.TABLE1[('BC', 'maze')][0]:.2f}"
     return paired_claims(df, lambda task, variant: f"{CLAIM}: {variant}", lambda t, v: theirs)
 
 
@@ -264,7 +264,7 @@ def guide_comparison(df: pd.DataFrame) -> pd.DataFrame:
     here, seed by seed, where both parts of a budget are stored ((b) against (a), (c)
     against (c2)), by the rule: how much of DBC − BC is our DDPM's training. No paper
     column: the paper runs their model only."""
-    from dbc_book.report import Claim, claims_table, seed_values
+    from dbc_book.stats import Claim, claims_table, seed_values
 
     theirs = [v for v in dict.fromkeys(df.variant) if GUIDES["theirs"] in v]
     ours = [v for v in dict.fromkeys(df.variant) if GUIDES["ours"] in v]
@@ -295,7 +295,7 @@ def compare_parts(first: tuple[pd.DataFrame, str], second: tuple[pd.DataFrame, s
     over the seeds both ran (a seed runs the same evaluation episodes in both), by the
     rule: DBC − BC, then DBC and BC on their own, each claimed ``"<side>: <what>"``.
     Empty unless both parts are stored."""
-    from dbc_book.report import Claim, claims_table, seed_values
+    from dbc_book.stats import Claim, claims_table, seed_values
 
     variants = [_variant_of(df, part) for df, part in (first, second)]
     if None in variants:

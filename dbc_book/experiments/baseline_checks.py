@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from dbc_book import paper
+from dbc_book import paper_numbers
 
 from dbc_lite import device
 from dbc_lite.baselines.ibc import ImplicitBC, dfo_argmin
@@ -33,7 +33,7 @@ from dbc_book.experiments.base import ExperimentConfig, Recorder, run_pieces, se
 from dbc_lite.core.nets import flush_denormals
 from dbc_book.registry import (FETCH_DATA_SEED, METHODS, TASKS, TaskEntry, evaluate_method,
                                train_diffusion_policy_for)
-from dbc_book.report import format_mean_std, mean_std
+from dbc_book.stats import format_mean_std, mean_std
 
 # ------------------------------------------------ Diffusion Policy, trained longer
 
@@ -111,7 +111,7 @@ def dp_steps_table(benchmark_df: pd.DataFrame, dp_steps_df: pd.DataFrame) -> pd.
             variant: mean_std(longer[longer.metric == "success_rate"].value),
             f"final loss at {variant}": round(
                 float(longer[longer.metric == "final_loss"].value.mean()), 4),
-            "paper": format_mean_std(*paper.TABLE1[("Diffusion Policy", task_id)]),
+            "paper": format_mean_std(*paper_numbers.TABLE1[("Diffusion Policy", task_id)]),
         }
     return pd.DataFrame(out).T
 
@@ -232,5 +232,5 @@ def ibc_search_table(ibc_search_df: pd.DataFrame) -> pd.DataFrame:
     table = pd.DataFrame(out).T
     task_id = ibc_search_df.task.iloc[0]
     table.index.name = "search samples per state"
-    table["paper (1,000 samples)"] = format_mean_std(*paper.TABLE1[("Implicit BC", task_id)])
+    table["paper (1,000 samples)"] = format_mean_std(*paper_numbers.TABLE1[("Implicit BC", task_id)])
     return table

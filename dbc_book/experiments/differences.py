@@ -1,6 +1,6 @@
 """DBC − BC at each point of a paired study (book chapters "DBC" and "Where DBC helps"):
 the curve of paired differences that the chapters plot, and the claims table, both decided
-by the book's rule (:func:`dbc_book.report.decide`). A point is a (task, variant) of the
+by the book's rule (:func:`dbc_book.stats.decide`). A point is a (task, variant) of the
 rows: a training length, a number of demonstrations, one of the authors' settings.
 """
 
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from dbc_book.report import Claim, claims_table, decide, seed_values
+from dbc_book.stats import Claim, claims_table, decide, seed_values
 
 
 # What orders a task's points: training length, then data. Points are stored one at a
@@ -36,7 +36,7 @@ def point_x(df: pd.DataFrame, task: str, variant: str, x: str) -> float:
 
 def difference_curve(df: pd.DataFrame, x: str | None = None,
                      metric: str = "success_rate") -> pd.DataFrame:
-    """DBC − BC per point of a study, by the book's rule (:func:`dbc_book.report.decide`):
+    """DBC − BC per point of a study, by the book's rule (:func:`dbc_book.stats.decide`):
     one row per (task, variant) in the rows' order with ``x`` (the value of metric ``x``
     on its DBC rows, such as ``policy_steps`` or ``demo_episodes``), the seeds, the mean
     paired difference, its 95% interval and the verdict (chapters "DBC" and "Where DBC

@@ -18,7 +18,7 @@ from typing import ClassVar
 import numpy as np
 import pandas as pd
 
-from dbc_book import paper
+from dbc_book import paper_numbers
 from dbc_book.budget import SEEDS, Budget
 from dbc_lite.core.demonstrations import Demonstrations
 from dbc_lite.evaluation import EvalResult, evaluate
@@ -29,7 +29,7 @@ from dbc_book.experiments.base import Recorder, StudySeeds, run_pieces
 from dbc_book.experiments.maze import (THREE_POLICY_RUNS, PointMassConfig, PolicyRun,
                                        seed_means, three_policies)
 from dbc_lite.experts import MAZE_KD, MAZE_KP, OpenMazeExpert, RowFirstExpert, collect
-from dbc_book.report import Claim, claims_table, mean_std, seed_values
+from dbc_book.stats import Claim, claims_table, mean_std, seed_values
 
 GENERALIZATION_GOAL_SPREAD = 0.4  # goals uniform within ±0.4 of a cell centre
 GENERALIZATION_DATA_SEED = 0
@@ -252,7 +252,7 @@ def generalization_claims(df: pd.DataFrame) -> pd.DataFrame:
     averaged over the regions of a kind per seed, then mean ± std over seeds), for either
     generalization experiment."""
     seen, unseen = _seen_unseen(df)
-    claims = paper.SECTION54_CLAIMS["generalization"]
+    claims = paper_numbers.SECTION54_CLAIMS["generalization"]
 
     def success(method, variants):
         return mean_std(seed_means(df, method, "success_rate", variants))
@@ -286,7 +286,7 @@ def generalization_claims(df: pd.DataFrame) -> pd.DataFrame:
 
 def generalization_verdicts(df: pd.DataFrame) -> pd.DataFrame:
     """Fig. 4a's two claims as orderings, decided by the book's verdict rule
-    (:func:`dbc_book.report.decide`) on the success rate (%), averaged per seed over the
+    (:func:`dbc_book.stats.decide`) on the success rate (%), averaged per seed over the
     regions of a kind: π_BC fails on the unseen goals (its success on the seen goals >
     on the unseen ones), and π_DM extrapolates where π_BC fails (π_DM > π_BC on the
     unseen goals). The paper shows a figure, not numbers. Where the rows hold the

@@ -32,11 +32,11 @@ from dbc_book.experiments.maze import (MAZE_DATA_SEED, STACKED_BC, PointMassConf
 from dbc_book.experiments.base import Recorder, StudySeeds, run_pieces
 from dbc_book.experiments.paired_studies import PROTOCOL, _demonstrations
 from dbc_lite.guides import GUIDES as GUIDE_TYPES, expert_preference
-from dbc_book.paper import TABLE2
+from dbc_book.paper_numbers import TABLE2
 from dbc_lite.stacked_training import Member, train_policies_batched
 from dbc_lite.core.policy import Policy, train_policy
 from dbc_book.registry import MAZE, TaskEntry, evaluate_method
-from dbc_book.report import Claim, claims_table, format_mean_std, seed_stats, seed_values
+from dbc_book.stats import Claim, claims_table, format_mean_std, seed_stats, seed_values
 
 # λ of each guide "with BC" (Table 2). DM: 5, the paper's best (Table 3). The other
 # guides' losses live on other scales (an energy difference, a reconstruction error, a
@@ -218,7 +218,7 @@ def run_generative_models_piece(config: GenerativeModelsConfig, piece: str | int
 
 # ------------------------------------------------------------------------ reporting
 # Tables and the paper's orderings, computed from measured results (no number is typed
-# in here except the paper's, which come from dbc_book.paper).
+# in here except the paper's, which come from dbc_book.paper_numbers).
 
 
 def _with_bc(variant: str) -> str:
@@ -242,7 +242,7 @@ def table2(df: pd.DataFrame) -> pd.DataFrame:
 
 def table2_claims(df: pd.DataFrame) -> pd.DataFrame:
     """The orderings of Table 2 (success rate, %), each decided by the book's verdict rule
-    (:func:`dbc_book.report.decide`): every guide with BC > without BC; each guide with BC
+    (:func:`dbc_book.stats.decide`): every guide with BC > without BC; each guide with BC
     against BC alone, as the paper's means have it; and "DM is the best guide", with and
     without BC, as one ordering per other guide (DM > that guide)."""
     rows = df.assign(bc=df.variant.map(_with_bc))

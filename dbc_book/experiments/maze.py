@@ -13,7 +13,7 @@ from typing import ClassVar
 
 import pandas as pd
 
-from dbc_book import paper
+from dbc_book import paper_numbers
 
 from dbc_lite import device
 from dbc_book.budget import Budget, NetSize
@@ -27,7 +27,7 @@ from dbc_lite.protocols import LEGACY
 from dbc_lite.stacked_training import Member, train_policies_batched
 from dbc_lite.core.policy import Policy, train_policy
 from dbc_book.registry import MAZE
-from dbc_book.report import Claim, claims_table, format_mean_std, seed_values
+from dbc_book.stats import Claim, claims_table, format_mean_std, seed_values
 
 MAZE_DATA_SEED = 0
 _DDPM_CACHE: dict[str, DiffusionGuide] = {}
@@ -226,8 +226,8 @@ def maze_claims(df: pd.DataFrame) -> pd.DataFrame:
     """Table 1's MAZE claim, DBC > BC, on each data source of the experiment (our expert's
     and the authors'), with λ = 5 (the paper's, Table 3) and λ = 30 (the authors'
     configuration files), each decided by the book's verdict rule
-    (:func:`dbc_book.report.decide`)."""
-    theirs = f"{paper.TABLE1[('DBC', 'maze')][0]:.2f} vs {paper.TABLE1[('BC', 'maze')][0]:.2f}"
+    (:func:`dbc_book.stats.decide`)."""
+    theirs = f"{paper_numbers.TABLE1[('DBC', 'maze')][0]:.2f} vs {paper_numbers.TABLE1[('BC', 'maze')][0]:.2f}"
     claims = []
     for source, label in (("ours data", "our expert's data"),
                           ("authors data", "the authors' data")):

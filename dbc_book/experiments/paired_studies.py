@@ -25,7 +25,7 @@ ourselves; and under that protocol BC on FETCHPICK is below the ceiling at the b
 the same initialization with the same minibatches (``train_policy`` seeds both from the
 seed), and are evaluated on the same episodes (the evaluation is seeded by the seed);
 DBC's diffusion model is fit once per point and seed. Each point's claim DBC > BC is
-decided by the book's rule (:func:`dbc_book.report.decide`). A run is a sequence of
+decided by the book's rule (:func:`dbc_book.stats.decide`). A run is a sequence of
 independent pieces, one point and seed each (:func:`study_pieces`, :func:`run_study_piece`).
 
 **Cost.** Training time grows with the steps, not the data. A stored result's provenance
@@ -43,7 +43,7 @@ from typing import ClassVar
 
 import pandas as pd
 
-from dbc_book import loss_traces, paper
+from dbc_book import loss_traces, paper_numbers
 
 from dbc_lite import validate
 from dbc_book.budget import SEEDS, Budget
@@ -339,7 +339,7 @@ def run_data_size(config: DataSizeConfig, progress: bool = True,
 
 
 def _table1(task: str) -> str:
-    return f"{paper.TABLE1[('DBC', task)][0]:.2f} vs {paper.TABLE1[('BC', task)][0]:.2f}"
+    return f"{paper_numbers.TABLE1[('DBC', task)][0]:.2f} vs {paper_numbers.TABLE1[('BC', task)][0]:.2f}"
 
 
 # The points with all of the data (maze.pt's 100 episodes, the benchmark's transitions).

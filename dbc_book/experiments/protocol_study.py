@@ -47,7 +47,7 @@ from dbc_lite.core.diffusion import ARCHITECTURES
 from dbc_book.experiments.base import ExperimentConfig, Recorder, run_pieces
 from dbc_lite.protocols import AUTHORS, LEGACY, Observation, get_protocol
 from dbc_book.registry import FETCH_DATA_SEED, METHODS, TASKS, TaskEntry
-from dbc_book.report import mean_std
+from dbc_book.stats import mean_std
 
 
 @dataclass(frozen=True)

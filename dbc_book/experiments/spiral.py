@@ -17,7 +17,7 @@ from typing import ClassVar
 import numpy as np
 import pandas as pd
 
-from dbc_book import paper
+from dbc_book import paper_numbers
 
 from dbc_lite import device
 from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
@@ -29,7 +29,7 @@ from dbc_book.experiments.maze import (THREE_POLICY_RUNS, PointMassConfig, Polic
                                        seed_means, three_policies)
 from dbc_lite.experts import (SPIRAL_ACTIONS, SPIRAL_PHASE_STEPS, collect_spiral,
                               spiral_expert_act)
-from dbc_book.report import Claim, claims_table, mean_std, seed_values
+from dbc_book.stats import Claim, claims_table, mean_std, seed_values
 
 SPIRAL_STEPS = 2 * len(SPIRAL_ACTIONS) * SPIRAL_PHASE_STEPS  # two cycles, 320 steps
 SPIRAL_START_BOX = ((-1.5, 0.0), (-2.0, -0.5))  # x range, y range of the start positions
@@ -152,7 +152,7 @@ def run_spiral_piece(config: SpiralConfig, seed: int, rec: Recorder) -> None:
 def spiral_claims(df: pd.DataFrame) -> pd.DataFrame:
     """The paper's claims about Fig. 4b-c beside the measured numbers (mean ± std over
     seeds)."""
-    claims = paper.SECTION54_CLAIMS["spiral"]
+    claims = paper_numbers.SECTION54_CLAIMS["spiral"]
 
     def value(method, variant, metric, digits=2):
         return mean_std(seed_means(df, method, metric, [variant]), digits)
@@ -182,7 +182,7 @@ def spiral_claims(df: pd.DataFrame) -> pd.DataFrame:
 
 def spiral_verdicts(df: pd.DataFrame) -> pd.DataFrame:
     """Fig. 4c's claim as an ordering, decided by the book's verdict rule
-    (:func:`dbc_book.report.decide`): π_DM's trajectories end further from the expert's
+    (:func:`dbc_book.stats.decide`): π_DM's trajectories end further from the expert's
     than π_BC's (mean distance to the expert's trajectory), from the training starts; the
     same from new starts is our addition. The paper shows a figure, not numbers."""
     dist = "trajectory_distance"

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from dbc_book import paper
+from dbc_book import paper_numbers
 from dbc_book.budget import SEEDS
 from dbc_lite.envs import get_task
 from dbc_lite.evaluation import evaluate
@@ -33,7 +33,7 @@ from dbc_book.experiments.base import ExperimentConfig, Recorder, run_pieces
 from dbc_lite.protocols import AUTHORS, LEGACY
 from dbc_book.provenance import machine_name
 from dbc_book.registry import FETCH_DATA_SEED, MAZE, METHODS, TASKS, TaskEntry, evaluate_method
-from dbc_book.report import (WALKER_TIE_MARGIN, Claim, claims_table, format_mean_std, mean_std,
+from dbc_book.stats import (WALKER_TIE_MARGIN, Claim, claims_table, format_mean_std, mean_std,
                              seed_values)
 
 
@@ -157,7 +157,7 @@ def table1(df: pd.DataFrame, digits: int = 1) -> pd.DataFrame:
         values = sub[sub.metric == get_task(task_id).metric]["value"]
         d = 0 if task_id == "walker" else digits
         cells[(method, (task_id, "ours"))] = mean_std(values, d)
-        cells[(method, (task_id, "paper"))] = format_mean_std(*paper.TABLE1[(method, task_id)], d)
+        cells[(method, (task_id, "paper"))] = format_mean_std(*paper_numbers.TABLE1[(method, task_id)], d)
     table = pd.Series(cells).unstack()
     tasks = [t for t in TASKS if t in set(df.task)]
     table = table.reindex(index=[m for m in METHODS if m in set(df.method)],
@@ -182,7 +182,7 @@ def protocols_table(first: pd.DataFrame, rerun: pd.DataFrame,
                 cell = df[(df.task == task_id) & (df.method == method)]
                 row[column] = (mean_std(seed_values(cell, metric), d)
                                if (cell.metric == metric).any() else None)
-            row["paper"] = format_mean_std(*paper.TABLE1[(method, task_id)], 2 * d)
+            row["paper"] = format_mean_std(*paper_numbers.TABLE1[(method, task_id)], 2 * d)
             rows.append(row)
     return pd.DataFrame(rows)
 
@@ -194,7 +194,7 @@ PAPER_TIES: dict[tuple[str, str], float] = {("walker", "BC"): WALKER_TIE_MARGIN}
 
 def table1_claims(df: pd.DataFrame) -> pd.DataFrame:
     """The paper's Table 1 claims that involve DBC, each decided by the book's verdict rule
-    (:func:`dbc_book.report.decide`: paired differences over seeds, their 95% t
+    (:func:`dbc_book.stats.decide`: paired differences over seeds, their 95% t
     interval).
 
     One row per task in ``df`` and per other method: "DBC > X" as the paper's means have it
@@ -211,7 +211,7 @@ def table1_claims(df: pd.DataFrame) -> pd.DataFrame:
         d = 0 if task_id == "walker" else 1
         dbc = seed_values(here, metric, method="DBC")
         for other in [m for m in METHODS if m != "DBC" and m in set(here.method)]:
-            pa, pb = paper.TABLE1[("DBC", task_id)][0], paper.TABLE1[(other, task_id)][0]
+            pa, pb = paper_numbers.TABLE1[("DBC", task_id)][0], paper_numbers.TABLE1[(other, task_id)][0]
             theirs = seed_values(here, metric, method=other)
             margin = PAPER_TIES.get((task_id, other))
             if margin is not None:
@@ -292,7 +292,7 @@ def inference_table(df: pd.DataFrame) -> pd.DataFrame:
     ours = df[df.metric.isin(["episodes_per_second", "episodes_per_second_ratio"])]
     ours = ours.groupby("method", sort=False)["value"].mean()
     steps = df[df.metric == "steps_per_second"].groupby("method")["value"].mean()
-    theirs = dict(paper.INFERENCE_EPISODES_PER_SECOND)
+    theirs = dict(paper_numbers.INFERENCE_EPISODES_PER_SECOND)
     for other in ("Implicit BC", "Diffusion Policy"):
         theirs[f"DBC / {other}"] = theirs["DBC"] / theirs[other]
     return pd.DataFrame({"episodes/s (ours)": ours.round(2),

@@ -1,5 +1,5 @@
 """The statistics the book prints, on inputs whose answer is known: the intervals of a
-mean over seeds and the per-seed summaries (dbc_book.report)."""
+mean over seeds and the per-seed summaries (dbc_book.stats)."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dbc_book import paper
+from dbc_book import paper_numbers
 from dbc_book.experiments.base import COLUMNS
-from dbc_book.report import mean_interval, success_ci, summarize
+from dbc_book.stats import mean_interval, success_ci, summarize
 
 
 def _rows(experiment, task, values: dict, metric="success_rate"):
@@ -63,8 +63,8 @@ def test_summarize_gives_mean_std_seeds_and_the_papers_value():
     assert s.loc[("maze", "BC", "ours"), "mean"] == pytest.approx(80.0)
     assert s.loc[("maze", "BC", "ours"), "std"] == pytest.approx(10.0)
     assert s.loc[("maze", "DBC", "ours, λ=5"), "std"] == pytest.approx(math.sqrt(8.0))
-    assert s.loc[("maze", "BC", "ours"), "paper"] == paper.TABLE1[("BC", "maze")][0]
-    assert s.loc[("maze", "DBC", "ours, λ=5"), "paper"] == paper.TABLE1[("DBC", "maze")][0]
+    assert s.loc[("maze", "BC", "ours"), "paper"] == paper_numbers.TABLE1[("BC", "maze")][0]
+    assert s.loc[("maze", "DBC", "ours, λ=5"), "paper"] == paper_numbers.TABLE1[("DBC", "maze")][0]
     assert np.isnan(s.loc[("open_maze", "DBC", "seen"), "paper"])  # not in Table 1
     t = summarize(df, "train_seconds")
     assert t["mean"].tolist() == [7.0] and t["paper"].isna().all()

@@ -9,11 +9,11 @@ import functools
 
 import pandas as pd
 
-from dbc_book import paper, report
+from dbc_book import paper_numbers, stats
 from dbc_book.budget import STORED_BUDGET
 from dbc_book.claims import NORMALIZATION_RERUN
 from dbc_book.notebook import Table
-from dbc_book.report import MISSING, format_mean_std, seed_values
+from dbc_book.stats import MISSING, format_mean_std, seed_values
 from dbc_book.results import load_stored
 
 
@@ -71,7 +71,7 @@ def _glance_chapters_3_to_5(add, overview) -> None:
                                   f"DBC (λ=5) > BC, {data}") if method == "DBC"
                          else (MISSING, MISSING))
         add("3", f"MAZE success (%), {method}, {data}", ours,
-            _paper(paper.TABLE1[(method, "maze")]), diff, verdict)
+            _paper(paper_numbers.TABLE1[(method, "maze")]), diff, verdict)
     mp = load_stored("maze_power", STORED_BUDGET)
     for method in ("BC", "DBC"):
         ours = _ours(_values(mp[0], method=method)) if mp else MISSING
@@ -79,7 +79,7 @@ def _glance_chapters_3_to_5(add, overview) -> None:
                                   paired_studies.MAZE_POWER_CLAIM)
                          if method == "DBC" else (MISSING, MISSING))
         add("3", f"MAZE success (%), {method}, the authors' data and protocol, 10 seeds",
-            ours, _paper(paper.TABLE1[(method, "maze")]), diff, verdict)
+            ours, _paper(paper_numbers.TABLE1[(method, "maze")]), diff, verdict)
 
     gen = load_stored("generalization", STORED_BUDGET)
     for method, claim, part in [
@@ -114,14 +114,14 @@ def _glance_chapters_6_and_7(add, overview) -> None:
         verdict = (_part(overview, f"with BC: DM > {guide}")[1] if guide != "DM"
                    else MISSING)
         add("6", f"MAZE success (%), {guide} guide with BC", ours,
-            _paper(paper.TABLE2[(guide, "with BC")]), MISSING,
+            _paper(paper_numbers.TABLE2[(guide, "with BC")]), MISSING,
             verdict if guide == "DM" or verdict == MISSING else f"DM > {guide}: {verdict}")
 
     lam = load_stored("lambda", STORED_BUDGET)
     for value in (1, 5, 10, 20):
         ours = _ours(_values(lam[0], variant=f"λ={value}")) if lam else MISSING
         diff, verdict = _decided(lam, ablations.lambda_claims, f"DBC (λ={value}) > BC")
-        add("7", f"MAZE success (%), DBC with λ = {value}", ours, _paper(paper.TABLE3[value]),
+        add("7", f"MAZE success (%), DBC with λ = {value}", ours, _paper(paper_numbers.TABLE3[value]),
             diff, verdict)
     for name, where, label in (
             ("normalization", "", "DBC with L_DM > DBC with L_agent alone"),
@@ -130,7 +130,7 @@ def _glance_chapters_6_and_7(add, overview) -> None:
         norm = load_stored(name, STORED_BUDGET)
         ours = _ours(_values(norm[0], method="DBC, unnormalized")) if norm else MISSING
         add("7", f"MAZE success (%), DBC with L_agent alone (no normalization){where}", ours,
-            f"{paper.UNNORMALIZED_MAZE:.2f}", MISSING,
+            f"{paper_numbers.UNNORMALIZED_MAZE:.2f}", MISSING,
             f"normalized > unnormalized: {_part(overview, label)[1]}")
 
 
@@ -145,7 +145,7 @@ def _glance_chapter_8(add, overview) -> None:
             metric, digits = ("return", 0) if task == "walker" else ("success_rate", 1)
             ours = (_ours(_values(bench[0], metric, task=task, method=method), digits)
                     if bench else MISSING)
-            mean, std = paper.TABLE1[(method, task)]
+            mean, std = paper_numbers.TABLE1[(method, task)]
             diff, verdict = (_part(overview, parts[task]) if method == "DBC"
                              else (MISSING, MISSING))
             add("8", f"Table 1 (the authors' protocols), {label}, {method}", ours,
@@ -158,8 +158,8 @@ def _glance_chapter_8(add, overview) -> None:
             v = _values(inference[0], "episodes_per_second_ratio",
                         method=f"DBC / {baseline}")
             ratio = f"{v.mean():.1f}× (one run)" if not v.empty else MISSING
-        theirs = (paper.INFERENCE_EPISODES_PER_SECOND["DBC"]
-                  / paper.INFERENCE_EPISODES_PER_SECOND[baseline])
+        theirs = (paper_numbers.INFERENCE_EPISODES_PER_SECOND["DBC"]
+                  / paper_numbers.INFERENCE_EPISODES_PER_SECOND[baseline])
         add("8", f"evaluation speed, DBC / {baseline}", ratio, f"{theirs:.1f}×", MISSING,
             "not testable here (one timing run)")
 
@@ -205,7 +205,7 @@ def glance_markdown() -> str:
         link = f"{{doc}}`chapter {chapter} <../notebooks/{chapters[chapter]}>`"
         shown = f"**{verdict}**" if verdict in ("reproduced", "contradicted") else verdict
         decided = (shown if diff == MISSING
-                   else f"{report.interval_on_one_line(diff)}: {shown}")
+                   else f"{stats.interval_on_one_line(diff)}: {shown}")
         cells = [f"{what} ({link})", ours.replace(" ± ", "\u00a0±\u00a0"),
                  theirs.replace(" ± ", "\u00a0±\u00a0"), decided]
         lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")

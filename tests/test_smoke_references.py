@@ -1,5 +1,5 @@
 """The smoke references: every experiment's stored smoke-budget run is recomputed by some
-test and compared (:func:`dbc_book.references.check_reference`: the rows, else the
+test and compared (:func:`dbc_book.smoke_references.check_reference`: the rows, else the
 training losses), so that a code change that changes an experiment's numbers fails until
 its reference is regenerated. ``make test`` runs the notebooks and the unit tests on
 simulated other kinds of CPU (``ATEN_CPU_CAPABILITY=default``, ``MKL_CBWR=AUTO``),
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import pytest
 
-from dbc_book import references, results
+from dbc_book import smoke_references, results
 from dbc_book.experiments import EXPERIMENTS
 
 # Experiment -> where its smoke run is compared with its reference.
@@ -57,7 +57,7 @@ def test_every_experiment_has_a_reference_and_a_check():
 def test_smoke_run_reproduces_the_stored_reference(name, official_dir, monkeypatch):
     monkeypatch.setenv("DBC_LITE_DATA_DIR", str(official_dir))
     df, meta = results.run(name, results.REFERENCE_BUDGET, progress=False)
-    references.check_reference(name, df, meta["loss_traces"])
+    smoke_references.check_reference(name, df, meta["loss_traces"])
 
 
 def _trace(trained: str, losses: list[float], piece: str = "1") -> dict:
@@ -76,13 +76,13 @@ def test_a_guided_policy_is_compared_tightly_only_after_a_model_that_did_not_mov
     moved = [x * (1 + 8e-5) for x in guide]
     ref = [_trace("VAE", guide), _trace(GUIDED_POLICY, policy)]
     off_by_1e3 = [x * (1 + 1e-3) for x in policy]
-    assert references.compare_traces(
+    assert smoke_references.compare_traces(
         [_trace("VAE", moved), _trace(GUIDED_POLICY, off_by_1e3)], ref) == ([], 1)
     exact = [x * (1 + 1e-7) for x in guide]
     off_by_5pc = [x * 1.05 for x in policy]
-    problems, loose = references.compare_traces(
+    problems, loose = smoke_references.compare_traces(
         [_trace("VAE", exact), _trace(GUIDED_POLICY, off_by_5pc)], ref)
     assert len(problems) == 1 and "policy with a guide" in problems[0] and loose == 0
-    assert references.compare_traces(
+    assert smoke_references.compare_traces(
         [_trace("VAE", exact), _trace(GUIDED_POLICY, [x * (1 + 1e-7) for x in policy])],
         ref) == ([], 0)

@@ -57,7 +57,7 @@ from scipy import stats
 # What a table shows in a cell it has no number for.
 MISSING = "—"
 
-from dbc_book import paper
+from dbc_book import paper_numbers
 
 # ------------------------------------------------------------------- the verdict rule
 
@@ -74,7 +74,7 @@ VERDICTS = (REPRODUCED, CONTRADICTED, INCONCLUSIVE)
 # of the expert's return) and well above the paper's own spread of BC and DBC over seeds
 # (at most 36, 0.5%). Fixed from the paper's numbers alone, before ours were looked at.
 WALKER_TIE_SHARE = 0.05
-WALKER_TIE_MARGIN = WALKER_TIE_SHARE * paper.WALKER_EXPERT_RETURN  # 353.19
+WALKER_TIE_MARGIN = WALKER_TIE_SHARE * paper_numbers.WALKER_EXPERT_RETURN  # 353.19
 
 
 @dataclass(frozen=True)
@@ -372,7 +372,7 @@ def seed_stats(df: pd.DataFrame, metric: str, by: list[str]) -> pd.DataFrame:
 def summarize(df: pd.DataFrame, metric: str = "success_rate") -> pd.DataFrame:
     """Mean ± std over seeds per (task, method, variant), with the paper's Table 1 value."""
     out = seed_stats(df, metric, ["task", "method", "variant"])
-    out["paper"] = [paper.TABLE1.get((m, t), (np.nan,))[0] if metric == "success_rate"
+    out["paper"] = [paper_numbers.TABLE1.get((m, t), (np.nan,))[0] if metric == "success_rate"
                     else np.nan for m, t in zip(out.method, out.task)]
     return out
 
