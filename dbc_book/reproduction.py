@@ -191,9 +191,8 @@ def pinnable_hashes(name: str, directory: Path | None = None) -> set[str]:
 
 def _rows_of_points_at_other_seeds(experiment, config, df: pd.DataFrame,
                                    stored: dict[str, str]) -> pd.Series:
-    """Which stored rows belong to a point that is this code's point at other seeds (its
-    stored hash is that of the point at the seeds its rows have, and those are not the
-    point's seeds now)."""
+    """Which stored rows belong to a point that is this code's point at the seeds its rows
+    have (its stored hash is that point's hash)."""
     version = getattr(config, "protocol", None)
     keys = experiment.points(config)
     taken = pd.Series(False, index=df.index)
@@ -203,7 +202,7 @@ def _rows_of_points_at_other_seeds(experiment, config, df: pd.DataFrame,
         task, variant = keys[point.name]
         rows = (df["task"] == task) & (df["variant"] == variant)
         seeds = tuple(sorted(int(s) for s in df.loc[rows, "seed"].unique()))
-        if seeds and seeds != tuple(point.seeds) and stored[point.name] == (
+        if seeds and stored[point.name] == (
                 results.point_hash(dataclasses.replace(point, seeds=seeds), version)):
             taken |= rows
     return taken
@@ -233,6 +232,8 @@ def pieces_of_other_seeds(name: str, budget: Budget, store: resume.PieceStore,
     if experiment.points is not None and "point_hashes" in old:
         # point by point: a point given seeds of its own (authors_settings' part d) is
         # another configuration only in its point's hash
+        if old["point_hashes"] == results.point_hashes(config):
+            return 0  # every point as stored: a run to make them again
         taken_rows = _rows_of_points_at_other_seeds(experiment, config, df,
                                                     old["point_hashes"])
     else:

@@ -216,10 +216,10 @@ def test_the_authors_training_length_at_more_seeds_takes_the_ten_stored(tmp_path
 
 def test_a_part_given_seeds_of_its_own_takes_its_stored_seeds(tmp_path, monkeypatch):
     """Part (d) of authors_settings has seeds of its own (not the configuration's): given
-    more, a run takes the ones stored, and no piece of a part whose seeds did not change."""
+    more, a run takes the ones stored, and those of the parts that did not change."""
     import shutil
 
-    from dbc_lite.experiments import authors_settings
+    from dbc_book.experiments import authors_settings
 
     for suffix in ("csv", "json"):
         shutil.copy(results.results_dir() / f"authors_settings-paper.{suffix}", tmp_path)
@@ -231,7 +231,9 @@ def test_a_part_given_seeds_of_its_own_takes_its_stored_seeds(tmp_path, monkeypa
     more = tuple(range(1, max(had) + 3))
     monkeypatch.setattr(authors_settings, "PART_SEEDS", {"d": {"paper": more}})
     store = resume.PieceStore(tmp_path / "pieces")
-    assert reproduction.pieces_of_other_seeds("authors_settings", get_budget("paper"),
-                                              store, tmp_path) == len(had)
+    taken = reproduction.pieces_of_other_seeds("authors_settings", get_budget("paper"),
+                                               store, tmp_path)
     assert [s for s in more if store.has(("d", s))] == had
-    assert not any(store.has(("c", s)) or store.has(("c2", s)) for s in more)
+    c = next(p for p in config.points() if p.name == "c")
+    assert [s for s in c.seeds if store.has(("c", s))] == list(c.seeds)
+    assert taken == store.count() >= len(had) + len(c.seeds)
