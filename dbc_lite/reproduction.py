@@ -189,6 +189,26 @@ def pinnable_hashes(name: str, directory: Path | None = None) -> set[str]:
         r.get("numbers_sha256") for r in stored.get("replaces", [])}
 
 
+def _rows_of_points_at_other_seeds(experiment, config, df: pd.DataFrame,
+                                   stored: dict[str, str]) -> pd.Series:
+    """Which stored rows belong to a point that is this code's point at other seeds (its
+    stored hash is that of the point at the seeds its rows have, and those are not the
+    point's seeds now)."""
+    version = getattr(config, "protocol", None)
+    keys = experiment.points(config)
+    taken = pd.Series(False, index=df.index)
+    for point in config.points():
+        if getattr(point, "seeds", None) is None or point.name not in stored:
+            continue
+        task, variant = keys[point.name]
+        rows = (df["task"] == task) & (df["variant"] == variant)
+        seeds = tuple(sorted(int(s) for s in df.loc[rows, "seed"].unique()))
+        if seeds and seeds != tuple(point.seeds) and stored[point.name] == (
+                results.point_hash(dataclasses.replace(point, seeds=seeds), version)):
+            taken |= rows
+    return taken
+
+
 def _with_seeds(config, seeds: tuple[int, ...]):
     """``config`` at ``seeds``: its own seed list where it has one, else its budget's."""
     if getattr(config, "seeds", None) is not None:
@@ -210,18 +230,27 @@ def pieces_of_other_seeds(name: str, budget: Budget, store: resume.PieceStore,
         return 0
     df, old = results.read_pair(csv_path, json_path)
     config = experiment.config.from_budget(budget)
-    seeds = tuple(old.get("seeds", ()))
-    if not seeds or old.get("config_hash") == config_hash(config) or (
-            config_hash(_with_seeds(config, seeds)) != old.get("config_hash")):
-        return 0  # the same seeds (kept pieces, if any, are in the store), or another run
+    if experiment.points is not None and "point_hashes" in old:
+        # point by point: a point given seeds of its own (authors_settings' part d) is
+        # another configuration only in its point's hash
+        taken_rows = _rows_of_points_at_other_seeds(experiment, config, df,
+                                                    old["point_hashes"])
+    else:
+        seeds = tuple(old.get("seeds", ()))
+        if not seeds or old.get("config_hash") == config_hash(config) or (
+                config_hash(_with_seeds(config, seeds)) != old.get("config_hash")):
+            return 0  # the same seeds (kept pieces, if any, are in the store), or another run
+        taken_rows = df["seed"].isin(seeds)
     makers = {p["piece"]: (p["git_commit"], p["code"])
               for p in old.get("resumed_pieces") or []}
     put = 0
     for piece in experiment.split(config):
         picks = experiment.rows_of_piece(config, piece)
-        if picks["seed"] not in seeds or store.has(piece):
+        if store.has(piece):
             continue
         mine = (df[list(picks)] == pd.Series(picks)).all(axis=1)
+        if not mine.any() or not taken_rows[mine].all():
+            continue
         rows = [[v.item() if hasattr(v, "item") else v for v in row]
                 for row in df[mine].itertuples(index=False)]
         runs = [r for r in old["runs"] if all(r.get(k) == v for k, v in picks.items())]

@@ -97,7 +97,12 @@ def point_hashes(config) -> dict[str, str]:
     another configuration when every point it keeps has the same hash there
     (:func:`dbc_lite.preflight.check_mergeable`): a point given more seeds reruns alone."""
     version = getattr(config, "protocol", None)
-    return {p.name: config_hash({"point": p, "protocol": version}) for p in config.points()}
+    return {p.name: point_hash(p, version) for p in config.points()}
+
+
+def point_hash(point, version) -> str:
+    """The hash of one point of :func:`point_hashes` (``version``: the configuration's)."""
+    return config_hash({"point": point, "protocol": version})
 
 
 def stored_paths(name: str, budget_name: str, directory: Path | None = None):

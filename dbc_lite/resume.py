@@ -18,9 +18,10 @@ or paper run does first. Commit the folder of a run of hours to keep its finishe
 across machines.
 
 A study given more seeds keeps the seeds it has: where the stored result of a run is the
-same configuration at other seeds, :func:`dbc_lite.reproduction.reproduce` puts its pieces
-of the seeds both share into the store first, for the experiments whose pieces are one
-seed each (:attr:`dbc_lite.experiments.Experiment.rows_of_piece`).
+same configuration at other seeds (for an experiment of points, point by point: a point
+given seeds of its own), :func:`dbc_lite.reproduction.reproduce` puts its pieces of the
+seeds both share into the store first, for the experiments whose pieces are one seed each
+(:attr:`dbc_lite.experiments.Experiment.rows_of_piece`).
 """
 
 from __future__ import annotations

@@ -212,3 +212,26 @@ def test_the_authors_training_length_at_more_seeds_takes_the_ten_stored(tmp_path
     assert [p["git_commit"] for p in store.taken if str(p["piece"]).startswith("('c',")] == [
         made[s] for s in range(1, 11)]
     assert store.get(("c", 11)) is None
+
+
+def test_a_part_given_seeds_of_its_own_takes_its_stored_seeds(tmp_path, monkeypatch):
+    """Part (d) of authors_settings has seeds of its own (not the configuration's): given
+    more, a run takes the ones stored, and no piece of a part whose seeds did not change."""
+    import shutil
+
+    from dbc_lite.experiments import authors_settings
+
+    for suffix in ("csv", "json"):
+        shutil.copy(results.results_dir() / f"authors_settings-paper.{suffix}", tmp_path)
+    stored, _ = results.read_pair(tmp_path / "authors_settings-paper.csv",
+                                  tmp_path / "authors_settings-paper.json")
+    config = authors_settings.AuthorsSettingsConfig.from_budget(get_budget("paper"))
+    d = next(p for p in config.points() if p.name == "d")
+    had = sorted(int(s) for s in stored[stored.variant == d.variant].seed.unique())
+    more = tuple(range(1, max(had) + 3))
+    monkeypatch.setattr(authors_settings, "PART_SEEDS", {"d": {"paper": more}})
+    store = resume.PieceStore(tmp_path / "pieces")
+    assert reproduction.pieces_of_other_seeds("authors_settings", get_budget("paper"),
+                                              store, tmp_path) == len(had)
+    assert [s for s in more if store.has(("d", s))] == had
+    assert not any(store.has(("c", s)) or store.has(("c2", s)) for s in more)
