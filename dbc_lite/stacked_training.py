@@ -28,7 +28,7 @@ from tqdm.auto import tqdm
 from dbc_lite import device, validate
 from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
 from dbc_lite.core.guide import Guide
-from dbc_lite.core.nets import adam, linear_decay, step_callbacks
+from dbc_lite.core.nets import DEPTH, WIDTH, adam, linear_decay, step_callbacks
 from dbc_lite.core.policy import (GUIDED_POLICY, POLICY, Policy, check_inputs,
                                   check_training)
 from dbc_lite.validate import InputError
@@ -45,7 +45,7 @@ class Member:
 
 def train_policies_batched(demos: Demonstrations, steps: int, lr: float,
                            members: Sequence[Member], guide: Guide | None = None,
-                           batch_size: int = 128, width: int = 256, depth: int = 3,
+                           batch_size: int = 128, width: int = WIDTH, depth: int = DEPTH,
                            progress: bool = True
                            ) -> tuple[list[Policy], dict[str, np.ndarray]]:
     """Train ``K`` policies in one loop, each as :func:`train_policy` would (Eq. 6), by

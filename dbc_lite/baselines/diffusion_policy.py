@@ -30,7 +30,7 @@ from dbc_lite.baselines import common
 from dbc_lite.baselines.common import check_arguments, fit_sampler
 from dbc_lite.core.demonstrations import Demonstrations, Normalizer
 from dbc_lite.core.diffusion import ancestral_sample, register_schedule
-from dbc_lite.core.nets import mlp
+from dbc_lite.core.nets import DEPTH, WIDTH, mlp
 
 
 def linear_beta_schedule(n_steps: int = 50, beta_start: float = 1e-4,
@@ -56,7 +56,7 @@ class NoisePredictor(nn.Module):
         embed_dim: size of the state and time embeddings.
     """
 
-    def __init__(self, obs_dim: int, action_dim: int, width: int = 256, depth: int = 3,
+    def __init__(self, obs_dim: int, action_dim: int, width: int = WIDTH, depth: int = DEPTH,
                  embed_dim: int = 64):
         super().__init__()
         self.embed_dim = embed_dim
@@ -81,7 +81,7 @@ class DiffusionPolicy(nn.Module):
     """
 
     def __init__(self, obs_normalizer: Normalizer, action_normalizer: Normalizer,
-                 n_steps: int = 50, width: int = 256, depth: int = 3, embed_dim: int = 64):
+                 n_steps: int = 50, width: int = WIDTH, depth: int = DEPTH, embed_dim: int = 64):
         super().__init__()
         self.obs_normalizer, self.action_normalizer = obs_normalizer, action_normalizer
         self.obs_dim, self.action_dim = len(obs_normalizer.mean), len(action_normalizer.mean)
@@ -134,7 +134,7 @@ class DiffusionPolicy(nn.Module):
 
 
 def train_diffusion_policy(demos: Demonstrations, steps: int, lr: float,
-                           batch_size: int = 128, width: int = 256, depth: int = 3,
+                           batch_size: int = 128, width: int = WIDTH, depth: int = DEPTH,
                            n_steps: int = 50, seed: int = 0, progress: bool = True,
                            min_std: float | None = None
                            ) -> tuple[DiffusionPolicy, list[float]]:

@@ -26,7 +26,7 @@ from dbc_lite import device
 from dbc_lite.baselines import common
 from dbc_lite.baselines.common import check_arguments, fit_sampler
 from dbc_lite.core.demonstrations import Demonstrations, Normalizer
-from dbc_lite.core.nets import flush_denormals, mlp
+from dbc_lite.core.nets import DEPTH, WIDTH, flush_denormals, mlp
 
 EnergyFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
@@ -83,7 +83,7 @@ class ImplicitBC(nn.Module):
     """
 
     def __init__(self, obs_normalizer: Normalizer, action_normalizer: Normalizer,
-                 low: torch.Tensor, high: torch.Tensor, width: int = 256, depth: int = 3,
+                 low: torch.Tensor, high: torch.Tensor, width: int = WIDTH, depth: int = DEPTH,
                  n_samples: int = 1000, n_rounds: int = 3, sigma: float = 0.33):
         super().__init__()
         self.obs_normalizer, self.action_normalizer = obs_normalizer, action_normalizer
@@ -153,7 +153,7 @@ def info_nce_loss(model: ImplicitBC, states: torch.Tensor, actions: torch.Tensor
 
 
 def train_ibc(demos: Demonstrations, steps: int, lr: float, n_counter: int = 256,
-              batch_size: int = 128, width: int = 256, depth: int = 3, seed: int = 0,
+              batch_size: int = 128, width: int = WIDTH, depth: int = DEPTH, seed: int = 0,
               n_samples: int = 1000, progress: bool = True, min_std: float | None = None
               ) -> tuple[ImplicitBC, list[float]]:
     """Fit Implicit BC on expert demonstrations with InfoNCE (Adam, linear decay, clip 0.5).

@@ -15,6 +15,10 @@ from tqdm.auto import tqdm
 
 from dbc_lite import validate
 
+# The authors' MLPs, for every task: three hidden layers of 256 units (the policy, Implicit
+# BC's energy, Diffusion Policy's noise network). What the MLPs default to.
+WIDTH, DEPTH = 256, 3
+
 StepCallback = Callable[[int, float], None]  # (step, loss), after each gradient step
 # Whoever runs code that trains without calling the loop itself (the book's machinery keeps
 # every loop's losses as a run's fingerprint) watches the loops: :func:`watching`.

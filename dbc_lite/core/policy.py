@@ -20,7 +20,8 @@ from dbc_lite import device, validate
 from dbc_lite.core.demonstrations import (Demonstrations, Normalizer, check_demonstrations,
                                           normalized_pairs)
 from dbc_lite.core.guide import Guide
-from dbc_lite.core.nets import StepCallback, adam, gradient_step, linear_decay, mlp, step_callbacks
+from dbc_lite.core.nets import (DEPTH, WIDTH, StepCallback, adam, gradient_step, linear_decay,
+                                mlp, step_callbacks)
 from dbc_lite.validate import InputError
 
 # What the policy's loops say they train (:func:`dbc_lite.core.nets.watching`): a policy
@@ -37,7 +38,7 @@ class Policy(nn.Module):
     """
 
     def __init__(self, obs_normalizer: Normalizer, action_normalizer: Normalizer,
-                 width: int = 256, depth: int = 3):
+                 width: int = WIDTH, depth: int = DEPTH):
         super().__init__()
         self.obs_normalizer, self.action_normalizer = obs_normalizer, action_normalizer
         obs_dim, action_dim = len(obs_normalizer.mean), len(action_normalizer.mean)
@@ -138,8 +139,8 @@ def train_policy(
     lam: float = 0.0,
     bc: bool = True,
     batch_size: int = 128,
-    width: int = 256,
-    depth: int = 3,
+    width: int = WIDTH,
+    depth: int = DEPTH,
     seed: int = 0,
     progress: bool = True,
     min_std: float | None = None,
