@@ -23,8 +23,7 @@ import torch
 
 from dbc_lite import validate
 from dbc_lite.envs import flatten_obs, make_env
-from dbc_lite.evaluation import bare_physics_rate
-from dbc_lite.evaluation import episode_seed, evaluate
+from dbc_lite.evaluation import bare_physics_rate, episode_seed, evaluate
 from dbc_lite.experts import collect
 from dbc_lite.core.policy import train_policy
 
