@@ -151,7 +151,8 @@ def fit_loop(module: nn.Module, loss_fn, n_data: int, steps: int, lr: float,
     losses = []
     callbacks = step_callbacks(desc, on_step)
     module.train()
-    for step in tqdm(range(steps), desc=desc, disable=not progress):
+    bar = tqdm(range(steps), desc=desc, disable=not progress)
+    for step in bar:
         idx = torch.randint(0, n_data, (batch_size,), generator=generator,
                             device=generator.device)
         loss = loss_fn(idx)
@@ -160,8 +161,20 @@ def fit_loop(module: nn.Module, loss_fn, n_data: int, steps: int, lr: float,
         losses.append(loss.item())
         for callback in callbacks:
             callback(step, losses[-1])
+        if progress and (step + 1) % LOSS_SHOWN_EVERY == 0:
+            bar.set_postfix(loss=f"{mean_of_last(losses):.4f}")
     module.eval()
     return losses
+
+
+# A progress bar shows the mean loss of the last steps, renewed every so many steps.
+LOSS_SHOWN_EVERY = 200
+
+
+def mean_of_last(losses: list[float], n: int = LOSS_SHOWN_EVERY) -> float:
+    """The mean of the last ``n`` losses (what a progress bar shows)."""
+    tail = losses[-n:]
+    return sum(tail) / len(tail)
 
 
 @contextlib.contextmanager

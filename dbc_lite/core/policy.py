@@ -20,8 +20,9 @@ from dbc_lite import device, validate
 from dbc_lite.core.demonstrations import (Demonstrations, Normalizer, check_demonstrations,
                                           normalized_pairs)
 from dbc_lite.core.guide import Guide
-from dbc_lite.core.nets import (DEPTH, WIDTH, StepCallback, adam, gradient_step, linear_decay,
-                                mlp, step_callbacks)
+from dbc_lite.core.nets import (DEPTH, LOSS_SHOWN_EVERY, WIDTH, StepCallback, adam,
+                                gradient_step, linear_decay, mean_of_last, mlp,
+                                step_callbacks)
 from dbc_lite.validate import InputError
 
 # What the policy's loops say they train (:func:`dbc_lite.core.nets.watching`): a policy
@@ -180,7 +181,8 @@ def train_policy(
     history: dict[str, list[float]] = {"bc_loss": [], "dm_loss": [], "total": []}
     use_guide = guide is not None and lam > 0
     callbacks = step_callbacks(GUIDED_POLICY if use_guide else POLICY, on_step)
-    for step in tqdm(range(steps), desc="policy", disable=not progress):
+    bar = tqdm(range(steps), desc="policy", disable=not progress)
+    for step in bar:
         idx = torch.randint(0, len(states), (batch_size,), generator=g, device=g.device)
         s, a = states[idx], actions[idx]
         a_hat = policy(s)
@@ -199,5 +201,9 @@ def train_policy(
         history["total"].append(total.item())
         for callback in callbacks:
             callback(step, history["total"][-1])
+        if progress and (step + 1) % LOSS_SHOWN_EVERY == 0:  # the losses of the last steps
+            shown = {"L_BC": history["bc_loss"]} | ({"L_DM": history["dm_loss"]}
+                                                    if use_guide else {})
+            bar.set_postfix({k: f"{mean_of_last(v):.4f}" for k, v in shown.items()})
     policy.eval()
     return policy, history
