@@ -5,15 +5,13 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-# Budget at which `make book` executes the notebooks: smoke (minutes), book, or paper.
-BUDGET ?= smoke
 # Tests and CI read the authors' datasets from a local copy when there is one;
 # elsewhere the library downloads them (and checks their sha256).
 export DBC_LITE_DATA_DIR ?= $(abspath $(wildcard ../shared/datasets/official-dbc))
 # A local MathJax (npm package), so that the book renders math without internet.
 export DBC_LITE_MATHJAX ?= $(abspath _build/vendor/node_modules/mathjax/es5)
 
-.PHONY: book test venv mathjax browser-deps student clean
+.PHONY: book test venv mathjax browser-deps student refresh-notebooks clean
 
 venv: $(STAMP)
 
@@ -41,13 +39,20 @@ browser-deps: mathjax
 	    "and fail when CI is set; install Debian's chromium and chromium-driver)"; fi; \
 	fi
 
-# One torch thread per notebook: these networks are small, and two threads on a busy
-# 2-core machine can be many times slower than one.
+# The book renders the notebooks' committed outputs, made at the default settings by
+# `refresh-notebooks` (below), so that a page shows what a student's run of the chapter
+# shows; the build itself executes nothing.
 book: $(STAMP) mathjax
 	@mkdir -p _build && date +%s > _build/.book-start
-	DBC_LITE_BUDGET=$(BUDGET) OMP_NUM_THREADS=$${OMP_NUM_THREADS:-1} $(BIN)/jupyter-book build . --warningiserror --keep-going
-	@echo "The book is in _build/html/index.html (notebooks executed at budget $(BUDGET)," \
+	$(BIN)/jupyter-book build . --warningiserror --keep-going
+	@echo "The book is in _build/html/index.html (the notebooks' committed outputs," \
 	  "built in $$(( $$(date +%s) - $$(cat _build/.book-start) )) s)."
+
+# Re-execute every chapter at the default settings (one torch thread each, two at a time)
+# and write its outputs back: after a change of a chapter's cells, of the code or of the
+# stored results (tests/test_notebook_outputs.py names the stale ones).
+refresh-notebooks: $(STAMP)
+	$(BIN)/python -m dbc_book refresh-notebooks --jobs 2
 
 # The student edition: the notebooks without their solution cells.
 student: $(STAMP)
@@ -55,7 +60,8 @@ student: $(STAMP)
 
 # The notebooks run once, under nbmake at the smoke budget, two at a time (one torch
 # thread each), in a staged copy of the book (_stage/book; nbmake skips any path under a
-# _build folder) that keeps their outputs. The student edition is written beside them
+# _build folder); their quick-check outputs are not kept, so the staged book renders the
+# committed outputs, as `make book` does. The student edition is written beside them
 # and checked, not run: `student-edition` refuses a notebook whose remaining cells need a
 # name only a solution defines. Then the unit tests run on both cores. Each phase runs on
 # a simulated other kind of CPU, so that the smoke reference checks compare as they do on
@@ -63,7 +69,7 @@ student: $(STAMP)
 # "Reproducing a result"): the notebooks on ATen's portable kernels, the unit tests on
 # MKL's reproducible-mode kernels (MKL_CBWR=AUTO: other bits at this CPU's speed, where
 # MKL_CBWR=COMPATIBLE took twice as long);
-# tests/test_book.py builds the staged book with execution off and warnings as errors,
+# tests/test_book.py builds the staged book with warnings as errors,
 # and tests/test_browser.py opens every page of it in headless Chromium.
 test: $(STAMP) browser-deps
 	$(BIN)/python tests/stage_book.py _stage/book
@@ -71,7 +77,7 @@ test: $(STAMP) browser-deps
 	@date +%s > _stage/.t0
 	ATEN_CPU_CAPABILITY=$${ATEN_CPU_CAPABILITY:-default} DBC_LITE_BUDGET=smoke OMP_NUM_THREADS=1 \
 		$(BIN)/python -m pytest -p no:cacheprovider -n 2 --nbmake --nbmake-timeout=900 \
-		--overwrite --durations=0 _stage/book/notebooks
+		--durations=0 _stage/book/notebooks
 	@date +%s > _stage/.t1
 	MKL_CBWR=$${MKL_CBWR:-AUTO} DBC_LITE_BUDGET=smoke OMP_NUM_THREADS=1 \
 		$(BIN)/python -m pytest -p no:cacheprovider -n 2 --dist loadgroup --durations=15 tests

@@ -7,12 +7,13 @@ only_build_toc_files: true
 exclude_patterns: [".venv", "_build", "_stage", "tests", "results", "README.md", "**.ipynb_checkpoints"]
 
 execute:
-  # `make book` executes every notebook at $DBC_LITE_BUDGET; `make test` executes them
-  # once with nbmake and builds from those outputs with execution off.
-  execute_notebooks: force
-  timeout: 1800
+  # The book renders the notebooks' committed outputs: those of a run of every chapter at
+  # the default settings (`python -m dbc_book refresh-notebooks`, which stamps them;
+  # tests/test_notebook_outputs.py fails on stale ones). `make test` executes copies at
+  # the quick check with nbmake, and never shows them.
+  execute_notebooks: "off"
   allow_errors: false
-  stderr_output: remove  # progress bars (tqdm writes to stderr)
+  stderr_output: show  # the training cells' progress bars and losses (tqdm writes to stderr)
 
 parse:
   myst_enable_extensions:

@@ -18,6 +18,7 @@ dependencies:
       - scipy>=1.15,<2
       - jupyter-book>=1.0,<2
       - ipykernel>=6
+      - jupytext>=1.16,<2
       - pytest>=8
       - nbmake>=1.5
       - pytest-xdist>=3.5

@@ -1,11 +1,12 @@
 """Command line: ``python -m dbc_book reproduce <experiment> --budget book`` writes
 ``results/<experiment>-<budget>.csv`` and ``.json`` (``--device`` picks where it trains,
 ``--jobs N`` runs its pieces as N parallel Ray tasks); ``python -m dbc_book
-check-results`` verifies every stored result (and the stored teaching models);
-``python -m dbc_book repin <experiment>`` renews a smoke reference after a change of the smoke
-budget alone; ``python -m dbc_book teaching-models`` trains and stores the models the chapters draw; ``python -m dbc_book benchmark evaluation``
-prints evaluation speed against the bare physics rate, ``benchmark jobs`` the wall time of
-a run with one job and with ``--jobs N``.
+check-results`` verifies every stored result; ``python -m dbc_book repin <experiment>``
+renews a smoke reference after a change of the smoke budget alone; ``python -m dbc_book
+refresh-notebooks`` runs the chapters at the default settings and keeps their outputs (what
+the book renders); ``python -m dbc_book benchmark evaluation`` prints evaluation speed
+against the bare physics rate, ``benchmark jobs`` the wall time of a run with one job and
+with ``--jobs N``.
 
 Every error a user can act on (a bad argument, ``DBC_LITE_BUDGET``, a missing dataset, a
 results folder that cannot be written, a corrupt stored file) is one line on stderr and
@@ -68,14 +69,6 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--ray-address", default=None, metavar="ADDRESS",
                      help="run the pieces on the existing Ray cluster at ADDRESS "
                           "(e.g. auto, or ray://host:10001) instead of a local Ray")
-    teach = sub.add_parser("teaching-models",
-                           help="train and store the models the chapters' figures draw")
-    teach.add_argument("--set", action="append", default=None, dest="sets",
-                       help="maze, generalization or spiral (repeatable; default: all)")
-    teach.add_argument("--budget", default="book", choices=sorted(BUDGETS),
-                       help="default: book, what the chapters' prose describes")
-    teach.add_argument("--results-dir", default=None)
-    teach.add_argument("--quiet", action="store_true", help="no progress bars")
     repin = sub.add_parser(
         "repin", help="after a change of the smoke budget alone: check that the code still "
                       "makes each stored smoke reference at its old sizes, then store the "
@@ -91,6 +84,13 @@ def _parser() -> argparse.ArgumentParser:
                              help="copy the notebooks without their solution cells")
     student.add_argument("source", nargs="?", default="notebooks")
     student.add_argument("dest", nargs="?", default="_build/student")
+    fresh = sub.add_parser(
+        "refresh-notebooks", help="execute the chapters at the default settings and commit "
+                                  "their outputs: what the book renders")
+    fresh.add_argument("notebooks", nargs="*", metavar="notebook",
+                       help="default: every notebook in notebooks/")
+    fresh.add_argument("--jobs", type=_positive_int, default=1, metavar="N",
+                       help="notebooks run at once, one torch thread each (default: 1)")
     bench = sub.add_parser("benchmark", help="print speed figures")
     bench.add_argument("what", choices=["evaluation", "batched-training", "training-step", "jobs"])
     bench.add_argument("--episodes", type=_positive_int, default=200)
@@ -130,17 +130,6 @@ def _run(args) -> int:
         print(f"wrote {csv_path} and {json_path}")
         if args.save_models:
             print(f"trained models in {args.save_models}")
-    elif args.command == "teaching-models":
-        from dbc_book import teaching
-
-        for name in args.sets or list(teaching.SETS):
-            if name not in teaching.SETS:  # before any training
-                raise ValueError(f"unknown teaching-model set {name!r}; known: "
-                                 f"{sorted(teaching.SETS)}")
-        for name in args.sets or list(teaching.SETS):
-            path = teaching.train_and_store(name, args.budget, args.results_dir,
-                                            progress=not args.quiet)
-            print(f"wrote {path} and its models")
     elif args.command == "repin":
         from dbc_book import reproduction
         from dbc_book.experiments import EXPERIMENTS, get_experiment
@@ -170,6 +159,15 @@ def _run(args) -> int:
 
         written = write_student_edition(args.source, args.dest)
         print(f"wrote {len(written)} student notebooks to {args.dest}")
+    elif args.command == "refresh-notebooks":
+        from pathlib import Path
+
+        from dbc_book import notebook_outputs
+
+        paths = [Path(p) for p in args.notebooks] or sorted(
+            notebook_outputs.NOTEBOOKS.glob("*.ipynb"))
+        for name, seconds in notebook_outputs.refresh_many(paths, args.jobs).items():
+            print(f"{name}: executed at the default settings in {seconds / 60:.1f} min")
     elif args.command == "benchmark" and args.what == "jobs":
         from dbc_book.benchmarks import jobs_benchmark
 

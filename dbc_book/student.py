@@ -21,7 +21,8 @@ SOLUTION_TAG = "solution"
 
 
 def strip_solutions(notebook: dict) -> dict:
-    """A copy of a notebook (as parsed JSON) without solution cells and without outputs."""
+    """A copy of a notebook (as parsed JSON) without solution cells and without outputs
+    (nor the stamp of the run that made them: :mod:`dbc_book.notebook_outputs`)."""
     cells = []
     for cell in notebook["cells"]:
         if _is_solution(cell):
@@ -30,7 +31,8 @@ def strip_solutions(notebook: dict) -> dict:
         if cell["cell_type"] == "code":
             cell["outputs"], cell["execution_count"] = [], None
         cells.append(cell)
-    return {**notebook, "cells": cells}
+    metadata = {k: v for k, v in notebook.get("metadata", {}).items() if k != "dbc_book"}
+    return {**notebook, "metadata": metadata, "cells": cells}
 
 
 def _is_solution(cell: dict) -> bool:

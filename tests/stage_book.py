@@ -1,9 +1,10 @@
-"""Copy the book's sources into a build folder, with notebook execution turned off.
+"""Copy the book's sources into a build folder, as `make book` builds them: the notebooks
+with their committed outputs, execution off.
 
-``make test`` executes the staged notebooks once with nbmake (``--overwrite`` keeps their
-outputs in the copy, never in notebooks/), then ``test_book.py`` builds the staged book
-from those outputs (:func:`build_once`, which ``test_browser.py`` shares: whichever of the
-two runs first in their worker builds, and neither restages a stage that nbmake executed).
+``make test`` executes the staged notebooks once with nbmake at the quick check (their
+outputs are not kept: the reader never sees them), then ``test_book.py`` builds the staged
+book from the committed outputs (:func:`build_once`, which ``test_browser.py`` shares:
+whichever of the two runs first in their worker builds).
 Usage: ``python tests/stage_book.py _stage/book``.
 """
 
@@ -29,11 +30,9 @@ def stage(dest: Path) -> Path:
             shutil.copytree(src, dest / name, ignore=shutil.ignore_patterns(".ipynb_checkpoints"))
         else:
             shutil.copy2(src, dest / name)
-    config = dest / "_config.yml"
-    text = config.read_text()
-    if "execute_notebooks: force" not in text:
-        raise RuntimeError("_config.yml no longer says 'execute_notebooks: force'")
-    config.write_text(text.replace("execute_notebooks: force", "execute_notebooks: \"off\""))
+    if 'execute_notebooks: "off"' not in (dest / "_config.yml").read_text():
+        raise RuntimeError("_config.yml no longer says 'execute_notebooks: \"off\"': the "
+                           "staged book must render the committed outputs, as `make book` does")
     return dest
 
 
@@ -42,8 +41,7 @@ _BUILDS: dict[Path, subprocess.CompletedProcess] = {}
 
 def build_once(dest: Path) -> subprocess.CompletedProcess:
     """The staged book built with warnings as errors, once per process: staged first only
-    where nothing is staged (a fresh checkout; under ``make test`` the stage holds the
-    notebooks nbmake executed, which restaging would wipe)."""
+    where nothing is staged (a fresh checkout)."""
     dest = Path(dest)
     if dest not in _BUILDS:
         if not (dest / "_toc.yml").exists():

@@ -1,6 +1,5 @@
 """Every chapter notebook follows the book's conventions, so that people can teach from
-it: committed without outputs, opens with what the reader will learn and the run
-time per budget, links to the notation page, ends with a summary and exercises whose
+it: opens with what the reader will learn and its run time, links to the notation page, ends with a summary and exercises whose
 worked solutions are tagged, and is listed in the table of contents."""
 
 import json
@@ -26,14 +25,9 @@ def test_chapter_conventions(path):
     # in later nbformat versions)
     assert None not in ids and len(set(ids)) == len(ids), \
         f"{path.name}: a cell id is missing or repeated"
-    for cell in cells:
-        if cell["cell_type"] == "code":
-            assert not cell["outputs"] and cell["execution_count"] is None, \
-                f"{path.name} was committed with outputs"
     first = _text(cells[0])
     assert first.startswith("# "), "the first cell is the chapter title"
     assert "What you will learn" in first and "Run time" in first
-    assert "quick check" in first and "full budget" in first, "run time at each budget"
     everything = "\n".join(_text(c) for c in cells)
     assert "{ref}`notation`" in everything, "link to the notation page"
     assert "## Summary" in everything and "## Exercises" in everything

@@ -1,8 +1,6 @@
-"""Every figure the chapters draw is in their executed outputs.
-
-``make test`` executes the staged notebooks with nbmake (``--overwrite`` keeps their
-outputs in ``_stage/book``) before this module runs; ``make book`` leaves its executed
-copies in ``_build/jupyter_execute``. For each executed chapter this checks that
+"""Every figure the chapters draw is in their committed outputs, which the book renders
+(made at the default settings by ``python -m dbc_book refresh-notebooks``). For each
+chapter this checks that
 
 - every cell that draws (calls ``plt.show``, a ``plotting.*`` function, or ends on a
   figure) has an ``image/png`` output, and no output is a figure's bare text repr
@@ -11,14 +9,13 @@ copies in ``_build/jupyter_execute``. For each executed chapter this checks that
   (``"dbc_lite": {"figures": N}``), and every chapter declares at least one.
 
 The declared counts are the teacher edition's; the student edition drops the solution
-cells, so only the per-cell rule applies to it where it was executed (``make test``
-checks it without running it: :func:`dbc_book.student.names_only_solutions_define`).
+cells (``make test`` checks it without running it:
+:func:`dbc_book.student.names_only_solutions_define`).
 """
 
 from __future__ import annotations
 
 import json
-import os
 import re
 from pathlib import Path
 
@@ -26,11 +23,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 SOURCE = ROOT / "notebooks"
-EXECUTED = {
-    "staged": ROOT / "_stage" / "book" / "notebooks",
-    "staged student": ROOT / "_stage" / "book" / "student",
-    "make book": ROOT / "_build" / "jupyter_execute" / "notebooks",
-}
+EXECUTED = {"committed": SOURCE}  # what the book renders (dbc_book.notebook_outputs)
 DRAWS = re.compile(r"plt\.show\(|\bplotting\.\w+\(")
 LAST_LINE_IS_FIGURE = re.compile(r"^(fig|ax|axes|figure)(\.figure)?\s*$")
 FIGURE_REPR = re.compile(r"<Figure size [\d.x]+ with \d+ Axes>")
@@ -78,16 +71,9 @@ def test_every_chapter_declares_its_figures():
             f"{name}: metadata must declare 'dbc_lite': {{'figures': N}} with N >= 1"
 
 
-def test_executed_notebooks_exist():
-    """Fails under CI when nothing was executed (the checks below would pass on nothing)."""
-    found = {label for label, _ in executed_notebooks()}
-    if not found:
-        if os.environ.get("CI"):
-            pytest.fail("no executed notebooks under _stage/book or _build/jupyter_execute: "
-                        "run `make test` (or `make book`) so that they exist")
-        pytest.skip("no executed notebooks (run `make test` or `make book` first)")
-    if "staged" in found:
-        assert {p.name for lbl, p in executed_notebooks() if lbl == "staged"} == set(CHAPTERS)
+def test_every_chapter_has_committed_outputs():
+    """The checks below would pass on a chapter without outputs."""
+    assert {p.name for _, p in executed_notebooks()} == set(CHAPTERS)
 
 
 @pytest.mark.parametrize("label,path", executed_notebooks(),
@@ -114,26 +100,3 @@ def test_chapter_renders_its_declared_figures(label, path):
     count = sum(images(c) for c in nb["cells"] if c["cell_type"] == "code")
     assert count >= declared_figures(path.name), \
         f"{label} {path.name}: {count} images, the chapter declares {declared_figures(path.name)}"
-
-
-TEACHING_MARK = 'data-teaching-budget="book"'
-
-
-@pytest.mark.parametrize("label,path", executed_notebooks(),
-                         ids=lambda v: v if isinstance(v, str) else v.name)
-def test_teaching_cells_draw_book_budget_models(label, path):
-    """A cell tagged ``teaching`` (a figure or number that shows what a trained model does)
-    must say, through ``notebook.drawn_from``, that it drew stored book-budget models:
-    ``drawn_from`` raises on any other, so a figure drawn from a model trained at the
-    notebook's quick-check budget leaves no mark here and fails this test."""
-    nb = json.loads(path.read_text())
-    unmarked = []
-    for i, cell in enumerate(nb["cells"]):
-        if cell["cell_type"] != "code" or "teaching" not in cell["metadata"].get("tags", []):
-            continue
-        html_out = "".join("".join(out.get("data", {}).get("text/html", ""))
-                           for out in cell.get("outputs", []))
-        if TEACHING_MARK not in html_out:
-            unmarked.append(f"cell {i}: {''.join(cell['source']).strip().splitlines()[0][:60]!r}")
-    assert not unmarked, (f"{label} {path.name}: teaching cells not drawn from stored "
-                          f"book-budget models: {unmarked}")

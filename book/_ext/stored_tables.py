@@ -8,7 +8,9 @@ executes the chapters; more seeds in ``results/`` change them with no change to 
   each experiment's headline numbers beside the paper's, with links to the chapters;
 - ``{what-we-found}`` (the landing page): ``dbc_book.claims_page.what_we_found``, the headline;
 - ``{claims-table}`` (the page "Claims"): ``dbc_book.claims_page.claims_markdown``, every part
-  of the paper's claims C1-C11 decided by the book's one verdict rule.
+  of the paper's claims C1-C11 decided by the book's one verdict rule;
+- ``{chapter-times}`` (the instructors' page): ``dbc_book.notebook_outputs.chapter_times_markdown``,
+  what each chapter trains and how long its committed run took.
 """
 
 from docutils import nodes
@@ -32,6 +34,12 @@ def _run_times() -> str:
     from dbc_book.landing_page import run_times_markdown
 
     return run_times_markdown()
+
+
+def _chapter_times() -> str:
+    from dbc_book.notebook_outputs import chapter_times_markdown
+
+    return chapter_times_markdown()
 
 
 def _claims() -> str:
@@ -70,4 +78,5 @@ def setup(app):
     app.add_directive("what-we-found", _directive(_found, "what-we-found"))
     app.add_directive("run-times", _directive(_run_times, "run-times"))
     app.add_directive("claims-table", _directive(_claims, "claims-table"))
+    app.add_directive("chapter-times", _directive(_chapter_times, "chapter-times"))
     return {"parallel_read_safe": True, "parallel_write_safe": True}
