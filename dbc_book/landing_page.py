@@ -1,6 +1,6 @@
 """The landing page's results at a glance and the page "Run it yourself"'s run times (the
 book's pages build them with :func:`glance_markdown` and :func:`run_times_markdown`, from
-the stored ``book`` results and teaching models).
+the stored ``book`` results).
 """
 
 from __future__ import annotations
@@ -213,12 +213,8 @@ def glance_markdown() -> str:
 
 
 def run_times_markdown() -> str:
-    """The page "Run it yourself": per stored full-budget result and per stored teaching
-    set, the command that makes it and its wall time as its provenance records it, on the
-    machine it records."""
-    import json
-
-    from dbc_book import teaching
+    """The page "Run it yourself": per stored full-budget result, the command that makes
+    it and its wall time as its provenance records it, on the machine it records."""
     from dbc_book.results import read_json, results_dir
 
     lines = ["| what | command | wall time of its runs (min) | machine, date |",
@@ -233,12 +229,4 @@ def run_times_markdown() -> str:
                      f"{str(meta.get('date', ''))[:10]} |" if wall is not None else
                      f"| `{name}` | `python -m dbc_book reproduce {name} --budget "
                      f"{STORED_BUDGET}` | — | {machine} |")
-    for name in teaching.SETS:
-        path = teaching.models_dir() / f"{name}-{teaching.TEACHING_BUDGET}.json"
-        if path.is_file():
-            meta = json.loads(path.read_text())
-            lines.append(f"| teaching models, `{name}` (chapters {meta['chapters']}) | "
-                         f"`python -m dbc_book teaching-models --set {name}` | "
-                         f"{meta['wall_seconds'] / 60:.0f} | {meta['machine']['name']}, "
-                         f"{meta['date'][:10]} |")
     return "\n".join(lines)

@@ -171,44 +171,32 @@ def stored(name: str, budget: str = STORED_BUDGET, quiet: bool = False
     return found
 
 
-def teaching_models(name: str) -> dict:
-    """The stored book-budget models of set ``name`` that a chapter's figures draw
-    (:func:`dbc_book.teaching.load_set`: checked, each carrying ``.teaching``)."""
-    from dbc_book import teaching
+def your_run_and_stored(yours: dict[str, float], stored_rows: pd.DataFrame,
+                        rows: dict[str, tuple[str, str]], how: str) -> None:
+    """Under a chapter's live run: its success rates set beside the stored runs of the
+    same setting over their seeds, e.g. "Your run (seed 1, 100 episodes): BC 93.0%. Over
+    the 3 stored seeds: BC 94.0 ± 1.0%."
 
-    return teaching.load_set(name)
-
-
-class DrawnFrom(str):
-    """The line under a teaching figure naming the stored models it draws."""
-
-    def _repr_html_(self) -> str:
-        return (f'<p class="dbc-drawn-from" data-teaching-budget="book"><em>'
-                f'{html.escape(self)}</em></p>')
-
-
-def drawn_from(*models) -> None:
-    """Under a teaching figure (chapters 1-5): say which stored models it draws, after
-    checking that every one was trained at the book budget.
-
-    Raises:
-        dbc_book.teaching.TeachingModelError: a model trained in this notebook (it has no
-            stored provenance) or one stored at another budget: a teaching figure shows
-            what its prose describes, never a quick-check model.
+    Args:
+        yours: the live run's success rate (%) by label.
+        stored_rows: a stored result's rows (:func:`stored`).
+        rows: for each label, its stored (method, variant).
+        how: what the live run was, e.g. "seed 1, 100 episodes".
     """
-    from dbc_book.teaching import TEACHING_BUDGET, TeachingModelError
+    from IPython.display import Markdown
 
-    described = []
-    for model in models:
-        info = getattr(model, "teaching", None)
-        if info is None or info.budget != TEACHING_BUDGET:
-            raise TeachingModelError(
-                f"a teaching figure draws a {type(model).__name__} that is not a stored "
-                f"{TEACHING_BUDGET}-budget model ({'trained here' if info is None else info.budget}); "
-                f"load it with notebook.teaching_models(...)")
-        described.append(info.describe())
-    _show(DrawnFrom("Drawn from the stored model" + ("s " if len(described) > 1 else " ")
-                    + "; ".join(described) + "."))
+    summary = summarize(stored_rows).set_index(["method", "variant"])
+    missing = [label for label, key in rows.items() if key not in summary.index]
+    if missing:
+        raise KeyError(f"no stored rows for {missing}: {list(summary.index)}")
+    seeds = sorted({int(summary.loc[key, "seeds"]) for key in rows.values()})
+    theirs = ", ".join(
+        f"{label} {format_mean_std(summary.loc[key, 'mean'], summary.loc[key, 'std'])}%"
+        for label, key in rows.items())
+    mine = ", ".join(f"{label} {yours[label]:.1f}%" for label in rows)
+    _show(Markdown(f"**Your run** ({how}): {mine}. **Over the "
+                   f"{' or '.join(map(str, seeds))} stored seeds** of the same setting: "
+                   f"{theirs}."))
 
 
 def live(name: str, budget: str | Budget | None = None, progress: bool = False
@@ -335,5 +323,5 @@ def show_source(obj, start: str | None = None, stop: str | None = None) -> None:
 
 
 __all__ = ["table", "Table", "Notice", "budget_banner", "live_notice", "provenance", "stored",
-           "teaching_models", "drawn_from", "live", "smoke_or_stored", "live_selection",
+           "your_run_and_stored", "live", "smoke_or_stored", "live_selection",
            "show_verdict", "verdict_view", "maze_table", "show_source"]

@@ -6,8 +6,7 @@ chapter "Introduction", section on stored results; ``python -m dbc_book reproduc
 (:mod:`dbc_book.preflight`), reruns the smoke reference and compares it with the stored one
 (:mod:`dbc_book.smoke_references`), runs the experiment (:func:`dbc_book.results.run`) and writes
 its pair, or merges the cells or points it ran into the stored pair. :func:`check_results`
-verifies every stored pair against the code and itself, and the chapters' stored models
-(:func:`dbc_book.teaching.check_models`). The store itself, below all of these, is
+verifies every stored pair against the code and itself. The store itself, below all of these, is
 :mod:`dbc_book.results`.
 """
 
@@ -28,7 +27,6 @@ from dbc_book.smoke_references import check_reference
 from dbc_book.results import (REFERENCE_BUDGET, StoredResultError, config_hash, merge_lock,
                               point_hashes, reference_hash, regenerate_command, results_dir,
                               stored_paths, write_pair)
-from dbc_book.teaching import check_models
 
 
 def _merge(name: str, budget: Budget, df: pd.DataFrame, provenance: dict,
@@ -328,5 +326,4 @@ def check_results(directory: Path | None = None) -> list[str]:
                  f"create it: {regenerate_command(e.name, REFERENCE_BUDGET)}"
                  for e in EXPERIMENTS.values()
                  if not stored_paths(e.name, REFERENCE_BUDGET, directory)[1].exists()]
-    problems += check_models(directory)
     return problems

@@ -91,11 +91,10 @@ def test_the_maze_ddpm_samples_actions_inside_the_action_box():
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
 def test_teaching_cells_load_stored_models_and_never_train(path):
     """A cell tagged ``teaching`` draws stored models (and says which, through
-    ``notebook.drawn_from``); training belongs in the collapsed "code runs" cell."""
+    ``notebook.drawn_from``); a chapter that trains its models does so in untagged cells,
+    whose committed outputs come from the default settings (test_notebook_outputs)."""
     cells = json.loads(path.read_text())["cells"]
     teaching_cells = [c for c in cells if "teaching" in c["metadata"].get("tags", [])]
-    if path.name[:2] in {"01", "02", "03", "04", "05"}:
-        assert teaching_cells, f"{path.name}: no cell tagged 'teaching'"
     for cell in teaching_cells:
         source = re.sub(r"#.*", "", "".join(cell["source"]))  # comments may name the call
         assert not TRAINS.search(source), f"{path.name}: a teaching cell trains: {source[:80]!r}"
