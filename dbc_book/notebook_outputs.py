@@ -132,8 +132,9 @@ def refresh(notebook: Path, timeout: int = 1800) -> float:
     nb = nbformat.read(notebook, as_version=4)
     for cell in nb.cells:  # nbformat 4.5 gives every cell an id; a new cell may lack one
         cell.setdefault("id", uuid.uuid4().hex[:8])
+        cell.metadata.pop("execution", None)  # timings of an older run: noise in a diff
     t0 = time.perf_counter()
-    NotebookClient(nb, timeout=timeout, kernel_name="python3",
+    NotebookClient(nb, timeout=timeout, kernel_name="python3", record_timing=False,
                    resources={"metadata": {"path": str(notebook.parent)}}).execute()
     seconds = round(time.perf_counter() - t0, 1)
     _clean_streams(nb)

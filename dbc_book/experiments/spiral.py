@@ -73,6 +73,14 @@ def spiral_demonstrations() -> Demonstrations:
     return collect_spiral(spiral_starts("training"), SPIRAL_STEPS)
 
 
+def smooth_script(states: np.ndarray, t: int) -> np.ndarray:
+    """Chapter 5, exercise 1: the spiral's four actions joined by straight lines, the
+    force moving along the polygon in 40 steps instead of jumping between its corners."""
+    k, u = (t // 40) % 4, (t % 40) / 40
+    a = (1 - u) * SPIRAL_ACTIONS[k] + u * SPIRAL_ACTIONS[(k + 1) % 4]
+    return np.tile(a, (len(states), 1))
+
+
 def spiral_rollouts(policy: Policy, starts: np.ndarray) -> np.ndarray:
     """States ``(B, SPIRAL_STEPS + 1, 4)`` of a policy run from ``starts`` (Fig. 4c)."""
     return rollout_from_starts(lambda s, t: policy.act(s), starts, SPIRAL_STEPS)[0]
