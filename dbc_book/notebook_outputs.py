@@ -94,8 +94,9 @@ def staleness(notebook: Path) -> str | None:
     twin = text_path(notebook)
     if not twin.exists():
         return f"its text twin {twin.relative_to(notebook.parent.parent)} is missing"
-    twin_cells = [c.source for c in jupytext.read(twin).cells]
-    if twin_cells != [c.source for c in nb.cells]:
+    # jupytext drops a cell's trailing newlines; nothing else of a source may differ
+    twin_cells = [c.source.rstrip("\n") for c in jupytext.read(twin).cells]
+    if twin_cells != [c.source.rstrip("\n") for c in nb.cells]:
         return f"its text twin {twin.name} has other cells"
     return None
 
