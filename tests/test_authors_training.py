@@ -128,7 +128,7 @@ def test_part_d_trains_both_methods_through_the_authors_loop(monkeypatch):
     monkeypatch.setattr(A, "evaluate_method", lambda *a, **k: {"success_rate": 0.0})
     paper = A.AuthorsSettingsConfig.from_budget(get_budget("paper"))
     parts = {p.name: p for p in paper.points()}
-    assert parts["d"].seeds == (1, 2, 3, 4, 5) and "their optimizer" in parts["d"].variant
+    assert parts["d"].seeds == tuple(range(1, 11)) and "their optimizer" in parts["d"].variant
     smoke = get_budget("smoke")
     for name in ("d", "c"):
         part = dataclasses.replace(parts[name], budget=smoke)
