@@ -44,9 +44,9 @@ SEEDS: dict[str, dict[str, tuple[int, ...]]] = {
     # the authors' settings: 10 where the book decides (a, b), and at the paper budget (c,
     # c2), whose 5 seeds could not tell DBC from BC; about 72 core-minutes a seed on a CPU
     "authors_settings": {"book": _TEN, "paper": _TEN},
-    # the authors' exact pipeline at the paper budget (part d): 5 first, 10 where 5 cannot
-    # tell DBC from BC
-    "authors_pipeline": {"paper": (1, 2, 3, 4, 5)},
+    # the authors' exact pipeline at the paper budget (part d): 10, since its first 5 could
+    # not tell DBC from BC
+    "authors_pipeline": {"paper": _TEN},
 }
 
 
