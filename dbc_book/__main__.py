@@ -91,6 +91,9 @@ def _parser() -> argparse.ArgumentParser:
                        help="default: every notebook in notebooks/")
     fresh.add_argument("--jobs", type=_positive_int, default=1, metavar="N",
                        help="notebooks run at once, one torch thread each (default: 1)")
+    fresh.add_argument("--twins-only", action="store_true",
+                       help="only write the text twins again (after a Markdown edit, "
+                            "which leaves the outputs current); runs nothing")
     bench = sub.add_parser("benchmark", help="print speed figures")
     bench.add_argument("what", choices=["evaluation", "batched-training", "training-step", "jobs"])
     bench.add_argument("--episodes", type=_positive_int, default=200)
@@ -166,6 +169,10 @@ def _run(args) -> int:
 
         paths = [Path(p) for p in args.notebooks] or sorted(
             notebook_outputs.NOTEBOOKS.glob("*.ipynb"))
+        if args.twins_only:
+            for path in paths:
+                print(f"wrote {notebook_outputs.write_twin(path)}")
+            return 0
         for name, seconds in notebook_outputs.refresh_many(paths, args.jobs).items():
             print(f"{name}: executed at the default settings in {seconds / 60:.1f} min")
     elif args.command == "benchmark" and args.what == "jobs":

@@ -33,6 +33,9 @@ from dbc_book.provenance import REPO_ROOT, code_hash, machine
 
 NOTEBOOKS = REPO_ROOT / "notebooks"
 TEXT_FORMAT = "py:percent"
+# The pairing jupytext reads (`jupytext --sync`, or Jupyter with jupytext): the notebook and
+# its twin in the folder text/ beside it.
+PAIRING = "ipynb,text//py:percent"
 STAMP_KEY = "dbc_book"
 REFRESH_COMMAND = "python -m dbc_book refresh-notebooks"
 # What a notebook's stored tables and figures read at the default settings: the stored
@@ -139,17 +142,32 @@ def refresh(notebook: Path, timeout: int = 1800) -> float:
                    resources={"metadata": {"path": str(notebook.parent)}}).execute()
     seconds = round(time.perf_counter() - t0, 1)
     _clean_streams(nb)
+    nb.metadata["jupytext"] = {"formats": PAIRING}
     nb.metadata[STAMP_KEY] = {"executed": {
         **fingerprint(nb), "budget": get_budget().name, "seconds": seconds,
         "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
         "machine": machine()["name"]}}
-    for path, text in ((notebook, nbformat.writes(nb) + "\n"),
-                       (text_path(notebook), jupytext.writes(nb, fmt=TEXT_FORMAT))):
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(text)
-        os.replace(tmp, path)
+    _write(notebook, nbformat.writes(nb) + "\n")
+    _write(text_path(notebook), jupytext.writes(nb, fmt=TEXT_FORMAT))
     return seconds
+
+
+def write_twin(notebook: Path) -> Path:
+    """Write the notebook's text twin again (after an edit of its Markdown alone, which
+    leaves its outputs current); returns the twin's path."""
+    import jupytext
+
+    nb = nbformat.read(notebook, as_version=4)
+    twin = text_path(notebook)
+    _write(twin, jupytext.writes(nb, fmt=TEXT_FORMAT))
+    return twin
+
+
+def _write(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
 
 
 def default_settings_env() -> None:

@@ -18,8 +18,12 @@ NOTEBOOKS = sorted(notebook_outputs.NOTEBOOKS.glob("*.ipynb"))
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
 def test_committed_outputs_are_current(path):
     why = notebook_outputs.staleness(path)
-    assert why is None, (f"{path.name}: its outputs are stale ({why}); run "
-                         f"{notebook_outputs.REFRESH_COMMAND} notebooks/{path.name}")
+    if why and "twin" in why:  # the outputs are current; the text twin is not
+        fix = (f"{notebook_outputs.REFRESH_COMMAND} --twins-only notebooks/{path.name} (or, "
+               f"after an edit of the twin, jupytext --sync notebooks/{path.name})")
+    else:
+        fix = f"{notebook_outputs.REFRESH_COMMAND} notebooks/{path.name}"
+    assert why is None, f"{path.name}: its outputs are stale ({why}); run {fix}"
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
