@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     formats: ipynb,text//py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -28,8 +29,8 @@
 # - how BC is trained ($L_\text{BC}$, Eq. 1 of the paper) and evaluated (success rate over
 #   100 episodes), and where it fails.
 #
-# **Run time**: about 2 minutes on one laptop core, most of it training BC (twice, with
-# the exercise's solution).
+# **Run time**: about 2 minutes on one core (1.7 minutes measured on one core of our 2-core machine, beside one other chapter), most
+# of it training BC (twice, with the exercise's solution).
 # Symbols are listed on the {ref}`notation` page.
 
 # %% tags=["hide-input"]
@@ -104,7 +105,7 @@ plt.show()
 # downloaded them with Minari.)
 #
 
-# %%
+# %% tags=["hide-input"]
 with tempfile.TemporaryDirectory() as folder:
     path = minari_io.export_minari(demos, "dbc-lite/maze-expert-v0", task="maze", root=folder)
     back = minari_io.load_minari(path, task="maze")
@@ -130,7 +131,7 @@ steps, lr, seed = budget.policy_steps, budget.policy_lr, 1  # 10,000 steps at lr
 bc_policy, history = policy.train_policy(demos, steps, lr, lam=0.0, batch_size=128,
                                          seed=seed)
 
-# %%
+# %% mystnb={"figure": {"caption": "BC's training loss $L_\\text{BC}$ per gradient step, in the run above (10,000 steps, seed 1).", "name": "fig-bc-loss"}}
 bc_loss = history["bc_loss"]  # L_BC at each step of the run above
 
 fig, ax = plt.subplots(figsize=(6, 3))
@@ -172,7 +173,7 @@ print(f"random: success {random_eval.success_rate:5.1f}%")
 # {cite}`ross2011dagger`. This is the weakness DBC addresses: BC models only the conditional
 # $p(a \mid s)$ and says nothing about which state-action pairs look like the expert's.
 
-# %%
+# %% mystnb={"figure": {"caption": "Where BC fails: the successful (green) and failed (red) episodes of the BC policy trained above, out of 100.", "name": "fig-bc-fails"}}
 failed = [o for (o, _), ok in zip(bc_eval.trajectories, bc_eval.success) if not ok]
 succeeded = [o for (o, _), ok in zip(bc_eval.trajectories, bc_eval.success) if ok]
 fig, axes = plt.subplots(1, 2, figsize=(10, 5))
@@ -247,7 +248,7 @@ print(f"20 demonstrations: {few_eval.success_rate:.1f}%  "
 # The goal of each episode is in columns 4-5 of its observations.
 # :::
 
-# %% tags=["solution", "hide-cell"] mystnb={"figure": {"caption": "Goals of the stored BC policy's failed episodes (positions in metres).", "name": "fig-bc-fail-goals"}}
+# %% mystnb={"figure": {"caption": "Goals of the failed episodes of the BC policy trained above (positions in metres).", "name": "fig-bc-fail-goals"}} tags=["solution", "hide-cell"]
 fail_goals = np.array([o[0, 4:6] for (o, _), ok in zip(bc_eval.trajectories, bc_eval.success)
                        if not ok]).reshape(-1, 2)
 ax = plotting.draw_maze(task.maze_map)

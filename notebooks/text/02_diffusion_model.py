@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     formats: ipynb,text//py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -29,7 +30,8 @@
 #   expert's action and high away from it;
 # - how samples of the model compare with the data.
 #
-# **Run time**: about 2 minutes on one laptop core, most of it fitting the DDPM.
+# **Run time**: about a minute on one core (1.0 minute measured on one core of our 2-core machine, beside one other chapter), most of
+# it fitting the DDPM.
 # Symbols: {ref}`notation`.
 
 # %% tags=["hide-input"]
@@ -100,7 +102,7 @@ guide = DiffusionGuide(obs_dim=6, action_dim=2, width=128, depth=4)
 losses = guide.fit(states, actions, steps=budget.dm_steps, lr=budget.dm_lr, batch_size=128,
                    seed=1, progress=True)  # 10,000 steps at lr 1e-3
 
-# %%
+# %% mystnb={"figure": {"caption": "The DDPM's training loss $L_\\text{diff}$ in the run above (moving mean over 200 steps).", "name": "fig-ddpm-loss"}}
 fig, ax = plt.subplots(figsize=(6, 3))
 window = max(1, len(losses) // 50)
 ax.plot(np.convolve(losses, np.ones(window) / window, mode="valid"))
@@ -118,7 +120,7 @@ plt.show()
 # over many draws of $(n, \epsilon)$, the same draws at every grid point, for a few states
 # taken from the demonstrations; the red star is the expert's action in that state.
 
-# %%
+# %% mystnb={"figure": {"caption": "$L_\\text{diff}(s, a)$ over the action box for three expert states (red star: the expert's action); the DDPM fit above.", "name": "fig-landscape"}}
 picks = np.linspace(5, len(demos) - 6, 3).astype(int)
 # one panel a row: side by side they are too small to read
 fig, axes = plt.subplots(3, 1, figsize=(5.5, 14))
@@ -157,7 +159,7 @@ print(f"fraction of states where the expert pair scores lower: "
 # \hat\epsilon_\phi(x_n, n)\big) + \sqrt{\beta_n}\, z$. DBC never samples (it only evaluates
 # $L_\text{diff}$), but samples show what the model believes expert data looks like.
 
-# %%
+# %% mystnb={"figure": {"caption": "Samples of the DDPM fit above against the data: positions in the maze (left, metres) and actions in the $[-1, 1]^2$ box (right).", "name": "fig-ddpm-samples"}}
 samples = guide.ddpm.sample(1000, generator=torch.Generator().manual_seed(0))
 sample_obs = obs_norm.denormalize(samples[:, :6]).numpy()
 sample_act = act_norm.denormalize(samples[:, 6:]).numpy()
@@ -228,7 +230,7 @@ for n in (10, 100, 500, 900):
 # destroyed sooner; the sigmoid schedule spends more steps at low noise.
 # :::
 
-# %% tags=["solution", "hide-cell"] mystnb={"figure": {"caption": "Exercise 2: $\\bar\\alpha_n$ of the sigmoid and the linear schedule.", "name": "fig-schedules-compared"}}
+# %% mystnb={"figure": {"caption": "Exercise 2: $\\bar\\alpha_n$ of the sigmoid and the linear schedule.", "name": "fig-schedules-compared"}} tags=["solution", "hide-cell"]
 linear = torch.linspace(1e-4, 0.02, 1000)
 plt.figure(figsize=(5, 3))
 plt.plot(torch.cumprod(1 - betas, 0), label="sigmoid")

@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     formats: ipynb,text//py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -30,9 +31,11 @@
 # - how to tell whether DBC beats BC at all: ten paired seeds, and the same pair trained
 #   two and four times longer.
 #
-# **Run time** (2 CPU cores): about 1.5 minutes as a quick check (what the built book runs);
-# about 2.5 minutes at the full budget (the 3-seed table is read from `results/`; the page
-# {doc}`../book/run_it_yourself` gives the commands that make it and their times). Symbols: {ref}`notation`.
+# **Run time**: about 3.5 minutes on one core (3.3 minutes measured on one core of our 2-core machine, beside one other chapter): the
+# diffusion model and three policies (BC, DBC and the exercise's unnormalized DBC) train for
+# about a minute each. The tables
+# of 3 and 10 seeds are read from `results/` (the page {doc}`../book/run_it_yourself` gives
+# the commands that make them and their times). Symbols: {ref}`notation`.
 
 # %% tags=["hide-input"]
 # %matplotlib inline
@@ -142,19 +145,20 @@ notebook.show_source(dm_loss)
 # and run them again.
 
 # %%
-demos = experts.collect("maze", 100, seed=0)  # our expert's 100 demonstrations
-steps, lr, seed = budget.policy_steps, budget.policy_lr, 1  # 10,000 steps at lr 1e-3
+demos = experts.collect("maze", 100, seed=0)  # our expert's demonstrations
+steps, lr, seed = budget.policy_steps, budget.policy_lr, 1  # 10,000 at 1e-3
 
 # chapter 2's diffusion model of the pairs (s, a): fit once, then frozen
 guide = fit_guide(demos, steps=steps, lr=lr, seed=seed, progress=True)
 
 # %%
-bc_policy, bc_history = policy.train_policy(demos, steps, lr, lam=0.0, seed=seed)
-dbc_policy, dbc_history = policy.train_policy(demos, steps, lr, guide=guide, lam=5.0,
-                                              seed=seed)
+bc_policy, bc_history = policy.train_policy(
+    demos, steps, lr, lam=0.0, seed=seed)  # BC: L_BC alone
+dbc_policy, dbc_history = policy.train_policy(
+    demos, steps, lr, guide=guide, lam=5.0, seed=seed)  # DBC: L_BC + 5 L_DM
 
 
-# %%
+# %% mystnb={"figure": {"caption": "Training losses of BC and DBC (\u03bb = 5) in the run above: $L_\\text{BC}$ of both (left), $L_\\text{DM}$ of DBC (right).", "name": "fig-dbc-losses"}}
 def smooth(x):
     w = max(1, len(x) // 50)
     return np.convolve(x, np.ones(w) / w, mode="valid")
@@ -171,12 +175,16 @@ for ax in axes:
 axes[0].legend()
 plt.tight_layout()
 plt.show()
+clipped = np.mean(np.asarray(dbc_history["dm_loss"]) == 0)
+print(f"L_DM was 0 (clipped by the max of Eq. 5) on {clipped:.0%} "
+      "of DBC's steps")
 
 # %% [markdown]
-# $L_\text{DM}$ is small from the start, since a policy that imitates the expert well
-# already produces expert-like pairs, and it is zero on many batches (the max in Eq. 5
-# clips it); it acts as a correction on top of BC rather than a second objective of the
-# same size.
+# $L_\text{DM}$ is small from the start, less than a fiftieth of $L_\text{BC}$, since a policy
+# that imitates the expert well already produces expert-like pairs, and on the share of
+# steps printed above the max in Eq. 5 clips it to zero. It acts as a correction on top of
+# BC rather than a second objective of the same size; with it, $L_\text{BC}$ ends a little
+# higher than BC's own.
 
 # %%
 episodes = budget.eval_episodes  # 100 episodes, the same for both
@@ -185,8 +193,10 @@ for name, pol in [("BC", bc_policy), ("DBC (λ=5)", dbc_policy)]:
     results[name] = evaluation.evaluate(pol.act, "maze", episodes, seed=1)
 display(notebook.table(pd.DataFrame({
     "success rate (%)": {k: r.success_rate for k, r in results.items()},
-    "episodes per second": {k: r.episodes_per_second for k, r in results.items()},
-    "mean episode length (steps)": {k: r.lengths.mean() for k, r in results.items()},
+    "episodes per second":
+        {k: r.episodes_per_second for k, r in results.items()},
+    "mean episode length (steps)":
+        {k: r.lengths.mean() for k, r in results.items()},
 }).round(1).rename_axis("method")))
 
 # %% tags=["hide-input"]
@@ -210,7 +220,7 @@ if stored is not None:
 # manifest (kind, task, sizes, library version) to one file, and `Policy.load` refuses a file
 # of another kind or task. The reloaded policy acts exactly as the one saved:
 
-# %%
+# %% tags=["hide-input"]
 path = dbc_policy.save(Path(tempfile.mkdtemp()) / "dbc_maze.pt", task="maze")
 loaded = policy.Policy.load(path, task="maze")  # the network, its normalizers, a manifest
 again = evaluation.evaluate(loaded.act, "maze", episodes, seed=1)
@@ -436,7 +446,7 @@ if shown is not None:
 # - **(d)** (c) trained as the authors' own code trains it, for BC and DBC alike: Adam with
 #   eps 10⁻¹² where PyTorch's default is 10⁻⁸, their initialization (hidden layers orthogonal
 #   with gain √2, PyTorch's default for the output layer) and their minibatches (each epoch
-#   a new shuffle of the 18,525 pairs, cut into 144 batches of 128), 5 seeds. Everything
+#   a new shuffle of the 18,525 pairs, cut into 144 batches of 128), 10 seeds. Everything
 #   else we checked line by line against their code is already the same.
 #
 # The authors' model was trained in D4RL's frame on pairs standardized with `maze.pt`'s own
@@ -455,12 +465,12 @@ if shown is not None:
 # python -m dbc_book reproduce authors_settings --budget book --point b    # about 35 minutes
 # python -m dbc_book reproduce authors_settings --budget book --point b2   # about 15 minutes
 # python -m dbc_book reproduce authors_settings --budget paper --point c --jobs 2   # about 72 core-minutes a seed
-# python -m dbc_book reproduce authors_settings --budget paper --point d --jobs 2   # about 42 core-minutes a seed
+# python -m dbc_book reproduce authors_settings --budget paper --point d --jobs 2   # about 52 core-minutes a seed
 # ```
 #
 # The stored parts, decided by the rule (a part not yet run shows the command that makes it):
 
-# %%
+# %% tags=["hide-input"]
 authors_book = notebook.stored("authors_settings")
 if authors_book is not None:
     notebook.show_verdict(authors_settings.claims(authors_book[0]))
@@ -520,12 +530,14 @@ if authors_paper is not None:
 # book's rate.
 #
 # **The authors' own loop (d).** Trained as their code trains it (Adam eps 10⁻¹², their
-# initialization, their epoch-shuffled minibatches; 5 seeds), DBC reaches 92.4 ± 3.3% and
-# BC 90.4 ± 1.5%: DBC − BC = +2.0 [−3.0, +7.0], *inconclusive*. Set seed by seed against
-# (c), their loop raises BC by 3.2 points [+1.2, +5.2], decided, and moves DBC − BC by
-# only +0.2 [−6.1, +6.5]. So the optimizer does not explain the paper's weaker BC (79.35):
-# with their whole loop our BC is stronger, not weaker. Five seeds straddle 0, so this part
-# is to be run with 10.
+# initialization, their epoch-shuffled minibatches; 10 seeds), DBC reaches 92.3 ± 2.2% and
+# BC 90.1 ± 2.6%: DBC − BC = +2.2 [−0.3, +4.7], *inconclusive*. DBC is ahead on eight
+# seeds, by 2 to 5 points, and behind on two, by 5 and 3. The first 5 seeds gave +2.0
+# [−3.0, +7.0]; ten narrow the interval, but it still reaches below 0. Set seed by seed
+# against (c), their loop moves BC by +1.7 points [−0.7, +4.1] and DBC by +2.3 [−0.2, +4.8],
+# both inconclusive, and DBC − BC by only +0.6 [−2.2, +3.4]. (With 5 seeds BC's rise, +3.2
+# [+1.2, +5.2], was decided; seeds 6 to 10 did not bear it out.) So the optimizer does not
+# explain the paper's weaker BC (79.35): with their whole loop our BC reaches 90.1%.
 #
 # So the book's answer to "does DBC beat BC with the authors' own pieces?" is: not
 # at the full budget's training length, with their λ, their architecture or their trained
@@ -562,9 +574,10 @@ if authors_paper is not None:
 #   setting of theirs that does. It is the long training that helps, not the slow rate: at
 #   their rate but our 10,000 steps both policies are undertrained and DBC falls 17.4
 #   points behind BC.
-# - Trained by the authors' own loop (their Adam eps, initialization and minibatches; 5
-#   seeds), DBC − BC is +2.0 [−3.0, +7.0], inconclusive; their loop makes BC stronger (+3.2
-#   [+1.2, +5.2] against ours), so the optimizer does not explain the paper's weaker BC. Across the λ grid under their protocol, no λ gives a gain
+# - Trained by the authors' own loop (their Adam eps, initialization and minibatches; 10
+#   seeds), DBC − BC is +2.2 [−0.3, +4.7], inconclusive; their loop does not make BC weaker
+#   (+1.7 [−0.7, +4.1] against ours), so the optimizer does not explain the paper's weaker
+#   BC. Across the λ grid under their protocol, no λ gives a gain
 #   the rule can tell from zero (chapter {doc}`07_ablations`).
 #
 # ## Exercises

@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     formats: ipynb,text//py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -33,9 +34,9 @@
 #   all three in one loop;
 # - what we measured at the full budget, and which of the paper's claims it reproduces.
 #
-# **Run time**: about 3 minutes on one laptop core, most of it training the diffusion model
-# and the three policies (on one core of an AMD EPYC shared with other jobs, 2.6 and 4.1
-# minutes in two runs); the results tables are read from `results/`.
+# **Run time**: about 2 minutes on one core (1.7 minutes measured on one core of our 2-core machine, beside one other chapter), most
+# of it training the diffusion model and the three policies; the results tables are read
+# from `results/`.
 # Symbols are listed on the {ref}`notation` page.
 
 # %% tags=["hide-input"]
@@ -154,7 +155,7 @@ policies = dict(zip(["BC", "DM only", "DBC"], trained))
 # one at a time, the same up to rounding: for π_DM, policy.train_policy(demos, steps, lr,
 # guide=guide, lam=1.0, bc=False, seed=seed), which shows L_BC and L_DM in its bar
 
-# %%
+# %% mystnb={"figure": {"caption": "Training losses of \u03c0_BC, \u03c0_DM and DBC in the stacked run above: $L_\\text{BC}$ of each (left) and $L_\\text{DM}$ of the two that use the diffusion model (right).", "name": "fig-generalization-losses"}}
 def smooth(x):
     w = max(1, len(x) // 50)
     return np.convolve(x, np.ones(w) / w, mode="valid")
@@ -189,7 +190,7 @@ plt.show()
 # Each policy now drives from the same start states to goals around (1, 1), (1, 3) and
 # (1, 5).
 
-# %%
+# %% mystnb={"figure": {"caption": "\u03c0_BC, \u03c0_DM and DBC trained above, driving to the unseen goal regions (green: reached within 0.45 m; red: missed).", "name": "fig-unseen-goals"}}
 runs = {name: generalization.generalization_trajectories(
             p.act, envs.OPEN_MAZE_UNSEEN_GOAL_CELLS, 6, seed)
         for name, p in policies.items()}
@@ -516,7 +517,7 @@ for cell in [(2, 1), (2, 5), (3, 1), (3, 5)]:
 # :::{admonition} The code runs
 # :class: dropdown
 # The hidden cell below is a test. At the default settings it reads this chapter's two
-# stored experiments; the quick check (`DBC_LITE_BUDGET=smoke`, what CI runs) reruns both
+# stored experiments; the quick check (what the tests run) reruns both
 # at a few hundred steps and checks that they still make the numbers stored for that budget:
 # it proves that the code runs, and its numbers are not results.
 # :::

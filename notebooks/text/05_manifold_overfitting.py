@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     formats: ipynb,text//py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -33,10 +34,10 @@
 # - how $\pi_\text{BC}$, $\pi_\text{DM}$ and DBC track the expert's trajectories, and which
 #   of the paper's claims we reproduce at the full budget.
 #
-# **Run time**: about 7 minutes on one core of a busy machine (measured with two other
-# jobs on its two cores; less on an idle core), nearly all of it training: one diffusion model and three policies in the visible cells, a second
-# diffusion model and a fourth policy in the exercises' solutions (the 5-seed results tables
-# are read from `results/`).
+# **Run time**: about 3 minutes on one core (2.7 minutes measured on one core of our 2-core machine, beside one other chapter),
+# nearly all of it training: one diffusion model and three policies in the visible cells, a
+# second diffusion model and a fourth policy in the exercises' solutions (the 5-seed results
+# tables are read from `results/`).
 # Symbols are listed on the {ref}`notation` page.
 
 # %% tags=["hide-input"]
@@ -46,7 +47,7 @@ import numpy as np
 import pandas as pd
 from IPython.display import Markdown, display
 
-from dbc_book import notebook, plotting, teaching
+from dbc_book import notebook, plotting
 from dbc_lite import envs, experts
 from dbc_lite.core import policy
 from dbc_lite.core.guide import fit_guide
@@ -318,9 +319,9 @@ if stored is not None:
 # :::
 
 # %% mystnb={"figure": {"caption": "Exercise 1: samples of a diffusion model of the smooth script against the four action points.", "name": "fig-smooth-samples"}} tags=["solution", "hide-cell"]
-notebook.show_source(teaching.smooth_script)
+notebook.show_source(spiral.smooth_script)
 smooth = experts.collect_spiral(spiral.spiral_starts("training"), spiral.SPIRAL_STEPS,
-                                script=teaching.smooth_script)
+                                script=spiral.smooth_script)
 # a diffusion model of the smooth script's pairs, fit as the spiral's was above
 smooth_guide = fit_guide(smooth, dm_steps, budget.dm_lr, seed=seed, width=config.dm.width,
                          depth=config.dm.depth)

@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     formats: ipynb,text//py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -37,8 +38,8 @@
 #   and how that relates to how much it helps;
 # - which of the orderings survive on the authors' data and protocol.
 #
-# **Run time**: about 4 minutes on one laptop core (5 on a busy one), nearly all of it the
-# live run: the VAE guide and its two policies, then the first exercise's three policies at a
+# **Run time**: about 3 minutes on one core (2.7 minutes measured on one core of our 2-core machine, beside one other chapter), nearly
+# all of it the live run: the VAE guide and its two policies, then the first exercise's three policies at a
 # tenth of the steps. The 5-seed tables are read from `results/` in seconds; running the whole
 # grid live (`python -m dbc_book reproduce generative_models --budget book`) takes the time
 # recorded in the stored provenance, about an hour on 2 cores.
@@ -369,7 +370,7 @@ if stored is not None:
 # ```
 #
 
-# %%
+# %% tags=["hide-input"]
 stored_ap = notebook.stored("generative_models_authors_protocol", quiet=True)
 if stored_ap is not None:
     ap_df, ap_meta = stored_ap

@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     formats: ipynb,text//py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -33,10 +34,9 @@
 #   80.20% (unnormalized) against 86.99% (full DBC);
 # - how many policies that share a frozen model are trained at once, and what that saves.
 #
-# **Run time**: about 4 to 5 minutes on one laptop core at the default settings: the
+# **Run time**: about 3 minutes on one core (3.1 minutes measured on one core of our 2-core machine, beside one other chapter): the
 # diffusion model trains for about a minute and the three policies of the λ grid, stacked in
-# one loop, for about three and a half (on one core of an AMD EPYC shared with other jobs,
-# 5.5 and 5.7 minutes in two runs, about 4 of them on the CPU). The 5-seed tables are read from `results/`; running those grids live takes the times recorded in the stored provenance,
+# one loop, for about two. The 5-seed tables are read from `results/`; running those grids live takes the times recorded in the stored provenance,
 # printed below (`python -m dbc_book reproduce lambda --budget book`, then `normalization`).
 
 # %% tags=["hide-input"]
@@ -278,7 +278,7 @@ if stored_lam is not None:
 # python -m dbc_book reproduce lambda_authors_protocol --budget book --jobs 2   # about 26 minutes on 2 cores
 # ```
 
-# %%
+# %% tags=["hide-input"]
 stored_lap = notebook.stored("lambda_authors_protocol", quiet=True)
 if stored_lap is not None:
     lap_df, lap_meta = stored_lap
@@ -380,7 +380,7 @@ if stored_n is not None:
 # python -m dbc_book reproduce normalization_authors_protocol --budget book --jobs 2   # about 7 minutes on 2 cores
 # ```
 
-# %%
+# %% tags=["hide-input"]
 stored_na = notebook.stored("normalization_authors_protocol", quiet=True)
 if stored_na is not None:
     na_df, na_meta = stored_na
