@@ -198,8 +198,8 @@ def test_the_authors_training_length_at_more_seeds_takes_the_ten_stored(tmp_path
                         {**AuthorsSettingsConfig.SEEDS, "paper": tuple(range(1, 16))})
     store = resume.PieceStore(tmp_path / "pieces")
     paper = get_budget("paper")
-    # part (c)'s 10 seeds and part (d)'s 5 (its own seeds, unchanged here)
-    assert reproduction.pieces_of_other_seeds("authors_settings", paper, store, tmp_path) == 15
+    # part (c)'s 10 seeds and part (d)'s 10 (its own seeds, unchanged here)
+    assert reproduction.pieces_of_other_seeds("authors_settings", paper, store, tmp_path) == 20
     c = next(p.variant for p in AuthorsSettingsConfig.from_budget(paper).points()
              if p.name == "c")
     made = {r["seed"]: r["git_commit"] for r in old["runs"] if r["variant"] == c}
