@@ -141,7 +141,7 @@ notebook.show_source(dm_loss)
 # demonstrations, fit one diffusion model on them and freeze it, then train BC (`lam=0`)
 # and DBC (`lam=5`, the paper's best value in Table 3) from the same seed, and evaluate both
 # on the same episodes. Each training call shows a progress bar with its losses; on one
-# laptop core the three take about three minutes together. Change `lam`, `steps` or `seed`
+# core the three take about two minutes together. Change `lam`, `steps` or `seed`
 # and run them again.
 
 # %%
