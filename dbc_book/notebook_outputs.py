@@ -30,6 +30,7 @@ from pathlib import Path
 import nbformat
 
 from dbc_book.provenance import REPO_ROOT, code_hash, machine
+from dbc_lite.files import atomic_write
 
 NOTEBOOKS = REPO_ROOT / "notebooks"
 TEXT_FORMAT = "py:percent"
@@ -127,7 +128,6 @@ def refresh(notebook: Path, timeout: int = 1800) -> float:
     """Execute ``notebook`` at the default settings, write its outputs and stamp back (and
     its text twin), and return the wall seconds. The file is replaced only after a run
     without errors: a failing cell leaves the committed notebook as it was."""
-    import jupytext
     from nbclient import NotebookClient
 
     from dbc_book.budget import get_budget
@@ -147,8 +147,8 @@ def refresh(notebook: Path, timeout: int = 1800) -> float:
         **fingerprint(nb), "budget": get_budget().name, "seconds": seconds,
         "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
         "machine": machine()["name"]}}
-    _write(notebook, nbformat.writes(nb) + "\n")
-    _write(text_path(notebook), jupytext.writes(nb, fmt=TEXT_FORMAT))
+    atomic_write(notebook, (nbformat.writes(nb) + "\n").encode())
+    write_twin(notebook)
     return seconds
 
 
@@ -159,15 +159,8 @@ def write_twin(notebook: Path) -> Path:
 
     nb = nbformat.read(notebook, as_version=4)
     twin = text_path(notebook)
-    _write(twin, jupytext.writes(nb, fmt=TEXT_FORMAT))
-    return twin
-
-
-def _write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    twin.parent.mkdir(parents=True, exist_ok=True)
+    return atomic_write(twin, jupytext.writes(nb, fmt=TEXT_FORMAT).encode())
 
 
 def default_settings_env() -> None:
