@@ -34,7 +34,7 @@
 # - how $\pi_\text{BC}$, $\pi_\text{DM}$ and DBC track the expert's trajectories, and which
 #   of the paper's claims we reproduce at the full budget.
 #
-# **Run time**: about 3 minutes on one core (2.7 minutes measured on one core of our 2-core machine, beside one other chapter),
+# **Run time**: about 3 minutes on one core (2.9 minutes measured on one core of our 2-core machine, beside one other chapter),
 # nearly all of it training: one diffusion model and three policies in the visible cells, a
 # second diffusion model and a fourth policy in the exercises' solutions (the 5-seed results
 # tables are read from `results/`).
