@@ -33,9 +33,9 @@
 #   demonstrations come from, and what HANDROTATE would take;
 # - how to run any cell of Table 1 on its own.
 #
-# **Run time**: under a minute on one core (0.3 minutes measured on one core of our 2-core machine, beside one other chapter): it trains
-# nothing but the small example of its second exercise, and reads Table 1 from `results/`
-# (where that is missing, it runs BC, Diffusion Policy and DBC on FETCHPUSH with 5 seeds).
+# **Run time**: about four minutes on one core. It trains BC, DBC, Implicit BC and
+# Diffusion Policy on MAZE for 3,000 steps each, and the small example of its second
+# exercise, and reads Table 1 from `results/`.
 # Table 1 itself is run
 # cell by cell with `python -m dbc_book reproduce benchmark --budget book --task T --method M`
 # (two cells at a time on 2 cores; the table below lists what each cell cost) and shown
@@ -54,6 +54,8 @@ from IPython.display import Markdown, display
 from dbc_book import notebook, paper_numbers, plotting, registry, stats
 from dbc_lite import envs, evaluation, experts
 from dbc_lite.core import demonstrations
+from dbc_lite.core.guide import fit_guide
+from dbc_lite.core.policy import train_policy
 from dbc_book.experiments import authors_settings, baseline_checks, protocol_study, table1
 from dbc_lite.baselines import diffusion_policy, ibc
 from dbc_book.budget import get_budget
@@ -84,7 +86,7 @@ budget = get_budget()
 # - **WALKER**: Walker2d-v4, scored by its return over 1000 steps; the authors' five expert
 #   episodes (`walker.pt`).
 
-# %%
+# %% tags=["hide-input"]
 paper_demos = {"maze": "100 (18,525 pairs)", "fetch_pick": "303 (10k pairs)",
                "fetch_push": "185 (10k pairs)", "hand_rotate": "515 (10k pairs), SAC expert",
                "walker": "5 (5k pairs)"}
@@ -171,41 +173,59 @@ notebook.show_source(diffusion_policy.DiffusionPolicy.sample)
 # %% [markdown]
 # ## The benchmark, live
 #
-# Every method is trained on the same demonstrations with the same seed and evaluated on
-# the same episodes (episode $k$ of seed 1 is always reset the same way). BC and DBC use
-# the authors' policy sizes per task; DBC's guide is a DDPM of the joint, fitted first and
-# frozen; Implicit BC and Diffusion Policy use the budget's own networks (Implicit BC's
-# smaller, since it scores hundreds of candidate actions per pair). Here, the
-# selection this budget runs live:
+# Now train the four methods yourself. The task is MAZE, with our expert's 100
+# demonstrations (chapter {doc}`03_dbc`'s). Every model starts from seed 1 and uses Table 1's
+# networks and learning rate, and DBC uses the book's λ = 5. Table 1 trains each model for
+# 10,000 steps. Here each trains for 3,000, so that the cell finishes in about three minutes
+# on one core. Implicit BC takes most of that time, since every one of its steps scores 64
+# counter-examples per expert pair. Change `steps` and rerun to train longer.
+#
 
-# %% tags=["hide-cell", "code-runs"]
-print(table1.LIVE_SELECTION[budget.name])
-live_df, source = notebook.live_selection(budget)
-print(f"budget {budget.name}, {source}")
-display(notebook.table(table1.table1(live_df)))
-notebook.table(live_df[live_df.metric.isin(["train_seconds", "mean_episode_length"])]
-               .pivot_table(index=["task", "method"], columns="metric", values="value")
-               .round(1))
+# %%
+demos = experts.collect("maze", 100, seed=0)  # our expert's 100 demonstrations
+size, maze = budget.benchmark, registry.MAZE  # Table 1's networks, and MAZE's λ
+steps, lr, seed = 3 * size.steps // 10, size.lr, 1  # 3,000 of Table 1's 10,000 steps
+
+guide = fit_guide(demos, steps, lr, seed=seed, progress=True)  # DBC's DDPM, then frozen
+models = {
+    "BC": train_policy(demos, steps, lr, lam=0.0, seed=seed)[0],
+    "DBC": train_policy(demos, steps, lr, guide=guide, lam=maze.lam, seed=seed)[0],
+    "Implicit BC": ibc.train_ibc(
+        demos, steps, lr, n_counter=maze.n_counter, width=size.ibc.width,
+        depth=size.ibc.depth, n_samples=size.ibc_samples, seed=seed)[0],
+    "Diffusion Policy": diffusion_policy.train_diffusion_policy(
+        demos, steps, lr, width=size.baseline.width, depth=size.baseline.depth,
+        seed=seed)[0],
+}
+
+
+# %%
+episodes = budget.eval_episodes // 5  # 20 of Table 1's 100, the same for every method
+runs = {name: evaluation.evaluate(model.act, "maze", episodes, seed=seed)
+        for name, model in models.items()}
+speed = pd.Series({name: r.episodes_per_second for name, r in runs.items()})
+notebook.table(pd.DataFrame({
+    "success rate (%)": {name: r.success_rate for name, r in runs.items()},
+    "episodes per second": speed,
+    "DBC is faster by (×)": speed["DBC"] / speed,
+}).round(1).rename_axis("method"))
+
 
 # %% [markdown]
-# As a quick check the methods train for 50 steps (`budget.benchmark.steps`), so these
-# numbers only show that everything runs end to end; they say nothing about the methods.
-# The table puts the paper's Table 1 beside ours, mean ± standard deviation over the seeds
-# that ran.
+# After 3,000 steps BC and DBC reach the goal in most episodes, while Implicit BC and
+# Diffusion Policy are still far from it: the generative baselines need many more steps than
+# a regression does (exercise 4 comes back to this). The table of the full runs, further
+# down, trains every model for 10,000 steps and averages 5 seeds.
 #
 # ## What inference costs
 #
-# The same runs measured how many evaluation episodes per second each method gets through
-# (all episodes stepped together, one policy call per step for all of them). FETCHPUSH
-# episodes all last 50 steps, so this is a fair comparison of the cost per step:
-
-# %% tags=["hide-cell", "code-runs"]
-speed = (live_df[live_df.metric == "episodes_per_second"]
-         .pivot_table(index="method", columns="task", values="value"))
-display(notebook.table(speed.round(2)))
-print("DBC's episodes per second divided by each method's (the paper, on MAZE with a GPU: "
-      "3.1 for Implicit BC, 22.3 for Diffusion Policy):")
-display(notebook.table((speed.loc["DBC"] / speed).round(2).rename_axis("method")))
+# The same evaluation timed each method: how many MAZE episodes per second it gets through,
+# with all 20 episodes stepped together and one policy call per step for all of them. DBC
+# acts exactly as BC does, with one forward pass of the same MLP, so the two differ only by
+# timing noise. Implicit BC searches over hundreds of candidate actions at every step, and
+# Diffusion Policy runs 50 denoising steps, one after another. On one CPU core both are tens
+# of times slower than DBC.
+#
 
 # %% [markdown]
 # The paper's measurement is on MAZE with one RTX 3080 Ti: DBC 30.79 episodes per
