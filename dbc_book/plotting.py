@@ -142,8 +142,12 @@ def plot_generalization(maze_map, start_cell, train_cells, unseen_cells, spread:
     from dbc_lite.envs import START_SPREAD
 
     n = 1 + len(policy_runs)
-    fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 3.9), squeeze=False)
-    axes = axes[0]
+    cols = min(n, 2)  # two panels a row: four in a row leave their text too small to read
+    rows = -(-n // cols)
+    fig, grid = plt.subplots(rows, cols, figsize=(4.6 * cols, 4.6 * rows), squeeze=False)
+    for ax in grid.flat[n:]:
+        fig.delaxes(ax)
+    axes = grid.flat[:n]
     plot_trajectories(maze_map, demonstrations, ax=axes[0], color="C0", alpha=0.3,
                       goals=False, label="expert")
     axes[0].set_title(f"{len(demonstrations)} demonstrations", fontsize=10)
@@ -163,8 +167,8 @@ def plot_generalization(maze_map, start_cell, train_cells, unseen_cells, spread:
                           label="unseen goals", hatch="//")
         draw_cell_regions(maze_map, [start_cell], START_SPREAD, ax=ax, color="C0",
                           label="start")
-    axes[0].legend(loc="lower left", fontsize=7)
-    axes[-1].legend(loc="lower left", fontsize=7)
+    axes[0].legend(loc="lower left", fontsize=8)
+    axes[-1].legend(loc="lower left", fontsize=8)
     fig.tight_layout()
     return fig
 
@@ -193,7 +197,12 @@ def plot_action_samples(samples: np.ndarray, points: np.ndarray, near: float = 0
     ax.set_xlabel("action x (force)")
     ax.set_ylabel("action y (force)")
     ax.set_aspect("equal")
-    ax.legend(loc="upper right", fontsize=7, markerscale=2)
+    # below the axes, so that it covers no point; the dots drawn larger than in the plot
+    legend = ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3,
+                       fontsize=8, frameon=False)
+    for handle in legend.legend_handles:
+        if hasattr(handle, "set_sizes"):
+            handle.set_sizes([16]), handle.set_alpha(0.8)
     if title:
         ax.set_title(title, fontsize=10)
     return ax
@@ -277,6 +286,11 @@ def plot_lambda_curve(lambda_table: pd.DataFrame, ax=None):
     return ax
 
 
+def task_name(task_id: str) -> str:
+    """A task as the paper writes it: ``fetch_pick`` -> ``FETCHPICK``."""
+    return task_id.replace("_", "").upper()
+
+
 def plot_table1(df: pd.DataFrame, paper_table: dict, methods: list[str], tasks: list[str],
                 metric_of: dict[str, str]):
     """Table 1 as one panel per task: our mean ± std over seeds per method (bars) and the
@@ -290,7 +304,7 @@ def plot_table1(df: pd.DataFrame, paper_table: dict, methods: list[str], tasks: 
         tasks: the tasks, one panel each.
         metric_of: each task's metric (``success_rate`` or ``return``).
     """
-    fig, axes = plt.subplots(1, len(tasks), figsize=(3.2 * len(tasks), 3.6), squeeze=False)
+    fig, axes = plt.subplots(1, len(tasks), figsize=(3.2 * len(tasks), 3.8), squeeze=False)
     x = np.arange(len(methods))
     for ax, task_id in zip(axes[0], tasks):
         sub = df[(df.task == task_id) & (df.metric == metric_of[task_id])]
@@ -299,21 +313,21 @@ def plot_table1(df: pd.DataFrame, paper_table: dict, methods: list[str], tasks: 
                color=[f"C{i}" for i in range(len(methods))])
         ax.plot(x, [paper_table[(m, task_id)][0] for m in methods], "kD", ms=5,
                 label="paper")
-        ax.set_xticks(x, [m.replace(" ", "\n") for m in methods], fontsize=8)
-        ax.set_title(task_id)
+        ax.set_xticks(x, [m.replace(" ", "\n") for m in methods], fontsize=10)
+        ax.set_title(task_name(task_id))
         if metric_of[task_id] == "success_rate":
             ax.set_ylim(0, 105)
             ax.set_ylabel("success rate (%)")
         else:
             ax.set_ylabel("return")
-    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
+    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=10)
     fig.tight_layout()
     return fig
 
 
 def plot_protocols(first: pd.DataFrame, rerun: pd.DataFrame, paper_table: dict,
                    tasks: list[str], methods: tuple[str, ...] = ("BC", "DBC"),
-                   labels: tuple[str, str] = ("dbc-lite-v1", "authors'")):
+                   labels: tuple[str, str] = ("our first protocol", "the authors' protocols")):
     """BC and DBC under two protocols of Table 1, one panel per task: per method, the mean
     ± std over seeds of each run (bars; none where a cell has not run) and the paper's
     value (diamonds); chapter "The benchmark". Success rate on every task of ``tasks``."""
@@ -330,11 +344,11 @@ def plot_protocols(first: pd.DataFrame, rerun: pd.DataFrame, paper_table: dict,
                    label=f"{label} ({df.seed.nunique()} seeds)")
         ax.plot(x, [paper_table[(m, task_id)][0] for m in methods], "kD", ms=5,
                 label="paper")
-        ax.set_xticks(x, methods)
-        ax.set_title(task_id)
+        ax.set_xticks(x, methods, fontsize=10)
+        ax.set_title(task_name(task_id))
         ax.set_ylim(0, 105)
     axes[0][0].set_ylabel("success rate (%)")
-    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
+    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=10)
     fig.tight_layout()
     return fig
 

@@ -273,15 +273,27 @@ def three_policies(demos: Demonstrations, config, seed: int, progress: bool = Fa
     return guide, policies, seconds
 
 
+# The metrics of stored rows as a table's header says them to a reader.
+METRIC_NAMES = {
+    "success_rate": "success rate (%)",
+    "final_distance": "final distance to the goal (m)",
+    "action_error": "action error (distance to the expert's action)",
+    "trajectory_distance": "distance to the expert's trajectory (length units)",
+    "mean_nearest_point_distance": "mean distance to the nearest action point",
+    "fraction_near_points": "share within 0.1 of an action point",
+}
+
+
 def seed_mean_table(df: pd.DataFrame, metric: str, digits: int = 1) -> pd.DataFrame:
-    """``mean ± std`` over seeds of one metric, methods as rows and variants as columns."""
+    """``mean ± std`` over seeds of one metric, methods as rows and variants as columns,
+    under the metric's name for readers (:data:`METRIC_NAMES`)."""
     sub = df[df.metric == metric]
     stats = sub.groupby(["method", "variant"], sort=False)["value"].agg(["mean", "std"])
     text = stats.apply(lambda r: format_mean_std(r["mean"], r["std"], digits), axis=1)
     table = text.unstack("variant")
     table = table.reindex(index=list(dict.fromkeys(sub.method)),
                           columns=list(dict.fromkeys(sub.variant)))
-    table.columns.name = f"{metric} (mean ± std over {sub.seed.nunique()} seeds)"
+    table.columns.name = f"{METRIC_NAMES.get(metric, metric)}, mean ± std over {sub.seed.nunique()} seeds"
     return table
 
 

@@ -201,7 +201,7 @@ fig = plotting.plot_generalization(
 plt.show()
 
 # %% [markdown]
-# Left: the demonstrations and the regions. Then, for each policy trained above, its
+# Top left: the demonstrations and the regions. Then, for each policy trained above, its
 # episodes toward goals in the three unseen regions, green when the ball came within 0.45 of
 # its goal and red otherwise (6 episodes per region; the title gives the share of them that
 # reached the goal).

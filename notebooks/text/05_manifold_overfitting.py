@@ -141,7 +141,7 @@ samples = spiral.dm_action_samples(guide, demos, spiral.SPIRAL_DM_SAMPLES, seed)
 rows = {"diffusion model samples": spiral.action_manifold_stats(samples)}
 for name, p in policies.items():
     rows[f"{name}: actions on expert states"] = spiral.action_manifold_stats(p.act(demos.obs))
-display(notebook.table(pd.DataFrame(rows).T.round(3)))
+display(notebook.table(pd.DataFrame(rows).T.round(3).rename(columns=maze.METRIC_NAMES)))
 
 fig, axes = plt.subplots(1, 2, figsize=(10, 4.8))
 plotting.plot_action_samples(samples, experts.SPIRAL_ACTIONS, ax=axes[0],
@@ -233,11 +233,13 @@ if stored is not None:  # this run beside the stored runs of the same cells, 10,
 stored = notebook.stored("spiral")
 if stored is not None:
     book_df, book_provenance = stored
+    display(Markdown("**The paper's Fig. 4 claims**, our stored runs beside them:"))
     display(notebook.table(spiral.spiral_claims(book_df)))
+    display(Markdown("**What the rule decides**, from the paired differences over seeds:"))
     notebook.show_verdict(spiral.spiral_verdicts(book_df))
-    display(notebook.table(maze.seed_mean_table(book_df, "trajectory_distance", digits=3)))
-    display(notebook.table(maze.seed_mean_table(book_df, "mean_nearest_point_distance", digits=3)))
-    display(notebook.table(maze.seed_mean_table(book_df, "action_error", digits=3)))
+    display(Markdown("**The three measures**, per policy (rows) and set of starts (columns):"))
+    for metric in ("trajectory_distance", "mean_nearest_point_distance", "action_error"):
+        display(notebook.table(maze.seed_mean_table(book_df, metric, digits=3)))
 
 # %% mystnb={"figure": {"caption": "Distance to the expert's trajectory (length units) per policy, stored runs, 5 seeds.", "name": "fig-spiral-distance"}} tags=["hide-input"]
 if stored is not None:
