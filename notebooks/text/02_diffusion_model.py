@@ -130,13 +130,20 @@ for ax, i in zip(axes, picks):
     plotting.plot_loss_landscape(gx, gy, values, expert_action=demos.actions[i], ax=ax,
                                  title=f"state {i}: pos ({demos.obs[i, 0]:.1f}, "
                                        f"{demos.obs[i, 1]:.1f})")
+    a = demos.actions[i]  # the grid point nearest the expert's action, against the box
+    at_expert = values.flat[np.argmin(np.hypot(gx - a[0], gy - a[1]))]
+    print(f"state {i}: L_diff from {values.min():.3f} to {values.max():.3f} over the box, "
+          f"{at_expert:.3f} at the expert's action (below {np.mean(values > at_expert):.0%} "
+          "of the box)")
 plt.tight_layout()
 plt.show()
 
 # %% [markdown]
-# The landscape is a bowl whose bottom lies near the expert's action. This is exactly
-# the signal DBC will use: moving the policy's action downhill on this landscape makes the
-# pair more expert-like.
+# The landscape is no deep bowl. Across the whole box $L_\text{diff}$ changes by a fifth to
+# a third (the lines above give each state's range), and it slopes down toward the expert's
+# action, which lies on the edge of the box, where the expert's controller saturates. A
+# gentle slope is all DBC needs: moving the policy's action downhill on this landscape makes
+# the pair more expert-like.
 #
 # A number instead of a picture: the mean $L_\text{diff}$ of expert pairs against the same
 # states with actions shuffled between them (each pair scored with the same noise draws).
@@ -150,8 +157,17 @@ print(f"mean L_diff, expert pairs:   {expert_score.mean():.4f}")
 print(f"mean L_diff, shuffled pairs: {shuffled_score.mean():.4f}")
 print(f"fraction of states where the expert pair scores lower: "
       f"{(expert_score < shuffled_score).float().mean():.1%}")
+# one score averages 8 draws of (n, ε); with 64 draws it is less noisy
+sharper = [guide.score(states, a, n_draws=64, generator=torch.Generator().manual_seed(1))
+           for a in (actions, shuffled)]
+print(f"the same with 64 draws per pair: {(sharper[0] < sharper[1]).float().mean():.1%}")
 
 # %% [markdown]
+# Expert pairs score lower on average, but a single pair's score is noisy: the expert's
+# pair wins in about two states of three with 8 draws per score, and more often with 64.
+# DBC's $L_\text{DM}$ is a mean over a minibatch of 128 pairs, which averages much of this
+# noise away.
+#
 # ## Samples against data
 #
 # Ancestral sampling runs the chain backwards from pure noise,
@@ -180,12 +196,20 @@ axes[1].set_title("actions")
 axes[1].legend(fontsize=8)
 plt.tight_layout()
 plt.show()
+inside = np.all(np.abs(sample_act) <= 1.0, axis=1).mean()
+on_edge = lambda acts: np.mean(np.abs(acts).max(axis=1) > 0.95)  # within 0.05 of an edge
+print(f"sampled actions inside the [-1, 1]^2 box: {inside:.0%}; within 0.05 of its edge: "
+      f"{on_edge(sample_act):.0%} of the samples, {on_edge(demos.actions):.0%} of the "
+      "expert's actions")
 
 # %% [markdown]
-# The sampled positions lie mostly in the corridors, and the sampled
-# actions cover the expert's action distribution, with its mass on the edges of the
-# $[-1, 1]^2$ box where the clipped PD controller saturates. A model that has learned where
-# expert pairs lie is what the next chapter needs.
+# The samples have the data's rough shape, not its sharp edges. The sampled positions lie
+# mostly in the corridors, some inside walls. The expert's actions lie mostly on the edges of
+# the $[-1, 1]^2$ box, where its clipped controller saturates; the sampled actions fill the
+# box and spill over its edges (the line under the figure counts both). Ten thousand steps
+# teach the model roughly where expert pairs lie; the authors train theirs over a hundred
+# times longer (chapter {doc}`03_dbc`). DBC never samples: it needs the loss landscape above,
+# which already slopes toward the expert's actions.
 #
 # ## Summary
 #
@@ -193,7 +217,8 @@ plt.show()
 #   minimizes the noise-prediction error $L_\text{diff}$ (Eq. 2).
 # - For a trained and frozen model, $L_\text{diff}(s, a)$ is small for expert-like pairs and
 #   large for others: a differentiable score of how expert-like an action is in a state.
-# - The model's samples resemble the data, but DBC only ever evaluates the loss.
+# - After 10,000 steps the model's samples have the data's rough shape, not its sharp
+#   edges; DBC only ever evaluates the loss.
 #
 # ## Exercises
 #
