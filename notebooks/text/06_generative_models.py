@@ -107,7 +107,7 @@ for method in (guides.EBMGuide.loss, guides.VAEGuide.loss, guides.GANGuide.loss,
 # as DM's at $\lambda = 5$ (the pilot is described in `dbc_book/experiments/generative_models.py`). Without BC,
 # Adam makes the scale of the only loss nearly irrelevant, so the same $\lambda$ is kept.
 
-# %%
+# %% tags=["hide-input"]
 notebook.table(pd.DataFrame({"guide": list(generative_models.GUIDE_LAMBDA),
                              "λ": list(generative_models.GUIDE_LAMBDA.values())}))
 

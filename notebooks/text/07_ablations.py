@@ -213,7 +213,7 @@ notebook.table(ablations.lambda_table(live_df)[["λ", "ours (mean ± std)", "see
 #
 # ## λ: five seeds, next to the paper
 
-# %% mystnb={"figure": {"caption": "MAZE success rate (%) of DBC against \u03bb, stored runs, mean \u00b1 std over 5 seeds; the paper's Table 3 beside it.", "name": "fig-lambda"}} tags=["hide-input"]
+# %% mystnb={"figure": {"caption": "MAZE success rate (%) of DBC against \u03bb, stored runs, mean \u00b1 std over 5 seeds; black diamonds: the paper's Table 3.", "name": "fig-lambda"}} tags=["hide-input"]
 stored_lam = notebook.stored("lambda", quiet=True)
 if stored_lam is not None:
     lam_df, lam_meta = stored_lam
@@ -226,7 +226,7 @@ if stored_lam is not None:
     plt.show()
 
 # %% [markdown]
-# Success rate against $\lambda$ (log axis; $\lambda = 0$ is BC): our mean over seeds with
+# Success rate against $\lambda$ (the λ values evenly spaced, not to scale; $\lambda = 0$ is BC): our mean over seeds with
 # its standard deviation, and the paper's Table 3 (with Table 1's BC at $\lambda = 0$) as
 # black diamonds.
 #
@@ -324,7 +324,7 @@ print(f"{source}: {stats.describe(live_n_meta)}")
 notebook.table(ablations.normalization_table(live_n_df)[["method", "variant", "success_rate (mean ± std)",
                                                          "final L_BC (mean ± std)", "seeds", "paper"]])
 
-# %% mystnb={"figure": {"caption": "DBC with the normalized loss $L_\\text{DM}$ against $L_\\text{agent}$ alone: success rate (%) and final $L_\\text{BC}$, stored runs.", "name": "fig-normalization"}} tags=["hide-input"]
+# %% mystnb={"figure": {"caption": "DBC with the normalized loss $L_\\text{DM}$ against $L_\\text{agent}$ alone: MAZE success rate (%), stored runs, mean \u00b1 std over seeds; black diamonds: the paper.", "name": "fig-normalization"}} tags=["hide-input"]
 stored_n = notebook.stored("normalization", quiet=True)
 if stored_n is not None:
     n_df, n_meta = stored_n

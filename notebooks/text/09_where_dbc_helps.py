@@ -64,7 +64,7 @@ budget = get_budget()
 #
 # `paired_studies.point_demonstrations` builds each point's data with `Demonstrations.first`:
 
-# %%
+# %% tags=["hide-input"]
 config = paired_studies.DataSizeConfig.from_budget(budget)
 points = paired_studies.data_size_study_points(config)
 sizes = {p.name: paired_studies.point_demonstrations(p) for p in points}
@@ -129,7 +129,7 @@ if sizes_live is not None:
     display(notebook.table(notebook.verdict_view(paired_studies.data_size_claims(sizes_live[0]),
                                                  prefix="task")))
 
-# %% mystnb={"figure": {"caption": "DBC \u2212 BC (percentage points) against the number of demonstrations, with the rule's 95% intervals.", "name": "fig-data-size"}}
+# %% mystnb={"figure": {"caption": "DBC \u2212 BC (percentage points) against the number of demonstrations, with the rule's 95% intervals.", "name": "fig-data-size"}} tags=["hide-input"]
 shown = sizes_stored or sizes_live
 if shown is not None:
     label = ("stored book-budget runs" if sizes_stored is not None
