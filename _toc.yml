@@ -35,4 +35,5 @@ parts:
     chapters:
       - file: book/instructors
       - file: book/run_it_yourself
+      - file: book/where_numbers_come_from
       - file: book/references

@@ -10,7 +10,9 @@ executes the chapters; more seeds in ``results/`` change them with no change to 
 - ``{claims-table}`` (the page "Claims"): ``dbc_book.claims_page.claims_markdown``, every part
   of the paper's claims C1-C11 decided by the book's one verdict rule;
 - ``{chapter-times}`` (the instructors' page): ``dbc_book.notebook_outputs.chapter_times_markdown``,
-  what each chapter trains and how long its committed run took.
+  what each chapter trains and how long its committed run took;
+- ``{stored-results}`` (the appendix "Where the numbers come from"):
+  ``dbc_book.provenance_page.appendix_markdown``, every stored result's provenance.
 """
 
 from docutils import nodes
@@ -48,6 +50,12 @@ def _claims() -> str:
     return claims_markdown()
 
 
+def _stored_results() -> str:
+    from dbc_book.provenance_page import appendix_markdown
+
+    return appendix_markdown()
+
+
 def _directive(render, css_class: str) -> type[Directive]:
     """A directive without content that parses ``render()``'s Markdown in its place."""
 
@@ -79,4 +87,5 @@ def setup(app):
     app.add_directive("run-times", _directive(_run_times, "run-times"))
     app.add_directive("claims-table", _directive(_claims, "claims-table"))
     app.add_directive("chapter-times", _directive(_chapter_times, "chapter-times"))
+    app.add_directive("stored-results", _directive(_stored_results, "stored-results"))
     return {"parallel_read_safe": True, "parallel_write_safe": True}
