@@ -6,7 +6,7 @@ What counts as prose: code blocks, display math, tables, headings, target labels
 comments and a directive's option lines are skipped; inline math, code spans and roles count
 as one word each; list markers are dropped, and a new list item or paragraph ends a sentence.
 A sentence ends at ``.``, ``!`` or ``?`` followed by white space and an uppercase letter, or
-by the end of the paragraph (not after abbreviations such as "e.g." or "Fig.").
+by the end of the paragraph; a sentence may start with math or a code span (not after abbreviations such as "e.g." or "Fig.").
 
 Usage::
 
@@ -30,7 +30,8 @@ NON_PROSE = {"code", "code-block", "code-cell", "math", "raw", "include", "liter
 FENCE = re.compile(r"^\s*(`{3,}|~{3,}|:{3,})\s*(\{([^}]*)\})?\s*(\S*)")
 ABBREVIATIONS = ("e.g.", "i.e.", "al.", "Fig.", "Figs.", "Eq.", "Eqs.", "vs.", "cf.", "Sec.",
                  "No.", "approx.", "etc.")
-SENTENCE_END = re.compile(r"(?<=[.!?])[\"'”’)\]*_]*\s+(?=[\"“(\[*_]*[A-Z])")
+# A sentence may also start with inline math or a code span ("$L$ falls ...", "`evaluate` steps ...").
+SENTENCE_END = re.compile(r"(?<=[.!?])[\"'”’)\]*_]*\s+(?=[\"“(\[*_]*[A-Z$`])")
 
 
 def notebook_prose(path: Path) -> str:
