@@ -18,9 +18,7 @@
 #
 # Behavioral cloning models the conditional $p(a \mid s)$; a diffusion model of the joint
 # $p(s, a)$ also describes *which states* go with which actions. Section 5.4 of the paper
-# {cite}`chen2024dbc` argues that the joint model helps a policy generalize: in an open maze
-# from D4RL {cite}`fu2020d4rl`, an expert drives to goals in two regions, and the policies are
-# then asked to reach goals in three regions that no demonstration went to. The paper reports
+# {cite}`chen2024dbc` argues that the joint model helps a policy generalize. In an open maze from D4RL {cite}`fu2020d4rl`, an expert drives to goals in two regions. The policies are then asked to reach goals in three regions that no demonstration went to. The paper reports
 # that $\pi_\text{BC}$ fails on those unseen goals while $\pi_\text{DM}$, trained with
 # $L_\text{DM}$ alone, extrapolates to some extent (Fig. 4a). This chapter rebuilds that
 # experiment and measures it.
@@ -34,8 +32,7 @@
 #   all three in one loop;
 # - what we measured at the full budget, and which of the paper's claims it reproduces.
 #
-# **Run time**: about 2 minutes on one core (2.0 minutes measured on one core of our 2-core machine, beside one other chapter), most
-# of it training the diffusion model and the three policies; the results tables are read
+# **Run time**: about 2 minutes on one core (2.0 minutes measured on one core of our 2-core machine, beside one other chapter). Most of it trains the diffusion model and the three policies. The results tables are read
 # from `results/`.
 # Symbols are listed on the {ref}`notation` page.
 
@@ -82,8 +79,7 @@ for role, cell in roles:
 #
 # $$a = \operatorname{clip}\big(10\,(g - p) - 1 \cdot v,\; -1,\; 1\big).$$
 #
-# Nothing stands in the way in an open maze, so no planner is needed; the MAZE grid planner
-# would in fact send every demonstration up the middle column through cell (1, 3), one of the
+# Nothing stands in the way in an open maze, so no planner is needed. The MAZE grid planner would in fact send every demonstration up the middle column through cell (1, 3), one of the
 # *unseen* regions. Each episode starts within ±0.25 of the centre of cell (5, 3), at rest,
 # with a goal drawn uniformly within ±0.4 of the centre of cell (1, 2) or (1, 4). Evaluation
 # uses the same start distribution and the same ±0.4 squares around each goal cell. The
@@ -108,7 +104,7 @@ plt.show()
 
 # %% [markdown]
 # The expert's demonstrations (blue) run from the start region (bottom) to the two training
-# goal regions (green squares, labelled with their cells); no demonstration goes to the unseen
+# goal regions (green squares, labelled with their cells). No demonstration goes to the unseen
 # regions (orange, hatched). The PD law pushes at full force on both axes, so each path runs
 # diagonally until it is level with the goal and then straight up.
 #
@@ -129,13 +125,11 @@ plt.show()
 #
 # The next cells train them, and you can run them: fit the diffusion model on the
 # demonstrations and freeze it, then train the three policies. They are one network with
-# three losses, so `stacked_training.train_policies_batched` trains them side by side in one
-# loop, each as `train_policy` would train it alone: the same initialization from the seed,
+# three losses, so `stacked_training.train_policies_batched` trains them side by side in one loop. Each is trained as `train_policy` would train it alone: the same initialization from the seed,
 # the same minibatches and the same diffusion noise, with results equal up to floating-point
 # rounding. In our measurements on one core it took 13 to 24% less time than three calls in
 # a row. Each network gets 3,000 gradient steps at lr 10⁻³, decayed to 0 (the
-# diffusion model as many), where the stored runs further down took 10,000: enough, as the
-# results below show, for this easy task, and it keeps the chapter to a few minutes. The
+# diffusion model as many), where the stored runs further down took 10,000. As the results below show, that is enough for this easy task, and it keeps the chapter to a few minutes. The
 # progress bars show the DDPM's loss and the steps of the joint training.
 
 # %%
@@ -175,12 +169,10 @@ plt.tight_layout()
 plt.show()
 
 # %% [markdown]
-# Left: $L_\text{BC}$ of each policy on its minibatches (for $\pi_\text{DM}$ it is only
-# recorded: its loss does not contain it); right: $L_\text{DM}$ of the two policies trained
+# Left: $L_\text{BC}$ of each policy on its minibatches (for $\pi_\text{DM}$ it is only recorded: its loss does not contain it). Right: $L_\text{DM}$ of the two policies trained
 # with it. $\pi_\text{BC}$ and DBC drive $L_\text{BC}$ from about 0.6 to below 0.01, DBC a
 # little more slowly, since its $L_\text{DM}$ term pulls too. $\pi_\text{DM}$'s
-# $L_\text{BC}$ stays near 0.6 (on normalized actions) through the whole run, while its
-# $L_\text{DM}$ falls by about two orders of magnitude: it learns actions whose pairs the
+# $L_\text{BC}$ stays near 0.6 (on normalized actions) through the whole run, while its $L_\text{DM}$ falls by about two orders of magnitude. It learns actions whose pairs the
 # diffusion model finds as likely as the expert's, without coming close to the expert's
 # actions. Whether such a policy still reaches its goals is what the next sections measure.
 
@@ -202,9 +194,7 @@ plt.show()
 
 # %% [markdown]
 # Top left: the demonstrations and the regions. Then, for each policy trained above, its
-# episodes toward goals in the three unseen regions, green when the ball came within 0.45 of
-# its goal and red otherwise (6 episodes per region; the title gives the share of them that
-# reached the goal).
+# episodes toward goals in the three unseen regions, green when the ball came within 0.45 of its goal and red otherwise. There are 6 episodes per region; the title gives the share of them that reached the goal.
 #
 # ## Every goal region, measured
 #
@@ -245,15 +235,10 @@ if stored is not None:
         f"trained {book_provenance['config']['budget']['policy_steps']:,} steps")
 
 # %% [markdown]
-# Your run is one seed, trained for 3,000 steps where the stored runs took 10,000; the line
-# above sets its success on the unseen goals beside the stored runs' 5 seeds, and the stored
+# Your run is one seed, trained for 3,000 steps where the stored runs took 10,000. The line above sets its success on the unseen goals beside the stored runs' 5 seeds, and the stored
 # tables below give every region. In the run shown here all three policies reach every goal
-# region, seen and unseen, in all 100 episodes, as in every stored seed, and end about 0.43
-# from the goal (an episode ends once the ball is within 0.45). The action error tells them
-# apart: $\pi_\text{BC}$'s is 0.02 on the seen goals and 0.05 to 0.07 on the unseen ones,
-# DBC's a little larger (0.04; 0.07 to 0.10), and $\pi_\text{DM}$'s over ten times larger,
-# 0.33 to 0.37 on the seen goals and 0.42 to 0.97 on the unseen ones. The ordering is the
-# stored runs' (the bar chart below); with a third of their training, $\pi_\text{DM}$'s error
+# region, seen and unseen, in all 100 episodes, as in every stored seed. They end about 0.43 from the goal, since an episode ends once the ball is within 0.45. The action error tells them apart. $\pi_\text{BC}$'s is 0.02 on the seen goals and 0.05 to 0.07 on the unseen ones, and DBC's a little larger (0.04; 0.07 to 0.10). $\pi_\text{DM}$'s is over ten times larger,
+# 0.33 to 0.37 on the seen goals and 0.42 to 0.97 on the unseen ones. The ordering is the stored runs' (the bar chart below). With a third of their training, $\pi_\text{DM}$'s error
 # on the outer regions (1, 1) and (1, 5) is about three times theirs (0.29 and 0.30).
 
 # %% [markdown]
@@ -283,9 +268,7 @@ if stored is not None:
     plt.show()
 
 # %% [markdown]
-# The first table sets each of the paper's claims beside the measured success rate on the
-# unseen goals (averaged over the three regions for each seed, then mean ± std over the 5
-# seeds), with the seen goals in brackets. The others give every region: success rate (%),
+# The first table sets each of the paper's claims beside the measured success rate on the unseen goals, with the seen goals in brackets. Each seed's rate is averaged over the three regions, then we give the mean ± std over the 5 seeds. The others give every region: success rate (%),
 # final distance to the goal, and action error against the expert. The claims table decides
 # the paper's two claims as orderings by the book's one rule (the page
 # {doc}`../book/claims`): the paired difference over seeds, its 95% paired t interval, and
@@ -293,18 +276,14 @@ if stored is not None:
 #
 # **What the rule says, and what we measure.**
 #
-# - *$\pi_\text{BC}$ fails to reach the unseen goals* (its success on the seen goals above
-#   its success on the unseen ones): **inconclusive with 5 seeds**, and not for lack of
-#   seeds: $\pi_\text{BC}$ reaches every goal region, seen or unseen, in every episode of
+# - *$\pi_\text{BC}$ fails to reach the unseen goals* (its success on the seen goals above its success on the unseen ones): **inconclusive with 5 seeds**. This is not for lack of seeds: $\pi_\text{BC}$ reaches every goal region, seen or unseen, in every episode of
 #   every seed, so the paired difference is exactly 0. In our open maze it shows none of
 #   the failure the paper's figure shows; its final distances are those of successful
 #   episodes. Its action error is larger on the unseen goals than on the seen ones, but not
 #   large enough to make it miss.
 # - *$\pi_\text{DM}$ extrapolates where $\pi_\text{BC}$ fails* ($\pi_\text{DM}$ above
-#   $\pi_\text{BC}$ on the unseen goals): **inconclusive with 5 seeds**, for the same
-#   reason: both reach 100% of the unseen goals, so there is no contrast to explain.
-#   $\pi_\text{DM}$ does reach the unseen goals, but its action error is larger than
-#   $\pi_\text{BC}$'s on every region, seen or unseen, because it never regresses onto the
+#   $\pi_\text{BC}$ on the unseen goals): **inconclusive with 5 seeds**, for the same reason. Both reach 100% of the unseen goals, so there is no contrast to explain.
+#   $\pi_\text{DM}$ does reach the unseen goals, but its action error is larger than $\pi_\text{BC}$'s on every region, seen or unseen. That is because it never regresses onto the
 #   expert's actions.
 # - DBC (not in the paper's figure) reaches the unseen goals too; its action error lies
 #   between $\pi_\text{BC}$'s and $\pi_\text{DM}$'s.
@@ -324,7 +303,7 @@ if stored is not None:
 # ## A stricter test (our addition)
 #
 # Two things make the paper's test easy for a policy that has not learned to generalize.
-# The unseen regions sit one cell from the seen ones, so their ±0.4 squares touch: a policy
+# The unseen regions sit one cell from the seen ones, so their ±0.4 squares touch. A policy
 # that ignored an unseen goal and stopped at the edge of the nearest seen region would still
 # pass within 0.45 of many unseen goals. And the straight-line expert's action is a linear
 # function of $g - p$ until it saturates, which an MLP extends to new goals almost for free.
@@ -346,22 +325,18 @@ for name, config in (("the paper's regions", paper_test), ("the stricter test", 
 
 # %% [markdown]
 # On the paper's regions the reference reaches part of the goals around (1, 1), (1, 3) and
-# (1, 5) without ever aiming at them; a success rate on those regions does not show
+# (1, 5) without ever aiming at them. A success rate on those regions does not show
 # generalization. The stricter test, the experiment `generalization_strict`, changes both
 # things:
 #
 # - the seen goals are around the top corners, (1, 1) and (1, 5); the unseen goals are two
-#   rows below them, around (3, 1) and (3, 5), more than 0.45 from every seen goal, so the
-#   reference scores 0 there;
+#   rows below them, around (3, 1) and (3, 5). They are more than 0.45 from every seen goal, so the reference scores 0 there;
 # - the expert, `experts.RowFirstExpert`, first climbs straight up to the goal's row and then
-#   moves along it. The turn happens at the goal's row, so reaching row 3 means turning two
-#   rows earlier than any demonstration did: the action has to change with $g_y$, which the
+#   moves along it. The turn happens at the goal's row, so reaching row 3 means turning two rows earlier than any demonstration did. The action has to change with $g_y$, which the
 #   demonstrations hardly vary.
 #
 # Everything else is as above (the same start region, ±0.4 goal squares, the three policies
-# on one diffusion model), and the run has 5 seeds at the `book` budget. The reference is
-# evaluated beside the expert, and the final distance to the goal is reported beside the
-# success rate, so a policy that heads the right way but stops short is told apart from one
+# on one diffusion model), and the run has 5 seeds at the full budget. The reference is evaluated beside the expert. The final distance to the goal is reported beside the success rate, so a policy that heads the right way but stops short is told apart from one
 # that goes to a seen goal.
 
 # %% mystnb={"figure": {"caption": "The stricter test: the row-first expert's demonstrations, its seen goals (top corners) and unseen goals (two rows below).", "name": "fig-strict-test"}}
@@ -392,40 +367,31 @@ if stored_strict is not None:
 # averaged per seed over the two regions of a kind):
 #
 # - **π_BC fails on the unseen goals: reproduced.** π_BC reaches every seen goal and
-#   60.4 ± 18.1% of the unseen ones (46% around (3, 1), 74% around (3, 5)), a paired
-#   difference of +39.6 points [+17.1, +62.1]. It fails in part, not wholly: it is far above
-#   the reference that stops at the nearest seen goal (0%), so on many episodes it does turn
+#   60.4 ± 18.1% of the unseen ones (46% around (3, 1), 74% around (3, 5)), a paired difference of +39.6 points [+17.1, +62.1] (a 95% interval). It fails in part, not wholly. It is far above the reference that stops at the nearest seen goal (0%), so on many episodes it does turn
 #   before the top row, which no demonstration did.
 # - **π_DM extrapolates better than π_BC: inconclusive.** π_DM reaches 56.7 ± 19.7% of the
-#   unseen goals, a difference of −3.7 points [−46.5, +39.1]: it is ahead of π_BC on two
+#   unseen goals, a difference of −3.7 points [−46.5, +39.1]. It is ahead of π_BC on two
 #   seeds (by 44 and 22 points) and behind on three. It also misses a third of the *seen*
 #   goals (68.5 ± 17.0%), and its final distance to the unseen goals, 1.28 ± 0.50, is no
 #   shorter than π_BC's 1.08 ± 0.34.
 # - DBC, which Fig. 4a does not show, reaches every seen goal and 44.2 ± 20.7% of the unseen
 #   ones.
 #
-# The stricter test removes the ceiling of the paper's regions and reproduces the first
-# half of Fig. 4a's story, BC failing away from its demonstrations; it does not reproduce
-# the second half: with 5 seeds, π_DM is not shown to reach more unseen goals than π_BC.
+# The stricter test removes the ceiling of the paper's regions and reproduces the first half of Fig. 4a's story, BC failing away from its demonstrations. It does not reproduce the second half: with 5 seeds, π_DM is not shown to reach more unseen goals than π_BC.
 # The page {doc}`../book/claims` lists both parts under C9.
 #
 # ## Summary
 #
-# - The experiment: demonstrations from cell (5, 3) to goals around (1, 2) and (1, 4) of a
-#   5 × 5 open maze; evaluation on goals around (1, 1), (1, 3), (1, 5) (unseen) and the
+# - The experiment: demonstrations from cell (5, 3) to goals around (1, 2) and (1, 4) of a 5 × 5 open maze. The policies are evaluated on goals around (1, 1), (1, 3), (1, 5) (unseen) and the
 #   training regions. The paper's D4RL cell (row $i$, column $j$) is at
 #   $(x, y) = (j - 3, 3 - i)$ in PointMaze.
 # - $\pi_\text{DM}$ is trained with $L_\text{DM}$ (Eq. 5) alone; it imitates the expert's
 #   pairs through the diffusion model, never through the expert's actions directly.
-# - With a PD-controller expert, all three policies reach the unseen goals; the paper's
-#   claims that $\pi_\text{BC}$ fails there and that $\pi_\text{DM}$ does better are
-#   inconclusive by the book's rule (every policy at 100%, a difference of exactly 0), and
-#   $\pi_\text{DM}$ imitates the expert less accurately than $\pi_\text{BC}$ everywhere.
+# - With a PD-controller expert, all three policies reach the unseen goals. The paper's claims that $\pi_\text{BC}$ fails there and that $\pi_\text{DM}$ does better are inconclusive by the book's rule (every policy at 100%, a difference of exactly 0). And $\pi_\text{DM}$ imitates the expert less accurately than $\pi_\text{BC}$ everywhere.
 # - The paper's regions are too close for the test to tell: stopping at the nearest seen
 #   goal reaches part of the unseen goals. The stricter test (`generalization_strict`) puts
 #   the unseen goals two rows from the seen ones, where that reference scores 0, and has the
-#   expert turn at the goal's row. There π_BC fails on part of the unseen goals
-#   (reproduced: 60% against 100% on the seen ones), but π_DM does no better than π_BC
+#   expert turn at the goal's row. There π_BC fails on part of the unseen goals (reproduced: 60% against 100% on the seen ones). But π_DM does no better than π_BC
 #   (inconclusive, −3.7 points [−46.5, +39.1] over 5 seeds).
 #
 # ## Exercises
@@ -450,8 +416,7 @@ if stored_strict is not None:
 # %% [markdown] tags=["solution"]
 # :::{dropdown} Solution 1
 # A narrower spread shows the policy fewer distinct goal positions, so it has less evidence
-# about how the action should change with $g_x$. With our saturated expert, though, the
-# action depends on the goal mostly through the sign of $g_x - x$, and the cell below
+# about how the action should change with $g_x$. With our saturated expert, though, the action depends on the goal mostly through the sign of $g_x - x$. The cell below
 # trains π_BC on the narrow goals (the same steps and seed as above) and measures whether
 # that is still learned from ±0.1. In the run shown it is: π_BC reaches every region, seen
 # and unseen, in every episode.
@@ -468,8 +433,7 @@ for label, cell in generalization.generalization_regions():
 # %% [markdown] tags=["solution"]
 # :::{dropdown} Solution 2
 # The goals of rows 2 to 4 change $g_y$, which the training data never varied (it stays
-# within 2 ± 0.4), and they ask the policy to stop going up early. The further the goal
-# from row 1, the larger the action error and the more episodes are lost; the cell below
+# within 2 ± 0.4), They also ask the policy to stop going up early. The further the goal from row 1, the larger the action error and the more episodes are lost. The cell below
 # measures it for the three policies trained above. In the run shown, π_BC and DBC cope
 # equally well (92% of the goals around (3, 1), 13% of those around (4, 1)) and π_DM worst
 # (80% and 2%).
@@ -486,9 +450,7 @@ for name, p in policies.items():
 
 # %% [markdown] tags=["solution"]
 # :::{dropdown} Solution 3
-# The shortest 4-connected path goes up the middle column and turns at the top, so every
-# demonstration would pass through cell (1, 3): states in the "unseen" region (1, 3) would
-# be in the data (with another goal in the observation), and that region would no longer test
+# The shortest 4-connected path goes up the middle column and turns at the top, so every demonstration would pass through cell (1, 3). States in the "unseen" region (1, 3) would then be in the data (with another goal in the observation), and that region would no longer test
 # generalization. Aiming straight at the goal avoids it.
 # :::
 
@@ -497,10 +459,7 @@ print(experts.bfs_path(envs.OPEN_MAZE, envs.OPEN_MAZE_START_CELL, (1, 2)))
 
 # %% [markdown] tags=["solution"]
 # :::{dropdown} Solution 4
-# One row below, the reference scores again: the goal square around (2, 1) and the seen
-# square around (1, 1) are 1 − 2 × 0.4 = 0.2 apart, less than the success distance, so the
-# goals near their shared edge are reached by stopping in the seen square. The reference
-# scores 0 only when the squares are more than 0.45 apart, that is when the centres are more
+# One row below, the reference scores again. The goal square around (2, 1) and the seen square around (1, 1) are 1 − 2 × 0.4 = 0.2 apart, less than the success distance. So the goals near their shared edge are reached by stopping in the seen square. The reference scores 0 only when the squares are more than 0.45 apart. That is when the centres are more
 # than 0.8 + 0.45 = 1.25 apart along one axis: two cells, as in the stricter test. The cell
 # below measures it.
 # :::
@@ -516,10 +475,7 @@ for cell in [(2, 1), (2, 5), (3, 1), (3, 5)]:
 # %% [markdown]
 # :::{admonition} The code runs
 # :class: dropdown
-# The hidden cell below is a test. At the default settings it reads this chapter's two
-# stored experiments; the quick check (what the tests run) reruns both
-# at a few hundred steps and checks that they still make the numbers stored for that budget:
-# it proves that the code runs, and its numbers are not results.
+# The hidden cell below is a test. At the default settings it reads this chapter's two stored experiments. The quick check, which the tests run, reruns both at a few hundred steps. It checks that they still make the numbers stored for that budget: it proves that the code runs, and its numbers are not results.
 # :::
 
 # %% tags=["hide-cell", "code-runs"]
