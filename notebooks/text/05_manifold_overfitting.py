@@ -17,13 +17,9 @@
 # # Manifold overfitting
 #
 # A generative model of the joint $p(s, a)$ is not free of trouble either. When the expert's
-# actions lie on a low-dimensional set, say a handful of points, a model of the joint tends
-# to smear its density around that set rather than onto it, a failure known as manifold
-# overfitting {cite}`loaiza2022manifold`. Section 5.4 of the paper {cite}`chen2024dbc`
+# actions lie on a low-dimensional set, say a handful of points, a model of the joint tends to smear its density around that set rather than onto it. This failure is known as manifold overfitting {cite}`loaiza2022manifold`. Section 5.4 of the paper {cite}`chen2024dbc`
 # builds a case where this matters: a scripted expert that only ever uses four actions. The
-# paper reports that $\pi_\text{BC}$ follows the expert's trajectories closely, while
-# $\pi_\text{DM}$, trained on the diffusion-model loss alone, deviates, because the
-# diffusion model's action samples do not concentrate on the four points (Fig. 4b-c). This
+# paper reports that $\pi_\text{BC}$ follows the expert's trajectories closely, while $\pi_\text{DM}$, trained on the diffusion-model loss alone, deviates. The reason it gives: the diffusion model's action samples do not concentrate on the four points (Fig. 4b-c). This
 # chapter rebuilds the experiment and measures it.
 #
 # **What you will learn**
@@ -34,10 +30,7 @@
 # - how $\pi_\text{BC}$, $\pi_\text{DM}$ and DBC track the expert's trajectories, and which
 #   of the paper's claims we reproduce at the full budget.
 #
-# **Run time**: about 3 minutes on one core (2.9 minutes measured on one core of our 2-core machine, beside one other chapter),
-# nearly all of it training: one diffusion model and three policies in the visible cells, a
-# second diffusion model and a fourth policy in the exercises' solutions (the 5-seed results
-# tables are read from `results/`).
+# **Run time**: about 3 minutes on one core (2.9 minutes measured on one core of our 2-core machine, beside one other chapter). Nearly all of it is training: one diffusion model and three policies in the visible cells, a second diffusion model and a fourth policy in the exercises' solutions. The 5-seed results tables are read from `results/`.
 # Symbols are listed on the {ref}`notation` page.
 
 # %% tags=["hide-input"]
@@ -73,9 +66,7 @@ budget = get_budget()  # the default settings: 10,000 steps (a quick check sets 
 # curls into overlapping loops. The mean force over a cycle, (−0.05, −0.05), makes the loops
 # drift, so the script runs in a 9 × 9 free area (`envs.SPIRAL_MAZE`) where it never touches
 # a wall. Each demonstration starts at rest at one of 16 positions drawn uniformly from a
-# 1.5 × 1.5 box and lasts two cycles (320 steps). The policy sees the state
-# $s = [x, y, v_x, v_y]$; there is no goal, and the script's step counter is not part of the
-# state, so a policy must tell the phase of the cycle from the position and the velocity.
+# 1.5 × 1.5 box and lasts two cycles (320 steps). The policy sees the state $s = [x, y, v_x, v_y]$. There is no goal, and the script's step counter is not part of the state. So a policy must tell the phase of the cycle from the position and the velocity.
 
 # %% mystnb={"figure": {"caption": "The spiral script's 16 demonstrations in the 9 \u00d7 9 arena (dots: starts; positions in length units).", "name": "fig-spiral-demos"}}
 demos = spiral.spiral_demonstrations()
@@ -93,14 +84,10 @@ plt.show()
 #
 # ## Three policies
 #
-# As in chapter {doc}`04_generalization`, one diffusion model of the joint $(s, a)$ is fit
-# and frozen, and three policies are trained from the same seed: $\pi_\text{BC}$
+# As in chapter {doc}`04_generalization`, one diffusion model of the joint $(s, a)$ is fit and frozen. Three policies are trained from the same seed: $\pi_\text{BC}$
 # ($L_\text{BC}$ only), $\pi_\text{DM}$ ($L_\text{DM}$ only, Eq. 5; "DM only" in the tables)
 # and DBC ($L_\text{BC} + 5\,L_\text{DM}$, Eq. 6). The networks are MAZE's: the DDPM's
-# ε-network 128 × 4 and the policies 256 × 3 (`spiral.SpiralConfig`). The stored runs further
-# down train each for 10,000 steps; so that this chapter runs in a few minutes on one core,
-# the cells below train the DDPM for half of that (5,000 steps at lr 10⁻³) and each policy
-# for 5,000 steps at twice the rate (2·10⁻³, decaying to 0); at lr 10⁻³, 5,000 steps leave
+# ε-network 128 × 4 and the policies 256 × 3 (`spiral.SpiralConfig`). The stored runs further down train each for 10,000 steps. So that this chapter runs in a few minutes on one core, the cells below train the DDPM for half of that (5,000 steps at lr 10⁻³). They train each policy for 5,000 steps at twice the rate (2·10⁻³, decaying to 0): at lr 10⁻³, 5,000 steps leave
 # $\pi_\text{BC}$ far from the expert's trajectories. The page shows what this run draws. First the diffusion model (its progress bar shows its
 # loss $L_\text{diff}$):
 
@@ -114,8 +101,7 @@ guide = fit_guide(demos, dm_steps, budget.dm_lr, seed=seed, width=config.dm.widt
                   depth=config.dm.depth, progress=True)
 
 # %% [markdown]
-# Then the three policies, from the same seed, so that they start from the same weights and
-# see the same minibatches; each bar shows the losses its policy is trained on ($\pi_\text{DM}$'s
+# Then the three policies, from the same seed, so that they start from the same weights and see the same minibatches. Each bar shows the losses its policy is trained on ($\pi_\text{DM}$'s
 # $L_\text{DM}$ alone, `bc=False`):
 
 # %%
@@ -157,9 +143,7 @@ plt.show()
 # $\pi_\text{BC}$ in the demonstrations' states. Where a policy's actions leave the points,
 # they mostly run along the straight lines between consecutive points: the states in which
 # the expert switches from one phase of the script to the next. This DDPM, fit for half the
-# steps of the stored runs, blurs the four points much more than theirs: 42% of its samples
-# lie within 0.1 of a point and most of the rest in a wide halo around them, against 87% for
-# the stored 10,000-step models (the table below the trajectories).
+# steps of the stored runs, blurs the four points much more than theirs. 42% of its samples lie within 0.1 of a point and most of the rest in a wide halo around them. The stored 10,000-step models reach 87% (the table below the trajectories).
 #
 # ## Following the expert's trajectories (Fig. 4c)
 #
@@ -179,10 +163,9 @@ for name, states in policy_states.items():
 
 # %% [markdown]
 # The expert's trajectories (black) and each policy's from the same start states (dashed,
-# one colour per start; dots mark the starts; positions in the arena's units), for the
-# first four of the 16 starts; the distances printed are over all 16. $\pi_\text{BC}$ follows the expert's loops
+# one colour per start; dots mark the starts; positions in the arena's units), for the first four of the 16 starts. The distances printed are over all 16. $\pi_\text{BC}$ follows the expert's loops
 # closely (0.44), while $\pi_\text{DM}$'s trajectories swing out into wide loops of their own
-# (2.14), as in the paper's Fig. 4c; DBC lies in between (0.95). The table below sets these
+# (2.14), as in the paper's Fig. 4c. DBC lies in between (0.95). The table below sets these
 # numbers beside the stored runs.
 
 # %% tags=["hide-input"]
@@ -210,19 +193,13 @@ if stored is not None:  # this run beside the stored runs of the same cells, 10,
 
 # %% [markdown]
 # This run is one seed, with half the steps of the stored runs (and the policies at twice
-# their learning rate). $\pi_\text{BC}$'s distance is that of the stored seeds; $\pi_\text{DM}$
-# deviates further than on any stored seed; DBC stays closer than on any stored seed; and
-# the diffusion model's samples are far less concentrated on the four points. The ordering
-# the paper shows, $\pi_\text{BC}$ close and $\pi_\text{DM}$ far, is the same here and in the
-# stored runs; where DBC lands depends on the run.
+# their learning rate). $\pi_\text{BC}$'s distance is that of the stored seeds. $\pi_\text{DM}$ deviates further than on any stored seed, and DBC stays closer than on any stored seed. The diffusion model's samples are far less concentrated on the four points. The ordering
+# the paper shows, $\pi_\text{BC}$ close and $\pi_\text{DM}$ far, is the same here and in the stored runs. Where DBC lands depends on the run.
 
 # %% [markdown]
 # ## The full-budget results beside the paper
 #
-# For each seed: the share of 2000 diffusion-model samples near an action point; each
-# policy's actions in the expert's states (share near a point, mean distance to the nearest
-# point, and the **action error**, the mean distance to the expert's action in that state,
-# in the units of the force); and the mean distance between each policy's trajectory and the
+# For each seed, the table gives three things. First, the share of 2000 diffusion-model samples near an action point. Second, each policy's actions in the expert's states: the share near a point, the mean distance to the nearest point, and the **action error**. The action error is the mean distance to the expert's action in that state, in the units of the force. Third, the mean distance between each policy's trajectory and the
 # expert's at the same step (in the arena's length units), from the 16 training start
 # states and from 16 new ones drawn from the same box.
 #
@@ -251,40 +228,28 @@ if stored is not None:
     plt.show()
 
 # %% [markdown]
-# The first table sets each claim beside our measurement (mean ± std over the 5 seeds); the
-# second decides the one claim that is an ordering, $\pi_\text{DM}$ further from the
+# The first table sets each claim beside our measurement (mean ± std over the 5 seeds). The second decides the one claim that is an ordering, $\pi_\text{DM}$ further from the
 # expert's trajectories than $\pi_\text{BC}$, by the book's one rule (the page
 # {doc}`../book/claims`: the paired difference over seeds, its 95% paired t interval,
-# *reproduced* above 0, *contradicted* below 0, *inconclusive* otherwise); the
-# others give the trajectory distance from training and new starts, the mean distance of
+# *reproduced* above 0, *contradicted* below 0, *inconclusive* otherwise). The others give the trajectory distance from training and new starts, the mean distance of
 # actions to the nearest expert action point, and the action error in the expert's states.
 #
 # **What we reproduce and what we do not.**
 #
 # - *$\pi_\text{BC}$ follows the expert's trajectories closely, while $\pi_\text{DM}$
-#   deviates from them*: **reproduced** by the rule from the training start states: on every
-#   seed $\pi_\text{DM}$'s trajectories are further from the expert's than
-#   $\pi_\text{BC}$'s, about three times further on average (1.46 against 0.45, +1.01
+#   deviates from them*: **reproduced** by the rule from the training start states. On every seed $\pi_\text{DM}$'s trajectories are further from the expert's than $\pi_\text{BC}$'s. They are about three times further on average (1.46 against 0.45, +1.01
 #   [+0.53, +1.49]), with a large spread over seeds. From new start states in the same box,
-#   where $\pi_\text{BC}$ drifts further from the expert too (0.96), the gap is half as
-#   large and also **reproduced** (+0.48 [+0.05, +0.91]), though on one of the 5 seeds
+#   where $\pi_\text{BC}$ drifts further from the expert too (0.96), the gap is half as large and also **reproduced** (+0.48 [+0.05, +0.91]). Still, on one of the 5 seeds
 #   $\pi_\text{DM}$ is the closer of the two.
 # - *The diffusion model's action samples do not concentrate on the four points*: not an
-#   ordering, so the rule does not decide it (the page {doc}`../book/claims` lists it as not
-#   testable here); what we measure does not bear it out in that strong form. At the `book`
-#   budget most samples land within
-#   0.1 of one of the four points, and nearly all of the rest form a halo close around them
-#   (the fraction near the points and the mean nearest-point distance in the tables
-#   above; Exercise 2 measures the halo). The model does blur the
+#   ordering, so the rule does not decide it (the page {doc}`../book/claims` lists it as not testable here). What we measure does not bear it out in that strong form. At the full budget most samples land within 0.1 of one of the four points, and nearly all of the rest form a halo close around them. The tables above give the fraction near the points and the mean nearest-point distance; Exercise 2 measures the halo. The model does blur the
 #   four-point set, the manifold overfitting the paper describes, but only a little.
-# - *Why $\pi_\text{DM}$ deviates* comes out differently from the paper's explanation:
-#   $\pi_\text{DM}$'s own actions in the expert's states are almost all near one of the
+# - *Why $\pi_\text{DM}$ deviates* comes out differently from the paper's explanation. $\pi_\text{DM}$'s own actions in the expert's states are almost all near one of the
 #   four points, yet its action error is many times $\pi_\text{BC}$'s. It picks an action
-#   point, but in some states not the one the expert uses there: the joint model is blurry
+#   point, but in some states not the one the expert uses there. The joint model is blurry
 #   about *which* action goes with *which* state rather than about the set of actions.
 # - DBC with λ = 5 (not in the paper's figure) deviates about as much as $\pi_\text{DM}$ on
-#   this task, although its actions stay closer to the expert's than $\pi_\text{DM}$'s: at
-#   λ = 5 the pull of $L_\text{DM}$ is enough to spoil the tracking (Exercise 3 tries a
+#   this task, although its actions stay closer to the expert's than $\pi_\text{DM}$'s. At λ = 5 the pull of $L_\text{DM}$ is enough to spoil the tracking (Exercise 3 tries a
 #   smaller λ).
 #
 # ## Summary
@@ -292,11 +257,9 @@ if stored is not None:
 # - The spiral script uses four actions, each for 40 steps; its demonstrations put all
 #   expert actions on four points of the action plane.
 # - A diffusion model of the joint $(s, a)$ puts most of its action samples near those
-#   points and blurs the rest around them; $\pi_\text{DM}$, trained only through that
-#   model, deviates from the expert's trajectories, while $\pi_\text{BC}$ follows them
+#   points and blurs the rest around them. $\pi_\text{DM}$, trained only through that model, deviates from the expert's trajectories, while $\pi_\text{BC}$ follows them
 #   from the training starts.
-# - In this task the weakness of the joint model is which action goes with which state;
-#   adding $L_\text{DM}$ to $L_\text{BC}$ with λ = 5 hurts rather than helps.
+# - In this task the weakness of the joint model is which action goes with which state. Adding $L_\text{DM}$ to $L_\text{BC}$ with λ = 5 hurts rather than helps.
 #
 # ## Exercises
 #
@@ -312,10 +275,8 @@ if stored is not None:
 # %% [markdown] tags=["solution"]
 # :::{dropdown} Solution 1
 # `experts.collect_spiral` takes any script `(states, t) -> actions`. The cell below writes
-# the interpolating script, fits a diffusion model on its demonstrations and measures the
-# distance of the samples to the nearest expert action (all the script's actions, which
-# trace the polygon densely). A one-dimensional set is easier for the model to cover than
-# four isolated points, so expect the samples to stay closer to it; compare with the
+# the interpolating script, fits a diffusion model on its demonstrations and measures the distance of the samples to the nearest expert action. Here that is any of the script's actions, which trace the polygon densely. A one-dimensional set is easier for the model to cover than
+# four isolated points, so expect the samples to stay closer to it. Compare with the
 # spiral's mean nearest-point distance above. (The smooth script's loops drift further and
 # may graze the arena's wall; that changes the states, not the question.)
 # :::
@@ -337,9 +298,7 @@ plt.show()
 
 # %% [markdown] tags=["solution"]
 # :::{dropdown} Solution 2
-# The share grows with the radius, and how fast it grows says how the samples that miss
-# the 0.1 circles are spread: if nearly all of them are caught by 0.2 or 0.3, the model
-# blurs the points into a halo; if many stay outside, it also puts mass far from every
+# The share grows with the radius. How fast it grows says how the samples that miss the 0.1 circles are spread. If nearly all of them are caught by 0.2 or 0.3, the model blurs the points into a halo. If many stay outside, it also puts mass far from every
 # expert action.
 # :::
 
