@@ -20,8 +20,7 @@
 # of the expert's state-action pairs. Would any generative model do? The paper's Table 2
 # swaps the diffusion model for an energy-based model (trained with InfoNCE
 # {cite}`oord2018cpc`, as in Implicit BC {cite}`florence2022ibc`), a variational autoencoder
-# {cite}`kingma2014vae` and a GAN discriminator {cite}`goodfellow2014gan`, each used with and
-# without the BC loss. This chapter rebuilds that table on MAZE with our scripted expert's
+# {cite}`kingma2014vae` and a GAN discriminator {cite}`goodfellow2014gan`. Each is used with and without the BC loss. This chapter rebuilds that table on MAZE with our scripted expert's
 # demonstrations, then on the authors' own demonstrations under their MAZE protocol.
 # Symbols follow the {ref}`notation` page.
 #
@@ -38,10 +37,8 @@
 #   and how that relates to how much it helps;
 # - which of the orderings survive on the authors' data and protocol.
 #
-# **Run time**: about 3 minutes on one core (3.0 minutes measured on one core of our 2-core machine, beside one other chapter), nearly
-# all of it the live run: the VAE guide and its two policies, then the first exercise's three policies at a
-# tenth of the steps. The 5-seed tables are read from `results/` in seconds; running the whole
-# grid live (`python -m dbc_book reproduce generative_models --budget book`) takes the time
+# **Run time**: about 3 minutes on one core (3.0 minutes measured on one core of our 2-core machine, beside one other chapter). Nearly all of it is the live run: the VAE guide and its two policies, then the first exercise's three policies at a
+# tenth of the steps. The 5-seed tables are read from `results/` in seconds. Running the whole grid live (`python -m dbc_book reproduce generative_models --budget book`) takes the time
 # recorded in the stored provenance, about an hour on 2 cores.
 
 # %% tags=["hide-input"]
@@ -79,8 +76,7 @@ budget = get_budget()  # the default settings: 10,000 steps (a quick check sets 
 # | VAE | the ELBO on $[s, a]$ | $\max(\text{recon}(s,\hat a) - \text{recon}(s,a), 0)$ |
 # | GAN | (online) BCE: expert pairs 1, the policy's pairs 0 | $\text{BCE}(D(s,\hat a), 1)$ |
 #
-# The EBM and VAE losses mirror DBC's: both compare the agent's score with the expert's in
-# the same state, so a state that is hard to model costs nothing by itself. The VAE
+# The EBM and VAE losses mirror DBC's: both compare the agent's score with the expert's in the same state. So a state that is hard to model costs nothing by itself. The VAE
 # reconstructs through the posterior mean, so its score needs no noise. Here are the three
 # new losses:
 
@@ -92,7 +88,7 @@ for method in (guides.EBMGuide.loss, guides.VAEGuide.loss, guides.GANGuide.loss,
 
 # %% [markdown]
 # The GAN is the odd one out. A discriminator frozen after training on expert pairs alone
-# has never seen a non-expert pair, so it says nothing useful; it must be trained against
+# has never seen a non-expert pair, so it says nothing useful. It must be trained against
 # the policy it guides. `GANGuide.loss` evaluates $D$ with its parameters detached (the
 # policy's step cannot change $D$), and `GANGuide.observe` makes the discriminator's own
 # step on the detached pairs. `policy.train_policy` calls `observe` after each policy step
@@ -102,8 +98,7 @@ for method in (guides.EBMGuide.loss, guides.VAEGuide.loss, guides.GANGuide.loss,
 #
 # DBC uses $\lambda = 5$, the paper's best value (Table 3). The other guides' losses live on
 # other scales, an energy difference, a reconstruction error, a cross-entropy, so the same
-# $\lambda$ would mean very different pulls. We set each guide's $\lambda$ once, before any
-# success rate was measured, so that its gradient on near-expert actions is about as large
+# $\lambda$ would mean very different pulls. We set each guide's $\lambda$ once, before any success rate was measured. We chose it so that its gradient on near-expert actions is about as large
 # as DM's at $\lambda = 5$ (the pilot is described in `dbc_book/experiments/generative_models.py`). Without BC,
 # Adam makes the scale of the only loss nearly irrelevant, so the same $\lambda$ is kept.
 
@@ -114,15 +109,11 @@ notebook.table(pd.DataFrame({"guide": list(generative_models.GUIDE_LAMBDA),
 # %% [markdown]
 # ## Train a guide and its two policies
 #
-# The next cells train one guide's two rows of Table 2 here, calling the library directly:
-# collect our expert's demonstrations, fit one guide on them and freeze it, then train the
-# two policies that use it from the same seed, with BC ($L_\text{BC} + \lambda\,L_\text{guide}$)
+# The next cells train one guide's two rows of Table 2 here, calling the library directly. They collect our expert's demonstrations and fit one guide on them and freeze it. Then they train the two policies that use it from the same seed, with BC ($L_\text{BC} + \lambda\,L_\text{guide}$)
 # and without ($\lambda\,L_\text{guide}$ alone), and evaluate both on the same 100 episodes.
 # This page trains the VAE, with and without BC. On an idle laptop core, as the stored runs
-# measured, the VAE fits fastest of the four guides (about 20 seconds; the diffusion model
-# about 30, the EBM over 5 minutes, since each of its training steps scores 65 candidate
-# actions per pair), and its two policies take about a minute and a half together, twice that
-# on a busy core. That is what fits in a few minutes; all four guides with and without BC take
+# measured, the VAE fits fastest of the four guides: about 20 seconds, against about 30 for the diffusion model and over 5 minutes for the EBM, since each of the EBM's training steps scores 65 candidate actions per pair. The VAE's two policies take about a minute and a half together, twice that
+# on a busy core. That is what fits in a few minutes. All four guides with and without BC take
 # about 12 minutes a seed, and the stored runs below have them at five seeds. The diffusion
 # model, the book's guide, is trained live in chapter {doc}`03_dbc`.
 #
@@ -181,15 +172,10 @@ for k, label in enumerate(["with BC", "without BC"]):
           f"{history['bc_loss'][late, k].mean():.3g}")
 
 # %% [markdown]
-# With BC, $L_\text{BC}$ falls over the whole run, as BC's does in chapter {doc}`03_dbc`;
-# without BC it stays near 1, what a policy that always took the expert's average action would
+# With BC, $L_\text{BC}$ falls over the whole run, as BC's does in chapter {doc}`03_dbc`. Without BC it stays near 1, what a policy that always took the expert's average action would
 # pay (the actions are normalized). The right panel shows why. The VAE's loss is a hinge, as
 # DBC's is: $\max(\text{recon}(s,\hat a) - \text{recon}(s,a), 0)$ on the minibatch's means.
-# Trained on it alone, the policy soon finds actions that the VAE reconstructs as well as the
-# expert's, and from then on $L_\text{guide}$ is 0 on almost every step: the guide gives no
-# gradient, and nothing pulls the policy towards the expert's actions. With BC the hinge is
-# closed on almost every step too: in the lines printed under the figure, on 1% of the second
-# half's steps in the run this page shows, with $\lambda\,L_\text{guide}$ about a two-thousandth
+# Trained on it alone, the policy soon finds actions that the VAE reconstructs as well as the expert's. From then on $L_\text{guide}$ is 0 on almost every step: the guide gives no gradient, and nothing pulls the policy towards the expert's actions. With BC the hinge is closed on almost every step too. The lines printed under the figure show it open on 1% of the second half's steps in the run this page shows. There $\lambda\,L_\text{guide}$ is about a two-thousandth
 # of $L_\text{BC}$, so the policy trains almost as BC alone does. The EBM's and the GAN's
 # losses have no hinge: set `name` to either and compare the right panel.
 
@@ -216,24 +202,18 @@ if stored is not None:
 
 # %% [markdown]
 # Your run is one seed evaluated on 100 episodes. On this page it makes exactly the stored
-# seed 1's numbers, 90% with BC and 26% without: the cells above call what the stored run
-# called, with the same seeds, minibatches, noise and two-member stacking, on the same kind of
-# CPU (another machine may round differently over 10,000 steps and land a few points away).
+# seed 1's numbers, 90% with BC and 26% without. The cells above call what the stored run called, with the same seeds, minibatches, noise and two-member stacking, on the same kind of CPU. (Another machine may round differently over 10,000 steps and land a few points away).
 # That one seed is below the stored five seeds' means, by 2.2 points with BC (92.2 ± 3.2%) and
-# 1.6 points without (27.6 ± 7.8%), within the spread between seeds both times: one seed cannot
-# tell the VAE with BC from BC alone (92.4 ± 2.7% over the stored seeds). The gap between with
+# 1.6 points without (27.6 ± 7.8%), within the spread between seeds both times. One seed cannot tell the VAE with BC from BC alone (92.4 ± 2.7% over the stored seeds). The gap between with
 # and without BC, 64 points here and 65 on average, is far larger than that spread, on every
 # stored seed as on yours.
 
 # %% [markdown]
 # ## The grid, live at this notebook's budget
 #
-# For each seed, each model is fit once and frozen (the GAN's discriminator is initialized
-# and trains with its policy; each GAN policy gets a fresh one), and both policies that use
-# it are trained from the same seed, on the same minibatches, and evaluated on the same
+# For each seed, each model is fit once and frozen; the GAN's discriminator is the exception, initialized and trained with its policy, a fresh one for each GAN policy. Both policies that use a model are trained from the same seed, on the same minibatches, and evaluated on the same
 # episodes. BC alone is trained from the same seeds. Policies that share a seed and a frozen
-# guide are trained together by `stacked_training.train_policies_batched`, which stacks their
-# parameters and gives the same result as training them one by one. The DM rows use the
+# guide are trained together by `stacked_training.train_policies_batched`, It stacks their parameters and gives the same result as training them one by one. The DM rows use the
 # same frozen DDPM per seed as the chapter "Ablations" (within one process it is fit once).
 
 # %% tags=["hide-cell", "code-runs"]
@@ -243,10 +223,7 @@ notebook.table(generative_models.table2(live_df)[["guide", "L_BC", "lam", "ours 
                                           "seeds", "paper (Table 2)"]])
 
 # %% [markdown]
-# The collapsed cell above gives the whole grid at the settings this page was executed with: at
-# the default settings it reads the stored results (running them live takes about an hour on
-# 2 cores); a quick check runs the grid at a few hundred steps, whose numbers are not results,
-# and checks that the code still makes its stored reference numbers.
+# The collapsed cell above gives the whole grid at the settings this page was executed with. At the default settings it reads the stored results; running them live takes about an hour on 2 cores. A quick check runs the grid at a few hundred steps, whose numbers are not results. It checks that the code still makes its stored reference numbers.
 #
 # ## Results: five seeds, next to the paper
 
@@ -267,17 +244,12 @@ if stored is not None:
     plt.show()
 
 # %% [markdown]
-# Success rate of each guide with BC (blue) and without BC (orange): bars are our means
-# over seeds with their standard deviations, black diamonds the paper's Table 2 (BC alone
+# Success rate of each guide with BC (blue) and without BC (orange): bars are our means over seeds with their standard deviations. Black diamonds mark the paper's Table 2 (BC alone
 # is drawn as "with BC").
 #
 # ### Which of the paper's orderings we reproduce
 #
-# Each row is one ordering the paper's Table 2 shows, decided by the book's one rule (the
-# page {doc}`../book/claims`): the runs of the two sides that share a seed (the same
-# demonstrations, initialization and evaluation episodes) give one difference per seed, a
-# paired t interval (SciPy's `ttest_1samp`) puts a 95% interval on their mean, and the
-# ordering is *reproduced* when the interval lies above 0, *contradicted* when it lies below
+# Each row is one ordering the paper's Table 2 shows, decided by the book's one rule (the page {doc}`../book/claims`). The runs of the two sides that share a seed (the same demonstrations, initialization and evaluation episodes) give one difference per seed. A paired t interval (SciPy's `ttest_1samp`) puts a 95% interval on their mean. The ordering is *reproduced* when the interval lies above 0, *contradicted* when it lies below
 # 0, *inconclusive* otherwise. "DM is the best guide" is one ordering per other guide. The
 # column *family-wise* keeps a verdict only where it survives Holm's correction over the
 # table's 14 orderings.
@@ -294,26 +266,21 @@ if stored is not None:
 # - **Reproduced:** every guide does better with BC than without it (C6), on every seed, as
 #   in the paper, and by more (28 to 91 points here, 21 to 34 in the paper).
 # - **DM is the best guide with BC: inconclusive against all three** (C5). All four "with
-#   BC" policies land between 92.2% and 93.8%, level with BC alone (92.4 ± 2.7): DM's
-#   mean is within one point of each other guide's, and every interval spans 0 (DM against
+#   BC" policies land between 92.2% and 93.8%, level with BC alone (92.4 ± 2.7). DM's mean is within one point of each other guide's, and every interval spans 0 (DM against
 #   EBM −0.8 [−5.4, +3.8], against VAE +0.8 [−2.5, +4.1], against GAN +0.2 [−6.3, +6.7]). No
 #   guide with BC is decidedly above or below BC alone either, so the paper's "BC alone >
 #   GAN with BC" is inconclusive too. The paper's BC (79.35%) left room to improve; ours, as
 #   in chapter {doc}`03_dbc`, leaves little.
 # - **Without BC**, the paper has all four guides near 50% with DM slightly ahead. Ours
-#   spread from 3% (EBM) to 65% (GAN), with DM (26%) level with the VAE (28%): DM > EBM is
+#   spread from 3% (EBM) to 65% (GAN), with DM (26%) level with the VAE (28%). DM > EBM is
 #   reproduced, DM > VAE inconclusive, and DM > GAN contradicted (−38.4 [−48.4, −28.4]).
 #   The next section's measurement matches the two ends: the EBM cannot tell the expert's
-#   action from a near miss (a preference below 0.5), the GAN's discriminator tells them
-#   apart best; VAE and DM are close on both counts.
+#   action from a near miss (a preference below 0.5), and the GAN's discriminator tells them apart best. VAE and DM are close on both counts.
 # - **With 3 seeds** (the run this one replaces) two orderings were decided that 5 seeds do
 #   not bear out: the EBM with BC was above DM with BC (a contradiction of C5) and above BC
-#   alone on every seed. That run was on another CPU (an Intel Xeon, this one an AMD EPYC)
-#   and trained BC alone three at a time, not five, so even its seeds 1 to 3 have other
-#   numbers here; its EBM gap of 3 to 7 points was within the spread between seeds.
+#   alone on every seed. That run was on another CPU (an Intel Xeon, this one an AMD EPYC) and trained BC alone three at a time, not five. So even its seeds 1 to 3 have other numbers here. Its EBM gap of 3 to 7 points was within the spread between seeds.
 # - The DM rows use the same frozen DDPMs as the λ = 5 row of chapter {doc}`07_ablations`,
-#   but their policies were trained two at a time rather than five at a time, and stacked
-#   training drifts apart over 10,000 steps (chapter {doc}`07_ablations` measures it). The
+#   but their policies were trained two at a time rather than five at a time. Stacked training drifts apart over 10,000 steps (chapter {doc}`07_ablations` measures it). The
 #   few points between the two runs' DM-with-BC means are that kind of noise.
 
 # %% [markdown]
@@ -322,9 +289,7 @@ if stored is not None:
 # A guide can only help if its score ranks the expert's action above other actions *in the
 # same state*: that is the signal its gradient follows. We measure that directly. For 2,000
 # expert pairs, each model scores the expert's action and a corrupted one in the same state,
-# with the same noise: a shuffled action (another state's expert action, far off on
-# average) and a perturbed one (the expert's action plus Gaussian noise of 0.5 normalized
-# units, a near miss). The number is the share of states where the model prefers the
+# with the same noise. One is a shuffled action: another state's expert action, far off on average. The other is a perturbed one: the expert's action plus Gaussian noise of 0.5 normalized units, a near miss. The number is the share of states where the model prefers the
 # expert's action: 0.5 is chance. For the GAN it is the discriminator at the end of the
 # "with BC" training.
 
@@ -335,21 +300,18 @@ if stored is not None:
 # %% [markdown]
 # How to read the two tables together:
 #
-# - **Without BC**, the guide is the policy's only teacher, and a policy is only as good as
-#   the guide's preference among *nearby* actions: a model that tells the expert's action
+# - **Without BC**, the guide is the policy's only teacher. A policy is then only as good as the guide's preference among *nearby* actions. A model that tells the expert's action
 #   from a shuffled one but not from a perturbed one gives no direction once the policy is
 #   roughly right. This is why every guide alone falls far below BC in the paper, and it is
 #   what the "perturbed" column measures.
 # - **With BC**, $L_\text{BC}$ already pins the policy to the expert's actions on the data, and
-#   the guide only adds a correction. A correction that is noisy (a weak preference) costs
-#   little; one that is biased (a model preferring the wrong actions) pulls the policy off
+#   the guide only adds a correction. A correction that is noisy (a weak preference) costs little. One that is biased (a model preferring the wrong actions) pulls the policy off
 #   the expert's actions.
 # - **The GAN** is the one guide that chases a moving target: as the policy improves, the
 #   discriminator's job gets harder and its gradients change with it. Its preference
 #   column, measured against a discriminator that has only ever seen this policy's pairs,
 #   shows how much of the expert's structure it retains.
-# - **The EBM** trained with InfoNCE against uniform counter-examples learns to reject
-#   actions far from the expert's; its loss $\lvert E(s,\hat a) - E(s,a)\rvert$ then pulls the
+# - **The EBM** trained with InfoNCE against uniform counter-examples learns to reject actions far from the expert's. Its loss $\lvert E(s,\hat a) - E(s,a)\rvert$ then pulls the
 #   agent towards *the same energy*, not the same action, which is a weaker constraint.
 #
 # Compare each guide's "perturbed" preference with its "without BC" success rate above to
@@ -360,9 +322,7 @@ if stored is not None:
 #
 # Everything above is on our scripted expert's demonstrations under our MAZE rules
 # (gymnasium-robotics' PointMaze). The experiment `generative_models_authors_protocol` runs
-# the same grid, with the same guides, λ, sizes and training, on the authors' `maze.pt`
-# under the authors' MAZE protocol (the rules of D4RL's `maze2d-medium`, chapter
-# {doc}`08_benchmark`): only the demonstrations and the evaluation change, to those of
+# the same grid, with the same guides, λ, sizes and training, on the authors' `maze.pt` under the authors' MAZE protocol (the rules of D4RL's `maze2d-medium`, chapter {doc}`08_benchmark`). Only the demonstrations and the evaluation change, to those of
 # Table 1's MAZE cell. 5 seeds:
 #
 # ```bash
@@ -387,24 +347,17 @@ if stored_ap is not None:
 # - **Every guide does better with BC than without it (C6)**: reproduced for all four again,
 #   by 21 to 65 points.
 # - **With BC, DM is not shown to be the best guide (C5)**: DM with BC (88.2 ± 2.9%) is
-#   level with BC alone (89.0 ± 2.8%), with the EBM (−0.8 [−7.2, +5.6]) and with the VAE
-#   (−2.6 [−5.7, +0.5]), all *inconclusive*. No guide with BC is decidedly above BC alone:
-#   the VAE's +1.8 [−0.7, +4.3] is inconclusive too. DM beats the GAN with BC (+28.8 [+23.3,
-#   +34.3], *reproduced*), because on these data the GAN with BC falls to 59.4 ± 4.3%, far
-#   below BC alone, as the paper's GAN (71.6%) is the lowest of its guides with BC. On our
+#   level with BC alone (89.0 ± 2.8%), with the EBM (−0.8 [−7.2, +5.6]) and with the VAE (−2.6 [−5.7, +0.5]). All three are *inconclusive*. No guide with BC is decidedly above BC alone:
+#   the VAE's +1.8 [−0.7, +4.3] is inconclusive too. DM beats the GAN with BC (+28.8 [+23.3, +34.3], *reproduced*). On these data the GAN with BC falls to 59.4 ± 4.3%, far below BC alone, just as the paper's GAN (71.6%) is the lowest of its guides with BC. On our
 #   data all four guides with BC were level.
 # - **Without BC, DM is not the best guide either**: the EBM (56.2 ± 11.6%) is above DM
 #   (27.4 ± 8.6%), *contradicted* (−28.8 [−39.7, −17.9]). DM against the GAN (38.0 ± 6.6%),
-#   −10.6 [−24.7, +3.5], is *inconclusive*, and so is DM against the VAE. On our data the
-#   EBM without BC reached only 2.8%: which guide leads without BC changes with the data and
+#   −10.6 [−24.7, +3.5], is *inconclusive*, and so is DM against the VAE. On our data the EBM without BC reached only 2.8%. Which guide leads without BC changes with the data and
 #   the protocol, while the paper's four lie within about 5 points of each other.
-# - **The preference table** (the last one above) does not explain the ranking without BC as it did on
-#   our data: here the EBM prefers the expert's action to a near miss in fewer than half of
-#   the states (0.44) and still guides best without BC, and the GAN's discriminator prefers
+# - **The preference table** (the last one above) does not explain the ranking without BC as it did on our data. Here the EBM prefers the expert's action to a near miss in fewer than half of the states (0.44), and still guides best without BC. The GAN's discriminator prefers
 #   a shuffled action to the expert's (0.395).
 #
-# So C6 holds on both data sets, and "DM is the best guide" holds on neither: with the
-# authors' own data and protocol the rule contradicts it once out of six (against the EBM
+# So C6 holds on both data sets, and "DM is the best guide" holds on neither. With the authors' own data and protocol the rule contradicts it once out of six (against the EBM
 # without BC) and reproduces it once (against the GAN with BC).
 #
 #
@@ -416,17 +369,10 @@ if stored_ap is not None:
 #   pairs, then a loss differentiable in the policy's actions only. The GAN's discriminator
 #   alone keeps learning, through the optional `observe` hook of `train_policy`.
 # - The tables above put our 5-seed MAZE numbers next to the paper's Table 2 and decide each
-#   of its orderings by the book's rule. Every guide improves with BC, as in the paper; with
-#   BC, all four guides are level with each other and with BC alone, so "DM is the best
-#   guide" is inconclusive there; without BC, DM beats the EBM but not the GAN.
-# - Trained live on this page, the VAE's hinge loss is 0 on almost every step: without BC the
-#   policy gets almost no gradient and stays far from the expert's actions (26% on seed 1,
-#   27.6 ± 7.8% over the stored seeds); with BC it trains almost as BC alone (90%; 92.2 ± 3.2%).
-# - How well a model prefers the expert's action to a near miss in the same state is what
-#   its gradient can use; it is measured above for every guide.
-# - On the authors' `maze.pt` under their MAZE protocol, every guide still improves with
-#   BC, but DM is not shown to be the best guide with BC (level with the VAE and the EBM,
-#   inconclusive), and without BC it is below the EBM (contradicted).
+#   of its orderings by the book's rule. Every guide improves with BC, as in the paper. With BC, all four guides are level with each other and with BC alone, so "DM is the best guide" is inconclusive there. Without BC, DM beats the EBM but not the GAN.
+# - Trained live on this page, the VAE's hinge loss is 0 on almost every step. Without BC the policy gets almost no gradient and stays far from the expert's actions (26% on seed 1, 27.6 ± 7.8% over the stored seeds). With BC it trains almost as BC alone (90%; 92.2 ± 3.2%).
+# - How well a model prefers the expert's action to a near miss in the same state is what its gradient can use. It is measured above for every guide.
+# - On the authors' `maze.pt` under their MAZE protocol, every guide still improves with BC. But DM is not shown to be the best guide with BC (level with the VAE and the EBM, inconclusive), and without BC it is below the EBM (contradicted).
 #
 # ## Exercises
 #
@@ -445,13 +391,9 @@ if stored_ap is not None:
 # For the VAE, hardly at all. The code cell below reuses the VAE fitted above and trains the
 # three λ from the same seed in one stacked training, at a tenth of the steps to keep it short.
 # In the run this page shows, the success rates are 87%, 85% and 87% for λ = 0.3, 3 and 30,
-# within the noise of 100 episodes, and the final $L_\text{BC}$ rises only slightly with λ
-# (0.358, 0.360, 0.363). The figure of the live run says why: the VAE's hinge is closed on
-# almost every step, so λ multiplies a loss that is 0 most of the time, and even λ = 30 is a
-# small pull next to $L_\text{BC}$. Expect a guide whose loss has no hinge to respond more: with
-# the EBM (`name = "EBM"`, a fit of several minutes), a larger λ makes the energy term
-# dominate, pulling the policy towards actions with the expert's *energy*, which need not be
-# the expert's action, so $L_\text{BC}$ ends higher; a smaller λ leaves BC with a negligible
+# within the noise of 100 episodes. The final $L_\text{BC}$ rises only slightly with λ
+# (0.358, 0.360, 0.363). The figure of the live run says why. The VAE's hinge is closed on almost every step, so λ multiplies a loss that is 0 most of the time, and even λ = 30 is a
+# small pull next to $L_\text{BC}$. Expect a guide whose loss has no hinge to respond more. With the EBM (`name = "EBM"`, a fit of several minutes), a larger λ makes the energy term dominate. It pulls the policy towards actions with the expert's *energy*, which need not be the expert's action, so $L_\text{BC}$ ends higher. A smaller λ leaves BC with a negligible
 # correction.
 # :::
 
