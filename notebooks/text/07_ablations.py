@@ -16,9 +16,7 @@
 # %% [markdown]
 # # Ablations
 #
-# DBC {cite}`chen2024dbc` has two knobs of its own: the weight $\lambda$ of the diffusion
-# loss in $L_\text{BC} + \lambda L_\text{DM}$ (Eq. 6, the paper's Table 3), and the
-# normalization inside $L_\text{DM}$, which subtracts the expert's diffusion loss from the
+# DBC {cite}`chen2024dbc` has two knobs of its own. One is the weight $\lambda$ of the diffusion loss in $L_\text{BC} + \lambda L_\text{DM}$ (Eq. 6, the paper's Table 3). The other is the normalization inside $L_\text{DM}$, which subtracts the expert's diffusion loss from the
 # agent's (Eq. 5; Section 5.6.2 drops it). This chapter runs both ablations on MAZE with our
 # scripted expert's demonstrations and one frozen DDPM {cite}`ho2020ddpm` per seed. Symbols
 # follow the {ref}`notation` page.
@@ -34,8 +32,7 @@
 #   80.20% (unnormalized) against 86.99% (full DBC);
 # - how many policies that share a frozen model are trained at once, and what that saves.
 #
-# **Run time**: about 3 minutes on one core (3.0 minutes measured on one core of our 2-core machine, beside one other chapter): the
-# diffusion model trains for about a minute and the three policies of the λ grid, stacked in
+# **Run time**: about 3 minutes on one core (3.0 minutes measured on one core of our 2-core machine, beside one other chapter). The diffusion model trains for about a minute and the three policies of the λ grid, stacked in
 # one loop, for about two. The 5-seed tables are read from `results/`; running those grids live takes the times recorded in the stored provenance,
 # printed below (`python -m dbc_book reproduce lambda --budget book`, then `normalization`).
 
@@ -60,19 +57,15 @@ budget = get_budget()
 # %% [markdown]
 # ## One frozen model, many policies
 #
-# Both ablations change only the policy's loss, never the diffusion model, so for each seed
-# one DDPM is fit on the demonstrations, frozen, and shared: by the five λ values, by both
+# Both ablations change only the policy's loss, never the diffusion model. So for each seed one DDPM is fit on the demonstrations, frozen, and shared: by the five λ values, by both
 # losses of the normalization study, and by the DM rows of the chapter "Which generative
 # model?" (`maze.maze_ddpm` fits it from the seed, once per process).
 #
-# Policies that share a seed and the frozen model see the same initialization, minibatches
-# and diffusion noise, so they can be trained in one loop: `stacked_training.train_policies_batched`
-# stacks their parameters (`torch.func.stack_module_state`), runs them with `vmap`, evaluates
+# Policies that share a seed and the frozen model see the same initialization, minibatches and diffusion noise, so they can be trained in one loop. `stacked_training.train_policies_batched` stacks their parameters (`torch.func.stack_module_state`), runs them with `vmap`, evaluates
 # the diffusion model once on all their actions with the same noise, and steps them with one
 # Adam. A test checks that it gives the same policies as `train_policy` one at a time, to
 # floating-point rounding (`tests/test_ablations.py`, 30 steps). Over 10,000 steps those
-# rounding differences grow, as they would between two machines, so one seed's policy is
-# not bit-identical either way: compare the λ = 5 row below (stacked) with the full-DBC row
+# rounding differences grow, as they would between two machines, so one seed's policy is not bit-identical either way. Compare the λ = 5 row below (stacked) with the full-DBC row
 # of the normalization study (one by one, same seeds), which can differ by a few episodes
 # per seed. The core of the loop:
 
@@ -83,18 +76,13 @@ notebook.show_source(stacked_training.train_policies_batched, start="    for ste
 # %% [markdown]
 # `python -m dbc_book benchmark batched-training` prints the speed-up on your machine. On
 # a CPU the diffusion model's forward and backward pass on $K$ times the rows costs about $K$
-# times as much, so stacking saves mostly the per-step overhead; on a GPU it saves far more.
+# times as much, so stacking saves mostly the per-step overhead. On a GPU it saves far more.
 #
 # ## λ: train a grid yourself
 #
-# The next cells are a small λ study, and you can run them: our expert's 100 demonstrations
-# (chapter {doc}`03_dbc`'s data), one diffusion model fit on them from seed 1 and frozen,
-# then one policy for each λ in the list `lams`, all from seed 1 and trained in one stacked
-# loop, each for 10,000 gradient steps at lr 10⁻³ decayed to 0, as in the stored study
-# further down. λ = 0 is BC; 100 and 1000 lie far beyond the paper's grid of 1 to 20
+# The next cells are a small λ study, and you can run them. They take our expert's 100 demonstrations (chapter {doc}`03_dbc`'s data) and fit one diffusion model on them from seed 1, then freeze it. Then they train one policy for each λ in the list `lams`, all from seed 1 and in one stacked loop. Each trains for 10,000 gradient steps at lr 10⁻³ decayed to 0, as in the stored study further down. BC is λ = 0. The values 100 and 1000 lie far beyond the paper's grid of 1 to 20
 # (exercise 1), which the stored study covers over five seeds. The progress bars show the
-# diffusion model's loss and the steps of the stacked training. Change `lams` and run the
-# cells again: each λ you add costs about a minute on one core, since on a CPU the stacked
+# diffusion model's loss and the steps of the stacked training. Change `lams` and run the cells again. Each λ you add costs about a minute on one core, since on a CPU the stacked
 # loop saves little over training the policies one by one (see above).
 
 # %%
@@ -145,12 +133,9 @@ plt.show()
 # %% [markdown]
 # Left, the success rate of each policy against λ, on a categorical axis: the λ values are
 # evenly spaced in the order of `lams`, not to scale (a log axis could not show λ = 0). In
-# the run shown here BC succeeds in 94% of the 100 episodes, DBC at λ = 100 in 98% and at
-# λ = 1000 in 99%: two hundred times the paper's weight does not hurt on this seed. Right,
+# the run shown here BC succeeds in 94% of the 100 episodes, DBC at λ = 100 in 98% and at λ = 1000 in 99%. Two hundred times the paper's weight does not hurt on this seed. Right,
 # the share of steps on which the max in Eq. 5 clipped $L_\text{DM}$ to 0 (BC has no
-# $L_\text{DM}$): 43% at both λ. The last column of the table shows what the large λ cost:
-# the final $L_\text{BC}$ is 0.076 for BC, 0.160 at λ = 100 and 0.174 at λ = 1000, so the
-# policies moved away from the expert's actions on the training pairs, and still succeed as
+# $L_\text{DM}$): 43% at both λ. The last column of the table shows what the large λ cost. The final $L_\text{BC}$ is 0.076 for BC, 0.160 at λ = 100 and 0.174 at λ = 1000. So the policies moved away from the expert's actions on the training pairs, and still succeed as
 # often or more.
 
 # %% tags=["hide-input"]
@@ -188,11 +173,8 @@ if stored_grid is not None:
 
 # %% [markdown]
 # Your run is one seed; the lines above set it beside the stored study's five. Its BC is the
-# stored seed 1's BC to the episode (94.0%: the same data, initialization and minibatches),
-# and 1.6 points above the five seeds' mean of 92.4 ± 2.7%, inside their range of 89 to 96%.
-# λ = 100 and 1000 have no stored rows. Where the live seed differs from the stored seeds is
-# in how high it goes: 98 and 99% lie above the mean of every stored λ (96.4% at most, at
-# λ = 20), though not above every stored seed (λ = 10 reaches 99% on one seed, λ = 20 98%
+# stored seed 1's BC to the episode (94.0%: the same data, initialization and minibatches). It is 1.6 points above the five seeds' mean of 92.4 ± 2.7%, inside their range of 89 to 96%.
+# λ = 100 and 1000 have no stored rows. Where the live seed differs from the stored seeds is in how high it goes. 98 and 99% lie above the mean of every stored λ (96.4% at most, at λ = 20). They are not above every stored seed, though (λ = 10 reaches 99% on one seed, λ = 20 98%
 # on three, seed 1 among them). One seed cannot tell whether λ = 100 or 1000 beats λ = 20
 # or BC: the stored seeds spread by 2 to 4 points around their means, as much as these
 # gaps. What it does show is that a very large λ need not cost success.
@@ -206,9 +188,7 @@ print(f"{source}: {stats.describe(live_meta)}")
 notebook.table(ablations.lambda_table(live_df)[["λ", "ours (mean ± std)", "seeds", "paper"]])
 
 # %% [markdown]
-# The collapsed cell above runs the stored study's own code (`ablations.run_lambda`): in a
-# quick check it trains the whole grid for a few hundred steps and checks its numbers
-# against a stored reference; at the default settings it reads the stored five-seed
+# The collapsed cell above runs the stored study's own code (`ablations.run_lambda`). In a quick check it trains the whole grid for a few hundred steps and checks its numbers against a stored reference. At the default settings it reads the stored five-seed
 # results, set beside the paper's below.
 #
 # ## λ: five seeds, next to the paper
@@ -226,20 +206,14 @@ if stored_lam is not None:
     plt.show()
 
 # %% [markdown]
-# Success rate against $\lambda$ (the λ values evenly spaced, not to scale; $\lambda = 0$ is BC): our mean over seeds with
-# its standard deviation, and the paper's Table 3 (with Table 1's BC at $\lambda = 0$) as
+# Success rate against $\lambda$ (the λ values evenly spaced, not to scale; $\lambda = 0$ is BC). We show our mean over seeds with its standard deviation, and the paper's Table 3 (with Table 1's BC at $\lambda = 0$) as
 # black diamonds.
 #
 # ### Which of the paper's orderings we reproduce
 #
-# Each row is one ordering of Table 3, decided by the book's one rule (the page
-# {doc}`../book/claims`): the policies of two λ that share a seed also share their diffusion
-# model, initialization, minibatches and evaluation episodes, so each seed gives one paired
-# difference; a paired t interval (SciPy's `ttest_1samp`) puts a 95% interval on their mean,
-# and the ordering is *reproduced* when the interval lies above 0, *contradicted* when it
-# lies below 0, *inconclusive* otherwise. "λ = 5 is the best λ" is one ordering per other λ:
-# it holds only if λ = 5 beats each of them. The column *family-wise* keeps a verdict only
-# where it survives Holm's correction over the table's rows.
+# Each row is one ordering of Table 3, decided by the book's one rule (the page {doc}`../book/claims`). The policies of two λ that share a seed also share their diffusion model, initialization, minibatches and evaluation episodes. So each seed gives one paired difference. A paired t interval (SciPy's `ttest_1samp`) puts a 95% interval on their mean. The ordering is *reproduced* when the interval lies above 0, *contradicted* when it
+# lies below 0, *inconclusive* otherwise. "λ = 5 is the best λ" is one ordering per other λ. It holds only if λ = 5 beats each of them. The column *family-wise* keeps a verdict only
+# where it survives Holm's correction over the table's rows. Holm's correction makes each test stricter when many tests are made at once, so that the chance of even one false verdict among them stays at 5% (see {ref}`notation`).
 
 # %% tags=["hide-input"]
 if stored_lam is not None:
@@ -253,25 +227,20 @@ if stored_lam is not None:
 #   λ = 10 (+3.2 [−1.6, +8.0]) and at λ = 1, 2 and the paper's λ = 5 (+0.4, +0.4 and +0.8
 #   points, each interval about ±5 points around it).
 # - **λ = 5 is the best λ** is not borne out: every one of its four orderings is
-#   inconclusive with 5 seeds. Against λ = 1 and 2 the mean differences are +0.4 points;
-#   against λ = 10 and 20 they are −2.4 and −3.2, intervals reaching above 0 (to +3.6 and
+#   inconclusive with 5 seeds. Against λ = 1 and 2 the mean differences are +0.4 points. Against λ = 10 and 20 they are −2.4 and −3.2, intervals reaching above 0 (to +3.6 and
 #   +3.3). If our runs point to a best λ, it is a larger one.
 # - The paper's curve is flat: every $\lambda$ from 1 to 20 lies within about two points of
 #   the others, well inside one standard deviation. Ours rises from BC's 92.4% to 96.4% at
 #   λ = 20, and the spread between seeds (2 to 4 points) is as large as most differences
 #   between two λ. $L_\text{DM}$ is zero whenever the policy's pairs are already as good as
-#   the expert's on a batch (the max in Eq. 5), so a larger $\lambda$ scales a correction
-#   that is often switched off; this is one reason the curve is flat in the paper.
+#   the expert's on a batch (the max in Eq. 5). So a larger $\lambda$ scales a correction that is often switched off. This is one reason the curve is flat in the paper.
 
 # %% [markdown]
 # ### The same grid under the authors' MAZE protocol
 #
 # The run above trains on our scripted expert's demonstrations and evaluates under our MAZE
 # rules (gymnasium-robotics' PointMaze). Its only decided gain, at λ = 20, could belong to
-# those rules rather than to DBC. The experiment `lambda_authors_protocol` reruns the grid,
-# with the authors' own λ = 30 added, on the authors' `maze.pt` under the authors' MAZE
-# protocol (the rules of D4RL's `maze2d-medium`, chapter {doc}`08_benchmark`): BC (λ = 0)
-# and DBC at each λ, the book's DDPM fit once per seed, every policy of a seed trained
+# those rules rather than to DBC. The experiment `lambda_authors_protocol` reruns the grid, with the authors' own λ = 30 added. It runs on the authors' `maze.pt` under the authors' MAZE protocol (the rules of D4RL's `maze2d-medium`, chapter {doc}`08_benchmark`). It trains BC (λ = 0) and DBC at each λ, with the book's DDPM fit once per seed. Every policy of a seed trained
 # stacked on it with the same initialization, minibatches and evaluation episodes, 5 seeds:
 #
 # ```bash
@@ -297,15 +266,14 @@ if stored_lap is not None:
 #   Table 1's MAZE cell (−1.6 [−3.0, −0.2], chapter {doc}`08_benchmark`). Neither survives
 #   Holm's correction over its study's comparisons (11 here, 12 in Table 1).
 # - **The authors' λ = 30** is inconclusive against BC (−0.8 [−7.2, +5.6]) and against
-#   λ = 5 (λ = 5 − λ = 30: −1.6 [−8.1, +4.9]): nothing here says their λ is better or worse
+#   λ = 5 (λ = 5 − λ = 30: −1.6 [−8.1, +4.9]). Nothing here says their λ is better or worse
 #   than the book's.
 # - **At λ = 1 DBC leads BC, but not decidedly**: +3.4 [−1.2, +8.0], *inconclusive*. Yet
 #   "λ = 5 is the best λ" is *contradicted* against λ = 1 (−5.8 [−10.5, −1.1]); it does
 #   not survive Holm's correction over the study's 11 comparisons. Under our rules above
 #   λ = 1 was no better than BC (+0.4 [−4.6, +5.4]): a lead for more seeds, not a finding.
 #
-# So no λ gives DBC a decided gain under the authors' rules, nor one that holds under both:
-# the λ at which DBC looks best moves with the data and the protocol, and the spread between
+# So no λ gives DBC a decided gain under the authors' rules, nor one that holds under both. The λ at which DBC looks best moves with the data and the protocol. The spread between
 # seeds (2 to 4 points) is as large as the differences between λ (1.9 to 4.4 points).
 
 # %% [markdown]
@@ -346,12 +314,9 @@ if stored_n is not None:
     notebook.show_verdict(ablations.normalization_claims(n_df))
 
 # %% [markdown]
-# Success rate of DBC with the normalized and the unnormalized loss: bars are our means
-# over seeds with their standard deviations, black diamonds the paper's numbers (Section
-# 5.6.2 and Table 1).
+# Success rate of DBC with the normalized and the unnormalized loss: bars are our means over seeds with their standard deviations. Black diamonds mark the paper's numbers (Section 5.6.2 and Table 1).
 #
-# Why the normalization should matter: $L^\text{agent}_\text{diff}$ alone is large in states
-# that are hard to denoise whatever the action, and its gradient then pushes the action
+# Why the normalization should matter: $L^\text{agent}_\text{diff}$ alone is large in states that are hard to denoise whatever the action. Its gradient then pushes the action
 # towards whatever the model denoises most easily in that state, even when the policy
 # already matches the expert. Subtracting $L^\text{expert}_\text{diff}$ (same noise, same
 # step) removes what the state contributes, and the max stops the push once the agent's pair
@@ -359,21 +324,16 @@ if stored_n is not None:
 # the policy away from the expert's actions on the training data.
 #
 # By the book's rule the paper's ordering, full DBC above DBC with
-# $L^\text{agent}_\text{diff}$ alone, is **inconclusive with 5 seeds**: 94.0 ± 2.5%
-# against 94.2 ± 0.8%, a mean paired difference of −0.2 points [−2.9, +2.5]. Full DBC is
+# $L^\text{agent}_\text{diff}$ alone, is **inconclusive with 5 seeds**. It is 94.0 ± 2.5% against 94.2 ± 0.8%, a mean paired difference of −0.2 points [−2.9, +2.5]. Full DBC is
 # ahead on three seeds by one point each, level on one and behind on one by four. The
 # paper's gap of 6.8 points (86.99% against 80.20%) would have shown: every per-seed
 # difference we measured is smaller than that. What does differ on every seed is the final
-# $L_\text{BC}$, 0.114 ± 0.002 with the unnormalized loss against 0.096 ± 0.002: the pull
-# away from the expert's actions described above, too small here to cost episodes.
+# $L_\text{BC}$, 0.114 ± 0.002 with the unnormalized loss against 0.096 ± 0.002. This is the pull away from the expert's actions described above, too small here to cost episodes.
 
 # %% [markdown]
 # ### The same comparison under the authors' MAZE protocol
 #
-# That run, like the λ study's first, is on our expert's data under our MAZE rules. The
-# experiment `normalization_authors_protocol` repeats it on the authors' `maze.pt` under the
-# authors' MAZE protocol (chapter {doc}`08_benchmark`), at the settings of Table 1's MAZE
-# cell: the book's DDPM fit once per seed, λ = 5, and both policies trained from the same
+# That run, like the λ study's first, is on our expert's data under our MAZE rules. The experiment `normalization_authors_protocol` repeats it on the authors' `maze.pt` under the authors' MAZE protocol (chapter {doc}`08_benchmark`). It uses the settings of Table 1's MAZE cell: the book's DDPM fit once per seed, λ = 5, and both policies trained from the same
 # seed on that one frozen model, 5 seeds:
 #
 # ```bash
@@ -392,24 +352,18 @@ if stored_na is not None:
 
 # %% [markdown]
 # What the rule says on this run (5 seeds × 100 episodes): the paper's ordering is again
-# **inconclusive**. DBC with Eq. 5 succeeds in 87.4 ± 2.2% of the episodes, close to the
-# paper's 86.99%, and DBC with $L^\text{agent}_\text{diff}$ alone in 88.6 ± 2.1%, far
-# above the paper's 80.20%: a mean paired difference of −1.2 points [−5.2, +2.8], per seed
+# **inconclusive**. DBC with Eq. 5 succeeds in 87.4 ± 2.2% of the episodes, close to the paper's 86.99%. DBC with $L^\text{agent}_\text{diff}$ alone succeeds in 88.6 ± 2.1%, far above the paper's 80.20%. That is a mean paired difference of −1.2 points [−5.2, +2.8], per seed
 # +1, −3, +1, +1 and −6. The unnormalized loss stays level with BC on these data (89.0 ±
 # 1.9% in the λ study above). The final $L_\text{BC}$ is higher with the unnormalized loss
-# on every seed, as under our rules, by 0.006 to 0.009 (0.3135 ± 0.0026 against 0.3065 ±
-# 0.0024): its pull away from the expert's actions is there, and again too small to cost
+# on every seed, as under our rules, by 0.006 to 0.009 (0.3135 ± 0.0026 against 0.3065 ± 0.0024). Its pull away from the expert's actions is there, and again too small to cost
 # episodes. Under neither rule does the normalization show the paper's gain of 6.8 points.
 #
 # ## Summary
 #
-# - One frozen DDPM per seed serves every λ and both losses; policies that share it are
+# - One frozen DDPM per seed serves every λ and both losses. Policies that share it are
 #   trained together with the same result as one at a time.
 # - The tables above put our 5-seed MAZE results next to the paper's Table 3 and Section
-#   5.6.2 and decide each of the paper's orderings by the book's rule: on our expert's data
-#   and rules DBC beats BC at λ = 20 only, and not after Holm's correction over the
-#   study's 9 comparisons; the paper's λ = 5 is not shown to beat BC, nor
-#   any other λ; the normalization's gain does not show (inconclusive, −0.2 points).
+#   5.6.2 and decide each of the paper's orderings by the book's rule. On our expert's data and rules DBC beats BC at λ = 20 only, and not after Holm's correction over the study's 9 comparisons. The paper's λ = 5 is not shown to beat BC, nor any other λ. The normalization's gain does not show (inconclusive, −0.2 points).
 # - Under the authors' data and MAZE protocol the gain at λ = 20 vanishes and no λ
 #   decidedly beats BC (λ = 1 leads by +3.4, inconclusive). DBC at λ = 5 is below BC
 #   (−2.4 points, contradicted; it does not survive Holm's correction over the study's 11
@@ -430,14 +384,11 @@ if stored_na is not None:
 
 # %% [markdown] tags=["solution"]
 # :::{dropdown} Solution 1
-# With a very large λ, $L_\text{DM}$ dominates the gradient whenever it is positive, but the
-# max in Eq. 5 switches it off on batches where the policy is already as good as the expert,
-# and there $L_\text{BC}$ alone acts; the gradient is also clipped at 0.5, and Adam
+# With a very large λ, $L_\text{DM}$ dominates the gradient whenever it is positive. But the max in Eq. 5 switches it off on batches where the policy is already as good as the expert, and there $L_\text{BC}$ alone acts. The gradient is also clipped at 0.5, and Adam
 # normalizes the step size, so a λ a thousand times larger does not make steps a thousand
 # times larger. The success rate therefore degrades slowly. The cell below reads the grid
 # trained above (λ = 100 and 1000 are in `lams`; put them back if you removed them).
-# In the run shown here the success rate does not fall at all: 98% at λ = 100 and 99% at
-# λ = 1000, against 94% for BC on the same seed and 92.8 to 96.4% for the stored λ from 1
+# In the run shown here the success rate does not fall at all. It is 98% at λ = 100 and 99% at λ = 1000, against 94% for BC on the same seed and 92.8 to 96.4% for the stored λ from 1
 # to 20 (means over five seeds). What a large λ changes is the fit to the expert's actions:
 # the final $L_\text{BC}$ is about twice BC's. To see the success rate fall, go further
 # (add 10⁴ or 10⁵ to `lams`), and train more seeds before calling a difference of a few
@@ -454,13 +405,10 @@ if stored_lam is not None:  # the stored study, λ from 0 to 20, mean over its s
 
 # %% [markdown] tags=["solution"]
 # :::{dropdown} Solution 2
-# The training's history holds each policy's $L_\text{DM}$ at every step, one column per
-# λ; the share of zeros is the share of steps where the max clipped the loss.
-# In the run shown here $L_\text{DM}$ is 0 on 43% of the steps at both λ = 100 and 1000:
-# about a quarter in the first tenth of the training and half in the last, as the policy's
+# The training's history holds each policy's $L_\text{DM}$ at every step, one column per λ. The share of zeros is the share of steps where the max clipped the loss.
+# In the run shown here $L_\text{DM}$ is 0 on 43% of the steps at both λ = 100 and 1000. It is about a quarter in the first tenth of the training and half in the last, as the policy's
 # pairs become as good as the expert's on more batches. The share hardly depends on λ, so a
-# larger λ scales how hard the term pushes on the other half of the steps, not how often it
-# acts; with the gradient clipped at 0.5 and Adam's normalized steps, even that push is
+# larger λ scales how hard the term pushes on the other half of the steps, not how often it acts. With the gradient clipped at 0.5 and Adam's normalized steps, even that push is
 # bounded. This is one reason the λ curve is flat.
 # :::
 
@@ -476,7 +424,6 @@ for k, lam in enumerate(lams):
 # %% [markdown] tags=["solution"]
 # :::{dropdown} Solution 3
 # `tests/test_ablations.py::test_batched_training_equals_one_by_one` does exactly this:
-# train both ways with the same seed and compare parameters with
-# `torch.testing.assert_close`; they agree to floating-point rounding, because the stacked
+# train both ways with the same seed and compare parameters with `torch.testing.assert_close`. They agree to floating-point rounding, because the stacked
 # loop draws the same minibatches and noise from a generator seeded like `train_policy`'s.
 # :::
