@@ -16,7 +16,7 @@
 # %% [markdown]
 # # The benchmark
 #
-# The paper's headline result is Table 1: BC, Implicit BC {cite}`florence2022ibc`, Diffusion
+# The paper's headline result is Table 1. It runs BC, Implicit BC {cite}`florence2022ibc`, Diffusion
 # Policy {cite}`pearce2023diffusion` and DBC {cite}`chen2024dbc` on five tasks, from a point
 # mass in a maze to a walking robot. This chapter builds the two baselines, the tasks and
 # their experts, runs the benchmark, and puts our numbers next to the paper's, together with
@@ -38,8 +38,7 @@
 # exercise, and reads Table 1 from `results/`.
 # Table 1 itself is run
 # cell by cell with `python -m dbc_book reproduce benchmark --budget book --task T --method M`
-# (two cells at a time on 2 cores; the table below lists what each cell cost) and shown
-# below from `results/`. Symbols: {ref}`notation`.
+# and shown below from `results/`. It runs two cells at a time on 2 cores; the table below lists what each cell cost. Symbols: {ref}`notation`.
 
 # %% tags=["hide-input"]
 # %matplotlib inline
@@ -73,11 +72,8 @@ budget = get_budget()
 # - **MAZE**: the point mass of the earlier chapters, the authors' 100 demonstrations
 #   (`maze.pt`, 18,525 pairs, converted to PointMaze's frame).
 # - **FETCHPICK** and **FETCHPUSH** {cite}`plappert2018multigoal`: a 7-DoF arm moves a block
-#   to a goal, in the air (pick) or on the table (push); the action moves the gripper by up
-#   to 5 cm per axis and opens or closes the fingers. Under the authors' protocol (Table 1
-#   below) the block starts on one side of the gripper and the goal lies on the other, the
-#   policy sees 16 numbers (the 25-number observation without its velocities, and the 3-D
-#   goal), and success is the block within 5 cm of the goal at any step of the 50, which
+#   to a goal, in the air (pick) or on the table (push). The action moves the gripper by up
+#   to 5 cm per axis and opens or closes the fingers. Under the authors' protocol (Table 1 below) the block starts on one side of the gripper and the goal lies on the other. The policy sees 16 numbers: the 25-number observation without its velocities, and the 3-D goal. Success is the block within 5 cm of the goal at any step of the 50, which
 #   ends the episode. Under our first protocol, gymnasium-robotics' own
 #   resets, the full 25 + 3 numbers, and success at the episode's end. Our demonstrations
 #   come from scripted controllers, as the authors' did.
@@ -109,17 +105,13 @@ notebook.table(tasks)
 # their script (above the block, descend, carry, hold), each episode ending
 # at its first success. Our push controller's demonstrations are whole 50-step episodes
 # under both protocols (the authors' push script is not public). Under our first protocol
-# both tasks keep whole episodes, because it scores success at the episode's *end*: a policy
-# must learn to hold the block at the goal, and it can only learn that from demonstrations
+# both tasks keep whole episodes, because it scores success at the episode's *end*. A policy must learn to hold the block at the goal, and it can only learn that from demonstrations
 # that do.
 #
 # ## Scripted Fetch experts
 #
 # Both experts are P-controllers on the gripper position, $\Delta = k\,(\text{target} -
-# \text{gripper})$, scaled down to at most one unit (5 cm). The push expert chooses its
-# phase from the geometry at every step: rise, travel to a point *behind* the block on the
-# far side from the goal, lower, push toward the goal, and hold still once the block is
-# within 2 cm. The pick expert is a small state machine: above the block, descend, close the
+# \text{gripper})$, scaled down to at most one unit (5 cm). The push expert chooses its phase from the geometry at every step. It rises, travels to a point *behind* the block on the far side from the goal, and lowers. Then it pushes toward the goal, and holds still once the block is within 2 cm. The pick expert is a small state machine: above the block, descend, close the
 # fingers for three steps, carry to the goal.
 #
 
@@ -147,9 +139,8 @@ for task_id in ("fetch_push", "fetch_pick"):
 #
 # $$L_\text{InfoNCE} = -\log \frac{e^{-E(s, a)}}{e^{-E(s, a)} + \sum_{j=1}^{K} e^{-E(s, \tilde a_j)}}.$$
 #
-# Acting is a *search*: draw $N$ actions uniformly, then three times resample them in
-# proportion to $\mathrm{softmax}(-E)$ and jitter them with Gaussian noise ($\sigma = 0.33$,
-# halved each round), and take the best. That is $4N$ energy evaluations per state
+# Acting is a *search*. It draws $N$ actions uniformly, then three times resamples them in
+# proportion to $\mathrm{softmax}(-E)$ and jitters them with Gaussian noise ($\sigma = 0.33$, halved each round). It takes the best. That is $4N$ energy evaluations per state
 # ($N = 1000$ in the authors' port; our budgets use fewer on a CPU), in 4 batched calls. The
 # original authors note the search is reliable up to about 5 action dimensions: HANDROTATE
 # has 20, which is where Implicit BC collapses in Table 1 (14.52%).
@@ -159,9 +150,7 @@ notebook.show_source(ibc.info_nce_loss)
 notebook.show_source(ibc.dfo_argmin)
 
 # %% [markdown]
-# **Diffusion Policy** (after {cite}`pearce2023diffusion`) is a DDPM over the action
-# *conditioned on* the state: the ε-network sees the state's embedding, the noisy action
-# and the step's embedding, and sampling runs the reverse process from noise, with $T = 50$
+# **Diffusion Policy** (after {cite}`pearce2023diffusion`) is a DDPM over the action *conditioned on* the state. The ε-network sees the state's embedding, the noisy action and the step's embedding. Sampling runs the reverse process from noise, with $T = 50$
 # steps and a linear $\beta$ from $10^{-4}$ to $0.02$. It models $p(a \mid s)$ with all its
 # modes, like Implicit BC, but acting costs $T = 50$ *sequential* network calls per step.
 # Sequential calls are what a GPU cannot parallelize, which is why in the paper's
@@ -212,14 +201,13 @@ notebook.table(pd.DataFrame({
 
 
 # %% [markdown]
-# After 3,000 steps BC and DBC reach the goal in most episodes, while Implicit BC and
-# Diffusion Policy are still far from it: the generative baselines need many more steps than
+# After 3,000 steps BC and DBC reach the goal in most episodes, while Implicit BC and Diffusion Policy are still far from it. The generative baselines need many more steps than
 # a regression does (exercise 4 comes back to this). The table of the full runs, further
 # down, trains every model for 10,000 steps and averages 5 seeds.
 #
 # ## What inference costs
 #
-# The same evaluation timed each method: how many MAZE episodes per second it gets through,
+# The same evaluation timed each method. It counts how many MAZE episodes per second it gets through,
 # with all 20 episodes stepped together and one policy call per step for all of them. DBC
 # acts exactly as BC does, with one forward pass of the same MLP, so the two differ only by
 # timing noise. Implicit BC searches over hundreds of candidate actions at every step, and
@@ -264,20 +252,16 @@ if stored_speed is not None:
 # What the stored measurement says (one AMD EPYC core, one torch thread, no GPU, beside one
 # other job; 100 MAZE episodes per method under the authors' MAZE protocol, seed 1):
 #
-# - **No verdict: one run.** The book's rule decides a claim from paired differences over
-#   seeds, and this is one timing run (seed 1) on one machine, so the page
+# - **No verdict: one run.** The book's rule decides a claim from paired differences over seeds. This is one timing run (seed 1) on one machine, so the page
 #   {doc}`../book/claims` lists the speed claim (C11) as not testable here. What the run
 #   shows: DBC is much faster at inference than both generative baselines, and as fast as
-#   BC: acting is one forward pass of the same MLP. DBC ran 174.12 episodes per second, BC
-#   111.61; at inference both are the same 256 × 3 MLP, so the gap between them is timing
+#   BC: acting is one forward pass of the same MLP. DBC ran 174.12 episodes per second, BC 111.61. At inference both are the same 256 × 3 MLP, so the gap between them is timing
 #   noise on a shared machine.
 # - **Close to the paper for Diffusion Policy, far larger for Implicit BC:** DBC / Diffusion
 #   Policy is 24.0 here against 22.3 in the paper, and DBC / Implicit BC 127 against 3.1.
 # - **The other way round:** the paper's Implicit BC (9.92) is faster than its Diffusion
 #   Policy (1.38); ours is the other way round (1.37 against 7.26). On a GPU the 4 × N
-#   candidate actions of Implicit BC's search are scored in parallel at almost the cost of
-#   one; on one CPU core each of the 4 × 512 candidates per state costs its own arithmetic,
-#   while Diffusion Policy's 50 sequential passes each score only one action per state.
+#   candidate actions of Implicit BC's search are scored in parallel at almost the cost of one. On one CPU core each of the 4 × 512 candidates per state costs its own arithmetic. Diffusion Policy's 50 sequential passes, in turn, each score only one action per state.
 #   Exercise 1 asks you to count.
 # - Episodes end on success, so a weaker policy also runs longer episodes: Diffusion Policy
 #   reached the goal in 54% of them, Implicit BC in 67%, DBC and BC in 87%. The `steps/s`
@@ -288,22 +272,17 @@ if stored_speed is not None:
 # %% [markdown]
 # ## The whole table
 #
-# The benchmark at the `book` budget is run under the authors' protocols (the section
-# {ref}`authors-protocols` below builds them and measures what each part does to BC), with
-# 5 seeds per cell, 10,000 training steps per model and 100 evaluation episodes per seed (20
+# The benchmark at the full budget is run under the authors' protocols. (The section {ref}`authors-protocols` below builds them and measures what each part does to BC.) It has 5 seeds per cell, 10,000 training steps per model and 100 evaluation episodes per seed (20
 # on WALKER). Every method of a seed sees the same demonstrations and the same evaluation
 # episodes, and DBC's diffusion model of a seed is fitted once. The result is stored in
-# `results/benchmark-book.csv` cell by cell: each (task, method) cell is run on its own and
+# `results/benchmark-book.csv` cell by cell. Each (task, method) cell is run on its own and
 # merges into that file, and the cells not run yet are listed under the table. To run one:
 #
 # ```
 # python -m dbc_book reproduce benchmark --budget book --task walker --method dbc
 # ```
 #
-# Every (task, method, seed) of the table is independent of the others: with Ray installed
-# (`pip install -e ".[cluster]"`), `--jobs N` runs them as `N` parallel tasks and writes the
-# same rows as one process would, and `--device cuda` trains on a GPU (the default at the
-# `paper` budget where there is one):
+# Every (task, method, seed) of the table is independent of the others. With Ray installed (`pip install -e ".[cluster]"`), `--jobs N` runs them as `N` parallel tasks and writes the same rows as one process would. `--device cuda` trains on a GPU (the default with the authors' settings, where there is one):
 #
 # ```
 # python -m dbc_book reproduce benchmark --budget paper --jobs 4
@@ -354,13 +333,9 @@ if stored is not None:
 #
 # The paper's claim is that DBC beats every baseline on every goal task and performs
 # competitively with BC on WALKER. Each row below is one such ordering (or, for WALKER's
-# DBC ≈ BC, a tie), decided by the book's one rule (the page {doc}`../book/claims`): the
-# runs of DBC and the other method that share a seed (the same demonstrations and evaluation
-# episodes) give one difference per seed, a paired t interval (SciPy's `ttest_1samp`) puts a
-# 95% interval on their mean, and an ordering is *reproduced* when the interval lies above
+# DBC ≈ BC, a tie), decided by the book's one rule (the page {doc}`../book/claims`). The runs of DBC and the other method that share a seed (the same demonstrations and evaluation episodes) give one difference per seed. A paired t interval (SciPy's `ttest_1samp`) puts a 95% interval on their mean. An ordering is *reproduced* when the interval lies above
 # 0, *contradicted* when it lies below 0, *inconclusive* otherwise. The WALKER tie is
-# decided against a margin fixed in advance from the paper's numbers, 5% of the expert's
-# return (±353): reproduced when the whole interval lies inside it, contradicted when it
+# decided against a margin fixed in advance from the paper's numbers, 5% of the expert's return (±353). It is reproduced when the whole interval lies inside it, contradicted when it
 # lies entirely outside. The column *family-wise* keeps a verdict only where it survives
 # Holm's correction over the table's 12 rows.
 
@@ -372,9 +347,7 @@ if stored is not None:
 # %% [markdown]
 # ### Our first protocol beside the authors'
 #
-# Table 1 was first run here under our own protocol (our scripted
-# demonstrations, the full observation, gymnasium-robotics' own resets and success at the
-# episode's last step on Fetch; PointMaze's rules on MAZE), with 3 seeds. That run stays
+# Table 1 was first run here under our own protocol, with 3 seeds. That protocol has our scripted demonstrations, the full observation, gymnasium-robotics' own resets and success at the episode's last step on Fetch, and PointMaze's rules on MAZE. That run stays
 # stored as the experiment `benchmark_v1`. BC and DBC under each protocol, beside the paper's
 # (different seeds and protocols, so the columns are set side by side, not paired):
 
@@ -395,58 +368,38 @@ if first is not None:
 # Read from the stored book-budget run under the authors' protocols (5 seeds per cell; 100
 # evaluation episodes per seed, 20 on WALKER).
 #
-# - **DBC > BC, the paper's central claim, is not reproduced on any task.** On MAZE these 5
-#   seeds alone say *contradicted*: DBC 87.4 ± 2.2 against BC 89.0 ± 1.9, a paired
+# - **DBC > BC, the paper's central claim, is not reproduced on any task.** On MAZE these 5 seeds alone say *contradicted*. DBC has 87.4 ± 2.2 against BC 89.0 ± 1.9, a paired
 #   difference of −1.6 with an interval of [−3.0, −0.2] (it does not survive Holm's
-#   correction over Table 1's 12 comparisons). By the book's evidence rule (the page
-#   {doc}`../book/claims`) they are superseded by the 10-seed run of the same cell in
-#   chapter {doc}`03_dbc`, whose first 5 seeds are these runs: −1.9 [−4.4, +0.6],
+#   correction over Table 1's 12 comparisons). By the book's evidence rule (the page {doc}`../book/claims`), where a larger run repeats a smaller one's seeds and adds more, the larger run decides. So these 5 seeds are superseded by the 10-seed run of the same cell in chapter {doc}`03_dbc`. Its first 5 seeds are these runs, and it gives −1.9 [−4.4, +0.6],
 #   *inconclusive*. Here, DBC is below BC on four seeds of five and level on one. Our DBC
 #   matches the paper's (86.99 ± 2.84); our BC is 10 points above the paper's (79.35 ±
-#   5.05). On FETCHPICK both are now off the ceiling, near the paper's BC (BC 73.8 ± 9.2
-#   against the paper's 69.15), and DBC is not ahead: 71.2 ± 10.9, a difference of −2.6 in
-#   [−14.3, +9.1], inconclusive; the per-seed differences run from −15 to +9 points, so five
+#   5.05). On FETCHPICK both are now off the ceiling, near the paper's BC (BC 73.8 ± 9.2 against the paper's 69.15). DBC is not ahead: 71.2 ± 10.9, a difference of −2.6 in [−14.3, +9.1], inconclusive. The per-seed differences run from −15 to +9 points, so five
 #   seeds cannot decide a gap of this size. On FETCHPUSH, under the construction we chose
 #   for the authors' push protocol, both are at the ceiling (BC 99.6, DBC 100.0;
 #   inconclusive, [−0.3, +1.1]).
-# - **Which λ Table 1's MAZE cell uses.** At the `book` budget it trains DBC with the book's
-#   λ = 5 (the paper's best, Table 3); at the `paper` budget with the authors' λ = 30 (their
-#   `configs/maze/dbc.yaml`), since that budget takes the authors' settings per task
+# - **Which λ Table 1's MAZE cell uses.** At the full budget it trains DBC with the book's λ = 5 (the paper's best, Table 3). With the authors' settings it trains DBC with their λ = 30 (their `configs/maze/dbc.yaml`), since that budget takes the authors' settings per task
 #   (`registry.lam_in_force` says which, and the rows of the experiment `authors_settings`
 #   record it). The DDPM is the book's ε-network at both. Whether the authors' λ, their
 #   architecture, their trained `maze_ddpm.pt` or their training length change MAZE's
-#   verdict is the question of chapter {doc}`03_dbc`'s section "With the authors' own
-#   settings" (C1 on the page {doc}`../book/claims`), whose parts are shown below as they
-#   are stored. At the full budget, 10 seeds each, they do not move it: with λ = 30 and the
-#   authors' architecture DBC − BC is −2.1 [−5.3, +1.1] (inconclusive, as with λ = 5), and
-#   guided by their own trained `maze_ddpm.pt` it is −4.2 [−6.8, −1.6] (contradicted); and
-#   in the λ grid under the same protocol (chapter {doc}`07_ablations`, 5 seeds) λ = 5
+#   verdict is the question of chapter {doc}`03_dbc`'s section "With the authors' own settings" (C1 on the page {doc}`../book/claims`). Its parts are shown below as they are stored. At the full budget, 10 seeds each, they do not move it. With λ = 30 and the authors' architecture DBC − BC is −2.1 [−5.3, +1.1] (inconclusive, as with λ = 5). Guided by their own trained `maze_ddpm.pt` it is −4.2 [−6.8, −1.6] (contradicted). In the λ grid under the same protocol (chapter {doc}`07_ablations`, 5 seeds) λ = 5
 #   against λ = 30 is inconclusive, −1.6 [−8.1, +4.9]. So the cell keeps the book's λ = 5
 #   and ε-network, and stays the cell that `maze_power` repeats with 10 seeds. At the
-#   authors' training length, their part (c) (10 seeds), DBC − BC is +1.6 [−1.1, +4.3],
-#   inconclusive: the length moves the difference by +5.8 [+2.3, +9.3] against the same
-#   pieces at the full budget, DBC's gain, but 10 seeds do not show DBC ahead, and the
-#   paper's 7.6 lies above the interval. The length is the budget's, not the cell's: at the
+#   authors' training length, their part (c) (10 seeds), DBC − BC is +1.6 [−1.1, +4.3], inconclusive. The length moves the difference by +5.8 [+2.3, +9.3] against the same parts at the full budget, a gain for DBC. But 10 seeds do not show DBC ahead, and the paper's 7.6 lies above the interval. The length is the budget's, not the cell's: at the
 #   `paper` budget Table 1's cells train at the authors' lengths already.
-# - **DBC ≈ BC on WALKER is inconclusive**: 5625 ± 646 against 4945 ± 2015; BC's seed 5
-#   collapsed to a return of 1487 (its other seeds 4910 to 6477), which puts the interval,
+# - **DBC ≈ BC on WALKER is inconclusive**: 5625 ± 646 against 4945 ± 2015. BC's seed 5 collapsed to a return of 1487 (its other seeds 4910 to 6477), which puts the interval,
 #   [−1706, +3065], beyond the margin of ±353 on both sides. The first run's 3 seeds leave
 #   the tie inconclusive too ([−226, +492]). WALKER's protocol did not change between the
-#   two runs, yet its seeds 1-3 give other returns than the first run's: that run was made
-#   by earlier code on another machine (an Intel Xeon; this one is an AMD EPYC), and a
-#   policy's return on WALKER amplifies the smallest difference in rounding.
+#   two runs, yet its seeds 1-3 give other returns than the first run's. That run was made by earlier code on another machine (an Intel Xeon; this one is an AMD EPYC). A policy's return on WALKER amplifies the smallest difference in rounding.
 # - **The protocol moves BC in both directions.** MAZE loses 5 points (94.0 → 89.0) and
-#   FETCHPICK 26 (100 → 73.8), both toward the paper's BC; FETCHPUSH gains 27 (72.7 → 99.6):
-#   success at any step, with the block starting beside the gripper, is easier for our push
+#   FETCHPICK 26 (100 → 73.8), both toward the paper's BC. FETCHPUSH gains 27 (72.7 → 99.6): success at any step, with the block starting beside the gripper, is easier for our push
 #   controller's policy than holding the block at the goal at the episode's end. So the
 #   authors' protocol makes FETCHPICK the one task of ours where BC sits where the paper's
 #   does, and there DBC's 19.6-point gain in the paper does not appear.
-# - **DBC > Diffusion Policy is reproduced on MAZE and WALKER only**: on the Fetch tasks it
-#   is inconclusive (+7.4 [−1.6, +16.4] on FETCHPICK, +1.6 [−0.3, +3.5] on FETCHPUSH), where
+# - **DBC > Diffusion Policy is reproduced on MAZE and WALKER only**. On the Fetch tasks it is inconclusive (+7.4 [−1.6, +16.4] on FETCHPICK, +1.6 [−0.3, +3.5] on FETCHPUSH), where
 #   it was reproduced under our first protocol. Diffusion Policy reaches 63.8 ± 7.4% on
 #   FETCHPICK and 98.4 ± 1.5% on FETCHPUSH under the authors' protocol (8.0% and 4.7% under
 #   ours). Success at any step counts a policy that reaches the goal and then drifts away,
-#   which our first protocol's rule did not; how much of Diffusion Policy's gain that
+#   which our first protocol's rule did not. How much of Diffusion Policy's gain that
 #   accounts for we have not measured. On MAZE it is 54.6 ± 4.2% (paper 73.34) and on WALKER
 #   2555 ± 171 (paper 6430).
 # - **DBC > Implicit BC is reproduced on MAZE, FETCHPICK and FETCHPUSH**: +22.4 [+11.3,
@@ -455,29 +408,23 @@ if first is not None:
 #   Implicit BC reaches 65.0 ± 8.5% on MAZE (paper 81.43 ± 4.88), 48.2 ± 9.9% on FETCHPICK
 #   (72.27 ± 6.71) and 96.8 ± 2.2% on FETCHPUSH (77.70 ± 4.42). The paper's Implicit BC
 #   beats its BC on all three goal tasks; ours is below BC on all three. The authors'
-#   protocol hardly moves it on FETCHPICK (45.0 ± 14.4% under our first, 3 seeds) while BC
-#   falls 26 points, so the gap between them shrinks from 55 to 26 points; on FETCHPUSH it
+#   protocol hardly moves it on FETCHPICK (45.0 ± 14.4% under our first, 3 seeds) while BC falls 26 points, so the gap between them shrinks from 55 to 26 points. On FETCHPUSH it
 #   rises with every other method (26.3% under our first protocol).
 # - **On WALKER (6-D actions) Implicit BC collapses, as in the paper**: a return of
-#   1107 ± 262 against the paper's 685.92 ± 150.26, far below BC and DBC; DBC > Implicit BC
-#   is reproduced, +4518 [+3895, +5141]. The paper reads this collapse as a property of
-#   high-dimensional actions (claim C4); our Implicit BC is also below BC on the 2-D and
+#   1107 ± 262 against the paper's 685.92 ± 150.26, far below BC and DBC. DBC > Implicit BC is reproduced, +4518 [+3895, +5141]. The paper reads this collapse as a property of
+#   high-dimensional actions (claim C4). Our Implicit BC is also below BC on the 2-D and
 #   4-D tasks, so our runs cannot single out the action dimension.
 #
-# Under our first protocol (the experiment `benchmark_v1`, 3 seeds), as the table above
-# shows beside the paper's, BC sat at or near the ceiling on MAZE and FETCHPICK, DBC > BC
-# was inconclusive on every goal task, and the two baselines were far below the paper's:
+# Under our first protocol (the experiment `benchmark_v1`, 3 seeds), as the table above shows beside the paper's, BC sat at or near the ceiling on MAZE and FETCHPICK. DBC > BC was inconclusive on every goal task, and the two baselines were far below the paper's:
 #
-# - **Implicit BC was below DBC on every task, as in the paper, but far below the paper's own
-#   Implicit BC on MAZE and the Fetch tasks**: 65.0 ± 2.6% on MAZE (paper 81.43 ± 4.88),
+# - **Implicit BC was below DBC on every task, as in the paper, but far below the paper's own Implicit BC on MAZE and the Fetch tasks**. It reached 65.0 ± 2.6% on MAZE (paper 81.43 ± 4.88),
 #   45.0 ± 14.4% on FETCHPICK (72.27 ± 6.71), 26.3 ± 4.0% on FETCHPUSH (77.70 ± 4.42).
 #   Unlike the paper's, which beats BC on MAZE and the Fetch tasks, ours is below BC on
 #   every task. On WALKER it reaches a return
 #   of 986 ± 312 against the paper's 686 ± 150, far below BC and DBC, as in the paper. Our
 #   Implicit BC is smaller than the authors' at this budget: an energy network of 2 × 128
 #   units against 3 × 512, 512 search samples per state against 1,000, 10,000 steps
-#   against 100,000. The experiment `ibc_search` below widens the search alone: it helps,
-#   but closes less than a third of the FETCHPICK gap; the rest lies in the energy
+#   against 100,000. The experiment `ibc_search` below widens the search alone. It helps, but closes less than a third of the FETCHPICK gap; the rest lies in the energy
 #   networks themselves.
 # - **Diffusion Policy is far below the paper's everywhere**, worst on the Fetch tasks (8.0%
 #   and 4.7% against 74.37% and 86.93%). The book budget gives every method the same 10,000
@@ -495,8 +442,7 @@ if authors_parts is not None:  # C1 with the authors' λ and DDPM (chapter 3)
     notebook.show_verdict(authors_settings.claims(authors_parts[0]))
 
 # %% [markdown]
-# The experiment `dp_steps` (`python -m dbc_book reproduce dp_steps --budget book`) trains
-# Diffusion Policy four times longer on the two Fetch tasks, with the same network, data,
+# The experiment `dp_steps` (`python -m dbc_book reproduce dp_steps --budget book`) trains Diffusion Policy four times longer on the two Fetch tasks. It keeps the same network, data,
 # seeds and evaluation as its row in the first run of Table 1 (`benchmark_v1`, our
 # protocol):
 
@@ -512,12 +458,8 @@ if first is not None and dp_stored is not None:
 # seeds disagreed (61%, 33% and 41%). Its actions come from a search (`ibc.dfo_argmin`) over 512 samples
 # per state at the book budget, against 1,000 in the authors' port. If the search were what
 # limits it, a wider one would help. The experiment `ibc_search`
-# (`python -m dbc_book reproduce ibc_search --budget book`) trains the three models of that
-# cell again, the same way and from the same seeds, and evaluates each with a quarter of,
-# all of, and four times the budget's search samples; the middle row repeats the first run's cell.
-# It also runs each search on 2,000 of the demonstrations' own states: `search missed` is
-# the share of them where the search returns an action of *higher* energy than the
-# expert's, $E(s, \hat a) > E(s, a)$, so that a better search would have found a lower
+# (`python -m dbc_book reproduce ibc_search --budget book`) trains the three models of that cell again, the same way and from the same seeds. It evaluates each with a quarter of, all of, and four times the budget's search samples. The middle row repeats the first run's cell.
+# It also runs each search on 2,000 of the demonstrations' own states. `search missed` is the share of them where the search returns an action of *higher* energy than the expert's, $E(s, \hat a) > E(s, a)$. There a better search would have found a lower
 # one (one number per seed).
 
 # %% tags=["hide-input"]
@@ -537,8 +479,7 @@ if search_stored is not None:
 #   and 5 points, to 52.3 ± 19.3%.
 # - **It is not the whole gap, and the rest is the energies'.** Even at 2,048 samples the
 #   mean stays 20 points below the paper's 72.27%, and the seeds still range from 37 to
-#   74%. Yet at 2,048 samples the search misses on only 2.5 to 3.6% of the demonstrations'
-#   states (at 512 on about a third, at 128 on 80%): it finds an action the energy likes at
+#   74%. Yet at 2,048 samples the search misses on only 2.5 to 3.6% of the demonstrations' states (at 512 on about a third, at 128 on 80%). It finds an action the energy likes at
 #   least as much as the expert's almost everywhere. Seeds 2 and 3 fail with a search as
 #   good as seed 1's, so what is worse is their energies, whose minima lie away from the
 #   expert's actions. Whether a larger network or longer training would fix them we have
@@ -551,17 +492,10 @@ if search_stored is not None:
 # ## Under the authors' protocols
 #
 # Our BC sits at or near the ceiling (MAZE 94%, FETCHPICK 100%, against the paper's 79% and
-# 69%), so DBC's effect cannot show. The authors' code runs a different protocol from ours
-# in three ways: their evaluation (FETCHPICK's object and goal drawn from a grid of regions
-# on either side of the gripper, widened 1.25 times beyond the demonstrations' range, and
-# success at any step ending the episode: `dbc/envs/fetch/custom_fetch.py` and
-# `dbc/envs/goal_check.py`), their data (a scripted controller whose demonstrations stop at
-# the first success, `dbc/envs/fetch/fetch_pickplace_dems.py`) and their observation (16
-# numbers: the velocities dropped, the goal appended). On MAZE they use D4RL's
+# 69%), so DBC's effect cannot show. The authors' code runs a different protocol from ours in three ways. First, their evaluation: FETCHPICK's object and goal are drawn from a grid of regions on either side of the gripper, widened 1.25 times beyond the demonstrations' range, and success at any step ends the episode (`dbc/envs/fetch/custom_fetch.py` and `dbc/envs/goal_check.py`). Second, their data: a scripted controller whose demonstrations stop at the first success (`dbc/envs/fetch/fetch_pickplace_dems.py`). Third, their observation: 16 numbers, the velocities dropped and the goal appended. On MAZE they use D4RL's
 # `maze2d-medium-v2` rules (400 steps, success within 0.5, start and goal noise ±0.1, an
 # initial velocity), and D4RL's ball sits 0.2 off its joint position relative to the walls.
-# `dbc_lite.protocols` builds each of these as a named protocol of its task, with our own
-# code, and the experiment `protocol_study`
+# `dbc_lite.protocols` builds each of these as a named protocol of its task, with our own code. The experiment `protocol_study`
 # (`python -m dbc_book reproduce protocol_study --budget book`) trains BC as Table 1 does,
 # changing one part at a time, paired by seed:
 
@@ -580,8 +514,7 @@ if study is not None:
 #   (row b).
 # - **The data moves BC the most.** Demonstrations from a controller that follows the
 #   authors' script drop BC to 37.7 ± 2.3% (every seed 35-39%, a paired change of −62 points).
-#   Those demonstrations end at the first success, so the policy never sees how to hold the
-#   block: scored at the last step it reaches the goal in 1.3% of episodes.
+#   Those demonstrations end at the first success, so the policy never sees how to hold the block. Scored at the last step it reaches the goal in 1.3% of episodes.
 # - **Their 16-number observation then brings BC back to 80.7 ± 4.5%** (+41 to +46 points
 #   over row c on every seed), near the paper's 69.15 ± 5.00%. Why dropping the velocities helps this much we have
 #   not measured.
@@ -589,8 +522,7 @@ if study is not None:
 #   1.3 ± 2.5 points, and with the 0.2 offset 5.3 ± 2.1, leaving BC at 88.7 ± 3.2% against
 #   the paper's 79.35%.
 #
-# So the authors' protocol makes FETCHPICK a task where BC is off the ceiling and DBC's
-# effect could show; Table 1 above is run under it (5 seeds), and there DBC does not beat
+# So the authors' protocol makes FETCHPICK a task where BC is off the ceiling and DBC's effect could show. Table 1 above is run under it (5 seeds), and there DBC does not beat
 # BC. Of the three parts of the protocol, the data moved BC the most on FETCHPICK (row c);
 # on MAZE, the 0.2 offset of D4RL's particle. A companion check, `dm_depth`, trains DBC on
 # MAZE with the authors' ε-network (step embeddings after 3 hidden layers instead of our 4):
@@ -607,8 +539,7 @@ if depth is not None:
         "per seed": [", ".join(f"{x:.0f}" for x in rates[v]) for v in rates.columns]})))
 
 # %% [markdown]
-# With three seeds the two networks are within each other's spread (93.7 ± 0.6 against
-# 91.0 ± 3.5; seed by seed 94/94/93 against 87/93/93): the depth is not what separates our
+# With three seeds the two networks are within each other's spread (93.7 ± 0.6 against 91.0 ± 3.5; seed by seed 94/94/93 against 87/93/93). The depth is not what separates our
 # DBC from the paper's.
 #
 
@@ -617,10 +548,9 @@ if depth is not None:
 #
 # HANDROTATE is defined (`envs.get_task("hand_rotate")`: 61 observations + a 7-D goal
 # orientation, 20 joint commands, 100 steps), but nothing here can produce its
-# demonstrations. No scripted controller rotates a block in a 24-DoF hand: the authors
-# trained a SAC agent {cite}`haarnoja2018sac` for 10 million environment steps and recorded
+# demonstrations. No scripted controller rotates a block in a 24-DoF hand. The authors trained a SAC agent {cite}`haarnoja2018sac` for 10 million environment steps and recorded
 # 10k pairs (515 episodes) from it. At the ~700 steps per second the environment runs on
-# one core, 10M steps are four hours of simulation alone, and SAC's gradient updates
+# one core, 10M steps are four hours of simulation alone. SAC's gradient updates
 # (one per step, on networks of 256 units) would take days on a laptop CPU: a GPU job.
 # With such an expert saved as `Demonstrations`, the task needs no code of its own here:
 # `evaluate_task` and the four methods already handle it. Expect Implicit BC to struggle,
@@ -637,21 +567,11 @@ if depth is not None:
 #   Policy $T = 50$ sequential denoising passes.
 # - Our Fetch demonstrations come from scripted controllers that reach the goal in every
 #   episode we checked; MAZE and WALKER use the authors' published data.
-# - Table 1 is run under the authors' protocols with 5 seeds. There, by the book's rule,
-#   DBC > BC on MAZE is contradicted by these 5 seeds (−1.6 points, [−3.0, −0.2]; not after
-#   Holm's correction over Table 1's 12 comparisons) and, by the evidence rule, decided by
-#   the 10-seed run instead: inconclusive (−1.9, [−4.4, +0.6]) and inconclusive on FETCHPICK
-#   (BC off the ceiling, near the paper's, DBC not ahead) and FETCHPUSH (both at the
-#   ceiling); the WALKER tie is inconclusive (one BC seed collapsed); DBC > Implicit BC is
-#   reproduced on all four tasks (on the Fetch tasks not after Holm's correction),
-#   DBC > Diffusion Policy on MAZE and WALKER only (inconclusive on the Fetch tasks); our
-#   Implicit BC, unlike the paper's, stays below BC on the goal tasks too, and collapses on
+# - Table 1 is run under the authors' protocols with 5 seeds. There, by the book's rule, DBC > BC on MAZE is contradicted by these 5 seeds (−1.6 points, [−3.0, −0.2]; not after Holm's correction over Table 1's 12 comparisons). By the evidence rule it is decided by the 10-seed run instead: inconclusive (−1.9, [−4.4, +0.6]). DBC > BC is also inconclusive on FETCHPICK (BC off the ceiling, near the paper's, DBC not ahead) and FETCHPUSH (both at the ceiling). The WALKER tie is inconclusive (one BC seed collapsed). DBC > Implicit BC is reproduced on all four tasks (on the Fetch tasks not after Holm's correction). DBC > Diffusion Policy is reproduced on MAZE and WALKER only (inconclusive on the Fetch tasks). Our Implicit BC, unlike the paper's, stays below BC on the goal tasks too, and collapses on
 #   WALKER.
-# - Under our first protocol (3 seeds) BC sat at the ceiling on MAZE and FETCHPICK; the
-#   authors' protocol moves it toward the paper's BC on both, and their demonstrations, not
+# - Under our first protocol (3 seeds) BC sat at the ceiling on MAZE and FETCHPICK. The authors' protocol moves it toward the paper's BC on both, and their demonstrations, not
 #   their evaluation, are what moves it on FETCHPICK. Both baselines were far below the
-#   paper's there, partly for our budget: Diffusion Policy on FETCHPICK needed four times
-#   the steps; Implicit BC gains from a wider search, but most of its gap lies in its
+#   paper's there, partly for our budget. Diffusion Policy on FETCHPICK needed four times the steps; Implicit BC gains from a wider search, but most of its gap lies in its
 #   energy networks.
 # - The numbers above say which budget and protocol produced them; compare with the paper
 #   only where the `book` results exist.
@@ -677,8 +597,7 @@ if depth is not None:
 # :::{dropdown} Solution 1
 # BC and DBC: 1 evaluation, sequential depth 1. Implicit BC: $4 \times 1000 = 4000$ energy
 # evaluations per state, in 4 sequential batched calls. Diffusion Policy: 50, all
-# sequential. On a GPU a batch of 4000 costs about as much as a batch of 1, so Implicit BC
-# gains most and Diffusion Policy's 50 sequential calls dominate: the paper's DBC/DP ratio
+# sequential. On a GPU a batch of 4000 costs about as much as a batch of 1, so Implicit BC gains most and Diffusion Policy's 50 sequential calls dominate. The paper's DBC/DP ratio
 # (22.3) is far larger than DBC/IBC (3.1). On a CPU the batch size costs time too, so
 # Implicit BC can be the slowest there.
 # :::
@@ -712,19 +631,15 @@ print(f"Diffusion Policy: {np.mean(dp_actions < 0):.0%} of samples negative, "
 
 # %% [markdown] tags=["solution"]
 # :::{dropdown} Solution 3
-# Such demonstrations never show what to do once the block is at the goal, so a policy
-# scored at the episode's end would keep pushing from states it has never seen, and often
-# knock the block past the goal: success *during* the episode (the authors' metric) would
+# Such demonstrations never show what to do once the block is at the goal, So a policy scored at the episode's end would keep pushing from states it has never seen, and often knock the block past the goal. Success *during* the episode (the authors' metric) would
 # stay high while success at the end would drop. Keeping whole episodes, with the expert
 # holding still, shows the policy what to do there.
 # :::
 
 # %% [markdown] tags=["solution"]
 # :::{dropdown} Solution 4
-# (a) The loss keeps falling well past the budget's steps, and on FETCHPICK the success rate
-# with it: in the stored runs, 10,000 steps leave Diffusion Policy at 8.0 ± 3.6% and 40,000
-# steps bring it to 97.3 ± 1.2% (experiment `dp_steps`). A row of Table 1 compares methods
-# at *one* budget; a method that needs more steps than the budget gives is not shown at
+# (a) The loss keeps falling well past the budget's steps, and on FETCHPICK the success rate with it. In the stored runs, 10,000 steps leave Diffusion Policy at 8.0 ± 3.6% and 40,000
+# steps bring it to 97.3 ± 1.2% (experiment `dp_steps`). A row of Table 1 compares methods at *one* budget. A method that needs more steps than the budget gives is not shown at
 # its best, and the comparison then says more about the budget than about the method. The
 # table of `dp_steps` above gives the stored runs (3 seeds; about 3 minutes of training a
 # seed at 40,000 steps on one core).
