@@ -18,8 +18,7 @@
 #
 # BC models the conditional $p(a \mid s)$ and nothing else; the diffusion model of the
 # previous chapter models the joint $p(s, a)$. Diffusion Model-Augmented Behavioral Cloning
-# (DBC) {cite}`chen2024dbc` trains one deterministic policy with both: the BC loss, and a
-# loss from the frozen diffusion model that pushes the policy's state-action pairs towards
+# (DBC) {cite}`chen2024dbc` trains one deterministic policy with both. It adds to the BC loss a loss from the frozen diffusion model, which pushes the policy's state-action pairs towards
 # the ones the model finds expert-like.
 #
 # **What you will learn**
@@ -31,8 +30,7 @@
 # - how to tell whether DBC beats BC at all: ten paired seeds, and the same pair trained
 #   two and four times longer.
 #
-# **Run time**: about 3.5 minutes on one core (3.5 minutes measured on one core of our 2-core machine, beside one other chapter): the
-# diffusion model and three policies (BC, DBC and the exercise's unnormalized DBC) train for
+# **Run time**: about 3.5 minutes on one core (3.5 minutes measured on one core of our 2-core machine, beside one other chapter). The diffusion model and three policies (BC, DBC and the exercise's unnormalized DBC) train for
 # about a minute each. The tables
 # of 3 and 10 seeds are read from `results/` (the page {doc}`../book/run_it_yourself` gives
 # the commands that make them and their times). Symbols: {ref}`notation`.
@@ -77,8 +75,7 @@ budget = get_budget()  # the default settings: 10,000 steps (a quick check sets 
 #
 # $$L_\text{total} = L_\text{BC} + \lambda\, L_\text{DM} \qquad \text{(Eq. 6)}$$
 #
-# Only the policy is optimized. Here is the code; `L_expert` is computed without a graph
-# because it does not depend on the policy, and the max is taken once on the batch means,
+# Only the policy is optimized. Here is the code. `L_expert` is computed without a graph because it does not depend on the policy. The max is taken once on the batch means,
 # as in the authors' implementation.
 
 # %% [markdown]
@@ -137,10 +134,8 @@ notebook.show_source(dm_loss)
 #
 # ## BC and DBC on our demonstrations
 #
-# The next cells are the whole experiment, and you can run them: collect the expert's
-# demonstrations, fit one diffusion model on them and freeze it, then train BC (`lam=0`)
-# and DBC (`lam=5`, the paper's best value in Table 3) from the same seed, and evaluate both
-# on the same episodes. Each training call shows a progress bar with its losses; on one
+# The next cells are the whole experiment, and you can run them. They collect the expert's demonstrations, then fit one diffusion model on them and freeze it. Then they train BC (`lam=0`)
+# and DBC (`lam=5`, the paper's best value in Table 3) from the same seed, and evaluate both on the same episodes. (A seed fixes every random choice of a run: the data, the initialization, the minibatches and the evaluation episodes.) Each training call shows a progress bar with its losses; on one
 # core the three take about two minutes together. Change `lam`, `steps` or `seed`
 # and run them again.
 
@@ -180,8 +175,7 @@ print(f"L_DM was 0 (clipped by the max of Eq. 5) on {clipped:.0%} "
       "of DBC's steps")
 
 # %% [markdown]
-# $L_\text{DM}$ is small from the start, less than a fiftieth of $L_\text{BC}$, since a policy
-# that imitates the expert well already produces expert-like pairs, and on the share of
+# $L_\text{DM}$ is small from the start, less than a fiftieth of $L_\text{BC}$, since a policy that imitates the expert well already produces expert-like pairs. On the share of
 # steps printed above the max in Eq. 5 clips it to zero. It acts as a correction on top of
 # BC rather than a second objective of the same size; with it, $L_\text{BC}$ ends a little
 # higher than BC's own.
@@ -216,7 +210,7 @@ if stored is not None:
 # all episodes together on the CPU.)
 
 # %% [markdown]
-# A trained policy can be kept: `save` writes its network, its normalizers and a small
+# A trained policy can be kept. `save` writes its network, its normalizers and a small
 # manifest (kind, task, sizes, library version) to one file, and `Policy.load` refuses a file
 # of another kind or task. The reloaded policy acts exactly as the one saved:
 
@@ -255,8 +249,7 @@ plt.show()
 #
 # ## Results: three seeds, next to the paper
 #
-# `python -m dbc_book reproduce maze --budget book` trains, for each data source (ours and
-# the authors') and each seed 1, 2, 3: one diffusion model, then BC, DBC with $\lambda = 5$
+# `python -m dbc_book reproduce maze --budget book` trains one diffusion model for each data source (ours and the authors') and each seed 1, 2, 3. It then trains BC, DBC with $\lambda = 5$
 # (the paper's best, Table 3) and DBC with $\lambda = 30$ (the value in the authors'
 # configuration files), each evaluated on 100 episodes. Below is the stored table.
 
@@ -283,16 +276,12 @@ if stored is not None:
 
 # %% [markdown]
 # Black diamonds are the paper's numbers; bars are our means over 3 seeds with their
-# standard deviations. The table gives each configuration's 95% t interval of its mean
-# success rate over the 3 seeds: it says how precisely that mean is measured, not whether
+# standard deviations. The table gives each configuration's 95% t interval of its mean success rate over the 3 seeds. It says how precisely that mean is measured, not whether
 # two of them differ.
 #
 # ### Is DBC better than BC? The verdict by the book's rule
 #
-# Whether DBC beats BC is decided by one rule, the same in every chapter and on the page
-# {doc}`../book/claims` (`stats.decide`): the runs of DBC and BC that share a seed (the same
-# demonstrations, diffusion model and evaluation episodes) give one difference per seed; a
-# paired t interval (SciPy's `ttest_1samp`) puts a 95% interval on their mean; the claim is
+# Whether DBC beats BC is decided by one rule, the same in every chapter and on the page {doc}`../book/claims` (`stats.decide`). We call it *the rule*. The runs of DBC and BC that share a seed (the same demonstrations, diffusion model and evaluation episodes) give one difference per seed. A paired t interval (SciPy's `ttest_1samp`) puts a 95% interval on their mean: the *paired interval*. The claim is
 # *reproduced* when the interval lies above 0, *contradicted* when it lies below 0,
 # *inconclusive* otherwise. With three seeds the t quantile is 4.3, so only a large, steady
 # difference is decided. The column *family-wise* keeps a verdict only where it survives
@@ -316,13 +305,9 @@ if stored is not None:
 #   86.99 ± 2.84% for DBC, a gain of 7.6 points.
 # - **Our BC is much stronger than the paper's**, on our data and on theirs: 94% against
 #   79%. So the paper's MAZE is a harder test for BC than ours, and the room DBC had to
-#   improve on is mostly absent here. Candidate reasons: the paper evaluates in D4RL's
-#   `maze2d-medium` (400 steps, success within 0.5, start and goal noise ±0.1, and a ball
-#   drawn 0.2 off its joint), we in gymnasium-robotics' `PointMaze_Medium-v3` (600 steps,
-#   success within 0.45, start and goal cells drawn uniformly); our budget trains 10,000
+#   improve on is mostly absent here. There are two candidate reasons. The paper evaluates in D4RL's `maze2d-medium` (400 steps, success within 0.5, start and goal noise ±0.1, and a ball drawn 0.2 off its joint). We evaluate in gymnasium-robotics' `PointMaze_Medium-v3` (600 steps, success within 0.45, start and goal cells drawn uniformly). And our budget trains 10,000
 #   steps with a learning rate of 10⁻³, the authors 2,000 epochs at 5·10⁻⁵. Chapter
-#   {doc}`08_benchmark` isolates the first: BC under D4RL's rules and offset reaches
-#   88.7 ± 3.2%, 5.3 points below ours and still far above the paper's; the training budget
+#   {doc}`08_benchmark` isolates the first. BC under D4RL's rules and offset reaches 88.7 ± 3.2%, 5.3 points below ours and still far above the paper's. The training budget
 #   we have not isolated.
 # - **λ = 30**, the value in the authors' configuration files, is inconclusive against BC on
 #   both data sets. On our data: 94.0 ± 2.0%, a paired difference of +0.0, interval
@@ -330,8 +315,7 @@ if stored is not None:
 #   [−15.8, +5.8]. The paper's Table 3 finds the smaller λ = 5 best.
 # - **The authors' data run in our MAZE.** After the change of frame, BC and DBC trained on
 #   `maze.pt` succeed as often as those trained on our expert's data.
-# - **Evaluation speed**: both policies are the same MLP and evaluate at the same speed, 110
-#   to 150 episodes per second in these runs on 2 shared CPU cores (failed episodes last 600
+# - **Evaluation speed**: both policies are the same MLP and evaluate at the same speed. They ran 110 to 150 episodes per second in these runs on 2 shared CPU cores (failed episodes last 600
 #   steps, so the rate depends on the success rate too). `python -m dbc_book benchmark
 #   evaluation` measures it against the bare physics rate of the same episodes.
 #
@@ -341,21 +325,13 @@ if stored is not None:
 # %% [markdown]
 # ## Can we tell? Ten seeds, and longer training
 #
-# BC already succeeds in about 94% of the episodes in this chapter's table (88.7% under
-# the authors' MAZE protocol, chapter {doc}`08_benchmark`), so a gain of DBC can be a few
-# points at most, and with three seeds the rule reproduces a claim only when every seed goes the
+# BC already succeeds in about 94% of the episodes in this chapter's table (88.7% under the authors' MAZE protocol, chapter {doc}`08_benchmark`). So a gain of DBC can be a few points at most. With three seeds the rule reproduces a claim only when every seed goes the
 # claimed way. Two experiments ask whether more seeds, or longer training, let such a gain
 # show. Both train on the authors' `maze.pt` under the authors' MAZE protocol (the rules of
-# D4RL's `maze2d-medium-v2`, chapter {doc}`08_benchmark`), exactly as Table 1's MAZE cell is
-# trained and evaluated there: the same training functions, sizes and evaluation, BC
-# against DBC with λ = 5, paired by seed (the same demonstrations, initialization,
-# minibatches and evaluation episodes; each DBC fits its own diffusion model from its seed).
+# D4RL's `maze2d-medium-v2`, chapter {doc}`08_benchmark`), exactly as Table 1's MAZE cell is trained and evaluated there. They use the same training functions, sizes and evaluation, BC against DBC with λ = 5, paired by seed. A seed's pair shares the demonstrations, initialization, minibatches and evaluation episodes; each DBC fits its own diffusion model from its seed.
 #
 # - `maze_power`: that cell with 10 seeds, 1 to 10; seeds 1 to 5 repeat Table 1's own runs.
-# - `budget_study`: the same pair at 1, 2 and 4 times the benchmark's policy and
-#   diffusion-model steps (at the book budget 10,000 of each, so up to 40,000), with the
-#   learning rate decaying to zero over the longer run, 5 seeds at 1x and 10 at 2x and 4x
-#   (where 5 seeds left the interval straddling 0): is the book budget's null result a
+# - `budget_study`: the same pair at 1, 2 and 4 times the benchmark's policy and diffusion-model steps (at the full budget 10,000 of each, so up to 40,000). The learning rate decays to zero over the longer run. It has 5 seeds at 1x and 10 at 2x and 4x (where 5 seeds left the interval straddling 0). Is the full budget's null result a
 #   property of the method or of the budget?
 #
 # First the ten seeds, decided by the rule:
@@ -366,8 +342,7 @@ if power_stored is not None:
     notebook.show_verdict(paired_studies.maze_power_claims(power_stored[0]))
 
 # %% [markdown]
-# Then the training length. Each length is one *point* of the study, run on its own and
-# merged into one stored result (`--point`); a point whose settings change (more seeds)
+# Then the training length. Each length is one *point* of the study, run on its own and merged into one stored result (`--point`). A point whose settings change (more seeds)
 # reruns alone, beside the points it keeps. The times are those of the stored runs, each on
 # one core of an AMD EPYC, beside one other run most of the time:
 #
@@ -400,62 +375,51 @@ if shown is not None:
 # 2.2, DBC 87.2 ± 3.2, a paired difference of −1.9 with an interval of [−4.4, +0.6]:
 # *inconclusive*. Its seeds 1 to 5 are Table 1's runs number for number. With those 5 seeds
 # the comparison is *contradicted* (−1.6, [−3.0, −0.2]). Seeds 6 to 10 went +5, −5, −4, +1
-# and −8 points, which widens the interval to include 0. Ten seeds do not
-# show the paper's gain of 7.6 points: if DBC helps on MAZE at this budget, it is by less
+# and −8 points, which widens the interval to include 0. Ten seeds do not show the paper's gain of 7.6 points. If DBC helps on MAZE at this budget, it is by less
 # than the spread between seeds, and the point estimate is below zero.
 #
 # What the stored budget study says (100 episodes per seed):
 #
-# - **At the book budget** (1x: 10,000 policy and 10,000 diffusion-model steps, 5 seeds)
+# - **At the full budget** (1x: 10,000 policy and 10,000 diffusion-model steps, 5 seeds)
 #   DBC > BC is *contradicted*, −1.6 [−3.0, −0.2]: these are Table 1's MAZE runs, number
 #   for number. Within the study's three lengths (Holm's correction) it is inconclusive.
 # - **At 2x** (10 seeds) both policies gain, BC to 91.0 ± 3.2 and DBC to 90.6 ± 3.2, and
 #   the difference moves to −0.4 [−2.3, +1.5]: *inconclusive*.
-# - **At 4x** (40,000 of each, 10 seeds) BC reaches 90.2 ± 3.3 and DBC 91.7 ± 3.8, a
-#   difference of +1.5 [−1.2, +4.2]: *inconclusive*, with DBC ahead on six seeds of ten and
+# - **At 4x** (40,000 of each, 10 seeds) BC reaches 90.2 ± 3.3 and DBC 91.7 ± 3.8, a difference of +1.5 [−1.2, +4.2]: *inconclusive*. DBC is ahead on six seeds of ten and
 #   behind on four (by up to 6 points each way).
 # - With their first 5 seeds these two points are −0.2 [−3.6, +3.2] and +1.8 [−2.1, +5.7].
 #   The 10-seed run repeated seeds 1 to 5 number for number; seeds 6 to 10 moved both
 #   estimates slightly down and narrowed the intervals, and both still straddle 0.
 #
-# So the book budget's negative result is partly a property of the budget: with longer
-# training DBC is no longer below BC, and the estimate climbs by about 1.5 points per
-# doubling. But no length shows a gain the rule can tell from zero, even with 10 seeds, and
-# the largest estimate, 1.5 points at 4x, is a fifth of the paper's 7.6.
+# So the full budget's negative result is partly a property of the budget. With longer training DBC is no longer below BC, and the estimate climbs by about 1.5 points per
+# doubling. But no length shows a gain the rule can tell from zero, even with 10 seeds. The largest estimate, 1.5 points at 4x, is a fifth of the paper's 7.6.
 
 # %% [markdown]
 # ## With the authors' own settings
 #
 # Everything above decides DBC > BC with settings of the book's: λ = 5 (the paper's best in
 # Table 3), our own ε-network, and 10,000 policy and diffusion-model steps at lr 1e-3. The
-# authors ran their MAZE otherwise (their `configs/maze/dbc.yaml` and README): λ = 30, their
-# `MLPDiffusion`, one diffusion model trained once for 8,000 epochs at lr 1e-4 and loaded
-# for every seed (`maze_ddpm.pt`, which they publish), and 2,000 policy epochs at lr 5e-5. A
-# reader's first question is whether the paper's result holds with the authors' own pieces.
+# authors ran their MAZE otherwise (their `configs/maze/dbc.yaml` and README). They use λ = 30 and their `MLPDiffusion`. One diffusion model is trained once for 8,000 epochs at lr 1e-4 and loaded for every seed (`maze_ddpm.pt`, which they publish). The policy trains for 2,000 epochs at lr 5e-5. A
+# reader's first question is whether the paper's result holds with the authors' own settings.
 # The experiment `authors_settings` puts them back one group at a time, on `maze.pt` under
 # the authors' MAZE protocol, BC against DBC paired by seed as above:
 #
-# - **(a)** the book budget's training with the authors' λ = 30 and their DDPM architecture
+# - **(a)** the full budget's training with the authors' λ = 30 and their DDPM architecture
 #   (step embeddings on three hidden layers), the DDPM trained here from each seed, 10 seeds;
 # - **(b)** the same, but DBC guided by the authors' own trained `maze_ddpm.pt`, 10 seeds:
 #   beside (a) it separates our DDPM's training from the rest;
-# - **(c)** (b) at the authors' training length, the `paper` budget's MAZE settings (288,000
+# - **(c)** (b) at the authors' training length, the authors' MAZE settings (288,000
 #   policy steps at lr 5e-5 decaying to 0, batch 128, 256 × 3, λ = 30), 10 seeds;
-# - **(b2)** (b) at the authors' learning rate (5e-5 decaying to 0) but the book's 10,000
-#   steps, 10 seeds: (c) changes the length and the rate together, and (b2) tells them apart;
-# - **(d)** (c) trained as the authors' own code trains it, for BC and DBC alike: Adam with
-#   eps 10⁻¹² where PyTorch's default is 10⁻⁸, their initialization (hidden layers orthogonal
-#   with gain √2, PyTorch's default for the output layer) and their minibatches (each epoch
-#   a new shuffle of the 18,525 pairs, cut into 144 batches of 128), 10 seeds. Everything
+# - **(b2)** (b) at the authors' learning rate (5e-5 decaying to 0) but the book's 10,000 steps, 10 seeds. (c) changes the length and the rate together, and (b2) tells them apart;
+# - **(d)** (c) trained as the authors' own code trains it, for BC and DBC alike, 10 seeds. That is Adam with eps 10⁻¹² where PyTorch's default is 10⁻⁸, and their initialization: hidden layers orthogonal with gain √2, PyTorch's default for the output layer. It is also their minibatches: each epoch a new shuffle of the 18,525 pairs, cut into 144 batches of 128. Everything
 #   else we checked line by line against their code is already the same.
 #
 # The authors' model was trained in D4RL's frame on pairs standardized with `maze.pt`'s own
-# mean and standard deviation, so `guides.authors_dm` maps our pairs back into that frame and
+# mean and standard deviation. So `guides.authors_dm` maps our pairs back into that frame and
 # that normalization before scoring them. Its loss over `maze.pt`'s 18,525 expert pairs is
-# then 0.315, against 0.354 with the actions shuffled across pairs, as its publishers
-# measured (0.315 and 0.355); with the frame map skipped it is 0.48, and with raw actions in
+# then 0.315, against 0.354 with the actions shuffled across pairs, as its publishers measured (0.315 and 0.355). With the frame map skipped it is 0.48, and with raw actions in
 # place of standardized ones 0.330 (0.359 shuffled). Like the authors' DBC, we feed it
-# standardized states and standardized actions, as it was trained: their DBC standardizes the
+# standardized states and standardized actions, as it was trained. Their DBC standardizes the
 # expert's actions before it trains on them, so its policy predicts standardized actions too.
 # Its noise schedule is the authors' own, whose β does not quite reach 1e-4 and 0.02 at its
 # ends as the book's does.
@@ -491,8 +455,7 @@ if authors_paper is not None:
 
 # %% [markdown]
 # **What the parts show** (parts a and b at the full budget, 10 seeds each: the first table above). With the
-# authors' λ = 30 and their DDPM architecture, trained here, part (a) gives DBC − BC =
-# −2.1 points [−5.3, +1.1], *inconclusive*: the same as the book's λ = 5 and ε-network in the
+# authors' λ = 30 and their DDPM architecture, trained here, part (a) gives DBC − BC = −2.1 points [−5.3, +1.1], *inconclusive*. That is the same as the book's λ = 5 and ε-network in the
 # 10-seed run above (−1.9 [−4.4, +0.6]). Neither λ nor the architecture moves the verdict.
 # Guided by the authors' own trained `maze_ddpm.pt`, part (b), DBC falls further behind BC:
 # −4.2 [−6.8, −1.6], *contradicted* (DBC 84.9 ± 4.0 against BC 89.1 ± 2.2), also within
@@ -501,20 +464,14 @@ if authors_paper is not None:
 # here.
 #
 # At the authors' training length, part (c) (288,000 policy steps at lr 5·10⁻⁵ decaying
-# to 0, guided by `maze_ddpm.pt`, λ = 30, 10 seeds, the third table above), DBC reaches
-# 90.0 ± 4.0% and BC 88.4 ± 2.8%: DBC − BC = +1.6 points [−1.1, +4.3], *inconclusive*.
+# to 0, guided by `maze_ddpm.pt`, λ = 30, 10 seeds, the third table above), DBC reaches 90.0 ± 4.0% and BC 88.4 ± 2.8%. DBC − BC = +1.6 points [−1.1, +4.3], *inconclusive*.
 # DBC is ahead on seven seeds (by 11 points on one, 1 to 3 on the others), level on one
-# and behind on two (by 4 and 1). With the first 5 seeds the interval is [−5.3, +8.9];
-# seeds 6 to 10 each put DBC 1 or 2 points ahead, which narrowed it, but it still reaches
-# below 0. Set seed by seed against part (b), the same pieces at the full budget's
-# training (the table after it), the authors' length and rate move DBC − BC by +5.8
-# points [+2.3, +9.3], which the rule tells from zero, also within that table's three
+# and behind on two (by 4 and 1). With the first 5 seeds the interval is [−5.3, +8.9]. Seeds 6 to 10 each put DBC 1 or 2 points ahead, which narrowed it, but it still reaches
+# below 0. Part (b) has the same settings at the full budget's training (the table after it). Set seed by seed against it, the authors' length and rate move DBC − BC by +5.8 points [+2.3, +9.3]. The rule tells this from zero, also within that table's three
 # comparisons (Holm). The move is on DBC's side: DBC gains 5.1 [+1.1, +9.1], while BC's
 # change, −0.7 [−2.8, +1.4], is inconclusive. So of the authors' settings, the length and
 # rate of training are what move the difference; λ, the architecture and the trained model
-# do not move it towards DBC. They move it from a deficit the rule decides to a gain it
-# cannot tell from zero, and the paper's gain of 7.6 points lies above that interval: under
-# the authors' own settings DBC is ahead of BC by at most about 4 points. If the seeds kept
+# do not move it towards DBC. They move it from a deficit the rule decides to a gain it cannot tell from zero. The paper's gain of 7.6 points lies above that interval: under the authors' own settings DBC is ahead of BC by at most about 4 points. If the seeds kept
 # spreading as these do, telling +1.6 points from zero would take more than twice as many
 # seeds.
 #
@@ -522,32 +479,26 @@ if authors_paper is not None:
 # steps where (b) trains 10,000, and a learning rate of 5·10⁻⁵ where (b) uses 10⁻³. Part
 # (b2) takes the authors' rate at the book's length (10 seeds). There both policies are
 # left far from trained: BC reaches 65.6 ± 6.4% and DBC 48.2 ± 4.2%, DBC − BC = −17.4
-# [−21.2, −13.6], *contradicted*. Against (b), the slow rate alone moves DBC − BC by −13.2
-# points [−18.3, −8.1]; against (c), the long training alone, at that rate, moves it by
+# [−21.2, −13.6], *contradicted*. Against (b), the slow rate alone moves DBC − BC by −13.2 points [−18.3, −8.1]. Against (c), the long training alone, at that rate, moves it by
 # +19.0 [+13.9, +24.1]; both survive Holm within their table. So the rate alone does not
 # help DBC: at 10,000 steps it hurts DBC more than BC. What helps is the long training, at
 # a rate slow enough for it. We have not run the fourth corner, the authors' length at the
 # book's rate.
 #
 # **The authors' own loop (d).** Trained as their code trains it (Adam eps 10⁻¹², their
-# initialization, their epoch-shuffled minibatches; 10 seeds), DBC reaches 92.3 ± 2.2% and
-# BC 90.1 ± 2.6%: DBC − BC = +2.2 [−0.3, +4.7], *inconclusive*. DBC is ahead on eight
+# initialization, their epoch-shuffled minibatches; 10 seeds), DBC reaches 92.3 ± 2.2% and BC 90.1 ± 2.6%. DBC − BC = +2.2 [−0.3, +4.7], *inconclusive*. DBC is ahead on eight
 # seeds, by 2 to 5 points, and behind on two, by 5 and 3. The first 5 seeds gave +2.0
 # [−3.0, +7.0]; ten narrow the interval, but it still reaches below 0. Set seed by seed
-# against (c), their loop moves BC by +1.7 points [−0.7, +4.1] and DBC by +2.3 [−0.2, +4.8],
-# both inconclusive, and DBC − BC by only +0.6 [−2.2, +3.4]. (With 5 seeds BC's rise, +3.2
+# against (c), their loop moves BC by +1.7 points [−0.7, +4.1] and DBC by +2.3 [−0.2, +4.8], both inconclusive. It moves DBC − BC by only +0.6 [−2.2, +3.4]. (With 5 seeds BC's rise, +3.2
 # [+1.2, +5.2], was decided; seeds 6 to 10 did not bear it out.) So the optimizer does not
 # explain the paper's weaker BC (79.35): with their whole loop our BC reaches 90.1%.
 #
-# So the book's answer to "does DBC beat BC with the authors' own pieces?" is: not
-# at the full budget's training length, with their λ, their architecture or their trained
-# model; at their training length DBC is ahead on most seeds, by a point or two, which
+# So the book's answer to "does DBC beat BC with the authors' own settings?" is: not at the full budget's training length, with their λ, their architecture or their trained model. At their training length DBC is ahead on most seeds, by a point or two, which
 # 10 seeds cannot tell from zero, and by less than the paper reports.
 #
 # λ on its own, under the same protocol: chapter {doc}`07_ablations` reruns the paper's λ
 # grid and the authors' λ = 30 on `maze.pt` (5 seeds, the book's DDPM). DBC is below BC at
-# λ = 5 (−2.4 [−4.5, −0.3], contradicted, though not within the study's 11 comparisons) and
-# inconclusive at λ = 30 (−0.8 [−7.2, +5.6]); no λ gives a gain the rule can tell from
+# λ = 5 (−2.4 [−4.5, −0.3], contradicted, though not within the study's 11 comparisons) and inconclusive at λ = 30 (−0.8 [−7.2, +5.6]). No λ gives a gain the rule can tell from
 # zero.
 #
 
@@ -561,21 +512,16 @@ if authors_paper is not None:
 # - Policies trained on the authors' published data run in our MAZE after a change of
 #   frame.
 # - The table above says where our numbers agree with the paper's and where they do not.
-# - On MAZE under the authors' protocol, ten seeds do not show DBC ahead of BC at the book
-#   budget (−1.9, [−4.4, +0.6], inconclusive); with two and four times the training the
-#   difference rises to −0.4 and +1.5 points, still inconclusive with 10 seeds: longer
-#   training removes DBC's deficit, but shows no gain of the paper's size.
+# - On MAZE under the authors' protocol, ten seeds do not show DBC ahead of BC at the full budget (−1.9, [−4.4, +0.6], inconclusive). With two and four times the training the difference rises to −0.4 and +1.5 points, still inconclusive with 10 seeds. Longer training removes DBC's deficit, but shows no gain of the paper's size.
 # - With the authors' λ = 30 and their DDPM architecture, or guided by their own trained
-#   diffusion model (10 seeds each, at the full budget's training), DBC is still not ahead
-#   of BC: −2.1 [−5.3, +1.1], inconclusive, and −4.2 [−6.8, −1.6], contradicted. At the
-#   authors' training length (10 seeds) it is +1.6 [−1.1, +4.3], inconclusive, and the
-#   paper's 7.6 lies above that interval: the longer, slower training moves DBC − BC by
+#   diffusion model (10 seeds each, at the full budget's training), DBC is still not ahead of BC. It is −2.1 [−5.3, +1.1], inconclusive, and −4.2 [−6.8, −1.6], contradicted. At the
+#   authors' training length (10 seeds) it is +1.6 [−1.1, +4.3], inconclusive, and the paper's 7.6 lies above that interval. The longer, slower training moves DBC − BC by
 #   +5.8 [+2.3, +9.3] points (DBC gains 5.1; BC's change cannot be told from zero), the one
 #   setting of theirs that does. It is the long training that helps, not the slow rate: at
 #   their rate but our 10,000 steps both policies are undertrained and DBC falls 17.4
 #   points behind BC.
 # - Trained by the authors' own loop (their Adam eps, initialization and minibatches; 10
-#   seeds), DBC − BC is +2.2 [−0.3, +4.7], inconclusive; their loop does not make BC weaker
+#   seeds), DBC − BC is +2.2 [−0.3, +4.7], inconclusive. Their loop does not make BC weaker
 #   (+1.7 [−0.7, +4.1] against ours), so the optimizer does not explain the paper's weaker
 #   BC. Across the λ grid under their protocol, no λ gives a gain
 #   the rule can tell from zero (chapter {doc}`07_ablations`).
@@ -593,8 +539,7 @@ if authors_paper is not None:
 # %% [markdown] tags=["solution"]
 # :::{dropdown} Solution 1
 # Without the expert's loss subtracted, the guide keeps pushing even where the policy's pair
-# is already as good as the expert's, towards whatever actions the model finds easiest to
-# denoise in that state; this pulls against $L_\text{BC}$, so $L_\text{BC}$ ends higher. The
+# is already as good as the expert's, towards whatever actions the model finds easiest to denoise in that state. This pulls against $L_\text{BC}$, so $L_\text{BC}$ ends higher. The
 # paper measures 80.20% against 86.99% for full DBC.
 # :::
 
