@@ -384,8 +384,7 @@ if first is not None:
 #   verdict is the question of chapter {doc}`03_dbc`'s section "With the authors' own settings" (C1 on the page {doc}`../book/claims`). Its parts are shown below as they are stored. At the full budget, 10 seeds each, they do not move it. With λ = 30 and the authors' architecture DBC − BC is −2.1 [−5.3, +1.1] (inconclusive, as with λ = 5). Guided by their own trained `maze_ddpm.pt` it is −4.2 [−6.8, −1.6] (contradicted). In the λ grid under the same protocol (chapter {doc}`07_ablations`, 5 seeds) λ = 5
 #   against λ = 30 is inconclusive, −1.6 [−8.1, +4.9]. So the cell keeps the book's λ = 5
 #   and ε-network, and stays the cell that `maze_power` repeats with 10 seeds. At the
-#   authors' training length, their part (c) (10 seeds), DBC − BC is +1.6 [−1.1, +4.3], inconclusive. The length moves the difference by +5.8 [+2.3, +9.3] against the same parts at the full budget, a gain for DBC. But 10 seeds do not show DBC ahead, and the paper's 7.6 lies above the interval. The length is the budget's, not the cell's: at the
-#   `paper` budget Table 1's cells train at the authors' lengths already.
+#   authors' training length, their part (c) (10 seeds), DBC − BC is +1.6 [−1.1, +4.3], inconclusive. The length moves the difference by +5.8 [+2.3, +9.3] against the same parts at the full budget, a gain for DBC. But 10 seeds do not show DBC ahead, and the paper's 7.6 lies above the interval. The length is the budget's, not the cell's: with the authors' settings, Table 1's cells train at the authors' lengths already.
 # - **DBC ≈ BC on WALKER is inconclusive**: 5625 ± 646 against 4945 ± 2015. BC's seed 5 collapsed to a return of 1487 (its other seeds 4910 to 6477), which puts the interval,
 #   [−1706, +3065], beyond the margin of ±353 on both sides. The first run's 3 seeds leave
 #   the tie inconclusive too ([−226, +492]). WALKER's protocol did not change between the
@@ -427,7 +426,7 @@ if first is not None:
 #   against 100,000. The experiment `ibc_search` below widens the search alone. It helps, but closes less than a third of the FETCHPICK gap; the rest lies in the energy
 #   networks themselves.
 # - **Diffusion Policy is far below the paper's everywhere**, worst on the Fetch tasks (8.0%
-#   and 4.7% against 74.37% and 86.93%). The book budget gives every method the same 10,000
+#   and 4.7% against 74.37% and 86.93%). The full budget gives every method the same 10,000
 #   steps, enough for BC's regression; the experiment `dp_steps` below trains Diffusion
 #   Policy four times longer, all else equal. On FETCHPICK it then reaches 97.3 ± 1.2%,
 #   above the paper's: there the budget was the problem. On FETCHPUSH it only climbs to
@@ -456,7 +455,7 @@ if first is not None and dp_stored is not None:
 # %% [markdown]
 # In that first run Implicit BC was far below the paper's on FETCHPICK too, and its three
 # seeds disagreed (61%, 33% and 41%). Its actions come from a search (`ibc.dfo_argmin`) over 512 samples
-# per state at the book budget, against 1,000 in the authors' port. If the search were what
+# per state at the full budget, against 1,000 in the authors' port. If the search were what
 # limits it, a wider one would help. The experiment `ibc_search`
 # (`python -m dbc_book reproduce ibc_search --budget book`) trains the three models of that cell again, the same way and from the same seeds. It evaluates each with a quarter of, all of, and four times the budget's search samples. The middle row repeats the first run's cell.
 # It also runs each search on 2,000 of the demonstrations' own states. `search missed` is the share of them where the search returns an action of *higher* energy than the expert's, $E(s, \hat a) > E(s, a)$. There a better search would have found a lower
@@ -574,7 +573,7 @@ if depth is not None:
 #   paper's there, partly for our budget. Diffusion Policy on FETCHPICK needed four times the steps; Implicit BC gains from a wider search, but most of its gap lies in its
 #   energy networks.
 # - The numbers above say which budget and protocol produced them; compare with the paper
-#   only where the `book` results exist.
+#   only where the full budget's results exist.
 #
 # ## Exercises
 #
