@@ -18,7 +18,7 @@
 #
 # The paper compares BC and DBC with all of each task's demonstrations {cite}`chen2024dbc`.
 # It motivates DBC by BC's trouble with states the demonstrations did not visit
-# (Sections 1 and 3.2), and the fewer the demonstrations, the more such states there are. This
+# (Sections 1 and 3.2). The fewer the demonstrations, the more such states there are. This
 # chapter goes beyond the paper and asks the question a reader of Table 1 cares most about:
 # *when* does the diffusion loss help over plain BC? It trains the pair on fewer
 # demonstrations and decides, at each size, whether DBC beats BC by the book's one rule.
@@ -33,10 +33,7 @@
 # - how many seeds a question like this needs, and how to run a long study one point at a
 #   time.
 #
-# **Run time**: under a minute on one core (0.3 minutes measured on one core of our 2-core machine, beside one other chapter): the
-# notebook reads the study from `results/` and never trains it: the study took 141
-# core-minutes, one point at a time on one core each, two points side by side (the
-# commands are below). Symbols: {ref}`notation`.
+# **Run time**: under a minute on one core (0.3 minutes measured on one core of our 2-core machine, beside one other chapter). The notebook reads the study from `results/` and never trains it. The study took 141 core-minutes, one point at a time on one core each, two points side by side (the commands are below). Symbols: {ref}`notation`.
 
 # %% tags=["hide-input"]
 # %matplotlib inline
@@ -56,11 +53,8 @@ budget = get_budget()
 #
 # On MAZE the study keeps the first 10, 25, 50 and all 100 episodes of `maze.pt`, mapped into
 # our MAZE under the authors' protocol (chapter {doc}`08_benchmark`). Each smaller set is a
-# prefix of the larger ones, so going from 10 to 25 episodes only adds demonstrations:
-# differences between sizes are not differences between draws of data. On FETCHPICK, whose
-# demonstrations come from our version of the authors' scripted controller, it keeps the
-# whole episodes that fit in a quarter, a half and all of the benchmark's transitions
-# (10,000 at the book budget; a whole episode is never cut).
+# prefix of the larger ones, so going from 10 to 25 episodes only adds demonstrations. Differences between sizes are not differences between draws of data. On FETCHPICK, whose
+# demonstrations come from our version of the authors' scripted controller, it keeps the whole episodes that fit in a quarter, a half and all of the benchmark's transitions. That is 10,000 transitions at the full budget; a whole episode is never cut.
 #
 # `paired_studies.point_demonstrations` builds each point's data with `Demonstrations.first`:
 
@@ -85,25 +79,18 @@ for ax, name in zip(axes, ("maze:10", "maze:100")):
 plt.show()
 
 # %% [markdown]
-# With ten episodes, parts of the maze (its lower-left corner, for one) carry no
-# demonstration at all, so a policy must act there from what it learned elsewhere: this is where a model of the joint
+# With ten episodes, parts of the maze (its lower-left corner, for one) carry no demonstration at all. A policy must act there from what it learned elsewhere: this is where a model of the joint
 # $p(s, a)$ might help BC.
 #
 # ## The experiment
 #
-# At every point and seed, BC and DBC are trained and evaluated exactly as Table 1 trains
-# them (chapter {doc}`08_benchmark`: the same functions, sizes, λ and evaluation), on the
-# same reduced demonstrations, from the same initialization and minibatches, and evaluated
+# At every point and seed, BC and DBC are trained and evaluated exactly as Table 1 trains them (chapter {doc}`08_benchmark`: the same functions, sizes, λ and evaluation). Both use the same reduced demonstrations, from the same initialization and minibatches, and evaluated
 # on the same episodes. DBC's diffusion model is fit on the reduced data too: a model fit on
 # all 100 episodes would bring demonstrations into DBC that BC never sees. MAZE gets 10
-# seeds per size, because a gain of a few points needs many seeds to stand out from the
-# spread from seed to seed (exercise 2); FETCHPICK, where a seed costs about three times as
+# seeds per size, because a gain of a few points needs many seeds to stand out from the spread from seed to seed (exercise 2). FETCHPICK, where a seed costs about three times as
 # much, gets 5.
 #
-# The study took 141 core-minutes at the book budget (17 to 18 per MAZE size, 23 to 25 per
-# FETCHPICK size, each beside another run: the number of gradient steps, not the size of
-# the data, sets the cost), so it is run one point at a time, each point's rows merged into
-# one stored result:
+# The study took 141 core-minutes at the full budget: 17 to 18 per MAZE size and 23 to 25 per FETCHPICK size, each beside another run. The number of gradient steps, not the size of the data, sets the cost. So it is run one point at a time, each point's rows merged into one stored result:
 #
 # ```bash
 # python -m dbc_book reproduce data_size --budget book --point maze:10
@@ -148,46 +135,37 @@ if shown is not None:
 # %% [markdown]
 # ## What the stored runs say
 #
-# The table and the figure above give the stored book-budget study (as a quick check, the live
-# table is a one-seed run of a few hundred gradient steps, which only shows that the code
-# runs end to end). What the rule says:
+# The table and the figure above give the stored study at the full budget. (As a quick check, the live table is a one-seed run of a few hundred gradient steps, which only shows that the code runs end to end.) What the rule says:
 #
 # - **Fewer demonstrations do take BC off the ceiling.** On MAZE, BC's success falls from
-#   89.1 ± 2.2% with all 100 episodes to 78.6 ± 5.3% with 50, 64.4 ± 5.0% with 25 and
-#   53.9 ± 5.0% with 10; DBC follows it closely (87.2, 79.4, 67.2, 51.3%).
+#   89.1 ± 2.2% with all 100 episodes to 78.6 ± 5.3% with 50, 64.4 ± 5.0% with 25 and 53.9 ± 5.0% with 10. DBC follows it closely (87.2, 79.4, 67.2, 51.3%).
 # - **No size shows a gain of DBC on MAZE.** DBC − BC is −2.6 points [−6.5, +1.3] with 10
-#   episodes, +2.8 [−0.8, +6.4] with 25, +0.8 [−4.6, +6.2] with 50 and −1.9 [−4.4, +0.6]
-#   with 100: inconclusive at every size, with 10 seeds each. The largest estimate, at 25
-#   episodes, has an interval that reaches below 0 (DBC ahead on 6 seeds, behind on 3, level
-#   on 1), so it is no decided gain; and it is followed by a smaller one at 50. The
+#   episodes, +2.8 [−0.8, +6.4] with 25, +0.8 [−4.6, +6.2] with 50 and −1.9 [−4.4, +0.6] with 100. It is inconclusive at every size, with 10 seeds each. The largest estimate, at 25
+#   episodes, has an interval that reaches below 0 (DBC ahead on 6 seeds, behind on 3, level on 1), so it is no decided gain. And it is followed by a smaller one at 50. The
 #   100-episode point is Table 1's MAZE cell: its rows equal those of the 10-seed comparison
 #   of chapter {doc}`03_dbc`, seed by seed.
 # - **On FETCHPICK DBC is behind BC at every size, and not decidedly.** DBC − BC is −6.0
 #   [−18.1, +6.1] with a quarter of the transitions (74 episodes), −5.4 [−16.0, +5.2] with
-#   half (148) and −2.6 [−14.3, +9.1] with all of them (297 episodes, Table 1's cell):
-#   inconclusive with 5 seeds. DBC varies far more from seed to seed than BC (a standard
-#   deviation of 10 to 12 points against BC's 1.5 to 9), and that spread, not a steady
+#   half (148) and −2.6 [−14.3, +9.1] with all of them (297 episodes, Table 1's cell). All are inconclusive with 5 seeds. DBC varies far more from seed to seed than BC (a standard deviation of 10 to 12 points against BC's 1.5 to 9). That spread, not a steady
 #   shift, makes the intervals wide. BC itself is not monotone in the data here
-#   (67.6% with a quarter, 61.2% with half, 73.8% with all): 5 seeds and 100 evaluation
+#   (67.6% with a quarter, 61.2% with half, 73.8% with all). 5 seeds and 100 evaluation
 #   episodes per seed leave a few points of noise at each size.
 # - **What this says about the paper.** The paper's DBC − BC on MAZE is +7.6 points with
-#   all of the demonstrations. Ours is about zero there, and the ceiling is not the
-#   reason: with 10 to 50 episodes BC has 21 to 46 points of room, and the per-seed
-#   differences still centre on zero. Within the book budget's training and these data
+#   all of the demonstrations. Ours is about zero there, and the ceiling is not the reason. With 10 to 50 episodes BC has 21 to 46 points of room, and the per-seed
+#   differences still centre on zero. Within the full budget's training and these data
 #   sizes, the diffusion loss neither helps nor hurts MAZE by more than a few points.
-#   The seed-to-seed spread of the differences is 3.5 to 7.5 points on MAZE, so a true gain
+#   The seed-to-seed spread of the differences is 3.5 to 7.5 points on MAZE. So a true gain
 #   of 2 to 3 points would need some 15 to 50 seeds to be decided, depending on the
 #   spread (exercise 2).
 #
 # ## Summary
 #
 # - Smaller data sets are built as prefixes of one collection (the first $N$ whole
-#   episodes), so that sizes differ only by the demonstrations they add; the diffusion model
+#   episodes), so that sizes differ only by the demonstrations they add. The diffusion model
 #   of DBC is fit on the same reduced data as the policy.
 # - DBC − BC at each size is decided by the book's one rule, on 10 paired seeds per MAZE
 #   size and 5 per FETCHPICK size. Fewer demonstrations take BC well below the ceiling
-#   (54% with 10 MAZE episodes), yet no size decides a gain of DBC: every interval
-#   contains 0, on MAZE and on FETCHPICK.
+#   (54% with 10 MAZE episodes), yet no size decides a gain of DBC. Every interval contains 0, on MAZE and on FETCHPICK.
 # - A study too long for one sitting runs one point at a time (`--point`), each point's
 #   rows replacing theirs in one stored result.
 #
@@ -224,8 +202,7 @@ if shown is not None:
 #         print(name, method, m["success_rate"])
 # ```
 #
-# BC regresses onto the noisy actions and averages the noise away only where many
-# demonstrations overlap; the diffusion model learns the noisy joint distribution as well,
+# BC regresses onto the noisy actions and averages the noise away only where many demonstrations overlap. The diffusion model learns the noisy joint distribution as well,
 # so whether DBC gains here is an empirical question. One seed answers nothing: repeat with
 # several seeds and decide with `dbc_book.stats.decide`.
 # :::
@@ -233,20 +210,20 @@ if shown is not None:
 # %% [markdown] tags=["solution"]
 # :::{dropdown} Solution 2
 # The rule's t interval of a mean is $\pm t(n-1)\, s / \sqrt{n}$ for $n$ seeds, with
-# $t(0.975, 4) = 2.78$ at 5 seeds and $t(0.975, 9) = 2.26$ at 10: about $\pm 1.24\, s$
+# $t(0.975, 4) = 2.78$ at 5 seeds and $t(0.975, 9) = 2.26$ at 10. That is about $\pm 1.24\, s$
 # with 5 seeds and $\pm 0.72\, s$ with 10. A mean difference must exceed that half-width
 # for the interval to lie above zero. Halving the half-width takes up to four times the
-# seeds (fewer at small $n$, where $t(n-1)$ shrinks too), which is why MAZE
+# seeds (fewer at small $n$, where $t(n-1)$ shrinks too). This is why MAZE
 # gets 10 seeds per size and why a gain smaller than the seed-to-seed spread needs more.
 # :::
 
 # %% [markdown] tags=["solution"]
 # :::{dropdown} Solution 3
 # A diffusion model fit on all 100 episodes knows states that the 10-episode policy's BC
-# loss never sees: DBC would then learn from 90 episodes of demonstrations that BC is denied,
+# loss never sees. DBC would then learn from 90 episodes of demonstrations that BC is denied,
 # and a gain would measure more data, not the diffusion loss. The study fits both on the
 # same data, so that DBC − BC isolates what the diffusion loss adds. (With
 # `guides.DiffusionGuide(...).fit(...)` on all pairs and `policy.train_policy(first_10,
-# ..., guide=guide, lam=5)` the variant is two calls; comparing it with the study's DBC
+# ..., guide=guide, lam=5)` the variant is two calls. Comparing it with the study's DBC
 # shows how much the extra data is worth through the guide alone.)
 # :::
