@@ -112,7 +112,7 @@ notebook.table(pd.DataFrame({"guide": list(generative_models.GUIDE_LAMBDA),
 # The next cells train one guide's two rows of Table 2 here, calling the library directly. They collect our expert's demonstrations and fit one guide on them and freeze it. Then they train the two policies that use it from the same seed, with BC ($L_\text{BC} + \lambda\,L_\text{guide}$)
 # and without ($\lambda\,L_\text{guide}$ alone), and evaluate both on the same 100 episodes.
 # This page trains the VAE, with and without BC. On an idle laptop core, as the stored runs
-# measured, the VAE fits fastest of the four guides: about 20 seconds, against about 30 for the diffusion model and over 5 minutes for the EBM, since each of the EBM's training steps scores 65 candidate actions per pair. The VAE's two policies take about a minute and a half together, twice that
+# measured, the VAE fits fastest of the four guides: about 20 seconds, against about 30 for the diffusion model and over 5 minutes for the EBM. The EBM is slow because each of its training steps scores 65 candidate actions per pair. The VAE's two policies take about a minute and a half together, twice that
 # on a busy core. That is what fits in a few minutes. All four guides with and without BC take
 # about 12 minutes a seed, and the stored runs below have them at five seeds. The diffusion
 # model, the book's guide, is trained live in chapter {doc}`03_dbc`.
