@@ -31,7 +31,7 @@
 #
 # **Run time**: about 2 minutes on one core (1.9 minutes measured on one core of our 2-core machine, beside one other chapter), most
 # of it training BC (twice, with the exercise's solution).
-# Symbols are listed on the {ref}`notation` page.
+# Symbols are listed on the {ref}`notation` page. Terms such as *seed*, *protocol* and *the rule* are explained in the {ref}`glossary`.
 
 # %% tags=["hide-input"]
 # %matplotlib inline

@@ -32,7 +32,7 @@
 #
 # **Run time**: about a minute on one core (1.2 minutes measured on one core of our 2-core machine, beside one other chapter), most of
 # it fitting the DDPM.
-# Symbols: {ref}`notation`.
+# Symbols: {ref}`notation`. Terms such as *seed*, *protocol* and *the rule* are explained in the {ref}`glossary`.
 
 # %% tags=["hide-input"]
 # %matplotlib inline

@@ -33,7 +33,7 @@
 # **Run time**: about 3.5 minutes on one core (3.5 minutes measured on one core of our 2-core machine, beside one other chapter). The diffusion model and three policies (BC, DBC and the exercise's unnormalized DBC) train for
 # about a minute each. The tables
 # of 3 and 10 seeds are read from `results/` (the page {doc}`../book/run_it_yourself` gives
-# the commands that make them and their times). Symbols: {ref}`notation`.
+# the commands that make them and their times). Symbols: {ref}`notation`. Terms such as *seed*, *protocol* and *the rule* are explained in the {ref}`glossary`.
 
 # %% tags=["hide-input"]
 # %matplotlib inline
@@ -284,8 +284,7 @@ if stored is not None:
 # Whether DBC beats BC is decided by one rule, the same in every chapter and on the page {doc}`../book/claims` (`stats.decide`). We call it *the rule*. The runs of DBC and BC that share a seed (the same demonstrations, diffusion model and evaluation episodes) give one difference per seed. A paired t interval (SciPy's `ttest_1samp`) puts a 95% interval on their mean: the *paired interval*. The claim is
 # *reproduced* when the interval lies above 0, *contradicted* when it lies below 0,
 # *inconclusive* otherwise. With three seeds the t quantile is 4.3, so only a large, steady
-# difference is decided. The column *family-wise* keeps a verdict only where it survives
-# Holm's correction over the table's rows.
+# difference is decided. The column *family-wise* keeps a verdict only where it survives Holm's correction over the table's rows. That correction makes each test stricter when a table makes several at once, so that the chance of even one false verdict in the table stays at most 5%.
 
 # %% tags=["hide-input"]
 if stored is not None:
@@ -325,7 +324,7 @@ if stored is not None:
 # %% [markdown]
 # ## Can we tell? Ten seeds, and longer training
 #
-# BC already succeeds in about 94% of the episodes in this chapter's table (88.7% under the authors' MAZE protocol, chapter {doc}`08_benchmark`). So a gain of DBC can be a few points at most. With three seeds the rule reproduces a claim only when every seed goes the
+# BC already succeeds in about 94% of the episodes in this chapter's table (88.7% under the authors' MAZE protocol, chapter {doc}`08_benchmark`). A protocol is the rules under which a task is run and scored: the episode length, the success test, how starts and goals are drawn. So a gain of DBC can be a few points at most. With three seeds the rule reproduces a claim only when every seed goes the
 # claimed way. Two experiments ask whether more seeds, or longer training, let such a gain
 # show. Both train on the authors' `maze.pt` under the authors' MAZE protocol (the rules of
 # D4RL's `maze2d-medium-v2`, chapter {doc}`08_benchmark`), exactly as Table 1's MAZE cell is trained and evaluated there. They use the same training functions, sizes and evaluation, BC against DBC with λ = 5, paired by seed. A seed's pair shares the demonstrations, initialization, minibatches and evaluation episodes; each DBC fits its own diffusion model from its seed.

@@ -34,7 +34,7 @@
 #
 # **Run time**: about 2 minutes on one core (2.0 minutes measured on one core of our 2-core machine, beside one other chapter). Most of it trains the diffusion model and the three policies. The results tables are read
 # from `results/`.
-# Symbols are listed on the {ref}`notation` page.
+# Symbols are listed on the {ref}`notation` page. Terms such as *seed*, *protocol* and *the rule* are explained in the {ref}`glossary`.
 
 # %% tags=["hide-input"]
 # %matplotlib inline

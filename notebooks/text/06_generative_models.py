@@ -22,7 +22,7 @@
 # {cite}`oord2018cpc`, as in Implicit BC {cite}`florence2022ibc`), a variational autoencoder
 # {cite}`kingma2014vae` and a GAN discriminator {cite}`goodfellow2014gan`. Each is used with and without the BC loss. This chapter rebuilds that table on MAZE with our scripted expert's
 # demonstrations, then on the authors' own demonstrations under their MAZE protocol.
-# Symbols follow the {ref}`notation` page.
+# Symbols follow the {ref}`notation` page. Terms such as *seed*, *protocol* and *the rule* are explained in the {ref}`glossary`.
 #
 # **What you will learn**
 #

@@ -19,7 +19,7 @@
 # DBC {cite}`chen2024dbc` has two knobs of its own. One is the weight $\lambda$ of the diffusion loss in $L_\text{BC} + \lambda L_\text{DM}$ (Eq. 6, the paper's Table 3). The other is the normalization inside $L_\text{DM}$, which subtracts the expert's diffusion loss from the
 # agent's (Eq. 5; Section 5.6.2 drops it). This chapter runs both ablations on MAZE with our
 # scripted expert's demonstrations and one frozen DDPM {cite}`ho2020ddpm` per seed. Symbols
-# follow the {ref}`notation` page.
+# follow the {ref}`notation` page. Terms such as *seed*, *protocol* and *the rule* are explained in the {ref}`glossary`.
 #
 # **What you will learn**
 #
@@ -213,7 +213,7 @@ if stored_lam is not None:
 #
 # Each row is one ordering of Table 3, decided by the book's one rule (the page {doc}`../book/claims`). The policies of two λ that share a seed also share their diffusion model, initialization, minibatches and evaluation episodes. So each seed gives one paired difference. A paired t interval (SciPy's `ttest_1samp`) puts a 95% interval on their mean. The ordering is *reproduced* when the interval lies above 0, *contradicted* when it
 # lies below 0, *inconclusive* otherwise. "λ = 5 is the best λ" is one ordering per other λ. It holds only if λ = 5 beats each of them. The column *family-wise* keeps a verdict only
-# where it survives Holm's correction over the table's rows. Holm's correction makes each test stricter when many tests are made at once, so that the chance of even one false verdict among them stays at 5% (see {ref}`notation`).
+# where it survives Holm's correction over the table's rows. Holm's correction makes each test stricter when many tests are made at once, so that the chance of even one false verdict among them stays at most 5% (see {ref}`glossary`).
 
 # %% tags=["hide-input"]
 if stored_lam is not None:

@@ -38,7 +38,7 @@
 # exercise, and reads Table 1 from `results/`.
 # Table 1 itself is run
 # cell by cell with `python -m dbc_book reproduce benchmark --budget book --task T --method M`
-# and shown below from `results/`. It runs two cells at a time on 2 cores; the table below lists what each cell cost. Symbols: {ref}`notation`.
+# and shown below from `results/`. It runs two cells at a time on 2 cores; the table below lists what each cell cost. Symbols: {ref}`notation`. Terms such as *seed*, *protocol* and *the rule* are explained in the {ref}`glossary`.
 
 # %% tags=["hide-input"]
 # %matplotlib inline
