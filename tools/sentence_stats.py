@@ -129,12 +129,13 @@ def default_chapters() -> list[Path]:
         p for p in (ROOT / "book").glob("*.md") if p.name != "references.md")
 
 
-def main() -> None:
+def main_with(argv: list[str] | None = None) -> None:
+    """Print the table (and the long sentences) for the paths in ``argv``."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("paths", nargs="*", type=Path, help="notebooks or .md pages (default: the book)")
     parser.add_argument("--long", type=int, default=45, help="words above which a sentence is long")
     parser.add_argument("--quiet", action="store_true", help="the table only, not the long sentences")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     paths = args.paths or default_chapters()
     for path in paths:
         if not path.is_file() or path.suffix not in (".ipynb", ".md"):
@@ -159,4 +160,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main_with()
