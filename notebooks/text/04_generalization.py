@@ -433,7 +433,7 @@ for label, cell in generalization.generalization_regions():
 # %% [markdown] tags=["solution"]
 # :::{dropdown} Solution 2
 # The goals of rows 2 to 4 change $g_y$, which the training data never varied (it stays
-# within 2 ± 0.4), They also ask the policy to stop going up early. The further the goal from row 1, the larger the action error and the more episodes are lost. The cell below
+# within 2 ± 0.4). They also ask the policy to stop going up early. The further the goal from row 1, the larger the action error and the more episodes are lost. The cell below
 # measures it for the three policies trained above. In the run shown, π_BC and DBC cope
 # equally well (92% of the goals around (3, 1), 13% of those around (4, 1)) and π_DM worst
 # (80% and 2%).

@@ -213,7 +213,7 @@ if stored is not None:
 #
 # For each seed, each model is fit once and frozen; the GAN's discriminator is the exception, initialized and trained with its policy, a fresh one for each GAN policy. Both policies that use a model are trained from the same seed, on the same minibatches, and evaluated on the same
 # episodes. BC alone is trained from the same seeds. Policies that share a seed and a frozen
-# guide are trained together by `stacked_training.train_policies_batched`, It stacks their parameters and gives the same result as training them one by one. The DM rows use the
+# guide are trained together by `stacked_training.train_policies_batched`. It stacks their parameters and gives the same result as training them one by one. The DM rows use the
 # same frozen DDPM per seed as the chapter "Ablations" (within one process it is fit once).
 
 # %% tags=["hide-cell", "code-runs"]

@@ -630,7 +630,7 @@ print(f"Diffusion Policy: {np.mean(dp_actions < 0):.0%} of samples negative, "
 
 # %% [markdown] tags=["solution"]
 # :::{dropdown} Solution 3
-# Such demonstrations never show what to do once the block is at the goal, So a policy scored at the episode's end would keep pushing from states it has never seen, and often knock the block past the goal. Success *during* the episode (the authors' metric) would
+# Such demonstrations never show what to do once the block is at the goal. So a policy scored at the episode's end would keep pushing from states it has never seen, and often knock the block past the goal. Success *during* the episode (the authors' metric) would
 # stay high while success at the end would drop. Keeping whole episodes, with the expert
 # holding still, shows the policy what to do there.
 # :::
