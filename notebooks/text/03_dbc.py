@@ -134,7 +134,7 @@ notebook.show_source(dm_loss)
 #
 # ## BC and DBC on our demonstrations
 #
-# The next cells are the whole experiment, and you can run them. They collect the expert's demonstrations, then fit one diffusion model on them and freeze it. Then they train BC (`lam=0`)
+# The next cells are the whole experiment, and you can run them. They collect the expert's demonstrations, and fit one diffusion model on them and freeze it. Then they train BC (`lam=0`)
 # and DBC (`lam=5`, the paper's best value in Table 3) from the same seed, and evaluate both on the same episodes. (A seed fixes every random choice of a run: the data, the initialization, the minibatches and the evaluation episodes.) Each training call shows a progress bar with its losses; on one
 # core the three take about two minutes together. Change `lam`, `steps` or `seed`
 # and run them again.
@@ -327,7 +327,7 @@ if stored is not None:
 # BC already succeeds in about 94% of the episodes in this chapter's table (88.7% under the authors' MAZE protocol, chapter {doc}`08_benchmark`). A protocol is the rules under which a task is run and scored: the episode length, the success test, how starts and goals are drawn. So a gain of DBC can be a few points at most. With three seeds the rule reproduces a claim only when every seed goes the
 # claimed way. Two experiments ask whether more seeds, or longer training, let such a gain
 # show. Both train on the authors' `maze.pt` under the authors' MAZE protocol (the rules of
-# D4RL's `maze2d-medium-v2`, chapter {doc}`08_benchmark`), exactly as Table 1's MAZE cell is trained and evaluated there. They use the same training functions, sizes and evaluation, BC against DBC with λ = 5, paired by seed. A seed's pair shares the demonstrations, initialization, minibatches and evaluation episodes; each DBC fits its own diffusion model from its seed.
+# D4RL's `maze2d-medium-v2`, chapter {doc}`08_benchmark`), exactly as Table 1's MAZE cell is trained and evaluated there. They use the same training functions, sizes and evaluation, BC against DBC with λ = 5, paired by seed. The two runs of a seed share the demonstrations, initialization, minibatches and evaluation episodes; each DBC fits its own diffusion model from its seed.
 #
 # - `maze_power`: that cell with 10 seeds, 1 to 10; seeds 1 to 5 repeat Table 1's own runs.
 # - `budget_study`: the same pair at 1, 2 and 4 times the benchmark's policy and diffusion-model steps (at the full budget 10,000 of each, so up to 40,000). The learning rate decays to zero over the longer run. It has 5 seeds at 1x and 10 at 2x and 4x (where 5 seeds left the interval straddling 0). Is the full budget's null result a
@@ -410,7 +410,7 @@ if shown is not None:
 # - **(c)** (b) at the authors' training length, the authors' MAZE settings (288,000
 #   policy steps at lr 5e-5 decaying to 0, batch 128, 256 × 3, λ = 30), 10 seeds;
 # - **(b2)** (b) at the authors' learning rate (5e-5 decaying to 0) but the book's 10,000 steps, 10 seeds. (c) changes the length and the rate together, and (b2) tells them apart;
-# - **(d)** (c) trained as the authors' own code trains it, for BC and DBC alike, 10 seeds. That is Adam with eps 10⁻¹² where PyTorch's default is 10⁻⁸, and their initialization: hidden layers orthogonal with gain √2, PyTorch's default for the output layer. It is also their minibatches: each epoch a new shuffle of the 18,525 pairs, cut into 144 batches of 128. Everything
+# - **(d)** (c) trained as the authors' own code trains it, for BC and DBC alike, 10 seeds. Their code uses Adam with eps 10⁻¹² where PyTorch's default is 10⁻⁸. It uses their initialization: hidden layers orthogonal with gain √2, PyTorch's default for the output layer. And it uses their minibatches: each epoch a new shuffle of the 18,525 pairs, cut into 144 batches of 128. Everything
 #   else we checked line by line against their code is already the same.
 #
 # The authors' model was trained in D4RL's frame on pairs standardized with `maze.pt`'s own
@@ -466,7 +466,7 @@ if authors_paper is not None:
 # to 0, guided by `maze_ddpm.pt`, λ = 30, 10 seeds, the third table above), DBC reaches 90.0 ± 4.0% and BC 88.4 ± 2.8%. DBC − BC = +1.6 points [−1.1, +4.3], *inconclusive*.
 # DBC is ahead on seven seeds (by 11 points on one, 1 to 3 on the others), level on one
 # and behind on two (by 4 and 1). With the first 5 seeds the interval is [−5.3, +8.9]. Seeds 6 to 10 each put DBC 1 or 2 points ahead, which narrowed it, but it still reaches
-# below 0. Part (b) has the same settings at the full budget's training (the table after it). Set seed by seed against it, the authors' length and rate move DBC − BC by +5.8 points [+2.3, +9.3]. The rule tells this from zero, also within that table's three
+# below 0. Part (b) is the same setup trained for the full budget's length (the table after it). Set seed by seed against it, the authors' length and rate move DBC − BC by +5.8 points [+2.3, +9.3]. The rule tells this from zero, also within that table's three
 # comparisons (Holm). The move is on DBC's side: DBC gains 5.1 [+1.1, +9.1], while BC's
 # change, −0.7 [−2.8, +1.4], is inconclusive. So of the authors' settings, the length and
 # rate of training are what move the difference; λ, the architecture and the trained model

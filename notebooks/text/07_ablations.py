@@ -240,8 +240,7 @@ if stored_lam is not None:
 #
 # The run above trains on our scripted expert's demonstrations and evaluates under our MAZE
 # rules (gymnasium-robotics' PointMaze). Its only decided gain, at λ = 20, could belong to
-# those rules rather than to DBC. The experiment `lambda_authors_protocol` reruns the grid, with the authors' own λ = 30 added. It runs on the authors' `maze.pt` under the authors' MAZE protocol (the rules of D4RL's `maze2d-medium`, chapter {doc}`08_benchmark`). It trains BC (λ = 0) and DBC at each λ, with the book's DDPM fit once per seed. Every policy of a seed trained
-# stacked on it with the same initialization, minibatches and evaluation episodes, 5 seeds:
+# those rules rather than to DBC. The experiment `lambda_authors_protocol` reruns the grid, with the authors' own λ = 30 added. It runs on the authors' `maze.pt` under the authors' MAZE protocol (the rules of D4RL's `maze2d-medium`, chapter {doc}`08_benchmark`). It trains BC (λ = 0) and DBC at each λ, with the book's DDPM fit once per seed. Every policy of a seed is trained stacked on it, with the same initialization, minibatches and evaluation episodes; 5 seeds:
 #
 # ```bash
 # python -m dbc_book reproduce lambda_authors_protocol --budget book --jobs 2   # about 26 minutes on 2 cores

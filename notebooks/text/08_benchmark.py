@@ -377,7 +377,7 @@ if first is not None:
 #   seeds cannot decide a gap of this size. On FETCHPUSH, under the construction we chose
 #   for the authors' push protocol, both are at the ceiling (BC 99.6, DBC 100.0;
 #   inconclusive, [−0.3, +1.1]).
-# - **Which λ Table 1's MAZE cell uses.** At the full budget it trains DBC with the book's λ = 5 (the paper's best, Table 3). With the authors' settings it trains DBC with their λ = 30 (their `configs/maze/dbc.yaml`), since that budget takes the authors' settings per task
+# - **Which λ Table 1's MAZE cell uses.** At the full budget it trains DBC with the book's λ = 5 (the paper's best, Table 3). With the authors' settings it trains DBC with their λ = 30 (their `configs/maze/dbc.yaml`), since that budget takes the authors' values per task
 #   (`registry.lam_in_force` says which, and the rows of the experiment `authors_settings`
 #   record it). The DDPM is the book's ε-network at both. Whether the authors' λ, their
 #   architecture, their trained `maze_ddpm.pt` or their training length change MAZE's

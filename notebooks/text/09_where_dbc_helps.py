@@ -84,8 +84,7 @@ plt.show()
 #
 # ## The experiment
 #
-# At every point and seed, BC and DBC are trained and evaluated exactly as Table 1 trains them (chapter {doc}`08_benchmark`: the same functions, sizes, λ and evaluation). Both use the same reduced demonstrations, from the same initialization and minibatches, and evaluated
-# on the same episodes. DBC's diffusion model is fit on the reduced data too: a model fit on
+# At every point and seed, BC and DBC are trained and evaluated exactly as Table 1 trains them (chapter {doc}`08_benchmark`: the same functions, sizes, λ and evaluation). Both use the same reduced demonstrations, start from the same initialization and minibatches, and are evaluated on the same episodes. DBC's diffusion model is fit on the reduced data too: a model fit on
 # all 100 episodes would bring demonstrations into DBC that BC never sees. MAZE gets 10
 # seeds per size, because a gain of a few points needs many seeds to stand out from the spread from seed to seed (exercise 2). FETCHPICK, where a seed costs about three times as
 # much, gets 5.
