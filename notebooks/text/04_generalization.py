@@ -58,8 +58,7 @@ budget = get_budget()  # the default settings (a quick check, DBC_LITE_BUDGET=sm
 # The paper names cells in D4RL's frame, where the centre of cell $(i, j)$ sits at
 # $(x, y) = (i, j)$: $x$ is the **row** and $y$ the **column**. Our map `envs.OPEN_MAZE`
 # (7 × 7: walls around a 5 × 5 free area) is indexed the same way, so the paper's cell
-# $(i, j)$ is `OPEN_MAZE[i][j]`. PointMaze puts the origin at the centre of the map, with $x$
-# along the columns and $y$ pointing up, so the centre of cell $(i, j)$ is at
+# $(i, j)$ is `OPEN_MAZE[i][j]`. PointMaze puts the origin at the centre of the map, with $x$ along the columns and $y$ pointing up. So the centre of cell $(i, j)$ is at
 # $(x, y) = (j - 3,\; 3 - i)$ (`envs.maze_cell_to_xy`). The start is around cell (5, 3), the
 # bottom middle; all goal regions are in row 1, the top row.
 
@@ -80,8 +79,7 @@ for role, cell in roles:
 # $$a = \operatorname{clip}\big(10\,(g - p) - 1 \cdot v,\; -1,\; 1\big).$$
 #
 # Nothing stands in the way in an open maze, so no planner is needed. The MAZE grid planner would in fact send every demonstration up the middle column through cell (1, 3), one of the
-# *unseen* regions. Each episode starts within ±0.25 of the centre of cell (5, 3), at rest,
-# with a goal drawn uniformly within ±0.4 of the centre of cell (1, 2) or (1, 4). Evaluation
+# *unseen* regions. Each episode starts at rest within ±0.25 of the centre of cell (5, 3). Its goal is drawn uniformly within ±0.4 of the centre of cell (1, 2) or (1, 4). Evaluation
 # uses the same start distribution and the same ±0.4 squares around each goal cell. The
 # expert itself reaches every region, seen or not:
 
@@ -119,15 +117,13 @@ plt.show()
 # | $\pi_\text{DM}$ | $L_\text{DM}$ alone (Eq. 5) | `train_policy(bc=False, guide=..., lam=1)` |
 # | DBC | $L_\text{BC} + \lambda L_\text{DM}$ (Eq. 6), λ = 5 | `train_policy(guide=..., lam=5)` |
 #
-# $\pi_\text{DM}$ never sees the expert's action as a regression target: it only learns to
+# $\pi_\text{DM}$ never sees the expert's action as a regression target. It only learns to
 # produce actions that make $(s, \hat a)$ as likely under the diffusion model as the expert's
 # pair.
 #
 # The next cells train them, and you can run them: fit the diffusion model on the
 # demonstrations and freeze it, then train the three policies. They are one network with
-# three losses, so `stacked_training.train_policies_batched` trains them side by side in one loop. Each is trained as `train_policy` would train it alone: the same initialization from the seed,
-# the same minibatches and the same diffusion noise, with results equal up to floating-point
-# rounding. In our measurements on one core it took 13 to 24% less time than three calls in
+# three losses, so `stacked_training.train_policies_batched` trains them side by side in one loop. Each is trained as `train_policy` would train it alone: the same initialization from the seed, the same minibatches and the same diffusion noise. The results are equal up to floating-point rounding. In our measurements on one core it took 13 to 24% less time than three calls in
 # a row. Each network gets 3,000 gradient steps at lr 10⁻³, decayed to 0 (the
 # diffusion model as many), where the stored runs further down took 10,000. As the results below show, that is enough for this easy task, and it keeps the chapter to a few minutes. The
 # progress bars show the DDPM's loss and the steps of the joint training.
@@ -198,10 +194,7 @@ plt.show()
 #
 # ## Every goal region, measured
 #
-# The cell below evaluates the three policies on every goal region, seen and unseen, on the
-# same `episodes` episodes per region (100; the same start states and goals for every
-# policy). Besides the success rate and the final distance to the goal it records the
-# **action error**: the mean distance between the policy's action and the expert's action
+# The cell below evaluates the three policies on every goal region, seen and unseen, on the same `episodes` episodes per region (100). Every policy gets the same start states and goals. Besides the success rate and the final distance to the goal it records the **action error**. That is the mean distance between the policy's action and the expert's action
 # in the states the policy visits. It shows how well a policy imitates the expert away from
 # the demonstrations even when the lenient success test (passing within 0.45 of the goal)
 # is met.
@@ -269,10 +262,7 @@ if stored is not None:
 
 # %% [markdown]
 # The first table sets each of the paper's claims beside the measured success rate on the unseen goals, with the seen goals in brackets. Each seed's rate is averaged over the three regions, then we give the mean ± std over the 5 seeds. The others give every region: success rate (%),
-# final distance to the goal, and action error against the expert. The claims table decides
-# the paper's two claims as orderings by the book's one rule (the page
-# {doc}`../book/claims`): the paired difference over seeds, its 95% paired t interval, and
-# *reproduced* above 0, *contradicted* below 0, *inconclusive* otherwise.
+# final distance to the goal, and action error against the expert. The claims table decides the paper's two claims as orderings by the book's one rule (the page {doc}`../book/claims`). The rule puts a 95% paired t interval on the paired difference over seeds: *reproduced* above 0, *contradicted* below 0, *inconclusive* otherwise.
 #
 # **What the rule says, and what we measure.**
 #
@@ -293,8 +283,7 @@ if stored is not None:
 #
 # Why the difference? Our expert's action is a saturated function of the goal minus the
 # position: full force toward the goal on each axis until it is nearly level with it. An MLP
-# that has learned to compare $g_x$ with $x$ on the training goals keeps doing so for other
-# $g_x$, so the unseen goals in the same row are an easy extrapolation. The paper's PPO
+# that has learned to compare $g_x$ with $x$ on the training goals keeps doing so for other $g_x$. So the unseen goals in the same row are an easy extrapolation. The paper's PPO
 # expert is a learned policy whose actions depend on the goal in a less regular way, which
 # BC extrapolates worse. Exercise 2 moves the goals to other rows, where $\pi_\text{BC}$
 # does start to fail, and shows whether $\pi_\text{DM}$ does better there.
@@ -307,8 +296,7 @@ if stored is not None:
 # that ignored an unseen goal and stopped at the edge of the nearest seen region would still
 # pass within 0.45 of many unseen goals. And the straight-line expert's action is a linear
 # function of $g - p$ until it saturates, which an MLP extends to new goals almost for free.
-# The cell below measures the first point with a reference policy that cannot generalize by
-# construction: the expert aimed at the point of the seen regions nearest to the goal
+# The cell below measures the first point with a reference policy that cannot generalize by construction. It is the expert aimed at the point of the seen regions nearest to the goal
 # (`generalization.nearest_seen_goal_act`).
 
 # %%
