@@ -320,7 +320,7 @@ if stored is not None:
 # %% [markdown]
 # ## The same table under the authors' MAZE protocol
 #
-# Everything above is on our scripted expert's demonstrations under our MAZE rules
+# Everything above is on our scripted expert's demonstrations under our MAZE protocol
 # (gymnasium-robotics' PointMaze). The experiment `generative_models_authors_protocol` runs
 # the same grid, with the same guides, λ, sizes and training, on the authors' `maze.pt` under the authors' MAZE protocol (the rules of D4RL's `maze2d-medium`, chapter {doc}`08_benchmark`). Only the demonstrations and the evaluation change, to those of
 # Table 1's MAZE cell. 5 seeds:

@@ -269,10 +269,10 @@ if stored_lap is not None:
 #   than the book's.
 # - **At λ = 1 DBC leads BC, but not decidedly**: +3.4 [−1.2, +8.0], *inconclusive*. Yet
 #   "λ = 5 is the best λ" is *contradicted* against λ = 1 (−5.8 [−10.5, −1.1]); it does
-#   not survive Holm's correction over the study's 11 comparisons. Under our rules above
+#   not survive Holm's correction over the study's 11 comparisons. Under our protocol above
 #   λ = 1 was no better than BC (+0.4 [−4.6, +5.4]): a lead for more seeds, not a finding.
 #
-# So no λ gives DBC a decided gain under the authors' rules, nor one that holds under both. The λ at which DBC looks best moves with the data and the protocol. The spread between
+# So no λ gives DBC a decided gain under the authors' protocol, nor one that holds under both. The λ at which DBC looks best moves with the data and the protocol. The spread between
 # seeds (2 to 4 points) is as large as the differences between λ (1.9 to 4.4 points).
 
 # %% [markdown]
@@ -332,7 +332,7 @@ if stored_n is not None:
 # %% [markdown]
 # ### The same comparison under the authors' MAZE protocol
 #
-# That run, like the λ study's first, is on our expert's data under our MAZE rules. The experiment `normalization_authors_protocol` repeats it on the authors' `maze.pt` under the authors' MAZE protocol (chapter {doc}`08_benchmark`). It uses the settings of Table 1's MAZE cell: the book's DDPM fit once per seed, λ = 5, and both policies trained from the same
+# That run, like the λ study's first, is on our expert's data under our MAZE protocol. The experiment `normalization_authors_protocol` repeats it on the authors' `maze.pt` under the authors' MAZE protocol (chapter {doc}`08_benchmark`). It uses the settings of Table 1's MAZE cell: the book's DDPM fit once per seed, λ = 5, and both policies trained from the same
 # seed on that one frozen model, 5 seeds:
 #
 # ```bash
@@ -354,7 +354,7 @@ if stored_na is not None:
 # **inconclusive**. DBC with Eq. 5 succeeds in 87.4 ± 2.2% of the episodes, close to the paper's 86.99%. DBC with $L^\text{agent}_\text{diff}$ alone succeeds in 88.6 ± 2.1%, far above the paper's 80.20%. That is a mean paired difference of −1.2 points [−5.2, +2.8], per seed
 # +1, −3, +1, +1 and −6. The unnormalized loss stays level with BC on these data (89.0 ±
 # 1.9% in the λ study above). The final $L_\text{BC}$ is higher with the unnormalized loss
-# on every seed, as under our rules, by 0.006 to 0.009 (0.3135 ± 0.0026 against 0.3065 ± 0.0024). Its pull away from the expert's actions is there, and again too small to cost
+# on every seed, as under our protocol, by 0.006 to 0.009 (0.3135 ± 0.0026 against 0.3065 ± 0.0024). Its pull away from the expert's actions is there, and again too small to cost
 # episodes. Under neither rule does the normalization show the paper's gain of 6.8 points.
 #
 # ## Summary
