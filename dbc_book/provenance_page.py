@@ -12,8 +12,9 @@ from pathlib import Path
 
 from dbc_book.results import read_json, regenerate_command, results_dir
 
-# The budgets as the pages name them for readers (the appendix is where the two meet).
-SETTINGS_NAMES = {"book": "the book's settings", "paper": "the paper's settings"}
+# The budgets as the pages name them for readers (the glossary's names; the appendix is
+# where they meet the code's).
+SETTINGS_NAMES = {"book": "the full budget", "paper": "the authors' settings"}
 
 
 def _machine(provenance: dict) -> str:
@@ -29,7 +30,7 @@ def _hours(seconds: float | None) -> str:
 
 
 def stored_results(directory: Path | None = None) -> list[dict]:
-    """One row per stored result that a page shows (the book's and the paper's settings;
+    """One row per stored result that a page shows (the full budget and the authors' settings;
     the quick check's references are the tests' business), in the order of their names."""
     rows = []
     for path in sorted(Path(directory or results_dir()).glob("*.json")):

@@ -26,7 +26,7 @@ def test_each_shown_result_has_one_row_with_what_checks_it(tmp_path):
     _write(tmp_path, "lambda", "smoke")  # the tests' reference: not a page's number
     rows = provenance_page.stored_results(tmp_path)
     assert [(r["result"], r["settings"]) for r in rows] == [
-        ("authors_settings", "the paper's settings"), ("lambda", "the book's settings")]
+        ("authors_settings", "the authors' settings"), ("lambda", "the full budget")]
     lam = rows[1]
     assert (lam["seeds"], lam["run time"], lam["commit"], lam["configuration"]) == (
         3, "1.5 h", "0123456789ab", "hash-lambda")
@@ -40,7 +40,7 @@ def test_every_stored_result_of_the_book_is_listed():
     names = {p.stem for p in results_dir().glob("*.json")
              if not p.stem.endswith("-smoke")}
     rows = provenance_page.stored_results()
-    assert {f"{r['result']}-{'book' if 'book' in r['settings'] else 'paper'}"
+    assert {f"{r['result']}-{'book' if 'full' in r['settings'] else 'paper'}"
             for r in rows} == names
 
 
