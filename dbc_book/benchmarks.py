@@ -26,6 +26,10 @@ from dbc_lite.envs import flatten_obs, make_env
 from dbc_lite.evaluation import bare_physics_rate, episode_seed, evaluate
 from dbc_lite.experts import collect
 from dbc_lite.core.policy import train_policy
+from dbc_lite.task_settings import MAZE
+
+# the book's MAZE learning rate and batch, which every figure here trains with
+LR, BATCH = MAZE.training.policy_lr, MAZE.training.batch_size
 
 
 def evaluation_benchmark(n_episodes: int = 200, train_steps: int = 2000) -> dict:
@@ -37,7 +41,7 @@ def evaluation_benchmark(n_episodes: int = 200, train_steps: int = 2000) -> dict
     validate.integer("n_episodes (--episodes)", n_episodes, 1)
     validate.integer("train_steps", train_steps, 1)
     demos = collect("maze", 50, progress=False)
-    policy, _ = train_policy(demos, train_steps, 1e-3, seed=1, progress=False)
+    policy, _ = train_policy(demos, train_steps, LR, seed=1, progress=False)
     batched = evaluate(policy.act, "maze", n_episodes, seed=1, record=True)
     physics = bare_physics_rate("maze", batched, seed=1)
 
@@ -100,7 +104,7 @@ def batched_training_benchmark(steps: int = 300, n_lambdas: int = 5, n_seeds: in
     demos = collect("maze", 50, progress=False)
     states, actions, _, _ = normalized_pairs(demos)
     guide = DiffusionGuide(states.shape[1], actions.shape[1])
-    guide.fit(states, actions, dm_steps, 1e-3, seed=1, progress=False)
+    guide.fit(states, actions, dm_steps, MAZE.training.dm_lr, seed=1, progress=False)
     grids = {
         f"DBC, {n_lambdas} λ values, one seed": (
             [Member(1, float(lam)) for lam in (1, 2, 5, 10, 20, 40, 80)[:n_lambdas]], guide),
@@ -112,11 +116,11 @@ def batched_training_benchmark(steps: int = 300, n_lambdas: int = 5, n_seeds: in
     for label, (members, g) in grids.items():
         start = time.perf_counter()
         for m in members:
-            train_policy(demos, steps, 1e-3, guide=g if m.lam > 0 else None, lam=m.lam,
+            train_policy(demos, steps, LR, guide=g if m.lam > 0 else None, lam=m.lam,
                          bc=m.bc, seed=m.seed, progress=False)
         one_by_one = time.perf_counter() - start
         start = time.perf_counter()
-        train_policies_batched(demos, steps, 1e-3, members, g, progress=False)
+        train_policies_batched(demos, steps, LR, members, g, progress=False)
         batched = time.perf_counter() - start
         figures[label] = {"one_by_one_seconds": one_by_one, "batched_seconds": batched,
                           "speedup": one_by_one / batched}
@@ -143,14 +147,14 @@ def training_step_benchmark(steps: int = 500, rounds: int = 5) -> dict:
 
     def bare():
         torch.manual_seed(1)
-        net = nn.Sequential(nn.Linear(states.shape[1], 256), nn.ReLU(), nn.Linear(256, 256),
-                            nn.ReLU(), nn.Linear(256, 256), nn.ReLU(),
-                            nn.Linear(256, actions.shape[1]))
-        opt = torch.optim.Adam(net.parameters(), lr=1e-3, fused=True)
+        w = MAZE.policy.width  # its depth: 3 hidden layers, as the core's
+        net = nn.Sequential(nn.Linear(states.shape[1], w), nn.ReLU(), nn.Linear(w, w),
+                            nn.ReLU(), nn.Linear(w, w), nn.ReLU(), nn.Linear(w, actions.shape[1]))
+        opt = torch.optim.Adam(net.parameters(), lr=LR, fused=True)
         sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda i: max(0.0, 1 - i / steps))
         g = torch.Generator().manual_seed(1)
         for _ in range(steps):
-            idx = torch.randint(0, len(states), (128,), generator=g)
+            idx = torch.randint(0, len(states), (BATCH,), generator=g)
             loss = (net(states[idx]) - actions[idx]).pow(2).mean()
             opt.zero_grad()
             loss.backward()
@@ -160,11 +164,11 @@ def training_step_benchmark(steps: int = 500, rounds: int = 5) -> dict:
             loss.item()
 
     def core():
-        train_policy(demos, steps, 1e-3, seed=1, progress=False)
+        train_policy(demos, steps, LR, seed=1, progress=False)
 
     def core_recorded():
         with loss_traces.recording():
-            train_policy(demos, steps, 1e-3, seed=1, progress=False)
+            train_policy(demos, steps, LR, seed=1, progress=False)
 
     loops = {"bare PyTorch loop": bare, "core train_policy": core,
              "core, losses recorded": core_recorded}

@@ -15,87 +15,17 @@ The budget is read from the ``DBC_LITE_BUDGET`` environment variable.
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 from dataclasses import dataclass, field
 from typing import Mapping
 
 # The budget's variable, read here and by the device default (dbc_lite.device).
 from dbc_lite.device import BUDGET_ENV_VAR as ENV_VAR
+from dbc_lite.task_settings import AUTHORS_TASKS, MAZE, NetSize, TaskSizes
+from dbc_book.seeds import SEEDS
 
 # The budget whose stored results the rendered book shows (chapters, the page "Claims").
 STORED_BUDGET = "book"
-_TEN = tuple(range(1, 11))
-# Every seed list of the book, by what it serves and by budget, in one table. A budget
-# without an entry runs its own seeds (``Budget.seeds``; the smoke budget always does, so
-# that its stored references stay what they are).
-SEEDS: dict[str, dict[str, tuple[int, ...]]] = {
-    # a budget's own seeds: the smoke references and the chapters' quick comparisons
-    "budget": {"smoke": (1,), "book": (1, 2, 3), "paper": (1, 2, 3)},
-    # a study that decides one of the paper's claims (the ablations, Section 5.4's
-    # studies, FETCHPICK's data sizes, the λ study under the authors' protocol): 3 seeds
-    # cannot tell a gain of a few points from zero
-    "study": {"book": (1, 2, 3, 4, 5), "paper": (1, 2, 3, 4, 5)},
-    # Table 1 under the authors' protocols
-    "table1": {"book": (1, 2, 3, 4, 5), "paper": (1, 2, 3, 4, 5)},
-    # DBC against BC on MAZE where the question is decided (maze_power, the budget study's
-    # 2x and 4x, MAZE's data sizes)
-    "paired": {"book": _TEN, "paper": _TEN},
-    # the authors' settings: 10 where the book decides (a, b), and at the paper budget (c,
-    # c2), whose 5 seeds could not tell DBC from BC; about 72 core-minutes a seed on a CPU
-    "authors_settings": {"book": _TEN, "paper": _TEN},
-    # the authors' exact pipeline at the paper budget (part d): 10, since its first 5 could
-    # not tell DBC from BC
-    "authors_pipeline": {"paper": _TEN},
-}
-
-
-@dataclass(frozen=True)
-class NetSize:
-    """Hidden width and number of hidden layers of an MLP."""
-
-    width: int
-    depth: int
-
-
-@dataclass(frozen=True)
-class TaskSizes:
-    """One task's training and evaluation as the authors' configuration sets them, for a
-    budget that follows them per task (``paper``).
-
-    Their policy loader drops the last incomplete batch (``drop_last=True`` in
-    ``rl-toolkit/rlf/algos/il/base_il.py``), their DDPM's does not (``dbc/ddpm.py``), so an
-    epoch is ``pairs // 128`` policy steps and ``ceil(pairs / 128)`` DDPM steps.
-
-    Attributes:
-        pairs: the demonstrations' state-action pairs (what an epoch runs over).
-        policy_epochs, lr: BC and DBC's epochs and initial learning rate.
-        dm_epochs, dm_lr, dm_width: the DDPM's epochs, learning rate and width.
-        policy: the policy's width and depth.
-        lam: DBC's λ (``coeff``).
-        eval_episodes: evaluation episodes per seed.
-    """
-
-    pairs: int
-    policy_epochs: int
-    lr: float
-    dm_epochs: int
-    dm_lr: float
-    dm_width: int
-    policy: NetSize
-    lam: float
-    eval_episodes: int
-    batch_size: int = 128
-
-    @property
-    def steps(self) -> int:
-        """Policy gradient steps: epochs of ``pairs // batch`` steps."""
-        return self.policy_epochs * (self.pairs // self.batch_size)
-
-    @property
-    def dm_steps(self) -> int:
-        """DDPM gradient steps: epochs of ``ceil(pairs / batch)`` steps."""
-        return self.dm_epochs * math.ceil(self.pairs / self.batch_size)
 
 
 @dataclass(frozen=True)
@@ -196,37 +126,7 @@ class Budget:
         return d
 
 
-# Table 1's BC and DBC at the `paper` budget, from the authors' files in
-# NTURobotLearningLab/DBC (their README gives each DDPM's pretraining command); 100
-# evaluation episodes everywhere (rl-toolkit/rlf/args.py: --num-eval 10 per process,
-# --eval-num-processes 10).
-_PICK = TaskSizes(
-    pairs=10_000,  # the paper: 10k FETCHPICK transitions
-    policy_epochs=5000, lr=5e-6,  # configs/fetchPick/bc.yaml, dbc.yaml: bc-num-epochs, lr
-    dm_epochs=10_000, dm_lr=1e-3, dm_width=1024,  # README: ddpm.py on pick.pt
-    policy=NetSize(750, 2),  # configs/fetchPick/bc.yaml: hidden-dim 750, depth 2
-    lam=0.5,  # configs/fetchPick/dbc.yaml: coeff
-    eval_episodes=100)
-AUTHORS_TASKS: dict[str, TaskSizes] = {
-    "maze": TaskSizes(
-        pairs=18_525,  # maze.pt
-        policy_epochs=2000, lr=5e-5,  # configs/maze/bc.yaml, dbc.yaml
-        dm_epochs=8000, dm_lr=1e-4, dm_width=128,  # README: ddpm.py on maze.pt
-        policy=NetSize(256, 3),  # configs/maze/bc.yaml: hidden-dim 256, depth 3
-        lam=30.0,  # configs/maze/dbc.yaml: coeff (the paper's Table 3 finds 5 best)
-        eval_episodes=100),
-    "fetch_pick": _PICK,
-    # FETCHPUSH: no configuration is published; FETCHPICK's (10k pairs in the paper too).
-    "fetch_push": _PICK,
-    "walker": TaskSizes(
-        pairs=5_000,  # walker.pt: 5 episodes
-        policy_epochs=1000, lr=1e-4,  # configs/walker/bc.yaml, dbc.yaml
-        dm_epochs=8000, dm_lr=2e-4, dm_width=1024,  # README: ddpm.py on walker.pt
-        policy=NetSize(1024, 2),  # configs/walker/bc.yaml: hidden-dim 1024, depth 2
-        lam=0.2,  # configs/walker/dbc.yaml: coeff
-        eval_episodes=100),
-}
-
+_BOOK, _AUTHORS = MAZE.training, AUTHORS_TASKS["maze"]
 BUDGETS: dict[str, Budget] = {
     # The smoke budget's sizes may shrink without rerunning a stored result: see
     # dbc_book.reproduction.repin (the references it checks were made at 300 steps and
@@ -237,18 +137,21 @@ BUDGETS: dict[str, Budget] = {
                         steps=50, dm_steps=50, lr=1e-3, fetch_transitions=200,
                         eval_episodes=2, dm_width_cap=128, baseline=NetSize(128, 2),
                         ibc=NetSize(64, 2), ibc_samples=64)),
-    "book": Budget("book", SEEDS["budget"]["book"], 100, 100, 10_000, 1e-3, 10_000, 1e-3,
+    # the book's MAZE training (chapters 1-7), and Table 1's common sizes
+    "book": Budget("book", SEEDS["budget"]["book"], _BOOK.eval_episodes, _BOOK.demo_episodes,
+                   _BOOK.dm_steps, _BOOK.dm_lr, _BOOK.policy_steps, _BOOK.policy_lr,
                    BenchmarkSizes(10_000, 10_000, 1e-3, 10_000, 100, 256, NetSize(256, 3),
-                                  NetSize(128, 2), 512)),
-    # The authors' MAZE settings (chapters 1-7): 8000 DM epochs at lr 1e-4 over 18,525
-    # pairs, ceil(18525 / 128) = 145 steps each (README's `dbc/ddpm.py --num-epoch 8000
-    # --lr 0.0001`), and 2000 policy epochs at lr 5e-5 of 18525 // 128 = 144 steps
-    # (configs/maze/bc.yaml; their policy loader drops the last batch). Table 1's BC and
-    # DBC per task: AUTHORS_TASKS; its baselines, which the authors publish no
-    # configuration for, at the sizes of BenchmarkSizes.
-    "paper": Budget("paper", SEEDS["budget"]["paper"], 100, 100, 8000 * 145, 1e-4,
-                    2000 * 144, 5e-5, BenchmarkSizes(100_000, 200_000, 1e-4, 10_000, 100, 2048, NetSize(512, 3),
-                                   NetSize(512, 3), 1000, tasks=AUTHORS_TASKS)),
+                                  NetSize(128, 2), 512), batch_size=_BOOK.batch_size),
+    # The authors' MAZE settings (chapters 1-7): 8000 DM epochs at lr 1e-4 of
+    # ceil(18525 / 128) = 145 steps, and 2000 policy epochs at lr 5e-5 of 18525 // 128 =
+    # 144 steps (AUTHORS_TASKS["maze"]). Table 1's BC and DBC per task: AUTHORS_TASKS;
+    # its baselines, which the authors publish no configuration for, at the sizes of
+    # BenchmarkSizes.
+    "paper": Budget("paper", SEEDS["budget"]["paper"], _AUTHORS.eval_episodes, 100,
+                    _AUTHORS.dm_steps, _AUTHORS.dm_lr, _AUTHORS.steps, _AUTHORS.lr,
+                    BenchmarkSizes(100_000, 200_000, 1e-4, 10_000, 100, 2048, NetSize(512, 3),
+                                   NetSize(512, 3), 1000, tasks=AUTHORS_TASKS),
+                    batch_size=_AUTHORS.batch_size),
 }
 
 

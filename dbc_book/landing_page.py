@@ -11,8 +11,8 @@ import pandas as pd
 
 from dbc_book import paper_numbers, stats
 from dbc_book.budget import STORED_BUDGET
-from dbc_book.claims import NORMALIZATION_RERUN
-from dbc_book.notebook import Table
+from dbc_book.paper_claims import NORMALIZATION_RERUN
+from dbc_book.chapters import Table
 from dbc_book.stats import MISSING, format_mean_std, seed_values
 from dbc_book.results import load_stored
 
@@ -172,7 +172,7 @@ def results_at_a_glance() -> Table:
     """Each experiment's headline numbers from the stored ``book`` results beside the
     paper's (the landing page), with DBC − BC and the verdict of the claim the row tests
     (the book's rule, the page "Claims"). Experiments without stored results show "—"."""
-    from dbc_book.claims import claims_overview
+    from dbc_book.paper_claims import claims_overview
 
     overview = claims_overview()
     rows: list[tuple] = []

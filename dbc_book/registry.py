@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
 from dbc_lite.baselines import train_diffusion_policy, train_ibc
-from dbc_book.budget import AUTHORS_TASKS, Budget, NetSize
+from dbc_book.budget import Budget
 from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
 from dbc_lite.data import load_official
 from dbc_lite.core.diffusion import AUTHORS_ARCHITECTURE, embedded_layers
@@ -27,6 +27,7 @@ from dbc_lite.experts import collect_fetch
 from dbc_lite.guides import DiffusionGuide
 from dbc_lite.core.policy import train_policy
 from dbc_lite.protocols import LEGACY, FetchProtocol, MazeProtocol, get_protocol
+from dbc_lite.task_settings import AUTHORS_TASKS, SETTINGS, NetSize
 
 FETCH_DATA_SEED = 0
 
@@ -107,7 +108,7 @@ class TaskEntry:
     def authors_lam(self) -> float:
         """The authors' λ for this task: ``coeff`` of their ``configs/<task>/dbc.yaml``
         (NTURobotLearningLab/DBC), read from the one table of their per-task settings,
-        :data:`dbc_book.budget.AUTHORS_TASKS` (MAZE: 30; the book's :attr:`lam` is 5)."""
+        :data:`dbc_lite.task_settings.AUTHORS_TASKS` (MAZE: 30; the book's :attr:`lam` is 5)."""
         return AUTHORS_TASKS[self.id].lam
 
     def with_authors_settings(self) -> "TaskEntry":
@@ -159,24 +160,21 @@ class TaskEntry:
                 if f.metadata.get("config", True)}
 
 
-def _entry(task_id: str, data: str, **book) -> TaskEntry:
-    """A task's entry: the authors' policy, DDPM width and λ from their table
-    (:data:`dbc_book.budget.AUTHORS_TASKS`), the DDPM's depth of 4 (the book's ε-network),
-    and ``book``'s own choices (a λ of its own, the counter-examples, the evaluation)."""
-    authors = AUTHORS_TASKS[task_id]
-    return TaskEntry(task_id, data, authors.policy, NetSize(authors.dm_width, 4),
-                     **{"lam": authors.lam, **book})
+def _entry(task_id: str, data: str, **functions) -> TaskEntry:
+    """A task's entry, its numbers from the one table of settings
+    (:data:`dbc_lite.task_settings.SETTINGS`): the authors' policy, the book's ε-network
+    and λ, Implicit BC's counter-examples and the book's evaluation episodes."""
+    s = SETTINGS[task_id]
+    episodes = {} if s.eval_episodes is None else {"smoke": 2, "book": s.eval_episodes}
+    return TaskEntry(task_id, data, s.policy, s.dm, s.lam, s.n_counter, episodes, **functions)
 
 
-_FETCH = {"data": "scripted expert", "n_counter": 256, "demonstrations": _fetch_data}
+_FETCH = {"data": "scripted expert", "demonstrations": _fetch_data}
 TASKS: dict[str, TaskEntry] = {
-    # λ = 5, the book's choice: the paper's best in Table 3 (the authors ran 30)
-    "maze": _entry("maze", "authors' maze.pt", lam=5.0, n_counter=64,
-                   evaluator=_success_rate),
+    "maze": _entry("maze", "authors' maze.pt", evaluator=_success_rate),
     "fetch_pick": _entry("fetch_pick", **_FETCH),
     "fetch_push": _entry("fetch_push", **_FETCH),
-    "walker": _entry("walker", "authors' walker.pt", n_counter=256,
-                     eval_episodes={"smoke": 2, "book": 20}),
+    "walker": _entry("walker", "authors' walker.pt"),
 }
 # MAZE's settings are also those of every MAZE experiment of the book (chapters 1-7):
 # its policy (256 x 3), its DDPM (width 128, the book's architecture) and the book's

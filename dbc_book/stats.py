@@ -2,7 +2,7 @@
 "Introduction"; the paper reports mean ± standard deviation over seeds, Section 5.1).
 
 Pure functions of result rows (the columns of :mod:`dbc_book.results`): the experiments'
-own tables build on them, and :mod:`dbc_book.notebook` shows them in the chapters.
+own tables build on them, and :mod:`dbc_book.chapters` shows them in the chapters.
 
 **The verdict rule.** Every claim of the paper that the book checks is decided by
 :func:`decide`, and by nothing else:

@@ -18,6 +18,9 @@ from torch import nn
 
 from dbc_lite.data import load_official  # the authors' maze.pt, in PointMaze's frame
 from dbc_lite.evaluation import evaluate  # MAZE episodes stepped together; success in %
+from dbc_lite.task_settings import MAZE  # the book's MAZE settings
+
+_BOOK = MAZE.training
 
 
 @dataclass
@@ -25,14 +28,14 @@ class Args:
     """Every setting; each is also a flag of the command line (``--dm-steps 500``)."""
 
     seed: int = 1
-    dm_steps: int = 2000  # DDPM gradient steps on expert pairs
-    dm_lr: float = 1e-3
-    policy_steps: int = 2000  # policy gradient steps
-    lr: float = 1e-3
-    lam: float = 5.0  # λ, the weight of L_DM; 0 is plain BC
-    batch_size: int = 128
-    n_steps: int = 1000  # T, the diffusion steps
-    eval_episodes: int = 50
+    dm_steps: int = _BOOK.dm_steps  # DDPM gradient steps on expert pairs
+    dm_lr: float = _BOOK.dm_lr
+    policy_steps: int = _BOOK.policy_steps  # policy gradient steps
+    lr: float = _BOOK.policy_lr
+    lam: float = MAZE.lam  # λ, the weight of L_DM; 0 is plain BC
+    batch_size: int = _BOOK.batch_size
+    n_steps: int = MAZE.diffusion_steps  # T, the diffusion steps
+    eval_episodes: int = _BOOK.eval_episodes
 
     def __post_init__(self):  # bad settings stop here, before any data is read
         positive = ("dm_steps", "dm_lr", "policy_steps", "lr", "batch_size", "n_steps",

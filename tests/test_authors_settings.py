@@ -8,8 +8,9 @@ import pytest
 
 import pandas as pd
 
-from dbc_book import claims, registry, results
-from dbc_book.budget import BUDGETS, NetSize
+from dbc_book import paper_claims, registry, results
+from dbc_book.budget import BUDGETS
+from dbc_lite.task_settings import NetSize
 from dbc_book.experiments import authors_settings as au
 from dbc_book.experiments import get_experiment
 from dbc_book.experiments.base import COLUMNS
@@ -62,19 +63,19 @@ def test_bad_settings_are_refused():
 
 
 def test_the_claims_page_reads_a_part_only_where_it_is_stored(monkeypatch):
-    smoke = [claims.Part(f"smoke {name}", "authors_settings", au.claims,
+    smoke = [paper_claims.Part(f"smoke {name}", "authors_settings", au.claims,
                          au.claim_text("smoke", name), budget="smoke") for name in ("a", "b")]
-    monkeypatch.setattr(claims, "CLAIMS", (claims.PaperClaim("C1", "DBC > BC on MAZE",
+    monkeypatch.setattr(paper_claims, "CLAIMS", (paper_claims.PaperClaim("C1", "DBC > BC on MAZE",
                                                             "Table 1", "03_dbc", tuple(smoke)),))
-    overview = claims.claims_overview()
+    overview = paper_claims.claims_overview()
     # One seed at smoke: a verdict needs more, but each row is found and read.
     assert list(overview.part) == ["smoke a", "smoke b"]
     assert (overview.seeds == 1).all()
     found = results.read_pair(*results.stored_paths("authors_settings", "smoke"))
     only_a = (found[0], {**found[1], "completed": [found[1]["completed"][0]]})
-    monkeypatch.setattr(claims, "load_stored", lambda name, budget: only_a)
-    overview = claims.claims_overview()
-    assert overview.verdict.tolist()[1] == claims.NOT_STORED
+    monkeypatch.setattr(paper_claims, "load_stored", lambda name, budget: only_a)
+    overview = paper_claims.claims_overview()
+    assert overview.verdict.tolist()[1] == paper_claims.NOT_STORED
     assert "does not hold this part yet" in overview.reason.tolist()[1]
 
 
@@ -93,7 +94,7 @@ def test_the_lambda_study_under_the_authors_protocol_runs_tables_3_grid_and_thei
 
 
 def test_every_stored_table_says_which_lambda_and_ddpm_its_dbc_trained_with():
-    from dbc_book import notebook
+    from dbc_book import chapters
 
     def said(name, budget):
         e = get_experiment(name)
@@ -107,7 +108,7 @@ def test_every_stored_table_says_which_lambda_and_ddpm_its_dbc_trained_with():
     assert "fetch_pick: DBC's λ = 0.5 (the authors'), the book's ε-network" in said(
         "benchmark", "book")
     assert said("lambda_authors_protocol", "book") == []  # its rows name each λ
-    line = notebook.provenance({"budget": "book", "seeds": [1]}, ["authors"],
+    line = chapters.provenance({"budget": "book", "seeds": [1]}, ["authors"],
                                said("maze_power", "book"))
     assert "protocol 'authors'" in line and "λ = 5 (the book's)" in line
 

@@ -13,7 +13,8 @@ import torch
 from dbc_book import registry
 
 from dbc_lite import protocols
-from dbc_book.budget import BUDGETS, NetSize
+from dbc_book.budget import BUDGETS
+from dbc_lite.task_settings import NetSize
 from dbc_lite.core.demonstrations import Normalizer
 from dbc_lite.data import load_official, official_path
 from dbc_lite.core.diffusion import embedded_layers
@@ -353,7 +354,7 @@ def test_normalizer_mask_survives_its_stats():
 def test_each_stored_table_says_which_protocol_produced_it():
     """Until the chapters' MAZE experiments are rerun under the authors' rules, their
     provenance line names 'dbc-lite-v1'; Table 1's names the authors'."""
-    from dbc_book import notebook
+    from dbc_book import chapters
     from dbc_book.budget import get_budget
     from dbc_book.experiments import get_experiment
 
@@ -364,5 +365,5 @@ def test_each_stored_table_says_which_protocol_produced_it():
     assert names("maze") == names("lambda") == names("benchmark_v1") == ["dbc-lite-v1"]
     assert names("benchmark") == names("inference") == ["authors"]
     assert names("generalization") == names("spiral") == []  # their own arenas
-    line = notebook.provenance({"budget": "book", "seeds": [1]}, names("benchmark"))
+    line = chapters.provenance({"budget": "book", "seeds": [1]}, names("benchmark"))
     assert "protocol 'authors'" in line

@@ -6,7 +6,7 @@ simulated other kinds of CPU (``ATEN_CPU_CAPABILITY=default``, ``MKL_CBWR=AUTO``
 where the rows may differ by rounding and the training losses decide.
 
 Most of them are recomputed by runs the suite does anyway: the notebooks, executed at the
-smoke budget under nbmake, run their experiments through :func:`dbc_book.notebook.live`,
+smoke budget under nbmake, run their experiments through :func:`dbc_book.chapters.live`,
 which checks the reference; a few unit tests check it after their own smoke runs. The
 rest run here.
 """

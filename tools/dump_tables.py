@@ -23,7 +23,7 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from dbc_book import notebook, paper_numbers, stats  # noqa: E402
+from dbc_book import chapters, paper_numbers, stats  # noqa: E402
 from dbc_book.experiments import (ablations, baseline_checks,  # noqa: E402
                                   generalization, generative_models, maze, spiral, table1)
 
@@ -50,7 +50,7 @@ def main() -> None:
     s = stats.summarize(maze_df)
     s["paper (Table 1)"] = s["method"].map(paper_numbers.maze_paper_value)
     show("maze summarize", s)
-    show("maze table", notebook.maze_table(maze_df))
+    show("maze table", chapters.maze_table(maze_df))
     for m, v in zip(s["method"], s["variant"]):
         show(f"maze success_ci {m} / {v}", stats.success_ci(maze_df, m, v, 100))
     gen = book("generalization")

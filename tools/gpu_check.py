@@ -25,7 +25,7 @@ import torch
 from dbc_book import results
 
 from dbc_lite import device
-from dbc_book.budget import AUTHORS_TASKS
+from dbc_lite.task_settings import AUTHORS_TASKS
 from dbc_lite.data import load_official
 from dbc_lite.core.demonstrations import normalized_pairs
 from dbc_lite.guides import DiffusionGuide

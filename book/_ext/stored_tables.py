@@ -6,8 +6,8 @@ executes the chapters; more seeds in ``results/`` change them with no change to 
 
 - ``{results-at-a-glance}`` (the landing page): ``dbc_book.landing_page.glance_markdown``,
   each experiment's headline numbers beside the paper's, with links to the chapters;
-- ``{what-we-found}`` (the landing page): ``dbc_book.claims_page.what_we_found``, the headline;
-- ``{claims-table}`` (the page "Claims"): ``dbc_book.claims_page.claims_markdown``, every part
+- ``{what-we-found}`` (the landing page): ``dbc_book.claims_markdown.what_we_found``, the headline;
+- ``{claims-table}`` (the page "Claims"): ``dbc_book.claims_markdown.claims_markdown``, every part
   of the paper's claims C1-C11 decided by the book's one verdict rule;
 - ``{chapter-times}`` (the instructors' page): ``dbc_book.notebook_outputs.chapter_times_markdown``,
   what each chapter trains and how long its committed run took.
@@ -25,7 +25,7 @@ def _glance() -> str:
 
 
 def _found() -> str:
-    from dbc_book.claims_page import what_we_found
+    from dbc_book.claims_markdown import what_we_found
 
     return what_we_found()
 
@@ -43,7 +43,7 @@ def _chapter_times() -> str:
 
 
 def _claims() -> str:
-    from dbc_book.claims_page import claims_markdown
+    from dbc_book.claims_markdown import claims_markdown
 
     return claims_markdown()
 

@@ -18,7 +18,7 @@ initialization, minibatches and evaluation episodes):
   (:mod:`dbc_lite.guides.authors_dm`), at the budget's policy training: set beside ``a``
   it separates our DDPM's training from the rest;
 * ``c`` (paper budget): ``b`` at the authors' training length, their MAZE settings of the
-  ``paper`` budget (:data:`dbc_book.budget.AUTHORS_TASKS`: 288,000 policy steps at lr 5e-5
+  ``paper`` budget (:data:`dbc_lite.task_settings.AUTHORS_TASKS`: 288,000 policy steps at lr 5e-5
   decayed linearly to 0, batch 128, 256 × 3, λ = 30), guided by ``maze_ddpm.pt`` as their
   own runs were;
 * ``c2`` (paper): ``a`` at the same length, our own DDPM trained once per seed at their
@@ -61,7 +61,9 @@ from dbc_book import paper_numbers
 
 from dbc_lite import validate
 from dbc_book.authors_training import train_policy_as_authors
-from dbc_book.budget import AUTHORS_TASKS, SEEDS, Budget
+from dbc_book.budget import Budget
+from dbc_book.seeds import SEEDS
+from dbc_lite.task_settings import AUTHORS_TASKS
 from dbc_lite.core.demonstrations import normalized_pairs
 from dbc_lite.core.diffusion import embedded_layers
 from dbc_book.experiments.ablations import LAMBDAS, NORMALIZATION_LOSSES
@@ -103,7 +105,7 @@ class AuthorsSettingsConfig(ExperimentConfig):
     Attributes:
         task: MAZE under the authors' protocol with their λ (30) and DDPM architecture.
         seeds: ``None``, the budget's (at book and paper, those of
-            :data:`dbc_book.budget.SEEDS`).
+            :data:`dbc_book.seeds.SEEDS`).
         guide_actions: how ``maze_ddpm.pt`` is fed actions (``"standardized"`` or ``"raw"``).
     """
 

@@ -25,7 +25,8 @@ from typing import Callable, Hashable, Sequence
 import pandas as pd
 
 from dbc_book import loss_traces, resume
-from dbc_book.budget import SEEDS, Budget
+from dbc_book.budget import Budget
+from dbc_book.seeds import SEEDS
 
 COLUMNS = ["experiment", "task", "method", "variant", "seed", "metric", "value"]
 # Where :meth:`Recorder.keep` saves the trained models of a run (``reproduce
@@ -52,7 +53,7 @@ def model_filename(*parts) -> str:
 
 
 def with_study_seeds(budget: Budget) -> Budget:
-    """``budget`` with the study seeds of its name (:data:`dbc_book.budget.SEEDS`; else as
+    """``budget`` with the study seeds of its name (:data:`dbc_book.seeds.SEEDS`; else as
     it is): what an
     ablation's ``from_budget`` runs on, so that every seed loop of the run sees them."""
     seeds = SEEDS["study"].get(budget.name)

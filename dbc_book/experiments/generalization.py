@@ -19,7 +19,8 @@ import numpy as np
 import pandas as pd
 
 from dbc_book import paper_numbers
-from dbc_book.budget import SEEDS, Budget
+from dbc_book.budget import Budget
+from dbc_book.seeds import SEEDS
 from dbc_lite.core.demonstrations import Demonstrations
 from dbc_lite.evaluation import EvalResult, evaluate
 from dbc_lite.envs import (

@@ -16,7 +16,8 @@ import pandas as pd
 from dbc_book import paper_numbers
 
 from dbc_lite import device
-from dbc_book.budget import Budget, NetSize
+from dbc_book.budget import Budget
+from dbc_lite.task_settings import NetSize
 from dbc_lite.core.demonstrations import Demonstrations
 from dbc_lite.data import load_official
 from dbc_lite.evaluation import evaluate

@@ -46,7 +46,8 @@ import pandas as pd
 from dbc_book import loss_traces, paper_numbers
 
 from dbc_lite import validate
-from dbc_book.budget import SEEDS, Budget
+from dbc_book.budget import Budget
+from dbc_book.seeds import SEEDS
 from dbc_lite.core.demonstrations import Demonstrations
 from dbc_book.experiments.base import ExperimentConfig, Recorder
 from dbc_book.experiments.differences import paired_claims, point_x

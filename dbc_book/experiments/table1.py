@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 
 from dbc_book import paper_numbers
-from dbc_book.budget import SEEDS
+from dbc_book.seeds import SEEDS
 from dbc_lite.envs import get_task
 from dbc_lite.evaluation import evaluate
 from dbc_book.experiments.base import ExperimentConfig, Recorder, run_pieces

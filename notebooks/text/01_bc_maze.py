@@ -41,7 +41,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import display
 
-from dbc_book import minari_io, notebook, plotting
+from dbc_book import chapters, minari_io, plotting
 from dbc_lite import envs, evaluation, experts
 from dbc_lite.core import policy
 from dbc_book.budget import get_budget
@@ -188,11 +188,11 @@ plt.show()
 # way (10,000 steps on 100 demonstrations) with three seeds, 100 evaluation episodes each:
 
 # %% tags=["hide-input"]
-maze_stored = notebook.stored("maze")
+maze_stored = chapters.stored("maze")
 if maze_stored is not None:
-    bc_rows = notebook.maze_table(maze_stored[0]).query("method == 'BC'")
-    display(notebook.table(bc_rows))
-    notebook.your_run_and_stored({"BC": bc_eval.success_rate}, maze_stored[0],
+    bc_rows = chapters.maze_table(maze_stored[0]).query("method == 'BC'")
+    display(chapters.table(bc_rows))
+    chapters.your_run_and_stored({"BC": bc_eval.success_rate}, maze_stored[0],
                                  {"BC": ("BC", "ours data")}, f"seed {seed}, {episodes} episodes")
 
 # %% [markdown]

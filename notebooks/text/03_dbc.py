@@ -47,7 +47,7 @@ import numpy as np
 import pandas as pd
 from IPython.display import Markdown, display
 
-from dbc_book import notebook, paper_numbers, plotting, stats
+from dbc_book import chapters, paper_numbers, plotting, stats
 from dbc_lite import data, envs, evaluation, experts, guides
 from dbc_lite.core import policy
 from dbc_lite.core.guide import dm_loss, fit_guide
@@ -121,9 +121,9 @@ budget = get_budget()  # the default settings: 10,000 steps (a quick check sets 
 #
 
 # %%
-notebook.show_source(policy.bc_loss)
+chapters.show_source(policy.bc_loss)
 print()
-notebook.show_source(dm_loss)
+chapters.show_source(dm_loss)
 
 # %% [markdown]
 # `policy.train_policy` adds them up, one minibatch at a time (an excerpt):
@@ -191,7 +191,7 @@ episodes = budget.eval_episodes  # 100 episodes, the same for both
 results = {}
 for name, pol in [("BC", bc_policy), ("DBC (λ=5)", dbc_policy)]:
     results[name] = evaluation.evaluate(pol.act, "maze", episodes, seed=1)
-display(notebook.table(pd.DataFrame({
+display(chapters.table(pd.DataFrame({
     "success rate (%)": {k: r.success_rate for k, r in results.items()},
     "episodes per second":
         {k: r.episodes_per_second for k, r in results.items()},
@@ -200,10 +200,10 @@ display(notebook.table(pd.DataFrame({
 }).round(1).rename_axis("method")))
 
 # %% tags=["hide-input"]
-stored = notebook.stored("maze", quiet=True)
+stored = chapters.stored("maze", quiet=True)
 if stored is not None:
     book_df, book_meta = stored
-    notebook.your_run_and_stored(
+    chapters.your_run_and_stored(
         {"BC": results["BC"].success_rate, "DBC (λ = 5)": results["DBC (λ=5)"].success_rate},
         book_df, {"BC": ("BC", "ours data"), "DBC (λ = 5)": ("DBC", "ours data, λ=5")},
         f"seed {seed}, {episodes} episodes")
@@ -261,9 +261,9 @@ plt.show()
 # configuration files), each evaluated on 100 episodes. Below is the stored table.
 
 # %% tags=["hide-input"]
-stored = notebook.stored("maze")  # with its provenance line
+stored = chapters.stored("maze")  # with its provenance line
 if stored is not None:
-    display(notebook.table(notebook.maze_table(book_df)))
+    display(chapters.table(chapters.maze_table(book_df)))
 
 # %% mystnb={"figure": {"caption": "MAZE success rate (%) of the stored runs, mean \u00b1 std over 3 seeds; black diamonds: the paper.", "name": "fig-maze-bars"}} tags=["hide-input"]
 if stored is not None:
@@ -279,7 +279,7 @@ if stored is not None:
         [(m, v, "[{:.1f}, {:.1f}]".format(*stats.success_ci(book_df, m, v)))
          for m, v in zip(s["method"], s["variant"])],
         columns=["method", "variant", "mean success, 95% interval over seeds"])
-    display(notebook.table(ci))
+    display(chapters.table(ci))
 
 # %% [markdown]
 # Black diamonds are the paper's numbers; bars are our means over 3 seeds with their
@@ -300,7 +300,7 @@ if stored is not None:
 
 # %% tags=["hide-input"]
 if stored is not None:
-    notebook.show_verdict(maze.maze_claims(book_df))
+    chapters.show_verdict(maze.maze_claims(book_df))
 
 # %% [markdown]
 # ### Where we agree with the paper, and where we do not
@@ -361,9 +361,9 @@ if stored is not None:
 # First the ten seeds, decided by the rule:
 
 # %% tags=["hide-input"]
-power_stored = notebook.stored("maze_power")
+power_stored = chapters.stored("maze_power")
 if power_stored is not None:
-    notebook.show_verdict(paired_studies.maze_power_claims(power_stored[0]))
+    chapters.show_verdict(paired_studies.maze_power_claims(power_stored[0]))
 
 # %% [markdown]
 # Then the training length. Each length is one *point* of the study, run on its own and
@@ -379,9 +379,9 @@ if power_stored is not None:
 # ```
 
 # %% tags=["hide-input"]
-budget_stored = notebook.stored("budget_study")
+budget_stored = chapters.stored("budget_study")
 if budget_stored is not None:
-    notebook.show_verdict(paired_studies.budget_claims(budget_stored[0]))
+    chapters.show_verdict(paired_studies.budget_claims(budget_stored[0]))
 
 # %% mystnb={"figure": {"caption": "DBC \u2212 BC on MAZE (percentage points) against the training length, with the rule's 95% intervals.", "name": "fig-budget-study"}} tags=["hide-input"]
 shown = budget_stored
@@ -471,23 +471,23 @@ if shown is not None:
 # The stored parts, decided by the rule (a part not yet run shows the command that makes it):
 
 # %% tags=["hide-input"]
-authors_book = notebook.stored("authors_settings")
+authors_book = chapters.stored("authors_settings")
 if authors_book is not None:
-    notebook.show_verdict(authors_settings.claims(authors_book[0]))
+    chapters.show_verdict(authors_settings.claims(authors_book[0]))
     both = authors_settings.guide_comparison(authors_book[0])  # (b) against (a), seed by seed
     if not both.empty:
-        notebook.show_verdict(both)
-authors_paper = notebook.stored("authors_settings", "paper")
+        chapters.show_verdict(both)
+authors_paper = chapters.stored("authors_settings", "paper")
 if authors_paper is not None:
-    notebook.show_verdict(authors_settings.claims(authors_paper[0]))
+    chapters.show_verdict(authors_settings.claims(authors_paper[0]))
     if authors_book is not None:  # (c) against (b), then the rate and the length apart (b2)
         for table in (authors_settings.length_comparison(authors_book[0], authors_paper[0]),
                       authors_settings.rate_comparisons(authors_book[0], authors_paper[0])):
             if not table.empty:
-                notebook.show_verdict(table)
+                chapters.show_verdict(table)
     exact = authors_settings.pipeline_comparison(authors_paper[0])  # (d) against (c)
     if not exact.empty:
-        notebook.show_verdict(exact)
+        chapters.show_verdict(exact)
 
 # %% [markdown]
 # **What the parts show** (parts a and b at the full budget, 10 seeds each: the first table above). With the
@@ -638,9 +638,9 @@ print(f"success: normalized {results['DBC (λ=5)'].success_rate:.1f}%, "
 # :::
 
 # %% tags=["hide-cell", "code-runs"]
-live_df, live_meta, source = notebook.live("maze", budget, progress=False)
+live_df, live_meta, source = chapters.live("maze", budget, progress=False)
 print(f"maze at budget {budget.name}, {source}: {len(live_df)} rows, "
       f"{live_meta['wall_seconds']:.0f} s")
-budget_live = notebook.smoke_or_stored("budget_study", budget)
+budget_live = chapters.smoke_or_stored("budget_study", budget)
 if budget_live is not None:
     print(f"budget_study at budget {budget.name}: {budget_live[2]}, {len(budget_live[0])} rows")

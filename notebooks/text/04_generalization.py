@@ -46,7 +46,7 @@ import numpy as np
 import pandas as pd
 from IPython.display import display
 
-from dbc_book import notebook, plotting
+from dbc_book import chapters, plotting
 from dbc_lite import envs, experts, stacked_training
 from dbc_lite.core import policy
 from dbc_lite.core.guide import fit_guide
@@ -230,16 +230,16 @@ for metric, digits in (("success rate (%)", 1), ("final distance", 2), ("action 
     shown = yours.pivot(index="policy", columns="region", values=metric)
     shown = shown.loc[list(policies), regions].round(digits)
     shown.columns.name = f"{metric}, seed {seed}, {episodes} episodes per region"
-    display(notebook.table(shown))
+    display(chapters.table(shown))
 
 # %% tags=["hide-input"]
-stored = notebook.stored("generalization", quiet=True)
+stored = chapters.stored("generalization", quiet=True)
 if stored is not None:
     book_df, book_provenance = stored
     success = yours.set_index(["policy", "region"])["success rate (%)"]
     unseen = [label for label in regions if label.startswith("unseen")]
     keys = {f"{name} {label}": (name, label) for name in policies for label in unseen}
-    notebook.your_run_and_stored(
+    chapters.your_run_and_stored(
         {k: success[key] for k, key in keys.items()}, book_df, keys,
         f"seed {seed}, {steps:,} steps, {episodes} episodes per region; the stored runs "
         f"trained {book_provenance['config']['budget']['policy_steps']:,} steps")
@@ -264,14 +264,14 @@ if stored is not None:
 # read from `results/generalization-book.csv`.
 
 # %% tags=["hide-input"]
-stored = notebook.stored("generalization")
+stored = chapters.stored("generalization")
 if stored is not None:
     book_df, book_provenance = stored
-    display(notebook.table(generalization.generalization_claims(book_df)))
-    notebook.show_verdict(generalization.generalization_verdicts(book_df))
-    display(notebook.table(maze.seed_mean_table(book_df, "success_rate")))
-    display(notebook.table(maze.seed_mean_table(book_df, "final_distance", digits=2)))
-    display(notebook.table(maze.seed_mean_table(book_df, "action_error", digits=3)))
+    display(chapters.table(generalization.generalization_claims(book_df)))
+    chapters.show_verdict(generalization.generalization_verdicts(book_df))
+    display(chapters.table(maze.seed_mean_table(book_df, "success_rate")))
+    display(chapters.table(maze.seed_mean_table(book_df, "final_distance", digits=2)))
+    display(chapters.table(maze.seed_mean_table(book_df, "action_error", digits=3)))
 
 # %% mystnb={"figure": {"caption": "Action error per goal region (mean distance to the expert's action, in force units), stored runs, 5 seeds.", "name": "fig-action-error"}} tags=["hide-input"]
 if stored is not None:
@@ -381,11 +381,11 @@ plt.show()
 # claims decided by the rule:
 
 # %% tags=["hide-input"]
-stored_strict = notebook.stored("generalization_strict")
+stored_strict = chapters.stored("generalization_strict")
 if stored_strict is not None:
     strict_book = stored_strict[0]
-    display(notebook.table(generalization.generalization_claims(strict_book)))
-    notebook.show_verdict(generalization.generalization_verdicts(strict_book))
+    display(chapters.table(generalization.generalization_claims(strict_book)))
+    chapters.show_verdict(generalization.generalization_verdicts(strict_book))
 
 # %% [markdown]
 # What the rule says on the stored run (5 seeds, 100 episodes per region, the success rate
@@ -523,9 +523,9 @@ for cell in [(2, 1), (2, 5), (3, 1), (3, 5)]:
 # :::
 
 # %% tags=["hide-cell", "code-runs"]
-df, provenance, source = notebook.live("generalization", budget)
+df, provenance, source = chapters.live("generalization", budget)
 print(f"generalization at budget {budget.name}, {source}: {len(df)} rows, "
       f"{provenance['wall_seconds']:.0f} s")
-found = notebook.smoke_or_stored("generalization_strict", budget)
+found = chapters.smoke_or_stored("generalization_strict", budget)
 if found is not None:
     print(f"generalization_strict at budget {budget.name}: {found[2]}, {len(found[0])} rows")

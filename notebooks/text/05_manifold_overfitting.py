@@ -47,7 +47,7 @@ import numpy as np
 import pandas as pd
 from IPython.display import Markdown, display
 
-from dbc_book import notebook, plotting
+from dbc_book import chapters, plotting
 from dbc_lite import envs, experts
 from dbc_lite.core import policy
 from dbc_lite.core.guide import fit_guide
@@ -141,7 +141,7 @@ samples = spiral.dm_action_samples(guide, demos, spiral.SPIRAL_DM_SAMPLES, seed)
 rows = {"diffusion model samples": spiral.action_manifold_stats(samples)}
 for name, p in policies.items():
     rows[f"{name}: actions on expert states"] = spiral.action_manifold_stats(p.act(demos.obs))
-display(notebook.table(pd.DataFrame(rows).T.round(3)))
+display(chapters.table(pd.DataFrame(rows).T.round(3)))
 
 fig, axes = plt.subplots(1, 2, figsize=(10, 4.8))
 plotting.plot_action_samples(samples, experts.SPIRAL_ACTIONS, ax=axes[0],
@@ -186,7 +186,7 @@ for name, states in policy_states.items():
 # numbers beside the stored runs.
 
 # %% tags=["hide-input"]
-stored = notebook.stored("spiral", quiet=True)
+stored = chapters.stored("spiral", quiet=True)
 if stored is not None:  # this run beside the stored runs of the same cells, 10,000 steps
     book_df = stored[0]
 
@@ -203,7 +203,7 @@ if stored is not None:  # this run beside the stored runs of the same cells, 10,
             spiral.trajectory_distance(states, expert_states),
             *over_seeds(name, "training starts", "trajectory_distance"))
     n_seeds, stored_steps = book_df.seed.nunique(), get_budget(STORED_BUDGET).policy_steps
-    display(notebook.table(pd.DataFrame.from_dict(rows, orient="index", columns=[
+    display(chapters.table(pd.DataFrame.from_dict(rows, orient="index", columns=[
         f"your run (seed {seed}, {steps:,} steps)",
         f"stored: mean ± std ({n_seeds} seeds, {stored_steps:,} steps)",
         "stored: lowest to highest seed"]).round(3)))
@@ -230,14 +230,14 @@ if stored is not None:  # this run beside the stored runs of the same cells, 10,
 # measured at the full budget (5 seeds, 10,000 steps for the DDPM and for each policy), read from `results/spiral-book.csv`.
 
 # %% tags=["hide-input"]
-stored = notebook.stored("spiral")
+stored = chapters.stored("spiral")
 if stored is not None:
     book_df, book_provenance = stored
-    display(notebook.table(spiral.spiral_claims(book_df)))
-    notebook.show_verdict(spiral.spiral_verdicts(book_df))
-    display(notebook.table(maze.seed_mean_table(book_df, "trajectory_distance", digits=3)))
-    display(notebook.table(maze.seed_mean_table(book_df, "mean_nearest_point_distance", digits=3)))
-    display(notebook.table(maze.seed_mean_table(book_df, "action_error", digits=3)))
+    display(chapters.table(spiral.spiral_claims(book_df)))
+    chapters.show_verdict(spiral.spiral_verdicts(book_df))
+    display(chapters.table(maze.seed_mean_table(book_df, "trajectory_distance", digits=3)))
+    display(chapters.table(maze.seed_mean_table(book_df, "mean_nearest_point_distance", digits=3)))
+    display(chapters.table(maze.seed_mean_table(book_df, "action_error", digits=3)))
 
 # %% mystnb={"figure": {"caption": "Distance to the expert's trajectory (length units) per policy, stored runs, 5 seeds.", "name": "fig-spiral-distance"}} tags=["hide-input"]
 if stored is not None:
@@ -319,7 +319,7 @@ if stored is not None:
 # :::
 
 # %% mystnb={"figure": {"caption": "Exercise 1: samples of a diffusion model of the smooth script against the four action points.", "name": "fig-smooth-samples"}} tags=["solution", "hide-cell"]
-notebook.show_source(spiral.smooth_script)
+chapters.show_source(spiral.smooth_script)
 smooth = experts.collect_spiral(spiral.spiral_starts("training"), spiral.SPIRAL_STEPS,
                                 script=spiral.smooth_script)
 # a diffusion model of the smooth script's pairs, fit as the spiral's was above
@@ -372,6 +372,6 @@ for name, states in {**policy_states, "DBC, λ = 0.5": small_states}.items():
 # :::
 
 # %% tags=["hide-cell", "code-runs"]
-df, provenance, source = notebook.live("spiral", budget)
+df, provenance, source = chapters.live("spiral", budget)
 print(f"spiral at budget {budget.name}, {source}: {len(df)} rows, "
       f"{provenance['wall_seconds']:.0f} s")

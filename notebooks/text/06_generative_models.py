@@ -54,7 +54,7 @@ import pandas as pd
 import torch
 from IPython.display import Markdown, display
 
-from dbc_book import notebook, plotting, stats
+from dbc_book import chapters, plotting, stats
 from dbc_lite import guides
 from dbc_lite.core import policy
 from dbc_lite.stacked_training import Member, train_policies_batched
@@ -87,7 +87,7 @@ budget = get_budget()  # the default settings: 10,000 steps (a quick check sets 
 # %%
 for method in (guides.EBMGuide.loss, guides.VAEGuide.loss, guides.GANGuide.loss,
                guides.GANGuide.observe):
-    notebook.show_source(method)
+    chapters.show_source(method)
     print()
 
 # %% [markdown]
@@ -108,7 +108,7 @@ for method in (guides.EBMGuide.loss, guides.VAEGuide.loss, guides.GANGuide.loss,
 # Adam makes the scale of the only loss nearly irrelevant, so the same $\lambda$ is kept.
 
 # %%
-notebook.table(pd.DataFrame({"guide": list(generative_models.GUIDE_LAMBDA),
+chapters.table(pd.DataFrame({"guide": list(generative_models.GUIDE_LAMBDA),
                              "λ": list(generative_models.GUIDE_LAMBDA.values())}))
 
 # %% [markdown]
@@ -197,7 +197,7 @@ for k, label in enumerate(["with BC", "without BC"]):
 episodes = budget.eval_episodes  # 100 episodes, the same for both
 policies = {f"{name} with BC": with_bc, f"{name} without BC": without_bc}
 results = {k: evaluate(pol.act, "maze", episodes, seed=1) for k, pol in policies.items()}
-display(notebook.table(pd.DataFrame({
+display(chapters.table(pd.DataFrame({
     "λ": lam,
     "success rate (%)": {k: r.success_rate for k, r in results.items()},
     "mean episode length (steps)": {k: r.lengths.mean() for k, r in results.items()},
@@ -206,9 +206,9 @@ display(notebook.table(pd.DataFrame({
   .rename_axis("policy")))
 
 # %% tags=["hide-input"]
-stored = notebook.stored("generative_models", quiet=True)
+stored = chapters.stored("generative_models", quiet=True)
 if stored is not None:
-    notebook.your_run_and_stored(
+    chapters.your_run_and_stored(
         {k: r.success_rate for k, r in results.items()}, stored[0],
         {f"{name} with BC": (name, f"with BC (λ={lam:g})"),
          f"{name} without BC": (name, f"without BC (λ={lam:g})")},
@@ -237,9 +237,9 @@ if stored is not None:
 # same frozen DDPM per seed as the chapter "Ablations" (within one process it is fit once).
 
 # %% tags=["hide-cell", "code-runs"]
-live_df, live_meta, source = notebook.live("generative_models", budget)
+live_df, live_meta, source = chapters.live("generative_models", budget)
 print(f"{source}: {stats.describe(live_meta)}")
-notebook.table(generative_models.table2(live_df)[["guide", "L_BC", "lam", "ours (mean ± std)",
+chapters.table(generative_models.table2(live_df)[["guide", "L_BC", "lam", "ours (mean ± std)",
                                           "seeds", "paper (Table 2)"]])
 
 # %% [markdown]
@@ -251,12 +251,12 @@ notebook.table(generative_models.table2(live_df)[["guide", "L_BC", "lam", "ours 
 # ## Results: five seeds, next to the paper
 
 # %% tags=["hide-input"]
-stored = notebook.stored("generative_models", quiet=True)
+stored = chapters.stored("generative_models", quiet=True)
 if stored is not None:
     book_df, book_meta = stored
     display(Markdown("Stored results, " + stats.describe(book_meta) + "."))
     book_t2 = generative_models.table2(book_df)
-    display(notebook.table(book_t2[["guide", "L_BC", "lam", "ours (mean ± std)", "seeds",
+    display(chapters.table(book_t2[["guide", "L_BC", "lam", "ours (mean ± std)", "seeds",
                                     "paper (Table 2)"]]))
 
 # %% mystnb={"figure": {"caption": "MAZE success rate (%) with each guide, with and without BC, stored runs; black diamonds: the paper's Table 2.", "name": "fig-guides"}} tags=["hide-input"]
@@ -284,7 +284,7 @@ if stored is not None:
 
 # %% tags=["hide-input"]
 if stored is not None:
-    notebook.show_verdict(generative_models.table2_claims(book_df))
+    chapters.show_verdict(generative_models.table2_claims(book_df))
 
 # %% [markdown]
 # ### What the stored run shows
@@ -330,7 +330,7 @@ if stored is not None:
 
 # %% tags=["hide-input"]
 if stored is not None:
-    display(notebook.table(generative_models.preference_table(book_df)))
+    display(chapters.table(generative_models.preference_table(book_df)))
 
 # %% [markdown]
 # How to read the two tables together:
@@ -371,14 +371,14 @@ if stored is not None:
 #
 
 # %% tags=["hide-input"]
-stored_ap = notebook.stored("generative_models_authors_protocol", quiet=True)
+stored_ap = chapters.stored("generative_models_authors_protocol", quiet=True)
 if stored_ap is not None:
     ap_df, ap_meta = stored_ap
     display(Markdown("Stored results, " + stats.describe(ap_meta) + "."))
-    display(notebook.table(generative_models.table2(ap_df)[
+    display(chapters.table(generative_models.table2(ap_df)[
         ["guide", "L_BC", "lam", "ours (mean ± std)", "seeds", "paper (Table 2)"]]))
-    notebook.show_verdict(generative_models.table2_claims(ap_df))
-    display(notebook.table(generative_models.preference_table(ap_df)))
+    chapters.show_verdict(generative_models.table2_claims(ap_df))
+    display(chapters.table(generative_models.preference_table(ap_df)))
 
 # %% [markdown]
 # What the rule says on this run (5 seeds × 100 episodes, the authors' data and protocol),

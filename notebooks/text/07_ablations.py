@@ -48,7 +48,7 @@ import numpy as np
 import pandas as pd
 from IPython.display import Markdown, display
 
-from dbc_book import notebook, plotting, stats
+from dbc_book import chapters, plotting, stats
 from dbc_lite import experts, guides, stacked_training
 from dbc_lite.core.guide import fit_guide
 from dbc_book.experiments import ablations, maze
@@ -77,7 +77,7 @@ budget = get_budget()
 # per seed. The core of the loop:
 
 # %%
-notebook.show_source(stacked_training.train_policies_batched, start="    for step in tqdm",
+chapters.show_source(stacked_training.train_policies_batched, start="    for step in tqdm",
                      stop="    for k, pol in enumerate")
 
 # %% [markdown]
@@ -119,7 +119,7 @@ success = {lam: evaluate(pol.act, "maze", episodes, seed=seed).success_rate
            for lam, pol in zip(lams, pols)}
 dm_zero = (np.asarray(hist["dm_loss"]) == 0).mean(axis=0)  # (steps, K) -> a share per λ
 tail = max(1, steps // 20)  # L_BC over the last 5% of the steps
-display(notebook.table(pd.DataFrame({
+display(chapters.table(pd.DataFrame({
     "success rate (%)": [f"{success[lam]:.1f}" for lam in lams],
     "steps with L_DM = 0": ["— (BC)" if lam == 0 else f"{z:.0%}" for lam, z in zip(lams, dm_zero)],
     "final L_BC": [f"{hist['bc_loss'][-tail:, k].mean():.4f}" for k in range(len(lams))],
@@ -154,7 +154,7 @@ plt.show()
 # often or more.
 
 # %% tags=["hide-input"]
-stored_grid = notebook.stored("lambda", quiet=True)
+stored_grid = chapters.stored("lambda", quiet=True)
 if stored_grid is not None:
     grid_df, grid_meta = stored_grid
     key = {lam: ("BC", "λ=0") if lam == 0 else ("DBC", f"λ={lam:g}") for lam in lams}
@@ -162,7 +162,7 @@ if stored_grid is not None:
     present = set(zip(grid_df.method, grid_df.variant))
     shared = [lam for lam in lams if key[lam] in present]
     if shared:
-        notebook.your_run_and_stored(
+        chapters.your_run_and_stored(
             {label[lam]: success[lam] for lam in shared}, grid_df,
             {label[lam]: key[lam] for lam in shared},
             f"seed {seed}, {steps:,} steps, {episodes} episodes; the stored runs trained "
@@ -201,9 +201,9 @@ if stored_grid is not None:
 # ## λ: the stored study's own code
 
 # %% tags=["hide-cell", "code-runs"]
-live_df, live_meta, source = notebook.live("lambda", budget)
+live_df, live_meta, source = chapters.live("lambda", budget)
 print(f"{source}: {stats.describe(live_meta)}")
-notebook.table(ablations.lambda_table(live_df)[["λ", "ours (mean ± std)", "seeds", "paper"]])
+chapters.table(ablations.lambda_table(live_df)[["λ", "ours (mean ± std)", "seeds", "paper"]])
 
 # %% [markdown]
 # The collapsed cell above runs the stored study's own code (`ablations.run_lambda`): in a
@@ -214,12 +214,12 @@ notebook.table(ablations.lambda_table(live_df)[["λ", "ours (mean ± std)", "see
 # ## λ: five seeds, next to the paper
 
 # %% mystnb={"figure": {"caption": "MAZE success rate (%) of DBC against \u03bb, stored runs, mean \u00b1 std over 5 seeds; the paper's Table 3 beside it.", "name": "fig-lambda"}} tags=["hide-input"]
-stored_lam = notebook.stored("lambda", quiet=True)
+stored_lam = chapters.stored("lambda", quiet=True)
 if stored_lam is not None:
     lam_df, lam_meta = stored_lam
     display(Markdown("Stored results, " + stats.describe(lam_meta) + "."))
     lam_table = ablations.lambda_table(lam_df)
-    display(notebook.table(lam_table[["λ", "ours (mean ± std)", "seeds", "paper"]]))
+    display(chapters.table(lam_table[["λ", "ours (mean ± std)", "seeds", "paper"]]))
     ax = plotting.plot_lambda_curve(lam_table)
     ax.set_title(f"MAZE, stored runs, {lam_df.seed.nunique()} seeds × "
                  f"{lam_meta['config']['budget']['eval_episodes']} episodes")
@@ -243,7 +243,7 @@ if stored_lam is not None:
 
 # %% tags=["hide-input"]
 if stored_lam is not None:
-    notebook.show_verdict(ablations.lambda_claims(lam_df))
+    chapters.show_verdict(ablations.lambda_claims(lam_df))
 
 # %% [markdown]
 # What the rule says on the stored run (5 seeds × 100 episodes):
@@ -279,13 +279,13 @@ if stored_lam is not None:
 # ```
 
 # %% tags=["hide-input"]
-stored_lap = notebook.stored("lambda_authors_protocol", quiet=True)
+stored_lap = chapters.stored("lambda_authors_protocol", quiet=True)
 if stored_lap is not None:
     lap_df, lap_meta = stored_lap
     display(Markdown("Stored results, " + stats.describe(lap_meta) + "."))
     lap_table = ablations.lambda_table(lap_df)
-    display(notebook.table(lap_table[["λ", "ours (mean ± std)", "seeds", "paper"]]))
-    notebook.show_verdict(ablations.lambda_claims(lap_df))
+    display(chapters.table(lap_table[["λ", "ours (mean ± std)", "seeds", "paper"]]))
+    chapters.show_verdict(ablations.lambda_claims(lap_df))
 
 # %% [markdown]
 # What the rule says on this run (5 seeds × 100 episodes, the authors' data and protocol,
@@ -316,16 +316,16 @@ if stored_lap is not None:
 # the same seed, minibatches and noise, and the same DDPM:
 
 # %%
-notebook.show_source(guides.dm_loss, start="    x_agent = torch.cat")
+chapters.show_source(guides.dm_loss, start="    x_agent = torch.cat")
 
 # %% tags=["hide-cell", "code-runs"]
-live_n_df, live_n_meta, source = notebook.live("normalization", budget)
+live_n_df, live_n_meta, source = chapters.live("normalization", budget)
 print(f"{source}: {stats.describe(live_n_meta)}")
-notebook.table(ablations.normalization_table(live_n_df)[["method", "variant", "success_rate (mean ± std)",
+chapters.table(ablations.normalization_table(live_n_df)[["method", "variant", "success_rate (mean ± std)",
                                                          "final L_BC (mean ± std)", "seeds", "paper"]])
 
 # %% mystnb={"figure": {"caption": "DBC with the normalized loss $L_\\text{DM}$ against $L_\\text{agent}$ alone: success rate (%) and final $L_\\text{BC}$, stored runs.", "name": "fig-normalization"}} tags=["hide-input"]
-stored_n = notebook.stored("normalization", quiet=True)
+stored_n = chapters.stored("normalization", quiet=True)
 if stored_n is not None:
     n_df, n_meta = stored_n
     display(Markdown("Stored results, " + stats.describe(n_meta) + "."))
@@ -343,7 +343,7 @@ if stored_n is not None:
     ax.set_ylim(0, 105)
     ax.legend(loc="lower right")
     plt.show()
-    notebook.show_verdict(ablations.normalization_claims(n_df))
+    chapters.show_verdict(ablations.normalization_claims(n_df))
 
 # %% [markdown]
 # Success rate of DBC with the normalized and the unnormalized loss: bars are our means
@@ -381,14 +381,14 @@ if stored_n is not None:
 # ```
 
 # %% tags=["hide-input"]
-stored_na = notebook.stored("normalization_authors_protocol", quiet=True)
+stored_na = chapters.stored("normalization_authors_protocol", quiet=True)
 if stored_na is not None:
     na_df, na_meta = stored_na
     display(Markdown("Stored results, " + stats.describe(na_meta) + "."))
-    display(notebook.table(ablations.normalization_table(na_df)[
+    display(chapters.table(ablations.normalization_table(na_df)[
         ["method", "variant", "success_rate (mean ± std)", "final L_BC (mean ± std)",
          "seeds", "paper"]]))
-    notebook.show_verdict(ablations.normalization_claims(na_df))
+    chapters.show_verdict(ablations.normalization_claims(na_df))
 
 # %% [markdown]
 # What the rule says on this run (5 seeds × 100 episodes): the paper's ordering is again

@@ -51,7 +51,7 @@ import pandas as pd
 import torch
 from IPython.display import Markdown, display
 
-from dbc_book import notebook, paper_numbers, plotting, registry, stats
+from dbc_book import chapters, paper_numbers, plotting, registry, stats
 from dbc_lite import envs, evaluation, experts
 from dbc_lite.core import demonstrations
 from dbc_book.experiments import authors_settings, baseline_checks, protocol_study, table1
@@ -98,7 +98,7 @@ tasks = pd.DataFrame([
      "paper's demonstrations (episodes)": paper_demos[t.id],
      f"ours at {budget.name}": ours[t.id]}
     for t in map(envs.get_task, envs.BENCHMARK_TASKS)])
-notebook.table(tasks)
+chapters.table(tasks)
 
 # %% [markdown]
 # The authors stopped each Fetch demonstration at the first success, which is how
@@ -122,7 +122,7 @@ notebook.table(tasks)
 #
 
 # %% tags=["hide-cell", "code-runs"]
-notebook.show_source(experts.FetchPushExpert.act)
+chapters.show_source(experts.FetchPushExpert.act)
 n_check = 10 if budget.name == "smoke" else 50
 for task_id in ("fetch_push", "fetch_pick"):
     rate = experts.fetch_expert_success_rate(task_id, n_check, seed=0)
@@ -153,8 +153,8 @@ for task_id in ("fetch_push", "fetch_pick"):
 # has 20, which is where Implicit BC collapses in Table 1 (14.52%).
 
 # %%
-notebook.show_source(ibc.info_nce_loss)
-notebook.show_source(ibc.dfo_argmin)
+chapters.show_source(ibc.info_nce_loss)
+chapters.show_source(ibc.dfo_argmin)
 
 # %% [markdown]
 # **Diffusion Policy** (after {cite}`pearce2023diffusion`) is a DDPM over the action
@@ -166,7 +166,7 @@ notebook.show_source(ibc.dfo_argmin)
 # measurement Diffusion Policy is the slowest of all.
 
 # %%
-notebook.show_source(diffusion_policy.DiffusionPolicy.sample)
+chapters.show_source(diffusion_policy.DiffusionPolicy.sample)
 
 # %% [markdown]
 # ## The benchmark, live
@@ -180,10 +180,10 @@ notebook.show_source(diffusion_policy.DiffusionPolicy.sample)
 
 # %% tags=["hide-cell", "code-runs"]
 print(table1.LIVE_SELECTION[budget.name])
-live_df, source = notebook.live_selection(budget)
+live_df, source = chapters.live_selection(budget)
 print(f"budget {budget.name}, {source}")
-display(notebook.table(table1.table1(live_df)))
-notebook.table(live_df[live_df.metric.isin(["train_seconds", "mean_episode_length"])]
+display(chapters.table(table1.table1(live_df)))
+chapters.table(live_df[live_df.metric.isin(["train_seconds", "mean_episode_length"])]
                .pivot_table(index=["task", "method"], columns="metric", values="value")
                .round(1))
 
@@ -202,10 +202,10 @@ notebook.table(live_df[live_df.metric.isin(["train_seconds", "mean_episode_lengt
 # %% tags=["hide-cell", "code-runs"]
 speed = (live_df[live_df.metric == "episodes_per_second"]
          .pivot_table(index="method", columns="task", values="value"))
-display(notebook.table(speed.round(2)))
+display(chapters.table(speed.round(2)))
 print("DBC's episodes per second divided by each method's (the paper, on MAZE with a GPU: "
       "3.1 for Implicit BC, 22.3 for Diffusion Policy):")
-display(notebook.table((speed.loc["DBC"] / speed).round(2).rename_axis("method")))
+display(chapters.table((speed.loc["DBC"] / speed).round(2).rename_axis("method")))
 
 # %% [markdown]
 # The paper's measurement is on MAZE with one RTX 3080 Ti: DBC 30.79 episodes per
@@ -214,15 +214,15 @@ display(notebook.table((speed.loc["DBC"] / speed).round(2).rename_axis("method")
 # result, when there is one:
 
 # %% tags=["hide-input"]
-stored_speed = notebook.stored("inference", quiet=True)
+stored_speed = chapters.stored("inference", quiet=True)
 if stored_speed is None:  # the paper's figures instead
-    display(notebook.table(pd.Series(paper_numbers.INFERENCE_EPISODES_PER_SECOND, name="episodes/s (paper)")
+    display(chapters.table(pd.Series(paper_numbers.INFERENCE_EPISODES_PER_SECOND, name="episodes/s (paper)")
                            .rename_axis("method").to_frame()))
 else:
     speed_df, speed_meta = stored_speed
     machine = speed_meta["runs"][0].get("machine", speed_meta["machine"])
     print(f"measured on {machine}, {speed_meta['date']}")
-    display(notebook.table(table1.inference_table(speed_df)))
+    display(chapters.table(table1.inference_table(speed_df)))
 
 # %% mystnb={"figure": {"caption": "Evaluation speed (episodes per second) of each method, stored runs.", "name": "fig-speed"}} tags=["hide-input"]
 if stored_speed is not None:
@@ -291,9 +291,9 @@ if stored_speed is not None:
 #
 
 # %% tags=["hide-input"]
-stored = notebook.stored("benchmark", quiet=True)
+stored = chapters.stored("benchmark", quiet=True)
 if stored is None:  # the paper's Table 1 instead
-    display(notebook.table(pd.DataFrame(
+    display(chapters.table(pd.DataFrame(
         {t: {m: "{:.2f} ± {:.2f}".format(*paper_numbers.TABLE1[(m, t)]) for m in registry.METHODS}
          for t in envs.BENCHMARK_TASKS}).rename_axis("method")))
 else:
@@ -302,7 +302,7 @@ else:
     print(f"budget book, {len(completed)} (task, method) pairs, "
           f"machine: {book_meta['machine'].get('name')}, "
           f"{book_meta['wall_seconds'] / 3600:.1f} h of runs in all")
-    display(notebook.table(table1.table1(book_df)))
+    display(chapters.table(table1.table1(book_df)))
     missing = [f"{m} on {t}" for t in registry.TASKS for m in registry.METHODS
                if (t, m) not in completed]
     if missing:
@@ -325,7 +325,7 @@ if stored is not None:
     runs = pd.DataFrame(book_meta["runs"])
     minutes = (runs.assign(minutes=(runs.train_seconds + runs.eval_seconds) / 60)
                .pivot_table(index="method", columns="task", values="minutes", aggfunc="sum"))
-    display(notebook.table(minutes.reindex(index=[m for m in registry.METHODS if m in minutes.index],
+    display(chapters.table(minutes.reindex(index=[m for m in registry.METHODS if m in minutes.index],
                             columns=[t for t in registry.TASKS if t in minutes.columns])
             .round(1).rename_axis("method")))
 
@@ -346,7 +346,7 @@ if stored is not None:
 
 # %% tags=["hide-input"]
 if stored is not None:
-    notebook.show_verdict(table1.table1_claims(book_df), prefix="task")
+    chapters.show_verdict(table1.table1_claims(book_df), prefix="task")
 
 
 # %% [markdown]
@@ -359,10 +359,10 @@ if stored is not None:
 # (different seeds and protocols, so the columns are set side by side, not paired):
 
 # %% mystnb={"figure": {"caption": "The same methods under our first protocol and under the authors' protocols, per task (stored runs).", "name": "fig-protocols"}} tags=["hide-input"]
-first = notebook.stored("benchmark_v1", quiet=True)
+first = chapters.stored("benchmark_v1", quiet=True)
 if first is not None:
     first_df = first[0]
-    display(notebook.table(table1.protocols_table(
+    display(chapters.table(table1.protocols_table(
         first_df, book_df if stored is not None else first_df.iloc[:0])))
     plotting.plot_protocols(first_df, book_df if stored is not None else first_df.iloc[:0],
                             paper_numbers.TABLE1, ["maze", "fetch_pick", "fetch_push"])
@@ -470,9 +470,9 @@ if first is not None:
 #   went for "DBC > Implicit BC", reproduced in all four cells.
 
 # %% tags=["hide-input"]
-authors_parts = notebook.stored("authors_settings", quiet=True)
+authors_parts = chapters.stored("authors_settings", quiet=True)
 if authors_parts is not None:  # C1 with the authors' λ and DDPM (chapter 3)
-    notebook.show_verdict(authors_settings.claims(authors_parts[0]))
+    chapters.show_verdict(authors_settings.claims(authors_parts[0]))
 
 # %% [markdown]
 # The experiment `dp_steps` (`python -m dbc_book reproduce dp_steps --budget book`) trains
@@ -481,11 +481,11 @@ if authors_parts is not None:  # C1 with the authors' λ and DDPM (chapter 3)
 # protocol):
 
 # %% tags=["hide-input"]
-dp_stored = notebook.stored("dp_steps", quiet=True)
+dp_stored = chapters.stored("dp_steps", quiet=True)
 if first is not None and dp_stored is not None:
     dp_df, dp_meta = dp_stored
     print(f"{dp_meta['wall_seconds'] / 60:.0f} min, {dp_meta['date']}")
-    display(notebook.table(baseline_checks.dp_steps_table(first_df, dp_df)))
+    display(chapters.table(baseline_checks.dp_steps_table(first_df, dp_df)))
 
 # %% [markdown]
 # In that first run Implicit BC was far below the paper's on FETCHPICK too, and its three
@@ -501,11 +501,11 @@ if first is not None and dp_stored is not None:
 # one (one number per seed).
 
 # %% tags=["hide-input"]
-search_stored = notebook.stored("ibc_search", quiet=True)
+search_stored = chapters.stored("ibc_search", quiet=True)
 if search_stored is not None:
     search_df, search_meta = search_stored
     print(f"{search_meta['wall_seconds'] / 60:.0f} min, {search_meta['date']}")
-    display(notebook.table(baseline_checks.ibc_search_table(search_df)))
+    display(chapters.table(baseline_checks.ibc_search_table(search_df)))
 
 # %% [markdown]
 # What the stored run says (3 seeds × 100 FETCHPICK episodes per search size):
@@ -546,9 +546,9 @@ if search_stored is not None:
 # changing one part at a time, paired by seed:
 
 # %% tags=["hide-input"]
-study = notebook.stored("protocol_study")
+study = chapters.stored("protocol_study")
 if study is not None:
-    display(notebook.table(protocol_study.protocol_table(study[0]),
+    display(chapters.table(protocol_study.protocol_table(study[0]),
                            note="at final / at any: success scored at the episode's last "
                                 "step / at any step, from the same episodes (Fetch only)."))
 
@@ -577,11 +577,11 @@ if study is not None:
 #
 
 # %% tags=["hide-input"]
-depth = notebook.stored("dm_depth")
+depth = chapters.stored("dm_depth")
 if depth is not None:
     rates = (depth[0][depth[0].metric == "success_rate"]
              .pivot(index="seed", columns="variant", values="value"))
-    display(notebook.table(pd.DataFrame({
+    display(chapters.table(pd.DataFrame({
         "ε-network": [v.removeprefix("ε-network: ") for v in rates.columns],
         "success rate (%)": [stats.mean_std(rates[v]) for v in rates.columns],
         "per seed": [", ".join(f"{x:.0f}" for x in rates[v]) for v in rates.columns]})))

@@ -44,7 +44,7 @@ import matplotlib.pyplot as plt
 import pandas as pd
 from IPython.display import display
 
-from dbc_book import notebook, plotting
+from dbc_book import chapters, plotting
 from dbc_lite import envs
 from dbc_book.budget import get_budget
 from dbc_book.experiments import differences, paired_studies
@@ -68,7 +68,7 @@ budget = get_budget()
 config = paired_studies.DataSizeConfig.from_budget(budget)
 points = paired_studies.data_size_study_points(config)
 sizes = {p.name: paired_studies.point_demonstrations(p) for p in points}
-notebook.table(pd.DataFrame({
+chapters.table(pd.DataFrame({
     "point (--point)": list(sizes),
     "task": [p.task.id for p in points],
     "episodes": [d.n_episodes for d in sizes.values()],
@@ -118,15 +118,15 @@ plt.show()
 # The stored study, decided by the rule at each point:
 
 # %% tags=["hide-input"]
-sizes_stored = notebook.stored("data_size")
+sizes_stored = chapters.stored("data_size")
 if sizes_stored is not None:
-    notebook.show_verdict(paired_studies.data_size_claims(sizes_stored[0]), prefix="task")
+    chapters.show_verdict(paired_studies.data_size_claims(sizes_stored[0]), prefix="task")
 
 # %% tags=["hide-cell", "code-runs"]
-sizes_live = notebook.smoke_or_stored("data_size", budget)
+sizes_live = chapters.smoke_or_stored("data_size", budget)
 if sizes_live is not None:
     print(f"budget {budget.name}: {sizes_live[2]}")
-    display(notebook.table(notebook.verdict_view(paired_studies.data_size_claims(sizes_live[0]),
+    display(chapters.table(chapters.verdict_view(paired_studies.data_size_claims(sizes_live[0]),
                                                  prefix="task")))
 
 # %% mystnb={"figure": {"caption": "DBC \u2212 BC (percentage points) against the number of demonstrations, with the rule's 95% intervals.", "name": "fig-data-size"}}

@@ -1,6 +1,6 @@
 """The page "Claims" and the landing page's headline, "What we found", as Markdown (the
 book's pages build them with :func:`claims_markdown` and :func:`what_we_found`), from the
-claims and verdicts of :func:`dbc_book.claims.claims_overview`.
+claims and verdicts of :func:`dbc_book.paper_claims.claims_overview`.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import pandas as pd
 
 from dbc_book import paper_numbers
 from dbc_book.budget import STORED_BUDGET, get_budget
-from dbc_book.claims import (CLAIMS, DECIDED, EVIDENCE_RULE, NORMALIZATION_RERUN, NOT_STORED,
+from dbc_book.paper_claims import (CLAIMS, DECIDED, EVIDENCE_RULE, NORMALIZATION_RERUN, NOT_STORED,
                              NOT_TESTABLE, SUPERSEDED_VERDICT, TABLE2_RUNS, claims_overview)
 from dbc_book.stats import MISSING, interval_on_one_line
 from dbc_book.results import load_stored

@@ -7,7 +7,7 @@ same rule (:func:`dbc_book.stats.decide`: paired differences over seeds, their 9
 t interval). A part the stored results cannot test says so and why, with what we
 measured where there is something, and never gets a verdict. Everything is read from the
 stored ``book`` results at every build, so more seeds change the page with no change here.
-The page's Markdown and the landing page's headline: :mod:`dbc_book.claims_page`.
+The page's Markdown and the landing page's headline: :mod:`dbc_book.claims_markdown`.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The page "Claims": all eleven of the paper's claims, each part's verdict the rule's.
 
-The expected parts are written out here, independently of ``dbc_book.claims``: for each
+The expected parts are written out here, independently of ``dbc_book.paper_claims``: for each
 testable part, the stored experiment, the metric and the rows of its two sides. The test
 recomputes the rule (``dbc_book.stats.decide``) from those stored rows and fails when a
 claim or a part is missing, or when the page shows another verdict, interval or number of
@@ -15,7 +15,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from dbc_book import claims, claims_page, paper_numbers, stats
+from dbc_book import claims_markdown, paper_claims, paper_numbers, stats
 from dbc_book.stats import interval_on_one_line
 from dbc_book.results import load_stored
 
@@ -136,7 +136,7 @@ def _per_seed(df: pd.DataFrame, metric: str, side: dict) -> pd.Series:
 
 @pytest.fixture(scope="module")
 def overview() -> pd.DataFrame:
-    return claims.claims_overview()
+    return paper_claims.claims_overview()
 
 
 def test_the_page_lists_all_eleven_claims_and_every_part(overview):
@@ -149,32 +149,32 @@ def test_the_page_lists_all_eleven_claims_and_every_part(overview):
 @pytest.mark.parametrize("key", sorted(TESTABLE))
 def test_each_verdict_is_the_rules_on_the_stored_rows(key, overview):
     experiment, metric, a, b, margin = TESTABLE[key]
-    budget = "paper" if key in PAPER_BUDGET else claims.STORED_BUDGET
+    budget = "paper" if key in PAPER_BUDGET else paper_claims.STORED_BUDGET
     found = load_stored(experiment, budget)
     row = overview[(overview.claim == key[0]) & (overview.part == key[1])].iloc[0]
     if found is None and experiment in NOT_RUN_YET:
-        assert row.verdict == claims.NOT_STORED, row.verdict
+        assert row.verdict == paper_claims.NOT_STORED, row.verdict
         assert f"results/{experiment}-{budget}.csv" in row.reason
-        assert row["95% interval"] == claims.MISSING
+        assert row["95% interval"] == paper_claims.MISSING
         return
     assert found is not None, f"results/{experiment}-{budget}.csv is missing or stale"
     df, provenance = found
     if "point_hashes" in provenance:  # stored point by point: a point may not be run yet
         if a["variant"] not in {v for _, v in provenance.get("completed", [])}:
-            assert row.verdict == claims.NOT_STORED, (key, row.verdict)
+            assert row.verdict == paper_claims.NOT_STORED, (key, row.verdict)
             return
     elif "completed" in provenance:  # Table 1, stored cell by cell: a cell may not be run yet
         done = {tuple(c) for c in provenance["completed"]}
         absent = [s["method"] for s in (a, b) if (s["task"], s["method"]) not in done]
         if absent:
-            assert row.verdict == claims.NOT_STORED, (key, row.verdict)
+            assert row.verdict == paper_claims.NOT_STORED, (key, row.verdict)
             assert all(m in row.reason for m in absent), row.reason
             return
     expected = stats.decide(_per_seed(df, metric, a), _per_seed(df, metric, b), margin)
     # the rule's own verdict; the evidence rule may then mark the part superseded
     assert row["rule verdict"] == expected.verdict, (key, row["95% interval"])
     if row["superseded by"]:
-        assert row.verdict == claims.SUPERSEDED_VERDICT
+        assert row.verdict == paper_claims.SUPERSEDED_VERDICT
     else:
         assert row.verdict == expected.verdict
     assert row.seeds == expected.n_seeds
@@ -186,7 +186,7 @@ def test_each_verdict_is_the_rules_on_the_stored_rows(key, overview):
 
 
 def test_parts_the_stored_results_cannot_test_say_why_and_get_no_verdict(overview):
-    rows = overview[overview.verdict == claims.NOT_TESTABLE]
+    rows = overview[overview.verdict == paper_claims.NOT_TESTABLE]
     assert set(zip(rows.claim, rows.part)) == NOT_TESTABLE
     assert (rows.reason.str.len() > 20).all()
     assert (rows["95% interval"] == "—").all()
@@ -195,15 +195,15 @@ def test_parts_the_stored_results_cannot_test_say_why_and_get_no_verdict(overvie
 
 
 def test_the_page_markdown_links_every_claim_to_its_chapter(overview):
-    text = claims_page.claims_markdown()
-    for c in claims.CLAIMS:
+    text = claims_markdown.claims_markdown()
+    for c in paper_claims.CLAIMS:
         assert f"**{c.id}** {c.text}" in text
         assert f"<../notebooks/{c.chapter}>" in text
     assert text.count("**not testable here** [") == len(NOT_TESTABLE)
     for verdict in set(overview.verdict):
         assert f"**{verdict}**" in text
     assert f"Of the {len(overview)} parts" in text
-    decided = overview[overview["95% interval"] != claims.MISSING].iloc[0]
+    decided = overview[overview["95% interval"] != paper_claims.MISSING].iloc[0]
     assert decided["95% interval"].replace(", ", ",\u00a0") in text  # one line in a cell
 
 
@@ -219,11 +219,11 @@ def test_the_page_is_in_the_book_and_linked_from_the_landing_page():
 def test_a_run_repeated_by_a_larger_one_is_superseded_and_not_counted(overview):
     """The evidence rule: C1's 5-seed Table 1 cell is seeds 1-5 of the 10-seed run, which
     decides; the page does not count the smaller one among the verdicts."""
-    old = overview[overview.part.isin(list(claims.SUPERSEDED))]
-    assert not old.empty and (old.verdict == claims.SUPERSEDED_VERDICT).all()
-    assert old["family-wise verdict"].eq(claims.MISSING).all()
-    text = claims_page.claims_markdown()
-    counted = overview.verdict.isin(claims.DECIDED).sum()
+    old = overview[overview.part.isin(list(paper_claims.SUPERSEDED))]
+    assert not old.empty and (old.verdict == paper_claims.SUPERSEDED_VERDICT).all()
+    assert old["family-wise verdict"].eq(paper_claims.MISSING).all()
+    text = claims_markdown.claims_markdown()
+    counted = overview.verdict.isin(paper_claims.DECIDED).sum()
     assert f"with {counted} parts tested" in text  # the family-wise sentence counts them
 
 
@@ -245,7 +245,7 @@ def _said(text: str, rows: pd.DataFrame) -> None:
 def test_what_we_found_states_the_stored_comparisons():
     from dbc_book.experiments import ablations, authors_settings, paired_studies
 
-    text = claims_page.what_we_found()
+    text = claims_markdown.what_we_found()
     ten = load_stored("maze_power", "book")
     _said(text, paired_studies.maze_power_claims(ten[0]))
     lam = ablations.lambda_claims(load_stored("lambda", "book")[0])
@@ -279,7 +279,7 @@ def test_what_we_found_states_table2_and_the_normalization_under_the_authors_pro
     its own claims table, each where stored."""
     from dbc_book.experiments import ablations, generative_models
 
-    text = claims_page.what_we_found()
+    text = claims_markdown.what_we_found()
     norm = load_stored("normalization_authors_protocol", "book")
     if norm is not None:
         r = ablations.normalization_claims(norm[0]).iloc[0]
@@ -298,7 +298,7 @@ def test_what_we_found_states_table2_and_the_normalization_under_the_authors_pro
 def test_what_we_found_says_whether_the_authors_loop_explains_their_weaker_bc(monkeypatch):
     """Part (d), once stored: its DBC − BC, and BC under their loop against ours ((d)
     against (c), seed by seed), in words that follow the rule's verdict."""
-    from dbc_book import claims_page
+    from dbc_book import claims_markdown
     from dbc_book.budget import get_budget
     from dbc_book.experiments import authors_settings as au
     from dbc_book.experiments.base import COLUMNS
@@ -315,10 +315,10 @@ def test_what_we_found_says_whether_the_authors_loop_explains_their_weaker_bc(mo
                        ((90, 89, 91, 90, 88), "cannot tell from zero")):
         d = {s: (bc, 90.0) for s, bc in zip(c, d_bc)}
         df = pd.DataFrame(rows(variants["c"], c) + rows(variants["d"], d), columns=COLUMNS)
-        monkeypatch.setattr(claims_page, "load_stored", lambda name, budget: (df, {}))
+        monkeypatch.setattr(claims_markdown, "load_stored", lambda name, budget: (df, {}))
         overview = pd.DataFrame([{"claim": "C1", "part": "(d) their loop", "verdict":
                                   "reproduced", "ours": "90.0 ± 0.0 vs 80.0 ± 1.6",
                                   "seeds": 5, "mean difference": "+10.0",
                                   "95% interval": "[+8.0, +12.0]"}])
-        text = " ".join(claims_page._exact_pipeline(overview))
+        text = " ".join(claims_markdown._exact_pipeline(overview))
         assert "their Adam eps" in text and "*reproduced*" in text and said in text, text
