@@ -128,8 +128,8 @@ print(f"{back.n_episodes} episodes, {len(back)} steps back from Minari; identica
 
 # %%
 steps, lr, seed = budget.policy_steps, budget.policy_lr, 1  # 10,000 steps at lr 1e-3
-bc_policy, history = policy.train_policy(demos, steps, lr, lam=0.0, batch_size=128,
-                                         seed=seed)
+bc_policy, history = policy.train_policy(demos, steps, lr, lam=0.0,
+                                         batch_size=budget.batch_size, seed=seed)
 
 # %% mystnb={"figure": {"caption": "BC's training loss $L_\\text{BC}$ per gradient step, in the run above (10,000 steps, seed 1).", "name": "fig-bc-loss"}}
 bc_loss = history["bc_loss"]  # L_BC at each step of the run above

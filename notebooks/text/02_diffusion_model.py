@@ -45,6 +45,7 @@ from dbc_lite import envs, experts
 from dbc_lite.core import demonstrations, diffusion
 from dbc_lite.core.guide import DiffusionGuide
 from dbc_lite.guides.landscape import score_action_grid
+from dbc_lite.task_settings import MAZE
 from dbc_book.budget import get_budget
 
 budget = get_budget()  # the default settings: 10,000 steps (a quick check sets a few hundred)
@@ -98,9 +99,9 @@ plt.show()
 # %%
 demos = experts.collect("maze", 100, seed=0)  # chapter 1's 100 demonstrations
 states, actions, obs_norm, act_norm = demonstrations.normalized_pairs(demos)
-guide = DiffusionGuide(obs_dim=6, action_dim=2, width=128, depth=4)
-losses = guide.fit(states, actions, steps=budget.dm_steps, lr=budget.dm_lr, batch_size=128,
-                   seed=1, progress=True)  # 10,000 steps at lr 1e-3
+guide = DiffusionGuide(obs_dim=6, action_dim=2, width=MAZE.dm.width, depth=MAZE.dm.depth)
+losses = guide.fit(states, actions, steps=budget.dm_steps, lr=budget.dm_lr,
+                   batch_size=budget.batch_size, seed=1, progress=True)  # 10,000 steps at lr 1e-3
 
 # %% mystnb={"figure": {"caption": "The DDPM's training loss $L_\\text{diff}$ in the run above (moving mean over 200 steps).", "name": "fig-ddpm-loss"}}
 fig, ax = plt.subplots(figsize=(6, 3))

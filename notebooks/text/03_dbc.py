@@ -51,6 +51,7 @@ from dbc_book import chapters, paper_numbers, plotting, stats
 from dbc_lite import data, envs, evaluation, experts, guides
 from dbc_lite.core import policy
 from dbc_lite.core.guide import dm_loss, fit_guide
+from dbc_lite.task_settings import MAZE
 from dbc_book.experiments import authors_settings, differences, maze, paired_studies
 from dbc_book.budget import get_budget
 
@@ -155,7 +156,7 @@ guide = fit_guide(demos, steps=steps, lr=lr, seed=seed, progress=True)
 bc_policy, bc_history = policy.train_policy(
     demos, steps, lr, lam=0.0, seed=seed)  # BC: L_BC alone
 dbc_policy, dbc_history = policy.train_policy(
-    demos, steps, lr, guide=guide, lam=5.0, seed=seed)  # DBC: L_BC + 5 L_DM
+    demos, steps, lr, guide=guide, lam=MAZE.lam, seed=seed)  # DBC: L_BC + 5 L_DM
 
 
 # %% mystnb={"figure": {"caption": "Training losses of BC and DBC (\u03bb = 5) in the run above: $L_\\text{BC}$ of both (left), $L_\\text{DM}$ of DBC (right).", "name": "fig-dbc-losses"}}
@@ -602,7 +603,7 @@ if authors_paper is not None:
 # The same frozen DDPM, scoring the agent's pair alone: DiffusionGuide(..., normalized=False)
 raw_guide = guides.DiffusionGuide(6, 2, normalized=False)
 raw_guide.ddpm = guide.ddpm
-raw_policy, raw_history = policy.train_policy(demos, steps, lr, guide=raw_guide, lam=5.0,
+raw_policy, raw_history = policy.train_policy(demos, steps, lr, guide=raw_guide, lam=MAZE.lam,
                                               seed=seed, progress=False)
 raw_eval = evaluation.evaluate(raw_policy.act, "maze", episodes, seed=1)
 final = {"normalized": np.mean(dbc_history["bc_loss"][-50:]),

@@ -50,6 +50,7 @@ from dbc_book import chapters, plotting
 from dbc_lite import envs, experts, stacked_training
 from dbc_lite.core import policy
 from dbc_lite.core.guide import fit_guide
+from dbc_lite.task_settings import MAZE
 from dbc_book.experiments import generalization, maze
 from dbc_book.budget import get_budget
 
@@ -148,7 +149,7 @@ guide = fit_guide(demos, steps=steps, lr=lr, seed=seed, progress=True)
 # π_BC, π_DM and DBC from the same seed, on the same frozen guide
 members = [stacked_training.Member(seed, lam=0.0),            # π_BC: L_BC (Eq. 1)
            stacked_training.Member(seed, lam=1.0, bc=False),  # π_DM: L_DM alone (Eq. 5)
-           stacked_training.Member(seed, lam=5.0)]            # DBC: L_BC + 5 L_DM (Eq. 6)
+           stacked_training.Member(seed, lam=MAZE.lam)]       # DBC: L_BC + 5 L_DM (Eq. 6)
 trained, history = stacked_training.train_policies_batched(demos, steps, lr, members,
                                                            guide=guide)
 policies = dict(zip(["BC", "DM only", "DBC"], trained))

@@ -51,6 +51,7 @@ from dbc_book import chapters, plotting
 from dbc_lite import envs, experts
 from dbc_lite.core import policy
 from dbc_lite.core.guide import fit_guide
+from dbc_lite.task_settings import MAZE
 from dbc_book.experiments import maze, spiral
 from dbc_book.budget import STORED_BUDGET, get_budget
 
@@ -123,7 +124,7 @@ nets = dict(width=config.policy.width, depth=config.policy.depth, seed=seed)
 bc_policy, _ = policy.train_policy(demos, steps, lr, lam=0.0, **nets)  # π_BC: L_BC
 dm_policy, _ = policy.train_policy(demos, steps, lr, guide=guide, lam=1.0, bc=False,
                                    **nets)  # π_DM: L_DM alone (Eq. 5)
-dbc_policy, _ = policy.train_policy(demos, steps, lr, guide=guide, lam=5.0,
+dbc_policy, _ = policy.train_policy(demos, steps, lr, guide=guide, lam=MAZE.lam,
                                     **nets)  # DBC: L_BC + 5 L_DM (Eq. 6)
 policies = {"BC": bc_policy, "DM only": dm_policy, "DBC": dbc_policy}
 
