@@ -19,17 +19,46 @@ from __future__ import annotations
 import os
 import time
 
+import numpy as np
 import torch
 
 from dbc_lite import validate
-from dbc_lite.envs import flatten_obs, make_env
-from dbc_lite.evaluation import bare_physics_rate, episode_seed, evaluate
+from dbc_lite.envs import PointMazeBatch, flatten_obs, make_env
+from dbc_lite.evaluation import EvalResult, episode_seed, evaluate
 from dbc_lite.experts import collect
 from dbc_lite.core.policy import train_policy
 from dbc_lite.task_settings import MAZE
 
 # the book's MAZE learning rate and batch, which every figure here trains with
 LR, BATCH = MAZE.training.policy_lr, MAZE.training.batch_size
+
+
+def bare_physics_rate(task_id: str, result: EvalResult, seed: int = 0,
+                      n_envs: int = 100) -> float:
+    """Env steps per second for the same episodes with no policy call (the loop's limit).
+
+    Replays each recorded episode's actions through :class:`PointMazeBatch`.
+    """
+    if result.trajectories is None:
+        raise ValueError("bare_physics_rate needs an EvalResult evaluated with record=True")
+    actions = [a for _, a in result.trajectories]
+    n = len(actions)
+    n_envs = min(n_envs, n)
+    batch = PointMazeBatch(task_id, n_envs)
+    total_steps = 0
+    start = time.perf_counter()
+    for first in range(0, n, n_envs):
+        group = range(first, min(first + n_envs, n))
+        for i, k in enumerate(group):
+            batch.reset_slot(i, episode_seed(seed, k))
+        longest = max(len(actions[k]) for k in group)
+        for t in range(longest):
+            slots = np.array([i for i, k in enumerate(group) if t < len(actions[k])])
+            batch.step(slots, np.stack([actions[first + i][t] for i in slots]))
+            total_steps += len(slots)
+    seconds = time.perf_counter() - start
+    batch.close()
+    return total_steps / seconds
 
 
 def evaluation_benchmark(n_episodes: int = 200, train_steps: int = 2000) -> dict:

@@ -7,12 +7,12 @@ merges into verifies.
 
 from __future__ import annotations
 
+import tempfile
 from pathlib import Path
 
 from dbc_book.budget import Budget, get_budget
 from dbc_lite.data import official_path
 from dbc_book.experiments import EXPERIMENTS, get_experiment
-from dbc_lite.files import writable_dir
 from dbc_book.results import (REFERENCE_BUDGET, StoredResultError, config_hash, merge_lock,
                               point_hashes, read_pair, regenerate_command, results_dir,
                               stored_paths)
@@ -20,6 +20,25 @@ from dbc_lite import validate
 from dbc_lite.device import resolve as resolve_device
 from dbc_book.fanout import require_ray
 from dbc_lite.validate import InputError
+
+
+def writable_dir(path: str | Path, what: str) -> None:
+    """``path`` is a folder that can be written, or can be made; checked before a long
+    run, so that it does not fail at its end (nothing is created).
+
+    Raises:
+        InputError: ``path`` (or a folder above it) is a file, or it cannot be written.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise InputError(f"{what} {path} is a file, not a folder: give a folder")
+    existing = next(p for p in (path, *path.parents) if p.exists())
+    if not existing.is_dir():
+        raise InputError(f"{what} {path} cannot be made: {existing} is a file")
+    try:  # the one reliable test (permissions, read-only file systems): write a file
+        tempfile.TemporaryFile(dir=existing).close()
+    except OSError as e:
+        raise InputError(f"{what} {path} cannot be written ({e.strerror or e})") from None
 
 
 def check_mergeable(name: str, budget: Budget, old: dict, config, done: set,

@@ -29,6 +29,7 @@ import json
 import os
 import time
 from pathlib import Path
+from typing import Callable, Iterable
 
 import pandas as pd
 
@@ -38,7 +39,7 @@ from dbc_book.budget import Budget, get_budget
 from dbc_lite.device import resolve as resolve_device, using as using_device
 from dbc_book.experiments import get_experiment
 from dbc_book.experiments.base import COLUMNS
-from dbc_lite.files import atomic_write_many
+from dbc_lite import files
 from dbc_book.provenance import REPO_ROOT, RESULTS_ENV, git_commit, machine
 
 try:
@@ -54,6 +55,24 @@ TIMING_METRICS = frozenset({"train_seconds", "episodes_per_second", "steps_per_s
 
 class StoredResultError(ValueError):
     """A stored result that does not verify (hashes, rows, a missing half of a pair)."""
+
+
+def atomic_write_many(items: Iterable[tuple[str | Path, bytes | Callable]]) -> list[Path]:
+    """Write several files, all of them staged before any is renamed into place: a
+    failure while writing (a full disk) leaves every destination as it was."""
+    items = [(Path(p), d) for p, d in items]
+    tmps: list[Path] = []
+    try:
+        for path, data in items:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            write = data if callable(data) else (lambda f, b=data: f.write(b))
+            tmps.append(files.staged(path, write))
+        for tmp, (path, _) in zip(tmps, items):
+            os.replace(tmp, path)
+    finally:
+        for tmp in tmps:
+            tmp.unlink(missing_ok=True)
+    return [p for p, _ in items]
 
 
 def results_dir() -> Path:

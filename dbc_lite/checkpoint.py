@@ -1,15 +1,9 @@
-"""Saved models (book chapter "DBC", section on saving a trained policy): one file per
-model, holding its network's weights, the normalizers of the data it was trained on, the
-settings that rebuild it, and a small manifest (kind, task, observation and action sizes,
-library version), so that a loaded model acts exactly as the saved one did, and loading
-it as another kind of model or for another task is a clear error.
-
-The file is a ``torch.save`` of plain tensors and numbers, read back with
-``weights_only=True`` (no code runs on load), and written atomically
-(:func:`dbc_lite.files.atomic_write`). Each model class has ``save(path, task=None)`` and
-``load(path, task=None)``: :class:`dbc_lite.core.policy.Policy` (BC and DBC),
-:class:`dbc_lite.core.guide.DiffusionGuide`, :class:`dbc_lite.baselines.ImplicitBC` and
-:class:`dbc_lite.baselines.DiffusionPolicy` (:mod:`dbc_lite.baselines.common`).
+"""Saved models (book chapter "DBC"): one file per model with its weights, the
+normalizers of its data, the settings that rebuild it and a manifest (kind, task, sizes,
+library version), so that a loaded model acts as the saved one did and loading it as
+another kind or for another task is a clear error. A ``torch.save`` of plain tensors,
+read with ``weights_only=True`` (no code runs on load), written atomically. Each model
+class has ``save(path, task=None)`` and ``load(path, task=None)``.
 """
 
 from __future__ import annotations
@@ -31,16 +25,10 @@ class CheckpointError(ValueError):
 def save(path: str | Path, kind: str, state_dict: dict, settings: dict, obs_dim: int,
          action_dim: int, task: str | None = None,
          normalizers: dict | None = None, extra: dict | None = None) -> Path:
-    """Write a checkpoint atomically; returns its path.
-
-    Args:
-        kind: the model's kind (``"policy"``, ``"diffusion_guide"``, ...).
-        state_dict: the network's weights and buffers.
-        settings: what the model's constructor needs besides the normalizers.
-        task: the task id it was trained for, checked on load when both name one.
-        normalizers: ``{"obs": ..., "action": ...}`` of its training data.
-        extra: other tensors to restore (a sampler's random state).
-    """
+    """Write a checkpoint of a model of ``kind`` (``"policy"``...) atomically: its weights,
+    the ``settings`` its constructor needs besides the ``normalizers`` (``{"obs", "action"}``),
+    the ``task`` (checked on load when both name one), ``extra`` tensors (a sampler's
+    random state). Returns its path."""
     if task is not None:
         from dbc_lite.envs import get_task  # checks the id and the sizes
 

@@ -31,7 +31,7 @@ OFFICIAL_SHA256 = {
     "walker": "2da47af2407ecf8ea02cd5869e66823273fe2fccb77006b339d7e7026a0a9be5",
     "halfcheetah": "749db866cbb6778e4ce83b49441297f7f6a05e779c6fd6558b2558dd8bdc9ff0",
     # Not demonstrations: the authors' trained MAZE diffusion model, a state_dict of their
-    # MLPDiffusion (dbc_lite.guides.authors_dm reads it), from data/dm/trained_models/.
+    # MLPDiffusion (dbc_book.authors_ddpm reads it), from data/dm/trained_models/.
     "maze_ddpm": "8a220c8ec85ca3e96174f7d9a3f65fee943a106936c433354fc5c28aba0af3fb",
 }
 # The files published outside expert_datasets/, by their folder in the same commit.

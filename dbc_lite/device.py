@@ -1,16 +1,12 @@
 """Where the networks train: one device setting for the whole library (book chapter
 "Introduction", section on running the experiments).
 
-The device is chosen once, by ``python -m dbc_book reproduce --device``, the
-``DBC_LITE_DEVICE`` environment variable, or by default: CUDA when it is available at the
-``paper`` budget, the CPU otherwise (the ``smoke`` and ``book`` budgets are sized for a
-laptop CPU, and their stored results were made on one). :func:`using` sets it for a block
-of code; every model builds its parameters on the CPU, from the seed, and then moves them
-to :func:`current` (so a seed gives the same initial weights on every device), draws its
-noise from a :func:`generator` on that device, and hands numbers to NumPy and the
-environments through ``.cpu()``. On the CPU every number is the one it was before the
-setting existed: ``.to("cpu")`` of a CPU tensor is the tensor itself, and a CPU generator
-draws what ``torch.Generator()`` draws.
+The device is chosen by ``reproduce --device``, ``DBC_LITE_DEVICE``, or by default: CUDA
+where available at the ``paper`` budget, else the CPU (the other budgets are sized for a
+laptop CPU). :func:`using` sets it for a block. Every model builds its parameters on the
+CPU from the seed, then moves them to :func:`current` (a seed gives the same initial
+weights on every device), and draws its noise from a :func:`generator` there; on the CPU
+every number is the one it was before the setting existed.
 """
 
 from __future__ import annotations
@@ -38,17 +34,12 @@ _CURRENT: contextvars.ContextVar[torch.device | None] = contextvars.ContextVar(
 
 def resolve(requested: str | torch.device | None = None, budget: str | None = None
             ) -> torch.device:
-    """The device a run uses: ``requested`` (``"cpu"``, ``"cuda"``, ``"cuda:1"``...), else
-    ``$DBC_LITE_DEVICE``, else CUDA at the ``paper`` budget where it is available and the
-    CPU otherwise.
-
-    Args:
-        requested: the caller's choice (the ``--device`` flag); ``None`` or ``""``: none.
-        budget: the budget's name, for the default (``None``: ``$DBC_LITE_BUDGET``).
+    """The device a run uses: ``requested`` (``"cpu"``, ``"cuda:1"``...; ``None`` or ``""``:
+    none), else ``$DBC_LITE_DEVICE``, else CUDA where available at the ``paper`` budget
+    (``budget``, default ``$DBC_LITE_BUDGET``), else the CPU.
 
     Raises:
-        InputError: an unknown device, or CUDA requested where torch sees none (before
-            any work is done, naming what was asked and where it came from).
+        InputError: an unknown device, or CUDA where torch sees none, naming the source.
     """
     source = "--device"
     if requested in (None, ""):

@@ -1,17 +1,11 @@
 """The tasks: how to build each environment, flatten its observation and score it.
 
-Book chapter "Behavioral cloning on MAZE" introduces MAZE; chapter "Generalization"
-uses the open maze.
-
-MAZE is gymnasium-robotics' ``PointMaze_Medium-v3`` with ``continuing_task=False``: a
-point mass pushed by a 2-D force in [-1, 1]^2 must reach a goal; the episode ends on
-success (distance <= 0.45) or after 600 steps. The policy sees
-``[x, y, vx, vy, goal_x, goal_y]``.
-
-:class:`PointMazeBatch` steps many copies of the same MuJoCo model in one Python loop,
-repeating exactly what ``PointMazeEnv.step`` does (clip the action, clip the velocity
-to ±5, one ``mj_step``), so that evaluation can call the policy once per step for all
-episodes. A test checks it against ``env.step`` step for step.
+MAZE (book chapter "Behavioral cloning on MAZE") is gymnasium-robotics'
+``PointMaze_Medium-v3`` with ``continuing_task=False``: a point mass pushed by a 2-D force
+in [-1, 1]^2 must reach a goal; an episode ends on success (distance <= 0.45) or after
+600 steps. The policy sees ``[x, y, vx, vy, goal_x, goal_y]``. :class:`PointMazeBatch`
+steps many copies of its MuJoCo model as ``PointMazeEnv.step`` does (a test checks it
+step for step), so that evaluation calls the policy once per step for all episodes.
 """
 
 from __future__ import annotations
@@ -44,17 +38,9 @@ OPEN_MAZE: list[list[int]] = (
 
 @dataclass(frozen=True)
 class Task:
-    """A task of the book.
-
-    Attributes:
-        id: the name used throughout the library (``"maze"``).
-        gym_id: the gymnasium id it is built from.
-        obs_dim: size of the flattened observation (state and goal).
-        action_dim: size of the action.
-        max_steps: episode length limit.
-        metric: ``"success_rate"`` or ``"return"``.
-        maze_map: the maze layout (1 wall, 0 free), for maze tasks.
-    """
+    """A task of the book: its id (``"maze"``), the gymnasium id it is built from, the
+    sizes of its flattened observation (state and goal) and action, its step limit, its
+    metric (``"success_rate"`` or ``"return"``) and, for a maze, its layout (1 wall)."""
 
     id: str
     gym_id: str
@@ -128,17 +114,12 @@ def d4rl_to_pointmaze(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Map D4RL maze2d observations ``[x, y, vx, vy, gx, gy]`` and actions to PointMaze.
 
-    D4RL puts the centre of cell (row i, column j) at (x, y) = (i, j); PointMaze centres
-    the map, with x along columns and y pointing up. For an n x m map:
-    ``x_gym = y_d4rl - (m - 1) / 2`` and ``y_gym = (n - 1) / 2 - x_d4rl``; velocities,
-    goals and actions rotate the same way.
-
-    ``offset``: D4RL's particle body sits at ``pos=[1.2, 1.2, 0]`` of its joint while wall
-    (i, j) is centred at ``(i + 1, j + 1)``, so the ball is at ``qpos + 0.2`` in the walls'
-    frame, and its goals (compared with qpos) likewise; ``offset=0.2`` adds this to
-    positions and goals on both axes before the mapping (D4RL's
-    ``d4rl/d4rl/pointmaze/maze_model.py`` in NTURobotLearningLab/DBC). ``0`` maps as the
-    book's first protocol, ``dbc-lite-v1``, does.
+    D4RL puts cell (row i, column j) at (x, y) = (i, j); PointMaze centres the n x m map,
+    x along columns, y up: ``x_gym = y_d4rl - (m - 1) / 2``, ``y_gym = (n - 1) / 2 -
+    x_d4rl``; velocities, goals and actions rotate alike. ``offset`` is added to positions
+    and goals first: D4RL's particle body sits 0.2 from its joint in the walls' frame
+    (``d4rl/d4rl/pointmaze/maze_model.py`` in NTURobotLearningLab/DBC), ``0`` maps as
+    the book's first protocol does.
     """
     n_rows, n_cols = len(maze_map), len(maze_map[0])
     obs = np.asarray(obs, dtype=np.float32)
@@ -176,17 +157,10 @@ def _reset_env(task_id: str, maze_map: list[list[int]] | None) -> gym.Env:
 class PointMazeBatch:
     """``n`` PointMaze episodes stepped together, for batched policy calls.
 
-    One gymnasium ``PointMazeEnv`` performs the seeded resets (so that an episode reset
-    with seed ``s`` starts exactly as ``env.reset(seed=s)`` would); each slot then owns
-    an ``MjData`` of the same MuJoCo model, stepped directly without the wrappers'
-    per-step overhead. (A gymnasium env per slot would cost about 12 MB each.) The
-    resetting env of a task and layout is built once per process and shared by its
-    batches.
-
-    Args:
-        task_id: a maze task id.
-        n: number of slots.
-        maze_map: a custom maze layout.
+    One shared gymnasium ``PointMazeEnv`` performs the seeded resets (a slot reset with
+    seed ``s`` starts as ``env.reset(seed=s)`` would); each of the ``n`` slots owns an
+    ``MjData`` of the same MuJoCo model, stepped without the wrappers' overhead (a
+    gymnasium env per slot would cost about 12 MB each).
     """
 
     def __init__(self, task_id: str, n: int, maze_map: list[list[int]] | None = None,
@@ -280,69 +254,13 @@ SPIRAL_MAZE: list[list[int]] = (
 )
 
 
-def sample_near_cell(maze_map: list[list[int]], cell: tuple[int, int], spread: float,
-                     rng: np.random.Generator) -> np.ndarray:
-    """A point drawn uniformly within ``±spread`` of the centre of ``cell`` (Section 5.4)."""
-    return maze_cell_to_xy(maze_map, *cell) + rng.uniform(-spread, spread, 2)
-
-
-def goal_region_reset(
-    goal_cell: tuple[int, int],
-    goal_spread: float,
-    start_cell: tuple[int, int] = OPEN_MAZE_START_CELL,
-    start_spread: float = START_SPREAD,
-    maze_map: list[list[int]] = OPEN_MAZE,
-):
-    """An evaluation ``reset_fn`` that starts near ``start_cell`` with a goal near ``goal_cell``.
-
-    Episode ``k`` draws its start and goal offsets from ``default_rng(episode_seed)``, so
-    every policy (and every goal region) evaluated with one seed sees the same starts
-    (Section 5.4, Fig. 4a; chapter "Generalization").
-    """
-
-    def reset(batch: "PointMazeBatch", i: int, seed: int, k: int) -> np.ndarray:
-        rng = np.random.default_rng(seed)
-        batch.reset_slot(i, seed)
-        batch.set_position(i, sample_near_cell(maze_map, start_cell, start_spread, rng))
-        return batch.set_goal(i, sample_near_cell(maze_map, goal_cell, goal_spread, rng))
-
-    return reset
-
-
-def goal_region_options(
-    goal_cells: tuple[tuple[int, int], ...],
-    goal_spread: float,
-    start_cell: tuple[int, int] = OPEN_MAZE_START_CELL,
-    maze_map: list[list[int]] = OPEN_MAZE,
-):
-    """``reset_options`` for :func:`dbc_lite.experts.collect`: start in ``start_cell``
-    (PointMaze adds ±0.25 noise), goal drawn near one of ``goal_cells`` chosen uniformly."""
-
-    def options(rng: np.random.Generator):
-        cell = goal_cells[rng.integers(len(goal_cells))]
-        goal = sample_near_cell(maze_map, cell, goal_spread, rng)
-        return {"reset_cell": np.array(start_cell), "goal_cell": np.array(cell)}, goal
-
-    return options
-
-
 def rollout_from_starts(act, starts: np.ndarray, n_steps: int,
                         maze_map: list[list[int]] = SPIRAL_MAZE
                         ) -> tuple[np.ndarray, np.ndarray]:
-    """Fixed-horizon rollouts from given start positions (at rest), all stepped together.
-
-    Used by the spiral of chapter "Manifold overfitting" (Section 5.4, Fig. 4c), which has
-    no goal: the state is ``[x, y, vx, vy]``.
-
-    Args:
-        act: ``(states (B, 4), t) -> actions (B, 2)``; ``t`` is the step index.
-        starts: ``(B, 2)`` start positions.
-        n_steps: steps per rollout.
-        maze_map: the arena.
-
-    Returns:
-        ``states`` of shape ``(B, n_steps + 1, 4)`` and ``actions`` of ``(B, n_steps, 2)``.
-    """
+    """Rollouts of ``n_steps`` of ``act(states (B, 4), t) -> actions (B, 2)`` from ``(B,
+    2)`` start positions (at rest), stepped together, for the goal-less spiral of chapter
+    "Manifold overfitting" (Fig. 4c; the state is ``[x, y, vx, vy]``). Returns states
+    ``(B, n_steps + 1, 4)`` and actions ``(B, n_steps, 2)``."""
     starts = np.asarray(starts, dtype=np.float64)
     if starts.ndim != 2 or starts.shape[1] != 2:
         raise ValueError(f"starts must have shape (B, 2), got {starts.shape}")

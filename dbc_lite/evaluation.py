@@ -1,7 +1,7 @@
 """Evaluation of a policy on its task: many episodes stepped together, one policy call per
 step for all of them. :func:`evaluate` on MAZE (book chapters "Behavioral cloning on MAZE"
 and "DBC"), :func:`evaluate_task` on the benchmark's other tasks, FETCHPICK to WALKER (book
-chapter "The benchmark"), and :func:`bare_physics_rate`, the MAZE loop without a policy.
+chapter "The benchmark").
 
 Episode ``k`` of an evaluation with seed ``seed`` is always reset the same way, whatever
 the number of parallel slots, so two policies evaluated with the same seed face the
@@ -51,16 +51,8 @@ def episode_seed(seed: int, k: int) -> int:
 
 @dataclass
 class EvalResult:
-    """Per-episode outcomes of an evaluation.
-
-    Attributes:
-        success: whether each episode reached its goal.
-        lengths: steps taken in each episode.
-        final_distance: distance to the goal at each episode's end.
-        seconds: wall time of the whole evaluation, policy calls included.
-        trajectories: per episode, ``(obs, actions)`` arrays, when recorded.
-        min_distance: the smallest distance to the goal in each episode.
-    """
+    """Per-episode outcomes of :func:`evaluate`: success, length, final and smallest
+    distance to the goal, ``(obs, actions)`` when recorded, and the wall time of it all."""
 
     success: np.ndarray
     lengths: np.ndarray
@@ -188,35 +180,6 @@ def evaluate(
     return out.result(seconds)
 
 
-
-def bare_physics_rate(task_id: str, result: EvalResult, seed: int = 0,
-                      n_envs: int = 100) -> float:
-    """Env steps per second for the same episodes with no policy call (the loop's limit).
-
-    Replays each recorded episode's actions through :class:`PointMazeBatch`.
-    """
-    if result.trajectories is None:
-        raise ValueError("bare_physics_rate needs an EvalResult evaluated with record=True")
-    actions = [a for _, a in result.trajectories]
-    n = len(actions)
-    n_envs = min(n_envs, n)
-    batch = PointMazeBatch(task_id, n_envs)
-    total_steps = 0
-    start = time.perf_counter()
-    for first in range(0, n, n_envs):
-        group = range(first, min(first + n_envs, n))
-        for i, k in enumerate(group):
-            batch.reset_slot(i, episode_seed(seed, k))
-        longest = max(len(actions[k]) for k in group)
-        for t in range(longest):
-            slots = np.array([i for i, k in enumerate(group) if t < len(actions[k])])
-            batch.step(slots, np.stack([actions[first + i][t] for i in slots]))
-            total_steps += len(slots)
-    seconds = time.perf_counter() - start
-    batch.close()
-    return total_steps / seconds
-
-
 # ------------------------------------------------- Table 1: any gymnasium task, batched
 # Book chapter "The benchmark". FETCHPICK, FETCHPUSH and WALKER have no batched physics
 # of their own: a list of gymnasium environments is stepped in turn, with one batched
@@ -225,19 +188,10 @@ def bare_physics_rate(task_id: str, result: EvalResult, seed: int = 0,
 
 @dataclass
 class TaskEvalResult:
-    """Per-episode outcomes of :func:`evaluate_task`.
-
-    Attributes:
-        metric: the task's metric, ``"success_rate"`` or ``"return"``.
-        success: success at each episode's last step (``False`` for tasks without one).
-        returns: each episode's undiscounted return.
-        lengths: steps taken in each episode (the step limit, or WALKER's fall).
-        seconds: wall time of the whole evaluation, policy calls included.
-        found: whether the goal was reached at any step (goal tasks).
-        first_success: the first step at which it was (0 when never).
-        min_distance: the smallest distance from the object to the goal (goal tasks).
-        rule: which success the metric counts, ``"final"`` or ``"any"``.
-    """
+    """Per-episode outcomes of :func:`evaluate_task`: success at the last step (``False``
+    without a goal), undiscounted returns, lengths, the wall time; for goal tasks whether
+    and first when the goal was reached (0: never) and the smallest object-goal distance;
+    ``rule``, which success the metric counts (``"final"`` or ``"any"``)."""
 
     metric: str
     success: np.ndarray
@@ -305,21 +259,16 @@ def evaluate_task(act: ActFn, task_id: str, n_episodes: int, seed: int = 0,
                   view: Callable[[np.ndarray], np.ndarray] | None = None) -> TaskEvalResult:
     """Run ``n_episodes`` of ``act`` on a gymnasium task, ``n_envs`` environments at once.
 
-    Episode ``k`` is reset with :func:`episode_seed` ``(seed, k)``, so two policies
-    evaluated with the same seed face the same episodes. An episode ends when its
-    environment terminates (WALKER falls) or truncates (the task's step limit); success
-    is ``info["is_success"]`` at its last step (the Fetch tasks' definition) or, under an
-    evaluation whose rule is ``"any"``, at any step.
+    Episode ``k`` is reset with :func:`episode_seed` ``(seed, k)``, as in :func:`evaluate`.
+    An episode ends when it terminates (WALKER falls) or truncates; success is
+    ``info["is_success"]`` at its last step, or at any step under an ``"any"`` rule.
 
     Args:
         act: batched policy, ``(B, obs_dim) -> (B, action_dim)`` in raw units.
         task_id: a Table 1 task that is not a maze (``fetch_push``, ``walker``...).
-        n_episodes: number of episodes.
-        seed: evaluation seed.
-        n_envs: environments stepped together (each Fetch env holds its own MuJoCo
-            model: about 50 of them fit comfortably in a laptop's memory).
-        evaluation: a :class:`dbc_lite.protocols.FetchEvaluation` (its resets and success
-            rule); ``None``: gymnasium's resets, success at the last step.
+        n_envs: environments stepped together (each Fetch env holds its MuJoCo model).
+        evaluation: a :class:`dbc_lite.protocols.FetchEvaluation` (resets, success rule);
+            ``None``: gymnasium's resets, success at the last step.
         view: what the policy sees of the flattened observation (``None``: all of it).
     """
     task = check_evaluation(act, task_id, n_episodes, seed, n_envs, maze=False)

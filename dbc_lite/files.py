@@ -11,9 +11,7 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
-from typing import Callable, Iterable
-
-from dbc_lite.validate import InputError
+from typing import Callable
 
 
 def staged(path: str | Path, write: Callable) -> Path:
@@ -37,41 +35,11 @@ def staged(path: str | Path, write: Callable) -> Path:
 
 def atomic_write(path: str | Path, data: bytes | Callable) -> Path:
     """Write ``data`` (bytes, or ``write(binary file)``) to ``path`` atomically."""
-    return atomic_write_many([(path, data)])[0]
-
-
-def atomic_write_many(items: Iterable[tuple[str | Path, bytes | Callable]]) -> list[Path]:
-    """Write several files, all of them staged before any is renamed into place: a
-    failure while writing (a full disk) leaves every destination as it was."""
-    items = [(Path(p), d) for p, d in items]
-    tmps: list[Path] = []
-    try:
-        for path, data in items:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            write = data if callable(data) else (lambda f, b=data: f.write(b))
-            tmps.append(staged(path, write))
-        for tmp, (path, _) in zip(tmps, items):
-            os.replace(tmp, path)
-    finally:
-        for tmp in tmps:
-            tmp.unlink(missing_ok=True)
-    return [p for p, _ in items]
-
-
-def writable_dir(path: str | Path, what: str) -> None:
-    """``path`` is a folder that can be written, or can be made; checked before a long
-    run, so that it does not fail at its end (nothing is created).
-
-    Raises:
-        InputError: ``path`` (or a folder above it) is a file, or it cannot be written.
-    """
     path = Path(path)
-    if path.exists() and not path.is_dir():
-        raise InputError(f"{what} {path} is a file, not a folder: give a folder")
-    existing = next(p for p in (path, *path.parents) if p.exists())
-    if not existing.is_dir():
-        raise InputError(f"{what} {path} cannot be made: {existing} is a file")
-    try:  # the one reliable test (permissions, read-only file systems): write a file
-        tempfile.TemporaryFile(dir=existing).close()
-    except OSError as e:
-        raise InputError(f"{what} {path} cannot be written ({e.strerror or e})") from None
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = staged(path, data if callable(data) else (lambda f: f.write(data)))
+    try:
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path

@@ -1,45 +1,30 @@
 """Evaluation protocols: how a task's demonstrations are made, what the policy sees, and how
-its episodes are started and scored (book chapter "The benchmark").
+its episodes are started and scored (book chapter "The benchmark"). Each Table 1 task has
+two, named in :data:`PROTOCOLS`:
 
-Each Table 1 task has named protocols (:data:`PROTOCOLS`):
-
-* ``"dbc-lite-v1"``: what this book ran before: gymnasium-robotics' own Fetch resets, our
+* ``"dbc-lite-v1"``, what this book ran first: gymnasium-robotics' own Fetch resets, our
   P-controllers' whole 50-step episodes, the full ``25 + 3`` observation and success at
-  the episode's last step; MAZE as ``PointMaze_Medium-v3`` (600 steps, success within
-  0.45, PointMaze's ±0.25 start and goal noise, starts at rest) with ``maze.pt`` mapped
-  without the particle's offset.
-* ``"authors"``: the protocols of the authors' code (NTURobotLearningLab/DBC), each piece
-  written here from their description, not copied:
+  the last step; MAZE as ``PointMaze_Medium-v3``, ``maze.pt`` mapped without the
+  particle's offset.
+* ``"authors"``, the authors' code (NTURobotLearningLab/DBC), written here from their
+  description, not copied. FETCHPICK (``configs/fetchPick/*.yaml``, the environment
+  ``FetchPickAndPlaceDiffHoldout`` of ``dbc/envs/fetch/custom_fetch.py``): object and
+  goal 0.1 m to either side of the gripper, each offset by a :class:`HoldoutSampler`, the
+  goal at table + 0.15 m; the evaluation widens the demonstrations' boxes by 1.25, so
+  part of it starts outside the demonstrated range; success at any step ends the
+  episode (their ``GoalCheckerWrapper``); demonstrations by
+  :class:`dbc_lite.experts.fetch.AuthorsPickController`; 16 observed numbers (their
+  ``EasyObsFetchWrapper``, :func:`observation_view`). FETCHPUSH: no configuration is
+  published (the paper's data come from Lee et al. 2021), so FETCHPICK's construction
+  with the goal on the table, and our push controller's demonstrations. MAZE
+  (``configs/maze/dbc.yaml``, their bundled D4RL's ``maze2d-medium-v2``): 400 steps,
+  success within 0.5, start and goal a free cell's centre plus U(−0.1, 0.1)², initial
+  velocity N(0, 0.1²), and ``maze.pt`` mapped with D4RL's 0.2 particle offset
+  (:func:`dbc_lite.envs.d4rl_to_pointmaze`).
 
-  - FETCHPICK (``configs/fetchPick/bc.yaml`` and ``dbc.yaml``; the environment
-    ``FetchPickAndPlaceDiffHoldout`` of ``dbc/envs/fetch/custom_fetch.py``): the object
-    starts 0.1 m to one side of the gripper (+y) and the goal 0.1 m to the other (−y),
-    each offset by a sample of a :class:`HoldoutSampler` over a box cut into 4 × 4
-    regions, the goal in the air at table + 0.15 m; the demonstrations use the boxes at
-    ratio 1.0, the evaluation widens both by 1.25, so part of every evaluation starts
-    outside the demonstrated range. Success is reaching the goal at any step, which ends
-    the episode (their ``GoalCheckerWrapper``, ``dbc/envs/goal_check.py``). The
-    demonstrations come from :class:`dbc_lite.experts.fetch.AuthorsPickController`,
-    and the policy sees 16 numbers (their ``EasyObsFetchWrapper``):
-    :func:`observation_view`.
-  - FETCHPUSH: the authors publish no push configuration (the paper takes its
-    demonstrations from Lee et al. 2021). We use FETCHPICK's construction, the goal on
-    the table (a pushed block cannot rise), since that is the one randomization of
-    object and goal of theirs that we know and to which the paper credits DBC's gain on
-    the Fetch tasks (Section 5.3); the demonstrations stay our push controller's (their
-    push script is not public), restarted by the same sampler at ratio 1.0.
-  - MAZE (``configs/maze/dbc.yaml``: ``maze2d-medium-v2`` of their bundled D4RL,
-    ``d4rl/d4rl/pointmaze/__init__.py`` and ``maze_model.py``): 400 steps, success (which
-    ends the episode) within 0.5 of the goal, start and goal a free cell's centre plus
-    U(−0.1, 0.1)² (the start cell may be the goal's), initial velocity N(0, 0.1²); and
-    ``maze.pt`` mapped with D4RL's 0.2 offset of the particle body from its joint
-    (:func:`dbc_lite.envs.d4rl_to_pointmaze`).
-
-Evaluation always runs a Fetch episode to its step limit and records per episode the
-success at the last step, the first step at which the goal was reached (if any) and the
-smallest distance to the goal, so that both success rules can be scored from one run
-(:class:`dbc_lite.evaluation.TaskEvalResult`); under the ``"any"`` rule an episode's length
-is its first success, as if it had ended there.
+A Fetch evaluation runs each episode to its step limit and records the success at the
+last step, the first step that reached the goal and the smallest distance, so that both
+success rules score one run (:class:`dbc_lite.evaluation.TaskEvalResult`).
 """
 
 from __future__ import annotations

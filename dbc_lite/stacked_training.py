@@ -1,18 +1,13 @@
-"""Many policies of one network trained at once (book chapters "Which generative model?"
-and "Ablations", whose grids are many small trainings of the same network), each as
-:func:`dbc_lite.core.policy.train_policy` trains it.
+"""Many policies of one network trained at once, each as
+:func:`dbc_lite.core.policy.train_policy` trains it (the grids of chapters "Which
+generative model?" and "Ablations").
 
-The ``K`` policies' parameters are stacked (``torch.func.stack_module_state``) and run
-with ``vmap`` over ``torch.func.functional_call``; one fused Adam steps all of them (Adam is
-elementwise, so this equals ``K`` optimizers), and gradients are clipped at 0.5 per
-member. Each member is initialized as ``train_policy(seed=member.seed)`` does and draws
-the same minibatches and guide noise: members with the same seed that use the guide share
-one random stream (``train_policy`` would draw the same numbers for each), so their
-minibatch is drawn once and the guide is evaluated once on all of them with
-``stacked_loss`` (the same noise for all, as one-by-one training gives each). The result
-equals one-by-one training up to floating-point rounding (batched matrix products round
-differently); over thousands of steps these differences grow, as between two machines, so
-long trainings agree in distribution, not bit for bit.
+The ``K`` policies' parameters are stacked and run with ``vmap``; one fused Adam steps
+them all (Adam is elementwise: ``K`` optimizers), gradients clipped at 0.5 per member.
+Members with the same seed share one random stream, so their minibatch is drawn once and
+the guide's ``stacked_loss`` gives them the same noise, as one-by-one training would. The
+result equals one-by-one training up to floating-point rounding, which grows over
+thousands of steps as between two machines: long trainings agree in distribution.
 """
 
 from __future__ import annotations
@@ -48,22 +43,12 @@ def train_policies_batched(demos: Demonstrations, steps: int, lr: float,
                            batch_size: int = 128, width: int = WIDTH, depth: int = DEPTH,
                            progress: bool = True
                            ) -> tuple[list[Policy], dict[str, np.ndarray]]:
-    """Train ``K`` policies in one loop, each as :func:`train_policy` would (Eq. 6), by
-    stacking them (see the module's docstring); equal to one-by-one training up to
-    floating-point rounding.
-
-    Args:
-        members: the policies to train.
-        guide: one fitted, frozen guide shared by every member with ``lam > 0``; it needs
-            ``stacked_loss``. Guides that learn online (``observe``, the GAN) are not
-            supported: each policy needs its own discriminator; use :func:`train_policy`.
-        demos, steps, lr, batch_size, width, depth, progress: as in :func:`train_policy`.
-
-    Returns:
-        The policies in the order of ``members``; ``(steps, K)`` histories as
-        :func:`train_policy`'s. Raises ``InputError`` as it does, or for a guide that
-        cannot be shared.
-    """
+    """Train the ``K`` ``members`` in one loop, each as :func:`train_policy` would (Eq. 6;
+    the other arguments are its). ``guide``: one fitted, frozen guide with
+    ``stacked_loss``, shared by every member with ``lam > 0`` (not one that learns online,
+    the GAN: each policy needs its own). Returns the policies in the order of ``members``
+    and ``(steps, K)`` histories; raises ``InputError`` as :func:`train_policy` does, or
+    for a guide that cannot be shared."""
     check_inputs(demos, steps, lr, batch_size, width, depth, guide)
     _check_stackable(members, guide)
     states, actions, obs_norm, act_norm = normalized_pairs(demos)

@@ -20,19 +20,12 @@ class NetSize:
 
 @dataclass(frozen=True)
 class TaskSizes:
-    """One task's training and evaluation as the authors' configuration sets them.
+    """One task's training and evaluation as the authors' configuration sets them: the
+    demonstrations' pairs, BC and DBC's epochs, learning rate and policy size, the DDPM's
+    epochs, learning rate and width, DBC's λ (``coeff``), evaluation episodes per seed.
 
     Their policy loader drops the last incomplete batch (``drop_last=True`` in
-    ``rl-toolkit/rlf/algos/il/base_il.py``), their DDPM's does not (``dbc/ddpm.py``), so an
-    epoch is ``pairs // 128`` policy steps and ``ceil(pairs / 128)`` DDPM steps.
-
-    Attributes:
-        pairs: the demonstrations' state-action pairs (what an epoch runs over).
-        policy_epochs, lr: BC and DBC's epochs and initial learning rate.
-        dm_epochs, dm_lr, dm_width: the DDPM's epochs, learning rate and width.
-        policy: the policy's width and depth.
-        lam: DBC's λ (``coeff``).
-        eval_episodes: evaluation episodes per seed.
+    ``rl-toolkit/rlf/algos/il/base_il.py``), their DDPM's does not (``dbc/ddpm.py``).
     """
 
     pairs: int
@@ -59,8 +52,7 @@ class TaskSizes:
 
 @dataclass(frozen=True)
 class BookTraining:
-    """The book's own training sizes for a task's chapters (MAZE: chapters 1-7), for a
-    reader on a laptop: minutes on 2 CPU cores, where the authors' take hours on a GPU."""
+    """The book's training sizes for a task's chapters (MAZE: 1-7): minutes on a laptop."""
 
     policy_steps: int
     policy_lr: float  # decayed linearly to 0

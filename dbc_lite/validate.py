@@ -1,12 +1,7 @@
 """Checks of the arguments of the library's public entry points (book chapter
-"Introduction"): bad input gets an :class:`InputError` that names the parameter, the
-value it got and what is allowed, raised before any work is done. The entry points
-(training, the generative models' and baselines' ``fit``, ``dm_loss``, evaluation, the
-data loaders, the command line) call these helpers rather than repeating the checks.
-
-A check only looks: it never changes a value, so valid input computes exactly what it
-computed before. The module imports nothing of the library, so that every module can raise
-its errors (:class:`InputError`, :class:`DatasetError`).
+"Introduction"): bad input gets an :class:`InputError` naming the parameter, the value and
+what is allowed, before any work is done. A check only looks, never changes a value; the
+module imports nothing of the library, so that every module can raise its errors.
 """
 
 from __future__ import annotations

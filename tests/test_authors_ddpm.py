@@ -1,5 +1,5 @@
 """The authors' trained MAZE diffusion model, read into our DDPM
-(:mod:`dbc_lite.guides.authors_dm`; chapter "DBC"): its loss on ``maze.pt``'s
+(:mod:`dbc_book.authors_ddpm`; chapter "DBC"): its loss on ``maze.pt``'s
 expert pairs is the one its publishers measured, and it is not if the frame, the
 normalization or the noise schedule is wrong."""
 
@@ -14,8 +14,8 @@ from dbc_lite.core import demonstrations
 from dbc_lite.data import DatasetError, load_official
 from dbc_lite.core.diffusion import register_schedule, sigmoid_beta_schedule
 from dbc_lite.envs import d4rl_to_pointmaze
-from dbc_lite.guides import authors_dm
-from dbc_lite.guides.authors_dm import authors_maze_guide, pointmaze_to_d4rl
+from dbc_book import authors_ddpm
+from dbc_book.authors_ddpm import authors_maze_guide, pointmaze_to_d4rl
 from dbc_lite.core.policy import train_policy
 from dbc_lite.protocols import get_protocol
 from dbc_lite.validate import InputError
@@ -82,7 +82,7 @@ def test_a_wrong_frame_or_normalization_changes_the_loss(maze, ddpm_dir, right, 
     demos, states, acts = maze
     # The frame skipped: PointMaze's numbers fed as if they were D4RL's.
     with monkeypatch.context() as m:
-        m.setattr(authors_dm, "pointmaze_to_d4rl", lambda obs, act, offset: (obs, act))
+        m.setattr(authors_ddpm, "pointmaze_to_d4rl", lambda obs, act, offset: (obs, act))
         skipped = authors_maze_guide(demos, OFFSET, data_dir=ddpm_dir)
         assert _loss(skipped, states, acts, False) > right + 0.1
     # The particle offset forgotten (the positions 0.2 off in both axes).
@@ -122,7 +122,7 @@ def test_the_frame_map_inverts_the_books_reading_of_maze_pt(ddpm_dir, offset):
 
 def test_its_weights_are_the_files(ddpm_dir):
     raw = torch.load(ddpm_dir / "maze_ddpm.pt", map_location="cpu", weights_only=True)
-    net = authors_dm.load_authors_maze_ddpm(ddpm_dir).eps_net
+    net = authors_ddpm.load_authors_maze_ddpm(ddpm_dir).eps_net
     assert torch.equal(net.inputs[1].weight, raw["linears.2.weight"])
     assert torch.equal(net.output.bias, raw["linears.8.bias"])
     assert torch.equal(net.step_embeddings[2].weight, raw["step_embeddings.2.weight"])
@@ -152,11 +152,11 @@ def test_bad_inputs_and_files_are_refused_before_any_work(maze, ddpm_dir, tmp_pa
     with pytest.raises(InputError, match=r"6 \+ 2 numbers.*7 \+ 2"):
         authors_maze_guide(wide, OFFSET, data_dir=ddpm_dir)
     with pytest.raises(DatasetError, match="maze_ddpm.pt does not exist"):
-        authors_dm.load_authors_maze_ddpm(tmp_path)
+        authors_ddpm.load_authors_maze_ddpm(tmp_path)
     (tmp_path / "maze_ddpm.pt").write_bytes(b"not the model")
     with pytest.raises(DatasetError, match="expected " + data.OFFICIAL_SHA256["maze_ddpm"]):
-        authors_dm.load_authors_maze_ddpm(tmp_path)
+        authors_ddpm.load_authors_maze_ddpm(tmp_path)
     with pytest.raises(DatasetError, match=r"lacks linears\.0\.bias: it is not the authors"):
-        authors_dm._their_state_dict({"linears.0.weight": torch.zeros(128, 8)})
+        authors_ddpm._their_state_dict({"linears.0.weight": torch.zeros(128, 8)})
     assert data.official_url("maze_ddpm").endswith(
         "72fd19c9ce8ec27b4ab9ee6dfc65f72670bd570f/data/dm/trained_models/maze_ddpm.pt")

@@ -89,7 +89,7 @@ def test_open_maze_expert_demonstrations_end_at_training_goals():
 def test_goal_region_reset_places_start_and_goal_in_their_regions():
     cell = (1, 5)
     result = evaluate(lambda o: np.zeros((len(o), 2)), "open_maze", 12, seed=0, record=True,
-                      reset_fn=envs.goal_region_reset(cell, 0.4))
+                      reset_fn=generalization.goal_region_reset(cell, 0.4))
     first = np.array([o[0] for o, _ in result.trajectories])
     start = envs.maze_cell_to_xy(envs.OPEN_MAZE, *envs.OPEN_MAZE_START_CELL)
     goal = envs.maze_cell_to_xy(envs.OPEN_MAZE, *cell)
@@ -98,7 +98,7 @@ def test_goal_region_reset_places_start_and_goal_in_their_regions():
     assert np.abs(first[:, 2:4]).max() == 0.0  # at rest
     # Same seed, other region: same start states (paired comparisons).
     other = evaluate(lambda o: np.zeros((len(o), 2)), "open_maze", 12, seed=0, record=True,
-                     reset_fn=envs.goal_region_reset((1, 1), 0.4))
+                     reset_fn=generalization.goal_region_reset((1, 1), 0.4))
     np.testing.assert_allclose(first[:, :2], [o[0, :2] for o, _ in other.trajectories])
 
 

@@ -25,7 +25,7 @@ import torch
 
 from dbc_book import loss_traces, results
 from dbc_book.experiments import EXPERIMENTS, get_experiment, maze
-from dbc_lite.files import atomic_write_many
+from dbc_book.results import atomic_write_many
 from dbc_book.provenance import cpu_kind, git_commit, machine
 from dbc_book.smoke_references import row_differences
 

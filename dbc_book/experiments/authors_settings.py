@@ -15,7 +15,7 @@ initialization, minibatches and evaluation episodes):
   (:meth:`dbc_book.registry.TaskEntry.with_authors_settings`), the DDPM trained here at
   the budget's steps, one per seed, as Table 1's DBC does;
 * ``b`` (smoke and book): λ = 30, DBC guided by the authors' own trained ``maze_ddpm.pt``
-  (:mod:`dbc_lite.guides.authors_dm`), at the budget's policy training: set beside ``a``
+  (:mod:`dbc_book.authors_ddpm`), at the budget's policy training: set beside ``a``
   it separates our DDPM's training from the rest;
 * ``c`` (paper budget): ``b`` at the authors' training length, their MAZE settings of the
   ``paper`` budget (:data:`dbc_lite.task_settings.AUTHORS_TASKS`: 288,000 policy steps at lr 5e-5
@@ -26,7 +26,7 @@ initialization, minibatches and evaluation episodes):
 
 ``maze_ddpm.pt`` is fed actions standardized as it was trained on them
 (``guide_actions="standardized"``), as the authors' DBC feeds it (the module
-:mod:`dbc_lite.guides.authors_dm` says where their code does it).
+:mod:`dbc_book.authors_ddpm` says where their code does it).
 
 * ``b2`` (book): ``b`` at the authors' learning rate, 5e-5 decayed to 0, at the book's
   length: set beside ``b`` and ``c`` it tells the length from the rate;
@@ -70,8 +70,8 @@ from dbc_book.experiments.ablations import LAMBDAS, NORMALIZATION_LOSSES
 from dbc_book.experiments.base import ExperimentConfig, Recorder, run_pieces
 from dbc_lite.guides import DiffusionGuide
 from dbc_book.experiments.differences import difference_curve, paired_claims
-from dbc_book.experiments.paired_studies import PROTOCOL, _demonstrations
-from dbc_lite.guides.authors_dm import ACTION_INPUTS, authors_maze_guide
+from dbc_book.experiments.paired_studies import PROTOCOL, MazePairConfig, _demonstrations
+from dbc_book.authors_ddpm import ACTION_INPUTS, authors_maze_guide
 from dbc_lite.stacked_training import Member, train_policies_batched
 from dbc_lite.core.policy import train_policy
 from dbc_book.registry import (MAZE, TaskEntry, Training, dm_architecture_name,
@@ -446,26 +446,14 @@ def run_lambda_authors(config: LambdaAuthorsConfig, progress: bool = True
 
 
 @dataclass(frozen=True)
-class NormalizationAuthorsConfig(ExperimentConfig):
+class NormalizationAuthorsConfig(MazePairConfig):
     """Chapter "Ablations"' normalization study on ``maze.pt`` under the authors' MAZE
     protocol: DBC with L_DM (Eq. 5) against DBC with L_agent alone, at Table 1's MAZE
     settings for the budget (its λ, the book's DDPM fit once per seed and shared by both
     losses), 5 seeds at book and paper (``None``: the budget's)."""
 
-    SEEDS: ClassVar[dict[str, tuple[int, ...]]] = SEEDS["study"]
-
-    task: TaskEntry = MAZE.under(PROTOCOL)
     losses: tuple[str, ...] = NORMALIZATION_LOSSES
-    seeds: tuple[int, ...] | None = None
     trainer: str = "train_policy"
-    protocol: int = 1
-
-    def __post_init__(self):
-        validate.seeds(self.seeds, "seeds")
-
-    @classmethod
-    def from_budget(cls, budget: Budget):
-        return cls(budget, seeds=cls.SEEDS.get(budget.name))
 
 
 def run_normalization_piece(config: NormalizationAuthorsConfig, seed: int,

@@ -25,12 +25,58 @@ from dbc_lite.core.demonstrations import Demonstrations
 from dbc_lite.evaluation import EvalResult, evaluate
 from dbc_lite.envs import (
     OPEN_MAZE, OPEN_MAZE_START_CELL, OPEN_MAZE_TRAIN_GOAL_CELLS, OPEN_MAZE_UNSEEN_GOAL_CELLS,
-    START_SPREAD, goal_region_options, goal_region_reset, maze_cell_to_xy)
+    START_SPREAD, PointMazeBatch, maze_cell_to_xy)
 from dbc_book.experiments.base import Recorder, StudySeeds, run_pieces
 from dbc_book.experiments.maze import (THREE_POLICY_RUNS, PointMassConfig, PolicyRun,
                                        seed_means, three_policies)
 from dbc_lite.experts import MAZE_KD, MAZE_KP, OpenMazeExpert, RowFirstExpert, collect
 from dbc_book.stats import Claim, claims_table, mean_std, seed_values
+
+def sample_near_cell(maze_map: list[list[int]], cell: tuple[int, int], spread: float,
+                     rng: np.random.Generator) -> np.ndarray:
+    """A point drawn uniformly within ``±spread`` of the centre of ``cell`` (Section 5.4)."""
+    return maze_cell_to_xy(maze_map, *cell) + rng.uniform(-spread, spread, 2)
+
+
+def goal_region_reset(
+    goal_cell: tuple[int, int],
+    goal_spread: float,
+    start_cell: tuple[int, int] = OPEN_MAZE_START_CELL,
+    start_spread: float = START_SPREAD,
+    maze_map: list[list[int]] = OPEN_MAZE,
+):
+    """An evaluation ``reset_fn`` that starts near ``start_cell`` with a goal near ``goal_cell``.
+
+    Episode ``k`` draws its start and goal offsets from ``default_rng(episode_seed)``, so
+    every policy (and every goal region) evaluated with one seed sees the same starts
+    (Section 5.4, Fig. 4a; chapter "Generalization").
+    """
+
+    def reset(batch: PointMazeBatch, i: int, seed: int, k: int) -> np.ndarray:
+        rng = np.random.default_rng(seed)
+        batch.reset_slot(i, seed)
+        batch.set_position(i, sample_near_cell(maze_map, start_cell, start_spread, rng))
+        return batch.set_goal(i, sample_near_cell(maze_map, goal_cell, goal_spread, rng))
+
+    return reset
+
+
+def goal_region_options(
+    goal_cells: tuple[tuple[int, int], ...],
+    goal_spread: float,
+    start_cell: tuple[int, int] = OPEN_MAZE_START_CELL,
+    maze_map: list[list[int]] = OPEN_MAZE,
+):
+    """``reset_options`` for :func:`dbc_lite.experts.collect`: start in ``start_cell``
+    (PointMaze adds ±0.25 noise), goal drawn near one of ``goal_cells`` chosen uniformly."""
+
+    def options(rng: np.random.Generator):
+        cell = goal_cells[rng.integers(len(goal_cells))]
+        goal = sample_near_cell(maze_map, cell, goal_spread, rng)
+        return {"reset_cell": np.array(start_cell), "goal_cell": np.array(cell)}, goal
+
+    return options
+
 
 GENERALIZATION_GOAL_SPREAD = 0.4  # goals uniform within ±0.4 of a cell centre
 GENERALIZATION_DATA_SEED = 0

@@ -63,9 +63,10 @@ _DEMOS: dict[str, Demonstrations] = {}  # a task's demonstrations, loaded once p
 
 
 @dataclass(frozen=True)
-class _MazePairConfig(ExperimentConfig):
-    """What the MAZE studies of BC against DBC share: the task under the authors' protocol,
-    the seeds (``None``: the budget's; at book and paper, ``SEEDS``'s) and the version."""
+class MazePairConfig(ExperimentConfig):
+    """What the MAZE studies under the authors' protocol share (these, and the
+    normalization study of :mod:`dbc_book.experiments.authors_settings`): the task, the
+    seeds (``None``: the budget's; at book and paper, ``SEEDS``'s) and the version."""
 
     SEEDS: ClassVar[dict[str, tuple[int, ...]]] = SEEDS["study"]
 
@@ -82,7 +83,7 @@ class _MazePairConfig(ExperimentConfig):
 
 
 @dataclass(frozen=True)
-class MazePowerConfig(_MazePairConfig):
+class MazePowerConfig(MazePairConfig):
     """Table 1's MAZE cell, BC and DBC, with more seeds (``None``: the budget's)."""
 
     SEEDS: ClassVar[dict[str, tuple[int, ...]]] = SEEDS["paired"]
@@ -93,7 +94,7 @@ class MazePowerConfig(_MazePairConfig):
 
 
 @dataclass(frozen=True)
-class BudgetStudyConfig(_MazePairConfig):
+class BudgetStudyConfig(MazePairConfig):
     """The MAZE pair at ``factors`` times the budget's policy and diffusion-model steps,
     with ``factor_seeds``' seeds at the factors it names (the others: ``seeds``)."""
 

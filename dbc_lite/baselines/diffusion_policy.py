@@ -1,20 +1,15 @@
 """Diffusion Policy after Pearce et al. 2023, the "Diffusion Policy" row of Table 1
 (paper Section 5.2; book chapter "The benchmark").
 
-Where DBC's diffusion model learns the *joint* ``p(s, a)`` and only scores the policy's
-pairs, Diffusion Policy learns the *conditional* ``p(a | s)`` and samples its actions
-from it. A DDPM over the normalized action, conditioned on the normalized state:
+Where DBC's diffusion model learns the joint ``p(s, a)`` and only scores pairs, Diffusion
+Policy learns ``p(a | s)`` and samples its actions from it: a DDPM over the normalized
+action conditioned on the normalized state,
 
     L = || ε̂(a_n, n, s) − ε ||²,   a_n = sqrt(ᾱ_n) a + sqrt(1 − ᾱ_n) ε,
 
-with T = 50 steps and a linear β schedule from 1e-4 to 0.02 (Pearce et al.). The ε-network
-is an MLP over ``concat(state embedding, noisy action, time embedding)``. Acting is
-ancestral sampling: T forward passes of the network per environment step, which is why
-Diffusion Policy is the slowest method at inference (Section 5.3).
-
-With these β, ᾱ_T ≈ 0.6: the forward process does not quite reach N(0, I) after 50 steps.
-Sampling starts from N(0, I) anyway, as in Pearce et al.; in normalized units (variance
-1) the two are close.
+with T = 50 and a linear β from 1e-4 to 0.02 (Pearce et al.; ᾱ_T ≈ 0.6, and sampling
+starts from N(0, I) anyway, as theirs does). Acting takes T forward passes per
+environment step: the slowest method at inference (Section 5.3).
 """
 
 from __future__ import annotations
@@ -138,19 +133,10 @@ def train_diffusion_policy(demos: Demonstrations, steps: int, lr: float,
                            n_steps: int = 50, seed: int = 0, progress: bool = True,
                            min_std: float | None = None
                            ) -> tuple[DiffusionPolicy, list[float]]:
-    """Fit Diffusion Policy on expert demonstrations (Adam, linear decay, clip 0.5).
-
-    Args:
-        demos: expert demonstrations.
-        steps: gradient steps.
-        lr: initial learning rate, decayed linearly to 0.
-        n_steps: T, the number of diffusion steps.
-        seed: seeds the initialization, minibatches, noise, and the sampler at inference.
-        min_std: zero the states' dimensions of smaller spread (``Normalizer``).
-
-    Returns:
-        The model and its per-step loss.
-    """
+    """Fit Diffusion Policy of ``n_steps`` diffusion steps (Adam at ``lr`` decayed linearly
+    to 0, clip 0.5); ``seed`` seeds the initialization, minibatches, noise and the sampler
+    at inference; ``min_std`` as :class:`~dbc_lite.core.demonstrations.Normalizer`'s.
+    Returns the model and its per-step loss."""
     check_arguments(demos, steps, lr, batch_size, width=(width, 1), depth=(depth, 0),
                       n_steps=(n_steps, 1), seed=(seed, None))
     return fit_sampler(

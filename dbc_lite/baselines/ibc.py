@@ -1,17 +1,12 @@
 """Implicit BC (Florence et al. 2022), the "Implicit BC" row of Table 1 (paper Section
 5.2; book chapter "The benchmark").
 
-Instead of predicting the action, Implicit BC learns an energy ``E(s, a)`` that is low for
-the expert's action in state ``s`` and high elsewhere, so that ``p(a | s) ∝ exp(−E(s, a))``
-can have many modes. It is trained with InfoNCE: for each expert pair, the expert action
-must win a softmax over ``−E`` against counter-examples drawn uniformly in the action box
-(64 for MAZE, 256 elsewhere, as the authors set it). To act, it *searches* for the action of lowest
-energy with a derivative-free optimizer (:func:`dfo_argmin`): many forward passes of the
-energy network per environment step, which is what makes Implicit BC slower than BC and DBC
-at inference (Section 5.3).
-
-Everything here works in normalized units (:class:`dbc_lite.core.demonstrations.Normalizer`); the action
-box is the range of the normalized expert actions.
+It learns an energy ``E(s, a)``, low for the expert's action and high elsewhere, so that
+``p(a | s) ∝ exp(−E(s, a))`` may have many modes, trained with InfoNCE against
+counter-examples drawn uniformly in the box of the normalized expert actions (64 for
+MAZE, 256 elsewhere, as the authors set it). To act, it *searches* for the action of
+lowest energy (:func:`dfo_argmin`): many forward passes per environment step, which
+makes it slower than BC and DBC at inference (Section 5.3).
 """
 
 from __future__ import annotations
@@ -47,13 +42,8 @@ def dfo_argmin(energy: EnergyFn, states: torch.Tensor, low: torch.Tensor, high: 
     deviation ``sigma`` (halved each round) and clip to the box; return the sample of
     lowest energy.
 
-    Args:
-        energy: ``(states (B, N, obs_dim), actions (B, N, action_dim)) -> (B, N)``.
-        states: ``(B, obs_dim)``.
-        low, high: ``(action_dim,)`` corners of the action box.
-
-    Returns:
-        ``(B, action_dim)`` actions.
+    ``energy``: ``(states (B, N, obs_dim), actions (B, N, action_dim)) -> (B, N)``;
+    ``low``, ``high``: the box's corners. Returns ``(B, action_dim)`` actions.
     """
     batch, action_dim = len(states), len(low)
     s = states.unsqueeze(1).expand(batch, n_samples, states.shape[-1])
@@ -133,16 +123,9 @@ class ImplicitBC(nn.Module):
 
 def info_nce_loss(model: ImplicitBC, states: torch.Tensor, actions: torch.Tensor,
                   n_counter: int, generator: torch.Generator | None = None) -> torch.Tensor:
-    """InfoNCE: the expert action must win ``softmax(−E)`` against ``n_counter``
-    counter-examples drawn uniformly in the action box.
-
-    Args:
-        states: ``(B, obs_dim)`` normalized states.
-        actions: ``(B, action_dim)`` normalized expert actions.
-
-    Returns:
-        The cross-entropy of the expert action (index 0 of each row), a scalar.
-    """
+    """InfoNCE: the cross-entropy of the expert action (normalized, ``(B, action_dim)``)
+    in ``softmax(−E)`` against ``n_counter`` counter-examples drawn uniformly in the action
+    box, a scalar."""
     batch, action_dim = actions.shape
     negatives = uniform_in_box((batch, n_counter, action_dim), model.low, model.high, generator)
     candidates = torch.cat([actions.unsqueeze(1), negatives], dim=1)  # (B, 1 + K, A)
@@ -156,20 +139,11 @@ def train_ibc(demos: Demonstrations, steps: int, lr: float, n_counter: int = 256
               batch_size: int = 128, width: int = WIDTH, depth: int = DEPTH, seed: int = 0,
               n_samples: int = 1000, progress: bool = True, min_std: float | None = None
               ) -> tuple[ImplicitBC, list[float]]:
-    """Fit Implicit BC on expert demonstrations with InfoNCE (Adam, linear decay, clip 0.5).
-
-    Args:
-        demos: expert demonstrations.
-        steps: gradient steps.
-        lr: initial learning rate, decayed linearly to 0.
-        n_counter: counter-examples per expert pair (64 for MAZE, 256 elsewhere).
-        seed: seeds the initialization, the minibatches, the counter-examples and the
-            DFO sampler used at inference.
-        min_std: zero the states' dimensions of smaller spread (``Normalizer``).
-
-    Returns:
-        The model and its per-step loss.
-    """
+    """Fit Implicit BC with InfoNCE (Adam at ``lr`` decayed linearly to 0, clip 0.5), with
+    ``n_counter`` counter-examples per expert pair; ``seed`` seeds the initialization, the
+    minibatches, the counter-examples and the search at inference; ``min_std`` as
+    :class:`~dbc_lite.core.demonstrations.Normalizer`'s. Returns the model and its
+    per-step loss."""
     check_arguments(demos, steps, lr, batch_size, n_counter=(n_counter, 1),
                       width=(width, 1), depth=(depth, 0), n_samples=(n_samples, 1),
                       seed=(seed, None))

@@ -30,7 +30,7 @@ def sigmoid_beta_schedule(
     runs from exactly ``beta_start`` to ``beta_end``. ``rescaled=False``: the authors'
     ``dbc/ddpm.py``, ``sigmoid(·) · (beta_end − beta_start) + beta_start`` in float32, whose
     β runs from about 1.49e-4 to 0.01995 (sigmoid(±6) is not 0 or 1); their trained
-    ``maze_ddpm.pt`` is scored with it (:mod:`dbc_lite.guides.authors_dm`).
+    ``maze_ddpm.pt`` is scored with it (:mod:`dbc_book.authors_ddpm`).
     """
     if not rescaled:
         s = torch.sigmoid(torch.linspace(-6.0, 6.0, n_steps))

@@ -21,13 +21,9 @@ def expert_episode(env, expert, obs: np.ndarray, max_steps: int,
                    ) -> tuple[list[np.ndarray], list[np.ndarray], bool]:
     """Run ``expert`` from the reset observation ``obs`` for at most ``max_steps``.
 
-    Args:
-        observe: the environment's observation -> the flat one the expert and the
-            demonstrations see.
-        outcome: ``(obs, info, terminated, truncated) -> (success, stop)`` after a step.
-
-    Returns:
-        The observations, the actions, and the success of the last step.
+    ``observe`` flattens the environment's observation; ``outcome(obs, info, terminated,
+    truncated) -> (success, stop)`` after each step. Returns the observations, the actions
+    and the last step's success.
     """
     ep_obs, ep_act, success = [], [], False
     for _ in range(max_steps):

@@ -42,12 +42,9 @@ class FetchPushExpert:
     3. *push*: toward the point ``contact`` short of the goal, fingers closed;
     4. *hold*: once the object is within ``done`` of the goal, keep still.
 
-    Args:
-        behind: distance behind the object's centre to approach (m).
-        contact: distance from the gripper to the object's centre while pushing (m).
-        gain: P-gain of the controller.
-        hover: height above the object at which to travel to the approach point (m).
-        done: the object is left alone once this close to the goal (m).
+    ``behind``, ``contact``, ``hover`` and ``done`` are distances (m): behind the object
+    to approach, from gripper to object while pushing, above the object to travel at, and
+    to the goal at which the object is left alone; ``gain`` is the P-gain.
     """
 
     def __init__(self, behind: float = 0.06, contact: float = 0.035, gain: float = 1.0,
@@ -93,11 +90,8 @@ class FetchPickExpert:
     1. *descend*: to the object's centre;
     2. *grasp*: close the fingers for ``grasp_steps`` steps;
     3. *carry*: lift and move to the goal; back to 0 if the object slips out.
-
-    Args:
-        hover: height above the object to approach at (m).
-        gain: P-gain of the controller.
-        grasp_steps: steps spent closing the fingers.
+    ``hover``: height to approach at (m); ``gain``: P-gain; ``grasp_steps``: steps of
+    closing the fingers.
     """
 
     def __init__(self, hover: float = 0.05, gain: float = 1.0, grasp_steps: int = 3):
@@ -197,15 +191,12 @@ def collect_fetch(task_id: str, n_transitions: int, seed: int = 0,
     """Demonstrations of a scripted Fetch expert, whole episodes, until at least
     ``n_transitions`` pairs are kept (Table 1; chapter "The benchmark").
 
-    Episode ``k`` is reset with :func:`~dbc_lite.experts.episodes.demo_seed` (disjoint from
-    evaluation).
-    With ``data=None`` (protocol ``"dbc-lite-v1"``): our P-controller, whole 50-step
-    successful episodes, because that protocol's metric is success at the episode's end,
-    and the policy must learn to hold the object at the goal. With a
-    :class:`dbc_lite.protocols.FetchData`: its expert and its object and goal sampler;
-    under the ``"authors"`` expert every episode ends at its first success and all are
-    kept, as the authors' trajectory saver keeps them (10k pairs were 303 FETCHPICK
-    episodes in their data).
+    Episode ``k`` is reset with :func:`~dbc_lite.experts.episodes.demo_seed`. With
+    ``data=None`` (``"dbc-lite-v1"``): our P-controller's whole 50-step successful
+    episodes, since that protocol scores success at the end (the policy must hold the
+    object at the goal). With a :class:`dbc_lite.protocols.FetchData`: its expert and
+    sampler; the ``"authors"`` expert's episodes end at their first success and all are
+    kept, as the authors' trajectory saver keeps them.
 
     Raises:
         ValueError: an unknown Fetch task or expert, or ``n_transitions < 1``.

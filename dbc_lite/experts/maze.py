@@ -120,18 +120,11 @@ def collect(
     only_successes: bool = True,
     progress: bool = True,
 ) -> Demonstrations:
-    """Roll out a scripted expert and record its ``(obs, action)`` pairs.
-
-    Args:
-        task_id: the task (``"maze"``, ``"open_maze"``).
-        n_episodes: number of episodes to keep.
-        seed: episode ``k`` is reset with :func:`~dbc_lite.experts.episodes.demo_seed`.
-        expert: the controller; the task's maze expert by default.
-        reset_options: ``None``, a dict of ``env.reset`` options, or a function
-            ``(rng) -> (options, goal_xy or None)`` for goal regions off the cell grid.
-        only_successes: drop episodes in which the expert did not reach the goal.
-        progress: show a progress bar.
-    """
+    """Roll out a scripted expert (the task's maze expert by default) and keep the
+    ``(obs, action)`` pairs of ``n_episodes`` episodes (only successful ones, with
+    ``only_successes``); episode ``k`` is reset with
+    :func:`~dbc_lite.experts.episodes.demo_seed`. ``reset_options``: ``None``, a dict of
+    ``env.reset`` options, or ``(rng) -> (options, goal_xy or None)`` for goal regions."""
     validate.integer("n_episodes", n_episodes, 1)
     task = get_task(task_id)
     expert = expert or MazeExpert(task.maze_map)

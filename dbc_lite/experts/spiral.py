@@ -29,14 +29,9 @@ def collect_spiral(starts: np.ndarray, n_steps: int, script=spiral_expert_act
                    ) -> Demonstrations:
     """Run the spiral script from each start position (at rest) for ``n_steps`` steps.
 
-    The observation is the point mass's state ``[x, y, vx, vy]`` (there is no goal); the
-    arena is :data:`dbc_lite.envs.SPIRAL_MAZE`. One episode per start.
-
-    Args:
-        starts: ``(B, 2)`` start positions.
-        n_steps: steps per episode.
-        script: ``(states (B, 4), t) -> actions (B, 2)``; the spiral by default (the
-            chapter's exercises swap in other scripts).
+    One episode per ``(B, 2)`` start in :data:`dbc_lite.envs.SPIRAL_MAZE`, observing
+    ``[x, y, vx, vy]`` (no goal); ``script``: ``(states (B, 4), t) -> actions (B, 2)``,
+    the spiral by default (the chapter's exercises swap in others).
     """
     states, actions = rollout_from_starts(script, starts, n_steps)
     obs = states[:, :-1].reshape(-1, 4)  # the state each action was taken in

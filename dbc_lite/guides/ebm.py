@@ -26,12 +26,8 @@ class EBMGuide:
     (the authors' recipe): zero when the policy's pair has the expert's
     energy. It is deterministic, so it uses no noise.
 
-    Args:
-        obs_dim: state size.
-        action_dim: action size.
-        width: hidden width of the energy MLP.
-        depth: hidden layers.
-        n_negatives: counter-examples per expert pair (the authors' IBC on MAZE: 64).
+    ``width`` and ``depth`` size the energy MLP; ``n_negatives``: counter-examples per
+    expert pair (the authors' IBC on MAZE: 64).
     """
 
     name = "EBM"

@@ -27,12 +27,8 @@ class GANGuide:
     it after each policy step. Because of this state, one ``GANGuide`` serves one policy:
     call :meth:`fit` again (a fresh discriminator) before training the next one.
 
-    Args:
-        obs_dim: state size.
-        action_dim: action size.
-        width: hidden width of the discriminator.
-        depth: hidden layers.
-        lr: the discriminator's Adam learning rate (betas 0.5, 0.999, as is usual for GANs).
+    ``width`` and ``depth`` size the discriminator; ``lr`` is its Adam learning rate
+    (betas 0.5, 0.999, as is usual for GANs).
     """
 
     name = "GAN"

@@ -50,14 +50,9 @@ class VAEGuide:
 
         L_VAE = max( recon(s, â) − recon(s, a), 0 )    on batch means.
 
-    Args:
-        obs_dim: state size.
-        action_dim: action size.
-        latent_dim: size of z (smaller than ``obs_dim + action_dim``, so the VAE must
-            learn the structure of expert pairs to reconstruct them).
-        width: hidden width of encoder and decoder.
-        depth: hidden layers of each.
-        beta: weight of the KL term in training.
+    ``latent_dim``, the size of z, is below ``obs_dim + action_dim``, so that the VAE
+    must learn the structure of expert pairs to reconstruct them; ``width`` and ``depth``
+    size the encoder and the decoder; ``beta`` weighs the KL term in training.
     """
 
     name = "VAE"

@@ -451,7 +451,7 @@ if shown is not None:
 #   else we checked line by line against their code is already the same.
 #
 # The authors' model was trained in D4RL's frame on pairs standardized with `maze.pt`'s own
-# mean and standard deviation, so `guides.authors_dm` maps our pairs back into that frame and
+# mean and standard deviation, so `dbc_book.authors_ddpm` maps our pairs back into that frame and
 # that normalization before scoring them. Its loss over `maze.pt`'s 18,525 expert pairs is
 # then 0.315, against 0.354 with the actions shuffled across pairs, as its publishers
 # measured (0.315 and 0.355); with the frame map skipped it is 0.48, and with raw actions in

@@ -45,11 +45,12 @@ from dbc_lite.core.diffusion import (AUTHORS_ARCHITECTURE, DDPM, embedded_layers
                                      register_schedule, sigmoid_beta_schedule)
 from dbc_lite.core.guide import check_pairs, dm_loss
 from dbc_lite.core.nets import freeze
+from dbc_lite.task_settings import AUTHORS_TASKS, MAZE
 from dbc_lite.validate import InputError
 
-# Their ddpm.py's settings for maze.pt (their README's pretraining command): hidden width
-# 128, --depth 4 (its default), 1,000 diffusion steps; 6 state numbers and 2 action numbers.
-WIDTH, DEPTH, N_STEPS = 128, 4, 1000
+# Their ddpm.py's settings for maze.pt (their README's pretraining command): its hidden
+# width, --depth 4 (its default), 1,000 diffusion steps; 6 state and 2 action numbers.
+WIDTH, DEPTH, N_STEPS = AUTHORS_TASKS["maze"].dm_width, 4, MAZE.diffusion_steps
 OBS_DIM, ACTION_DIM = 6, 2
 ACTION_INPUTS = ("standardized", "raw")
 
