@@ -17,6 +17,7 @@ from typing import Callable, Mapping
 
 from dbc_lite.baselines import train_diffusion_policy, train_ibc
 from dbc_book.budget import Budget
+from dbc_book.seeds import DATA_SEEDS
 from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
 from dbc_lite.data import load_official
 from dbc_lite.core.diffusion import AUTHORS_ARCHITECTURE, embedded_layers
@@ -29,7 +30,7 @@ from dbc_lite.core.policy import train_policy
 from dbc_lite.protocols import LEGACY, FetchProtocol, MazeProtocol, get_protocol
 from dbc_lite.task_settings import AUTHORS_TASKS, SETTINGS, NetSize
 
-FETCH_DATA_SEED = 0
+FETCH_DATA_SEED = DATA_SEEDS["fetch"]
 
 
 def _authors_data(task: "TaskEntry", budget: Budget, progress: bool) -> Demonstrations:

@@ -26,3 +26,6 @@ SEEDS: dict[str, dict[str, tuple[int, ...]]] = {
 }
 
 
+# The seed of each collected set of demonstrations (the experts' episodes): MAZE's
+# (chapters 1-7), the open maze's (chapter "Generalization"), the Fetch tasks' (Table 1).
+DATA_SEEDS: dict[str, int] = {"maze": 0, "open_maze": 0, "fetch": 0}

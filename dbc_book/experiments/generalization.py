@@ -20,7 +20,7 @@ import pandas as pd
 
 from dbc_book import paper_numbers
 from dbc_book.budget import Budget
-from dbc_book.seeds import SEEDS
+from dbc_book.seeds import DATA_SEEDS, SEEDS
 from dbc_lite.core.demonstrations import Demonstrations
 from dbc_lite.evaluation import EvalResult, evaluate
 from dbc_lite.envs import (
@@ -79,7 +79,7 @@ def goal_region_options(
 
 
 GENERALIZATION_GOAL_SPREAD = 0.4  # goals uniform within ±0.4 of a cell centre
-GENERALIZATION_DATA_SEED = 0
+GENERALIZATION_DATA_SEED = DATA_SEEDS["open_maze"]
 # The stricter test: the seen regions are the top corners and the unseen ones two cells
 # below them, two cells from any seen region, so a policy that stops at the nearest seen
 # goal never comes within the success distance; the expert turns at the goal's row.

@@ -17,6 +17,7 @@ from dbc_book import paper_numbers
 
 from dbc_lite import device
 from dbc_book.budget import Budget
+from dbc_book.seeds import DATA_SEEDS
 from dbc_lite.task_settings import NetSize
 from dbc_lite.core.demonstrations import Demonstrations
 from dbc_lite.data import load_official
@@ -30,7 +31,7 @@ from dbc_lite.core.policy import Policy, train_policy
 from dbc_book.registry import MAZE
 from dbc_book.stats import Claim, claims_table, format_mean_std, seed_values
 
-MAZE_DATA_SEED = 0
+MAZE_DATA_SEED = DATA_SEEDS["maze"]
 _DDPM_CACHE: dict[str, DiffusionGuide] = {}
 
 
