@@ -46,7 +46,8 @@ import pandas as pd
 from dbc_book import loss_traces, paper_numbers
 
 from dbc_lite import validate
-from dbc_book.budget import SEEDS, Budget
+from dbc_book.budget import Budget
+from dbc_book.seeds import SEEDS
 from dbc_lite.core.demonstrations import Demonstrations
 from dbc_book.experiments.base import ExperimentConfig, Recorder
 from dbc_book.experiments.differences import paired_claims, point_x
@@ -62,9 +63,10 @@ _DEMOS: dict[str, Demonstrations] = {}  # a task's demonstrations, loaded once p
 
 
 @dataclass(frozen=True)
-class _MazePairConfig(ExperimentConfig):
-    """What the MAZE studies of BC against DBC share: the task under the authors' protocol,
-    the seeds (``None``: the budget's; at book and paper, ``SEEDS``'s) and the version."""
+class MazePairConfig(ExperimentConfig):
+    """What the MAZE studies under the authors' protocol share (these, and the
+    normalization study of :mod:`dbc_book.experiments.authors_settings`): the task, the
+    seeds (``None``: the budget's; at book and paper, ``SEEDS``'s) and the version."""
 
     SEEDS: ClassVar[dict[str, tuple[int, ...]]] = SEEDS["study"]
 
@@ -81,7 +83,7 @@ class _MazePairConfig(ExperimentConfig):
 
 
 @dataclass(frozen=True)
-class MazePowerConfig(_MazePairConfig):
+class MazePowerConfig(MazePairConfig):
     """Table 1's MAZE cell, BC and DBC, with more seeds (``None``: the budget's)."""
 
     SEEDS: ClassVar[dict[str, tuple[int, ...]]] = SEEDS["paired"]
@@ -92,7 +94,7 @@ class MazePowerConfig(_MazePairConfig):
 
 
 @dataclass(frozen=True)
-class BudgetStudyConfig(_MazePairConfig):
+class BudgetStudyConfig(MazePairConfig):
     """The MAZE pair at ``factors`` times the budget's policy and diffusion-model steps,
     with ``factor_seeds``' seeds at the factors it names (the others: ``seeds``)."""
 

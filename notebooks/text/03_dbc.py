@@ -45,10 +45,11 @@ import numpy as np
 import pandas as pd
 from IPython.display import Markdown, display
 
-from dbc_book import notebook, paper_numbers, plotting, stats
+from dbc_book import chapters, paper_numbers, plotting, stats
 from dbc_lite import data, envs, evaluation, experts, guides
 from dbc_lite.core import policy
 from dbc_lite.core.guide import dm_loss, fit_guide
+from dbc_lite.task_settings import MAZE
 from dbc_book.experiments import authors_settings, differences, maze, paired_studies
 from dbc_book.budget import get_budget
 
@@ -118,9 +119,9 @@ budget = get_budget()  # the default settings: 10,000 steps (a quick check sets 
 #
 
 # %%
-notebook.show_source(policy.bc_loss)
+chapters.show_source(policy.bc_loss)
 print()
-notebook.show_source(dm_loss)
+chapters.show_source(dm_loss)
 
 # %% [markdown]
 # `policy.train_policy` adds them up, one minibatch at a time (an excerpt):
@@ -150,7 +151,7 @@ guide = fit_guide(demos, steps=steps, lr=lr, seed=seed, progress=True)
 bc_policy, bc_history = policy.train_policy(
     demos, steps, lr, lam=0.0, seed=seed)  # BC: L_BC alone
 dbc_policy, dbc_history = policy.train_policy(
-    demos, steps, lr, guide=guide, lam=5.0, seed=seed)  # DBC: L_BC + 5 L_DM
+    demos, steps, lr, guide=guide, lam=MAZE.lam, seed=seed)  # DBC: L_BC + 5 L_DM
 
 
 # %% mystnb={"figure": {"caption": "Training losses of BC and DBC (\u03bb = 5) in the run above: $L_\\text{BC}$ of both (left), $L_\\text{DM}$ of DBC (right).", "name": "fig-dbc-losses"}}
@@ -185,7 +186,7 @@ episodes = budget.eval_episodes  # 100 episodes, the same for both
 results = {}
 for name, pol in [("BC", bc_policy), ("DBC (λ=5)", dbc_policy)]:
     results[name] = evaluation.evaluate(pol.act, "maze", episodes, seed=1)
-display(notebook.table(pd.DataFrame({
+display(chapters.table(pd.DataFrame({
     "success rate (%)": {k: r.success_rate for k, r in results.items()},
     "episodes per second":
         {k: r.episodes_per_second for k, r in results.items()},
@@ -194,10 +195,10 @@ display(notebook.table(pd.DataFrame({
 }).round(1).rename_axis("method")))
 
 # %% tags=["hide-input"]
-stored = notebook.stored("maze", quiet=True)
+stored = chapters.stored("maze", quiet=True)
 if stored is not None:
     book_df, book_meta = stored
-    notebook.your_run_and_stored(
+    chapters.your_run_and_stored(
         {"BC": results["BC"].success_rate, "DBC (λ = 5)": results["DBC (λ=5)"].success_rate},
         book_df, {"BC": ("BC", "ours data"), "DBC (λ = 5)": ("DBC", "ours data, λ=5")},
         f"seed {seed}, {episodes} episodes")
@@ -254,9 +255,9 @@ plt.show()
 # configuration files), each evaluated on 100 episodes. Below is the stored table.
 
 # %% tags=["hide-input"]
-stored = notebook.stored("maze")  # with its provenance line
+stored = chapters.stored("maze")  # with its provenance line
 if stored is not None:
-    display(notebook.table(notebook.maze_table(book_df)))
+    display(chapters.table(chapters.maze_table(book_df)))
 
 # %% mystnb={"figure": {"caption": "MAZE success rate (%) of the stored runs, mean \u00b1 std over 3 seeds; black diamonds: the paper.", "name": "fig-maze-bars"}} tags=["hide-input"]
 if stored is not None:
@@ -272,7 +273,7 @@ if stored is not None:
         [(m, v, "[{:.1f}, {:.1f}]".format(*stats.success_ci(book_df, m, v)))
          for m, v in zip(s["method"], s["variant"])],
         columns=["method", "variant", "mean success, 95% interval over seeds"])
-    display(notebook.table(ci))
+    display(chapters.table(ci))
 
 # %% [markdown]
 # Black diamonds are the paper's numbers; bars are our means over 3 seeds with their
@@ -288,7 +289,7 @@ if stored is not None:
 
 # %% tags=["hide-input"]
 if stored is not None:
-    notebook.show_verdict(maze.maze_claims(book_df))
+    chapters.show_verdict(maze.maze_claims(book_df))
 
 # %% [markdown]
 # ### Where we agree with the paper, and where we do not
@@ -336,9 +337,9 @@ if stored is not None:
 # First the ten seeds, decided by the rule:
 
 # %% tags=["hide-input"]
-power_stored = notebook.stored("maze_power")
+power_stored = chapters.stored("maze_power")
 if power_stored is not None:
-    notebook.show_verdict(paired_studies.maze_power_claims(power_stored[0]))
+    chapters.show_verdict(paired_studies.maze_power_claims(power_stored[0]))
 
 # %% [markdown]
 # Then the training length. Each length is one *point* of the study, run on its own and merged into one stored result (`--point`). A point whose settings change (more seeds)
@@ -353,9 +354,9 @@ if power_stored is not None:
 # ```
 
 # %% tags=["hide-input"]
-budget_stored = notebook.stored("budget_study")
+budget_stored = chapters.stored("budget_study")
 if budget_stored is not None:
-    notebook.show_verdict(paired_studies.budget_claims(budget_stored[0]))
+    chapters.show_verdict(paired_studies.budget_claims(budget_stored[0]))
 
 # %% mystnb={"figure": {"caption": "DBC \u2212 BC on MAZE (percentage points) against the training length, with the rule's 95% intervals.", "name": "fig-budget-study"}} tags=["hide-input"]
 shown = budget_stored
@@ -414,7 +415,7 @@ if shown is not None:
 #   else we checked line by line against their code is already the same.
 #
 # The authors' model was trained in D4RL's frame on pairs standardized with `maze.pt`'s own
-# mean and standard deviation. So `guides.authors_dm` maps our pairs back into that frame and
+# mean and standard deviation. So `dbc_book.authors_ddpm` maps our pairs back into that frame and
 # that normalization before scoring them. Its loss over `maze.pt`'s 18,525 expert pairs is
 # then 0.315, against 0.354 with the actions shuffled across pairs, as its publishers measured (0.315 and 0.355). With the frame map skipped it is 0.48, and with raw actions in
 # place of standardized ones 0.330 (0.359 shuffled). Like the authors' DBC, we feed it
@@ -434,23 +435,23 @@ if shown is not None:
 # The stored parts, decided by the rule (a part not yet run shows the command that makes it):
 
 # %% tags=["hide-input"]
-authors_book = notebook.stored("authors_settings")
+authors_book = chapters.stored("authors_settings")
 if authors_book is not None:
-    notebook.show_verdict(authors_settings.claims(authors_book[0]))
+    chapters.show_verdict(authors_settings.claims(authors_book[0]))
     both = authors_settings.guide_comparison(authors_book[0])  # (b) against (a), seed by seed
     if not both.empty:
-        notebook.show_verdict(both)
-authors_paper = notebook.stored("authors_settings", "paper")
+        chapters.show_verdict(both)
+authors_paper = chapters.stored("authors_settings", "paper")
 if authors_paper is not None:
-    notebook.show_verdict(authors_settings.claims(authors_paper[0]))
+    chapters.show_verdict(authors_settings.claims(authors_paper[0]))
     if authors_book is not None:  # (c) against (b), then the rate and the length apart (b2)
         for table in (authors_settings.length_comparison(authors_book[0], authors_paper[0]),
                       authors_settings.rate_comparisons(authors_book[0], authors_paper[0])):
             if not table.empty:
-                notebook.show_verdict(table)
+                chapters.show_verdict(table)
     exact = authors_settings.pipeline_comparison(authors_paper[0])  # (d) against (c)
     if not exact.empty:
-        notebook.show_verdict(exact)
+        chapters.show_verdict(exact)
 
 # %% [markdown]
 # **What the parts show** (parts a and b at the full budget, 10 seeds each: the first table above). With the
@@ -546,7 +547,7 @@ if authors_paper is not None:
 # The same frozen DDPM, scoring the agent's pair alone: DiffusionGuide(..., normalized=False)
 raw_guide = guides.DiffusionGuide(6, 2, normalized=False)
 raw_guide.ddpm = guide.ddpm
-raw_policy, raw_history = policy.train_policy(demos, steps, lr, guide=raw_guide, lam=5.0,
+raw_policy, raw_history = policy.train_policy(demos, steps, lr, guide=raw_guide, lam=MAZE.lam,
                                               seed=seed, progress=False)
 raw_eval = evaluation.evaluate(raw_policy.act, "maze", episodes, seed=1)
 final = {"normalized": np.mean(dbc_history["bc_loss"][-50:]),
@@ -582,9 +583,9 @@ print(f"success: normalized {results['DBC (λ=5)'].success_rate:.1f}%, "
 # :::
 
 # %% tags=["hide-cell", "code-runs"]
-live_df, live_meta, source = notebook.live("maze", budget, progress=False)
+live_df, live_meta, source = chapters.live("maze", budget, progress=False)
 print(f"maze at budget {budget.name}, {source}: {len(live_df)} rows, "
       f"{live_meta['wall_seconds']:.0f} s")
-budget_live = notebook.smoke_or_stored("budget_study", budget)
+budget_live = chapters.smoke_or_stored("budget_study", budget)
 if budget_live is not None:
     print(f"budget_study at budget {budget.name}: {budget_live[2]}, {len(budget_live[0])} rows")
