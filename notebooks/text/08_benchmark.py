@@ -55,6 +55,7 @@ from dbc_lite import envs, evaluation, experts
 from dbc_lite.core import demonstrations
 from dbc_lite.core.guide import fit_guide
 from dbc_lite.core.policy import train_policy
+from dbc_lite.task_settings import MAZE
 from dbc_book.experiments import authors_settings, baseline_checks, protocol_study, table1
 from dbc_lite.baselines import diffusion_policy, ibc
 from dbc_book.budget import get_budget
@@ -172,15 +173,15 @@ chapters.show_source(diffusion_policy.DiffusionPolicy.sample)
 
 # %%
 demos = experts.collect("maze", 100, seed=0)  # our expert's 100 demonstrations
-size, maze = budget.benchmark, registry.MAZE  # Table 1's networks, and MAZE's λ
+size = budget.benchmark  # Table 1's networks and learning rate
 steps, lr, seed = 3 * size.steps // 10, size.lr, 1  # 3,000 of Table 1's 10,000 steps
 
 guide = fit_guide(demos, steps, lr, seed=seed, progress=True)  # DBC's DDPM, then frozen
 models = {
     "BC": train_policy(demos, steps, lr, lam=0.0, seed=seed)[0],
-    "DBC": train_policy(demos, steps, lr, guide=guide, lam=maze.lam, seed=seed)[0],
+    "DBC": train_policy(demos, steps, lr, guide=guide, lam=MAZE.lam, seed=seed)[0],
     "Implicit BC": ibc.train_ibc(
-        demos, steps, lr, n_counter=maze.n_counter, width=size.ibc.width,
+        demos, steps, lr, n_counter=MAZE.n_counter, width=size.ibc.width,
         depth=size.ibc.depth, n_samples=size.ibc_samples, seed=seed)[0],
     "Diffusion Policy": diffusion_policy.train_diffusion_policy(
         demos, steps, lr, width=size.baseline.width, depth=size.baseline.depth,
