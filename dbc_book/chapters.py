@@ -23,8 +23,6 @@ import pandas as pd
 from dbc_book import paper_numbers, smoke_references, stats, results
 from dbc_book.budget import STORED_BUDGET, Budget, get_budget
 from dbc_book.experiments import get_experiment
-from dbc_book.experiments.table1 import LIVE_SELECTION
-from dbc_book.registry import resolve
 from dbc_book.stats import MISSING, format_mean_std, summarize
 from dbc_book.results import load_stored
 
@@ -230,27 +228,6 @@ def smoke_or_stored(name: str, budget: str | Budget | None = None, progress: boo
     return None if found is None else (*found, "read from results/")
 
 
-def live_selection(budget: str | Budget | None = None, progress: bool = False
-                   ) -> tuple[pd.DataFrame, str]:
-    """The Table 1 cells of :data:`~dbc_book.experiments.table1.LIVE_SELECTION` for this
-    budget: from the stored benchmark when it holds all of them, else run now (and, at
-    the smoke budget, checked against the smoke reference's rows of those cells)."""
-    budget = get_budget(budget)
-    tasks, methods = resolve(**LIVE_SELECTION[budget.name])
-    found = (load_stored("benchmark", budget)
-             if budget.name != results.REFERENCE_BUDGET else None)
-    if found is not None:
-        df, meta = found
-        completed = {tuple(p) for p in meta.get("completed", [])}
-        if all((t, m) in completed for t in tasks for m in methods):
-            rows = df[df.task.isin(tasks) & df.method.isin(methods)].reset_index(drop=True)
-            return rows, f"read from results/benchmark-{budget.name}.csv"
-    df, meta = results.run("benchmark", budget, progress, tasks, methods)
-    if budget.name == results.REFERENCE_BUDGET:
-        return df, _checked("benchmark", df, meta, "those cells of results/benchmark-smoke.csv")
-    return df, "run now"
-
-
 def _checked(name: str, df: pd.DataFrame, meta: dict, reference: str) -> str:
     """Check a smoke run against its reference (:func:`dbc_book.smoke_references.check_reference`:
     it raises where the code changed its numbers), show a one-line notice where this CPU
@@ -323,5 +300,5 @@ def show_source(obj, start: str | None = None, stop: str | None = None) -> None:
 
 
 __all__ = ["table", "Table", "Notice", "budget_banner", "live_notice", "provenance", "stored",
-           "your_run_and_stored", "live", "smoke_or_stored", "live_selection",
+           "your_run_and_stored", "live", "smoke_or_stored",
            "show_verdict", "verdict_view", "maze_table", "show_source"]

@@ -90,17 +90,6 @@ class InferenceConfig(ExperimentConfig):
     protocol: int = 1
 
 
-# What the chapter's notebook runs live at each budget when results/ does not hold it
-# (the whole table is a long run): at smoke, the four methods on FETCHPUSH, the task with
-# the shortest episodes; at book, FETCHPUSH without Implicit BC, whose 3 x 10,000 InfoNCE
-# steps over 257 candidates per pair alone took 39 minutes on one core.
-LIVE_SELECTION: dict[str, dict] = {
-    "smoke": {"tasks": ["fetch_push"], "methods": list(METHODS)},
-    "book": {"tasks": ["fetch_push"], "methods": ["BC", "Diffusion Policy", "DBC"]},
-    "paper": {"tasks": list(TASKS), "methods": list(METHODS)},
-}
-
-
 def run_benchmark(config: BenchmarkConfig, progress: bool = True,
                   tasks: list[str] | None = None, methods: list[str] | None = None
                   ) -> tuple[pd.DataFrame, list[dict]]:
