@@ -105,35 +105,46 @@ def _internal_target(page: Path, href: str) -> tuple[Path, str] | None:
     return target, url.fragment
 
 
-# Tables shown on the page that reach past the text column: neither inside it, nor in a
-# horizontally scrolling box whose first column stays in view.
-TABLES_CLIPPED = """
+# Tables and code blocks shown on the page that are wider than their box: a table wider
+# than the text column or than the scroll box it sits in, a code block whose lines run past
+# its own width (the reader would have to scroll sideways to read either). Issue 38 counted
+# 37 of 73 tables and 60 code blocks so at 1280 px; a scroll box is no longer enough.
+OVERFLOWING = """
 const main = document.querySelector('.bd-article') || document.querySelector('main')
   || document.body;
 const column = main.getBoundingClientRect();
+const label = e => e.textContent.trim().replace(/\\s+/g, ' ').slice(0, 40);
 const out = [];
+let tables = 0, code = 0;
+const shown = e => e.offsetParent && e.getBoundingClientRect().width > 0;
 for (const t of main.querySelectorAll('table')) {
-  if (!t.offsetParent || t.getBoundingClientRect().width === 0) continue;
-  let box = t.parentElement, scroller = null;
-  while (box && box !== main) {
-    const ox = getComputedStyle(box).overflowX;
-    if (ox === 'auto' || ox === 'scroll') { scroller = box; break; }
+  if (!shown(t)) continue;
+  tables += 1;
+  let box = t.parentElement;
+  while (box !== main && !['auto', 'scroll', 'hidden'].includes(getComputedStyle(box).overflowX))
     box = box.parentElement;
-  }
-  const label = (t.querySelector('th, td') || t).textContent.trim().slice(0, 40);
-  if (scroller) {
-    const first = t.querySelector('tbody td, tbody th');
-    if (t.scrollWidth > scroller.clientWidth + 1
-        && (!first || getComputedStyle(first).position !== 'sticky'))
-      out.push('scrolls without a fixed first column: ' + label);
-    if (scroller.getBoundingClientRect().right > column.right + 1)
-      out.push('its scroll box is wider than the column: ' + label);
-  } else if (t.getBoundingClientRect().right > column.right + 1) {
-    out.push('clipped: ' + label);
-  }
+  const room = box === main ? column.width : box.clientWidth;
+  const right = box === main ? column.right : box.getBoundingClientRect().right;
+  if (t.getBoundingClientRect().width > room + 1 || right > column.right + 1)
+    out.push('table: ' + label(t.querySelector('th, td') || t));
 }
-return out;
+for (const pre of main.querySelectorAll('pre')) {
+  if (!shown(pre)) continue;
+  code += 1;
+  if (pre.scrollWidth > pre.clientWidth + 1
+      || pre.getBoundingClientRect().right > column.right + 1)
+    out.push('code: ' + label(pre));
+}
+return [out, tables, code];
 """
+
+
+def overflowing(browser) -> str:
+    """The tables and code blocks on the open page that are wider than their box, as an
+    assertion message; empty where none is."""
+    wide, tables, code = browser.execute_script(OVERFLOWING)
+    return (f"{len(wide)} of its {tables} tables and {code} code blocks are wider than "
+            f"their box: {wide}") if wide else ""
 
 
 @pytest.mark.parametrize("page", toc_pages())
@@ -201,10 +212,9 @@ def test_page_in_browser(page, site, browser):
     if page.startswith("notebooks/"):
         assert hidden, f"{page} has no hidden solution to reveal"
 
-    # Every table fits the text column, or scrolls inside it with its first column fixed
-    # (Table 1 once lost its last columns at 1280 px). Checked with the solutions open.
-    clipped = browser.execute_script(TABLES_CLIPPED)
-    assert not clipped, f"tables wider than their column on {page}: {clipped}"
+    # Every table and code block fits its box at 1280 px (Table 1 once lost its last
+    # columns). Checked with the solutions open.
+    wide = overflowing(browser)
 
     # The whole page, top to bottom, so that a reader's view can be checked by eye.
     SCREENSHOTS.mkdir(parents=True, exist_ok=True)
@@ -213,3 +223,26 @@ def test_page_in_browser(page, site, browser):
     browser.set_window_size(1280, min(max(height, 800), 30000))
     browser.save_screenshot(str(SCREENSHOTS / (page.replace("/", "_") + ".png")))
     browser.set_window_size(1280, 1600)
+    assert not wide, f"on {page} at 1280 px, {wide}"
+
+
+def test_landing_page_fits_a_phone(site, browser):
+    """The landing page at a phone's 390 px: no table or code block wider than its box,
+    and nothing that makes the page itself scroll sideways."""
+    browser.set_window_size(390, 844)
+    try:
+        browser.get(f"{site}/book/intro.html")
+        WebDriverWait(browser, 30).until(
+            lambda d: d.execute_script("return document.readyState") == "complete")
+        wide = overflowing(browser)
+        page_width = browser.execute_script(
+            "return [document.documentElement.scrollWidth, window.innerWidth]")
+        height = browser.execute_script("return document.documentElement.scrollHeight")
+        browser.set_window_size(390, min(max(height, 844), 30000))
+        SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+        browser.save_screenshot(str(SCREENSHOTS / "book_intro_390px.png"))
+    finally:
+        browser.set_window_size(1280, 1600)
+    assert not wide, f"on the landing page at 390 px, {wide}"
+    assert page_width[0] <= page_width[1] + 1, \
+        f"the landing page at 390 px is {page_width[0]} px wide: it scrolls sideways"
