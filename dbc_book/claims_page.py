@@ -1,5 +1,5 @@
-"""The page "Claims" and the landing page's headline, "What we found", as Markdown (the
-book's pages build them with :func:`claims_markdown` and :func:`what_we_found`), from the
+"""The page "Claims" as Markdown (the book's page builds it with :func:`claims_markdown`
+and :func:`findings_in_detail`, the detail behind the landing page's headline), from the
 claims and verdicts of :func:`dbc_book.claims.claims_overview`.
 """
 
@@ -100,11 +100,12 @@ def claims_markdown() -> str:
             + f"**Family-wise view.** {family_wise_sentence(df)}")
 
 
-def what_we_found() -> str:
-    """The landing page's headline, "What we found": a few sentences whose every number is
-    read from the stored results and decided by the book's rule (the MAZE comparison with
-    10 seeds, the count of verdicts with and without Holm's correction, the only decided
-    gains of DBC over BC, and the baselines DBC beats), with links to the chapters."""
+def findings_in_detail() -> str:
+    """The detail behind the landing page's headline (the page "Claims"): a few
+    sentences whose every number is read from the stored results and decided by the
+    book's rule (the MAZE comparison with 10 seeds and with the authors' settings, the
+    count of verdicts with and without Holm's correction, the only decided gains of DBC
+    over BC, and the baselines DBC beats), with links to the chapters."""
     from dbc_book.experiments import ablations
 
     df = claims_overview()
@@ -201,7 +202,7 @@ def what_we_found() -> str:
 
 
 def _table2_and_normalization_under_the_authors_protocol(df: pd.DataFrame) -> list[str]:
-    """The landing page's sentence on Table 2 (C5, C6) and the normalization (C8) rerun on
+    """The detail's sentence on Table 2 (C5, C6) and the normalization (C8) rerun on
     the authors' data under their MAZE protocol, where stored: the rule's verdicts there,
     beside those on our expert's data and rules, from the page's own overview ``df``."""
     prefix = TABLE2_RUNS[1][0]
@@ -236,7 +237,7 @@ def _table2_and_normalization_under_the_authors_protocol(df: pd.DataFrame) -> li
 
 
 def _training_length_moves() -> list[str]:
-    """The landing page's sentence on what the authors' training length alone does to
+    """The detail's sentence on what the authors' training length alone does to
     DBC − BC (part (c) against (b), seed by seed), where both are stored."""
     from dbc_book.experiments import authors_settings
 
@@ -294,7 +295,7 @@ def _table1_family(wins: pd.DataFrame) -> str:
 
 
 def _exact_pipeline(df: pd.DataFrame) -> list[str]:
-    """The landing page's sentence on part (d), the authors' own training loop, where
+    """The detail's sentence on part (d), the authors' own training loop, where
     stored: DBC − BC there, and whether their loop moves BC towards the paper's weaker BC
     ((d) against (c), seed by seed)."""
     from dbc_book.experiments import authors_settings
@@ -322,7 +323,7 @@ def _exact_pipeline(df: pd.DataFrame) -> list[str]:
 
 
 def _lambda_under_the_authors_protocol(ours_gains: list[str]) -> list[str]:
-    """The landing page's sentence on the λ grid rerun under the authors' data and MAZE
+    """The detail's sentence on the λ grid rerun under the authors' data and MAZE
     protocol (``lambda_authors_protocol``), where stored: what became of the gains found
     under our rules (``ours_gains``, claims such as "DBC (λ=10) > BC"), and the gains
     decided there."""

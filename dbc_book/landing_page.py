@@ -1,215 +1,306 @@
-"""The landing page's results at a glance and the page "Run it yourself"'s run times (the
-book's pages build them with :func:`glance_markdown` and :func:`run_times_markdown`, from
-the stored ``book`` results).
+"""The landing page: its headline, "What we found" (:func:`what_we_found`), with its figure
+of DBC − BC under each MAZE setting (:func:`draw_maze_settings`), and its results at a
+glance (:func:`glance_markdown`); and the page "Run it yourself"'s run times
+(:func:`run_times_markdown`). The book's pages build them at every build from the stored
+results; the detail behind the headline is on the page "Claims"
+(:func:`dbc_book.claims_page.findings_in_detail`).
 """
 
 from __future__ import annotations
 
-import functools
+from pathlib import Path
 
 import pandas as pd
 
 from dbc_book import paper_numbers, stats
-from dbc_book.budget import STORED_BUDGET
-from dbc_book.claims import NORMALIZATION_RERUN
+from dbc_book.budget import STORED_BUDGET, get_budget
+from dbc_book.claims import DECIDED
 from dbc_book.notebook import Table
-from dbc_book.stats import MISSING, format_mean_std, seed_values
+from dbc_book.stats import MISSING
 from dbc_book.results import load_stored
 
 
-# One value per seed of the matching rows; none match: an empty series, shown as a dash.
-_values = functools.partial(seed_values, missing_ok=True)
+def _maze_settings() -> tuple[tuple[str, str, str, str | None, str], ...]:
+    """The MAZE settings of the figure, in the order a reader meets them: (label,
+    stored experiment, its budget, the part of ``authors_settings`` or ``None``, the
+    setting in a sentence of the headline). The
+    book's own settings first, then the authors' pieces put back one group at a time,
+    all on the authors' demonstrations under their MAZE protocol."""
+    from dbc_book.registry import MAZE, lam_in_force
+
+    ours = lam_in_force(MAZE, get_budget(STORED_BUDGET))[0]
+    theirs = lam_in_force(MAZE.with_authors_settings(), get_budget(STORED_BUDGET))[0]
+    return ((f"the book's settings (λ = {ours:g}, its own diffusion model)", "maze_power",
+             STORED_BUDGET, None, "the book's settings"),
+            (f"the authors' λ = {theirs:g} and diffusion-model architecture",
+             "authors_settings", STORED_BUDGET, "a", "their weight and architecture"),
+            ("the same with their trained diffusion model", "authors_settings",
+             STORED_BUDGET, "b", "their trained diffusion model at the book's length"),
+            ("the same at their training length", "authors_settings", "paper", "c",
+             "their training length"),
+            ("the same in their own training loop", "authors_settings", "paper", "d",
+             "their training loop"))
 
 
-def _ours(values: pd.Series, digits: int = 1) -> str:
-    if values.empty:
-        return MISSING
-    return format_mean_std(values.mean(), values.std(), digits) + f" ({len(values)} seeds)"
+def maze_settings() -> pd.DataFrame:
+    """DBC − BC on MAZE under each stored setting of :func:`_maze_settings`, by the
+    book's rule: one row per setting (``setting``, ``seeds``, ``difference``, ``low``,
+    ``high``, ``verdict``, and ``said``, the setting in words); a setting not stored has no row."""
+    from dbc_book.experiments.authors_settings import AuthorsSettingsConfig, point_keys
+    from dbc_book.experiments.differences import difference_curve
+
+    rows = []
+    for label, experiment, budget, part, said in _maze_settings():
+        found = load_stored(experiment, budget)
+        if found is None:
+            continue
+        curve = difference_curve(found[0])
+        if part is not None:
+            keys = point_keys(AuthorsSettingsConfig.from_budget(get_budget(budget)))
+            curve = curve[curve.variant == keys[part][1]]
+        if len(curve) == 1:
+            r = curve.iloc[0]
+            rows.append({"setting": label, "said": said, **{c: r[c] for c in (
+                "seeds", "difference", "low", "high", "verdict")}})
+    return pd.DataFrame(rows, columns=["setting", "said", "seeds", "difference", "low", "high",
+                                       "verdict"])
 
 
-def _paper(entry) -> str:
-    return format_mean_std(*entry, digits=2) if entry else MISSING
+def paper_maze_gain() -> float:
+    """The paper's DBC − BC on MAZE (Table 1), in points."""
+    return paper_numbers.TABLE1[("DBC", "maze")][0] - paper_numbers.TABLE1[("BC", "maze")][0]
 
 
-def _decided(found, claims_fn, row: str, task: str | None = None) -> tuple[str, str]:
-    """(DBC − BC with its 95% interval, verdict) of the row ``row`` of a chapter's claims
-    table, decided by the book's rule from the stored runs; dashes where not stored."""
-    if found is None:
-        return MISSING, MISSING
-    t = claims_fn(found[0])
-    match = t["the paper's claim"] == row
-    if task is not None:
-        match &= t["task"] == task
-    if match.sum() != 1:
-        return MISSING, MISSING
-    r = t[match].iloc[0]
-    return f"{r['mean difference']} {r['95% interval']}", r["verdict"]
+def draw_maze_settings(path: Path) -> Path:
+    """The landing page's figure, :func:`maze_settings` with the paper's gain marked
+    (:func:`dbc_book.plotting.plot_setting_differences`), written as a PNG to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from dbc_book.plotting import plot_setting_differences
+
+    ax = plot_setting_differences(maze_settings(), paper_maze_gain())
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    ax.figure.savefig(path, dpi=150, bbox_inches="tight")
+    plt.close(ax.figure)
+    return path
 
 
-def _part(overview: pd.DataFrame, label: str) -> tuple[str, str]:
-    """(difference with its interval, verdict) of a part of the page "Claims"."""
-    r = overview[overview.part == label]
-    if r.empty or r["95% interval"].iloc[0] == MISSING:
-        return MISSING, MISSING if r.empty else r.verdict.iloc[0]
-    r = r.iloc[0]
-    verdict = r["verdict"]
-    if r["superseded by"]:
-        verdict = f"superseded by the 10-seed run (alone: {r['rule verdict']})"
-    return f"{r['mean difference']} {r['95% interval']}", verdict
+_HEADLINE = {"reproduced": "On MAZE, the paper's main task, DBC beats BC",
+             "contradicted": "On MAZE, the paper's main task, DBC falls behind BC",
+             "inconclusive": "On MAZE, the paper's main task, DBC does not beat BC"}
 
 
-def _glance_chapters_3_to_5(add, overview) -> None:
-    from dbc_book.experiments import maze as maze_experiment, paired_studies
+def what_we_found(figure: str | None = None) -> str:
+    """The landing page's headline: at most five plain bullets, every number read from
+    the stored results and decided by the book's rule, then the figure at ``figure`` (a
+    path relative to the page) when given.
 
-    maze = load_stored("maze", STORED_BUDGET)
-    for method, variant, data in [("BC", "ours data", "our expert's data"),
-                                  ("DBC", "ours data, λ=5", "our expert's data"),
-                                  ("BC", "authors data", "the authors' data"),
-                                  ("DBC", "authors data, λ=5", "the authors' data")]:
-        ours = _ours(_values(maze[0], method=method, variant=variant)) if maze else MISSING
-        diff, verdict = (_decided(maze, maze_experiment.maze_claims,
-                                  f"DBC (λ=5) > BC, {data}") if method == "DBC"
-                         else (MISSING, MISSING))
-        add("3", f"MAZE success (%), {method}, {data}", ours,
-            _paper(paper_numbers.TABLE1[(method, "maze")]), diff, verdict)
-    mp = load_stored("maze_power", STORED_BUDGET)
-    for method in ("BC", "DBC"):
-        ours = _ours(_values(mp[0], method=method)) if mp else MISSING
-        diff, verdict = (_decided(mp, paired_studies.maze_power_claims,
-                                  paired_studies.MAZE_POWER_CLAIM)
-                         if method == "DBC" else (MISSING, MISSING))
-        add("3", f"MAZE success (%), {method}, the authors' data and protocol, 10 seeds",
-            ours, _paper(paper_numbers.TABLE1[(method, "maze")]), diff, verdict)
+    Raises:
+        ValueError: when the book's own MAZE comparison is not stored (the headline is
+            about it).
+    """
+    from dbc_book.claims import claims_overview
 
-    gen = load_stored("generalization", STORED_BUDGET)
-    for method, claim, part in [
-            ("BC", "fails (Fig. 4a)", "π_BC: success on seen goals > on unseen goals"),
-            ("DM only", "extrapolates somewhat", "unseen goals: π_DM > π_BC")]:
-        ours = MISSING
-        if gen:
-            d = gen[0][(gen[0].method == method) & gen[0].variant.str.startswith("unseen")]
-            ours = _ours(_values(d))
-        add("4", f"open maze, unseen goals, success (%), π_{method.split()[0]}", ours, claim,
-            MISSING, _part(overview, part)[1])
+    settings = maze_settings()
+    if settings.empty or settings.setting.iloc[0] != _maze_settings()[0][0]:
+        raise ValueError("the headline needs the stored maze_power results (python -m "
+                         "dbc_book reproduce maze_power)")
+    first = settings.iloc[0]
+    bullets = [
+        f"**{_HEADLINE[first.verdict]}.** We train both on the authors' demonstrations "
+        f"with {first.seeds} seeds; each seed pairs a BC and a DBC run on the same data "
+        f"and test episodes. DBC − BC, the difference of their success rates, is "
+        f"{first.difference:+.1f} points, with a 95% interval (the range that likely holds "
+        f"the true difference) from {first.low:+.1f} to {first.high:+.1f}. "
+        f"The paper reports {paper_maze_gain():+.1f}. We call a gain *reproduced* when its "
+        f"whole interval lies above zero, *contradicted* when it lies below, and "
+        f"*inconclusive* otherwise."]
+    rest = settings.iloc[1:]
+    if not rest.empty:
+        ahead = rest[rest.verdict == "reproduced"]
+        behind = rest[rest.verdict == "contradicted"]
+        said = ("none of them gives DBC a reproduced gain" if ahead.empty else
+                "DBC's gain is reproduced with " + _listed(ahead.said))
+        if not behind.empty:
+            said += "; with " + _listed(behind.said) + ", DBC is behind"
+        bullets.append(f"**{'Nor do' if ahead.empty else 'So do some of'} the authors' own "
+                       f"settings** (the figure). Put back one at a time, {said}.")
+    bullets += _lambda_bullet() + _baselines_bullet()
+    overview = claims_overview()
+    counted = overview[overview.verdict.isin(DECIDED)]
+    v = counted.verdict.value_counts()
+    bullets.append(
+        f"**In all**, of the comparisons that test the paper's claims, our runs find "
+        f"{v.get('reproduced', 0)} reproduced, {v.get('contradicted', 0)} contradicted "
+        f"and {v.get('inconclusive', 0)} inconclusive; the page {{doc}}`claims` gives "
+        f"each, in detail.")
+    text = "\n".join(f"- {b}" for b in bullets)
+    if figure:
+        text += (f"\n\n```{{figure}} {figure}\n:alt: DBC minus BC on MAZE under each "
+                 f"setting, with its interval, and the paper's gain\n:width: 100%\n\n"
+                 f"DBC − BC on MAZE under each setting: the mean over seeds (dot) and its "
+                 f"95% interval (bar), with the rule's verdict; the dashed line is the "
+                 f"paper's gain ({{doc}}`chapter 3 <../notebooks/03_dbc>`).\n```")
+    return text
 
-    spiral = load_stored("spiral", STORED_BUDGET)
-    for method, claim in [("BC", "follows closely (Fig. 4c)"), ("DM only", "deviates")]:
-        ours = (_ours(_values(spiral[0], "trajectory_distance", method=method,
-                              variant="training starts"), 3) if spiral else MISSING)
-        verdict = (_part(overview, "distance to the expert's trajectories: π_DM > π_BC "
-                                   "(training starts)")[1] if method == "DM only" else MISSING)
-        add("5", f"spiral, distance to the expert's trajectory (length units), "
-                 f"π_{method.split()[0]}", ours, claim, MISSING, verdict)
 
-
-def _glance_chapters_6_and_7(add, overview) -> None:
+def _lambda_bullet() -> list[str]:
+    """The headline's bullet on the weight λ (chapter 7): where DBC − BC is reproduced
+    on our expert's data, whether it survives the correction for the study's other
+    comparisons, and what the same weights give on the authors' data."""
     from dbc_book.experiments import ablations
 
-    gm = load_stored("generative_models", STORED_BUDGET)
-    for guide in ("EBM", "VAE", "GAN", "DM"):
-        ours = MISSING
-        if gm:
-            d = gm[0][(gm[0].method == guide) & gm[0].variant.str.startswith("with BC")]
-            ours = _ours(_values(d))
-        verdict = (_part(overview, f"with BC: DM > {guide}")[1] if guide != "DM"
-                   else MISSING)
-        add("6", f"MAZE success (%), {guide} guide with BC", ours,
-            _paper(paper_numbers.TABLE2[(guide, "with BC")]), MISSING,
-            verdict if guide == "DM" or verdict == MISSING else f"DM > {guide}: {verdict}")
-
-    lam = load_stored("lambda", STORED_BUDGET)
-    for value in (1, 5, 10, 20):
-        ours = _ours(_values(lam[0], variant=f"λ={value}")) if lam else MISSING
-        diff, verdict = _decided(lam, ablations.lambda_claims, f"DBC (λ={value}) > BC")
-        add("7", f"MAZE success (%), DBC with λ = {value}", ours, _paper(paper_numbers.TABLE3[value]),
-            diff, verdict)
-    for name, where, label in (
-            ("normalization", "", "DBC with L_DM > DBC with L_agent alone"),
-            ("normalization_authors_protocol", ", the authors' data and MAZE protocol",
-             NORMALIZATION_RERUN)):
-        norm = load_stored(name, STORED_BUDGET)
-        ours = _ours(_values(norm[0], method="DBC, unnormalized")) if norm else MISSING
-        add("7", f"MAZE success (%), DBC with L_agent alone (no normalization){where}", ours,
-            f"{paper_numbers.UNNORMALIZED_MAZE:.2f}", MISSING,
-            f"normalized > unnormalized: {_part(overview, label)[1]}")
+    found = load_stored("lambda", STORED_BUDGET)
+    if found is None:
+        return []
+    t = ablations.lambda_claims(found[0])
+    gains = t[t["the paper's claim"].str.endswith("> BC") & (t.verdict == "reproduced")]
+    if gains.empty:
+        return ["**No weight λ gives DBC a reproduced gain** over BC on our expert's "
+                "demonstrations ({doc}`chapter 7 <../notebooks/07_ablations>`)."]
+    listed = _listed(f"{c.split('(')[1].split(')')[0].replace('=', ' = ')} ({d} points)"
+                     for c, d in zip(gains["the paper's claim"], gains["mean difference"]))
+    held = (gains["family-wise"] == "reproduced").sum()
+    said = (f"**A larger weight λ than the paper's helps a little, on our own data "
+            f"only.** On our scripted expert's demonstrations DBC's gain is reproduced at "
+            f"{listed}, ")
+    said += ("and it survives" if held == len(gains) else "but it does not survive") + (
+        " the correction for the study's other comparisons")
+    theirs = load_stored("lambda_authors_protocol", STORED_BUDGET)
+    if theirs is not None:
+        a = ablations.lambda_claims(theirs[0])
+        same = a[a["the paper's claim"].isin(gains["the paper's claim"])]
+        if not same.empty:
+            said += ("; on the authors' demonstrations it is " +
+                     _listed(f"*{v}*" for v in same.verdict))
+    return [said + " ({doc}`chapter 7 <../notebooks/07_ablations>`)."]
 
 
-def _glance_chapter_8(add, overview) -> None:
-    bench = load_stored("benchmark", STORED_BUDGET)
-    parts = {"maze": "the authors' data, the authors' protocol (Table 1, chapter 8)",
-             "fetch_pick": "FETCHPICK: DBC > BC", "fetch_push": "FETCHPUSH: DBC > BC",
-             "walker": "WALKER: DBC ≈ BC (return)"}
-    for task, label in [("maze", "MAZE"), ("fetch_pick", "FETCHPICK"),
-                        ("fetch_push", "FETCHPUSH"), ("walker", "WALKER (return)")]:
-        for method in ("BC", "DBC"):
-            metric, digits = ("return", 0) if task == "walker" else ("success_rate", 1)
-            ours = (_ours(_values(bench[0], metric, task=task, method=method), digits)
-                    if bench else MISSING)
-            mean, std = paper_numbers.TABLE1[(method, task)]
-            diff, verdict = (_part(overview, parts[task]) if method == "DBC"
-                             else (MISSING, MISSING))
-            add("8", f"Table 1 (the authors' protocols), {label}, {method}", ours,
-                format_mean_std(mean, std, 2 * digits), diff, verdict)
+def _baselines_bullet() -> list[str]:
+    """The headline's bullet on the other imitation methods: the parts of C2 and C4
+    (DBC against Implicit BC and Diffusion Policy) whose gain is reproduced."""
+    from dbc_book.claims import claims_overview
 
-    inference = load_stored("inference", STORED_BUDGET)
-    for baseline in ("Implicit BC", "Diffusion Policy"):
-        ratio = MISSING
-        if inference:
-            v = _values(inference[0], "episodes_per_second_ratio",
-                        method=f"DBC / {baseline}")
-            ratio = f"{v.mean():.1f}× (one run)" if not v.empty else MISSING
-        theirs = (paper_numbers.INFERENCE_EPISODES_PER_SECOND["DBC"]
-                  / paper_numbers.INFERENCE_EPISODES_PER_SECOND[baseline])
-        add("8", f"evaluation speed, DBC / {baseline}", ratio, f"{theirs:.1f}×", MISSING,
-            "not testable here (one timing run)")
+    df = claims_overview()
+    wins = df[df.claim.isin(["C2", "C4"]) & (df.verdict == "reproduced")
+              & ~df.part.str.contains("DBC > BC")]
+    if wins.empty:
+        return []
+    by_method: dict[str, list[str]] = {}
+    for part in wins.part:
+        task, other = part.split(": DBC > ")
+        by_method.setdefault(other.split(" (")[0], []).append(task.split(" (")[0])
+    said = "; over ".join(f"{m} ({_METHODS[m]}) on {_listed(tasks)}"
+                          for m, tasks in by_method.items())
+    return [f"**DBC does beat {'a weaker method' if len(by_method) == 1 else 'weaker methods'}"
+            f".** Its gain is reproduced over {said} "
+            f"({{doc}}`chapter 8 <../notebooks/08_benchmark>`)."]
 
 
-GLANCE_COLUMNS = ["chapter", "result", "ours (mean ± std)", "paper",
-                  "DBC − BC [95% interval]", "verdict"]
+# The other imitation methods, in a reader's words (the headline names them before the
+# chapter that defines them)
+_METHODS = {"Implicit BC": "a policy that scores actions with a learned energy",
+            "Diffusion Policy": "a policy that samples its actions from a diffusion model"}
+
+
+def _listed(items) -> str:
+    """``"a, b and c"``."""
+    items = list(items)
+    return " and ".join(items) if len(items) < 3 else ", ".join(items[:-1]) + " and " + items[-1]
+
+
+# The glance table's rows: (what the row shows, in a reader's words; the label of the part
+# of the page "Claims" it reads). Twelve of the claims' parts, so that the table is read
+# at a glance; the page "Claims" has them all.
+GLANCE_PARTS = (
+    ("MAZE, the book's settings: DBC > BC",
+     "the authors' data, the authors' protocol, 10 seeds"),
+    ("MAZE, the authors' settings and training loop: DBC > BC", "(d)"),
+    ("Open maze, stricter test: BC reaches seen goals more often than unseen ones",
+     "stricter test: π_BC, seen goals > unseen goals"),
+    ("Spiral: π_DM strays further from the expert's path than π_BC",
+     "distance to the expert's trajectories: π_DM > π_BC (training starts)"),
+    ("Guides, with BC: DM > EBM", "with BC: DM > EBM"),
+    ("DM guide: with BC > without BC", "DM: with BC > without BC"),
+    ("The weight: λ = 5 > λ = 20", "λ=5 > λ=20"),
+    ("The normalized loss > the loss without normalization",
+     "DBC with L_DM > DBC with L_agent alone"),
+    ("FETCHPICK: DBC > BC", "FETCHPICK: DBC > BC"),
+    ("FETCHPICK: DBC > Implicit BC", "FETCHPICK: DBC > Implicit BC"),
+    ("WALKER: DBC ≈ BC (return)", "WALKER: DBC ≈ BC (return)"),
+    ("WALKER: DBC > Implicit BC (return)", "WALKER (6-D actions): DBC > Implicit BC (return)"),
+)
+
+GLANCE_COLUMNS = ["chapter", "result", "ours", "paper", "DBC − BC [95% interval]", "verdict"]
+
+
+def _overview_row(overview: pd.DataFrame, label: str) -> pd.Series | None:
+    """The part of the page "Claims" labelled ``label`` (or whose label starts with it,
+    for C1's lettered parts); ``None`` where there is none."""
+    rows = overview[(overview.part == label)
+                    | (label.startswith("(") & overview.part.str.startswith(label))]
+    return rows.iloc[0] if len(rows) == 1 else None
 
 
 def results_at_a_glance() -> Table:
-    """Each experiment's headline numbers from the stored ``book`` results beside the
-    paper's (the landing page), with DBC − BC and the verdict of the claim the row tests
-    (the book's rule, the page "Claims"). Experiments without stored results show "—"."""
+    """Twelve of the claims' parts (:data:`GLANCE_PARTS`) as the page "Claims" decides
+    them from the stored results: ours and the paper's numbers (the two sides of each
+    comparison), the mean paired difference with its 95% interval, and the verdict (the
+    landing page). A part without stored results shows "—"."""
     from dbc_book.claims import claims_overview
 
     overview = claims_overview()
-    rows: list[tuple] = []
-
-    def add(chapter, what, ours, theirs, diff=MISSING, verdict=MISSING) -> None:
-        rows.append((chapter, what, ours, theirs, diff, verdict))
-
-    for chapters in (_glance_chapters_3_to_5, _glance_chapters_6_and_7, _glance_chapter_8):
-        chapters(add, overview)
+    rows = []
+    for what, label in GLANCE_PARTS:
+        r = _overview_row(overview, label)
+        if r is None:
+            rows.append((MISSING, what, MISSING, MISSING, MISSING, MISSING))
+            continue
+        diff = (MISSING if r["95% interval"] == MISSING
+                else f"{r['mean difference']} {r['95% interval']}")
+        verdict = (f"superseded (alone: {r['rule verdict']})" if r["superseded by"]
+                   else r["verdict"])
+        rows.append((r["chapter"][:2].lstrip("0"), what, f"{r['ours']} ({r['seeds']} seeds)",
+                     r["paper"], diff, verdict))
     df = pd.DataFrame(rows, columns=GLANCE_COLUMNS)
-    return Table(df, note=f"Ours: the stored {STORED_BUDGET}-budget runs in results/, mean ± "
-                          "standard deviation over seeds. DBC − BC: the mean paired "
-                          "difference over seeds (percentage points, or return) with its 95% "
-                          "interval; verdict: the book's rule. The paper's Section 5.4 "
-                          "results are figures, so its column states the claim. — : none.")
+    return Table(df, note="Ours: mean ± standard deviation over seeds of the two sides of "
+                          "each comparison (success rate in %, or return). DBC − BC: the "
+                          "mean paired difference over seeds with its 95% interval; the "
+                          "verdict: the book's rule. — : none.")
 
 
 def glance_markdown() -> str:
     """:func:`results_at_a_glance` as a Markdown table with links to the chapters (the
-    book's landing page builds it with this). Four columns, so that the verdict fits the
-    page's text column beside its interval: each result names its chapter, and the
+    book's landing page builds it with this). Three columns, so that it fits a phone:
+    each result names its chapter, ours and the paper's numbers share a cell, and the
     verdict follows the difference it decides."""
-    chapters = {p[:2].lstrip("0"): p for p in (
-        "01_bc_maze", "02_diffusion_model", "03_dbc", "04_generalization",
-        "05_manifold_overfitting", "06_generative_models", "07_ablations", "08_benchmark")}
     df = results_at_a_glance().df
-    lines = ["| result (chapter) | ours (mean ± std) | paper "
-             "| DBC − BC [95% interval]: verdict |", "|---|---|---|---|"]
+    lines = ["| result (chapter) | ours; the paper | DBC − BC [95% interval]: verdict |",
+             "|---|---|---|"]
     for chapter, what, ours, theirs, diff, verdict in df.itertuples(index=False):
-        link = f"{{doc}}`chapter {chapter} <../notebooks/{chapters[chapter]}>`"
+        link = (f" ({{doc}}`chapter {chapter} <../notebooks/{_CHAPTERS[chapter]}>`)"
+                if chapter in _CHAPTERS else "")
         shown = f"**{verdict}**" if verdict in ("reproduced", "contradicted") else verdict
-        decided = (shown if diff == MISSING
-                   else f"{stats.interval_on_one_line(diff)}: {shown}")
-        cells = [f"{what} ({link})", ours.replace(" ± ", "\u00a0±\u00a0"),
-                 theirs.replace(" ± ", "\u00a0±\u00a0"), decided]
+        decided = shown if diff == MISSING else f"{stats.interval_on_one_line(diff)}: {shown}"
+        numbers = f"ours {_nbsp(ours)}; the paper {_nbsp(theirs)}"
+        cells = [f"{what}{link}", numbers, decided]
         lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     return "\n".join(lines)
+
+
+_CHAPTERS = {p[:2].lstrip("0"): p for p in (
+    "01_bc_maze", "02_diffusion_model", "03_dbc", "04_generalization",
+    "05_manifold_overfitting", "06_generative_models", "07_ablations", "08_benchmark",
+    "09_where_dbc_helps")}
+
+
+def _nbsp(text: str) -> str:
+    """``"87.2 ± 3.2"`` kept on one line (a line may break before "vs")."""
+    return text.replace(" ± ", "\u00a0±\u00a0")
 
 
 def run_times_markdown() -> str:

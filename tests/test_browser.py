@@ -229,7 +229,9 @@ def test_page_in_browser(page, site, browser):
 def test_landing_page_fits_a_phone(site, browser):
     """The landing page at a phone's 390 px: no table or code block wider than its box,
     and nothing that makes the page itself scroll sideways."""
-    browser.set_window_size(390, 844)
+    # Headless Chromium keeps a window at least 500 px wide: the phone is emulated.
+    phone = {"width": 390, "height": 844, "deviceScaleFactor": 1, "mobile": True}
+    browser.execute_cdp_cmd("Emulation.setDeviceMetricsOverride", phone)
     try:
         browser.get(f"{site}/book/intro.html")
         WebDriverWait(browser, 30).until(
@@ -237,12 +239,14 @@ def test_landing_page_fits_a_phone(site, browser):
         wide = overflowing(browser)
         page_width = browser.execute_script(
             "return [document.documentElement.scrollWidth, window.innerWidth]")
+        assert page_width[1] == 390, f"the emulated phone is {page_width[1]} px wide"
         height = browser.execute_script("return document.documentElement.scrollHeight")
-        browser.set_window_size(390, min(max(height, 844), 30000))
+        browser.execute_cdp_cmd("Emulation.setDeviceMetricsOverride",
+                                {**phone, "height": min(max(height, 844), 30000)})
         SCREENSHOTS.mkdir(parents=True, exist_ok=True)
         browser.save_screenshot(str(SCREENSHOTS / "book_intro_390px.png"))
     finally:
-        browser.set_window_size(1280, 1600)
+        browser.execute_cdp_cmd("Emulation.clearDeviceMetricsOverride", {})
     assert not wide, f"on the landing page at 390 px, {wide}"
     assert page_width[0] <= page_width[1] + 1, \
         f"the landing page at 390 px is {page_width[0]} px wide: it scrolls sideways"

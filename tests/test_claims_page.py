@@ -242,10 +242,10 @@ def _said(text: str, rows: pd.DataFrame) -> None:
         assert re.search(said, text), (d, i)
 
 
-def test_what_we_found_states_the_stored_comparisons():
+def test_findings_in_detail_states_the_stored_comparisons():
     from dbc_book.experiments import ablations, authors_settings, paired_studies
 
-    text = claims_page.what_we_found()
+    text = claims_page.findings_in_detail()
     ten = load_stored("maze_power", "book")
     _said(text, paired_studies.maze_power_claims(ten[0]))
     lam = ablations.lambda_claims(load_stored("lambda", "book")[0])
@@ -273,13 +273,13 @@ def test_what_we_found_states_the_stored_comparisons():
         assert "the authors' own training length is not yet stored" in text
 
 
-def test_what_we_found_states_table2_and_the_normalization_under_the_authors_protocol():
+def test_findings_in_detail_states_table2_and_the_normalization_under_the_authors_protocol():
     """The sentence on the reruns on maze.pt under the authors' MAZE protocol: the
     normalization's difference and interval, and Table 2's verdicts (C5, C6) counted from
     its own claims table, each where stored."""
     from dbc_book.experiments import ablations, generative_models
 
-    text = claims_page.what_we_found()
+    text = claims_page.findings_in_detail()
     norm = load_stored("normalization_authors_protocol", "book")
     if norm is not None:
         r = ablations.normalization_claims(norm[0]).iloc[0]
@@ -295,7 +295,7 @@ def test_what_we_found_states_table2_and_the_normalization_under_the_authors_pro
                 f"{v.get('inconclusive', 0)} inconclusive") in text
 
 
-def test_what_we_found_says_whether_the_authors_loop_explains_their_weaker_bc(monkeypatch):
+def test_findings_in_detail_says_whether_the_authors_loop_explains_their_weaker_bc(monkeypatch):
     """Part (d), once stored: its DBC − BC, and BC under their loop against ours ((d)
     against (c), seed by seed), in words that follow the rule's verdict."""
     from dbc_book import claims_page

@@ -4,6 +4,7 @@ import html
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from dbc_book import landing_page, notebook
 
@@ -58,15 +59,73 @@ def test_show_source_starts_at_the_def_line(capsys):
     assert out.startswith("def train_policies_batched(") and "\n    ...\n    for step in tqdm" in out
 
 
-def test_results_at_a_glance_reads_every_stored_experiment():
+def test_results_at_a_glance_is_twelve_rows_of_the_claims_page():
+    """At most 12 rows, each a part of the page "Claims" with its numbers and verdict
+    as that page decides them, the first the headline's MAZE comparison."""
+    from dbc_book.claims import claims_overview
+
     df = landing_page.results_at_a_glance().df
-    assert set(df.chapter) == {"3", "4", "5", "6", "7", "8"}
-    assert (df["ours (mean ± std)"] != notebook.MISSING).all(), \
-        df[df["ours (mean ± std)"] == notebook.MISSING]
+    assert len(df) <= 12
+    assert (df["ours"] != notebook.MISSING).all(), df[df["ours"] == notebook.MISSING]
     assert not df.isna().any().any()
+    overview = claims_overview()
+    for (_, label), row in zip(landing_page.GLANCE_PARTS, df.itertuples(index=False)):
+        part = landing_page._overview_row(overview, label)
+        assert part is not None, label
+        assert row.verdict == part.verdict and row.ours.startswith(part.ours)
+    first = landing_page.maze_settings().iloc[0]
+    assert df.verdict.iloc[0] == first.verdict
+    assert df["DBC − BC [95% interval]"].iloc[0].startswith(f"{first.difference:+.1f} "
+                                                          f"[{first.low:+.1f}, ")
     markdown = landing_page.glance_markdown()
     assert "{doc}`chapter 8 <../notebooks/08_benchmark>`" in markdown
     assert markdown.count("\n") == len(df) + 1
+
+
+def _said_words(markdown: str) -> list[str]:
+    """The words a reader sees of ``markdown`` (a link's target dropped, its text kept)."""
+    import re
+
+    text = re.sub(r"\{doc\}`([^`<]*?)\s*<[^>]*>`", r"\1", markdown)
+    return re.sub(r"\{doc\}`([^`]*)`", r"\1", text).replace("**", "").split()
+
+
+def test_what_we_found_is_five_short_bullets_with_its_figure(tmp_path):
+    """Issue 38: at most 5 bullets, 250 words and 15 numbers, then the figure; every
+    setting of the figure read from the stored results, and the headline's first
+    numbers are the figure's first row."""
+    import re
+
+    text = landing_page.what_we_found(figure="fig.png")
+    bullets, figure = text.split("\n\n```{figure} fig.png")
+    assert 1 <= bullets.count("\n- ") + 1 <= 5 and bullets.startswith("- ")
+    words = _said_words(bullets)
+    numbers = [w for w in words if re.search(r"\d", w)]
+    assert len(words) <= 250, len(words)
+    assert len(numbers) <= 15, numbers
+    settings = landing_page.maze_settings()
+    assert len(settings) >= 4  # the book's own and the authors' settings, as stored
+    first = settings.iloc[0]
+    for value in (first.difference, first.low, first.high, landing_page.paper_maze_gain()):
+        assert f"{value:+.1f}" in bullets
+    path = landing_page.draw_maze_settings(tmp_path / "maze_settings.png")
+    assert path.stat().st_size > 10_000
+
+
+def test_the_headlines_figure_moves_with_the_stored_results(monkeypatch):
+    """The figure's rows are the stored runs' paired differences (no number of its own):
+    other stored rows give other rows."""
+    from dbc_book.experiments.base import COLUMNS
+
+    rows = [("maze_power", "maze", m, "v", seed, "success_rate", v)
+            for seed, pair in {1: (80, 90), 2: (82, 91), 3: (81, 93)}.items()
+            for m, v in zip(("BC", "DBC"), pair)]
+    df = pd.DataFrame(rows, columns=COLUMNS)
+    monkeypatch.setattr(landing_page, "load_stored",
+                        lambda name, budget: (df, {}) if name == "maze_power" else None)
+    t = landing_page.maze_settings()
+    assert len(t) == 1 and t.difference.iloc[0] == pytest.approx(31 / 3)
+    assert t.verdict.iloc[0] == "reproduced"
 
 
 def test_a_verdict_is_shown_right_after_its_claim():
