@@ -25,6 +25,24 @@ from dbc_lite.device import BUDGET_ENV_VAR as ENV_VAR
 
 # The budget whose stored results the rendered book shows (chapters, the page "Claims").
 STORED_BUDGET = "book"
+# The budgets' names for readers: the code's names (smoke, book, paper) stay in the
+# commands and variables a reader types, never in what a page says.
+READER_NAMES = {"smoke": "the quick check", "book": "the full budget",
+                "paper": "the authors' settings"}
+
+
+def reader_name(budget_name: str) -> str:
+    """The name a page gives the budget ``budget_name`` (:data:`READER_NAMES`)."""
+    return READER_NAMES.get(budget_name, budget_name)
+
+
+def in_words(text: str) -> str:
+    """``text`` (a stored variant such as "..., the book budget's training") with each
+    budget by its reader's name: the stored rows keep the code's, which their
+    configuration hashes fix."""
+    for name in READER_NAMES:
+        text = text.replace(f"the {name} budget's", f"{reader_name(name)}'s")
+    return text
 _TEN = tuple(range(1, 11))
 # Every seed list of the book, by what it serves and by budget, in one table. A budget
 # without an entry runs its own seeds (``Budget.seeds``; the smoke budget always does, so

@@ -18,7 +18,7 @@ from typing import Callable
 import pandas as pd
 
 from dbc_book import paper_numbers
-from dbc_book.budget import STORED_BUDGET
+from dbc_book.budget import STORED_BUDGET, in_words
 from dbc_book.experiments import (ablations, authors_settings, generalization,
                                   generative_models, maze, paired_studies, spiral, table1)
 from dbc_book.stats import MISSING, format_mean_std
@@ -140,18 +140,18 @@ CLAIMS: tuple[PaperClaim, ...] = (
         Part("the authors' data, the authors' protocol, 10 seeds", "maze_power",
              paired_studies.maze_power_claims, paired_studies.MAZE_POWER_CLAIM),
         # The same with the authors' own pieces, one group at a time (chapter 3)
-        Part("(a) the authors' λ = 30 and DDPM architecture, book budget", "authors_settings",
+        Part("(a) the authors' λ = 30 and DDPM architecture, full budget", "authors_settings",
              authors_settings.claims, authors_settings.claim_text("book", "a")),
-        Part("(b) the authors' λ = 30 and trained maze_ddpm.pt, book budget",
+        Part("(b) the authors' λ = 30 and trained maze_ddpm.pt, full budget",
              "authors_settings", authors_settings.claims,
              authors_settings.claim_text("book", "b")),
-        Part("(c) the authors' λ, maze_ddpm.pt and training length (paper budget)",
+        Part("(c) the authors' λ, maze_ddpm.pt and training length",
              "authors_settings", authors_settings.claims,
              authors_settings.claim_text("paper", "c"), budget="paper"),
-        Part("(b2) (b) at the authors' learning rate, book budget", "authors_settings",
+        Part("(b2) (b) at the authors' learning rate, full budget", "authors_settings",
              authors_settings.claims, authors_settings.claim_text("book", "b2")),
         Part("(d) (c) trained by the authors' own loop: their optimizer, initialization "
-             "and minibatches (paper budget)", "authors_settings", authors_settings.claims,
+             "and minibatches", "authors_settings", authors_settings.claims,
              authors_settings.claim_text("paper", "d"), budget="paper"),
     )),
     PaperClaim("C2", "DBC > BC, Implicit BC and Diffusion Policy on FETCHPICK and FETCHPUSH",
@@ -244,7 +244,7 @@ def _missing_cells(part: Part, found: tuple[pd.DataFrame, dict] | None) -> str:
         return f"no valid results/{part.experiment}-{part.budget}.csv"
     if "point_hashes" in found[1]:  # stored point by point: is this part's point there?
         points = {tuple(c) for c in found[1].get("completed", [])}
-        if points and not any(part.row.endswith(variant) for _, variant in points):
+        if points and not any(part.row.endswith(in_words(variant)) for _, variant in points):
             return (f"results/{part.experiment}-{part.budget}.csv does not hold this part "
                     "yet (it is stored point by point)")
     if not part.methods:

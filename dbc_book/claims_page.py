@@ -251,7 +251,7 @@ def _training_length_moves() -> list[str]:
     lead = ("Of their settings, the longer training at their learning rate is the one that "
             "moves DBC − BC: set" if r.verdict in ("reproduced", "contradicted")
             else "Their training length and rate: set")
-    said = [f"{lead} seed by seed against the same pieces at the full budget's length and "
+    said = [f"{lead} seed by seed against the same runs at the full budget's length and "
             f"rate, it moves the difference by {r['mean difference']} points "
             f"{interval_on_one_line(r['95% interval'])} ({r.seeds} seeds), "
             + {"reproduced": "a gain the rule tells from zero.",

@@ -21,7 +21,7 @@ import textwrap
 import pandas as pd
 
 from dbc_book import paper_numbers, smoke_references, stats, results
-from dbc_book.budget import STORED_BUDGET, Budget, get_budget
+from dbc_book.budget import STORED_BUDGET, Budget, get_budget, reader_name
 from dbc_book.experiments import get_experiment
 from dbc_book.experiments.table1 import LIVE_SELECTION
 from dbc_book.registry import resolve
@@ -101,29 +101,31 @@ def _show(obj) -> None:
 
 
 def budget_banner(budget: Budget) -> None:
-    """Print the budget; at ``smoke`` also say what that means for the whole page."""
-    print(textwrap.fill(repr(budget), 78, subsequent_indent="       "))
+    """Print the budget in a reader's words; at the quick check also say what that means
+    for the whole page."""
+    print(f"{reader_name(budget.name)}: {budget.policy_steps:,} policy steps, "
+          f"{len(budget.seeds)} seed(s), {budget.eval_episodes} evaluation episodes")
     if budget.name == "smoke":
         _show(Notice(
-            "This page was executed at the smoke budget",
+            "This page was executed as a quick check",
             f"Every number and figure computed live on this page comes from a run of "
             f"{budget.policy_steps} policy steps, {len(budget.seeds)} seed(s) and "
             f"{budget.eval_episodes} evaluation episodes: it only shows that the code runs. "
-            f"The results are the stored tables of the {STORED_BUDGET} budget, read from "
-            f"results/ and labelled as such. Set DBC_LITE_BUDGET=book to run it at the book "
-            f"budget."))
+            f"The results are the stored tables of {reader_name(STORED_BUDGET)}, read from "
+            f"results/ and labelled as such. Run the chapter with the default settings to "
+            f"train at {reader_name(STORED_BUDGET)}."))
 
 
 def live_notice(budget: Budget, what: str = "The numbers below") -> None:
     """Above a cell's live numbers: at ``smoke`` they are not results, say so."""
     if budget.name == "smoke":
-        _show(Notice("Smoke run: not a result",
-                     f"{what}: computed now at the smoke budget, which trains for seconds "
+        _show(Notice("A quick check: not a result",
+                     f"{what}: computed now as a quick check, which trains for seconds "
                      f"and evaluates on a handful of episodes. This only shows that the code "
                      f"runs end to end; the results are the stored tables."))
     elif budget.name == "book":
         _show(Notice("Live run",
-                     f"{what}: computed now at the book budget, on the seeds this cell "
+                     f"{what}: computed now at {reader_name('book')}, on the seeds this cell "
                      f"runs; the chapter's stored tables give the experiment over all its "
                      f"seeds.", kind="note"))
 
@@ -136,7 +138,7 @@ def provenance(meta: dict, protocols: list[str] | None = None,
     when given."""
     episodes = meta.get("config", {}).get("budget", {}).get("eval_episodes")
     cores = meta.get("machine", {}).get("cpu_count")
-    parts = [f"budget {meta['budget']}", f"seeds {meta['seeds']}"]
+    parts = [reader_name(meta["budget"]), f"seeds {meta['seeds']}"]
     if protocols:
         parts.append(f"protocol{'s' if len(protocols) > 1 else ''} "
                      + " and ".join(f"'{p}'" for p in protocols))
@@ -159,7 +161,7 @@ def stored(name: str, budget: str = STORED_BUDGET, quiet: bool = False
     or were made by another configuration than the current code's."""
     found = load_stored(name, budget)
     if found is None:
-        _show(Notice(f"No stored {budget}-budget results for '{name}'",
+        _show(Notice(f"No stored results of {reader_name(budget)} for '{name}'",
                      f"Run `python -m dbc_book reproduce {name} --budget {budget}` to make "
                      f"them; until then this section has no results to show."))
         return None

@@ -313,7 +313,7 @@ def plot_table1(df: pd.DataFrame, paper_table: dict, methods: list[str], tasks: 
 
 def plot_protocols(first: pd.DataFrame, rerun: pd.DataFrame, paper_table: dict,
                    tasks: list[str], methods: tuple[str, ...] = ("BC", "DBC"),
-                   labels: tuple[str, str] = ("dbc-lite-v1", "authors'")):
+                   labels: tuple[str, str] = ("our first protocol", "authors'")):
     """BC and DBC under two protocols of Table 1, one panel per task: per method, the mean
     ± std over seeds of each run (bars; none where a cell has not run) and the paper's
     value (diamonds); chapter "The benchmark". Success rate on every task of ``tasks``."""

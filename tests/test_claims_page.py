@@ -42,24 +42,24 @@ TABLE2_RUNS = (("", "generative_models"),
 # C1 with the authors' own λ, DDPM and training length (chapter 3): the parts of
 # ``authors_settings`` by their rows' variant; part (c) is stored at the paper budget.
 AUTHORS_PARTS = {
-    "(a) the authors' λ = 30 and DDPM architecture, book budget":
+    "(a) the authors' λ = 30 and DDPM architecture, full budget":
         "λ = 30 (the authors'), the authors' DDPM architecture, trained here, the book "
         "budget's training",
-    "(b) the authors' λ = 30 and trained maze_ddpm.pt, book budget":
+    "(b) the authors' λ = 30 and trained maze_ddpm.pt, full budget":
         "λ = 30 (the authors'), the authors' maze_ddpm.pt, the book budget's training",
-    "(c) the authors' λ, maze_ddpm.pt and training length (paper budget)":
+    "(c) the authors' λ, maze_ddpm.pt and training length":
         "λ = 30 (the authors'), the authors' maze_ddpm.pt, the authors' training length",
-    "(b2) (b) at the authors' learning rate, book budget":
+    "(b2) (b) at the authors' learning rate, full budget":
         "λ = 30 (the authors'), the authors' maze_ddpm.pt, the book budget's training at the "
         "authors' learning rate (5e-05)",
     "(d) (c) trained by the authors' own loop: their optimizer, initialization and "
-    "minibatches (paper budget)":
+    "minibatches":
         "λ = 30 (the authors'), the authors' maze_ddpm.pt, the authors' training length, "
         "their optimizer, initialization and minibatches",
 }
-PAPER_BUDGET = {("C1", "(c) the authors' λ, maze_ddpm.pt and training length (paper budget)"),
+PAPER_BUDGET = {("C1", "(c) the authors' λ, maze_ddpm.pt and training length"),
                 ("C1", "(d) (c) trained by the authors' own loop: their optimizer, "
-                       "initialization and minibatches (paper budget)")}
+                       "initialization and minibatches")}
 # (claim, part) -> (experiment, metric, side A, side B, margin) for "A > B" (or A ≈ B).
 TESTABLE = {
     ("C1", "our expert's data, our MAZE rules"): (

@@ -47,7 +47,7 @@ def test_live_notice_only_warns_at_smoke(capsys, monkeypatch):
     monkeypatch.setattr(notebook, "_show", shown.append)
     notebook.live_notice(get_budget("smoke"))
     notebook.live_notice(get_budget("paper"))
-    assert len(shown) == 1 and "smoke budget" in shown[0].text
+    assert len(shown) == 1 and "a quick check" in shown[0].text
     assert "not a result" in shown[0].title
 
 

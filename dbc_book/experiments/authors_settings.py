@@ -61,7 +61,7 @@ from dbc_book import paper_numbers
 
 from dbc_lite import validate
 from dbc_book.authors_training import train_policy_as_authors
-from dbc_book.budget import AUTHORS_TASKS, SEEDS, Budget
+from dbc_book.budget import AUTHORS_TASKS, SEEDS, Budget, in_words
 from dbc_lite.core.demonstrations import normalized_pairs
 from dbc_lite.core.diffusion import embedded_layers
 from dbc_book.experiments.ablations import LAMBDAS, NORMALIZATION_LOSSES
@@ -256,7 +256,9 @@ def claims(df: pd.DataFrame) -> pd.DataFrame:
     """Table 1's MAZE claim DBC > BC at each part, by the rule, the paper's numbers
     beside it (which the authors measured at their settings, 3 seeds)."""
     theirs = f"{paper_numbers.TABLE1[('DBC', 'maze')][0]:.2f} vs {paper_numbers.TABLE1[('BC', 'maze')][0]:.2f}"
-    return paired_claims(df, lambda task, variant: f"{CLAIM}: {variant}", lambda t, v: theirs)
+    return paired_claims(df, lambda task, variant: f"{CLAIM}: {in_words(variant)}",
+                         lambda t, v: theirs)
+
 
 
 def guide_comparison(df: pd.DataFrame) -> pd.DataFrame:
@@ -313,7 +315,7 @@ def length_comparison(book: pd.DataFrame, paper_rows: pd.DataFrame) -> pd.DataFr
     """The authors' training length and rate against the book budget's, both guided by
     ``maze_ddpm.pt``: (c) against (b), by :func:`compare_parts`."""
     return compare_parts((paper_rows, "c"), (book, "b"),
-                         "the authors' training length > the book budget's")
+                         "the authors' training length > the full budget's")
 
 
 def rate_comparisons(book: pd.DataFrame, paper_rows: pd.DataFrame) -> pd.DataFrame:
@@ -342,7 +344,7 @@ def claim_text(budget_name: str, part: str) -> str:
 
     config = AuthorsSettingsConfig.from_budget(get_budget(budget_name))
     variant = next(p.variant for p in config.points() if p.name == part)
-    return f"{CLAIM}: {variant}"
+    return f"{CLAIM}: {in_words(variant)}"
 
 
 def architecture_of(config: AuthorsSettingsConfig) -> str:

@@ -165,6 +165,10 @@ def table1(df: pd.DataFrame, digits: int = 1) -> pd.DataFrame:
     return table
 
 
+# How a reader's table names the protocol Table 1 was first run under ("dbc-lite-v1")
+FIRST_PROTOCOL = "our first protocol"
+
+
 def protocols_table(first: pd.DataFrame, rerun: pd.DataFrame,
                     methods: tuple[str, ...] = ("BC", "DBC")) -> pd.DataFrame:
     """Each task's ``methods`` under our first protocol ("dbc-lite-v1", ``first``: the
@@ -172,7 +176,7 @@ def protocols_table(first: pd.DataFrame, rerun: pd.DataFrame,
     over each run's seeds, beside the paper's. The runs differ in protocol and seeds, so
     the columns are set side by side, not paired; a cell not run yet is left empty."""
     runs = {f"{label} ({df.seed.nunique()} seeds)": df
-            for label, df in (("dbc-lite-v1", first), ("authors'", rerun))}
+            for label, df in ((FIRST_PROTOCOL, first), ("authors'", rerun))}
     rows = []
     for task_id in TASKS:
         d, metric = (0 if task_id == "walker" else 1), get_task(task_id).metric

@@ -305,7 +305,7 @@ if stored is not None:
 # %% [markdown]
 # ### Where we agree with the paper, and where we do not
 #
-# What the stored book-budget table (3 seeds × 100 episodes, 10,000 gradient steps) shows,
+# What the stored full-budget table (3 seeds × 100 episodes, 10,000 gradient steps) shows,
 # as measured on 13 December 2026:
 #
 # - **DBC > BC on MAZE is inconclusive with 3 seeds**, on either data set. On our expert's
@@ -353,9 +353,9 @@ if stored is not None:
 #
 # - `maze_power`: that cell with 10 seeds, 1 to 10; seeds 1 to 5 repeat Table 1's own runs.
 # - `budget_study`: the same pair at 1, 2 and 4 times the benchmark's policy and
-#   diffusion-model steps (at the book budget 10,000 of each, so up to 40,000), with the
+#   diffusion-model steps (at the full budget 10,000 of each, so up to 40,000), with the
 #   learning rate decaying to zero over the longer run, 5 seeds at 1x and 10 at 2x and 4x
-#   (where 5 seeds left the interval straddling 0): is the book budget's null result a
+#   (where 5 seeds left the interval straddling 0): is the full budget's null result a
 #   property of the method or of the budget?
 #
 # First the ten seeds, decided by the rule:
@@ -406,7 +406,7 @@ if shown is not None:
 #
 # What the stored budget study says (100 episodes per seed):
 #
-# - **At the book budget** (1x: 10,000 policy and 10,000 diffusion-model steps, 5 seeds)
+# - **At the full budget** (1x: 10,000 policy and 10,000 diffusion-model steps, 5 seeds)
 #   DBC > BC is *contradicted*, −1.6 [−3.0, −0.2]: these are Table 1's MAZE runs, number
 #   for number. Within the study's three lengths (Holm's correction) it is inconclusive.
 # - **At 2x** (10 seeds) both policies gain, BC to 91.0 ± 3.2 and DBC to 90.6 ± 3.2, and
@@ -418,7 +418,7 @@ if shown is not None:
 #   The 10-seed run repeated seeds 1 to 5 number for number; seeds 6 to 10 moved both
 #   estimates slightly down and narrowed the intervals, and both still straddle 0.
 #
-# So the book budget's negative result is partly a property of the budget: with longer
+# So the full budget's negative result is partly a property of the budget: with longer
 # training DBC is no longer below BC, and the estimate climbs by about 1.5 points per
 # doubling. But no length shows a gain the rule can tell from zero, even with 10 seeds, and
 # the largest estimate, 1.5 points at 4x, is a fifth of the paper's 7.6.
@@ -431,15 +431,15 @@ if shown is not None:
 # authors ran their MAZE otherwise (their `configs/maze/dbc.yaml` and README): λ = 30, their
 # `MLPDiffusion`, one diffusion model trained once for 8,000 epochs at lr 1e-4 and loaded
 # for every seed (`maze_ddpm.pt`, which they publish), and 2,000 policy epochs at lr 5e-5. A
-# reader's first question is whether the paper's result holds with the authors' own pieces.
+# reader's first question is whether the paper's result holds with the authors' own settings.
 # The experiment `authors_settings` puts them back one group at a time, on `maze.pt` under
 # the authors' MAZE protocol, BC against DBC paired by seed as above:
 #
-# - **(a)** the book budget's training with the authors' λ = 30 and their DDPM architecture
+# - **(a)** the full budget's training with the authors' λ = 30 and their DDPM architecture
 #   (step embeddings on three hidden layers), the DDPM trained here from each seed, 10 seeds;
 # - **(b)** the same, but DBC guided by the authors' own trained `maze_ddpm.pt`, 10 seeds:
 #   beside (a) it separates our DDPM's training from the rest;
-# - **(c)** (b) at the authors' training length, the `paper` budget's MAZE settings (288,000
+# - **(c)** (b) at the authors' training length, the authors' MAZE settings (288,000
 #   policy steps at lr 5e-5 decaying to 0, batch 128, 256 × 3, λ = 30), 10 seeds;
 # - **(b2)** (b) at the authors' learning rate (5e-5 decaying to 0) but the book's 10,000
 #   steps, 10 seeds: (c) changes the length and the rate together, and (b2) tells them apart;
@@ -506,7 +506,7 @@ if authors_paper is not None:
 # DBC is ahead on seven seeds (by 11 points on one, 1 to 3 on the others), level on one
 # and behind on two (by 4 and 1). With the first 5 seeds the interval is [−5.3, +8.9];
 # seeds 6 to 10 each put DBC 1 or 2 points ahead, which narrowed it, but it still reaches
-# below 0. Set seed by seed against part (b), the same pieces at the full budget's
+# below 0. Set seed by seed against part (b), the same runs at the full budget's
 # training (the table after it), the authors' length and rate move DBC − BC by +5.8
 # points [+2.3, +9.3], which the rule tells from zero, also within that table's three
 # comparisons (Holm). The move is on DBC's side: DBC gains 5.1 [+1.1, +9.1], while BC's
@@ -539,7 +539,7 @@ if authors_paper is not None:
 # [+1.2, +5.2], was decided; seeds 6 to 10 did not bear it out.) So the optimizer does not
 # explain the paper's weaker BC (79.35): with their whole loop our BC reaches 90.1%.
 #
-# So the book's answer to "does DBC beat BC with the authors' own pieces?" is: not
+# So the book's answer to "does DBC beat BC with the authors' own settings?" is: not
 # at the full budget's training length, with their λ, their architecture or their trained
 # model; at their training length DBC is ahead on most seeds, by a point or two, which
 # 10 seeds cannot tell from zero, and by less than the paper reports.
@@ -561,7 +561,7 @@ if authors_paper is not None:
 # - Policies trained on the authors' published data run in our MAZE after a change of
 #   frame.
 # - The table above says where our numbers agree with the paper's and where they do not.
-# - On MAZE under the authors' protocol, ten seeds do not show DBC ahead of BC at the book
+# - On MAZE under the authors' protocol, ten seeds do not show DBC ahead of BC at the full
 #   budget (−1.9, [−4.4, +0.6], inconclusive); with two and four times the training the
 #   difference rises to −0.4 and +1.5 points, still inconclusive with 10 seeds: longer
 #   training removes DBC's deficit, but shows no gain of the paper's size.

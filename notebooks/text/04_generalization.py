@@ -359,7 +359,7 @@ for name, config in (("the paper's regions", paper_test), ("the stricter test", 
 #   demonstrations hardly vary.
 #
 # Everything else is as above (the same start region, ±0.4 goal squares, the three policies
-# on one diffusion model), and the run has 5 seeds at the `book` budget. The reference is
+# on one diffusion model), and the run has 5 seeds at the full budget. The reference is
 # evaluated beside the expert, and the final distance to the goal is reported beside the
 # success rate, so a policy that heads the right way but stops short is told apart from one
 # that goes to a seen goal.

@@ -269,7 +269,7 @@ if stored is not None:
 #   $\pi_\text{DM}$ is the closer of the two.
 # - *The diffusion model's action samples do not concentrate on the four points*: not an
 #   ordering, so the rule does not decide it (the page {doc}`../book/claims` lists it as not
-#   testable here); what we measure does not bear it out in that strong form. At the `book`
+#   testable here); what we measure does not bear it out in that strong form. At the full
 #   budget most samples land within
 #   0.1 of one of the four points, and nearly all of the rest form a halo close around them
 #   (the fraction near the points and the mean nearest-point distance in the tables

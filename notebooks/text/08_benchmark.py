@@ -268,7 +268,7 @@ if stored_speed is not None:
 # %% [markdown]
 # ## The whole table
 #
-# The benchmark at the `book` budget is run under the authors' protocols (the section
+# The benchmark at the full budget is run under the authors' protocols (the section
 # {ref}`authors-protocols` below builds them and measures what each part does to BC), with
 # 5 seeds per cell, 10,000 training steps per model and 100 evaluation episodes per seed (20
 # on WALKER). Every method of a seed sees the same demonstrations and the same evaluation
@@ -283,7 +283,7 @@ if stored_speed is not None:
 # Every (task, method, seed) of the table is independent of the others: with Ray installed
 # (`pip install -e ".[cluster]"`), `--jobs N` runs them as `N` parallel tasks and writes the
 # same rows as one process would, and `--device cuda` trains on a GPU (the default at the
-# `paper` budget where there is one):
+# authors' settings where there is one):
 #
 # ```
 # python -m dbc_book reproduce benchmark --budget paper --jobs 4
@@ -372,7 +372,7 @@ if first is not None:
 # %% [markdown]
 # ### Where we agree with the paper and where we do not
 #
-# Read from the stored book-budget run under the authors' protocols (5 seeds per cell; 100
+# Read from the stored full-budget run under the authors' protocols (5 seeds per cell; 100
 # evaluation episodes per seed, 20 on WALKER).
 #
 # - **DBC > BC, the paper's central claim, is not reproduced on any task.** On MAZE these 5
@@ -389,8 +389,8 @@ if first is not None:
 #   seeds cannot decide a gap of this size. On FETCHPUSH, under the construction we chose
 #   for the authors' push protocol, both are at the ceiling (BC 99.6, DBC 100.0;
 #   inconclusive, [−0.3, +1.1]).
-# - **Which λ Table 1's MAZE cell uses.** At the `book` budget it trains DBC with the book's
-#   λ = 5 (the paper's best, Table 3); at the `paper` budget with the authors' λ = 30 (their
+# - **Which λ Table 1's MAZE cell uses.** At the full budget it trains DBC with the book's
+#   λ = 5 (the paper's best, Table 3); at the authors' settings with the authors' λ = 30 (their
 #   `configs/maze/dbc.yaml`), since that budget takes the authors' settings per task
 #   (`registry.lam_in_force` says which, and the rows of the experiment `authors_settings`
 #   record it). The DDPM is the book's ε-network at both. Whether the authors' λ, their
@@ -405,9 +405,9 @@ if first is not None:
 #   and ε-network, and stays the cell that `maze_power` repeats with 10 seeds. At the
 #   authors' training length, their part (c) (10 seeds), DBC − BC is +1.6 [−1.1, +4.3],
 #   inconclusive: the length moves the difference by +5.8 [+2.3, +9.3] against the same
-#   pieces at the full budget, DBC's gain, but 10 seeds do not show DBC ahead, and the
+#   runs at the full budget, DBC's gain, but 10 seeds do not show DBC ahead, and the
 #   paper's 7.6 lies above the interval. The length is the budget's, not the cell's: at the
-#   `paper` budget Table 1's cells train at the authors' lengths already.
+#   authors' settings Table 1's cells train at the authors' lengths already.
 # - **DBC ≈ BC on WALKER is inconclusive**: 5625 ± 646 against 4945 ± 2015; BC's seed 5
 #   collapsed to a return of 1487 (its other seeds 4910 to 6477), which puts the interval,
 #   [−1706, +3065], beyond the margin of ±353 on both sides. The first run's 3 seeds leave
@@ -460,7 +460,7 @@ if first is not None:
 #   but closes less than a third of the FETCHPICK gap; the rest lies in the energy
 #   networks themselves.
 # - **Diffusion Policy is far below the paper's everywhere**, worst on the Fetch tasks (8.0%
-#   and 4.7% against 74.37% and 86.93%). The book budget gives every method the same 10,000
+#   and 4.7% against 74.37% and 86.93%). The full budget gives every method the same 10,000
 #   steps, enough for BC's regression; the experiment `dp_steps` below trains Diffusion
 #   Policy four times longer, all else equal. On FETCHPICK it then reaches 97.3 ± 1.2%,
 #   above the paper's: there the budget was the problem. On FETCHPUSH it only climbs to
@@ -490,7 +490,7 @@ if first is not None and dp_stored is not None:
 # %% [markdown]
 # In that first run Implicit BC was far below the paper's on FETCHPICK too, and its three
 # seeds disagreed (61%, 33% and 41%). Its actions come from a search (`ibc.dfo_argmin`) over 512 samples
-# per state at the book budget, against 1,000 in the authors' port. If the search were what
+# per state at the full budget, against 1,000 in the authors' port. If the search were what
 # limits it, a wider one would help. The experiment `ibc_search`
 # (`python -m dbc_book reproduce ibc_search --budget book`) trains the three models of that
 # cell again, the same way and from the same seeds, and evaluates each with a quarter of,

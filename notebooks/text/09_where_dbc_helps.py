@@ -60,7 +60,7 @@ budget = get_budget()
 # differences between sizes are not differences between draws of data. On FETCHPICK, whose
 # demonstrations come from our version of the authors' scripted controller, it keeps the
 # whole episodes that fit in a quarter, a half and all of the benchmark's transitions
-# (10,000 at the book budget; a whole episode is never cut).
+# (10,000 at the full budget; a whole episode is never cut).
 #
 # `paired_studies.point_demonstrations` builds each point's data with `Demonstrations.first`:
 
@@ -100,7 +100,7 @@ plt.show()
 # spread from seed to seed (exercise 2); FETCHPICK, where a seed costs about three times as
 # much, gets 5.
 #
-# The study took 141 core-minutes at the book budget (17 to 18 per MAZE size, 23 to 25 per
+# The study took 141 core-minutes at the full budget (17 to 18 per MAZE size, 23 to 25 per
 # FETCHPICK size, each beside another run: the number of gradient steps, not the size of
 # the data, sets the cost), so it is run one point at a time, each point's rows merged into
 # one stored result:
@@ -148,7 +148,7 @@ if shown is not None:
 # %% [markdown]
 # ## What the stored runs say
 #
-# The table and the figure above give the stored book-budget study (as a quick check, the live
+# The table and the figure above give the stored full-budget study (as a quick check, the live
 # table is a one-seed run of a few hundred gradient steps, which only shows that the code
 # runs end to end). What the rule says:
 #
@@ -173,7 +173,7 @@ if shown is not None:
 # - **What this says about the paper.** The paper's DBC − BC on MAZE is +7.6 points with
 #   all of the demonstrations. Ours is about zero there, and the ceiling is not the
 #   reason: with 10 to 50 episodes BC has 21 to 46 points of room, and the per-seed
-#   differences still centre on zero. Within the book budget's training and these data
+#   differences still centre on zero. Within the full budget's training and these data
 #   sizes, the diffusion loss neither helps nor hurts MAZE by more than a few points.
 #   The seed-to-seed spread of the differences is 3.5 to 7.5 points on MAZE, so a true gain
 #   of 2 to 3 points would need some 15 to 50 seeds to be decided, depending on the
