@@ -166,7 +166,10 @@ def run_protocol_study_piece(config: ProtocolStudyConfig, piece: tuple[str, int]
 def protocol_table(df: pd.DataFrame) -> pd.DataFrame:
     """BC's success rate per condition, mean ± std over seeds, and the change from the
     first condition of its task paired by seed (mean ± std of the per-seed differences);
-    Fetch conditions also under both success rules."""
+    Fetch conditions also under both success rules. A condition is named in a reader's
+    words (the rows keep the protocol's id, which their configuration hash fixes)."""
+    from dbc_book.experiments.table1 import FIRST_PROTOCOL
+
     rows = []
     for task_id, sub in df.groupby("task", sort=False):
         rate = sub[sub.metric == "success_rate"].pivot(index="seed", columns="variant",
@@ -174,7 +177,7 @@ def protocol_table(df: pd.DataFrame) -> pd.DataFrame:
         conditions = list(dict.fromkeys(sub.variant))
         for cond in conditions:
             diff = rate[cond] - rate[conditions[0]]
-            row = {"task": task_id, "condition": cond,
+            row = {"task": task_id, "condition": cond.replace("dbc-lite-v1", FIRST_PROTOCOL),
                    "success rate (%)": mean_std(rate[cond], 1),
                    "change (paired)": mean_std(diff, 1) if cond != conditions[0] else "",
                    "per seed": ", ".join(f"{v:.0f}" for v in rate[cond])}
