@@ -30,15 +30,15 @@ def _maze_settings() -> tuple[tuple[str, str, str, str | None, str], ...]:
 
     ours = lam_in_force(MAZE, get_budget(STORED_BUDGET))[0]
     theirs = lam_in_force(MAZE.with_authors_settings(), get_budget(STORED_BUDGET))[0]
-    return ((f"the book's settings (λ = {ours:g}, its own diffusion model)", "maze_power",
+    return ((f"the book's own settings (λ = {ours:g})", "maze_power",
              STORED_BUDGET, None, "the book's settings"),
-            (f"the authors' λ = {theirs:g} and diffusion-model architecture",
+            (f"the authors' λ = {theirs:g} and network",
              "authors_settings", STORED_BUDGET, "a", "their weight and architecture"),
-            ("the same with their trained diffusion model", "authors_settings",
+            ("… with their trained diffusion model", "authors_settings",
              STORED_BUDGET, "b", "their trained diffusion model at the book's length"),
-            ("the same at their training length", "authors_settings", "paper", "c",
+            ("… at their training length", "authors_settings", "paper", "c",
              "their training length"),
-            ("the same in their own training loop", "authors_settings", "paper", "d",
+            ("… in their own training loop", "authors_settings", "paper", "d",
              "their training loop"))
 
 

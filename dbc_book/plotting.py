@@ -381,31 +381,34 @@ def plot_paired_differences(curve: pd.DataFrame, ax=None, xlabel: str = "",
 
 def plot_setting_differences(table: pd.DataFrame, paper_gain: float, ax=None):
     """DBC − BC under each of several settings, one row each, top to bottom: the mean
-    paired difference over seeds with its 95% interval and the rule's verdict, a line at
-    zero, and the paper's reported gain marked (the landing page's figure).
+    paired difference over seeds with its 95% interval, the setting and the rule's
+    verdict written above it (narrow enough for a phone), a line at zero, and the paper's
+    reported gain marked (the landing page's figure).
 
     Args:
         table: columns ``setting``, ``seeds``, ``difference``, ``low``, ``high``,
             ``verdict`` (:func:`dbc_book.landing_page.maze_settings`).
         paper_gain: the paper's DBC − BC, drawn as a dashed line.
     """
-    ax = _axes(ax, figsize=(7.5, 0.6 + 0.62 * max(len(table), 1)))
-    y = np.arange(len(table))[::-1]
+    ax = _axes(ax, figsize=(5.6, 0.9 + 0.75 * max(len(table), 1)))
+    y = np.arange(len(table))[::-1].astype(float)
     mean = table["difference"].to_numpy(dtype=float)
     low, high = table["low"].to_numpy(dtype=float), table["high"].to_numpy(dtype=float)
     ax.errorbar(mean, y, xerr=[mean - low, high - mean], fmt="o", color="C0", capsize=4)
     ax.axvline(0.0, color="k", lw=1)
     ax.axvline(paper_gain, color="C3", ls="--", lw=1.5)
-    ax.annotate(f"the paper: {paper_gain:+.1f}", (paper_gain, y.max() + 0.5), color="C3",
+    left = min(np.nanmin(low), 0.0) - 1.0
+    ax.annotate(f"the paper: {paper_gain:+.1f}", (paper_gain, y.max() + 0.75), color="C3",
                 textcoords="offset points", xytext=(-4, 0), ha="right", va="center",
-                fontsize=9)
-    for yi, mi, verdict, seeds in zip(y, mean, table["verdict"], table["seeds"]):
-        ax.annotate(f"{verdict}, {seeds} seeds", (mi, yi), textcoords="offset points",
-                    xytext=(0, 6), ha="center", va="bottom", fontsize=8,
-                    bbox={"fc": "white", "ec": "none", "alpha": 0.85, "pad": 0.5})
-    ax.set_yticks(y, table["setting"], fontsize=9)
-    left = min(np.nanmin(low), 0.0)
-    ax.set_xlim(left - 1.0, max(np.nanmax(high), paper_gain) + 1.5)
+                fontsize=10)
+    for yi, setting, verdict, seeds in zip(y, table["setting"], table["verdict"],
+                                           table["seeds"]):
+        ax.annotate(f"{setting}: {verdict} ({seeds} seeds)", (left, yi + 0.32),
+                    textcoords="offset points", xytext=(4, 0), ha="left", va="center",
+                    fontsize=10, bbox={"fc": "white", "ec": "none", "alpha": 0.85,
+                                       "pad": 0.5})  # legible over the lines
+    ax.set_yticks([])
+    ax.set_xlim(left, max(np.nanmax(high), paper_gain) + 1.0)
     ax.set_ylim(-0.5, y.max() + 1.0)
-    ax.set_xlabel("DBC − BC, success rate (points): mean over seeds, 95% interval")
+    ax.set_xlabel("DBC − BC, success rate (points):\nmean over seeds, 95% interval")
     return ax

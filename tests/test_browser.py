@@ -107,7 +107,8 @@ def _internal_target(page: Path, href: str) -> tuple[Path, str] | None:
 
 # Tables and code blocks shown on the page that are wider than their box: a table wider
 # than the text column or than the scroll box it sits in, a code block whose lines run past
-# its own width (the reader would have to scroll sideways to read either). Issue 38 counted
+# its own width, a displayed equation wider than the column (the reader would have to
+# scroll sideways to read any of them). Issue 38 counted
 # 37 of 73 tables and 60 code blocks so at 1280 px; a scroll box is no longer enough.
 OVERFLOWING = """
 const main = document.querySelector('.bd-article') || document.querySelector('main')
@@ -127,6 +128,12 @@ for (const t of main.querySelectorAll('table')) {
   const right = box === main ? column.right : box.getBoundingClientRect().right;
   if (t.getBoundingClientRect().width > room + 1 || right > column.right + 1)
     out.push('table: ' + label(t.querySelector('th, td') || t));
+}
+for (const math of main.querySelectorAll('mjx-container[display="true"]')) {
+  if (!shown(math)) continue;  // a displayed equation wider than the column scrolls
+  if (math.scrollWidth > math.clientWidth + 1
+      || math.getBoundingClientRect().right > column.right + 1)
+    out.push('equation: ' + label(math));
 }
 for (const pre of main.querySelectorAll('pre')) {
   if (!shown(pre)) continue;
