@@ -10,11 +10,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from dbc_book.budget import reader_name
 from dbc_book.results import read_json, regenerate_command, results_dir
 
-# The budgets as the pages name them for readers (the glossary's names; the appendix is
-# where they meet the code's).
-SETTINGS_NAMES = {"book": "the full budget", "paper": "the authors' settings"}
+# The budgets whose results a page shows (the quick check's are the tests' references).
+SHOWN_BUDGETS = ("book", "paper")
 
 
 def _machine(provenance: dict) -> str:
@@ -36,12 +36,12 @@ def stored_results(directory: Path | None = None) -> list[dict]:
     for path in sorted(Path(directory or results_dir()).glob("*.json")):
         provenance = read_json(path)
         budget = provenance.get("budget")
-        if budget not in SETTINGS_NAMES:
+        if budget not in SHOWN_BUDGETS:
             continue
         name = provenance.get("experiment", path.stem.rsplit("-", 1)[0])
         rows.append({
             "result": name,
-            "settings": SETTINGS_NAMES[budget],
+            "settings": reader_name(budget),
             "seeds": len(provenance.get("seeds", [])),
             "rows": provenance.get("csv_rows", "—"),
             "date": provenance.get("date", "")[:10],

@@ -42,24 +42,24 @@ TABLE2_RUNS = (("", "generative_models"),
 # C1 with the authors' own λ, DDPM and training length (chapter 3): the parts of
 # ``authors_settings`` by their rows' variant; part (c) is stored at the paper budget.
 AUTHORS_PARTS = {
-    "(a) the authors' λ = 30 and DDPM architecture, book budget":
+    "(a) the authors' λ = 30 and DDPM architecture, full budget":
         "λ = 30 (the authors'), the authors' DDPM architecture, trained here, the book "
         "budget's training",
-    "(b) the authors' λ = 30 and trained maze_ddpm.pt, book budget":
+    "(b) the authors' λ = 30 and trained maze_ddpm.pt, full budget":
         "λ = 30 (the authors'), the authors' maze_ddpm.pt, the book budget's training",
-    "(c) the authors' λ, maze_ddpm.pt and training length (paper budget)":
+    "(c) the authors' λ, maze_ddpm.pt and training length":
         "λ = 30 (the authors'), the authors' maze_ddpm.pt, the authors' training length",
-    "(b2) (b) at the authors' learning rate, book budget":
+    "(b2) (b) at the authors' learning rate, full budget":
         "λ = 30 (the authors'), the authors' maze_ddpm.pt, the book budget's training at the "
         "authors' learning rate (5e-05)",
     "(d) (c) trained by the authors' own loop: their optimizer, initialization and "
-    "minibatches (paper budget)":
+    "minibatches":
         "λ = 30 (the authors'), the authors' maze_ddpm.pt, the authors' training length, "
         "their optimizer, initialization and minibatches",
 }
-PAPER_BUDGET = {("C1", "(c) the authors' λ, maze_ddpm.pt and training length (paper budget)"),
+PAPER_BUDGET = {("C1", "(c) the authors' λ, maze_ddpm.pt and training length"),
                 ("C1", "(d) (c) trained by the authors' own loop: their optimizer, "
-                       "initialization and minibatches (paper budget)")}
+                       "initialization and minibatches")}
 # (claim, part) -> (experiment, metric, side A, side B, margin) for "A > B" (or A ≈ B).
 TESTABLE = {
     ("C1", "our expert's data, our MAZE rules"): (
@@ -242,10 +242,10 @@ def _said(text: str, rows: pd.DataFrame) -> None:
         assert re.search(said, text), (d, i)
 
 
-def test_what_we_found_states_the_stored_comparisons():
+def test_findings_in_detail_states_the_stored_comparisons():
     from dbc_book.experiments import ablations, authors_settings, paired_studies
 
-    text = claims_markdown.what_we_found()
+    text = claims_markdown.findings_in_detail()
     ten = load_stored("maze_power", "book")
     _said(text, paired_studies.maze_power_claims(ten[0]))
     lam = ablations.lambda_claims(load_stored("lambda", "book")[0])
@@ -273,13 +273,13 @@ def test_what_we_found_states_the_stored_comparisons():
         assert "the authors' own training length is not yet stored" in text
 
 
-def test_what_we_found_states_table2_and_the_normalization_under_the_authors_protocol():
+def test_findings_in_detail_states_table2_and_the_normalization_under_the_authors_protocol():
     """The sentence on the reruns on maze.pt under the authors' MAZE protocol: the
     normalization's difference and interval, and Table 2's verdicts (C5, C6) counted from
     its own claims table, each where stored."""
     from dbc_book.experiments import ablations, generative_models
 
-    text = claims_markdown.what_we_found()
+    text = claims_markdown.findings_in_detail()
     norm = load_stored("normalization_authors_protocol", "book")
     if norm is not None:
         r = ablations.normalization_claims(norm[0]).iloc[0]
@@ -295,7 +295,7 @@ def test_what_we_found_states_table2_and_the_normalization_under_the_authors_pro
                 f"{v.get('inconclusive', 0)} inconclusive") in text
 
 
-def test_what_we_found_says_whether_the_authors_loop_explains_their_weaker_bc(monkeypatch):
+def test_findings_in_detail_says_whether_the_authors_loop_explains_their_weaker_bc(monkeypatch):
     """Part (d), once stored: its DBC − BC, and BC under their loop against ours ((d)
     against (c), seed by seed), in words that follow the rule's verdict."""
     from dbc_book import claims_markdown

@@ -294,7 +294,7 @@ if stored is not None:
 # %% [markdown]
 # ### Where we agree with the paper, and where we do not
 #
-# What the stored book-budget table (3 seeds × 100 episodes, 10,000 gradient steps) shows,
+# What the stored full-budget table (3 seeds × 100 episodes, 10,000 gradient steps) shows,
 # as measured on 13 December 2026:
 #
 # - **DBC > BC on MAZE is inconclusive with 3 seeds**, on either data set. On our expert's

@@ -366,7 +366,7 @@ if first is not None:
 # %% [markdown]
 # ### Where we agree with the paper and where we do not
 #
-# Read from the stored book-budget run under the authors' protocols (5 seeds per cell; 100
+# Read from the stored full-budget run under the authors' protocols (5 seeds per cell; 100
 # evaluation episodes per seed, 20 on WALKER).
 #
 # - **DBC > BC, the paper's central claim, is not reproduced on any task.** On MAZE these 5 seeds alone say *contradicted*. DBC has 87.4 ± 2.2 against BC 89.0 ± 1.9, a paired
