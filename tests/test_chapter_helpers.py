@@ -44,7 +44,7 @@ def test_table_never_truncates_long_text():
 
 def test_live_notice_only_warns_at_smoke(capsys, monkeypatch):
     shown = []
-    monkeypatch.setattr(notebook, "_show", shown.append)
+    monkeypatch.setattr(chapters, "_show", shown.append)
     chapters.live_notice(get_budget("smoke"))
     chapters.live_notice(get_budget("paper"))
     assert len(shown) == 1 and "a quick check" in shown[0].text
