@@ -135,6 +135,11 @@ class Budget:
         except (KeyError, TypeError) as e:
             raise ValueError(f"not a budget of this code's fields: {e}") from None
 
+    @property
+    def reader_name(self) -> str:
+        """The budget as a page names it (:data:`READER_NAMES`)."""
+        return reader_name(self.name)
+
     def to_dict(self) -> dict:
         """The budget as a plain dict (for provenance files and configuration hashes)."""
         d = dataclasses.asdict(self)

@@ -25,6 +25,7 @@ from dbc_book.budget import STORED_BUDGET, Budget, get_budget, reader_name
 from dbc_book.experiments import get_experiment
 from dbc_book.stats import MISSING, format_mean_std, summarize
 from dbc_book.results import load_stored
+from dbc_lite.protocols import AUTHORS, LEGACY
 
 # Cells padded apart and text left-aligned, in Jupyter and in the built book alike; the
 # first column (a claim, a method) keeps a readable width beside wide number columns.
@@ -128,18 +129,22 @@ def live_notice(budget: Budget, what: str = "The numbers below") -> None:
                      f"seeds.", kind="note"))
 
 
+# The protocols as a page names them (their ids stay in the stored rows and the commands).
+PROTOCOL_NAMES = {LEGACY: "our first protocol", AUTHORS: "the authors' protocol"}
+
+
 def provenance(meta: dict, protocols: list[str] | None = None,
                settings: list[str] | None = None) -> str:
-    """One line: budget, seeds, episodes, wall time, date, machine and commit of a run, and
-    the protocols (:mod:`dbc_lite.protocols`) its episodes ran under and what its DBC
+    """One line in a reader's words: the budget, seeds, episodes, wall time and date of a
+    run, the protocols (:mod:`dbc_lite.protocols`) its episodes ran under and what its DBC
     trained with (``settings``: :meth:`dbc_book.experiments.Experiment.dbc_settings`),
-    when given."""
+    when given. Its commit and configuration hash are on the appendix page "Where the
+    numbers come from" (:mod:`dbc_book.provenance_page`)."""
     episodes = meta.get("config", {}).get("budget", {}).get("eval_episodes")
     cores = meta.get("machine", {}).get("cpu_count")
     parts = [reader_name(meta["budget"]), f"seeds {meta['seeds']}"]
     if protocols:
-        parts.append(f"protocol{'s' if len(protocols) > 1 else ''} "
-                     + " and ".join(f"'{p}'" for p in protocols))
+        parts.append(" and ".join(PROTOCOL_NAMES.get(p, p) for p in protocols))
     if episodes:
         parts.append(f"{episodes} episodes per seed")
     if meta.get("wall_seconds") is not None:
@@ -147,9 +152,8 @@ def provenance(meta: dict, protocols: list[str] | None = None,
                      + (f" on {cores} CPU cores" if cores else ""))
     parts.extend(settings or [])
     parts.append(str(meta.get("date", ""))[:10])
-    if meta.get("git_commit"):
-        parts.append(f"commit {str(meta['git_commit'])[:7]}")
-    return "Stored results: " + ", ".join(parts) + "."
+    return ("Stored results: " + ", ".join(parts) + ". Its commit and configuration: the "
+            "appendix \"Where the numbers come from\".")
 
 
 def stored(name: str, budget: str = STORED_BUDGET, quiet: bool = False

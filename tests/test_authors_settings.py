@@ -110,7 +110,7 @@ def test_every_stored_table_says_which_lambda_and_ddpm_its_dbc_trained_with():
     assert said("lambda_authors_protocol", "book") == []  # its rows name each λ
     line = chapters.provenance({"budget": "book", "seeds": [1]}, ["authors"],
                                said("maze_power", "book"))
-    assert "protocol 'authors'" in line and "λ = 5 (the book's)" in line
+    assert "the authors' protocol" in line and "λ = 5 (the book's)" in line
 
 
 def test_the_two_guides_are_compared_seed_by_seed_where_both_are_stored():

@@ -366,4 +366,4 @@ def test_each_stored_table_says_which_protocol_produced_it():
     assert names("benchmark") == names("inference") == ["authors"]
     assert names("generalization") == names("spiral") == []  # their own arenas
     line = chapters.provenance({"budget": "book", "seeds": [1]}, names("benchmark"))
-    assert "protocol 'authors'" in line
+    assert "the authors' protocol" in line and "'authors'" not in line

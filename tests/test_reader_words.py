@@ -4,8 +4,8 @@ Scans the built HTML of every page of the table of contents (the staged build of
 ``test_book.py``), its prose and its cells' visible output, for the words of
 :data:`INTERNAL_WORDS` (issue 38), and fails naming each page and word. Left out: the
 code a reader runs (code cells' sources and the shell commands), which must name the
-code's budgets and variables, and the collapsed provenance boxes of stored tables (issue
-38 moves their configuration hashes and commits to a page of their own).
+code's budgets and variables; and the appendix "Where the numbers come from", whose
+purpose is the commits, configuration hashes and commands of the stored results.
 """
 
 import re
@@ -41,6 +41,8 @@ INTERNAL_WORDS: dict[str, str] = {
     r"\bDBC_LITE_[A-Z_]+\b": "an environment variable (only the commands name them)",
 }
 
+# The page that lists what checks a stored result: its commits and hashes are its content.
+PROVENANCE_PAGE = "book/where_numbers_come_from"
 # Pages where inline code may name the code's words: the page that tells how to run it.
 CODE_NAMES_ALLOWED = {"book/run_it_yourself"}
 # Inline code that is a command (or a command's option) a reader types.
@@ -52,7 +54,7 @@ def reader_text(html: str, page: str) -> str:
     line (a code span's words are split over elements)."""
     soup = bs4.BeautifulSoup(html, "html.parser")
     article = soup.select_one("article.bd-article") or soup.body
-    for node in article.select("div.cell_input, details.dbc-provenance"):
+    for node in article.select("div.cell_input"):
         node.decompose()
     for node in article.select("div.highlight, pre"):
         if node.find_parent("div", class_="cell_output") is None:
@@ -96,7 +98,8 @@ def test_no_page_shows_internal_words():
     if build_once(STAGE).returncode != 0:  # test_book_builds_without_warnings says why
         pytest.fail("the staged book does not build")
     found = {page: words for page, words in
-             scan(STAGE / "_build" / "html", toc_pages()).items() if words}
+             scan(STAGE / "_build" / "html",
+                  [p for p in toc_pages() if p != PROVENANCE_PAGE]).items() if words}
     assert not found, "internal words on the rendered pages:\n" + "\n".join(
         f"{page}: {word!r} ({why_internal(word)}) in '…{context}…'"
         for page, words in found.items() for word, context in words)

@@ -266,7 +266,7 @@ if stored is not None:
     s["paper"] = s["method"].map(paper_numbers.maze_paper_value)
     ax = plotting.plot_result_bars(s)
     ax.set_ylim(0, 105)
-    ax.set_title("MAZE success rate, book budget, 3 seeds × 100 episodes")
+    ax.set_title("MAZE success rate, stored runs, 3 seeds × 100 episodes")
     plt.show()
     # the 95% t interval of the mean success over the seeds (stats.success_ci)
     ci = pd.DataFrame(
@@ -584,8 +584,8 @@ print(f"success: normalized {results['DBC (λ=5)'].success_rate:.1f}%, "
 
 # %% tags=["hide-cell", "code-runs"]
 live_df, live_meta, source = chapters.live("maze", budget, progress=False)
-print(f"maze at budget {budget.name}, {source}: {len(live_df)} rows, "
+print(f"maze, {budget.reader_name}, {source}: {len(live_df)} rows, "
       f"{live_meta['wall_seconds']:.0f} s")
 budget_live = chapters.smoke_or_stored("budget_study", budget)
 if budget_live is not None:
-    print(f"budget_study at budget {budget.name}: {budget_live[2]}, {len(budget_live[0])} rows")
+    print(f"budget_study, {budget.reader_name}: {budget_live[2]}, {len(budget_live[0])} rows")

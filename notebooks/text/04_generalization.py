@@ -469,8 +469,8 @@ for cell in [(2, 1), (2, 5), (3, 1), (3, 5)]:
 
 # %% tags=["hide-cell", "code-runs"]
 df, provenance, source = chapters.live("generalization", budget)
-print(f"generalization at budget {budget.name}, {source}: {len(df)} rows, "
+print(f"generalization, {budget.reader_name}, {source}: {len(df)} rows, "
       f"{provenance['wall_seconds']:.0f} s")
 found = chapters.smoke_or_stored("generalization_strict", budget)
 if found is not None:
-    print(f"generalization_strict at budget {budget.name}: {found[2]}, {len(found[0])} rows")
+    print(f"generalization_strict, {budget.reader_name}: {found[2]}, {len(found[0])} rows")

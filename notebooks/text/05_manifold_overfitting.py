@@ -335,5 +335,5 @@ for name, states in {**policy_states, "DBC, λ = 0.5": small_states}.items():
 
 # %% tags=["hide-cell", "code-runs"]
 df, provenance, source = chapters.live("spiral", budget)
-print(f"spiral at budget {budget.name}, {source}: {len(df)} rows, "
+print(f"spiral, {budget.reader_name}, {source}: {len(df)} rows, "
       f"{provenance['wall_seconds']:.0f} s")

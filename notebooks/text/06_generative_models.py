@@ -239,7 +239,7 @@ if stored is not None:
 # %% mystnb={"figure": {"caption": "MAZE success rate (%) with each guide, with and without BC, stored runs; black diamonds: the paper's Table 2.", "name": "fig-guides"}} tags=["hide-input"]
 if stored is not None:
     ax = plotting.plot_table2(book_t2)
-    ax.set_title(f"MAZE, book budget, {book_df.seed.nunique()} seeds × "
+    ax.set_title(f"MAZE, stored runs, {book_df.seed.nunique()} seeds × "
                  f"{book_meta['config']['budget']['eval_episodes']} episodes")
     plt.show()
 

@@ -95,7 +95,7 @@ tasks = pd.DataFrame([
     {"task": t.id, "environment": t.gym_id, "obs": t.obs_dim, "action": t.action_dim,
      "episode length": t.max_steps, "metric": t.metric,
      "paper's demonstrations (episodes)": paper_demos[t.id],
-     f"ours at {budget.name}": ours[t.id]}
+     "ours": ours[t.id]}
     for t in map(envs.get_task, envs.BENCHMARK_TASKS)])
 chapters.table(tasks)
 

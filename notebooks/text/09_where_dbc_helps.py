@@ -111,15 +111,15 @@ if sizes_stored is not None:
 # %% tags=["hide-cell", "code-runs"]
 sizes_live = chapters.smoke_or_stored("data_size", budget)
 if sizes_live is not None:
-    print(f"budget {budget.name}: {sizes_live[2]}")
+    print(f"{budget.reader_name}: {sizes_live[2]}")
     display(chapters.table(chapters.verdict_view(paired_studies.data_size_claims(sizes_live[0]),
                                                  prefix="task")))
 
 # %% mystnb={"figure": {"caption": "DBC \u2212 BC (percentage points) against the number of demonstrations, with the rule's 95% intervals.", "name": "fig-data-size"}} tags=["hide-input"]
 shown = sizes_stored or sizes_live
 if shown is not None:
-    label = ("stored book-budget runs" if sizes_stored is not None
-             else f"{budget.name} budget, run now")
+    label = ("stored runs" if sizes_stored is not None
+             else f"{budget.reader_name}, run now")
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for ax, (task, x, xlabel) in zip(axes, [
             ("maze", "demo_episodes", "MAZE: episodes of maze.pt"),
