@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from dbc_lite.core.nets import MAX_GRAD_NORM  # the authors' clip norm, 0.5
 from dbc_lite.data import load_official  # the authors' maze.pt, in PointMaze's frame
 from dbc_lite.evaluation import evaluate  # MAZE episodes stepped together; success in %
 
@@ -33,27 +34,40 @@ class Args:
     batch_size: int = 128
     n_steps: int = 1000  # T, the diffusion steps
     eval_episodes: int = 50
+    clip_norm: float = MAX_GRAD_NORM  # each gradient's norm is clipped at this
 
     def __post_init__(self):  # bad settings stop here, before any data is read
         positive = ("dm_steps", "dm_lr", "policy_steps", "lr", "batch_size", "n_steps",
-                    "eval_episodes")
+                    "eval_episodes", "clip_norm")
         bad = [f"{k}={getattr(self, k)}" for k in positive if not getattr(self, k) > 0]
         if bad or not self.lam >= 0:
             raise ValueError(f"settings must be > 0 (λ >= 0): {', '.join(bad) or f'lam={self.lam}'}")
 
 
+def normalize(obs, actions):
+    """States and actions scaled to zero mean and unit spread, with (mean, std) of each."""
+    obs, actions = torch.as_tensor(obs), torch.as_tensor(actions)
+    stats = [(x.mean(0), x.std(0) + 1e-8) for x in (obs, actions)]
+    return (obs - stats[0][0]) / stats[0][1], (actions - stats[1][0]) / stats[1][1], stats
+
+
 def load_maze(data_dir=None):
     """Expert states and actions of the authors' maze.pt, normalized, with (mean, std) of each."""
     demos = load_official("maze", data_dir)
-    obs, actions = torch.as_tensor(demos.obs), torch.as_tensor(demos.actions)
-    stats = [(x.mean(0), x.std(0) + 1e-8) for x in (obs, actions)]
-    return (obs - stats[0][0]) / stats[0][1], (actions - stats[1][0]) / stats[1][1], stats
+    return normalize(demos.obs, demos.actions)
 
 
 def beta_schedule(n_steps: int) -> torch.Tensor:
     """β_n from 1e-4 to 0.02 along a sigmoid (the authors' schedule, stretched to [0, 1])."""
     s = torch.sigmoid(torch.linspace(-6.0, 6.0, n_steps, dtype=torch.float64))
     return ((s - s.min()) / (s.max() - s.min()) * (0.02 - 1e-4) + 1e-4).float()
+
+
+def antithetic_steps(b: int, n_steps: int, g: torch.Generator) -> torch.Tensor:
+    """Diffusion steps n for a batch: half uniform, the other half T − 1 − n (antithetic
+    pairs, the authors' choice: a batch-mean loss of lower variance)."""
+    half = torch.randint(0, n_steps, ((b + 1) // 2,), generator=g)
+    return torch.cat([half, n_steps - 1 - half])[:b]
 
 
 class EpsNet(nn.Module):
@@ -75,7 +89,7 @@ class EpsNet(nn.Module):
 def diffusion_loss(eps_net, alpha_bars, x, n, eps):
     """L_diff = ||ε̂(x_n, n) − ε||² (Eq. 2), batch mean; x_n = sqrt(ᾱ_n) x + sqrt(1 − ᾱ_n) ε."""
     ab = alpha_bars[n].unsqueeze(-1)
-    return (eps_net(ab.sqrt() * x + (1 - ab).sqrt() * eps, n) - eps).pow(2).mean()
+    return (eps_net(ab.sqrt() * x + (1 - ab).sqrt() * eps, n) - eps).pow(2).mean(-1).mean()
 
 
 def dm_loss(eps_net, alpha_bars, s, a_hat, a, n, eps):
@@ -87,31 +101,54 @@ def dm_loss(eps_net, alpha_bars, s, a_hat, a, n, eps):
 
 
 def policy_net(obs_dim: int, action_dim: int, width: int = 256) -> nn.Sequential:
-    """The deterministic policy π(s) = â: three Tanh hidden layers (normalized units)."""
-    return nn.Sequential(nn.Linear(obs_dim, width), nn.Tanh(), nn.Linear(width, width),
-                         nn.Tanh(), nn.Linear(width, width), nn.Tanh(),
-                         nn.Linear(width, action_dim))
+    """The deterministic policy π(s) = â: three Tanh hidden layers (normalized units),
+    orthogonal weights and zero biases (the authors' initialization)."""
+    net = nn.Sequential(nn.Linear(obs_dim, width), nn.Tanh(), nn.Linear(width, width),
+                        nn.Tanh(), nn.Linear(width, width), nn.Tanh(),
+                        nn.Linear(width, action_dim))
+    for linear in net[::2]:
+        nn.init.orthogonal_(linear.weight, gain=nn.init.calculate_gain("tanh"))
+        nn.init.zeros_(linear.bias)
+    return net
 
 
-def train(args: Args, states, actions):
-    """Fit the DDPM on the expert pairs, freeze it, then train the policy (Eq. 6)."""
+def optimizer(net: nn.Module, lr: float, steps: int):
+    """Adam (fused: several times faster on a CPU) whose learning rate falls linearly to 0
+    over the training, as in the authors' code: the last steps refine."""
+    opt = torch.optim.Adam(net.parameters(), lr=lr, fused=True)
+    return opt, torch.optim.lr_scheduler.LambdaLR(opt, lambda i: 1 - i / steps)
+
+
+def gradient_step(loss, net: nn.Module, opt, decay, clip_norm: float) -> None:
+    """Backward, the gradient's norm clipped at ``clip_norm`` (the authors'), Adam, decay."""
+    opt.zero_grad()
+    loss.backward()
+    nn.utils.clip_grad_norm_(net.parameters(), clip_norm)
+    opt.step(), decay.step()
+
+
+def fit_ddpm(args: Args, pairs):
+    """The ε-network fit on expert pairs (Eq. 2), then frozen; returns it and ᾱ_n."""
+    torch.manual_seed(args.seed)  # the initialization; then the batches, n and ε
     g = torch.Generator().manual_seed(args.seed)
-    torch.manual_seed(args.seed)
-    dim, b = states.shape[1] + actions.shape[1], args.batch_size
     alpha_bars = torch.cumprod(1 - beta_schedule(args.n_steps), 0)
-    eps_net = EpsNet(dim, args.n_steps)
-    opt = torch.optim.Adam(eps_net.parameters(), lr=args.dm_lr)
-    pairs = torch.cat([states, actions], 1)
-    for _ in range(args.dm_steps if args.lam > 0 else 0):
-        x = pairs[torch.randint(0, len(pairs), (b,), generator=g)]
-        n = torch.randint(0, args.n_steps, (b,), generator=g)
+    eps_net = EpsNet(pairs.shape[1], args.n_steps)
+    opt, decay = optimizer(eps_net, args.dm_lr, args.dm_steps)
+    for _ in range(args.dm_steps):
+        x = pairs[torch.randint(0, len(pairs), (args.batch_size,), generator=g)]
+        n = antithetic_steps(args.batch_size, args.n_steps, g)
         loss = diffusion_loss(eps_net, alpha_bars, x, n, torch.randn(x.shape, generator=g))
-        opt.zero_grad(), loss.backward(), opt.step()
-    eps_net.requires_grad_(False).eval()  # frozen: DBC trains the policy only
+        gradient_step(loss, eps_net, opt, decay, args.clip_norm)
+    return eps_net.requires_grad_(False).eval(), alpha_bars  # DBC trains the policy only
 
+
+def train_policy(args: Args, states, actions, eps_net=None, alpha_bars=None):
+    """The policy trained with L_BC + λ · L_DM (Eq. 6); ``eps_net`` is needed when λ > 0."""
+    torch.manual_seed(args.seed)
+    g = torch.Generator().manual_seed(args.seed)
+    b, dim = args.batch_size, states.shape[1] + actions.shape[1]
     policy = policy_net(states.shape[1], actions.shape[1])
-    opt = torch.optim.Adam(policy.parameters(), lr=args.lr)
-    decay = torch.optim.lr_scheduler.LambdaLR(opt, lambda i: 1 - i / args.policy_steps)
+    opt, decay = optimizer(policy, args.lr, args.policy_steps)
     for _ in range(args.policy_steps):
         idx = torch.randint(0, len(states), (b,), generator=g)
         s, a = states[idx], actions[idx]
@@ -119,11 +156,17 @@ def train(args: Args, states, actions):
         bc_loss = (a_hat - a).pow(2).mean()  # L_BC (Eq. 1)
         loss = bc_loss
         if args.lam > 0:
-            n = torch.randint(0, args.n_steps, (b,), generator=g)
+            n = antithetic_steps(b, args.n_steps, g)
             eps = torch.randn((b, dim), generator=g)
             loss = bc_loss + args.lam * dm_loss(eps_net, alpha_bars, s, a_hat, a, n, eps)
-        opt.zero_grad(), loss.backward(), opt.step(), decay.step()
+        gradient_step(loss, policy, opt, decay, args.clip_norm)
     return policy.eval()
+
+
+def train(args: Args, states, actions):
+    """Fit the DDPM on the expert pairs (not needed for BC, λ = 0), then train the policy."""
+    guide = fit_ddpm(args, torch.cat([states, actions], 1)) if args.lam > 0 else (None, None)
+    return train_policy(args, states, actions, *guide)
 
 
 def success_rate(policy, stats, args: Args) -> float:

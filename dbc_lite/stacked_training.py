@@ -28,7 +28,8 @@ from tqdm.auto import tqdm
 from dbc_lite import device, validate
 from dbc_lite.core.demonstrations import Demonstrations, normalized_pairs
 from dbc_lite.core.guide import Guide
-from dbc_lite.core.nets import DEPTH, WIDTH, adam, linear_decay, step_callbacks
+from dbc_lite.core.nets import (DEPTH, MAX_GRAD_NORM, WIDTH, adam, linear_decay,
+                                step_callbacks)
 from dbc_lite.core.policy import (GUIDED_POLICY, POLICY, Policy, check_inputs,
                                   check_training)
 from dbc_lite.validate import InputError
@@ -163,7 +164,7 @@ def _random_streams(members: Sequence[Member], on: torch.device):
 
 
 @torch.no_grad()
-def _clip_per_member(params: dict, max_norm: float = 0.5) -> None:
+def _clip_per_member(params: dict, max_norm: float = MAX_GRAD_NORM) -> None:
     """Clip each member's gradient norm at ``max_norm``, as ``clip_grad_norm_`` does for
     one policy."""
     grads = [p.grad for p in params.values()]

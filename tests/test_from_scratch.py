@@ -1,13 +1,20 @@
 """DBC from scratch (``dbc_lite.from_scratch``, the one-page re-implementation of the
-Instructors page): its loss is the library's, and it learns MAZE."""
+Instructors page): its loss and its training steps are the library's, and it learns MAZE
+as the library does."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 
 from dbc_lite import from_scratch as fs
+from dbc_lite.core.demonstrations import Demonstrations
 from dbc_lite.core.diffusion import antithetic_steps, DDPM
+from dbc_lite.core.guide import fit_guide
+from dbc_lite.core.policy import train_policy
+from dbc_lite.data import load_official
+from dbc_lite.evaluation import evaluate
 from dbc_lite.guides import dm_loss
 from dbc_lite.core.nets import freeze
 
@@ -48,20 +55,62 @@ def test_dm_loss_equals_the_librarys():
     assert min(values) == 0.0 and max(values) > 1e-3, values
 
 
+def library_models(demos: Demonstrations, args: fs.Args):
+    """The library's DDPM (``None`` for BC) and policy, trained as the book's MAZE
+    experiment trains them (:mod:`dbc_book.experiments.maze`) at the settings ``args``."""
+    guide = (fit_guide(demos, args.dm_steps, args.dm_lr, args.batch_size, args.seed)
+             if args.lam > 0 else None)
+    policy, _ = train_policy(demos, args.policy_steps, args.lr, guide=guide, lam=args.lam,
+                             batch_size=args.batch_size, seed=args.seed, progress=False)
+    return guide, policy
+
+
+@pytest.mark.parametrize("lam", [0.0, 5.0])
+def test_training_steps_are_the_librarys(lam):
+    """Three DDPM steps and three policy steps from the same seed (so the same
+    initialization, minibatches, steps n and noise ε) leave the page's ε-network and policy
+    with exactly the library's weights: its gradient clipping, fused Adam, learning-rate
+    decay (1, 2/3, 1/3 of lr here), antithetic steps and the authors' initialization are
+    the library's, for BC (λ = 0) and DBC."""
+    g = np.random.default_rng(0)
+    obs = g.normal(size=(300, OBS_DIM)).astype(np.float32)
+    actions = (0.5 * obs[:, :ACT_DIM] + 0.1 * g.normal(size=(300, ACT_DIM))).astype(np.float32)
+    args = fs.Args(seed=3, dm_steps=3, policy_steps=3, lam=lam, batch_size=B)
+    states, expert, _ = fs.normalize(obs, actions)
+    guide, policy = library_models(Demonstrations(obs, actions, np.array([150, 300])), args)
+    if lam > 0:
+        eps_net, alpha_bars = fs.fit_ddpm(args, torch.cat([states, expert], 1))
+        for name, theirs in guide.ddpm.eps_net.state_dict().items():
+            torch.testing.assert_close(eps_net.state_dict()[name], theirs, rtol=0, atol=0,
+                                       msg=f"ε-network {name} after {args.dm_steps} steps")
+        ours = fs.train_policy(args, states, expert, eps_net, alpha_bars)
+    else:
+        ours = fs.train_policy(args, states, expert)
+    for name, theirs in policy.net.state_dict().items():
+        torch.testing.assert_close(ours.state_dict()[name], theirs, rtol=0, atol=0,
+                                   msg=f"policy {name} after {args.policy_steps} steps")
+
+
 @pytest.mark.slow
-def test_it_learns_maze(official_dir):
+def test_it_learns_maze_as_the_library_does(official_dir):
     """A short DBC training (λ = 5; 300 DDPM steps, 500 policy steps) reaches the goal far
-    more often than an untrained policy, evaluated on the same 50 episodes, for 2 seeds.
+    more often than an untrained policy, evaluated on the same 50 episodes, and exactly as
+    often as the library's DBC trained at the same settings, for 2 seeds.
 
     Measured on the project's 2-core machine: untrained 2% and 6% (seeds 1 and 2; a start
-    near its goal succeeds by chance), trained 40% and 48%, about 9 s per seed."""
+    near its goal succeeds by chance), trained 40% and 48% (the page and the library
+    alike), about 20 s per seed."""
     states, actions, stats = fs.load_maze(official_dir)
-    untrained, trained = [], []
+    demos = load_official("maze", official_dir)
+    untrained, trained, library = [], [], []
     for seed in (1, 2):
         args = fs.Args(seed=seed, dm_steps=300, policy_steps=500, eval_episodes=50)
         torch.manual_seed(seed)
         untrained.append(fs.success_rate(fs.policy_net(OBS_DIM, ACT_DIM).eval(), stats, args))
         trained.append(fs.success_rate(fs.train(args, states, actions), stats, args))
+        _, policy = library_models(demos, args)
+        library.append(evaluate(policy.act, "maze", args.eval_episodes, seed=seed).success_rate)
+    assert trained == library, (trained, library)
     assert sum(trained) / 2 >= sum(untrained) / 2 + 20, (untrained, trained)
     assert min(trained) >= 20, (untrained, trained)
 

@@ -115,10 +115,14 @@ def linear_decay(opt: torch.optim.Optimizer, steps: int):
     return torch.optim.lr_scheduler.LambdaLR(opt, lambda i: max(0.0, 1.0 - i / steps))
 
 
+# The authors clip every gradient's norm at 0.5 (the policy's and the generative models').
+MAX_GRAD_NORM = 0.5
+
+
 def gradient_step(loss: torch.Tensor, opt: torch.optim.Optimizer, params,
-                  sched=None, max_norm: float = 0.5) -> None:
-    """One training step as the authors take it: backward, clip the gradient norm at 0.5,
-    Adam step, then the learning-rate schedule (when there is one)."""
+                  sched=None, max_norm: float = MAX_GRAD_NORM) -> None:
+    """One training step as the authors take it: backward, clip the gradient norm at
+    :data:`MAX_GRAD_NORM`, Adam step, then the learning-rate schedule (when there is one)."""
     opt.zero_grad()
     loss.backward()
     nn.utils.clip_grad_norm_(params, max_norm)
