@@ -97,9 +97,9 @@ def test_it_learns_maze_as_the_library_does(official_dir):
     more often than an untrained policy, evaluated on the same 50 episodes, and exactly as
     often as the library's DBC trained at the same settings, for 2 seeds.
 
-    Measured on the project's 2-core machine: untrained 2% and 6% (seeds 1 and 2; a start
-    near its goal succeeds by chance), trained 40% and 48% (the page and the library
-    alike), about 20 s per seed."""
+    Measured on the project's 2-core machine: untrained 4% and 4% (seeds 1 and 2; a start
+    near its goal succeeds by chance), trained 72% and 60% (the page and the library
+    alike), about 5 s of one core per training."""
     states, actions, stats = fs.load_maze(official_dir)
     demos = load_official("maze", official_dir)
     untrained, trained, library = [], [], []
