@@ -163,6 +163,8 @@ def fit_ddpm(args: Args, pairs):
 
 def train_policy(args: Args, states, actions, eps_net=None, alpha_bars=None):
     """The policy trained with L_BC + λ · L_DM (Eq. 6); ``eps_net`` is needed when λ > 0."""
+    if args.lam > 0 and eps_net is None:
+        raise ValueError(f"lam={args.lam} needs the fitted eps_net and alpha_bars of fit_ddpm")
     torch.manual_seed(args.seed)
     g = torch.Generator().manual_seed(args.seed)
     b, dim = args.batch_size, states.shape[1] + actions.shape[1]

@@ -119,3 +119,8 @@ def test_it_learns_maze_as_the_library_does(official_dir):
 def test_bad_settings_are_refused_naming_them(bad):
     with pytest.raises(ValueError, match=next(iter(bad))):
         fs.Args(**bad)
+
+
+def test_dbc_without_a_fitted_ddpm_is_refused():
+    with pytest.raises(ValueError, match="eps_net"):
+        fs.train_policy(fs.Args(lam=5.0), torch.zeros((4, OBS_DIM)), torch.zeros((4, ACT_DIM)))
