@@ -12,8 +12,8 @@ three training steps leave it with exactly the library's weights, and that a sho
 succeeds on MAZE exactly as often as the library's. At the chapters' MAZE settings (the
 flags below; λ = 5, batch 128, T = 1000, lr 1e-3 for both) its BC scores chapter 3's 92%,
 97%, 93% (seeds 1-3) and its DBC 92%, 93%, 94%, where chapter 3 stores 94%, 94%, 93% from
-an earlier version of the library (today's library ends with the page's very weights, 92%
-on seed 1): −0.7 points, 95% interval [−4.5, 3.1], within seed noise. About 1¾ minutes of
+an earlier version of the library (today's library gives the page's 92%, 93%, 94%, with
+the very same weights on seed 1): −0.7 points, 95% interval [−4.5, 3.1], within seed noise. About 1¾ minutes of
 one core for DBC, 40 s for BC. Without the clipping, the DDPM's learning-rate decay, the
 initialization and the antithetic steps (the page's first version) DBC reached 78%, 93%,
 93% and BC 90%, 92%, 86%.
