@@ -109,18 +109,10 @@ class _Outcomes:
                           trajectories, self.min_distance)
 
 
-def evaluate(
-    act: ActFn,
-    task_id: str,
-    n_episodes: int,
-    seed: int = 0,
-    n_envs: int = 100,
-    record: bool = False,
-    reset_fn: ResetFn | None = None,
-    maze_map: list[list[int]] | None = None,
-    progress: bool = False,
-    rules=None,
-) -> EvalResult:
+def evaluate(act: ActFn, task_id: str, n_episodes: int, seed: int = 0, n_envs: int = 100,
+             record: bool = False, reset_fn: ResetFn | None = None,
+             maze_map: list[list[int]] | None = None, progress: bool = False,
+             rules=None) -> EvalResult:
     """Run ``n_episodes`` episodes of ``act`` and report success, lengths and speed; bad
     arguments or actions (not ``(B, action_dim)``, not finite) raise ``InputError``.
 

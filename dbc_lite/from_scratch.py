@@ -4,23 +4,11 @@ a policy trained with L = L_BC + λ · max(L_diff(s, â) − L_diff(s, a), 0) (E
 success rate out. Only the demonstrations and the MAZE episodes come from the library.
 
 It trains as the library does (:mod:`dbc_lite.core`): the same networks, the authors'
-orthogonal initialization of the policy, Adam whose learning rate falls linearly to 0 (the
-DDPM's and the policy's), every gradient's norm clipped at 0.5, antithetic diffusion steps,
-and from one seed the same initial weights, minibatches, steps n and noise ε.
-``tests/test_from_scratch.py`` checks that its L_DM is :func:`dbc_lite.guides.dm_loss`, that
-three training steps leave it with exactly the library's weights, and that a short training
-succeeds on MAZE exactly as often as the library's. At the chapters' MAZE settings (its
-defaults; λ = 5, batch 128, T = 1000, lr 1e-3 for both) its BC scores chapter 3's 92%,
-97%, 93% (seeds 1-3) and its DBC 92%, 93%, 94%, where chapter 3 stores 94%, 94%, 93% from
-an earlier commit on another machine (today's library, here, gives the page's 92%, 93%, 94%, with
-the very same weights on seed 1): −0.7 points, 95% interval [−4.5, 3.1], within seed noise. About 1¾ minutes of
-one core for DBC, 40 s for BC. Without the clipping, the DDPM's learning-rate decay, the
-initialization and the antithetic steps (the page's first version) DBC reached 78%, 93%,
-93% and BC 90%, 92%, 86%.
-
-It leaves out the library's argument checks, progress bars and devices, and its clamp of
-normalized values at ±10 (the demonstrations' largest is 2.3 standard deviations; the
-BC's success rates, the library's to the episode, show that it costs nothing here).
+orthogonal initialization, Adam decayed linearly to 0, gradients clipped at 0.5, antithetic
+diffusion steps, and from one seed the same weights, minibatches, n and ε:
+``tests/test_from_scratch.py`` checks its weights against the library's after three steps.
+It leaves out the library's argument checks, progress bars, devices and its ±10 clamp of
+normalized values. The instructors' page gives what it scores and what each detail costs.
 
     python -m dbc_lite.from_scratch --seed 1          # the chapters' MAZE settings
     python -m dbc_lite.from_scratch --seed 1 --lam 0  # BC

@@ -3,28 +3,20 @@ its episodes are started and scored (book chapter "The benchmark"). Each Table 1
 two, named in :data:`PROTOCOLS`:
 
 * ``"dbc-lite-v1"``, what this book ran first: gymnasium-robotics' own Fetch resets, our
-  P-controllers' whole 50-step episodes, the full ``25 + 3`` observation and success at
-  the last step; MAZE as ``PointMaze_Medium-v3``, ``maze.pt`` mapped without the
-  particle's offset.
+  P-controllers' whole 50-step episodes, the full ``25 + 3`` observation, success at the
+  last step; MAZE as ``PointMaze_Medium-v3``, ``maze.pt`` without the particle's offset.
 * ``"authors"``, the authors' code (NTURobotLearningLab/DBC), written here from their
-  description, not copied. FETCHPICK (``configs/fetchPick/*.yaml``, the environment
-  ``FetchPickAndPlaceDiffHoldout`` of ``dbc/envs/fetch/custom_fetch.py``): object and
-  goal 0.1 m to either side of the gripper, each offset by a :class:`HoldoutSampler`, the
-  goal at table + 0.15 m; the evaluation widens the demonstrations' boxes by 1.25, so
-  part of it starts outside the demonstrated range; success at any step ends the
-  episode (their ``GoalCheckerWrapper``); demonstrations by
-  :class:`dbc_lite.experts.fetch.AuthorsPickController`; 16 observed numbers (their
-  ``EasyObsFetchWrapper``, :func:`observation_view`). FETCHPUSH: no configuration is
-  published (the paper's data come from Lee et al. 2021), so FETCHPICK's construction
-  with the goal on the table, and our push controller's demonstrations. MAZE
-  (``configs/maze/dbc.yaml``, their bundled D4RL's ``maze2d-medium-v2``): 400 steps,
-  success within 0.5, start and goal a free cell's centre plus U(−0.1, 0.1)², initial
-  velocity N(0, 0.1²), and ``maze.pt`` mapped with D4RL's 0.2 particle offset
-  (:func:`dbc_lite.envs.d4rl_to_pointmaze`).
+  description, not copied. FETCHPICK (``dbc/envs/fetch/custom_fetch.py``): object and goal
+  0.1 m to either side of the gripper, each offset by a :class:`HoldoutSampler` (boxes
+  widened 1.25 times at evaluation), the goal 0.15 m above the table, success at any step
+  ends the episode, demonstrations by :class:`dbc_lite.experts.fetch.AuthorsPickController`,
+  16 observed numbers (:func:`observation_view`). FETCHPUSH (no configuration published):
+  FETCHPICK's construction with the goal on the table. MAZE (D4RL's ``maze2d-medium-v2``):
+  400 steps, success within 0.5, start and goal noise U(−0.1, 0.1)², initial velocity
+  N(0, 0.1²), ``maze.pt`` with D4RL's 0.2 particle offset.
 
-A Fetch evaluation runs each episode to its step limit and records the success at the
-last step, the first step that reached the goal and the smallest distance, so that both
-success rules score one run (:class:`dbc_lite.evaluation.TaskEvalResult`).
+A Fetch evaluation records the success at the last step, the first step that reached the
+goal and the smallest distance, so that both success rules score one run.
 """
 
 from __future__ import annotations

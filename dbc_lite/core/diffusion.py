@@ -165,16 +165,9 @@ class DDPM(nn.Module):
         """Joint samples ``(n_samples, dim)`` by :func:`ancestral_sample`."""
         return ancestral_sample(self.eps_net, (n_samples, self.dim), self, generator)
 
-    def fit(
-        self,
-        data: torch.Tensor,
-        steps: int,
-        lr: float = 1e-3,
-        batch_size: int = 128,
-        seed: int = 0,
-        progress: bool = True,
-        on_step: StepCallback | None = None,
-    ) -> list[float]:
+    def fit(self, data: torch.Tensor, steps: int, lr: float = 1e-3, batch_size: int = 128,
+            seed: int = 0, progress: bool = True,
+            on_step: StepCallback | None = None) -> list[float]:
         """Train on ``data`` (``(N, dim)``, already normalized) by :func:`dbc_lite.core.nets.fit_loop`
         (``on_step(step, loss)`` after every step).
 

@@ -44,14 +44,8 @@ def step_callbacks(what: str, on_step: StepCallback | None = None) -> list[StepC
     return [on_step] * (on_step is not None) + [watch(what) for watch in _WATCHERS.get()]
 
 
-def mlp(
-    in_dim: int,
-    out_dim: int,
-    width: int,
-    depth: int,
-    activation: type[nn.Module] = nn.ReLU,
-    orthogonal: bool = False,
-) -> nn.Sequential:
+def mlp(in_dim: int, out_dim: int, width: int, depth: int,
+        activation: type[nn.Module] = nn.ReLU, orthogonal: bool = False) -> nn.Sequential:
     """``depth`` hidden layers of ``width`` units, then a linear output layer.
 
     Args:

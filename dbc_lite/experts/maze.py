@@ -75,14 +75,8 @@ class MazeExpert:
         switch_radius: distance at which the controller moves to the next waypoint.
     """
 
-    def __init__(
-        self,
-        maze_map: list[list[int]],
-        kp: float = MAZE_KP,
-        kd: float = MAZE_KD,
-        jitter: float = 0.2,
-        switch_radius: float = 0.3,
-    ):
+    def __init__(self, maze_map: list[list[int]], kp: float = MAZE_KP, kd: float = MAZE_KD,
+                 jitter: float = 0.2, switch_radius: float = 0.3):
         self.maze_map = maze_map
         self.kp, self.kd, self.jitter, self.switch_radius = kp, kd, jitter, switch_radius
         self.waypoints: list[np.ndarray] = []
@@ -111,15 +105,9 @@ class MazeExpert:
         return np.clip(action, -1.0, 1.0).astype(np.float32)
 
 
-def collect(
-    task_id: str,
-    n_episodes: int,
-    seed: int = 0,
-    expert: MazeExpert | None = None,
-    reset_options=None,
-    only_successes: bool = True,
-    progress: bool = True,
-) -> Demonstrations:
+def collect(task_id: str, n_episodes: int, seed: int = 0, expert: MazeExpert | None = None,
+            reset_options=None, only_successes: bool = True,
+            progress: bool = True) -> Demonstrations:
     """Roll out a scripted expert (the task's maze expert by default) and keep the
     ``(obs, action)`` pairs of ``n_episodes`` episodes (only successful ones, with
     ``only_successes``); episode ``k`` is reset with

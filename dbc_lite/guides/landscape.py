@@ -10,17 +10,10 @@ from dbc_lite import device, validate
 from dbc_lite.core.guide import DiffusionGuide
 
 
-def score_action_grid(
-    guide: DiffusionGuide,
-    obs_normalizer,
-    action_normalizer,
-    obs: np.ndarray,
-    low: float = -1.0,
-    high: float = 1.0,
-    resolution: int = 41,
-    n_draws: int = 16,
-    seed: int = 0,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def score_action_grid(guide: DiffusionGuide, obs_normalizer, action_normalizer,
+                      obs: np.ndarray, low: float = -1.0, high: float = 1.0,
+                      resolution: int = 41, n_draws: int = 16,
+                      seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``L_diff(s, a)`` over a grid of 2-D actions for one raw observation ``obs``.
 
     Used by the chapter "A diffusion model of expert state-action pairs" to show that
