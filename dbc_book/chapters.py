@@ -246,15 +246,33 @@ def _checked(name: str, df: pd.DataFrame, meta: dict, reference: str) -> str:
 
 
 def show_verdict(claims: pd.DataFrame, label: str = "the paper's claim",
-                 prefix: str | None = None) -> None:
+                 prefix: str | None = None, experiment: str | None = None) -> None:
     """Display a claims table (:func:`dbc_book.stats.claims_table`: every claim decided by
     the book's one verdict rule) and, under it, which claims were reproduced, contradicted
     and left inconclusive (:func:`dbc_book.stats.verdict_text`; ``prefix``: a column
-    written before each claim there, such as ``task``)."""
+    written before each claim there, such as ``task``). With ``experiment``, the rows the
+    evidence rule supersedes say so, as the page "Claims" does
+    (:func:`dbc_book.paper_claims.verdict_words`), and are not listed as decided."""
     from IPython.display import Markdown
 
+    from dbc_book.paper_claims import SUPERSEDED_VERDICT, superseded_rows, verdict_words
+
+    claims = claims.copy()
+    superseded = superseded_rows(experiment) if experiment else {}
+    for (task, row), by in superseded.items():
+        rows = claims[label] == row
+        if task is not None and prefix is not None:
+            rows &= claims[prefix] == task
+        claims.loc[rows, "verdict"] = [verdict_words(v, v, by) for v in claims.verdict[rows]]
     _show(table(verdict_view(claims, label, prefix)))
-    _show(Markdown(stats.verdict_text(claims, label, prefix)))
+    text = stats.verdict_text(claims, label, prefix)
+    if superseded:
+        names = claims[claims.verdict.str.startswith(SUPERSEDED_VERDICT)]
+        text += ("\n\n**Superseded** (the evidence rule: a larger run of the same seeds "
+                 "decides): " + "; ".join(
+                     (f"{r[prefix]}: " if prefix else "") + r[label]
+                     for r in names.to_dict("records")) + ".")
+    _show(Markdown(text))
 
 
 def verdict_view(claims: pd.DataFrame, label: str = "the paper's claim",

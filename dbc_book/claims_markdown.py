@@ -12,7 +12,8 @@ import pandas as pd
 from dbc_book import paper_numbers
 from dbc_book.budget import STORED_BUDGET, get_budget
 from dbc_book.paper_claims import (CLAIMS, DECIDED, EVIDENCE_RULE, NORMALIZATION_RERUN, NOT_STORED,
-                             NOT_TESTABLE, SUPERSEDED_VERDICT, TABLE2_RUNS, claims_overview)
+                             NOT_TESTABLE, SUPERSEDED_VERDICT, TABLE2_RUNS, claims_overview,
+                             superseding_run, verdict_words)
 from dbc_book.stats import MISSING, interval_on_one_line
 from dbc_book.results import load_stored
 
@@ -66,10 +67,8 @@ def claims_markdown() -> str:
                   "| seeds |",
                   "|---|---|---|---|---|---|---|"]
         for r in df[df.claim == c.id].to_dict("records"):
-            verdict = f"**{r['verdict']}**"
-            if r["superseded by"]:
-                verdict = (f"**{SUPERSEDED_VERDICT}** by the next row (alone: "
-                           f"{r['rule verdict']})")
+            verdict = verdict_words(r["verdict"], r["rule verdict"], r["superseded by"]
+                                    and superseding_run(df, r["superseded by"]), bold=True)
             if r["reason"]:
                 notes.append(f"[{len(notes) + 1}] {r['claim']}, {r['part']}: {r['reason']}.")
                 verdict += f" [{len(notes)}]"

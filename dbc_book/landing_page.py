@@ -14,7 +14,7 @@ import pandas as pd
 
 from dbc_book import paper_numbers, stats
 from dbc_book.budget import STORED_BUDGET, get_budget
-from dbc_book.paper_claims import DECIDED
+from dbc_book.paper_claims import DECIDED, superseding_run, verdict_words
 from dbc_book.chapters import Table
 from dbc_book.stats import MISSING
 from dbc_book.results import load_stored
@@ -262,8 +262,8 @@ def results_at_a_glance() -> Table:
             continue
         diff = (MISSING if r["95% interval"] == MISSING
                 else f"{r['mean difference']} {r['95% interval']}")
-        verdict = (f"superseded (alone: {r['rule verdict']})" if r["superseded by"]
-                   else r["verdict"])
+        verdict = verdict_words(r["verdict"], r["rule verdict"], r["superseded by"]
+                                and superseding_run(overview, r["superseded by"]))
         rows.append((r["chapter"][:2].lstrip("0"), what, f"{r['ours']} ({r['seeds']} seeds)",
                      r["paper"], diff, verdict))
     df = pd.DataFrame(rows, columns=GLANCE_COLUMNS)

@@ -46,6 +46,38 @@ EVIDENCE_RULE = ("Where two stored runs test the same part of a claim and the la
                  "counted.")
 
 
+def verdict_words(verdict: str, rule_verdict: str | None = None,
+                  superseded_by: str | None = None, bold: bool = False) -> str:
+    """A part's verdict as every page writes it (the Claims page, the landing page's glance
+    table and the chapters' claims tables): the rule's verdict, or, for a part the evidence
+    rule supersedes, that it is superseded, by which run, and what it says alone; ``bold``
+    in Markdown (the Claims page)."""
+    mark = "**" if bold else ""
+    if superseded_by:
+        return f"{mark}{SUPERSEDED_VERDICT}{mark} by {superseded_by} (alone: {rule_verdict})"
+    return f"{mark}{verdict}{mark}"
+
+
+def superseding_run(overview: pd.DataFrame, label: str) -> str:
+    """The part ``label`` that supersedes another, as the pages name it: "the 10-seed run"."""
+    return f"the {overview[overview.part == label].seeds.iloc[0]}-seed run"
+
+
+def superseded_rows(experiment: str) -> dict[tuple[str | None, str], str]:
+    """The rows of ``experiment``'s claims table that the evidence rule supersedes
+    (:data:`SUPERSEDED`), each as ``(task, claim row) -> the run that supersedes it``
+    (:func:`superseding_run`), where that run is stored and decided (:func:`claims_overview`)."""
+    overview = claims_overview()
+    parts = {p.label: p for c in CLAIMS for p in c.parts if isinstance(p, Part)}
+    found = {}
+    for old, new in SUPERSEDED.items():
+        part = parts[old]
+        rows = overview[overview.part == old]
+        if part.experiment == experiment and not rows.empty and rows["superseded by"].iloc[0]:
+            found[(part.task, part.row)] = superseding_run(overview, new)
+    return found
+
+
 # C8's part rerun on maze.pt under the authors' MAZE protocol
 NORMALIZATION_RERUN = "the same, the authors' data and MAZE protocol"
 # Table 2's two runs: (how a part's label begins, the experiment); the second is on

@@ -322,3 +322,31 @@ def test_findings_in_detail_says_whether_the_authors_loop_explains_their_weaker_
                                   "95% interval": "[+8.0, +12.0]"}])
         text = " ".join(claims_markdown._exact_pipeline(overview))
         assert "their Adam eps" in text and "*reproduced*" in text and said in text, text
+
+
+def test_a_verdict_reads_the_same_on_every_page():
+    """One rendering: the rule's verdict, or a superseded part with its run and its own
+    verdict; the chapters' table marks the same row the Claims page supersedes."""
+    from dbc_book import chapters
+    from dbc_book.experiments import table1
+    from dbc_book.paper_claims import superseded_rows, verdict_words
+    from dbc_book.results import load_stored
+
+    assert verdict_words("reproduced") == "reproduced"
+    assert verdict_words("superseded", "contradicted", "the 10-seed run") == (
+        "superseded by the 10-seed run (alone: contradicted)")
+    assert superseded_rows("benchmark") == {("maze", "DBC > BC"): "the 10-seed run"}
+    shown = []
+    chapters._show, old = shown.append, chapters._show
+    try:
+        chapters.show_verdict(table1.table1_claims(load_stored("benchmark", "book")[0]),
+                              prefix="task", experiment="benchmark")
+    finally:
+        chapters._show = old
+    view, text = shown[0].df, shown[1].data
+    maze_bc = view[(view.task == "maze") & (view["the paper's claim"] == "DBC > BC")]
+    assert maze_bc.verdict.tolist() == [
+        "superseded by the 10-seed run (alone: contradicted)"]
+    contradicted = text.split("**Contradicted:**")[1].split("\n")[0]
+    assert "maze: DBC > BC" not in contradicted and "maze: DBC > BC." in text.split(
+        "**Superseded**")[1]

@@ -342,7 +342,7 @@ if stored is not None:
 
 # %% tags=["hide-input"]
 if stored is not None:
-    chapters.show_verdict(table1.table1_claims(book_df), prefix="task")
+    chapters.show_verdict(table1.table1_claims(book_df), prefix="task", experiment="benchmark")
 
 
 # %% [markdown]
