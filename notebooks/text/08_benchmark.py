@@ -33,7 +33,7 @@
 #   demonstrations come from, and what HANDROTATE would take;
 # - how to run any cell of Table 1 on its own.
 #
-# **Run time**: about four minutes on one core. It trains BC, DBC, Implicit BC and
+# **Run time**: about 3 minutes on one core (3.0 minutes measured on one core of our 2-core machine, beside one other chapter). It trains BC, DBC, Implicit BC and
 # Diffusion Policy on MAZE for 3,000 steps each, and the small example of its second
 # exercise, and reads Table 1 from `results/`.
 # Table 1 itself is run
@@ -166,7 +166,7 @@ chapters.show_source(diffusion_policy.DiffusionPolicy.sample)
 # Now train the four methods yourself. The task is MAZE, with our expert's 100
 # demonstrations (chapter {doc}`03_dbc`'s). Every model starts from seed 1 and uses Table 1's
 # networks and learning rate, and DBC uses the book's λ = 5. Table 1 trains each model for
-# 10,000 steps. Here each trains for 3,000, so that the cell finishes in about three minutes
+# 10,000 steps. Here each trains for 3,000, so that the cell finishes in about two minutes
 # on one core. Implicit BC takes most of that time, since every one of its steps scores 64
 # counter-examples per expert pair. Change `steps` and rerun to train longer.
 #
