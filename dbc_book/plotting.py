@@ -234,9 +234,14 @@ def plot_spiral_trajectories(expert_states: np.ndarray, policy_states: dict,
         ax.set_title(method, fontsize=10)
         ax.set_xlabel("x")
         ax.set_aspect("equal")
-        ax.legend(loc="lower right", fontsize=7)
     axes[0][0].set_ylabel("y")
-    fig.tight_layout()
+    # one legend for all panels, below them: each panel's own covered its trajectories
+    expert = plt.Line2D([], [], color="k", lw=1.2, label="expert (script)")
+    policy = plt.Line2D([], [], color="C0", lw=1, ls="--", label="policy, same start")
+    start = plt.Line2D([], [], color="C0", marker="o", ls="", ms=4, label="start")
+    fig.legend(handles=[expert, policy, start], loc="lower center", ncol=3, fontsize=10,
+               frameon=False)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
     return fig
 
 

@@ -58,6 +58,7 @@ from scipy import stats
 MISSING = "—"
 
 from dbc_book import paper_numbers
+from dbc_book.budget import reader_name
 
 # ------------------------------------------------------------------- the verdict rule
 
@@ -387,9 +388,10 @@ def success_ci(df: pd.DataFrame, method: str, variant: str) -> tuple[float, floa
 
 
 def describe(meta: dict) -> str:
-    """One sentence saying which budget, seeds and episodes made a stored table."""
+    """One sentence saying which budget (by its reader's name), seeds and episodes made a
+    stored table."""
     b = meta["config"]["budget"]
-    return (f"budget `{meta['budget']}`: seeds {meta['seeds']}, {b['eval_episodes']} "
+    return (f"{reader_name(meta['budget'])}: seeds {meta['seeds']}, {b['eval_episodes']} "
             f"evaluation episodes per seed, {b['policy_steps']} policy steps, "
             f"{b['dm_steps']} model steps; {meta['wall_seconds'] / 60:.0f} min on "
             f"{meta['machine']['cpu_count']} CPU cores ({meta['machine']['torch_threads']} "

@@ -117,7 +117,7 @@ def test_the_two_guides_are_compared_seed_by_seed_where_both_are_stored():
     df, _ = results.read_pair(*results.stored_paths("authors_settings", "smoke"))
     table = au.guide_comparison(df)
     assert len(table) == 1 and table.seeds.tolist() == [1]
-    assert table["the paper's claim"][0].endswith("the smoke budget's training")
+    assert table["the paper's claim"][0].endswith("the quick check's training")  # in words
     assert au.guide_comparison(df[~df.variant.str.contains("maze_ddpm")]).empty
 
 

@@ -258,8 +258,10 @@ def claims(df: pd.DataFrame) -> pd.DataFrame:
     """Table 1's MAZE claim DBC > BC at each part, by the rule, the paper's numbers
     beside it (which the authors measured at their settings, 3 seeds)."""
     theirs = f"{paper_numbers.TABLE1[('DBC', 'maze')][0]:.2f} vs {paper_numbers.TABLE1[('BC', 'maze')][0]:.2f}"
-    return paired_claims(df, lambda task, variant: f"{CLAIM}: {in_words(variant)}",
-                         lambda t, v: theirs)
+    table = paired_claims(df, lambda task, variant: f"{CLAIM}: {in_words(variant)}",
+                          lambda t, v: theirs)
+    table["point"] = table["point"].map(in_words)  # the stored variant, in a reader's words
+    return table
 
 
 
@@ -275,7 +277,8 @@ def guide_comparison(df: pd.DataFrame) -> pd.DataFrame:
     pairs = [(t, o) for t in theirs for o in ours
              if t.split(GUIDES["theirs"])[1] == o.split(GUIDES["ours"])[1]]
     return claims_table([
-        Claim(f"DBC with maze_ddpm.pt > DBC with our DDPM{t.split(GUIDES['theirs'])[1]}", "—",
+        Claim("DBC with maze_ddpm.pt > DBC with our DDPM"
+              + in_words(t.split(GUIDES["theirs"])[1]), "—",
               seed_values(df, method="DBC", variant=t),
               seed_values(df, method="DBC", variant=o)) for t, o in pairs])
 

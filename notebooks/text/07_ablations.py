@@ -297,8 +297,10 @@ if stored_n is not None:
     n_df, n_meta = stored_n
     display(Markdown("Stored results, " + stats.describe(n_meta) + "."))
     n_table = ablations.normalization_table(n_df)
-    display(n_table[["method", "variant", "success_rate (mean ± std)",
-                     "final L_BC (mean ± std)", "seeds", "paper"]])
+    display(chapters.table(n_table[["method", "variant", "success_rate (mean ± std)",
+                                    "final L_BC (mean ± std)", "seeds", "paper"]]
+                           .rename(columns={"success_rate (mean ± std)":
+                                            "success rate (%, mean ± std)"})))
     fig, ax = plt.subplots(figsize=(5, 3.5))
     x = np.arange(len(n_table))
     ax.bar(x, n_table["mean"], yerr=n_table["std"].fillna(0), capsize=4, alpha=0.8,

@@ -299,7 +299,7 @@ if stored is None:  # the paper's Table 1 instead
 else:
     book_df, book_meta = stored
     completed = {tuple(pair) for pair in book_meta["completed"]}
-    print(f"budget book, {len(completed)} (task, method) pairs, "
+    print(f"stored runs: {len(completed)} (task, method) pairs, "
           f"machine: {book_meta['machine'].get('name')}, "
           f"{book_meta['wall_seconds'] / 3600:.1f} h of runs in all")
     display(chapters.table(table1.table1(book_df)))
@@ -327,7 +327,8 @@ if stored is not None:
                .pivot_table(index="method", columns="task", values="minutes", aggfunc="sum"))
     display(chapters.table(minutes.reindex(index=[m for m in registry.METHODS if m in minutes.index],
                             columns=[t for t in registry.TASKS if t in minutes.columns])
-            .round(1).rename_axis("method")))
+            .round(1).rename_axis("method"),
+            note="minutes of one core, training and evaluation summed over the seeds"))
 
 # %% [markdown]
 # ### Which of the paper's orderings we reproduce
@@ -534,7 +535,8 @@ if depth is not None:
     rates = (depth[0][depth[0].metric == "success_rate"]
              .pivot(index="seed", columns="variant", values="value"))
     display(chapters.table(pd.DataFrame({
-        "ε-network": [v.removeprefix("ε-network: ") for v in rates.columns],
+        "ε-network": [{"dbc-lite-v1": "the book's", "authors": "the authors' (MLPDiffusion)"}
+                      .get(v.removeprefix("ε-network: "), v) for v in rates.columns],
         "success rate (%)": [stats.mean_std(rates[v]) for v in rates.columns],
         "per seed": [", ".join(f"{x:.0f}" for x in rates[v]) for v in rates.columns]})))
 
