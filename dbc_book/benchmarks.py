@@ -161,8 +161,8 @@ def batched_training_benchmark(steps: int = 300, n_lambdas: int = 5, n_seeds: in
 def training_step_benchmark(steps: int = 500, rounds: int = 5) -> dict:
     """Print and return the time of one BC step of the core's :func:`train_policy`, bare and
     as the book runs it (its losses kept by :mod:`dbc_book.loss_traces` through the core's
-    step callbacks), against a bare PyTorch loop of the same MLP (256 × 3, batch 128, fused
-    Adam, the gradient clipped at 0.5, a linear decay): ``rounds`` rounds of ``steps`` steps
+    step callbacks), against a bare PyTorch loop of the same MLP (256 × 3 with Tanh, batch
+    128, fused Adam, the gradient clipped at 0.5, a linear decay): ``rounds`` rounds of ``steps`` steps
     each, interleaved in this one run, the median round of each."""
     import statistics
 
@@ -177,8 +177,9 @@ def training_step_benchmark(steps: int = 500, rounds: int = 5) -> dict:
     def bare():
         torch.manual_seed(1)
         w = MAZE.policy.width  # its depth: 3 hidden layers, as the core's
-        net = nn.Sequential(nn.Linear(states.shape[1], w), nn.ReLU(), nn.Linear(w, w),
-                            nn.ReLU(), nn.Linear(w, w), nn.ReLU(), nn.Linear(w, actions.shape[1]))
+        # the policy's MLP: Tanh hidden layers, as the core's (ReLU would be cheaper)
+        net = nn.Sequential(nn.Linear(states.shape[1], w), nn.Tanh(), nn.Linear(w, w),
+                            nn.Tanh(), nn.Linear(w, w), nn.Tanh(), nn.Linear(w, actions.shape[1]))
         opt = torch.optim.Adam(net.parameters(), lr=LR, fused=True)
         sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda i: max(0.0, 1 - i / steps))
         g = torch.Generator().manual_seed(1)
