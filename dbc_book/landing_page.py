@@ -44,8 +44,9 @@ def _maze_settings() -> tuple[tuple[str, str, str, str | None, str], ...]:
 
 def maze_settings() -> pd.DataFrame:
     """DBC − BC on MAZE under each stored setting of :func:`_maze_settings`, by the
-    book's rule: one row per setting (``setting``, ``seeds``, ``difference``, ``low``,
-    ``high``, ``verdict``, and ``said``, the setting in words); a setting not stored has no row."""
+    book's rule: one row per setting (``setting``, ``seeds``, ``steps``, the policy's
+    training steps, ``difference``, ``low``, ``high``, ``verdict``, and ``said``, the
+    setting in words); a setting not stored has no row."""
     from dbc_book.experiments.authors_settings import AuthorsSettingsConfig, point_keys
     from dbc_book.experiments.differences import difference_curve
 
@@ -54,16 +55,35 @@ def maze_settings() -> pd.DataFrame:
         found = load_stored(experiment, budget)
         if found is None:
             continue
-        curve = difference_curve(found[0])
+        curve = difference_curve(found[0], "policy_steps")
         if part is not None:
             keys = point_keys(AuthorsSettingsConfig.from_budget(get_budget(budget)))
             curve = curve[curve.variant == keys[part][1]]
         if len(curve) == 1:
-            r = curve.iloc[0]
-            rows.append({"setting": label, "said": said, **{c: r[c] for c in (
-                "seeds", "difference", "low", "high", "verdict")}})
-    return pd.DataFrame(rows, columns=["setting", "said", "seeds", "difference", "low", "high",
-                                       "verdict"])
+            r = curve.iloc[0]  # a run without a steps row trained its budget's length
+            steps = r.x if r.x == r.x else found[1]["config"]["budget"]["policy_steps"]
+            rows.append({"setting": label, "said": said, "steps": int(steps), **{
+                c: r[c] for c in ("seeds", "difference", "low", "high", "verdict")}})
+    return pd.DataFrame(rows, columns=["setting", "said", "seeds", "steps", "difference",
+                                       "low", "high", "verdict"])
+
+
+def training_lengths(settings: pd.DataFrame) -> str:
+    """How long the policies of :func:`maze_settings` train, top to bottom, in a sentence
+    for the figure's caption: "Policies train 10,000 steps in the top 3 settings and
+    288,000 in the bottom 2." """
+    runs: list[list[int]] = []  # [steps, how many settings in a row]
+    for steps in settings["steps"]:
+        if runs and runs[-1][0] == steps:
+            runs[-1][1] += 1
+        else:
+            runs.append([steps, 1])
+    if len(runs) == 1:
+        return f"Policies train {runs[0][0]:,} steps in every setting."
+    where = ["in the top {}"] + ["in the next {}"] * (len(runs) - 2) + ["in the bottom {}"]
+    said = [f"{steps:,}{' steps' if k == 0 else ''} {w.format(n)} setting{'s' * (n > 1)}"
+            for k, ((steps, n), w) in enumerate(zip(runs, where))]
+    return "Policies train " + ", ".join(said[:-1]) + " and " + said[-1] + "."
 
 
 def paper_maze_gain() -> float:
@@ -143,8 +163,9 @@ def what_we_found(figure: str | None = None) -> str:
         text += (f"\n\n```{{figure}} {figure}\n:alt: DBC minus BC on MAZE under each "
                  f"setting, with its interval, and the paper's gain\n:width: 100%\n\n"
                  f"DBC − BC on MAZE under each setting: the mean over seeds (dot) and its "
-                 f"95% interval (bar), with the rule's verdict; the dashed line is the "
-                 f"paper's gain ({{doc}}`chapter 3 <../notebooks/03_dbc>`).\n```")
+                 f"95% interval (bar), with the rule's verdict and its seeds; the dashed "
+                 f"line is the paper's gain ({{doc}}`chapter 3 <../notebooks/03_dbc>`). "
+                 f"{training_lengths(settings)}\n```")
     return text
 
 

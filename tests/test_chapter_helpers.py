@@ -121,11 +121,24 @@ def test_the_headlines_figure_moves_with_the_stored_results(monkeypatch):
             for seed, pair in {1: (80, 90), 2: (82, 91), 3: (81, 93)}.items()
             for m, v in zip(("BC", "DBC"), pair)]
     df = pd.DataFrame(rows, columns=COLUMNS)
+    meta = {"config": {"budget": {"policy_steps": 500}}}
     monkeypatch.setattr(landing_page, "load_stored",
-                        lambda name, budget: (df, {}) if name == "maze_power" else None)
+                        lambda name, budget: (df, meta) if name == "maze_power" else None)
     t = landing_page.maze_settings()
     assert len(t) == 1 and t.difference.iloc[0] == pytest.approx(31 / 3)
     assert t.verdict.iloc[0] == "reproduced"
+    assert t.steps.iloc[0] == 500  # no steps rows: the budget's length
+
+
+def test_the_figures_caption_says_how_long_each_setting_trained():
+    lengths = landing_page.training_lengths
+    assert lengths(pd.DataFrame({"steps": [10_000] * 2})) == \
+        "Policies train 10,000 steps in every setting."
+    assert lengths(pd.DataFrame({"steps": [10_000] * 3 + [288_000] * 2})) == (
+        "Policies train 10,000 steps in the top 3 settings and 288,000 in the bottom 2 "
+        "settings.")
+    stored = landing_page.maze_settings()
+    assert f"{stored.steps.iloc[0]:,} steps" in landing_page.what_we_found(figure="f.png")
 
 
 def test_a_verdict_is_shown_right_after_its_claim():

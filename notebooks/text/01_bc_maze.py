@@ -173,7 +173,7 @@ print(f"random: success {random_eval.success_rate:5.1f}%")
 # {cite}`ross2011dagger`. This is the weakness DBC addresses: BC models only the conditional
 # $p(a \mid s)$ and says nothing about which state-action pairs look like the expert's.
 
-# %% mystnb={"figure": {"caption": "Where BC fails: the successful (green) and failed (red) episodes of the BC policy trained above, out of 100.", "name": "fig-bc-fails"}}
+# %% mystnb={"figure": {"caption": "Where BC fails: the successful (green) and failed (red) episodes of the BC policy trained above (10,000 steps, seed 1), out of 100.", "name": "fig-bc-fails"}}
 failed = [o for (o, _), ok in zip(bc_eval.trajectories, bc_eval.success) if not ok]
 succeeded = [o for (o, _), ok in zip(bc_eval.trajectories, bc_eval.success) if ok]
 fig, axes = plt.subplots(1, 2, figsize=(10, 5))
@@ -248,7 +248,7 @@ print(f"20 demonstrations: {few_eval.success_rate:.1f}%  "
 # The goal of each episode is in columns 4-5 of its observations.
 # :::
 
-# %% mystnb={"figure": {"caption": "Goals of the failed episodes of the BC policy trained above (positions in metres).", "name": "fig-bc-fail-goals"}} tags=["solution", "hide-cell"]
+# %% mystnb={"figure": {"caption": "Goals of the failed episodes of the BC policy trained above (10,000 steps, seed 1; positions in metres).", "name": "fig-bc-fail-goals"}} tags=["solution", "hide-cell"]
 fail_goals = np.array([o[0, 4:6] for (o, _), ok in zip(bc_eval.trajectories, bc_eval.success)
                        if not ok]).reshape(-1, 2)
 ax = plotting.draw_maze(task.maze_map)

@@ -103,7 +103,7 @@ guide = DiffusionGuide(obs_dim=6, action_dim=2, width=MAZE.dm.width, depth=MAZE.
 losses = guide.fit(states, actions, steps=budget.dm_steps, lr=budget.dm_lr,
                    batch_size=budget.batch_size, seed=1, progress=True)  # 10,000 steps at lr 1e-3
 
-# %% mystnb={"figure": {"caption": "The DDPM's training loss $L_\\text{diff}$ in the run above (moving mean over 200 steps).", "name": "fig-ddpm-loss"}}
+# %% mystnb={"figure": {"caption": "The DDPM's training loss $L_\\text{diff}$ in the run above (10,000 steps, seed 1; moving mean over 200 steps).", "name": "fig-ddpm-loss"}}
 fig, ax = plt.subplots(figsize=(6, 3))
 window = max(1, len(losses) // 50)
 ax.plot(np.convolve(losses, np.ones(window) / window, mode="valid"))
@@ -121,7 +121,7 @@ plt.show()
 # over many draws of $(n, \epsilon)$, the same draws at every grid point, for a few states
 # taken from the demonstrations; the red star is the expert's action in that state.
 
-# %% mystnb={"figure": {"caption": "$L_\\text{diff}(s, a)$ over the action box for three expert states (red star: the expert's action); the DDPM fit above.", "name": "fig-landscape"}}
+# %% mystnb={"figure": {"caption": "$L_\\text{diff}(s, a)$ over the action box for three expert states (red star: the expert's action); the DDPM fit above (10,000 steps, seed 1).", "name": "fig-landscape"}}
 picks = np.linspace(5, len(demos) - 6, 3).astype(int)
 # one panel a row: side by side they are too small to read
 fig, axes = plt.subplots(3, 1, figsize=(5.5, 14))
@@ -176,7 +176,7 @@ print(f"the same with 64 draws per pair: {(sharper[0] < sharper[1]).float().mean
 # \hat\epsilon_\phi(x_n, n)\big) + \sqrt{\beta_n}\, z$. DBC never samples (it only evaluates
 # $L_\text{diff}$), but samples show what the model believes expert data looks like.
 
-# %% mystnb={"figure": {"caption": "Samples of the DDPM fit above against the data: positions in the maze (left, metres) and actions in the $[-1, 1]^2$ box (right).", "name": "fig-ddpm-samples"}}
+# %% mystnb={"figure": {"caption": "Samples of the DDPM fit above (10,000 steps, seed 1) against the data: positions in the maze (left, metres) and actions in the $[-1, 1]^2$ box (right).", "name": "fig-ddpm-samples"}}
 samples = guide.ddpm.sample(1000, generator=torch.Generator().manual_seed(0))
 sample_obs = obs_norm.denormalize(samples[:, :6]).numpy()
 sample_act = act_norm.denormalize(samples[:, 6:]).numpy()

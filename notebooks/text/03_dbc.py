@@ -154,7 +154,7 @@ dbc_policy, dbc_history = policy.train_policy(
     demos, steps, lr, guide=guide, lam=MAZE.lam, seed=seed)  # DBC: L_BC + 5 L_DM
 
 
-# %% mystnb={"figure": {"caption": "Training losses of BC and DBC (\u03bb = 5) in the run above: $L_\\text{BC}$ of both (left), $L_\\text{DM}$ of DBC (right).", "name": "fig-dbc-losses"}}
+# %% mystnb={"figure": {"caption": "Training losses of BC and DBC (\u03bb = 5) in the run above (10,000 steps each, seed 1): $L_\\text{BC}$ of both (left), $L_\\text{DM}$ of DBC (right).", "name": "fig-dbc-losses"}}
 def smooth(x):
     w = max(1, len(x) // 50)
     return np.convolve(x, np.ones(w) / w, mode="valid")
@@ -259,7 +259,7 @@ stored = chapters.stored("maze")  # with its provenance line
 if stored is not None:
     display(chapters.table(chapters.maze_table(book_df)))
 
-# %% mystnb={"figure": {"caption": "MAZE success rate (%) of the stored runs, mean \u00b1 std over 3 seeds; black diamonds: the paper.", "name": "fig-maze-bars"}} tags=["hide-input"]
+# %% mystnb={"figure": {"caption": "MAZE success rate (%) of the stored runs (10,000 steps each), mean \u00b1 std over 3 seeds; black diamonds: the paper.", "name": "fig-maze-bars"}} tags=["hide-input"]
 if stored is not None:
     s = stats.summarize(book_df)
     s["label"] = s["method"] + ", " + s["variant"]
@@ -358,7 +358,7 @@ budget_stored = chapters.stored("budget_study")
 if budget_stored is not None:
     chapters.show_verdict(paired_studies.budget_claims(budget_stored[0]))
 
-# %% mystnb={"figure": {"caption": "DBC \u2212 BC on MAZE (percentage points) against the training length, with the rule's 95% intervals.", "name": "fig-budget-study"}} tags=["hide-input"]
+# %% mystnb={"figure": {"caption": "DBC \u2212 BC on MAZE (percentage points) against the training length, with the rule's 95% intervals; stored runs of 10,000, 20,000 and 40,000 steps, 5, 10 and 10 seeds.", "name": "fig-budget-study"}} tags=["hide-input"]
 shown = budget_stored
 if shown is not None:
     ax = plotting.plot_paired_differences(

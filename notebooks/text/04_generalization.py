@@ -146,7 +146,7 @@ policies = dict(zip(["BC", "DM only", "DBC"], trained))
 # one at a time, the same up to rounding: for π_DM, policy.train_policy(demos, steps, lr,
 # guide=guide, lam=1.0, bc=False, seed=seed), which shows L_BC and L_DM in its bar
 
-# %% mystnb={"figure": {"caption": "Training losses of \u03c0_BC, \u03c0_DM and DBC in the stacked run above: $L_\\text{BC}$ of each (left) and $L_\\text{DM}$ of the two that use the diffusion model (right).", "name": "fig-generalization-losses"}}
+# %% mystnb={"figure": {"caption": "Training losses of \u03c0_BC, \u03c0_DM and DBC in the stacked run above (3,000 steps, seed 1): $L_\\text{BC}$ of each (left) and $L_\\text{DM}$ of the two that use the diffusion model (right).", "name": "fig-generalization-losses"}}
 def smooth(x):
     w = max(1, len(x) // 50)
     return np.convolve(x, np.ones(w) / w, mode="valid")
@@ -179,7 +179,7 @@ plt.show()
 # Each policy now drives from the same start states to goals around (1, 1), (1, 3) and
 # (1, 5).
 
-# %% mystnb={"figure": {"caption": "\u03c0_BC, \u03c0_DM and DBC trained above, driving to the unseen goal regions (green: reached within 0.45 m; red: missed).", "name": "fig-unseen-goals"}}
+# %% mystnb={"figure": {"caption": "\u03c0_BC, \u03c0_DM and DBC trained above (3,000 steps, seed 1), driving to the unseen goal regions (green: reached within 0.45 m; red: missed).", "name": "fig-unseen-goals"}}
 runs = {name: generalization.generalization_trajectories(
             p.act, envs.OPEN_MAZE_UNSEEN_GOAL_CELLS, 6, seed)
         for name, p in policies.items()}
@@ -252,7 +252,7 @@ if stored is not None:
     display(chapters.table(maze.seed_mean_table(book_df, "final_distance", digits=2)))
     display(chapters.table(maze.seed_mean_table(book_df, "action_error", digits=3)))
 
-# %% mystnb={"figure": {"caption": "Action error per goal region (mean distance to the expert's action, in force units), stored runs, 5 seeds.", "name": "fig-action-error"}} tags=["hide-input"]
+# %% mystnb={"figure": {"caption": "Action error per goal region (mean distance to the expert's action, in force units), stored runs (10,000 steps each), 5 seeds.", "name": "fig-action-error"}} tags=["hide-input"]
 if stored is not None:
     regions = [label for label, _ in generalization.generalization_regions()]
     ax = plotting.plot_grouped_bars(book_df, "action_error", regions,

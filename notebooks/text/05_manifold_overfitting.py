@@ -123,7 +123,7 @@ policies = {"BC": bc_policy, "DM only": dm_policy, "DBC": dbc_policy}
 # of samples within 0.1 of a point and the mean distance to the nearest point, and do the
 # same for each policy's actions in the expert's states.
 
-# %% mystnb={"figure": {"caption": "Left: action samples of the diffusion model fit above against the expert's four actions (stars). Right: the actions of the policies trained above in the expert's states.", "name": "fig-spiral-actions"}}
+# %% mystnb={"figure": {"caption": "Left: action samples of the diffusion model fit above against the expert's four actions (stars). Right: the actions of the policies trained above in the expert's states. All 5,000 steps, seed 1.", "name": "fig-spiral-actions"}}
 samples = spiral.dm_action_samples(guide, demos, spiral.SPIRAL_DM_SAMPLES, seed)
 rows = {"diffusion model samples": spiral.action_manifold_stats(samples)}
 for name, p in policies.items():
@@ -151,7 +151,7 @@ plt.show()
 # Each policy is now rolled out from the 16 training start states for the same 320 steps as
 # the script.
 
-# %% mystnb={"figure": {"caption": "The expert's trajectories (black) and those of the policies trained above from the same four starts (dashed).", "name": "fig-spiral-rollouts"}}
+# %% mystnb={"figure": {"caption": "The expert's trajectories (black) and those of the policies trained above (5,000 steps each, seed 1) from the same four starts (dashed).", "name": "fig-spiral-rollouts"}}
 starts = spiral.spiral_starts("training")  # the 16 demonstrations' start states
 expert_states = envs.rollout_from_starts(experts.spiral_expert_act, starts,
                                          spiral.SPIRAL_STEPS)[0]
@@ -219,7 +219,7 @@ if stored is not None:
     for metric in ("trajectory_distance", "mean_nearest_point_distance", "action_error"):
         display(chapters.table(maze.seed_mean_table(book_df, metric, digits=3)))
 
-# %% mystnb={"figure": {"caption": "Distance to the expert's trajectory (length units) per policy, stored runs, 5 seeds.", "name": "fig-spiral-distance"}} tags=["hide-input"]
+# %% mystnb={"figure": {"caption": "Distance to the expert's trajectory (length units) per policy, stored runs (10,000 steps each), 5 seeds.", "name": "fig-spiral-distance"}} tags=["hide-input"]
 if stored is not None:
     ax = plotting.plot_grouped_bars(book_df, "trajectory_distance",
                                     ["training starts", "new starts"],
@@ -282,7 +282,7 @@ if stored is not None:
 # may graze the arena's wall; that changes the states, not the question.)
 # :::
 
-# %% mystnb={"figure": {"caption": "Exercise 1: samples of a diffusion model of the smooth script against the four action points.", "name": "fig-smooth-samples"}} tags=["solution", "hide-cell"]
+# %% mystnb={"figure": {"caption": "Exercise 1: samples of a diffusion model of the smooth script (5,000 steps, seed 1) against the four action points.", "name": "fig-smooth-samples"}} tags=["solution", "hide-cell"]
 chapters.show_source(spiral.smooth_script)
 smooth = experts.collect_spiral(spiral.spiral_starts("training"), spiral.SPIRAL_STEPS,
                                 script=spiral.smooth_script)

@@ -146,7 +146,7 @@ else:  # a frozen guide: both policies in one stacked training
         guide=guide)
 
 
-# %% mystnb={"figure": {"caption": "Training of the two policies that use the guide above (the VAE on this page), with BC and without BC: $L_\\text{BC}$ (left) and the share of steps on which $L_\\text{guide} > 0$, i.e. on which the guide pushes the policy at all (right); both averaged over windows of a fiftieth of the run.", "name": "fig-guide-losses"}}
+# %% mystnb={"figure": {"caption": "Training of the two policies that use the guide above (the VAE on this page; 10,000 steps each, seed 1), with BC and without BC: $L_\\text{BC}$ (left) and the share of steps on which $L_\\text{guide} > 0$, i.e. on which the guide pushes the policy at all (right); both averaged over windows of a fiftieth of the run.", "name": "fig-guide-losses"}}
 def smooth(x):
     w = max(1, len(x) // 50)
     return np.convolve(x, np.ones(w) / w, mode="valid")
@@ -236,7 +236,7 @@ if stored is not None:
     display(chapters.table(book_t2[["guide", "L_BC", "lam", "ours (mean ± std)", "seeds",
                                     "paper (Table 2)"]]))
 
-# %% mystnb={"figure": {"caption": "MAZE success rate (%) with each guide, with and without BC, stored runs; black diamonds: the paper's Table 2.", "name": "fig-guides"}} tags=["hide-input"]
+# %% mystnb={"figure": {"caption": "MAZE success rate (%) with each guide, with and without BC, stored runs (10,000 steps each, 5 seeds); black diamonds: the paper's Table 2.", "name": "fig-guides"}} tags=["hide-input"]
 if stored is not None:
     ax = plotting.plot_table2(book_t2)
     ax.set_title(f"MAZE, stored runs, {book_df.seed.nunique()} seeds × "

@@ -101,7 +101,7 @@ lams = (0.0, 100.0, 1000.0)  # λ = 0 is BC; change the list and rerun
 members = [stacked_training.Member(seed=seed, lam=lam) for lam in lams]
 pols, hist = stacked_training.train_policies_batched(demos, steps, lr, members, guide=guide)
 
-# %% mystnb={"figure": {"caption": "Your \u03bb grid: MAZE success rate (%) of each policy of the stacked training above (left) and the share of its steps on which the max of Eq. 5 clipped $L_\\text{DM}$ to 0 (right), against \u03bb on a categorical axis.", "name": "fig-lambda-live"}}
+# %% mystnb={"figure": {"caption": "Your \u03bb grid (10,000 steps, seed 1): MAZE success rate (%) of each policy of the stacked training above (left) and the share of its steps on which the max of Eq. 5 clipped $L_\\text{DM}$ to 0 (right), against \u03bb on a categorical axis.", "name": "fig-lambda-live"}}
 episodes = budget.eval_episodes  # 100 episodes, the same for every λ
 success = {lam: evaluate(pol.act, "maze", episodes, seed=seed).success_rate
            for lam, pol in zip(lams, pols)}
@@ -193,7 +193,7 @@ chapters.table(ablations.lambda_table(live_df)[["λ", "ours (mean ± std)", "see
 #
 # ## λ: five seeds, next to the paper
 
-# %% mystnb={"figure": {"caption": "MAZE success rate (%) of DBC against \u03bb, stored runs, mean \u00b1 std over 5 seeds; black diamonds: the paper's Table 3.", "name": "fig-lambda"}} tags=["hide-input"]
+# %% mystnb={"figure": {"caption": "MAZE success rate (%) of DBC against \u03bb, stored runs (10,000 steps each), mean \u00b1 std over 5 seeds; black diamonds: the paper's Table 3.", "name": "fig-lambda"}} tags=["hide-input"]
 stored_lam = chapters.stored("lambda", quiet=True)
 if stored_lam is not None:
     lam_df, lam_meta = stored_lam
@@ -291,7 +291,7 @@ print(f"{source}: {stats.describe(live_n_meta)}")
 chapters.table(ablations.normalization_table(live_n_df)[["method", "variant", "success_rate (mean ± std)",
                                                          "final L_BC (mean ± std)", "seeds", "paper"]])
 
-# %% mystnb={"figure": {"caption": "DBC with the normalized loss $L_\\text{DM}$ against $L_\\text{agent}$ alone: MAZE success rate (%), stored runs, mean \u00b1 std over seeds; black diamonds: the paper.", "name": "fig-normalization"}} tags=["hide-input"]
+# %% mystnb={"figure": {"caption": "DBC with the normalized loss $L_\\text{DM}$ against $L_\\text{agent}$ alone: MAZE success rate (%), stored runs (10,000 steps each), mean \u00b1 std over 5 seeds; black diamonds: the paper.", "name": "fig-normalization"}} tags=["hide-input"]
 stored_n = chapters.stored("normalization", quiet=True)
 if stored_n is not None:
     n_df, n_meta = stored_n

@@ -233,7 +233,7 @@ else:
     print(f"measured on {machine}, {speed_meta['date']}")
     display(chapters.table(table1.inference_table(speed_df)))
 
-# %% mystnb={"figure": {"caption": "Evaluation speed (episodes per second) of each method, stored runs.", "name": "fig-speed"}} tags=["hide-input"]
+# %% mystnb={"figure": {"caption": "Evaluation speed (episodes per second) of each method, stored runs (10,000 training steps, seed 1).", "name": "fig-speed"}} tags=["hide-input"]
 if stored_speed is not None:
     rates = (speed_df[speed_df.metric == "episodes_per_second"]
              .groupby("method")["value"].mean())
@@ -309,7 +309,7 @@ else:
         display(Markdown("**Not run at the `book` budget yet:** " + ", ".join(missing) + "."))
 
 
-# %% mystnb={"figure": {"caption": "Table 1 as bars: success rate (%) or return per task and method, stored runs; black diamonds: the paper.", "name": "fig-table1"}} tags=["hide-input"]
+# %% mystnb={"figure": {"caption": "Table 1 as bars: success rate (%) or return per task and method, stored runs (10,000 training steps each, 5 seeds); black diamonds: the paper.", "name": "fig-table1"}} tags=["hide-input"]
 if stored is not None:
     book_tasks = [t for t in registry.TASKS if t in set(book_df.task)]
     plotting.plot_table1(book_df, paper_numbers.TABLE1, list(registry.METHODS), book_tasks,
@@ -353,7 +353,7 @@ if stored is not None:
 # stored as the experiment `benchmark_v1`. BC and DBC under each protocol, beside the paper's
 # (different seeds and protocols, so the columns are set side by side, not paired):
 
-# %% mystnb={"figure": {"caption": "The same methods under our first protocol and under the authors' protocols, per task (stored runs).", "name": "fig-protocols"}} tags=["hide-input"]
+# %% mystnb={"figure": {"caption": "The same methods under our first protocol (3 seeds) and under the authors' protocols (5 seeds), per task; stored runs of 10,000 training steps each.", "name": "fig-protocols"}} tags=["hide-input"]
 first = chapters.stored("benchmark_v1", quiet=True)
 if first is not None:
     first_df = first[0]

@@ -115,7 +115,7 @@ if sizes_live is not None:
     display(chapters.table(chapters.verdict_view(paired_studies.data_size_claims(sizes_live[0]),
                                                  prefix="task")))
 
-# %% mystnb={"figure": {"caption": "DBC \u2212 BC (percentage points) against the number of demonstrations, with the rule's 95% intervals.", "name": "fig-data-size"}} tags=["hide-input"]
+# %% mystnb={"figure": {"caption": "DBC \u2212 BC (percentage points) against the number of demonstrations, with the rule's 95% intervals; stored runs (10,000 steps each), 10 seeds per MAZE point and 5 per FETCHPICK point.", "name": "fig-data-size"}} tags=["hide-input"]
 shown = sizes_stored or sizes_live
 if shown is not None:
     label = ("stored runs" if sizes_stored is not None
