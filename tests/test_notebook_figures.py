@@ -100,3 +100,36 @@ def test_chapter_renders_its_declared_figures(label, path):
     count = sum(images(c) for c in nb["cells"] if c["cell_type"] == "code")
     assert count >= declared_figures(path.name), \
         f"{label} {path.name}: {count} images, the chapter declares {declared_figures(path.name)}"
+
+
+# A caption says what trained its figure, in a reader's words: how long and which seeds
+# ("10,000 steps, seed 1"; "stored runs (10,000 steps each), 5 seeds"). Figures of data
+# alone (demonstrations, the noise schedule) name no training and need neither.
+TRAINED = re.compile(r"trained|\bfit\b|\brun\b|runs\b|loss|samples|success|speed|error|DBC − BC",
+                     re.IGNORECASE)
+STEPS = re.compile(r"\b\d{1,3}(,\d{3})* (training )?steps\b")
+SEEDS = re.compile(r"\bseeds?\b")
+
+
+def captions(name: str) -> list[tuple[str, str]]:
+    nb = json.loads((SOURCE / name).read_text())
+    return [(c["id"], c["metadata"]["mystnb"]["figure"]["caption"]) for c in nb["cells"]
+            if c.get("metadata", {}).get("mystnb", {}).get("figure", {}).get("caption")]
+
+
+def untold_training(caption: str) -> bool:
+    return bool(TRAINED.search(caption)) and not (STEPS.search(caption)
+                                                  and SEEDS.search(caption))
+
+
+@pytest.mark.parametrize("name", CHAPTERS)
+def test_captions_say_what_trained_the_figure(name):
+    untold = [f"{cid}: {cap[:70]!r}" for cid, cap in captions(name) if untold_training(cap)]
+    assert not untold, f"{name}: captions without the training's steps and seeds: {untold}"
+
+
+def test_untold_training_tells_data_from_trained_figures():
+    assert untold_training("Samples of the DDPM fit above against the data.")
+    assert untold_training("MAZE success rate of the stored runs, 3 seeds.")  # no length
+    assert not untold_training("The DDPM fit above (10,000 steps, seed 1).")
+    assert not untold_training("The expert's 100 demonstrations in the MAZE.")
