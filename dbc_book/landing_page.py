@@ -256,7 +256,7 @@ GLANCE_PARTS = (
     ("WALKER: DBC > Implicit BC (return)", "WALKER (6-D actions): DBC > Implicit BC (return)"),
 )
 
-GLANCE_COLUMNS = ["chapter", "result", "ours", "paper", "DBC − BC [95% interval]", "verdict"]
+GLANCE_COLUMNS = ["chapter", "result", "ours", "paper", "difference [95% interval]", "verdict"]
 
 
 def _overview_row(overview: pd.DataFrame, label: str) -> pd.Series | None:
@@ -289,8 +289,9 @@ def results_at_a_glance() -> Table:
                      r["paper"], diff, verdict))
     df = pd.DataFrame(rows, columns=GLANCE_COLUMNS)
     return Table(df, note="Ours: mean ± standard deviation over seeds of the two sides of "
-                          "each comparison (success rate in %, or return). DBC − BC: the "
-                          "mean paired difference over seeds with its 95% interval; the "
+                          "each comparison (success rate in %, or return). The difference: "
+                          "the result's first side minus its second (for most rows DBC − "
+                          "BC), the mean over paired seeds with its 95% interval; the "
                           "verdict: the book's rule. — : none.")
 
 
@@ -300,7 +301,7 @@ def glance_markdown() -> str:
     each result names its chapter, ours and the paper's numbers share a cell, and the
     verdict follows the difference it decides."""
     df = results_at_a_glance().df
-    lines = ["| result (chapter) | ours; the paper | DBC − BC [95% interval]: verdict |",
+    lines = ["| result A > B (chapter) | ours; the paper | A − B [95% interval]: verdict |",
              "|---|---|---|"]
     for chapter, what, ours, theirs, diff, verdict in df.itertuples(index=False):
         link = (f" ({{doc}}`chapter {chapter} <../notebooks/{_CHAPTERS[chapter]}>`)"

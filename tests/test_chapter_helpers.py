@@ -75,7 +75,7 @@ def test_results_at_a_glance_is_twelve_rows_of_the_claims_page():
         assert row.verdict == part.verdict and row.ours.startswith(part.ours)
     first = landing_page.maze_settings().iloc[0]
     assert df.verdict.iloc[0] == first.verdict
-    assert df["DBC − BC [95% interval]"].iloc[0].startswith(f"{first.difference:+.1f} "
+    assert df["difference [95% interval]"].iloc[0].startswith(f"{first.difference:+.1f} "
                                                           f"[{first.low:+.1f}, ")
     markdown = landing_page.glance_markdown()
     assert "{doc}`chapter 8 <../notebooks/08_benchmark>`" in markdown
