@@ -17,6 +17,7 @@ from __future__ import annotations
 import html
 import inspect
 import textwrap
+from typing import Callable, NamedTuple, Sequence
 
 import pandas as pd
 
@@ -175,6 +176,55 @@ def stored(name: str, budget: str = STORED_BUDGET, quiet: bool = False
     return found
 
 
+class Shown(NamedTuple):
+    """What :func:`show_stored` displayed: the stored rows, their provenance and the
+    table made of them (for a figure drawn from it below)."""
+
+    df: pd.DataFrame
+    meta: dict
+    table: pd.DataFrame
+
+
+def show_stored(name: str, make_table: Callable[[pd.DataFrame], pd.DataFrame],
+                columns: Sequence[str] | None = None,
+                claims: Callable[[pd.DataFrame], pd.DataFrame] | None = None,
+                budget: str = STORED_BUDGET) -> Shown | None:
+    """Show a stored result as chapters "Which generative model?" and "Ablations" do: the
+    line saying which runs made it (:func:`dbc_book.stats.describe`), its table and, with
+    ``claims``, the verdicts of its claims (:func:`show_verdict`).
+
+    Args:
+        name: the experiment (:func:`stored`).
+        make_table: the experiment's table of its stored rows, such as
+            :func:`dbc_book.experiments.ablations.lambda_table`.
+        columns: the table's columns to show, in order; ``None``: all of them.
+        claims: the experiment's claims table of its stored rows, such as
+            :func:`dbc_book.experiments.ablations.lambda_claims`; ``None``: no verdicts
+            here (a figure comes first, or the verdicts are in a cell of their own).
+        budget: the budget whose stored results are shown.
+
+    Returns:
+        The stored rows, their provenance and the whole table (its numbers columns too,
+        for a figure), or ``None`` with a notice naming the command (:func:`stored`).
+    """
+    from IPython.display import Markdown
+
+    found = stored(name, budget, quiet=True)
+    if found is None:
+        return None
+    df, meta = found
+    made = make_table(df)
+    missing = [c for c in (columns or []) if c not in made.columns]
+    if missing:
+        raise KeyError(f"{name}'s table has no columns {missing}: {list(made.columns)}")
+    shown = made if columns is None else made[list(columns)]
+    _show(Markdown("Stored results, " + stats.describe(meta) + "."))
+    _show(table(shown))
+    if claims is not None:
+        show_verdict(claims(df))
+    return Shown(df, meta, made)
+
+
 def your_run_and_stored(yours: dict[str, float], stored_rows: pd.DataFrame,
                         rows: dict[str, tuple[str, str]], how: str) -> None:
     """Under a chapter's live run: its success rates set beside the stored runs of the
@@ -324,5 +374,6 @@ def show_source(obj, start: str | None = None, stop: str | None = None) -> None:
 
 
 __all__ = ["table", "Table", "Notice", "budget_banner", "live_notice", "provenance", "stored",
+           "Shown", "show_stored",
            "your_run_and_stored", "live", "smoke_or_stored",
            "show_verdict", "verdict_view", "maze_table", "show_source"]

@@ -154,3 +154,64 @@ def test_smoke_or_stored_never_trains_outside_the_smoke_budget(monkeypatch, tmp_
         AssertionError("it trained")))
     assert chapters.smoke_or_stored("budget_study", get_budget("book")) is None
     assert "reproduce budget_study --budget book" in shown[0].text
+
+
+def _stored_pair():
+    """A small stored result: two methods over three seeds, and its provenance."""
+    df = pd.DataFrame({"method": ["BC"] * 3 + ["DBC"] * 3, "seed": [1, 2, 3] * 2,
+                       "metric": "success_rate", "value": [90.0, 92.0, 94.0, 95.0, 96.0, 97.0]})
+    meta = {"budget": "book", "seeds": [1, 2, 3], "wall_seconds": 120.0, "date": "2026-12-01",
+            "machine": {"cpu_count": 2, "torch_threads": 1},
+            "config": {"budget": {"eval_episodes": 100, "policy_steps": 10_000,
+                                  "dm_steps": 10_000}}}
+    return df, meta
+
+
+def _means(df):
+    out = df.groupby("method", as_index=False)["value"].mean()
+    return out.assign(note="internal")
+
+
+def _claims(df):
+    from dbc_book.stats import Claim, claims_table, seed_values
+
+    return claims_table([Claim("DBC > BC", "—", seed_values(df, method="DBC"),
+                               seed_values(df, method="BC"))])
+
+
+def test_show_stored_shows_provenance_table_and_verdicts_in_order(monkeypatch):
+    """Chapters "Which generative model?" and "Ablations": the line of provenance, the
+    chosen columns of the experiment's table, then the verdicts; it hands back the rows,
+    the provenance and the whole table for a figure."""
+    from IPython.display import Markdown
+
+    df, meta = _stored_pair()
+    shown = []
+    monkeypatch.setattr(chapters, "_show", shown.append)
+    monkeypatch.setattr(chapters, "load_stored", lambda name, budget: (df, meta))
+    got = chapters.show_stored("lambda", _means, ["method", "value"], _claims)
+    assert isinstance(shown[0], Markdown) and shown[0].data.startswith(
+        "Stored results, the full budget: seeds [1, 2, 3], 100 evaluation episodes")
+    assert list(shown[1].df.columns) == ["method", "value"]
+    assert list(shown[1].df.value) == [92.0, 96.0]
+    assert list(shown[2].df["the paper's claim"]) == ["DBC > BC"]  # the verdict table
+    assert isinstance(shown[3], Markdown) and "DBC > BC" in shown[3].data
+    assert len(shown) == 4
+    assert got.df is df and got.meta is meta and "note" in got.table  # the whole table
+
+    shown.clear()
+    assert chapters.show_stored("lambda", _means)[2].shape == (2, 3)
+    assert len(shown) == 2, "no claims: no verdicts"
+
+
+def test_show_stored_says_what_is_missing(monkeypatch):
+    df, meta = _stored_pair()
+    shown = []
+    monkeypatch.setattr(chapters, "_show", shown.append)
+    monkeypatch.setattr(chapters, "load_stored", lambda name, budget: (df, meta))
+    with pytest.raises(KeyError, match=r"no columns \['paper'\]"):
+        chapters.show_stored("lambda", _means, ["method", "paper"])
+    assert shown == [], "nothing is shown before the error"
+    monkeypatch.setattr(chapters, "load_stored", lambda name, budget: None)
+    assert chapters.show_stored("lambda", _means) is None
+    assert "reproduce lambda --budget book" in shown[0].text

@@ -173,7 +173,8 @@ def normalization_table(df: pd.DataFrame) -> pd.DataFrame:
 
     succ = table(df)
     bc = table(df, "final_bc_loss", 4)
-    out = succ[["method", "variant", "mean", "std", "seeds", "success_rate (mean ± std)"]].copy()
+    out = succ[["method", "variant", "mean", "std", "seeds", "success_rate (mean ± std)"]].rename(
+        columns={"success_rate (mean ± std)": "success rate (%, mean ± std)"})  # a reader's header
     out["final L_BC (mean ± std)"] = bc["final_bc_loss (mean ± std)"].to_numpy()
     out["paper"] = [TABLE1[("DBC", "maze")][0] if m == "DBC" else UNNORMALIZED_MAZE
                     for m in out.method]

@@ -49,7 +49,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import torch
-from IPython.display import Markdown, display
+from IPython.display import display
 
 from dbc_book import chapters, plotting, stats
 from dbc_lite import guides
@@ -228,13 +228,10 @@ chapters.table(generative_models.table2(live_df)[["guide", "L_BC", "lam", "ours 
 # ## Results: five seeds, next to the paper
 
 # %% tags=["hide-input"]
-stored = chapters.stored("generative_models", quiet=True)
+t2_columns = ["guide", "L_BC", "lam", "ours (mean ± std)", "seeds", "paper (Table 2)"]
+stored = chapters.show_stored("generative_models", generative_models.table2, t2_columns)
 if stored is not None:
-    book_df, book_meta = stored
-    display(Markdown("Stored results, " + stats.describe(book_meta) + "."))
-    book_t2 = generative_models.table2(book_df)
-    display(chapters.table(book_t2[["guide", "L_BC", "lam", "ours (mean ± std)", "seeds",
-                                    "paper (Table 2)"]]))
+    book_df, book_meta, book_t2 = stored
 
 # %% mystnb={"figure": {"caption": "MAZE success rate (%) with each guide, with and without BC, stored runs; black diamonds: the paper's Table 2.", "name": "fig-guides"}} tags=["hide-input"]
 if stored is not None:
@@ -331,14 +328,11 @@ if stored is not None:
 #
 
 # %% tags=["hide-input"]
-stored_ap = chapters.stored("generative_models_authors_protocol", quiet=True)
+stored_ap = chapters.show_stored("generative_models_authors_protocol",
+                                 generative_models.table2, t2_columns,
+                                 generative_models.table2_claims)
 if stored_ap is not None:
-    ap_df, ap_meta = stored_ap
-    display(Markdown("Stored results, " + stats.describe(ap_meta) + "."))
-    display(chapters.table(generative_models.table2(ap_df)[
-        ["guide", "L_BC", "lam", "ours (mean ± std)", "seeds", "paper (Table 2)"]]))
-    chapters.show_verdict(generative_models.table2_claims(ap_df))
-    display(chapters.table(generative_models.preference_table(ap_df)))
+    display(chapters.table(generative_models.preference_table(stored_ap.df)))
 
 # %% [markdown]
 # What the rule says on this run (5 seeds × 100 episodes, the authors' data and protocol),

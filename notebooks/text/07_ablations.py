@@ -194,12 +194,10 @@ chapters.table(ablations.lambda_table(live_df)[["λ", "ours (mean ± std)", "see
 # ## λ: five seeds, next to the paper
 
 # %% mystnb={"figure": {"caption": "MAZE success rate (%) of DBC against \u03bb, stored runs, mean \u00b1 std over 5 seeds; black diamonds: the paper's Table 3.", "name": "fig-lambda"}} tags=["hide-input"]
-stored_lam = chapters.stored("lambda", quiet=True)
+lam_columns = ["λ", "ours (mean ± std)", "seeds", "paper"]
+stored_lam = chapters.show_stored("lambda", ablations.lambda_table, lam_columns)
 if stored_lam is not None:
-    lam_df, lam_meta = stored_lam
-    display(Markdown("Stored results, " + stats.describe(lam_meta) + "."))
-    lam_table = ablations.lambda_table(lam_df)
-    display(chapters.table(lam_table[["λ", "ours (mean ± std)", "seeds", "paper"]]))
+    lam_df, lam_meta, lam_table = stored_lam
     ax = plotting.plot_lambda_curve(lam_table)
     ax.set_title(f"MAZE, stored runs, {lam_df.seed.nunique()} seeds × "
                  f"{lam_meta['config']['budget']['eval_episodes']} episodes")
@@ -247,13 +245,8 @@ if stored_lam is not None:
 # ```
 
 # %% tags=["hide-input"]
-stored_lap = chapters.stored("lambda_authors_protocol", quiet=True)
-if stored_lap is not None:
-    lap_df, lap_meta = stored_lap
-    display(Markdown("Stored results, " + stats.describe(lap_meta) + "."))
-    lap_table = ablations.lambda_table(lap_df)
-    display(chapters.table(lap_table[["λ", "ours (mean ± std)", "seeds", "paper"]]))
-    chapters.show_verdict(ablations.lambda_claims(lap_df))
+stored_lap = chapters.show_stored("lambda_authors_protocol", ablations.lambda_table,
+                                  lam_columns, ablations.lambda_claims)
 
 # %% [markdown]
 # What the rule says on this run (5 seeds × 100 episodes, the authors' data and protocol,
@@ -288,19 +281,14 @@ chapters.show_source(guides.dm_loss, start="    x_agent = torch.cat")
 # %% tags=["hide-cell", "code-runs"]
 live_n_df, live_n_meta, source = chapters.live("normalization", budget)
 print(f"{source}: {stats.describe(live_n_meta)}")
-chapters.table(ablations.normalization_table(live_n_df)[["method", "variant", "success_rate (mean ± std)",
-                                                         "final L_BC (mean ± std)", "seeds", "paper"]])
+n_columns = ["method", "variant", "success rate (%, mean ± std)", "final L_BC (mean ± std)",
+             "seeds", "paper"]
+chapters.table(ablations.normalization_table(live_n_df)[n_columns])
 
 # %% mystnb={"figure": {"caption": "DBC with the normalized loss $L_\\text{DM}$ against $L_\\text{agent}$ alone: MAZE success rate (%), stored runs, mean \u00b1 std over seeds; black diamonds: the paper.", "name": "fig-normalization"}} tags=["hide-input"]
-stored_n = chapters.stored("normalization", quiet=True)
+stored_n = chapters.show_stored("normalization", ablations.normalization_table, n_columns)
 if stored_n is not None:
-    n_df, n_meta = stored_n
-    display(Markdown("Stored results, " + stats.describe(n_meta) + "."))
-    n_table = ablations.normalization_table(n_df)
-    display(chapters.table(n_table[["method", "variant", "success_rate (mean ± std)",
-                                    "final L_BC (mean ± std)", "seeds", "paper"]]
-                           .rename(columns={"success_rate (mean ± std)":
-                                            "success rate (%, mean ± std)"})))
+    n_df, n_meta, n_table = stored_n
     fig, ax = plt.subplots(figsize=(5, 3.5))
     x = np.arange(len(n_table))
     ax.bar(x, n_table["mean"], yerr=n_table["std"].fillna(0), capsize=4, alpha=0.8,
@@ -342,14 +330,9 @@ if stored_n is not None:
 # ```
 
 # %% tags=["hide-input"]
-stored_na = chapters.stored("normalization_authors_protocol", quiet=True)
-if stored_na is not None:
-    na_df, na_meta = stored_na
-    display(Markdown("Stored results, " + stats.describe(na_meta) + "."))
-    display(chapters.table(ablations.normalization_table(na_df)[
-        ["method", "variant", "success_rate (mean ± std)", "final L_BC (mean ± std)",
-         "seeds", "paper"]]))
-    chapters.show_verdict(ablations.normalization_claims(na_df))
+stored_na = chapters.show_stored("normalization_authors_protocol",
+                                 ablations.normalization_table, n_columns,
+                                 ablations.normalization_claims)
 
 # %% [markdown]
 # What the rule says on this run (5 seeds × 100 episodes): the paper's ordering is again
