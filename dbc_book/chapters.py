@@ -26,7 +26,7 @@ from dbc_book.budget import STORED_BUDGET, Budget, get_budget, reader_name
 from dbc_book.experiments import get_experiment
 from dbc_book.stats import MISSING, format_mean_std, summarize
 from dbc_book.results import load_stored
-from dbc_lite.protocols import AUTHORS, LEGACY
+from dbc_lite.protocols import reader_name as protocol_name
 
 # Cells padded apart and text left-aligned, in Jupyter and in the built book alike; the
 # first column (a claim, a method) keeps a readable width beside wide number columns.
@@ -130,10 +130,6 @@ def live_notice(budget: Budget, what: str = "The numbers below") -> None:
                      f"seeds.", kind="note"))
 
 
-# The protocols as a page names them (their ids stay in the stored rows and the commands).
-PROTOCOL_NAMES = {LEGACY: "our first protocol", AUTHORS: "the authors' protocol"}
-
-
 def provenance(meta: dict, protocols: list[str] | None = None,
                settings: list[str] | None = None) -> str:
     """One line in a reader's words: the budget, seeds, episodes, wall time and date of a
@@ -145,7 +141,7 @@ def provenance(meta: dict, protocols: list[str] | None = None,
     cores = meta.get("machine", {}).get("cpu_count")
     parts = [reader_name(meta["budget"]), f"seeds {meta['seeds']}"]
     if protocols:
-        parts.append(" and ".join(PROTOCOL_NAMES.get(p, p) for p in protocols))
+        parts.append(" and ".join(map(protocol_name, protocols)))
     if episodes:
         parts.append(f"{episodes} episodes per seed")
     if meta.get("wall_seconds") is not None:

@@ -332,10 +332,15 @@ def plot_table1(df: pd.DataFrame, paper_table: dict, methods: list[str], tasks: 
 
 def plot_protocols(first: pd.DataFrame, rerun: pd.DataFrame, paper_table: dict,
                    tasks: list[str], methods: tuple[str, ...] = ("BC", "DBC"),
-                   labels: tuple[str, str] = ("our first protocol", "the authors' protocols")):
+                   labels: tuple[str, str] | None = None):
     """BC and DBC under two protocols of Table 1, one panel per task: per method, the mean
     ± std over seeds of each run (bars; none where a cell has not run) and the paper's
-    value (diamonds); chapter "The benchmark". Success rate on every task of ``tasks``."""
+    value (diamonds); chapter "The benchmark". Success rate on every task of ``tasks``;
+    ``labels``: the two runs' names, by default the protocols' over all tasks
+    (:func:`dbc_lite.protocols.reader_name`)."""
+    from dbc_lite.protocols import AUTHORS, LEGACY, reader_name
+
+    labels = labels or tuple(reader_name(p, across_tasks=True) for p in (LEGACY, AUTHORS))
     fig, axes = plt.subplots(1, len(tasks), figsize=(3.2 * len(tasks), 3.4), squeeze=False,
                              sharey=True)
     x, width = np.arange(len(methods)), 0.38

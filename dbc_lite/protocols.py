@@ -22,6 +22,7 @@ goal and the smallest distance, so that both success rules score one run.
 from __future__ import annotations
 
 import dataclasses
+import re
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -30,6 +31,14 @@ import numpy as np
 
 LEGACY = "dbc-lite-v1"
 AUTHORS = "authors"
+# The protocols as the book's pages name them, kept beside their ids so that a new
+# protocol gets its name here; the ids stay in the stored rows (their configuration hashes
+# fix them) and in the commands. Ours is one design for every task, the authors' differ
+# per task (their code per task): over several tasks a page names theirs in the plural.
+READER_NAMES = {LEGACY: "our first protocol", AUTHORS: "the authors' protocol"}
+_ACROSS_TASKS = {AUTHORS: "the authors' protocols"}
+# A protocol id standing as a word: not "authors'" (a possessive) nor part of a longer id
+_AN_ID = re.compile(r"(?<![\w'-])(" + "|".join(map(re.escape, READER_NAMES)) + r")(?![\w'-])")
 
 # FetchPickAndPlaceDiffHoldout's numbers (dbc/envs/fetch/custom_fetch.py).
 HOLDOUT_OFFSET = 0.1  # object at +y, goal at −y of the gripper (m)
@@ -303,6 +312,21 @@ PROTOCOLS: dict[str, dict[str, object]] = {
         AUTHORS: MazeProtocol(AUTHORS, 400, 0.5, 0.1, 0.1, 0.1, 0.2),
     },
 }
+
+
+def reader_name(protocol: str, across_tasks: bool = False) -> str:
+    """The name a page gives ``protocol`` (:data:`READER_NAMES`; a name not there is
+    kept); ``across_tasks``: its name where it stands for several tasks' protocols ("the
+    authors' protocols")."""
+    if across_tasks and protocol in _ACROSS_TASKS:
+        return _ACROSS_TASKS[protocol]
+    return READER_NAMES.get(protocol, protocol)
+
+
+def in_words(label: str) -> str:
+    """``label`` (a stored condition such as "(d) authors") with each protocol id in it
+    by its reader's name (:func:`reader_name`): "(d) the authors' protocol"."""
+    return _AN_ID.sub(lambda m: reader_name(m.group(1)), label)
 
 
 def get_protocol(task_id: str, name: str = LEGACY):

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 
@@ -367,3 +368,57 @@ def test_each_stored_table_says_which_protocol_produced_it():
     assert names("generalization") == names("spiral") == []  # their own arenas
     line = chapters.provenance({"budget": "book", "seeds": [1]}, names("benchmark"))
     assert "the authors' protocol" in line and "'authors'" not in line
+
+
+# ------------------------------------------------------------------ reader names
+
+def _rates(task: str, variants: dict[str, list[float]], method: str = "BC") -> pd.DataFrame:
+    return pd.DataFrame([{"task": task, "method": method, "variant": v, "seed": s + 1,
+                          "metric": "success_rate", "value": x}
+                         for v, xs in variants.items() for s, x in enumerate(xs)])
+
+
+def test_a_protocol_id_is_replaced_only_where_it_stands_as_a_word():
+    assert protocols.in_words("(d) authors") == "(d) the authors' protocol"
+    assert protocols.in_words("dbc-lite-v1") == "our first protocol"
+    for kept in ("(b) v1 data and observation, authors' evaluation",
+                 "authors-rules-no-offset", "dbc-lite-v10"):
+        assert protocols.in_words(kept) == kept
+    assert protocols.reader_name(protocols.AUTHORS, across_tasks=True) == (
+        "the authors' protocols")  # theirs differ per task
+    assert protocols.reader_name(protocols.LEGACY, across_tasks=True) == "our first protocol"
+
+
+def test_every_page_names_the_protocols_from_one_table(monkeypatch):
+    """Chapter "The benchmark"'s table, figure and study, and every provenance line, read
+    :data:`dbc_lite.protocols.READER_NAMES`."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from dbc_book import chapters, plotting
+    from dbc_book.experiments import protocol_study, table1
+    from dbc_book.paper_numbers import TABLE1
+
+    first = pd.concat([_rates("maze", {"v1": [90.0, 94.0, 98.0]}),
+                       _rates("maze", {"v1": [92.0, 94.0, 96.0]}, "DBC")])
+    rerun = first.assign(value=first.value - 4)
+    columns = list(table1.protocols_table(first, rerun).columns)
+    assert columns == ["task", "method", "our first protocol (3 seeds)",
+                       "the authors' protocols (3 seeds)", "paper"]
+    fig = plotting.plot_protocols(first, rerun, TABLE1, ["maze"])
+    assert sorted(fig.axes[0].get_legend_handles_labels()[1]) == [
+        "our first protocol (3 seeds)", "paper", "the authors' protocols (3 seeds)"]
+    plt.close(fig)
+    study = _rates("maze", {"dbc-lite-v1": [94.0, 97.0], "authors": [85.0, 91.0]})
+    assert list(protocol_study.protocol_table(study).condition) == [
+        "our first protocol", "the authors' protocol"]
+
+    monkeypatch.setitem(protocols.READER_NAMES, protocols.LEGACY, "protocol one")
+    assert "protocol one (3 seeds)" in table1.protocols_table(first, rerun).columns
+    fig = plotting.plot_protocols(first, rerun, TABLE1, ["maze"])
+    assert "protocol one (3 seeds)" in fig.axes[0].get_legend_handles_labels()[1]
+    plt.close(fig)
+    assert protocol_study.protocol_table(study).condition[0] == "protocol one"
+    meta = {"budget": "book", "seeds": [1, 2], "date": "2026-12-01"}
+    assert "seeds [1, 2], protocol one, 2026" in chapters.provenance(meta, [protocols.LEGACY])

@@ -45,7 +45,7 @@ import pandas as pd
 
 from dbc_lite.core.diffusion import ARCHITECTURES
 from dbc_book.experiments.base import ExperimentConfig, Recorder, run_pieces
-from dbc_lite.protocols import AUTHORS, LEGACY, Observation, get_protocol
+from dbc_lite.protocols import AUTHORS, LEGACY, Observation, get_protocol, in_words
 from dbc_book.registry import FETCH_DATA_SEED, METHODS, TASKS, TaskEntry
 from dbc_book.stats import mean_std
 
@@ -168,8 +168,6 @@ def protocol_table(df: pd.DataFrame) -> pd.DataFrame:
     first condition of its task paired by seed (mean ± std of the per-seed differences);
     Fetch conditions also under both success rules. A condition is named in a reader's
     words (the rows keep the protocol's id, which their configuration hash fixes)."""
-    from dbc_book.experiments.table1 import FIRST_PROTOCOL
-
     rows = []
     for task_id, sub in df.groupby("task", sort=False):
         rate = sub[sub.metric == "success_rate"].pivot(index="seed", columns="variant",
@@ -177,7 +175,7 @@ def protocol_table(df: pd.DataFrame) -> pd.DataFrame:
         conditions = list(dict.fromkeys(sub.variant))
         for cond in conditions:
             diff = rate[cond] - rate[conditions[0]]
-            row = {"task": task_id, "condition": cond.replace("dbc-lite-v1", FIRST_PROTOCOL),
+            row = {"task": task_id, "condition": in_words(cond),
                    "success rate (%)": mean_std(rate[cond], 1),
                    "change (paired)": mean_std(diff, 1) if cond != conditions[0] else "",
                    "per seed": ", ".join(f"{v:.0f}" for v in rate[cond])}

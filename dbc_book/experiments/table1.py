@@ -30,7 +30,7 @@ from dbc_book.seeds import SEEDS
 from dbc_lite.envs import get_task
 from dbc_lite.evaluation import evaluate
 from dbc_book.experiments.base import ExperimentConfig, Recorder, run_pieces
-from dbc_lite.protocols import AUTHORS, LEGACY
+from dbc_lite.protocols import AUTHORS, LEGACY, reader_name
 from dbc_book.provenance import machine_name
 from dbc_book.registry import FETCH_DATA_SEED, MAZE, METHODS, TASKS, TaskEntry, evaluate_method
 from dbc_book.stats import (WALKER_TIE_MARGIN, Claim, claims_table, format_mean_std, mean_std,
@@ -154,18 +154,16 @@ def table1(df: pd.DataFrame, digits: int = 1) -> pd.DataFrame:
     return table
 
 
-# How a reader's table names the protocol Table 1 was first run under ("dbc-lite-v1")
-FIRST_PROTOCOL = "our first protocol"
-
-
 def protocols_table(first: pd.DataFrame, rerun: pd.DataFrame,
                     methods: tuple[str, ...] = ("BC", "DBC")) -> pd.DataFrame:
     """Each task's ``methods`` under our first protocol ("dbc-lite-v1", ``first``: the
     stored ``benchmark_v1``) and under the authors' (``rerun``: ``benchmark``), mean ± std
     over each run's seeds, beside the paper's. The runs differ in protocol and seeds, so
-    the columns are set side by side, not paired; a cell not run yet is left empty."""
-    runs = {f"{label} ({df.seed.nunique()} seeds)": df
-            for label, df in ((FIRST_PROTOCOL, first), ("authors'", rerun))}
+    the columns are set side by side, not paired; a cell not run yet is left empty. The
+    columns name the protocols as every page does (:func:`dbc_lite.protocols.reader_name`,
+    over all tasks)."""
+    runs = {f"{reader_name(protocol, across_tasks=True)} ({df.seed.nunique()} seeds)": df
+            for protocol, df in ((LEGACY, first), (TABLE1_PROTOCOL, rerun))}
     rows = []
     for task_id in TASKS:
         d, metric = (0 if task_id == "walker" else 1), get_task(task_id).metric
