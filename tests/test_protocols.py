@@ -422,3 +422,20 @@ def test_every_page_names_the_protocols_from_one_table(monkeypatch):
     assert protocol_study.protocol_table(study).condition[0] == "protocol one"
     meta = {"budget": "book", "seeds": [1, 2], "date": "2026-12-01"}
     assert "seeds [1, 2], protocol one, 2026" in chapters.provenance(meta, [protocols.LEGACY])
+
+
+def test_dm_depth_table_names_the_eps_networks_in_reader_words():
+    """Chapter "The benchmark"'s ε-network check: the book's network first, each by a
+    reader's name, with its mean ± std and per-seed rates in seed order."""
+    from dbc_book.experiments import protocol_study
+
+    df = pd.concat([_rates("maze", {"ε-network: authors": [87.0, 93.0, 93.0]}, "DBC"),
+                    _rates("maze", {"ε-network: dbc-lite-v1": [94.0, 94.0, 93.0]}, "DBC")])
+    df = pd.concat([df, df.assign(metric="train_seconds", value=1.0)]).iloc[::-1]
+    table = protocol_study.dm_depth_table(df)
+    assert table.to_dict("list") == {
+        "ε-network": ["the book's", "the authors' (MLPDiffusion)"],
+        "success rate (%)": ["93.7 ± 0.6", "91.0 ± 3.5"],
+        "per seed": ["94, 94, 93", "87, 93, 93"]}
+    with pytest.raises(ValueError, match="not an ε-network of dm_depth"):
+        protocol_study.dm_depth_table(df.assign(variant="ε-network: wide"))

@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from dbc_lite.core.diffusion import ARCHITECTURES
+from dbc_lite.core.diffusion import ARCHITECTURES, AUTHORS_ARCHITECTURE
 from dbc_book.experiments.base import ExperimentConfig, Recorder, run_pieces
 from dbc_lite.protocols import AUTHORS, LEGACY, Observation, get_protocol, in_words
 from dbc_book.registry import FETCH_DATA_SEED, METHODS, TASKS, TaskEntry
@@ -189,6 +189,13 @@ def protocol_table(df: pd.DataFrame) -> pd.DataFrame:
 # ------------------------------------------------------- the ε-network's depth on MAZE
 
 DM_ARCHITECTURES: tuple[str | None, ...] = ARCHITECTURES  # the book's and the authors'
+# The ε-networks as a page names them (the stored variants keep their ids: dm_variant)
+DM_ARCHITECTURE_NAMES = {None: "the book's", AUTHORS_ARCHITECTURE: "the authors' (MLPDiffusion)"}
+
+
+def dm_variant(architecture: str | None) -> str:
+    """The stored variant of DBC under ``architecture`` (its configuration hash fixes it)."""
+    return f"ε-network: {architecture or 'dbc-lite-v1'}"
 
 
 @dataclass(frozen=True)
@@ -222,7 +229,7 @@ def run_dm_depth_piece(config: DmDepthConfig, piece: tuple[str | None, int],
     demos = rec.shared("demonstrations",
                        lambda: config.task.load_demonstrations(budget, progress))
     task = dataclasses.replace(config.task, dm_architecture=architecture)
-    variant = f"ε-network: {architecture or 'dbc-lite-v1'}"
+    variant = dm_variant(architecture)
     t0 = time.perf_counter()
     model = METHODS["DBC"].train(task, demos, budget, seed, progress)
     train_seconds = time.perf_counter() - t0
@@ -233,3 +240,24 @@ def run_dm_depth_piece(config: DmDepthConfig, piece: tuple[str | None, int],
             eval_seconds=result.seconds, episodes=_outcomes(result))
     rec.say(f"DBC {variant:<28} seed {seed}: success {result.success_rate:5.1f}%  "
             f"train {train_seconds:6.1f}s")
+
+
+def dm_depth_table(df: pd.DataFrame) -> pd.DataFrame:
+    """DBC's MAZE success rate per ε-network, in a reader's words, in the order of
+    :data:`DM_ARCHITECTURES` (chapter "The benchmark"): the mean ± std over seeds and each
+    seed's rate, in seed order.
+
+    Raises:
+        ValueError: a variant that is not one of the experiment's ε-networks.
+    """
+    names = {dm_variant(a): name for a, name in DM_ARCHITECTURE_NAMES.items()}
+    unknown = sorted(set(df.variant) - set(names))
+    if unknown:
+        raise ValueError(f"not an ε-network of dm_depth: {unknown}; known: {sorted(names)}")
+    rates = (df[df.metric == "success_rate"]
+             .pivot(index="seed", columns="variant", values="value").sort_index())
+    shown = [v for v in names if v in rates.columns]
+    return pd.DataFrame({
+        "ε-network": [names[v] for v in shown],
+        "success rate (%)": [mean_std(rates[v]) for v in shown],
+        "per seed": [", ".join(f"{x:.0f}" for x in rates[v]) for v in shown]})

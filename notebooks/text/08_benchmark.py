@@ -50,7 +50,7 @@ import pandas as pd
 import torch
 from IPython.display import Markdown, display
 
-from dbc_book import chapters, paper_numbers, plotting, registry, stats
+from dbc_book import chapters, paper_numbers, plotting, registry
 from dbc_lite import envs, evaluation, experts
 from dbc_lite.core import demonstrations
 from dbc_lite.core.guide import fit_guide
@@ -532,13 +532,7 @@ if study is not None:
 # %% tags=["hide-input"]
 depth = chapters.stored("dm_depth")
 if depth is not None:
-    rates = (depth[0][depth[0].metric == "success_rate"]
-             .pivot(index="seed", columns="variant", values="value"))
-    display(chapters.table(pd.DataFrame({
-        "ε-network": [{"dbc-lite-v1": "the book's", "authors": "the authors' (MLPDiffusion)"}
-                      .get(v.removeprefix("ε-network: "), v) for v in rates.columns],
-        "success rate (%)": [stats.mean_std(rates[v]) for v in rates.columns],
-        "per seed": [", ".join(f"{x:.0f}" for x in rates[v]) for v in rates.columns]})))
+    display(chapters.table(protocol_study.dm_depth_table(depth[0])))
 
 # %% [markdown]
 # With three seeds the two networks are within each other's spread (93.7 ± 0.6 against 91.0 ± 3.5; seed by seed 94/94/93 against 87/93/93). The depth is not what separates our
