@@ -12,6 +12,8 @@ The page's Markdown and the landing page's headline: :mod:`dbc_book.claims_markd
 
 from __future__ import annotations
 
+import functools
+import os
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -22,7 +24,7 @@ from dbc_book.budget import STORED_BUDGET, in_words
 from dbc_book.experiments import (ablations, authors_settings, generalization,
                                   generative_models, maze, paired_studies, spiral, table1)
 from dbc_book.stats import MISSING, format_mean_std
-from dbc_book.results import load_stored
+from dbc_book.results import load_stored, results_dir
 
 NOT_TESTABLE = "not testable here"
 NOT_STORED = "not stored yet"
@@ -66,15 +68,39 @@ def superseding_run(overview: pd.DataFrame, label: str) -> str:
 def superseded_rows(experiment: str) -> dict[tuple[str | None, str], str]:
     """The rows of ``experiment``'s claims table that the evidence rule supersedes
     (:data:`SUPERSEDED`), each as ``(task, claim row) -> the run that supersedes it``
-    (:func:`superseding_run`), where that run is stored and decided (:func:`claims_overview`)."""
+    (:func:`superseding_run`), where that run is stored and decided (:func:`claims_overview`).
+
+    Every chapter's verdict table asks (:func:`dbc_book.chapters.show_verdict`), and the
+    overview reads every stored result: it is computed once per state of the results
+    folder (:func:`_results_state`) for the process."""
+    return dict(_superseded_by_experiment(*_results_state()).get(experiment, {}))
+
+
+def _results_state() -> tuple[str, tuple[tuple[str, int, int], ...]]:
+    """The results folder (:func:`dbc_book.results.results_dir`) and the name, size and
+    modification time of each stored file in it: a new folder or a rewritten result
+    changes it, and it costs a directory listing, not a read."""
+    folder = results_dir().resolve()
+    if not folder.is_dir():
+        return str(folder), ()
+    files = ((e.name, e.stat()) for e in os.scandir(folder)
+             if e.is_file() and e.name.endswith((".csv", ".json")))
+    return str(folder), tuple(sorted((n, st.st_size, st.st_mtime_ns) for n, st in files))
+
+
+@functools.lru_cache(maxsize=8)
+def _superseded_by_experiment(folder: str, files: tuple) -> dict[str, dict]:
+    """:func:`superseded_rows` of every experiment, from the overview of ``folder`` in
+    the state ``files`` (the cache's key, :func:`_results_state`)."""
     overview = claims_overview()
     parts = {p.label: p for c in CLAIMS for p in c.parts if isinstance(p, Part)}
-    found = {}
+    found: dict[str, dict] = {}
     for old, new in SUPERSEDED.items():
         part = parts[old]
         rows = overview[overview.part == old]
-        if part.experiment == experiment and not rows.empty and rows["superseded by"].iloc[0]:
-            found[(part.task, part.row)] = superseding_run(overview, new)
+        if not rows.empty and rows["superseded by"].iloc[0]:
+            found.setdefault(part.experiment, {})[(part.task, part.row)] = (
+                superseding_run(overview, new))
     return found
 
 

@@ -350,3 +350,40 @@ def test_a_verdict_reads_the_same_on_every_page():
     contradicted = text.split("**Contradicted:**")[1].split("\n")[0]
     assert "maze: DBC > BC" not in contradicted and "maze: DBC > BC." in text.split(
         "**Superseded**")[1]
+
+
+def test_superseded_rows_reads_the_stored_results_once_per_state_of_the_folder(
+        monkeypatch, tmp_path):
+    """Every verdict table of a chapter asks which rows are superseded: the overview of
+    every stored result is computed once, and again only for another folder or a
+    rewritten result."""
+    from dbc_book.results import RESULTS_ENV
+
+    calls = []
+    overview = paper_claims.claims_overview
+
+    def counted():
+        calls.append(1)
+        return overview()
+
+    monkeypatch.setattr(paper_claims, "claims_overview", counted)
+    paper_claims._superseded_by_experiment.cache_clear()
+    by = {("maze", "DBC > BC"): "the 10-seed run"}
+    assert paper_claims.superseded_rows("benchmark") == by
+    paper_claims.superseded_rows("benchmark")["mutated"] = "by a caller"
+    assert paper_claims.superseded_rows("benchmark") == by  # a copy each time
+    assert paper_claims.superseded_rows("lambda") == {}
+    assert len(calls) == 1
+    monkeypatch.setenv(RESULTS_ENV, str(tmp_path))  # a new folder, nothing stored
+    assert paper_claims.superseded_rows("benchmark") == {}
+    assert len(calls) == 2
+    import shutil
+
+    from dbc_book.provenance import REPO_ROOT
+
+    for suffix in (".csv", ".json"):  # a result stored there
+        shutil.copy(REPO_ROOT / "results" / f"lambda-book{suffix}", tmp_path)
+    assert paper_claims.superseded_rows("benchmark") == {}
+    assert len(calls) == 3
+    monkeypatch.delenv(RESULTS_ENV)
+    assert paper_claims.superseded_rows("benchmark") == by and len(calls) == 3
