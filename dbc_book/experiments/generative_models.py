@@ -230,7 +230,7 @@ def table2(df: pd.DataFrame) -> pd.DataFrame:
 
     stats = seed_stats(df.assign(bc=df.variant.map(_with_bc)), "success_rate",
                        ["method", "bc"])
-    stats["lam"] = stats.method.map(GUIDE_LAMBDA)
+    stats["λ"] = stats.method.map(GUIDE_LAMBDA)
     stats["paper_mean"] = [TABLE2.get((m, b), (np.nan, np.nan))[0]
                            for m, b in zip(stats.method, stats.bc)]
     stats["paper_std"] = [TABLE2.get((m, b), (np.nan, np.nan))[1]

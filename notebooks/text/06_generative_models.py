@@ -219,7 +219,7 @@ if stored is not None:
 # %% tags=["hide-cell", "code-runs"]
 live_df, live_meta, source = chapters.live("generative_models", budget)
 print(f"{source}: {stats.describe(live_meta)}")
-chapters.table(generative_models.table2(live_df)[["guide", "L_BC", "lam", "ours (mean ± std)",
+chapters.table(generative_models.table2(live_df)[["guide", "L_BC", "λ", "ours (mean ± std)",
                                           "seeds", "paper (Table 2)"]])
 
 # %% [markdown]
@@ -228,7 +228,7 @@ chapters.table(generative_models.table2(live_df)[["guide", "L_BC", "lam", "ours 
 # ## Results: five seeds, next to the paper
 
 # %% tags=["hide-input"]
-t2_columns = ["guide", "L_BC", "lam", "ours (mean ± std)", "seeds", "paper (Table 2)"]
+t2_columns = ["guide", "L_BC", "λ", "ours (mean ± std)", "seeds", "paper (Table 2)"]
 stored = chapters.show_stored("generative_models", generative_models.table2, t2_columns)
 if stored is not None:
     book_df, book_meta, book_t2 = stored

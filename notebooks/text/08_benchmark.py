@@ -306,7 +306,7 @@ else:
     missing = [f"{m} on {t}" for t in registry.TASKS for m in registry.METHODS
                if (t, m) not in completed]
     if missing:
-        display(Markdown("**Not run at the `book` budget yet:** " + ", ".join(missing) + "."))
+        display(Markdown("**Not in the stored runs yet:** " + ", ".join(missing) + "."))
 
 
 # %% mystnb={"figure": {"caption": "Table 1 as bars: success rate (%) or return per task and method, stored runs (10,000 training steps each, 5 seeds); black diamonds: the paper.", "name": "fig-table1"}} tags=["hide-input"]
