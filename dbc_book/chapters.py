@@ -140,8 +140,9 @@ def provenance(meta: dict, protocols: list[str] | None = None,
     episodes = meta.get("config", {}).get("budget", {}).get("eval_episodes")
     cores = meta.get("machine", {}).get("cpu_count")
     parts = [reader_name(meta["budget"]), f"seeds {meta['seeds']}"]
-    if protocols:
-        parts.append(" and ".join(map(protocol_name, protocols)))
+    if protocols:  # a study of several tasks ran under each task's own protocol
+        across = len(meta.get("config", {}).get("tasks") or []) > 1
+        parts.append(" and ".join(protocol_name(p, across) for p in protocols))
     if episodes:
         parts.append(f"{episodes} episodes per seed")
     if meta.get("wall_seconds") is not None:

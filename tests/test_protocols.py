@@ -367,7 +367,9 @@ def test_each_stored_table_says_which_protocol_produced_it():
     assert names("benchmark") == names("inference") == ["authors"]
     assert names("generalization") == names("spiral") == []  # their own arenas
     line = chapters.provenance({"budget": "book", "seeds": [1]}, names("benchmark"))
-    assert "the authors' protocol" in line and "'authors'" not in line
+    assert "the authors' protocol," in line and "'authors'" not in line
+    several = {"budget": "book", "seeds": [1], "config": {"tasks": ["maze", "walker"]}}
+    assert "the authors' protocols," in chapters.provenance(several, names("benchmark"))
 
 
 # ------------------------------------------------------------------ reader names
