@@ -390,9 +390,9 @@ def success_ci(df: pd.DataFrame, method: str, variant: str) -> tuple[float, floa
 def describe(meta: dict) -> str:
     """One sentence saying which budget (by its reader's name), seeds and episodes made a
     stored table."""
-    b = meta["config"]["budget"]
+    b, threads = meta["config"]["budget"], meta["machine"]["torch_threads"]
     return (f"{reader_name(meta['budget'])}: seeds {meta['seeds']}, {b['eval_episodes']} "
-            f"evaluation episodes per seed, {b['policy_steps']} policy steps, "
-            f"{b['dm_steps']} model steps; {meta['wall_seconds'] / 60:.0f} min on "
-            f"{meta['machine']['cpu_count']} CPU cores ({meta['machine']['torch_threads']} "
-            f"torch thread(s)), {meta['date']}")
+            f"evaluation episodes per seed, {b['policy_steps']:,} policy steps, "
+            f"{b['dm_steps']:,} diffusion-model steps; {meta['wall_seconds'] / 60:.0f} min on "
+            f"{meta['machine']['cpu_count']} CPU cores ({threads} torch "
+            f"thread{'s' * (threads != 1)}), {str(meta['date'])[:10]}")

@@ -5,6 +5,8 @@ maze2d-medium-v2 rules and the D4RL offset, the normalizer's threshold and the
 
 from __future__ import annotations
 
+import re
+
 import gymnasium as gym
 import numpy as np
 import pandas as pd
@@ -415,6 +417,10 @@ def test_every_page_names_the_protocols_from_one_table(monkeypatch):
     study = _rates("maze", {"dbc-lite-v1": [94.0, 97.0], "authors": [85.0, 91.0]})
     assert list(protocol_study.protocol_table(study).condition) == [
         "our first protocol", "the authors' protocol"]
+    every = pd.concat([_rates(c.task.id, {c.label: [90.0, 92.0]})
+                       for c in protocol_study.CONDITIONS])
+    named = " ".join(protocol_study.protocol_table(every).condition)
+    assert not re.search(r"\bv1\b|dbc-lite|\(d\) authors|, authors'", named), named
 
     monkeypatch.setitem(protocols.READER_NAMES, protocols.LEGACY, "protocol one")
     assert "protocol one (3 seeds)" in table1.protocols_table(first, rerun).columns

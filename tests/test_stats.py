@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dbc_book import paper_numbers
+from dbc_book import paper_numbers, stats
 from dbc_book.experiments.base import COLUMNS
 from dbc_book.stats import mean_interval, success_ci, summarize
 
@@ -68,3 +68,15 @@ def test_summarize_gives_mean_std_seeds_and_the_papers_value():
     assert np.isnan(s.loc[("open_maze", "DBC", "seen"), "paper"])  # not in Table 1
     t = summarize(df, "train_seconds")
     assert t["mean"].tolist() == [7.0] and t["paper"].isna().all()
+
+
+def test_describe_says_a_stored_tables_budget_in_a_readers_words():
+    meta = {"budget": "book", "seeds": [1, 2], "wall_seconds": 600.0,
+            "date": "2026-12-18T19:47:27+00:00",
+            "machine": {"cpu_count": 2, "torch_threads": 1},
+            "config": {"budget": {"eval_episodes": 100, "policy_steps": 10000,
+                                  "dm_steps": 10000}}}
+    assert stats.describe(meta) == (
+        "the full budget: seeds [1, 2], 100 evaluation episodes per seed, 10,000 policy "
+        "steps, 10,000 diffusion-model steps; 10 min on 2 CPU cores (1 torch thread), "
+        "2026-12-18")

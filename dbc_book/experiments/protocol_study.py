@@ -163,6 +163,17 @@ def run_protocol_study_piece(config: ProtocolStudyConfig, piece: tuple[str, int]
             f"{metrics['success_rate']:5.1f}%  train {train_seconds:6.1f}s")
 
 
+# The conditions in a reader's words (their stored labels are fixed by the configuration
+# hash, and use a short name for our first protocol, "v1")
+_CONDITION_WORDS = {
+    "(b) v1 data and observation, authors' evaluation":
+        "(b) our first protocol's data and observation, the authors' evaluation",
+    "(c) authors' data, full observation, authors' evaluation":
+        "(c) the authors' data, the full observation, the authors' evaluation",
+    "maze2d rules, no offset": "the authors' rules (maze2d), without their offset",
+}
+
+
 def protocol_table(df: pd.DataFrame) -> pd.DataFrame:
     """BC's success rate per condition, mean ± std over seeds, and the change from the
     first condition of its task paired by seed (mean ± std of the per-seed differences);
@@ -175,7 +186,7 @@ def protocol_table(df: pd.DataFrame) -> pd.DataFrame:
         conditions = list(dict.fromkeys(sub.variant))
         for cond in conditions:
             diff = rate[cond] - rate[conditions[0]]
-            row = {"task": task_id, "condition": in_words(cond),
+            row = {"task": task_id, "condition": _CONDITION_WORDS.get(cond, in_words(cond)),
                    "success rate (%)": mean_std(rate[cond], 1),
                    "change (paired)": mean_std(diff, 1) if cond != conditions[0] else "",
                    "per seed": ", ".join(f"{v:.0f}" for v in rate[cond])}
