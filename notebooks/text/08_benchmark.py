@@ -368,74 +368,136 @@ if first is not None:
 # ### Where we agree with the paper and where we do not
 #
 # Read from the stored full-budget run under the authors' protocols (5 seeds per cell; 100
-# evaluation episodes per seed, 20 on WALKER).
+# evaluation episodes per seed, 20 on WALKER). Each paragraph takes one of the paper's
+# orderings.
 #
-# - **DBC > BC, the paper's central claim, is not reproduced on any task.** On MAZE these 5 seeds alone say *contradicted*. DBC has 87.4 ± 2.2 against BC 89.0 ± 1.9, a paired
-#   difference of −1.6 with an interval of [−3.0, −0.2] (it does not survive Holm's
-#   correction over Table 1's 12 comparisons). By the book's evidence rule (the page {doc}`../book/claims`), where a larger run repeats a smaller one's seeds and adds more, the larger run decides. So these 5 seeds are superseded by the 10-seed run of the same cell in chapter {doc}`03_dbc`. Its first 5 seeds are these runs, and it gives −1.9 [−4.4, +0.6],
-#   *inconclusive*. Here, DBC is below BC on four seeds of five and level on one. Our DBC
-#   matches the paper's (86.99 ± 2.84); our BC is 10 points above the paper's (79.35 ±
-#   5.05). On FETCHPICK both are now off the ceiling, near the paper's BC (BC 73.8 ± 9.2 against the paper's 69.15). DBC is not ahead: 71.2 ± 10.9, a difference of −2.6 in [−14.3, +9.1], inconclusive. The per-seed differences run from −15 to +9 points, so five
-#   seeds cannot decide a gap of this size. On FETCHPUSH, under the construction we chose
-#   for the authors' push protocol, both are at the ceiling (BC 99.6, DBC 100.0;
-#   inconclusive, [−0.3, +1.1]).
-# - **Which λ Table 1's MAZE cell uses.** At the full budget it trains DBC with the book's λ = 5 (the paper's best, Table 3). With the authors' settings it trains DBC with their λ = 30 (their `configs/maze/dbc.yaml`), since that budget takes the authors' values per task
-#   (`registry.lam_in_force` says which, and the rows of the experiment `authors_settings`
-#   record it). The DDPM is the book's ε-network at both. Whether the authors' λ, their
-#   architecture, their trained `maze_ddpm.pt` or their training length change MAZE's
-#   verdict is the question of chapter {doc}`03_dbc`'s section "With the authors' own settings" (C1 on the page {doc}`../book/claims`). Its parts are shown below as they are stored. At the full budget, 10 seeds each, they do not move it. With λ = 30 and the authors' architecture DBC − BC is −2.1 [−5.3, +1.1] (inconclusive, as with λ = 5). Guided by their own trained `maze_ddpm.pt` it is −4.2 [−6.8, −1.6] (contradicted). In the λ grid under the same protocol (chapter {doc}`07_ablations`, 5 seeds) λ = 5
-#   against λ = 30 is inconclusive, −1.6 [−8.1, +4.9]. So the cell keeps the book's λ = 5
-#   and ε-network, and stays the cell that `maze_power` repeats with 10 seeds. At the
-#   authors' training length, their part (c) (10 seeds), DBC − BC is +1.6 [−1.1, +4.3], inconclusive. The length moves the difference by +5.8 [+2.3, +9.3] against the same parts at the full budget, a gain for DBC. But 10 seeds do not show DBC ahead, and the paper's 7.6 lies above the interval. The length is the budget's, not the cell's: with the authors' settings, Table 1's cells train at the authors' lengths already.
-# - **DBC ≈ BC on WALKER is inconclusive**: 5625 ± 646 against 4945 ± 2015. BC's seed 5 collapsed to a return of 1487 (its other seeds 4910 to 6477), which puts the interval,
-#   [−1706, +3065], beyond the margin of ±353 on both sides. The first run's 3 seeds leave
-#   the tie inconclusive too ([−226, +492]). WALKER's protocol did not change between the
-#   two runs, yet its seeds 1-3 give other returns than the first run's. That run was made by earlier code on another machine (an Intel Xeon; this one is an AMD EPYC). A policy's return on WALKER amplifies the smallest difference in rounding.
-# - **The protocol moves BC in both directions.** MAZE loses 5 points (94.0 → 89.0) and
-#   FETCHPICK 26 (100 → 73.8), both toward the paper's BC. FETCHPUSH gains 27 (72.7 → 99.6): success at any step, with the block starting beside the gripper, is easier for our push
-#   controller's policy than holding the block at the goal at the episode's end. So the
-#   authors' protocol makes FETCHPICK the one task of ours where BC sits where the paper's
-#   does, and there DBC's 19.6-point gain in the paper does not appear.
-# - **DBC > Diffusion Policy is reproduced on MAZE and WALKER only**. On the Fetch tasks it is inconclusive (+7.4 [−1.6, +16.4] on FETCHPICK, +1.6 [−0.3, +3.5] on FETCHPUSH), where
-#   it was reproduced under our first protocol. Diffusion Policy reaches 63.8 ± 7.4% on
-#   FETCHPICK and 98.4 ± 1.5% on FETCHPUSH under the authors' protocol (8.0% and 4.7% under
-#   ours). Success at any step counts a policy that reaches the goal and then drifts away,
-#   which our first protocol's rule did not. How much of Diffusion Policy's gain that
-#   accounts for we have not measured. On MAZE it is 54.6 ± 4.2% (paper 73.34) and on WALKER
-#   2555 ± 171 (paper 6430).
-# - **DBC > Implicit BC is reproduced on MAZE, FETCHPICK and FETCHPUSH**: +22.4 [+11.3,
-#   +33.5] on MAZE, +23.0 [+4.8, +41.2] on FETCHPICK, +3.2 [+0.5, +5.9] on FETCHPUSH. On
-#   the Fetch tasks it does not survive Holm's correction over Table 1's 12 comparisons. Our
-#   Implicit BC reaches 65.0 ± 8.5% on MAZE (paper 81.43 ± 4.88), 48.2 ± 9.9% on FETCHPICK
-#   (72.27 ± 6.71) and 96.8 ± 2.2% on FETCHPUSH (77.70 ± 4.42). The paper's Implicit BC
-#   beats its BC on all three goal tasks; ours is below BC on all three. The authors'
-#   protocol hardly moves it on FETCHPICK (45.0 ± 14.4% under our first, 3 seeds) while BC falls 26 points, so the gap between them shrinks from 55 to 26 points. On FETCHPUSH it
-#   rises with every other method (26.3% under our first protocol).
-# - **On WALKER (6-D actions) Implicit BC collapses, as in the paper**: a return of
-#   1107 ± 262 against the paper's 685.92 ± 150.26, far below BC and DBC. DBC > Implicit BC is reproduced, +4518 [+3895, +5141]. The paper reads this collapse as a property of
-#   high-dimensional actions (claim C4). Our Implicit BC is also below BC on the 2-D and
-#   4-D tasks, so our runs cannot single out the action dimension.
+# #### DBC against BC: not reproduced on any task
 #
-# Under our first protocol (the experiment `benchmark_v1`, 3 seeds), as the table above shows beside the paper's, BC sat at or near the ceiling on MAZE and FETCHPICK. DBC > BC was inconclusive on every goal task, and the two baselines were far below the paper's:
+# - **MAZE.** DBC has 87.4 ± 2.2 against BC 89.0 ± 1.9. The paired difference is −1.6, with
+#   an interval of [−3.0, −0.2]. These 5 seeds alone say *contradicted*, though the verdict
+#   does not survive Holm's correction over Table 1's 12 comparisons. DBC is below BC on four
+#   seeds of five and level on one.
+#   - A larger run decides over a smaller one whose seeds it repeats (the book's evidence
+#     rule, on the page {doc}`../book/claims`). Chapter {doc}`03_dbc` runs this cell with 10
+#     seeds, the first 5 of them these runs. It gives −1.9 [−4.4, +0.6], *inconclusive*, and
+#     supersedes these 5 seeds.
+#   - Our DBC matches the paper's (86.99 ± 2.84). Our BC is 10 points above the paper's
+#     (79.35 ± 5.05).
+# - **FETCHPICK.** Both methods are now off the ceiling. BC, at 73.8 ± 9.2, is near the
+#   paper's 69.15. DBC is not ahead: 71.2 ± 10.9, a difference of −2.6 in [−14.3, +9.1],
+#   inconclusive. The per-seed differences run from −15 to +9 points, so five seeds cannot
+#   decide a gap of this size.
+# - **FETCHPUSH.** Under the construction we chose for the authors' push protocol, both are
+#   at the ceiling (BC 99.6, DBC 100.0; inconclusive, [−0.3, +1.1]).
 #
-# - **Implicit BC was below DBC on every task, as in the paper, but far below the paper's own Implicit BC on MAZE and the Fetch tasks**. It reached 65.0 ± 2.6% on MAZE (paper 81.43 ± 4.88),
-#   45.0 ± 14.4% on FETCHPICK (72.27 ± 6.71), 26.3 ± 4.0% on FETCHPUSH (77.70 ± 4.42).
-#   Unlike the paper's, which beats BC on MAZE and the Fetch tasks, ours is below BC on
-#   every task. On WALKER it reaches a return
-#   of 986 ± 312 against the paper's 686 ± 150, far below BC and DBC, as in the paper. Our
-#   Implicit BC is smaller than the authors' at this budget: an energy network of 2 × 128
-#   units against 3 × 512, 512 search samples per state against 1,000, 10,000 steps
-#   against 100,000. The experiment `ibc_search` below widens the search alone. It helps, but closes less than a third of the FETCHPICK gap; the rest lies in the energy
-#   networks themselves.
+# #### Which λ Table 1's MAZE cell uses
+#
+# At the full budget the cell trains DBC with the book's λ = 5, the paper's best in Table 3.
+# With the authors' settings it takes their λ = 30 (their `configs/maze/dbc.yaml`), since
+# that budget takes the authors' values per task; the stored rows record the λ in force. The
+# DDPM is the book's ε-network at both.
+#
+# Do the authors' λ, architecture, trained diffusion model or training length change MAZE's
+# verdict? Chapter {doc}`03_dbc`'s section "With the authors' own settings" asks this (C1 on
+# the page {doc}`../book/claims`), and its parts are shown below as they are stored. At the
+# full budget, with 10 seeds each, none of them gives DBC a reproduced gain:
+#
+# - With λ = 30 and the authors' architecture, DBC − BC is −2.1 [−5.3, +1.1], inconclusive,
+#   as with λ = 5.
+# - Guided by the authors' own trained diffusion model, it is −4.2 [−6.8, −1.6],
+#   contradicted.
+# - In the λ grid under the same protocol (chapter {doc}`07_ablations`, 5 seeds), λ = 5
+#   against λ = 30 is inconclusive, −1.6 [−8.1, +4.9].
+#
+# So the cell keeps the book's λ = 5 and ε-network. It stays the cell that chapter
+# {doc}`03_dbc` repeats with 10 seeds.
+#
+# At the authors' training length, their part (c) with 10 seeds, DBC − BC is +1.6
+# [−1.1, +4.3], inconclusive. The length moves the difference by +5.8 [+2.3, +9.3] against
+# the same parts at the full budget, a gain for DBC. But 10 seeds do not show DBC ahead, and
+# the paper's 7.6 lies above the interval. The length belongs to the budget, not to the
+# cell: with the authors' settings, Table 1's cells already train at the authors' lengths.
+#
+# #### DBC ≈ BC on WALKER: inconclusive
+#
+# DBC returns 5625 ± 646 against BC's 4945 ± 2015. BC's seed 5 collapsed to a return of 1487
+# (its other seeds 4910 to 6477). That puts the interval, [−1706, +3065], beyond the margin
+# of ±353 on both sides. The first run's 3 seeds leave the tie inconclusive too
+# ([−226, +492]).
+#
+# WALKER's protocol did not change between the two runs, yet seeds 1-3 give other returns
+# than in the first run. That run was made by earlier code on another machine (an Intel
+# Xeon; this one is an AMD EPYC). A policy's return on WALKER amplifies the smallest
+# difference in rounding.
+#
+# #### The protocol moves BC in both directions
+#
+# MAZE loses 5 points (94.0 → 89.0) and FETCHPICK 26 (100 → 73.8), both toward the paper's
+# BC. FETCHPUSH gains 27 (72.7 → 99.6). There, success at any step, with the block starting
+# beside the gripper, is easier for our push controller's policy than holding the block at
+# the goal at the episode's end. So the authors' protocol makes FETCHPICK the one task of
+# ours where BC sits where the paper's does. And there, DBC's 19.6-point gain in the paper
+# does not appear.
+#
+# #### DBC against Diffusion Policy: reproduced on MAZE and WALKER only
+#
+# On the Fetch tasks it is inconclusive: +7.4 [−1.6, +16.4] on FETCHPICK and +1.6
+# [−0.3, +3.5] on FETCHPUSH. Under our first protocol it was reproduced there. Diffusion
+# Policy reaches 63.8 ± 7.4% on FETCHPICK and 98.4 ± 1.5% on FETCHPUSH under the authors'
+# protocol, against 8.0% and 4.7% under ours. Success at any step counts a policy that
+# reaches the goal and then drifts away, which our first protocol's rule did not. How much
+# of Diffusion Policy's gain that accounts for we have not measured. On MAZE it reaches
+# 54.6 ± 4.2% (paper 73.34), and on WALKER 2555 ± 171 (paper 6430).
+#
+# #### DBC against Implicit BC: reproduced on MAZE, FETCHPICK and FETCHPUSH
+#
+# The differences are +22.4 [+11.3, +33.5] on MAZE, +23.0 [+4.8, +41.2] on FETCHPICK and
+# +3.2 [+0.5, +5.9] on FETCHPUSH. On the Fetch tasks they do not survive Holm's correction
+# over Table 1's 12 comparisons.
+#
+# Our Implicit BC reaches 65.0 ± 8.5% on MAZE (paper 81.43 ± 4.88), 48.2 ± 9.9% on FETCHPICK
+# (72.27 ± 6.71) and 96.8 ± 2.2% on FETCHPUSH (77.70 ± 4.42). The paper's Implicit BC beats
+# its BC on all three goal tasks; ours is below BC on all three. The authors' protocol hardly
+# moves it on FETCHPICK (45.0 ± 14.4% under our first, 3 seeds), while BC falls 26 points.
+# So the gap between them shrinks from 55 to 26 points. On FETCHPUSH it rises with every
+# other method (26.3% under our first protocol).
+#
+# On WALKER (6-D actions) Implicit BC collapses, as in the paper: a return of 1107 ± 262
+# against the paper's 685.92 ± 150.26, far below BC and DBC. DBC > Implicit BC is
+# reproduced, +4518 [+3895, +5141]. The paper reads this collapse as a property of
+# high-dimensional actions (claim C4). Our Implicit BC is also below BC on the 2-D and 4-D
+# tasks, so our runs cannot single out the action dimension.
+#
+# #### Under our first protocol
+#
+# Under our first protocol (3 seeds; the table above shows it beside the paper's), BC sat at
+# or near the ceiling on MAZE and FETCHPICK. DBC > BC was inconclusive on every goal task,
+# and the two baselines were far below the paper's:
+#
+# - **Implicit BC was below DBC on every task, as in the paper, but far below the paper's
+#   own Implicit BC on MAZE and the Fetch tasks.**
+#   - It reached 65.0 ± 2.6% on MAZE (paper 81.43 ± 4.88), 45.0 ± 14.4% on FETCHPICK
+#     (72.27 ± 6.71) and 26.3 ± 4.0% on FETCHPUSH (77.70 ± 4.42). Unlike the paper's, which
+#     beats BC on MAZE and the Fetch tasks, ours is below BC on every task.
+#   - On WALKER it reaches a return of 986 ± 312 against the paper's 686 ± 150, far below BC
+#     and DBC, as in the paper.
+#   - Our Implicit BC is smaller than the authors' at this budget: an energy network of
+#     2 × 128 units against 3 × 512, 512 search samples per state against 1,000, and 10,000
+#     steps against 100,000. The experiment `ibc_search` below widens the search alone. It helps, but
+#     closes less than a third of the FETCHPICK gap; the rest lies in the energy networks
+#     themselves.
 # - **Diffusion Policy is far below the paper's everywhere**, worst on the Fetch tasks (8.0%
-#   and 4.7% against 74.37% and 86.93%). The full budget gives every method the same 10,000
-#   steps, enough for BC's regression; the experiment `dp_steps` below trains Diffusion
-#   Policy four times longer, all else equal. On FETCHPICK it then reaches 97.3 ± 1.2%,
-#   above the paper's: there the budget was the problem. On FETCHPUSH it only climbs to
-#   18.3 ± 1.5%, with a final loss (0.020) close to FETCHPICK's (0.017): there our
-#   Diffusion Policy is weak for a reason we have not found. So "DBC > Diffusion Policy" was reproduced in every cell of that
-#   table, but on the Fetch tasks it says more about our baseline than about DBC. The same
-#   went for "DBC > Implicit BC", reproduced in all four cells.
+#   and 4.7% against 74.37% and 86.93%).
+#   - The full budget gives every method the same 10,000 steps, enough for BC's regression.
+#     The experiment `dp_steps` below trains Diffusion Policy four times longer, all else
+#     equal.
+#   - On FETCHPICK it then reaches 97.3 ± 1.2%, above the paper's: there the budget was the
+#     problem.
+#   - On FETCHPUSH it only climbs to 18.3 ± 1.5%, with a final loss (0.020) close to
+#     FETCHPICK's (0.017). There our Diffusion Policy is weak for a reason we have not found.
+#   - So "DBC > Diffusion Policy" was reproduced in every cell of that table, but on the
+#     Fetch tasks it says more about our baseline than about DBC. The same went for "DBC >
+#     Implicit BC", reproduced in all four cells.
 
 # %% tags=["hide-input"]
 authors_parts = chapters.stored("authors_settings", quiet=True)
