@@ -454,53 +454,77 @@ if authors_paper is not None:
         chapters.show_verdict(exact)
 
 # %% [markdown]
-# **What the parts show** (parts a and b at the full budget, 10 seeds each: the first table above). With the
-# authors' λ = 30 and their DDPM architecture, trained here, part (a) gives DBC − BC = −2.1 points [−5.3, +1.1], *inconclusive*. That is the same as the book's λ = 5 and ε-network in the
-# 10-seed run above (−1.9 [−4.4, +0.6]). Neither λ nor the architecture moves the verdict.
-# Guided by the authors' own trained `maze_ddpm.pt`, part (b), DBC falls further behind BC:
-# −4.2 [−6.8, −1.6], *contradicted* (DBC 84.9 ± 4.0 against BC 89.1 ± 2.2), also within
-# its table (Holm). Set seed by seed against (a)'s DBC, the authors' model gives −2.1
-# [−5.8, +1.6], inconclusive: our own DDPM's training is not what keeps DBC from beating BC
-# here.
+# **What the parts show.** Parts (a) and (b) train at the full budget, 10 seeds each (the
+# first table above).
 #
-# At the authors' training length, part (c) (288,000 policy steps at lr 5·10⁻⁵ decaying
-# to 0, guided by `maze_ddpm.pt`, λ = 30, 10 seeds, the third table above), DBC reaches 90.0 ± 4.0% and BC 88.4 ± 2.8%. DBC − BC = +1.6 points [−1.1, +4.3], *inconclusive*.
-# DBC is ahead on seven seeds (by 11 points on one, 1 to 3 on the others), level on one
-# and behind on two (by 4 and 1). With the first 5 seeds the interval is [−5.3, +8.9]. Seeds 6 to 10 each put DBC 1 or 2 points ahead, which narrowed it, but it still reaches
-# below 0. Part (b) is the same setup trained for the full budget's length (the table after it). Set seed by seed against it, the authors' length and rate move DBC − BC by +5.8 points [+2.3, +9.3]. The rule tells this from zero, also within that table's three
-# comparisons (Holm). The move is on DBC's side: DBC gains 5.1 [+1.1, +9.1], while BC's
-# change, −0.7 [−2.8, +1.4], is inconclusive. So of the authors' settings, the length and
-# rate of training are what move the difference; λ, the architecture and the trained model
-# do not move it towards DBC. They move it from a deficit the rule decides to a gain it cannot tell from zero. The paper's gain of 7.6 points lies above that interval: under the authors' own settings DBC is ahead of BC by at most about 4 points. If the seeds kept
-# spreading as these do, telling +1.6 points from zero would take more than twice as many
-# seeds.
+# - **(a) The authors' λ = 30 and DDPM architecture, trained here:** DBC − BC = −2.1 points
+#   [−5.3, +1.1], *inconclusive*. That is the same as the book's λ = 5 and ε-network in the
+#   10-seed run above (−1.9 [−4.4, +0.6]). Neither λ nor the architecture moves the verdict.
+# - **(b) Guided by the authors' own trained `maze_ddpm.pt`:** DBC falls further behind BC,
+#   −4.2 [−6.8, −1.6], *contradicted* (DBC 84.9 ± 4.0 against BC 89.1 ± 2.2). The verdict
+#   holds within its table (Holm).
+#   - Set seed by seed against (a)'s DBC, the authors' model gives −2.1 [−5.8, +1.6],
+#     inconclusive. So our own DDPM's training is not what keeps DBC from beating BC here.
 #
-# **The rate or the length?** Part (c) changes two things at once against (b): 288,000
+# **(c) The authors' training length.** Part (c) trains 288,000 policy steps at lr 5·10⁻⁵
+# decaying to 0, guided by `maze_ddpm.pt`, with λ = 30 and 10 seeds (the third table above).
+#
+# - DBC reaches 90.0 ± 4.0% and BC 88.4 ± 2.8%. DBC − BC = +1.6 points [−1.1, +4.3],
+#   *inconclusive*.
+# - DBC is ahead on seven seeds (by 11 points on one, 1 to 3 on the others), level on one
+#   and behind on two (by 4 and 1).
+# - With the first 5 seeds the interval is [−5.3, +8.9]. Seeds 6 to 10 each put DBC 1 or 2
+#   points ahead, which narrowed it, but it still reaches below 0.
+# - Part (b) is the same setup trained for the full budget's length (the table after it).
+#   Set seed by seed against it, the authors' length and rate move DBC − BC by +5.8 points
+#   [+2.3, +9.3]. The rule tells this from zero, also within that table's three comparisons
+#   (Holm).
+# - The move is on DBC's side: DBC gains 5.1 [+1.1, +9.1], while BC's change, −0.7
+#   [−2.8, +1.4], is inconclusive.
+#
+# So of the authors' settings, the length and rate of training are what move the
+# difference; λ, the architecture and the trained model do not move it towards DBC. They move
+# it from a deficit the rule decides to a gain it cannot tell from zero. The paper's gain of
+# 7.6 points lies above that interval: under the authors' own settings DBC is ahead of BC by
+# at most about 4 points. If the seeds kept spreading as these do, telling +1.6 points from
+# zero would take more than twice as many seeds.
+#
+# **(b2) The rate or the length?** Part (c) changes two things at once against (b): 288,000
 # steps where (b) trains 10,000, and a learning rate of 5·10⁻⁵ where (b) uses 10⁻³. Part
-# (b2) takes the authors' rate at the book's length (10 seeds). There both policies are
-# left far from trained: BC reaches 65.6 ± 6.4% and DBC 48.2 ± 4.2%, DBC − BC = −17.4
-# [−21.2, −13.6], *contradicted*. Against (b), the slow rate alone moves DBC − BC by −13.2 points [−18.3, −8.1]. Against (c), the long training alone, at that rate, moves it by
-# +19.0 [+13.9, +24.1]; both survive Holm within their table. So the rate alone does not
-# help DBC: at 10,000 steps it hurts DBC more than BC. What helps is the long training, at
-# a rate slow enough for it. We have not run the fourth corner, the authors' length at the
-# book's rate.
+# (b2) takes the authors' rate at the book's length (10 seeds).
 #
-# **The authors' own loop (d).** Trained as their code trains it (Adam eps 10⁻¹², their
-# initialization, their epoch-shuffled minibatches; 10 seeds), DBC reaches 92.3 ± 2.2% and BC 90.1 ± 2.6%. DBC − BC = +2.2 [−0.3, +4.7], *inconclusive*. DBC is ahead on eight
-# seeds, by 2 to 5 points, and behind on two, by 5 and 3. The first 5 seeds gave +2.0
-# [−3.0, +7.0]; ten narrow the interval, but it still reaches below 0. Set seed by seed
-# against (c), their loop moves BC by +1.7 points [−0.7, +4.1] and DBC by +2.3 [−0.2, +4.8], both inconclusive. It moves DBC − BC by only +0.6 [−2.2, +3.4]. (With 5 seeds BC's rise, +3.2
-# [+1.2, +5.2], was decided; seeds 6 to 10 did not bear it out.) So the optimizer does not
-# explain the paper's weaker BC (79.35): with their whole loop our BC reaches 90.1%.
+# - There both policies are left far from trained: BC reaches 65.6 ± 6.4% and DBC
+#   48.2 ± 4.2%. DBC − BC = −17.4 [−21.2, −13.6], *contradicted*.
+# - Against (b), the slow rate alone moves DBC − BC by −13.2 points [−18.3, −8.1].
+# - Against (c), the long training alone, at that rate, moves it by +19.0 [+13.9, +24.1].
+#   Both survive Holm within their table.
 #
-# So the book's answer to "does DBC beat BC with the authors' own settings?" is: not at the full budget's training length, with their λ, their architecture or their trained model. At their training length DBC is ahead on most seeds, by a point or two, which
-# 10 seeds cannot tell from zero, and by less than the paper reports.
+# So the rate alone does not help DBC: at 10,000 steps it hurts DBC more than BC. What helps
+# is the long training, at a rate slow enough for it. We have not run the fourth corner, the
+# authors' length at the book's rate.
+#
+# **(d) The authors' own loop.** Part (d) trains as their code trains: Adam eps 10⁻¹², their
+# initialization and their epoch-shuffled minibatches, with 10 seeds.
+#
+# - DBC reaches 92.3 ± 2.2% and BC 90.1 ± 2.6%. DBC − BC = +2.2 [−0.3, +4.7],
+#   *inconclusive*.
+# - DBC is ahead on eight seeds, by 2 to 5 points, and behind on two, by 5 and 3. The first
+#   5 seeds gave +2.0 [−3.0, +7.0]; ten narrow the interval, but it still reaches below 0.
+# - Set seed by seed against (c), their loop moves BC by +1.7 points [−0.7, +4.1] and DBC by
+#   +2.3 [−0.2, +4.8], both inconclusive. It moves DBC − BC by only +0.6 [−2.2, +3.4].
+# - With 5 seeds BC's rise, +3.2 [+1.2, +5.2], was decided; seeds 6 to 10 did not bear it
+#   out. So the optimizer does not explain the paper's weaker BC (79.35): with their whole
+#   loop our BC reaches 90.1%.
+#
+# So the book's answer to "does DBC beat BC with the authors' own settings?" is: not at the
+# full budget's training length, with their λ, their architecture or their trained model. At
+# their training length DBC is ahead on most seeds, by a point or two. Ten seeds cannot tell
+# that from zero, and it is less than the paper reports.
 #
 # λ on its own, under the same protocol: chapter {doc}`07_ablations` reruns the paper's λ
 # grid and the authors' λ = 30 on `maze.pt` (5 seeds, the book's DDPM). DBC is below BC at
-# λ = 5 (−2.4 [−4.5, −0.3], contradicted, though not within the study's 11 comparisons) and inconclusive at λ = 30 (−0.8 [−7.2, +5.6]). No λ gives a gain the rule can tell from
-# zero.
-#
+# λ = 5 (−2.4 [−4.5, −0.3], contradicted, though not within the study's 11 comparisons) and
+# inconclusive at λ = 30 (−0.8 [−7.2, +5.6]). No λ gives a gain the rule can tell from zero.
 
 # %% [markdown]
 # ## Summary
