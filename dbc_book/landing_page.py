@@ -15,6 +15,7 @@ import pandas as pd
 from dbc_book import paper_numbers, stats
 from dbc_book.budget import STORED_BUDGET, get_budget
 from dbc_book.paper_claims import DECIDED, superseding_run, verdict_words
+from dbc_book.provenance import machine_words
 from dbc_book.chapters import Table
 from dbc_book.stats import MISSING
 from dbc_book.results import load_stored
@@ -336,7 +337,7 @@ def run_times_markdown() -> str:
         meta = read_json(path)
         name = meta.get("experiment", path.stem.rsplit("-", 1)[0])
         wall = meta.get("wall_seconds")
-        machine = meta.get("machine", {}).get("name") or "machine not recorded"
+        machine = machine_words(meta.get("machine"))
         lines.append(f"| `{name}` | `python -m dbc_book reproduce {name} --budget "
                      f"{STORED_BUDGET}` | {wall / 60:.0f} | {machine}, "
                      f"{str(meta.get('date', ''))[:10]} |" if wall is not None else

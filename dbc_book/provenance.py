@@ -76,7 +76,22 @@ def machine_name() -> str:
     """The device in words: the CPU model, the torch threads and the GPU, for the
     provenance of timings."""
     gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "no GPU"
-    return f"{_cpuinfo('model name')}, {torch.get_num_threads()} torch threads, {gpu}"
+    threads = torch.get_num_threads()
+    return (f"{_cpuinfo('model name')}, {threads} torch thread{'s' * (threads != 1)}, "
+            f"{gpu}")
+
+
+def machine_words(machine: dict | str | None) -> str:
+    """A stored record's machine as a page shows it: its name (:func:`machine_name`) where
+    the record has one, else "machine not recorded" with its processor. Names stored
+    before the singular was mended read "1 torch threads"; they are shown mended."""
+    if isinstance(machine, dict):
+        processor = machine.get("processor")
+        machine = machine.get("name") or (
+            f"machine not recorded ({processor})" if processor else None)
+    if not machine:
+        return "machine not recorded"
+    return machine.replace(" 1 torch threads", " 1 torch thread")
 
 
 def cpu_kind() -> str:

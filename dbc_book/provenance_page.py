@@ -11,16 +11,13 @@ from __future__ import annotations
 from pathlib import Path
 
 from dbc_book.budget import reader_name
+from dbc_book.provenance import machine_words
 from dbc_book.results import read_json, regenerate_command, results_dir
 
 # The budgets whose results a page shows (the quick check's are the tests' references).
 SHOWN_BUDGETS = ("book", "paper")
 
 
-def _machine(provenance: dict) -> str:
-    """The machine in words: its name where the record has one, else its processor."""
-    machine = provenance.get("machine", {})
-    return machine.get("name") or machine.get("processor") or "not recorded"
 
 
 def _hours(seconds: float | None) -> str:
@@ -46,7 +43,7 @@ def stored_results(directory: Path | None = None) -> list[dict]:
             "rows": provenance.get("csv_rows", "—"),
             "date": provenance.get("date", "")[:10],
             "run time": _hours(provenance.get("wall_seconds")),
-            "machine": _machine(provenance),
+            "machine": machine_words(provenance.get("machine")),
             "commit": provenance.get("git_commit", "")[:12],
             "configuration": provenance.get("config_hash", ""),
             "regenerate": regenerate_command(name, budget),

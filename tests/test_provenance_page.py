@@ -30,7 +30,7 @@ def test_each_shown_result_has_one_row_with_what_checks_it(tmp_path):
     lam = rows[1]
     assert (lam["seeds"], lam["run time"], lam["commit"], lam["configuration"]) == (
         3, "1.5 h", "0123456789ab", "hash-lambda")
-    assert rows[0]["run time"] == "10 min" and rows[0]["machine"] == "not recorded"
+    assert rows[0]["run time"] == "10 min" and rows[0]["machine"] == "machine not recorded"
     text = provenance_page.appendix_markdown(tmp_path)
     assert "`python -m dbc_book reproduce lambda --budget book`" in text
     assert "smoke" not in text
@@ -48,3 +48,19 @@ def test_a_corrupt_record_is_named(tmp_path):
     (tmp_path / "maze-book.json").write_text("[1, 2]")
     with pytest.raises(StoredResultError, match="maze-book.json"):
         provenance_page.stored_results(tmp_path)
+
+
+def test_a_pages_machine_reads_in_words(monkeypatch):
+    """A stored machine name as a page shows it: one thread in the singular, also in names
+    stored before the singular was mended; a record without a name says so."""
+    import torch
+
+    from dbc_book.provenance import machine_name, machine_words
+
+    assert machine_words({"name": "AMD EPYC, 1 torch threads, no GPU"}) == \
+        "AMD EPYC, 1 torch thread, no GPU"
+    assert machine_words("Intel, 2 torch threads, no GPU") == "Intel, 2 torch threads, no GPU"
+    assert machine_words({"processor": "x86_64"}) == "machine not recorded (x86_64)"
+    assert machine_words(None) == "machine not recorded"
+    monkeypatch.setattr(torch, "get_num_threads", lambda: 1)
+    assert ", 1 torch thread, " in machine_name()

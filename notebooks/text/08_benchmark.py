@@ -59,6 +59,7 @@ from dbc_lite.task_settings import MAZE
 from dbc_book.experiments import authors_settings, baseline_checks, protocol_study, table1
 from dbc_lite.baselines import diffusion_policy, ibc
 from dbc_book.budget import get_budget
+from dbc_book.provenance import machine_words
 
 # These networks are small: one thread is about as fast as two, and on a busy machine
 # two threads can be many times slower than one (they wait for each other).
@@ -229,7 +230,7 @@ if stored_speed is None:  # the paper's figures instead
                            .rename_axis("method").to_frame()))
 else:
     speed_df, speed_meta = stored_speed
-    machine = speed_meta["runs"][0].get("machine", speed_meta["machine"])
+    machine = machine_words(speed_meta["runs"][0].get("machine", speed_meta["machine"]))
     print(f"measured on {machine}, {speed_meta['date']}")
     display(chapters.table(table1.inference_table(speed_df)))
 
@@ -300,7 +301,7 @@ else:
     book_df, book_meta = stored
     completed = {tuple(pair) for pair in book_meta["completed"]}
     print(f"stored runs: {len(completed)} (task, method) pairs, "
-          f"machine: {book_meta['machine'].get('name')}, "
+          f"machine: {machine_words(book_meta['machine'])}, "
           f"{book_meta['wall_seconds'] / 3600:.1f} h of runs in all")
     display(chapters.table(table1.table1(book_df)))
     missing = [f"{m} on {t}" for t in registry.TASKS for m in registry.METHODS
