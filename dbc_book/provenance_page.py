@@ -18,8 +18,6 @@ from dbc_book.results import read_json, regenerate_command, results_dir
 SHOWN_BUDGETS = ("book", "paper")
 
 
-
-
 def _hours(seconds: float | None) -> str:
     if seconds is None:
         return "—"
