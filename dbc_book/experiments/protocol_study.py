@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -56,6 +56,9 @@ class Condition:
 
     label: str
     task: TaskEntry
+    # How a page names it where the label (which the configuration hash fixes) is not in a
+    # reader's words; outside the configuration, so the stored study's hash stays.
+    words: str | None = field(default=None, metadata={"config": False})
 
 
 def _conditions() -> tuple[Condition, ...]:
@@ -66,14 +69,17 @@ def _conditions() -> tuple[Condition, ...]:
         Condition("(a) dbc-lite-v1", pick),
         Condition("(b) v1 data and observation, authors' evaluation",
                   pick.under(v1.replace(name="v1-data-authors-eval",
-                                        evaluation=authors.evaluation))),
+                                        evaluation=authors.evaluation)),
+                  "(b) our first protocol's data and observation, the authors' evaluation"),
         Condition("(c) authors' data, full observation, authors' evaluation",
                   pick.under(authors.replace(name="authors-full-observation",
-                                             observation=Observation("full")))),
+                                             observation=Observation("full"))),
+                  "(c) the authors' data, the full observation, the authors' evaluation"),
         Condition("(d) authors", pick.under(authors)),
         Condition("dbc-lite-v1", maze),
         Condition("maze2d rules, no offset",
-                  maze.under(mazes.replace(name="authors-rules-no-offset", d4rl_offset=0.0))),
+                  maze.under(mazes.replace(name="authors-rules-no-offset", d4rl_offset=0.0)),
+                  "the authors' rules (maze2d), without their offset"),
         Condition("authors", maze.under(mazes)),
     )
 
@@ -163,22 +169,12 @@ def run_protocol_study_piece(config: ProtocolStudyConfig, piece: tuple[str, int]
             f"{metrics['success_rate']:5.1f}%  train {train_seconds:6.1f}s")
 
 
-# The conditions in a reader's words (their stored labels are fixed by the configuration
-# hash, and use a short name for our first protocol, "v1")
-_CONDITION_WORDS = {
-    "(b) v1 data and observation, authors' evaluation":
-        "(b) our first protocol's data and observation, the authors' evaluation",
-    "(c) authors' data, full observation, authors' evaluation":
-        "(c) the authors' data, the full observation, the authors' evaluation",
-    "maze2d rules, no offset": "the authors' rules (maze2d), without their offset",
-}
-
-
 def protocol_table(df: pd.DataFrame) -> pd.DataFrame:
     """BC's success rate per condition, mean ± std over seeds, and the change from the
     first condition of its task paired by seed (mean ± std of the per-seed differences);
     Fetch conditions also under both success rules. A condition is named in a reader's
     words (the rows keep the protocol's id, which their configuration hash fixes)."""
+    words = {c.label: c.words for c in CONDITIONS if c.words}
     rows = []
     for task_id, sub in df.groupby("task", sort=False):
         rate = sub[sub.metric == "success_rate"].pivot(index="seed", columns="variant",
@@ -186,7 +182,7 @@ def protocol_table(df: pd.DataFrame) -> pd.DataFrame:
         conditions = list(dict.fromkeys(sub.variant))
         for cond in conditions:
             diff = rate[cond] - rate[conditions[0]]
-            row = {"task": task_id, "condition": _CONDITION_WORDS.get(cond, in_words(cond)),
+            row = {"task": task_id, "condition": words.get(cond) or in_words(cond),
                    "success rate (%)": mean_std(rate[cond], 1),
                    "change (paired)": mean_std(diff, 1) if cond != conditions[0] else "",
                    "per seed": ", ".join(f"{v:.0f}" for v in rate[cond])}
