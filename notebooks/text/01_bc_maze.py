@@ -29,7 +29,7 @@
 # - how BC is trained ($L_\text{BC}$, Eq. 1 of the paper) and evaluated (success rate over
 #   100 episodes), and where it fails.
 #
-# **Run time**: about a minute on one core (1.4 minutes measured on one core of our 2-core machine, beside one other chapter), most
+# **Run time**: about 2 minutes on one core (1.5 minutes measured on one core of our 2-core machine, beside one other chapter), most
 # of it training BC (twice, with the exercise's solution).
 # Symbols are listed on the {ref}`notation` page. Terms such as *seed*, *protocol* and *the rule* are explained in the {ref}`glossary`.
 

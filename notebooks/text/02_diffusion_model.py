@@ -30,7 +30,7 @@
 #   expert's action and high away from it;
 # - how samples of the model compare with the data.
 #
-# **Run time**: about a minute on one core (0.8 minutes measured on one core of our 2-core machine, beside one other chapter), most of
+# **Run time**: about a minute on one core (1.0 minutes measured on one core of our 2-core machine, beside one other chapter), most of
 # it fitting the DDPM.
 # Symbols: {ref}`notation`. Terms such as *seed*, *protocol* and *the rule* are explained in the {ref}`glossary`.
 

@@ -30,7 +30,7 @@
 # - how to tell whether DBC beats BC at all: ten paired seeds, and the same pair trained
 #   two and four times longer.
 #
-# **Run time**: about 3 minutes on one core (3.0 minutes measured on one core of our 2-core machine, beside one other chapter). The diffusion model and three policies (BC, DBC and the exercise's unnormalized DBC) train for
+# **Run time**: about 4 minutes on one core (3.7 minutes measured on one core of our 2-core machine, beside one other chapter). The diffusion model and three policies (BC, DBC and the exercise's unnormalized DBC) train for
 # about a minute each. The tables
 # of 3 and 10 seeds are read from `results/` (the page {doc}`../book/run_it_yourself` gives
 # the commands that make them and their times). Symbols: {ref}`notation`. Terms such as *seed*, *protocol* and *the rule* are explained in the {ref}`glossary`.

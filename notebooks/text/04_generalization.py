@@ -32,7 +32,7 @@
 #   all three in one loop;
 # - what we measured at the full budget, and which of the paper's claims it reproduces.
 #
-# **Run time**: about 2 minutes on one core (1.6 minutes measured on one core of our 2-core machine, beside one other chapter). Most of it trains the diffusion model and the three policies. The results tables are read
+# **Run time**: about 2 minutes on one core (2.0 minutes measured on one core of our 2-core machine, beside one other chapter). Most of it trains the diffusion model and the three policies. The results tables are read
 # from `results/`.
 # Symbols are listed on the {ref}`notation` page. Terms such as *seed*, *protocol* and *the rule* are explained in the {ref}`glossary`.
 

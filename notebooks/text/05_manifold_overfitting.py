@@ -30,7 +30,7 @@
 # - how $\pi_\text{BC}$, $\pi_\text{DM}$ and DBC track the expert's trajectories, and which
 #   of the paper's claims we reproduce at the full budget.
 #
-# **Run time**: about 2 minutes on one core (2.2 minutes measured on one core of our 2-core machine, beside one other chapter). Nearly all of it is training: one diffusion model and three policies in the visible cells, a second diffusion model and a fourth policy in the exercises' solutions. The 5-seed results tables are read from `results/`.
+# **Run time**: about 3 minutes on one core (2.6 minutes measured on one core of our 2-core machine, beside one other chapter). Nearly all of it is training: one diffusion model and three policies in the visible cells, a second diffusion model and a fourth policy in the exercises' solutions. The 5-seed results tables are read from `results/`.
 # Symbols are listed on the {ref}`notation` page. Terms such as *seed*, *protocol* and *the rule* are explained in the {ref}`glossary`.
 
 # %% tags=["hide-input"]

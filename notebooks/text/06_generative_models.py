@@ -37,7 +37,7 @@
 #   and how that relates to how much it helps;
 # - which of the orderings survive on the authors' data and protocol.
 #
-# **Run time**: about 2 minutes on one core (2.3 minutes measured on one core of our 2-core machine, beside one other chapter). Nearly all of it is the live run: the VAE guide and its two policies, then the first exercise's three policies at a
+# **Run time**: about 3 minutes on one core (2.7 minutes measured on one core of our 2-core machine, beside one other chapter). Nearly all of it is the live run: the VAE guide and its two policies, then the first exercise's three policies at a
 # tenth of the steps. The 5-seed tables are read from `results/` in seconds. Running the whole grid live (`python -m dbc_book reproduce generative_models --budget book`) takes the time
 # recorded in the stored provenance, about an hour on 2 cores.
 

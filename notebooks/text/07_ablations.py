@@ -32,7 +32,7 @@
 #   80.20% (unnormalized) against 86.99% (full DBC);
 # - how many policies that share a frozen model are trained at once, and what that saves.
 #
-# **Run time**: about 3 minutes on one core (2.8 minutes measured on one core of our 2-core machine, beside one other chapter). The diffusion model trains for about a minute and the three policies of the λ grid, stacked in
+# **Run time**: about 3 minutes on one core (3.5 minutes measured on one core of our 2-core machine, beside one other chapter). The diffusion model trains for about a minute and the three policies of the λ grid, stacked in
 # one loop, for about two. The 5-seed tables are read from `results/`; running those grids live takes the times recorded in the stored provenance,
 # printed below (`python -m dbc_book reproduce lambda --budget book`, then `normalization`).
 

@@ -33,7 +33,7 @@
 #   demonstrations come from, and what HANDROTATE would take;
 # - how to run any cell of Table 1 on its own.
 #
-# **Run time**: about 2 minutes on one core (2.5 minutes measured on one core of our 2-core machine, beside one other chapter). It trains BC, DBC, Implicit BC and
+# **Run time**: about 3 minutes on one core (3.2 minutes measured on one core of our 2-core machine, beside one other chapter). It trains BC, DBC, Implicit BC and
 # Diffusion Policy on MAZE for 3,000 steps each, and the small example of its second
 # exercise, and reads Table 1 from `results/`.
 # Table 1 itself is run

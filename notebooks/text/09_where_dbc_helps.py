@@ -33,7 +33,7 @@
 # - how many seeds a question like this needs, and how to run a long study one point at a
 #   time.
 #
-# **Run time**: under a minute on one core (0.3 minutes measured on one core of our 2-core machine, beside one other chapter). The notebook reads the study from `results/` and never trains it. The study took 141 core-minutes, one point at a time on one core each, two points side by side (the commands are below). Symbols: {ref}`notation`. Terms such as *seed*, *protocol* and *the rule* are explained in the {ref}`glossary`.
+# **Run time**: under a minute on one core (0.4 minutes measured on one core of our 2-core machine, beside one other chapter). The notebook reads the study from `results/` and never trains it. The study took 141 core-minutes, one point at a time on one core each, two points side by side (the commands are below). Symbols: {ref}`notation`. Terms such as *seed*, *protocol* and *the rule* are explained in the {ref}`glossary`.
 
 # %% tags=["hide-input"]
 # %matplotlib inline
